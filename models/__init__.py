@@ -1,0 +1,16 @@
+"""The seed paper's physics: LuGre friction, the ring on a rigid or compliant suspension,
+the dyno drum, equilibria, growth rates, Hopf speeds, simulation and identification.
+
+Models never import decoders or rerun.
+"""
+from .bifurcation import Crossings, Sweep, crossings, sweep
+from .errors import ModelError, ParameterError
+from .params import Rig, SidewallTable, Tire, load_rig, load_tire, with_value
+from .stability import GrowthRate, growth_rate, quasi_static_margin
+from .system import Drive, pack
+
+__all__ = [
+    "Crossings", "Drive", "GrowthRate", "ModelError", "ParameterError", "Rig", "SidewallTable",
+    "Sweep", "Tire", "crossings", "growth_rate", "load_rig", "load_tire", "pack",
+    "quasi_static_margin", "sweep", "with_value",
+]

@@ -1,0 +1,218 @@
+"""Tire and rig parameters: frozen dataclasses, loaded from TOML and validated once, here.
+
+Every physical quantity carries its unit in its name. The TOML keys are the field names.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import ParameterError
+
+# Rule for the LuGre load-distribution factor kappa. MODEL.md (assumption): the OCR lost the
+# formula; "uniform" is the uniform-load approximation kappa = 7 / (6 L) quoted from
+# Canudas de Wit et al. 2003. A tire file may instead give ``kappa_per_m`` directly.
+KAPPA_RULES = {"uniform": lambda patch_length_m: 7.0 / (6.0 * patch_length_m)}
+
+
+@dataclass(frozen=True)
+class SidewallTable:
+    """Nonlinear sidewall: tangent stiffness dT/d(dtheta) against deflection.
+
+    MODEL.md (assumption): the table is the *tangent* stiffness; the torque is its integral
+    (piecewise-linear tangent, so piecewise-quadratic torque). Beyond the last point the
+    tangent stays at its last value. The sidewall is symmetric: T(-x) = -T(x).
+    """
+
+    deflection_rad: tuple[float, ...]
+    tangent_nm_per_rad: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Tire:
+    name: str
+    ct_nms_per_rad: float
+    jr_kgm2: float
+    radius_m: float
+    patch_length_m: float
+    sigma0_per_m: float
+    sigma1_s_per_m: float
+    sigma2_s_per_m: float
+    mu_s: float
+    mu_c: float
+    vs_mps: float
+    alpha: float
+    kappa_per_m: float
+    kt_nm_per_rad: float | None = None
+    kt_table: SidewallTable | None = None
+    source: str = field(default="<memory>", compare=False)
+
+    def tangent_stiffness_nm_per_rad(self, deflection_rad: float) -> float:
+        """K_T at a deflection (the constant K_T when the tire has no table)."""
+        if self.kt_table is None:
+            return float(self.kt_nm_per_rad)
+        import numpy as np
+
+        t = self.kt_table
+        return float(np.interp(abs(deflection_rad), t.deflection_rad, t.tangent_nm_per_rad))
+
+
+@dataclass(frozen=True)
+class Rig:
+    name: str
+    suspension: str  # "rigid" (3-state model) or "compliant" (5-state model)
+    drum_mass_kg: float
+    normal_load_n: float
+    kst_nm_per_rad: float = 9400.0
+    cst_nms_per_rad: float = 9.0
+    jw_kgm2: float = 0.2
+    source: str = field(default="<memory>", compare=False)
+
+    @property
+    def model_states(self) -> int:
+        return SUSPENSIONS[self.suspension]
+
+
+SUSPENSIONS = {"rigid": 3, "compliant": 5}
+
+# key -> (required, may be zero)
+_TIRE_NUMBERS = {
+    "ct_nms_per_rad": (True, False),
+    "jr_kgm2": (True, False),
+    "radius_m": (True, False),
+    "patch_length_m": (True, False),
+    "sigma0_per_m": (True, False),
+    "sigma1_s_per_m": (True, True),
+    "sigma2_s_per_m": (True, True),
+    "mu_s": (True, False),
+    "mu_c": (True, False),
+    "vs_mps": (True, False),
+    "alpha": (True, False),
+    "kappa_per_m": (False, False),
+    "kt_nm_per_rad": (False, False),
+}
+_TIRE_OTHER = {"name", "kappa_rule", "kt_table"}
+_RIG_NUMBERS = {
+    "drum_mass_kg": (True, False),
+    "normal_load_n": (True, False),
+    "kst_nm_per_rad": (False, False),
+    "cst_nms_per_rad": (False, True),
+    "jw_kgm2": (False, False),
+}
+_RIG_OTHER = {"name", "suspension"}
+
+
+def _number(source: str, key: str, value: Any, *, may_be_zero: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(source, key, f"must be a number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ParameterError(source, key, f"must be finite, got {value!r}")
+    if x < 0 or (x == 0 and not may_be_zero):
+        raise ParameterError(source, key, f"must be {'>= 0' if may_be_zero else '> 0'}, got {value!r}")
+    return x
+
+
+def _check_keys(source: str, data: dict, numbers: dict, other: set) -> None:
+    known = set(numbers) | other
+    for key in data:
+        if key not in known:
+            raise ParameterError(source, key, f"unknown key (known: {', '.join(sorted(known))})")
+    for key, (required, _) in numbers.items():
+        if required and key not in data:
+            raise ParameterError(source, key, "missing")
+
+
+def _table(source: str, data: Any) -> SidewallTable:
+    key = "kt_table"
+    if not isinstance(data, dict) or set(data) != {"deflection_rad", "tangent_nm_per_rad"}:
+        raise ParameterError(source, key, "must be a table with exactly deflection_rad and tangent_nm_per_rad")
+    x = data["deflection_rad"]
+    k = data["tangent_nm_per_rad"]
+    if not isinstance(x, list) or not isinstance(k, list) or len(x) != len(k) or len(x) < 2:
+        raise ParameterError(source, key, "deflection_rad and tangent_nm_per_rad must be lists of equal length >= 2")
+    xs = [_number(source, f"{key}.deflection_rad", v, may_be_zero=True) for v in x]
+    ks = [_number(source, f"{key}.tangent_nm_per_rad", v, may_be_zero=False) for v in k]
+    if xs[0] != 0.0:
+        raise ParameterError(source, f"{key}.deflection_rad", "must start at 0 rad")
+    if any(b <= a for a, b in zip(xs, xs[1:])):
+        raise ParameterError(source, f"{key}.deflection_rad", "must be strictly increasing")
+    return SidewallTable(tuple(xs), tuple(ks))
+
+
+def tire_from_dict(data: dict, *, source: str = "<memory>") -> Tire:
+    _check_keys(source, data, _TIRE_NUMBERS, _TIRE_OTHER)
+    values = {k: _number(source, k, data[k], may_be_zero=z) for k, (_, z) in _TIRE_NUMBERS.items() if k in data}
+    has_kt, has_table = "kt_nm_per_rad" in data, "kt_table" in data
+    if has_kt == has_table:
+        raise ParameterError(source, "kt_nm_per_rad", "give exactly one of kt_nm_per_rad or [kt_table]")
+    table = _table(source, data["kt_table"]) if has_table else None
+    if "kappa_per_m" in data and "kappa_rule" in data:
+        raise ParameterError(source, "kappa_rule", "give kappa_rule or kappa_per_m, not both")
+    if "kappa_per_m" not in values:
+        rule = data.get("kappa_rule", "uniform")
+        if rule not in KAPPA_RULES:
+            raise ParameterError(source, "kappa_rule", f"unknown rule {rule!r} (known: {', '.join(KAPPA_RULES)})")
+        values["kappa_per_m"] = KAPPA_RULES[rule](values["patch_length_m"])
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise ParameterError(source, "name", "must be a string")
+    return Tire(name=name, kt_table=table, source=source, **values)
+
+
+def rig_from_dict(data: dict, *, source: str = "<memory>") -> Rig:
+    _check_keys(source, data, _RIG_NUMBERS, _RIG_OTHER)
+    suspension = data.get("suspension")
+    if suspension not in SUSPENSIONS:
+        raise ParameterError(source, "suspension", f"must be one of {', '.join(SUSPENSIONS)}, got {suspension!r}")
+    if suspension == "compliant":
+        for key in ("kst_nm_per_rad", "cst_nms_per_rad", "jw_kgm2"):
+            if key not in data:
+                raise ParameterError(source, key, "missing (required for a compliant suspension)")
+    values = {k: _number(source, k, data[k], may_be_zero=z) for k, (_, z) in _RIG_NUMBERS.items() if k in data}
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise ParameterError(source, "name", "must be a string")
+    return Rig(name=name, suspension=suspension, source=source, **values)
+
+
+def _read_toml(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ParameterError(str(path), None, "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(str(path), None, f"not valid TOML: {exc}") from None
+
+
+def load_tire(path: str | Path) -> Tire:
+    return tire_from_dict(_read_toml(path), source=str(path))
+
+
+def load_rig(path: str | Path) -> Rig:
+    return rig_from_dict(_read_toml(path), source=str(path))
+
+
+# --- parameter overrides by name (used by sweeps and by identification) ---------------------
+
+_NOT_NUMERIC = {"name", "source", "kt_table", "suspension"}
+SWEEPABLE = {f.name for cls in (Tire, Rig) for f in dataclasses.fields(cls) if f.name not in _NOT_NUMERIC}
+
+
+def with_value(tire: Tire, rig: Rig, name: str, value: float) -> tuple[Tire, Rig]:
+    """Return (tire, rig) with one named parameter replaced.
+
+    ``kt_nm_per_rad`` on a tire with a table replaces the table by that constant stiffness.
+    """
+    if name not in SWEEPABLE:
+        raise ParameterError("<sweep>", name, f"not a parameter (known: {', '.join(sorted(SWEEPABLE))})")
+    if name in {f.name for f in dataclasses.fields(Tire)}:
+        extra = {"kt_table": None} if name == "kt_nm_per_rad" else {}
+        return dataclasses.replace(tire, **{name: float(value)}, **extra), rig
+    return tire, dataclasses.replace(rig, **{name: float(value)})

@@ -1,0 +1,1 @@
+"""Replay: braking events, the model alongside each recording, estimators, Rerun output, CLI."""

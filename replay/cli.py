@@ -1,0 +1,54 @@
+"""The ``rigreplay`` command line: one program, one module per subcommand.
+
+A new subcommand is one module in ``replay/commands/`` plus one line in ``COMMANDS``.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import traceback
+
+# name -> module under rigreplay.replay.commands (imported only when that command runs)
+COMMANDS = {
+    "bifurcation": "bifurcation",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rigreplay",
+        description="Replay locked-wheel braking tests from tire-rig logs beside the torsional-oscillation "
+        "model (Wang, Ayalew et al. 2014): growth rate of the ring-vs-hub oscillation and the "
+        "de-stabilizing speed v*, in the Rerun viewer or .rrd files.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, module_name in COMMANDS.items():
+        module = importlib.import_module(f"rigreplay.replay.commands.{module_name}")
+        p = sub.add_parser(name, help=module.HELP, description=module.DESCRIPTION,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .errors import describe, user_errors
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except user_errors() as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: {describe(exc)}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

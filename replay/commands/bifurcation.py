@@ -1,0 +1,99 @@
+"""``rigreplay bifurcation``: the model's de-stabilizing speed(s), for one parameter set or a sweep."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+HELP = "print the model's de-stabilizing speed v* (all sigma = 0 crossings), or sweep parameters"
+DESCRIPTION = """\
+Print the model's de-stabilizing speed v* for a tire on a rig: every drum speed where the
+growth rate sigma(v) of the torsional mode crosses zero, the highest destabilizing one
+being v*. With --sweep, v* over a grid of one or more parameters (e.g. the paper's
+Figure 4: --sweep kt_nm_per_rad=4000:50000:20; Figure 5: add kst_nm_per_rad=2000:60000:20).
+
+examples:
+  rigreplay bifurcation --tire sample_logs/tires/tire2.toml --rig sample_logs/rig.toml
+  rigreplay bifurcation --tire sample_logs/tires/tire2.toml --rig sample_logs/rig.toml \\
+      --model 3 --sweep kt_nm_per_rad=4000:50000:10 --json
+"""
+
+
+def parse_sweep(text: str) -> tuple[str, np.ndarray]:
+    try:
+        name, rng = text.split("=", 1)
+        lo, hi, n = rng.split(":")
+        lo_f, hi_f, n_i = float(lo), float(hi), int(n)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected NAME=LO:HI:N (e.g. kt_nm_per_rad=4000:50000:20), got {text!r}")
+    if n_i < 1 or not (math.isfinite(lo_f) and math.isfinite(hi_f)):
+        raise argparse.ArgumentTypeError(f"N must be >= 1 and LO, HI finite in {text!r}")
+    return name.strip(), np.linspace(lo_f, hi_f, n_i)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tire", required=True, metavar="TIRE.toml", help="tire parameter file")
+    p.add_argument("--rig", required=True, metavar="RIG.toml", help="rig parameter file")
+    p.add_argument("--model", type=int, choices=(3, 5), default=None,
+                   help="3-state (rigid suspension) or 5-state (compliant); default: from the rig's suspension")
+    p.add_argument("--load-n", type=float, default=None, metavar="FZ_N",
+                   help="normal load F_z [N] (default: the rig's nominal load)")
+    p.add_argument("--v-min-mps", type=float, default=None, help="lowest drum speed searched [m/s] (default 0.1)")
+    p.add_argument("--v-max-mps", type=float, default=None, help="highest drum speed searched [m/s] (default 30)")
+    p.add_argument("--sweep", action="append", type=parse_sweep, default=[], metavar="NAME=LO:HI:N",
+                   help="sweep a parameter (repeat for a plane); NAME is a tire/rig key such as kt_nm_per_rad")
+    p.add_argument("--json", action="store_true", help="machine-readable output (keys v_star_mps, crossings_mps)")
+
+
+def _num(x: float) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rigreplay.models import crossings, load_rig, load_tire, sweep
+    from rigreplay.models.system import model_states
+
+    tire = load_tire(args.tire)
+    rig = load_rig(args.rig)
+    model = model_states(rig, args.model)
+    grid = {k: v for k, v in (("v_min_mps", args.v_min_mps), ("v_max_mps", args.v_max_mps)) if v is not None}
+    head = {"tire": tire.name, "rig": rig.name, "model_states": model,
+            "normal_load_n": args.load_n if args.load_n is not None else rig.normal_load_n}
+    if not args.sweep:
+        c = crossings(tire, rig, model=model, normal_load_n=args.load_n, **grid)
+        out = head | {"v_star_mps": c.v_star_mps, "crossings_mps": list(c.crossings_mps),
+                      "destabilizing": list(c.destabilizing), "frequency_at_v_star_hz": c.frequency_at_v_star_hz,
+                      "v_range_mps": [c.v_min_mps, c.v_max_mps]}
+        if args.json:
+            json.dump(out, sys.stdout, indent=2)
+            print()
+        else:
+            vs = "none" if c.v_star_mps is None else f"{c.v_star_mps:.3f} m/s ({c.frequency_at_v_star_hz:.1f} Hz)"
+            print(f"{tire.name} on {rig.name} ({model}-state, F_z {head['normal_load_n']:.0f} N): v* = {vs}")
+            listed = ", ".join(f"{v:.3f}{' (destabilizing)' if d else ' (restabilizing)'}"
+                               for v, d in zip(c.crossings_mps, c.destabilizing)) or "none"
+            print(f"sigma = 0 crossings in [{c.v_min_mps:g}, {c.v_max_mps:g}] m/s: {listed}")
+        return 0
+    axes = dict(args.sweep)
+    s = sweep(tire, rig, axes, model=model, normal_load_n=args.load_n, **grid)
+    if args.json:
+        vstar = np.vectorize(_num, otypes=[object])(s.v_star_mps).tolist()
+        cr = [[_num(x) for x in row if math.isfinite(x)] for row in s.crossings_mps.reshape(-1, s.crossings_mps.shape[-1])]
+        out = head | {"sweep": {"names": list(s.names), "values": [v.tolist() for v in s.values],
+                                "v_star_mps": vstar, "crossings_mps": cr}}
+        json.dump(out, sys.stdout, indent=2)
+        print()
+        return 0
+    print(f"{tire.name} on {rig.name} ({model}-state): v* [m/s] over {' x '.join(s.names)} (- = no crossing)")
+    if len(s.names) == 1:
+        for x, v in zip(s.values[0], s.v_star_mps):
+            print(f"  {s.names[0]} = {x:12.6g}   v* = {'-' if not np.isfinite(v) else f'{v:.3f}'}")
+    else:
+        flat = s.v_star_mps.reshape(s.values[0].size, -1)
+        print(f"  rows: {s.names[0]}; columns: {' x '.join(s.names[1:])}")
+        for x, row in zip(s.values[0], flat):
+            print(f"  {x:10.5g} " + " ".join("   -  " if not np.isfinite(v) else f"{v:6.2f}" for v in row))
+    return 0

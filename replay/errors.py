@@ -1,0 +1,31 @@
+"""Errors a user can act on, and how the CLI prints them."""
+from __future__ import annotations
+
+
+class ReplayError(Exception):
+    """Root of the errors raised by ``rigreplay.replay``. ``source`` names the file."""
+
+    def __init__(self, source: str, what: str):
+        self.source = source
+        self.what = what
+        super().__init__(f"{source}: {what}")
+
+
+def user_errors() -> tuple[type[BaseException], ...]:
+    """Exception types the CLI reports as ``error: <file>: <what>`` instead of a traceback."""
+    from rigreplay.models.errors import ModelError
+
+    kinds: list[type[BaseException]] = [ReplayError, ModelError, OSError]
+    try:
+        from rigreplay.decoders.errors import DecodeError
+
+        kinds.append(DecodeError)
+    except ImportError:  # pragma: no cover - decoders not built yet
+        pass
+    return tuple(kinds)
+
+
+def describe(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    return str(exc)
