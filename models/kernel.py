@@ -18,12 +18,17 @@ from numba import njit
 
 # --- layout of the parameter vector ----------------------------------------------------------
 R, JR, JW, CT, KT, KST, CST, S0, S1, S2, MUS, MUC, VS, ALPHA, KAPPA, FZ, M, SUSP, DRUM = range(19)
-NP = 19
+# brake on a free-rolling hub (SUSP_FREE only): ramp start [s], rate [Nm/s], maximum [Nm],
+# and the hub speed [rad/s] over which the brake's Coulomb torque is regularised (tanh)
+TB_T0, TB_RATE, TB_MAX, W_EPS = range(19, 23)
+NP = 23
 # state indices
 TH_R, W_R, Z, TH_W, W_W, V = range(6)
 NY = 6
-# suspension modes (p[SUSP])
-SUSP_RIGID, SUSP_COMPLIANT = 0.0, 1.0
+# hub modes (p[SUSP]): held rigidly, held by the compliant suspension (locked wheel), or
+# rolling freely with the brake torque acting on it (the rig simulator's pre-lock phase;
+# then theta_w, omega_w are the hub's own angle and speed)
+SUSP_RIGID, SUSP_COMPLIANT, SUSP_FREE = 0.0, 1.0, 2.0
 # drum modes (p[DRUM]): frozen speed, road-load drum equation, driven by the drive table
 DRUM_FROZEN, DRUM_COUPLED, DRUM_DRIVEN = 0.0, 1.0, 2.0
 
@@ -109,6 +114,12 @@ def forcing(t, y, p, tab):
     return y[V], 0.0, fz
 
 
+@njit(cache=True)
+def brake_torque(t, p):
+    """Brake torque [Nm] of the ramp: 0 before TB_T0, then TB_RATE per second up to TB_MAX."""
+    return min(max(t - p[TB_T0], 0.0) * p[TB_RATE], p[TB_MAX])
+
+
 # --- right-hand side ---------------------------------------------------------------------------
 @njit(cache=True)
 def rhs(t, y, p, tab, out):
@@ -117,8 +128,9 @@ def rhs(t, y, p, tab, out):
     r = p[R]
     w_r, z = y[W_R], y[Z]
     compliant = p[SUSP] == SUSP_COMPLIANT
-    th_w = y[TH_W] if compliant else 0.0
-    w_w = y[W_W] if compliant else 0.0
+    free = p[SUSP] == SUSP_FREE
+    th_w = y[TH_W] if compliant or free else 0.0
+    w_w = y[W_W] if compliant or free else 0.0
     v_r = v - r * w_r  # slip velocity, > 0 while the drum surface outruns the ring
     g = stribeck(v_r, p[MUS], p[MUC], p[VS], p[ALPHA])
     zdot = v_r - p[S0] * np.abs(v_r) * z / g - p[KAPPA] * r * np.abs(w_r) * z
@@ -131,6 +143,9 @@ def rhs(t, y, p, tab, out):
     if compliant:
         out[TH_W] = w_w
         out[W_W] = (tt + tc - p[KST] * th_w - p[CST] * w_w) / p[JW]
+    elif free:
+        out[TH_W] = w_w
+        out[W_W] = (tt + tc - brake_torque(t, p) * np.tanh(w_w / p[W_EPS])) / p[JW]
     else:
         out[TH_W] = 0.0
         out[W_W] = 0.0
@@ -156,7 +171,8 @@ def jacobian(t, y, p, tab, out):
     r = p[R]
     w_r, z = y[W_R], y[Z]
     compliant = p[SUSP] == SUSP_COMPLIANT
-    th_w = y[TH_W] if compliant else 0.0
+    free = p[SUSP] == SUSP_FREE
+    th_w = y[TH_W] if compliant or free else 0.0
     v_r = v - r * w_r
     g = stribeck(v_r, p[MUS], p[MUC], p[VS], p[ALPHA])
     h = abs_vr_times_dg(v_r, p[MUS], p[MUC], p[VS], p[ALPHA])
@@ -190,6 +206,16 @@ def jacobian(t, y, p, tab, out):
         out[W_W, W_R] = ct / jw
         out[W_W, TH_W] = -(k + p[KST]) / jw
         out[W_W, W_W] = -(ct + p[CST]) / jw
+    elif free:
+        jw = p[JW]
+        sech = 1.0 / np.cosh(y[W_W] / p[W_EPS])
+        out[W_R, TH_W] = k / jr
+        out[W_R, W_W] = ct / jr
+        out[TH_W, W_W] = 1.0
+        out[W_W, TH_R] = k / jw
+        out[W_W, W_R] = ct / jw
+        out[W_W, TH_W] = -k / jw
+        out[W_W, W_W] = -(ct + brake_torque(t, p) * sech * sech / p[W_EPS]) / jw
     if p[DRUM] == DRUM_COUPLED:
         m = p[M]
         out[V, W_R] = -fz * dmu_w / m

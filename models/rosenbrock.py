@@ -28,7 +28,7 @@ A2X, A3X = 1.0, 0.6
 
 STATUS_MESSAGES = {
     0: "reached the end of the interval",
-    1: "the drum came to rest",
+    1: "the drum came to rest",  # (or whichever terminal level the caller set)
     -1: "step size fell below the floor (the problem may be discontinuous here)",
     -2: "too many steps",
     -3: "the state became non-finite",
@@ -88,12 +88,13 @@ def _hermite(t, t0, h, y0, f0, y1, f1, out):
 
 
 @njit(cache=True)
-def integrate(rhs, jac, t0, t_end, y0, p, tab, t_eval, rtol, atol, h0, max_steps, rest_index, nonautonomous, out, y_last):
+def integrate(rhs, jac, t0, t_end, y0, p, tab, t_eval, rtol, atol, h0, max_steps, rest_index, rest_level, nonautonomous, out, y_last):
     """Integrate dy/dt = rhs(t, y, p, tab, out) from t0 to t_end.
 
     ``out[i]`` receives y(t_eval[i]) (rows past a terminal event stay as they were).
     ``y_last`` receives the state where the integration ended.
-    ``rest_index >= 0`` stops when y[rest_index] (the drum speed) falls to 0.
+    ``rest_index >= 0`` stops when y[rest_index] (e.g. the drum speed) falls to ``rest_level``
+    (terminal event, status 1; the state at that instant goes to ``y_last``).
     Returns (status, t_reached, n_steps, n_rejected, n_rhs).
     """
     n = y0.size
@@ -203,13 +204,13 @@ def integrate(rhs, jac, t0, t_end, y0, p, tab, t_eval, rtol, atol, h0, max_steps
         n_steps += 1
         t_next = t + h
         status = 0
-        if rest_index >= 0 and ynew[rest_index] <= 0.0 < y[rest_index]:
+        if rest_index >= 0 and ynew[rest_index] <= rest_level < y[rest_index]:
             # locate the drum's rest inside the step on the dense output
             lo, hi = t, t_next
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
                 _hermite(mid, t, h, y, f0, ynew, f1, tmp)
-                if tmp[rest_index] > 0.0:
+                if tmp[rest_index] > rest_level:
                     lo = mid
                 else:
                     hi = mid
@@ -221,7 +222,7 @@ def integrate(rhs, jac, t0, t_end, y0, p, tab, t_eval, rtol, atol, h0, max_steps
             k_eval += 1
         if status == 1:
             _hermite(t_next, t, h, y, f0, ynew, f1, tmp)
-            tmp[rest_index] = 0.0
+            tmp[rest_index] = rest_level
             y_last[:] = tmp
             return 1, t_next, n_steps, n_rej, n_rhs
         t = t_next

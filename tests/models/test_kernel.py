@@ -60,10 +60,12 @@ def test_rhs_matches_model_md(tire1, tire2, rig, compliant, drum, table):
         np.testing.assert_allclose(out, ref, rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.parametrize("compliant, drum, table", CASES)
+@pytest.mark.parametrize("compliant, drum, table", CASES + [("free", "coupled", True)])
 def test_jacobian_matches_finite_differences(tire1, tire2, rig, compliant, drum, table):
     tire = tire2 if table else tire1
     p, tab = pack(tire, rig, model=5 if compliant else 3, drum=drum)
+    if compliant == "free":  # the simulator's rolling hub with the brake ramp acting
+        p[k.SUSP], p[k.TB_T0], p[k.TB_RATE], p[k.TB_MAX], p[k.W_EPS] = k.SUSP_FREE, -1.0, 1000.0, 1500.0, 5.0
     jac = np.zeros((6, 6))
     fp, fm = np.zeros(6), np.zeros(6)
     scale = np.array([1e-7, 1e-5, 1e-9, 1e-7, 1e-5, 1e-6])

@@ -40,7 +40,7 @@ def test_rosenbrock_on_a_stiff_linear_system_matches_expm():
     last = np.zeros(3)
     empty = np.zeros(0)
     status, t_end, n_steps, _, _ = integrate(linear_rhs, linear_jac, 0.0, 0.5, y0, A.ravel(), (empty,) * 6,
-                                             t_eval, 1e-8, np.full(3, 1e-12), 1e-6, 10**6, -1, False, out, last)
+                                             t_eval, 1e-8, np.full(3, 1e-12), 1e-6, 10**6, -1, 0.0, False, out, last)
     assert status == 0 and t_end == pytest.approx(0.5)
     ref = np.array([expm(A * t) @ y0 for t in t_eval])
     peak = np.abs(ref[:, 0]).max()
