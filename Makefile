@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    := out
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test bench clean samples
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,3 +27,17 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache
+
+# Regenerate sample_logs/ with the project's rig simulator (deterministic: fixed seeds).
+SIM = $(VENV)/bin/rigreplay simulate --rig sample_logs/rig.toml
+samples: $(STAMP)
+	$(SIM) --tire sample_logs/tires/tire2.toml -o sample_logs/tire2_v10.blf --seed 2 --test-id 2
+	$(SIM) --tire sample_logs/tires/tire2.toml -o sample_logs/tire2_v10.mcap --seed 2 --test-id 2
+	$(SIM) --tire sample_logs/tires/tire2.toml -o sample_logs/tire2_v10_protobuf.mcap --mcap-encoding protobuf --seed 2 --test-id 2
+	$(SIM) --tire sample_logs/tires/tire2.toml -o sample_logs/tire2_v10_rawcan.mcap --mcap-encoding can --seed 2 --test-id 2
+	$(SIM) --tire sample_logs/tires/tire1.toml -o sample_logs/tire1_v10.asc --seed 1 --test-id 1
+	$(SIM) --tire sample_logs/tires/tire1.toml -o sample_logs/tire1_v10.log --seed 1 --test-id 1
+	$(SIM) --tire sample_logs/tires/tire2.toml -o sample_logs/tire2_two_events.blf --v0-mps 10 --v0-mps 8 --seed 3 --test-id 3
+	$(SIM) --tire sample_logs/tires/tire1.toml -o sample_logs/tire1_coastdown.log --coast-down --seed 4 --test-id 4
+	$(SIM) --tire sample_logs/tires/tire2.toml -o sample_logs/tire2_truncated.blf --seed 5 --test-id 5
+	$(PY) -c "import pathlib; p = pathlib.Path('sample_logs/tire2_truncated.blf'); b = p.read_bytes(); p.write_bytes(b[: int(len(b) * 0.6)])"

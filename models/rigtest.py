@@ -33,7 +33,7 @@ PHASES = {"spin_up": 0, "settle": 1, "road_load": 2, "braking": 3, "locked": 4, 
 
 
 @dataclass(frozen=True)
-class TestPlan:
+class RigTestPlan:
     v0_mps: float = 10.0
     spin_up_s: float = 2.0
     settle_s: float = 1.0
@@ -50,7 +50,7 @@ class TestPlan:
 
 
 @dataclass(frozen=True)
-class TestTruth:
+class RigTestTruth:
     t_s: np.ndarray
     y: np.ndarray  # (n, 6); hub angle is re-referenced at lock
     phase: np.ndarray  # PHASES codes
@@ -72,7 +72,7 @@ def _run(p, tab, y0, t0, t1, t_grid, plan, rest_index=-1, rest_level=0.0):
     sel = (t_grid >= t0) & (t_grid <= t1)
     out = np.full((int(sel.sum()), k.NY), np.nan)
     last = np.zeros(k.NY)
-    status, t_end, *_ = integrate(k.rhs, k.jacobian, t0, t1, y0, p, tab, t_grid[sel], plan.rtol, DEFAULT_ATOL,
+    status, t_end, *_ = integrate(t0, t1, y0, p, tab, t_grid[sel], plan.rtol, DEFAULT_ATOL,
                                   1e-5, 5_000_000, rest_index, rest_level, True, out, last)
     if status < 0:
         raise SimulationFailed(f"integration failed at t = {t_end:.4f} s: {STATUS_MESSAGES[status]}")
@@ -80,7 +80,7 @@ def _run(p, tab, y0, t0, t1, t_grid, plan, rest_index=-1, rest_level=0.0):
     return t_grid[sel][keep], out[keep], last, float(t_end), status
 
 
-def run_test(tire: Tire, rig: Rig, plan: TestPlan = TestPlan()) -> TestTruth:
+def run_test(tire: Tire, rig: Rig, plan: RigTestPlan = RigTestPlan()) -> RigTestTruth:
     """Simulate one whole test; the truth sampled at ``plan.sample_rate_hz``."""
     dt = 1.0 / plan.sample_rate_hz
     t_switch = plan.spin_up_s + plan.settle_s
@@ -136,6 +136,6 @@ def run_test(tire: Tire, rig: Rig, plan: TestPlan = TestPlan()) -> TestTruth:
     return _truth(ts, ys, phases, tbs, fz, t_switch, t_brake, t_lock, v_lock, t_rest, held)
 
 
-def _truth(ts, ys, phases, tbs, fz, t_switch, t_brake, t_lock, v_lock, t_rest, held) -> TestTruth:
-    return TestTruth(np.concatenate(ts), np.concatenate(ys), np.concatenate(phases).astype(np.int8),
+def _truth(ts, ys, phases, tbs, fz, t_switch, t_brake, t_lock, v_lock, t_rest, held) -> RigTestTruth:
+    return RigTestTruth(np.concatenate(ts), np.concatenate(ys), np.concatenate(phases).astype(np.int8),
                      np.concatenate(tbs), fz, t_switch, t_brake, t_lock, v_lock, t_rest, held)

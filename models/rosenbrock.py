@@ -5,8 +5,9 @@ at every stage, which is what the speed target is measured against; numba cannot
 them. The method is Shampine's Rosenbrock 4(3) parameter set (Shampine 1982, as tabulated
 in Numerical Recipes' ``stiff``) with the kernel's analytic Jacobian, an embedded
 third-order error estimate, scipy-style RMS error norm and step control, and cubic Hermite
-dense output. It is generic over the right-hand side, so tests run it on linear systems
-with a closed-form answer.
+dense output. It calls the kernel's ``rhs`` and ``jacobian`` directly (numba can cache that; it
+cannot cache a solver that takes functions as arguments); tests check it on the kernel's
+own linear limit (an unloaded ring: a damped oscillator beside the stiff bristle).
 
 Status codes (like scipy's ``OdeResult.status``): 0 reached t_end, 1 the drum came to rest
 (terminal event, state at that instant returned), -1 step size underflow, -2 too many
@@ -16,6 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from .kernel import jacobian as jac
+from .kernel import rhs
 
 GAM = 0.5
 A21, A31, A32 = 2.0, 48.0 / 25.0, 6.0 / 25.0
@@ -88,8 +92,8 @@ def _hermite(t, t0, h, y0, f0, y1, f1, out):
 
 
 @njit(cache=True)
-def integrate(rhs, jac, t0, t_end, y0, p, tab, t_eval, rtol, atol, h0, max_steps, rest_index, rest_level, nonautonomous, out, y_last):
-    """Integrate dy/dt = rhs(t, y, p, tab, out) from t0 to t_end.
+def integrate(t0, t_end, y0, p, tab, t_eval, rtol, atol, h0, max_steps, rest_index, rest_level, nonautonomous, out, y_last):
+    """Integrate the kernel's dy/dt = rhs(t, y, p, tab) from t0 to t_end.
 
     ``out[i]`` receives y(t_eval[i]) (rows past a terminal event stay as they were).
     ``y_last`` receives the state where the integration ended.

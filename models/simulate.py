@@ -97,7 +97,7 @@ def simulate(
     y_last = np.zeros(k.NY)
     rest = k.V if p[k.DRUM] == k.DRUM_COUPLED else -1
     status, t_reached, n_steps, _, n_rhs = integrate(
-        k.rhs, k.jacobian, 0.0, float(t_end_s), y0, p, tab, t_eval, float(rtol), atol,
+        0.0, float(t_end_s), y0, p, tab, t_eval, float(rtol), atol,
         float(first_step_s), int(max_steps), rest, 0.0, tab[3].size > 0, out, y_last,
     )
     t_rest = None
@@ -110,7 +110,7 @@ def simulate(
             sub = np.full((int(later.sum()), k.NY), np.nan)
             y_rest = y_last.copy()
             status, _, n2, _, r2 = integrate(
-                k.rhs, k.jacobian, float(t_reached), float(t_end_s), y_rest, p, tab, t_eval[later],
+                float(t_reached), float(t_end_s), y_rest, p, tab, t_eval[later],
                 float(rtol), atol, float(first_step_s), int(max_steps), -1, 0.0, tab[3].size > 0, sub, y_last,
             )
             out[later] = sub

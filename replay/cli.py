@@ -12,6 +12,7 @@ import traceback
 # name -> module under rigreplay.replay.commands (imported only when that command runs)
 COMMANDS = {
     "bifurcation": "bifurcation",
+    "simulate": "simulate",
 }
 
 
@@ -48,6 +49,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug, not a user error: still one line, the traceback on request
+        if args.debug:
+            traceback.print_exc()
+        print(f"error: internal error in '{args.command}': {exc!r} (run with --debug for the traceback)",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

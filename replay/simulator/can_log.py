@@ -37,7 +37,9 @@ def frames(samples: dict, *, test_id: int, tire_id: int) -> list:
     for sensor, (msg_name, signals) in CAN_LAYOUT.items():
         msg = db.get_message_by_name(msg_name)
         table = samples[sensor]
-        cols = {sig: table[col] * factor for sig, (col, factor) in signals.items()}
+        # values outside a signal's DBC range saturate, as the sensor's CAN interface would
+        cols = {sig: np.clip(table[col] * factor, msg.get_signal_by_name(sig).minimum, msg.get_signal_by_name(sig).maximum)
+                for sig, (col, factor) in signals.items()}
         for i, t in enumerate(table["t_s"]):
             values = {sig: float(v[i]) for sig, v in cols.items()}
             if msg_name == "WheelEncoder":

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rigreplay.models import kernel as k
-from rigreplay.models.rigtest import TestTruth
+from rigreplay.models.rigtest import RigTestTruth
 
 
 @dataclass(frozen=True)
@@ -20,6 +20,7 @@ class Signal:
     noise_sd: float
     resolution: float  # quantisation step, equal to the DBC scale
     bias: float = 0.0
+    minimum: float = -np.inf  # the sensor saturates here (an encoder gives |v|, a pressure is >= 0)
 
 
 @dataclass(frozen=True)
@@ -33,9 +34,9 @@ class Sensor:
 SENSORS = (
     Sensor("ring", 1000.0, (Signal("ring_speed_radps", 0.02, 0.002, bias=0.01), Signal("ring_twist_rad", 2e-5, 1e-5))),
     Sensor("wheel", 500.0, (Signal("wheel_speed_radps", 0.02, 0.02 * 2 * np.pi / 60),)),
-    Sensor("drum", 200.0, (Signal("dyno_speed_mps", 0.003, 0.01 / 3.6, bias=-0.002),)),
+    Sensor("drum", 200.0, (Signal("dyno_speed_mps", 0.003, 0.01 / 3.6, bias=-0.002, minimum=0.0),)),
     Sensor("load", 100.0, (Signal("normal_load_n", 12.0, 1.0),)),
-    Sensor("brake", 100.0, (Signal("brake_pressure_bar", 0.05, 0.01), Signal("brake_torque_nm", 0.5, 0.1))),
+    Sensor("brake", 100.0, (Signal("brake_pressure_bar", 0.05, 0.01, minimum=0.0), Signal("brake_torque_nm", 0.5, 0.1, minimum=0.0))),
     Sensor("status", 10.0, (Signal("test_phase", 0.0, 1.0),)),
 )
 BRAKE_GAIN_NM_PER_BAR = 20.0
@@ -44,7 +45,7 @@ DROP_PROBABILITY = 0.002
 LOAD_DRIFT_N_PER_S = 1.5
 
 
-def _truth_of(name: str, truth: TestTruth, t: np.ndarray) -> np.ndarray:
+def _truth_of(name: str, truth: RigTestTruth, t: np.ndarray) -> np.ndarray:
     y = truth.y
     series = {
         "ring_speed_radps": y[:, k.W_R],
@@ -61,7 +62,7 @@ def _truth_of(name: str, truth: TestTruth, t: np.ndarray) -> np.ndarray:
     return np.interp(t, truth.t_s, series[name])
 
 
-def sample(truth: TestTruth, *, seed: int) -> dict[str, dict[str, np.ndarray]]:
+def sample(truth: RigTestTruth, *, seed: int) -> dict[str, dict[str, np.ndarray]]:
     """{sensor name: {"t_s": ..., signal name: ...}} for one recording."""
     rng = np.random.default_rng(seed)
     t_end = truth.t_s[-1]
@@ -77,6 +78,6 @@ def sample(truth: TestTruth, *, seed: int) -> dict[str, dict[str, np.ndarray]]:
             x = _truth_of(sig.name, truth, t_true) + sig.bias + rng.normal(0.0, 1.0, t_true.size) * sig.noise_sd
             if sig.name == "normal_load_n":
                 x = x + LOAD_DRIFT_N_PER_S * t_true
-            table[sig.name] = np.round(x / sig.resolution) * sig.resolution
+            table[sig.name] = np.round(np.maximum(x, sig.minimum) / sig.resolution) * sig.resolution
         out[sensor.name] = table
     return out

@@ -3,9 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from numba import njit
 from scipy.integrate import quad, solve_ivp
-from scipy.linalg import expm
 
 from rigreplay.models import kernel as k
 from rigreplay.models import pack
@@ -13,40 +11,25 @@ from rigreplay.models.rosenbrock import integrate
 from rigreplay.models.simulate import DEFAULT_ATOL, locked_initial_state, simulate
 
 
-@njit
-def linear_rhs(t, y, p, tab, out):
-    n = y.size
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += p[i * n + j] * y[j]
-        out[i] = s
-
-
-@njit
-def linear_jac(t, y, p, tab, out):
-    n = y.size
-    for i in range(n):
-        for j in range(n):
-            out[i, j] = p[i * n + j]
-
-
-def test_rosenbrock_on_a_stiff_linear_system_matches_expm():
-    # a lightly damped 60 Hz oscillator beside a 1e5 1/s stiff mode: y(t) = expm(A t) y0
-    A = np.array([[0.0, 1.0, 0.0], [-(2 * np.pi * 60) ** 2, -2.0, 50.0], [0.0, 0.0, -1e5]])
-    y0 = np.array([0.01, 0.0, 1.0])
+def test_rosenbrock_on_the_unloaded_ring_matches_the_damped_oscillator(tire1, rigid_rig):
+    """F_z -> 0 leaves the ring a linear damped oscillator (closed form) while the bristle
+    stays a stiff mode (-sigma0 v / g ~ -8000 1/s): the integrator must handle both."""
+    J, C, K = tire1.jr_kgm2, tire1.ct_nms_per_rad, tire1.kt_nm_per_rad
+    p, tab = pack(tire1, rigid_rig, drum="frozen", normal_load_n=1e-12)
+    y0 = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 10.0])
     t_eval = np.linspace(0, 0.5, 501)
-    out = np.zeros((t_eval.size, 3))
-    last = np.zeros(3)
-    empty = np.zeros(0)
-    status, t_end, n_steps, _, _ = integrate(linear_rhs, linear_jac, 0.0, 0.5, y0, A.ravel(), (empty,) * 6,
-                                             t_eval, 1e-8, np.full(3, 1e-12), 1e-6, 10**6, -1, 0.0, False, out, last)
+    out = np.zeros((t_eval.size, 6))
+    last = np.zeros(6)
+    status, t_end, *_ = integrate(0.0, 0.5, y0, p, tab, t_eval, 1e-8, DEFAULT_ATOL * 1e-4, 1e-6, 10**6, -1, 0.0,
+                                  False, out, last)
     assert status == 0 and t_end == pytest.approx(0.5)
-    ref = np.array([expm(A * t) @ y0 for t in t_eval])
-    peak = np.abs(ref[:, 0]).max()
-    # rtol 1e-8 per step, ~1e4 steps of global accumulation, plus the Hermite dense output
-    assert np.abs(out[:, 0] - ref[:, 0]).max() < 1e-4 * peak
-    assert np.all(np.abs(last - ref[-1]) < 1e-4 * np.abs(ref).max(axis=0))
+    zeta_w = C / (2 * J)
+    wd = np.sqrt(K / J - zeta_w**2)
+    ref = 0.01 * np.exp(-zeta_w * t_eval) * (np.cos(wd * t_eval) + zeta_w / wd * np.sin(wd * t_eval))
+    # rtol 1e-8 per step, accumulated over ~30 periods, plus the Hermite dense output
+    assert np.abs(out[:, 0] - ref).max() < 1e-5 * 0.01
+    assert last[0] == pytest.approx(ref[-1], abs=1e-7)
+    assert np.all(np.abs(out[:, 2]) <= 1.01 * tire1.mu_s / tire1.sigma0_per_m)  # bristle bounded by g/sigma0
 
 
 def test_braking_event_agrees_with_radau(tire2, rig):

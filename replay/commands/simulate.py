@@ -1,0 +1,49 @@
+"""``rigreplay simulate``: the rig simulator, writing a rig log and its truth sidecar."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "simulate a locked-wheel braking test on the dyno and write a rig log (CAN or MCAP)"
+DESCRIPTION = """\
+Simulate a whole test (spin-up to v0, settle, road-load, brake ramp until the wheel locks,
+hold until the drum stops, tail at rest) with realistic sensors (rates, noise,
+quantisation, bias, load-cell drift, timestamp jitter, dropped frames) and write it as a
+CAN log (.blf, .asc, .log, .csv, .trc, ... through python-can, encoded with the rig DBC,
+written beside the log as rig.dbc) or as MCAP (--mcap-encoding json | protobuf | can).
+The truth (parameters, the model's v* at the log's load, lock times) goes to
+OUT.truth.json; CAN logs also get OUT.manifest.json naming the tire, rig and DBC.
+
+examples:
+  rigreplay simulate --tire sample_logs/tires/tire2.toml --rig sample_logs/rig.toml -o out/t2.blf
+  rigreplay simulate --tire sample_logs/tires/tire2.toml --rig sample_logs/rig.toml \\
+      --v0-mps 10 --v0-mps 8 -o out/two_events.mcap --mcap-encoding protobuf
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tire", required=True, type=Path, metavar="TIRE.toml")
+    p.add_argument("--rig", required=True, type=Path, metavar="RIG.toml")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="log to write; format by suffix")
+    p.add_argument("--v0-mps", type=float, action="append", default=None,
+                   help="drum speed at the switch to road-load [m/s]; repeat for several braking events (default 10)")
+    p.add_argument("--coast-down", action="store_true", help="no brake: a road-load coast-down with no event")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise, jitter and drops (default 0)")
+    p.add_argument("--test-id", type=int, default=1, help="test number written into the log's metadata")
+    p.add_argument("--mcap-encoding", default="json", choices=("json", "protobuf", "can"),
+                   help="for .mcap: decoded signals as JSON or protobuf, or raw CAN frames (ROS 2 can_msgs/Frame)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rigreplay.models import load_rig, load_tire
+    from rigreplay.models.rigtest import RigTestPlan
+    from rigreplay.replay.simulator.recording import write_recording
+
+    tire, rig = load_tire(args.tire), load_rig(args.rig)
+    plans = [RigTestPlan(v0_mps=v, brake=not args.coast_down) for v in (args.v0_mps or [10.0])]
+    truth = write_recording(args.output, tire, rig, tire_file=args.tire, rig_file=args.rig, plans=plans,
+                            seed=args.seed, test_id=args.test_id, mcap_encoding=args.mcap_encoding)
+    vs = "none" if truth["v_star_mps"] is None else f"{truth['v_star_mps']:.3f} m/s"
+    locks = ", ".join(f"t = {e['t_lock_s']:.3f} s at {e['v_lock_mps']:.2f} m/s" for e in truth["events"]) or "no event"
+    print(f"wrote {args.output} ({tire.name} on {rig.name}; model v* {vs}; lock: {locks})")
+    return 0

@@ -1,0 +1,182 @@
+"""The rig simulator's logs, read back with other people's readers (python-can, cantools, mcap)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import can
+import cantools
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from rigreplay.models.rigtest import PHASES, RigTestPlan, run_test
+from rigreplay.replay.atomic import atomic_path
+from rigreplay.replay.simulator import sensors
+from rigreplay.replay.simulator.can_log import CAN_LAYOUT, LOG_START_EPOCH_S
+from rigreplay.replay.simulator.recording import join_tests, write_recording
+
+from ..conftest import SAMPLES
+
+PLAN = RigTestPlan(v0_mps=6.0, spin_up_s=1.0, settle_s=0.5, tail_s=0.3)
+
+
+@pytest.fixture(scope="module")
+def expected(tire2, rig):
+    truth, _ = join_tests([run_test(tire2, rig, PLAN)])
+    return sensors.sample(truth, seed=11)
+
+
+def write(tmp_path, tire2, rig, name, **kw):
+    out = tmp_path / name
+    write_recording(out, tire2, rig, tire_file=SAMPLES / "tires/tire2.toml", rig_file=SAMPLES / "rig.toml",
+                    plans=[PLAN], seed=11, test_id=7, **kw)
+    return out
+
+
+def decode_can(path, db):
+    """{message name: (t_s, {signal: values})} with python-can's reader and cantools' decoder."""
+    rows: dict[str, list] = {}
+    reader = list(can.LogReader(str(path)))
+    t0 = reader[0].timestamp  # ASC is relative to its first frame, BLF/candump absolute: compare from the first
+    for msg in reader:
+        m = db.get_message_by_frame_id(msg.arbitration_id)
+        rows.setdefault(m.name, []).append((msg.timestamp - t0, db.decode_message(msg.arbitration_id, msg.data, decode_choices=False)))
+    return {name: (np.array([t for t, _ in r]), {s: np.array([d[s] for _, d in r]) for s in r[0][1]}) for name, r in rows.items()
+            if name != "RigStatus"}
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".log"])
+def test_can_logs_round_trip_through_python_can_and_cantools(tmp_path, tire2, rig, expected, suffix):
+    out = write(tmp_path, tire2, rig, f"t{suffix}")
+    db = cantools.database.load_file(str(tmp_path / "rig.dbc"))
+    got = decode_can(out, db)
+    for sensor, (msg_name, signals) in CAN_LAYOUT.items():
+        t, values = got[msg_name]
+        ref = expected[sensor]
+        assert t.size == ref["t_s"].size
+        first = min(x["t_s"][0] for x in expected.values())
+        np.testing.assert_allclose(t, ref["t_s"] - first, atol=2e-6)  # the formats keep >= 1 us
+        for sig, (col, factor) in signals.items():
+            scale = db.get_message_by_name(msg_name).get_signal_by_name(sig).scale
+            np.testing.assert_allclose(values[sig], ref[col] * factor, atol=0.51 * scale)
+    manifest = json.loads((tmp_path / f"t{suffix}.manifest.json").read_text())
+    assert manifest["tire"] == "tire2" and manifest["test_id"] == "T0007" and manifest["dbc"] == "rig.dbc"
+    assert (tmp_path / manifest["tire_file"]).resolve() == (SAMPLES / "tires/tire2.toml").resolve()
+
+
+def mcap_messages(path, factories):
+    out: dict[str, list] = {}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=factories)
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            out.setdefault(channel.topic, []).append((message.log_time, decoded))
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    return out, meta
+
+
+def test_mcap_json_and_protobuf_round_trip(tmp_path, tire2, rig, expected):
+    from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
+
+    for enc, factories, get in [
+        ("json", [], None),
+        ("protobuf", [ProtobufDecoderFactory()], None),
+    ]:
+        out = write(tmp_path, tire2, rig, f"t_{enc}.mcap", mcap_encoding=enc)
+        if enc == "json":
+            with open(out, "rb") as f:
+                reader = make_reader(f)
+                msgs: dict[str, list] = {}
+                for _, channel, message in reader.iter_messages():
+                    msgs.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
+                meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        else:
+            msgs, meta = mcap_messages(out, factories)
+        assert meta["rigreplay.test"]["tire"] == "tire2" and meta["rigreplay.test"]["test_id"] == "T0007"
+        for sensor, table in expected.items():
+            rows = msgs[f"/rig/{sensor}"]
+            t = np.array([ns for ns, _ in rows]) / 1e9 - LOG_START_EPOCH_S
+            np.testing.assert_allclose(t, table["t_s"], atol=1e-6)
+            for col in table:
+                if col == "t_s":
+                    continue
+                v = np.array([(d[col] if enc == "json" else getattr(d, col)) for _, d in rows])
+                np.testing.assert_allclose(v, table[col], rtol=1e-12, atol=1e-12)
+
+
+def test_mcap_raw_can_round_trip_through_ros2_decoder(tmp_path, tire2, rig, expected):
+    from mcap_ros2.decoder import DecoderFactory
+
+    out = write(tmp_path, tire2, rig, "t_can.mcap", mcap_encoding="can")
+    msgs, meta = mcap_messages(out, [DecoderFactory()])
+    assert meta["rigreplay.test"]["dbc"] == "rig.dbc"
+    db = cantools.database.load_file(str(tmp_path / "rig.dbc"))
+    ring = [(ns, m) for ns, m in msgs["/can/frames"] if m.id == 0x100]
+    assert len(ring) == expected["ring"]["t_s"].size
+    speed = np.array([db.decode_message(0x100, bytes(m.data)[: m.dlc])["RingSpeed"] for _, m in ring])
+    np.testing.assert_allclose(speed, expected["ring"]["ring_speed_radps"], atol=0.51 * 0.002)
+    status = [m for _, m in msgs["/can/frames"] if m.is_extended]
+    assert status and all(m.id == 0x18FF10F0 for m in status)
+
+
+def test_truth_sidecar_agrees_with_bifurcation_cli():
+    for log in ("tire2_v10.blf", "tire1_v10.asc"):
+        truth = json.loads((SAMPLES / f"{log}.truth.json").read_text())
+        meta = truth["metadata"]
+        proc = subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "bifurcation", "--json",
+                               "--tire", str(SAMPLES / meta["tire_file"]), "--rig", str(SAMPLES / meta["rig_file"]),
+                               "--load-n", str(truth["normal_load_n"])], capture_output=True, text=True, check=True)
+        out = json.loads(proc.stdout)
+        assert truth["v_star_mps"] == pytest.approx(out["v_star_mps"], abs=1e-9)
+        assert truth["crossings_mps"] == pytest.approx(out["crossings_mps"], abs=1e-9)
+
+
+def ring_amplitude_by_drum_speed(log, bands):
+    """Half the peak-to-peak of the decoded ring speed after lock, in drum-speed bands."""
+    db = cantools.database.load_file(str(SAMPLES / "rig.dbc"))
+    truth = json.loads((SAMPLES / f"{log}.truth.json").read_text())
+    got = decode_can(SAMPLES / log, db)
+    t_ring, ring = got["RingSensor"][0], got["RingSensor"][1]["RingSpeed"]
+    t_drum, drum = got["DrumEncoder"][0], got["DrumEncoder"][1]["DrumSpeed"] / 3.6
+    ev = truth["events"][0]
+    t_ring, t_drum = t_ring + truth["first_sample_s"], t_drum + truth["first_sample_s"]
+    v = np.interp(t_ring, t_drum, drum)
+    after = (t_ring > ev["t_lock_s"] + 0.2) & (t_ring < ev["t_rest_s"])
+    sel = [after & (v <= hi) & (v > lo) for hi, lo in bands]
+    assert all(s.sum() > 20 for s in sel), "each band must hold samples"
+    return [np.ptp(ring[s]) / 2 for s in sel], truth["v_star_mps"]
+
+
+def test_tire2_log_decays_then_grows_below_v_star_like_figure_10():
+    bands = [(9.0, 8.0), (5.5, 4.0), (1.0, 0.3)]
+    amp, v_star = ring_amplitude_by_drum_speed("tire2_v10.blf", bands)
+    assert 4.0 < v_star < 5.0
+    assert amp[1] < 0.65 * amp[0]  # decays while the drum is above v* (1.3 -> 0.7 rad/s here)
+    assert amp[2] > 2.5 * amp[1]  # grows once the drum is below v* (-> 2.3 rad/s)
+
+
+def test_tire1_log_decays_and_stays_decayed():
+    bands = [(9.0, 8.0), (6.0, 4.0), (3.0, 1.5), (1.5, 0.7)]
+    amp, _ = ring_amplitude_by_drum_speed("tire1_v10.asc", bands)
+    assert amp[1] < 0.5 * amp[0] and amp[2] < amp[1] and amp[3] < amp[1]
+
+
+def test_sample_logs_cover_the_issue():
+    truth = {p.name[: -len(".truth.json")]: json.loads(p.read_text()) for p in SAMPLES.glob("*.truth.json")}
+    assert len(truth["tire2_two_events.blf"]["events"]) == 2
+    assert truth["tire1_coastdown.log"]["events"] == []
+    full, cut = (SAMPLES / "tire2_v10.blf").stat().st_size, (SAMPLES / "tire2_truncated.blf").stat().st_size
+    assert cut < full
+    assert sum(p.stat().st_size for p in SAMPLES.rglob("*") if p.is_file()) < 20 * 2**20
+    assert all(ev["brake_held"] for t in truth.values() for ev in t["events"])
+    assert PHASES["locked"] == 4
+
+
+def test_atomic_path_leaves_nothing_on_failure(tmp_path):
+    final = tmp_path / "out.blf"
+    with pytest.raises(RuntimeError):
+        with atomic_path(final) as tmp:
+            tmp.write_bytes(b"half")
+            raise RuntimeError("writer died")
+    assert not final.exists() and list(tmp_path.iterdir()) == []
