@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import zlib
 
 import cantools
 import numpy as np
@@ -28,7 +29,7 @@ def load(path):
 @pytest.mark.parametrize("path", dbc_files(), ids=lambda p: p.name)
 def test_matches_cantools_decode_message(path):
     db = load(path)
-    rng = np.random.default_rng(abs(hash(path.name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(path.name.encode()))  # same payloads every run
     compared = 0
     for msg in db.messages:
         if not msg.signals or msg.length == 0:
