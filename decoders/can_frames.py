@@ -1,0 +1,117 @@
+"""Layer 1: raw CAN frames from any log python-can reads, as one polars frame.
+
+The reader registry is keyed by suffix like python-can's ``MESSAGE_READERS`` (whose
+readers it uses); ``.gz`` of a text format is opened through python-can's gzip support.
+A log that breaks off (truncated, corrupt) keeps the frames read so far and warns with the
+frame count and time where it stopped.
+"""
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from .errors import CorruptLogError, UnsupportedFormatError
+
+MAX_PAYLOAD_BYTES = 64  # CAN FD
+
+FRAME_SCHEMA = {
+    "t_s": pl.Float64, "channel": pl.Utf8, "arbitration_id": pl.UInt32, "is_extended_id": pl.Boolean,
+    "is_fd": pl.Boolean, "is_remote_frame": pl.Boolean, "is_error_frame": pl.Boolean, "dlc": pl.UInt8,
+    "payload": pl.Binary,
+}
+
+
+class TruncatedLogWarning(UserWarning):
+    """The log ended early or broke off; what was read before is kept."""
+
+
+def _blf_short(reader, path: Path) -> str | None:
+    """BLF's header states the file's size: a shorter file was cut."""
+    size = path.stat().st_size
+    declared = getattr(reader, "file_size", None)
+    return f"the header declares {declared} bytes but the file has {size}" if declared and size < declared else None
+
+
+# reader class name -> check that says why a log that read without an error is incomplete
+COMPLETENESS_CHECKS = {"BLFReader": _blf_short}
+
+
+def can_suffixes() -> dict[str, type]:
+    from can.io.player import MESSAGE_READERS
+
+    return dict(MESSAGE_READERS)
+
+
+def log_suffix(path: Path) -> str:
+    s = [x.lower() for x in path.suffixes]
+    return "".join(s[-2:]) if s and s[-1] == ".gz" and len(s) >= 2 else (s[-1] if s else "")
+
+
+def read_frames(path: str | Path) -> pl.DataFrame:
+    """All frames of a CAN log (``t_s`` as the log gives it, seconds)."""
+    import can
+
+    path = Path(path)
+    suffix = log_suffix(path)
+    base = suffix.removesuffix(".gz")
+    if base not in can_suffixes():
+        raise UnsupportedFormatError(str(path), f"no CAN reader for {suffix or 'files without a suffix'} "
+                                                f"(known: {', '.join(sorted(can_suffixes()))}, and .gz of the text ones)")
+    if not path.exists():
+        raise FileNotFoundError(2, "No such file or directory", str(path))
+    cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
+    try:
+        reader = can.LogReader(str(path))
+    except Exception as exc:  # python-can raises many kinds on a bad header
+        raise CorruptLogError(str(path), f"cannot open as {base}: {exc}") from None
+    try:
+        for m in reader:
+            cols["t_s"].append(m.timestamp)
+            cols["channel"].append(None if m.channel is None else str(m.channel))
+            cols["arbitration_id"].append(m.arbitration_id)
+            cols["is_extended_id"].append(m.is_extended_id)
+            cols["is_fd"].append(m.is_fd)
+            cols["is_remote_frame"].append(m.is_remote_frame)
+            cols["is_error_frame"].append(m.is_error_frame)
+            cols["dlc"].append(m.dlc)
+            cols["payload"].append(bytes(m.data))
+    except Exception as exc:
+        n = len(cols["t_s"])
+        if n == 0:
+            raise CorruptLogError(str(path), f"no frame could be read: {type(exc).__name__}: {exc}") from None
+        warnings.warn(f"{path}: log breaks off after frame {n} (t = {cols['t_s'][-1]:.6f} s): "
+                      f"{type(exc).__name__}: {exc}; keeping the {n} frames read", TruncatedLogWarning, stacklevel=2)
+    else:
+        check = COMPLETENESS_CHECKS.get(type(reader).__name__)
+        why = check(reader, path) if check else None
+        if why:
+            n = len(cols["t_s"])
+            if n == 0:
+                raise CorruptLogError(str(path), f"no frame could be read ({why})")
+            warnings.warn(f"{path}: log breaks off after frame {n} (t = {cols['t_s'][-1]:.6f} s): {why}; "
+                          f"keeping the {n} frames read", TruncatedLogWarning, stacklevel=2)
+    finally:
+        stop = getattr(reader, "stop", None)
+        if stop is not None:
+            try:
+                stop()
+            except Exception:
+                pass
+    return pl.DataFrame(cols, schema=FRAME_SCHEMA)
+
+
+def payload_matrix(frames: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """(frames, max bytes) uint8 matrix, zero-padded, and each frame's real length."""
+    data = frames["payload"].to_list()
+    length = np.fromiter((len(d) for d in data), np.int64, len(data))
+    width = int(length.max()) if len(data) else 0
+    out = np.zeros((len(data), width), np.uint8)
+    if width:
+        flat = np.frombuffer(b"".join(data), np.uint8)
+        rows = np.repeat(np.arange(len(data)), length)
+        cols = np.arange(flat.size) - np.repeat(np.cumsum(length) - length, length)
+        out[rows, cols] = flat
+    return out, length
