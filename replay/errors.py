@@ -13,16 +13,10 @@ class ReplayError(Exception):
 
 def user_errors() -> tuple[type[BaseException], ...]:
     """Exception types the CLI reports as ``error: <file>: <what>`` instead of a traceback."""
+    from rigreplay.decoders.errors import DecodeError
     from rigreplay.models.errors import ModelError
 
-    kinds: list[type[BaseException]] = [ReplayError, ModelError, OSError]
-    try:
-        from rigreplay.decoders.errors import DecodeError
-
-        kinds.append(DecodeError)
-    except ImportError:  # pragma: no cover - decoders not built yet
-        pass
-    return tuple(kinds)
+    return (ReplayError, ModelError, DecodeError, OSError)
 
 
 def describe(exc: BaseException) -> str:

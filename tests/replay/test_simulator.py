@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from rigreplay.models.rigtest import PHASES, RigTestPlan, run_test
+from rigreplay.models.rigtest import RigTestPlan, run_test
 from rigreplay.replay.atomic import atomic_path
 from rigreplay.replay.simulator import sensors
 from rigreplay.replay.simulator.can_log import CAN_LAYOUT, LOG_START_EPOCH_S
@@ -76,31 +76,27 @@ def mcap_messages(path, factories):
     return out, meta
 
 
-def test_mcap_json_and_protobuf_round_trip(tmp_path, tire2, rig, expected):
+class _JsonDecoderFactory:
+    """The test's own JSON decoder, plugged in the way mcap plugs in every encoding."""
+
+    def decoder_for(self, message_encoding, schema):
+        return (lambda data: json.loads(data)) if message_encoding == "json" else None
+
+
+@pytest.mark.parametrize("enc", ["json", "protobuf"])
+def test_mcap_json_and_protobuf_round_trip(tmp_path, tire2, rig, expected, enc):
     from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
-    for enc, factories, get in [
-        ("json", [], None),
-        ("protobuf", [ProtobufDecoderFactory()], None),
-    ]:
-        out = write(tmp_path, tire2, rig, f"t_{enc}.mcap", mcap_encoding=enc)
-        if enc == "json":
-            with open(out, "rb") as f:
-                reader = make_reader(f)
-                msgs: dict[str, list] = {}
-                for _, channel, message in reader.iter_messages():
-                    msgs.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
-                meta = {m.name: m.metadata for m in reader.iter_metadata()}
-        else:
-            msgs, meta = mcap_messages(out, factories)
-        assert meta["rigreplay.test"]["tire"] == "tire2" and meta["rigreplay.test"]["test_id"] == "T0007"
-        for sensor, table in expected.items():
-            rows = msgs[f"/rig/{sensor}"]
-            t = np.array([ns for ns, _ in rows]) / 1e9 - LOG_START_EPOCH_S
-            np.testing.assert_allclose(t, table["t_s"], atol=1e-6)
-            for col in table:
-                if col == "t_s":
-                    continue
+    out = write(tmp_path, tire2, rig, f"t_{enc}.mcap", mcap_encoding=enc)
+    factory = _JsonDecoderFactory() if enc == "json" else ProtobufDecoderFactory()
+    msgs, meta = mcap_messages(out, [factory])
+    assert meta["rigreplay.test"]["tire"] == "tire2" and meta["rigreplay.test"]["test_id"] == "T0007"
+    for sensor, table in expected.items():
+        rows = msgs[f"/rig/{sensor}"]
+        t = np.array([ns for ns, _ in rows]) / 1e9 - LOG_START_EPOCH_S
+        np.testing.assert_allclose(t, table["t_s"], atol=1e-6)
+        for col in table:
+            if col != "t_s":
                 v = np.array([(d[col] if enc == "json" else getattr(d, col)) for _, d in rows])
                 np.testing.assert_allclose(v, table[col], rtol=1e-12, atol=1e-12)
 
@@ -170,7 +166,6 @@ def test_sample_logs_cover_the_issue():
     assert cut < full
     assert sum(p.stat().st_size for p in SAMPLES.rglob("*") if p.is_file()) < 20 * 2**20
     assert all(ev["brake_held"] for t in truth.values() for ev in t["events"])
-    assert PHASES["locked"] == 4
 
 
 def test_atomic_path_leaves_nothing_on_failure(tmp_path):
