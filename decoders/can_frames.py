@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .errors import CorruptLogError, UnsupportedFormatError
+from .errors import CorruptLogError, UnsupportedFormatError, not_content_hint
+from .fast_can import RawFrames, read_fast
 
 MAX_PAYLOAD_BYTES = 64  # CAN FD
 
@@ -51,9 +52,11 @@ def log_suffix(path: Path) -> str:
 
 
 def read_frames(path: str | Path) -> pl.DataFrame:
-    """All frames of a CAN log (``t_s`` as the log gives it, seconds)."""
-    import can
+    """All frames of a CAN log (``t_s`` as the log gives it, seconds).
 
+    BLF, ASC and candump go through the compiled parsers of ``fast_can`` (same frames,
+    ~10× faster); anything they do not handle, and every other format, through python-can.
+    """
     path = Path(path)
     suffix = log_suffix(path)
     base = suffix.removesuffix(".gz")
@@ -62,11 +65,46 @@ def read_frames(path: str | Path) -> pl.DataFrame:
                                                 f"(known: {', '.join(sorted(can_suffixes()))}, and .gz of the text ones)")
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
+    fast = read_fast(path, suffix)
+    if fast is not None:
+        frames = _from_raw(fast)
+        if fast.incomplete:
+            _warn_incomplete(path, frames, fast.incomplete)
+        return frames
+    return _read_with_python_can(path, base)
+
+
+def _warn_incomplete(path: Path, frames: pl.DataFrame, why: str) -> None:
+    n = frames.height
+    if n == 0:
+        raise CorruptLogError(str(path), f"no frame could be read ({why})")
+    warnings.warn(f"{path}: log breaks off after frame {n} (t = {frames['t_s'][-1]:.6f} s): {why}; "
+                  f"keeping the {n} frames read", TruncatedLogWarning, stacklevel=3)
+
+
+def _from_raw(raw: RawFrames) -> pl.DataFrame:
+    import pyarrow as pa
+
+    n = raw.t_s.size
+    payload = pa.LargeBinaryArray.from_buffers(pa.large_binary(), n, [None, pa.py_buffer(raw.offsets),
+                                                                      pa.py_buffer(raw.payload)])
+    names = pl.Series("channel", list(raw.channel_names), dtype=pl.Utf8)
+    return pl.DataFrame({
+        "t_s": raw.t_s, "channel": names.gather(raw.channel_code) if n else names.clear(),
+        "arbitration_id": raw.arbitration_id, "is_extended_id": raw.is_extended_id, "is_fd": raw.is_fd,
+        "is_remote_frame": raw.is_remote_frame, "is_error_frame": raw.is_error_frame, "dlc": raw.dlc,
+        "payload": pl.from_arrow(payload),
+    }, schema=FRAME_SCHEMA)
+
+
+def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
+    import can
+
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
     try:
         reader = can.LogReader(str(path))
     except Exception as exc:  # python-can raises many kinds on a bad header
-        raise CorruptLogError(str(path), f"cannot open as {base}: {exc}") from None
+        raise CorruptLogError(str(path), not_content_hint(path) or f"cannot open as {base}: {exc}") from None
     try:
         for m in reader:
             cols["t_s"].append(m.timestamp)
@@ -81,18 +119,15 @@ def read_frames(path: str | Path) -> pl.DataFrame:
     except Exception as exc:
         n = len(cols["t_s"])
         if n == 0:
-            raise CorruptLogError(str(path), f"no frame could be read: {type(exc).__name__}: {exc}") from None
+            raise CorruptLogError(str(path), not_content_hint(path)
+                                  or f"no frame could be read: {type(exc).__name__}: {exc}") from None
         warnings.warn(f"{path}: log breaks off after frame {n} (t = {cols['t_s'][-1]:.6f} s): "
                       f"{type(exc).__name__}: {exc}; keeping the {n} frames read", TruncatedLogWarning, stacklevel=2)
     else:
         check = COMPLETENESS_CHECKS.get(type(reader).__name__)
         why = check(reader, path) if check else None
         if why:
-            n = len(cols["t_s"])
-            if n == 0:
-                raise CorruptLogError(str(path), f"no frame could be read ({why})")
-            warnings.warn(f"{path}: log breaks off after frame {n} (t = {cols['t_s'][-1]:.6f} s): {why}; "
-                          f"keeping the {n} frames read", TruncatedLogWarning, stacklevel=2)
+            _warn_incomplete(path, pl.DataFrame(cols, schema=FRAME_SCHEMA), why)
     finally:
         stop = getattr(reader, "stop", None)
         if stop is not None:
@@ -105,13 +140,20 @@ def read_frames(path: str | Path) -> pl.DataFrame:
 
 def payload_matrix(frames: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """(frames, max bytes) uint8 matrix, zero-padded, and each frame's real length."""
-    data = frames["payload"].to_list()
-    length = np.fromiter((len(d) for d in data), np.int64, len(data))
-    width = int(length.max()) if len(data) else 0
-    out = np.zeros((len(data), width), np.uint8)
+    import pyarrow as pa
+
+    arr = frames["payload"].to_arrow().cast(pa.large_binary())
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks()
+    n = len(arr)
+    _, off_buf, val_buf = arr.buffers()
+    offsets = np.frombuffer(off_buf, np.int64, n + 1, offset=arr.offset * 8) if n else np.zeros(1, np.int64)
+    length = np.diff(offsets)
+    width = int(length.max()) if n else 0
+    out = np.zeros((n, width), np.uint8)
     if width:
-        flat = np.frombuffer(b"".join(data), np.uint8)
-        rows = np.repeat(np.arange(len(data)), length)
-        cols = np.arange(flat.size) - np.repeat(np.cumsum(length) - length, length)
+        flat = np.frombuffer(val_buf, np.uint8)[offsets[0]:offsets[-1]]
+        rows = np.repeat(np.arange(n), length)
+        cols = np.arange(flat.size) - np.repeat(offsets[:-1] - offsets[0], length)
         out[rows, cols] = flat
     return out, length

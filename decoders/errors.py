@@ -17,3 +17,17 @@ class UnsupportedFormatError(DecodeError, ValueError):
 
 class CorruptLogError(DecodeError, ValueError):
     """Nothing could be read from the file."""
+
+
+def not_content_hint(path) -> str | None:
+    """Why a file that should be binary is not: a Git LFS / git-annex pointer, not the data."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(64)
+    except OSError:
+        return None
+    if head.startswith(b"version https://git-lfs"):
+        return "is a Git LFS pointer, not the log itself (fetch it with `git lfs pull`)"
+    if b"annex" in head and b"/" in head and len(head) < 64:
+        return "is a git-annex pointer, not the log itself (fetch it with `git annex get`)"
+    return None

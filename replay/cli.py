@@ -8,9 +8,16 @@ import argparse
 import importlib
 import sys
 import traceback
+import warnings
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings from the library (truncated logs, unknown ids...) as one plain line each."""
+    print(f"warning: {message}", file=sys.stderr)
 
 # name -> module under rigreplay.replay.commands (imported only when that command runs)
 COMMANDS = {
+    "decode": "decode",
     "bifurcation": "bifurcation",
     "simulate": "simulate",
 }
@@ -39,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    warnings.showwarning = _show_warning
     try:
         return int(args._run(args) or 0)
     except user_errors() as exc:

@@ -1,0 +1,230 @@
+"""Any rig log -> a ``Recording``: the roles of the channel map as SI series, and one frame
+aligned on the ring-speed samples, which is what the models and estimators consume.
+
+Flow: log --(can_frames | mcap_log)--> signals --(channels map, units)--> role series
+--(align)--> ``Recording.frame`` with ``t_s`` (seconds from the first sample) and one column
+per role. Values are interpolated onto the ring timeline only between samples that are
+close together; across a gap in a channel (dropped frames, a pause) they are NaN and the gap
+is listed in ``Recording.gaps`` — never silently bridged.
+"""
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from .can_frames import can_suffixes, log_suffix, read_frames
+from .can_signals import decode_can, load_dbc
+from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
+from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
+from .mcap_log import read_mcap
+
+BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
+GAP_FACTOR = 3.0  # a step longer than this many median sample periods is a gap
+
+
+class TimestampWarning(UserWarning):
+    """Timestamps went backwards or repeated; the series was sorted and duplicates dropped."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    path: str
+    frame: pl.DataFrame  # t_s + one Float64 column per role, on the base role's samples
+    series: dict[str, pl.DataFrame]  # role -> its own samples (t_s, value), SI
+    sources: dict[str, str]  # role -> where it came from (for labels and errors)
+    metadata: dict[str, str]  # tire, rig, test_id, tire_file, rig_file ... (from manifest / MCAP metadata)
+    start_epoch_s: float  # log time of t_s = 0 (Unix seconds when the log is absolute)
+    gaps: dict[str, list[tuple[float, float]]] = field(default_factory=dict)  # role -> [(t0, t1)] s
+    dropped: dict[str, int] = field(default_factory=dict)  # role -> steps of 1.5..3 periods (a lost sample)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.frame["t_s"][-1]) if self.frame.height else 0.0
+
+
+# ---------------------------------------------------------------- signal sources
+
+
+@dataclass
+class _Signals:
+    """What a log offers: named series with units, and how to list them for an error."""
+
+    can: dict[str, pl.DataFrame] = field(default_factory=dict)  # message -> t_s + signals
+    can_units: dict[str, dict[str, str]] = field(default_factory=dict)
+    mcap: dict[str, pl.DataFrame] = field(default_factory=dict)  # topic -> t_s + fields
+    metadata: dict[str, str] = field(default_factory=dict)
+
+    def get(self, src: Source) -> tuple[np.ndarray, np.ndarray, str | None] | None:
+        if src.signal:
+            msg, sig = src.signal.split(".", 1)
+            table = self.can.get(msg)
+            if table is None or sig not in table.columns:
+                return None
+            return table["t_s"].to_numpy(), table[sig].to_numpy(), self.can_units[msg].get(sig, "")
+        table = self.mcap.get(src.topic)
+        if table is None or src.field not in table.columns:
+            return None
+        return table["t_s"].to_numpy(), table[src.field].cast(pl.Float64).to_numpy(), None
+
+    def available(self) -> list[str]:
+        out = [f"{m}.{s}" for m, t in self.can.items() for s in t.columns if s != "t_s"]
+        out += [f"{tp} {f}" for tp, t in self.mcap.items() for f in t.columns if f != "t_s"]
+        return out
+
+
+def _sidecar(path: Path) -> dict:
+    side = path.with_name(path.name + ".manifest.json")
+    if not side.exists():
+        return {}
+    try:
+        return {k: str(v) for k, v in json.loads(side.read_text()).items()}
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as exc:
+        raise DecodeError(str(side), f"manifest is not a JSON object: {exc}") from None
+
+
+def _find_dbc(path: Path, dbc: str | Path | None, meta: dict) -> Path:
+    if dbc is not None:
+        return Path(dbc)
+    if meta.get("dbc"):
+        return path.parent / meta["dbc"]
+    beside = sorted(path.parent.glob("*.dbc"))
+    if len(beside) == 1:
+        return beside[0]
+    raise DecodeError(str(path), "a CAN log needs a DBC: pass --dbc FILE (or put one .dbc beside the log, "
+                                 "or name it in <log>.manifest.json)")
+
+
+def _from_can(path: Path, dbc, _map: ChannelMap) -> _Signals:
+    meta = _sidecar(path)
+    db = load_dbc(_find_dbc(path, dbc, meta))
+    frames = read_frames(path)
+    dec = decode_can(frames, db, source=str(path))
+    return _Signals(can=dec.messages, can_units=dec.units, metadata=meta)
+
+
+def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
+    topics = sorted({s.topic for cands in cmap.roles.values() for s in cands if s.topic})
+    log = read_mcap(path, topics=None)  # all topics: raw CAN may sit on any of them
+    meta = {k: v for rec in log.metadata.values() for k, v in rec.items()}
+    out = _Signals(mcap={t: f for t, f in log.topics.items() if t in topics or not topics}, metadata=meta)
+    if log.can_frames is not None and log.can_frames.height:
+        db = load_dbc(_find_dbc(path, dbc, meta))
+        dec = decode_can(log.can_frames, db, source=str(path))
+        out.can, out.can_units = dec.messages, dec.units
+    return out
+
+
+# suffix -> reader of the signals a log offers; CAN suffixes are added from python-can's registry
+SIGNAL_READERS = {".mcap": _from_mcap}
+
+
+def _reader_for(path: Path):
+    suffix = log_suffix(path)
+    if suffix in SIGNAL_READERS:
+        return SIGNAL_READERS[suffix]
+    if suffix.removesuffix(".gz") in can_suffixes():
+        return _from_can
+    known = sorted(set(SIGNAL_READERS) | set(can_suffixes()))
+    raise UnsupportedFormatError(str(path), f"no reader for {suffix or 'files without a suffix'} (known: {', '.join(known)})")
+
+
+# ---------------------------------------------------------------- alignment
+
+
+def _clean(t: np.ndarray, v: np.ndarray, role: str, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    back = int(np.sum(np.diff(t) < 0))
+    order = np.argsort(t, kind="stable")
+    t, v = t[order], v[order]
+    dup = np.concatenate([[False], np.diff(t) == 0])
+    if back or dup.any():
+        warnings.warn(f"{path}: {role}: {back} timestamps went backwards, {int(dup.sum())} repeated; "
+                      f"sorted and kept the first of each repeat", TimestampWarning, stacklevel=3)
+    keep = ~dup & np.isfinite(t) & ~np.isnan(v)  # NaN = absent (e.g. another multiplexer value)
+    return t[keep], v[keep]
+
+
+def _gaps(t: np.ndarray) -> tuple[np.ndarray, float]:
+    """Indices i where t[i] -> t[i+1] is a gap, and the median sample period."""
+    if t.size < 3:
+        return np.zeros(0, np.int64), np.inf
+    dt = np.diff(t)
+    period = float(np.median(dt))
+    return np.flatnonzero(dt > GAP_FACTOR * period), period
+
+
+def _align(t_base: np.ndarray, t: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """v at t_base: linear between neighbouring samples, NaN across gaps and outside the range."""
+    out = np.interp(t_base, t, v, left=np.nan, right=np.nan)
+    gap_idx, _ = _gaps(t)
+    if gap_idx.size:
+        k = np.searchsorted(t, t_base, side="right") - 1  # sample at or before
+        inside = np.isin(k, gap_idx) & (t_base > t[np.clip(k, 0, t.size - 1)])
+        out[inside] = np.nan
+    return out
+
+
+def open_recording(path: str | Path, *, dbc: str | Path | None = None,
+                   channels: str | Path | ChannelMap | None = None) -> Recording:
+    """Read a rig log of any supported format into a ``Recording`` (see module doc)."""
+    path = Path(path)
+    reader = _reader_for(path)
+    if not path.exists():
+        raise FileNotFoundError(2, "No such file or directory", str(path))
+    cmap = channels if isinstance(channels, ChannelMap) else load_map(channels)
+    sig = reader(path, dbc, cmap)
+    series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    sources: dict[str, str] = {}
+    for role, cands in cmap.roles.items():
+        for src in cands:
+            got = sig.get(src)
+            if got is None:
+                continue
+            t, v, dbc_unit = got
+            unit = src.unit if src.unit is not None else dbc_unit
+            factor = si_factor(unit or "", role, f"{cmap.source}: {src.describe()}")
+            t, v = _clean(t, v * (factor * src.sign), role, path)
+            if t.size == 0:
+                continue  # the signal exists but holds no value: try the next candidate
+            series[role] = (t, v)
+            sources[role] = f"{src.describe()} [{unit}]" if unit else src.describe()
+            break
+    missing = sorted((r for r in cmap.required if r not in series), key=lambda r: r not in cmap.own_roles)
+    for role in cmap.own_roles - set(series) - set(cmap.required):
+        warnings.warn(f"{path}: {role} is mapped in {cmap.source} but the log has none of: "
+                      + "; ".join(s.describe() for s in cmap.roles[role]), UserWarning, stacklevel=2)
+    if missing:
+        role = missing[0]
+        tried = "; ".join(s.describe() for s in cmap.roles.get(role, ())) or "nothing (the map has no entry)"
+        avail = sig.available()
+        raise MappingError(str(path), f"the analysis needs {role} ({ROLES[role][2]}) but the log has none of: "
+                                      f"{tried}. Map it in a channels file (--channels) to one of: "
+                                      f"{', '.join(avail[:40])}{' ...' if len(avail) > 40 else ''}")
+    if series[BASE_ROLE][0].size < 3:
+        raise CorruptLogError(str(path), f"only {series[BASE_ROLE][0].size} {BASE_ROLE} samples: too few to analyse")
+    t0 = min(float(t[0]) for t, _ in series.values() if t.size)
+    t_base = series[BASE_ROLE][0]
+    cols = {"t_s": t_base - t0}
+    gaps: dict[str, list[tuple[float, float]]] = {}
+    dropped: dict[str, int] = {}
+    for role, (t, v) in series.items():
+        cols[role] = v if role == BASE_ROLE else _align(t_base, t, v)
+        gi, period = _gaps(t)
+        if gi.size:
+            gaps[role] = [(float(t[i] - t0), float(t[i + 1] - t0)) for i in gi]
+        if t.size > 2:
+            dt = np.diff(t)
+            dropped[role] = int(np.sum((dt > 1.5 * period) & (dt <= GAP_FACTOR * period)))
+    frame = pl.DataFrame(cols)
+    gi, _ = _gaps(t_base)
+    gap_after = np.zeros(t_base.size, bool)
+    gap_after[gi] = True
+    frame = frame.with_columns(pl.Series("ring_gap_after", gap_after))
+    return Recording(
+        path=str(path), frame=frame,
+        series={r: pl.DataFrame({"t_s": t - t0, "value": v}) for r, (t, v) in series.items()},
+        sources=sources, metadata=sig.metadata, start_epoch_s=t0, gaps=gaps, dropped=dropped)

@@ -1,0 +1,56 @@
+"""Property tests: mutated sample logs (cut, bytes flipped, zeroed) give frames, a warning, or
+one of the project's own errors — never another exception, never a hang."""
+from __future__ import annotations
+
+import time
+import warnings
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rigreplay.decoders.errors import DecodeError
+from rigreplay.decoders.recording import open_recording
+
+from ..conftest import SAMPLES
+
+LOGS = ["tire2_v10.blf", "tire1_v10.asc", "tire1_v10.log", "tire2_v10.mcap", "tire2_v10_protobuf.mcap"]
+TIME_LIMIT_S = 20.0
+
+
+@st.composite
+def mutations(draw):
+    name = draw(st.sampled_from(LOGS))
+    data = bytearray((SAMPLES / name).read_bytes())
+    kind = draw(st.sampled_from(["cut", "flip", "zero", "both"]))
+    if kind in ("cut", "both"):
+        data = data[: draw(st.integers(0, len(data)))]
+    if kind in ("flip", "both") and data:
+        for _ in range(draw(st.integers(1, 20))):
+            i = draw(st.integers(0, len(data) - 1))
+            data[i] ^= 1 << draw(st.integers(0, 7))
+    if kind == "zero" and data:
+        i = draw(st.integers(0, len(data) - 1))
+        data[i: i + draw(st.integers(1, 4096))] = bytes(min(4096, len(data) - i))
+    return name, bytes(data)
+
+
+@settings(max_examples=int(__import__("os").environ.get("RIGREPLAY_FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                  HealthCheck.too_slow])
+@given(m=mutations())
+def test_mutated_logs_raise_only_project_errors(tmp_path_factory, m):
+    name, data = m
+    d = tmp_path_factory.mktemp("mut")
+    f = d / name
+    f.write_bytes(data)
+    (d / "rig.dbc").write_bytes((SAMPLES / "rig.dbc").read_bytes())
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            rec = open_recording(f)
+        except DecodeError as exc:
+            assert str(f) in str(exc) or exc.source
+        else:
+            assert rec.frame.height > 0
+    assert time.perf_counter() - t0 < TIME_LIMIT_S

@@ -1,0 +1,62 @@
+"""The compiled BLF/ASC/candump parsers give python-can's frames, bit for bit, or step aside."""
+from __future__ import annotations
+
+import warnings
+
+import can
+import numpy as np
+import pytest
+
+from rigreplay.decoders.can_frames import log_suffix
+from rigreplay.decoders.fast_can import read_fast
+
+from ..conftest import EXTERNAL, SAMPLES
+
+CAN_SUFFIXES = (".blf", ".asc", ".log", ".gz")
+
+
+def logs():
+    found = sorted(p for p in SAMPLES.iterdir() if p.suffix in CAN_SUFFIXES)
+    ext = EXTERNAL / "python-can"
+    if ext.exists():
+        found += sorted(p for p in ext.iterdir() if p.suffix in CAN_SUFFIXES)
+    return found
+
+
+def python_can(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return list(can.LogReader(str(path)))
+
+
+@pytest.mark.parametrize("path", logs(), ids=lambda p: p.name)
+def test_fast_parser_equals_python_can_or_declines(path):
+    raw = read_fast(path, log_suffix(path))
+    if raw is None:
+        pytest.skip("declined: python-can reads this one")
+    ref = python_can(path)
+    assert raw.t_s.size == len(ref)
+    np.testing.assert_array_equal(raw.t_s, [m.timestamp for m in ref])
+    assert [raw.channel_names[c] for c in raw.channel_code] == [str(m.channel) for m in ref]
+    assert raw.arbitration_id.tolist() == [m.arbitration_id for m in ref]
+    assert raw.is_extended_id.tolist() == [m.is_extended_id for m in ref]
+    assert raw.is_fd.tolist() == [m.is_fd for m in ref]
+    assert raw.is_remote_frame.tolist() == [m.is_remote_frame for m in ref]
+    assert raw.is_error_frame.tolist() == [m.is_error_frame for m in ref]
+    assert raw.dlc.tolist() == [m.dlc for m in ref]
+    assert [bytes(raw.payload[a:b]) for a, b in zip(raw.offsets[:-1], raw.offsets[1:])] == [bytes(m.data) for m in ref]
+
+
+def test_fast_path_covers_the_rig_formats_and_real_blf_objects():
+    for name in ("tire2_v10.blf", "tire1_v10.asc", "tire1_v10.log", "tire2_truncated.blf"):
+        assert read_fast(SAMPLES / name, log_suffix(SAMPLES / name)) is not None, name
+    ext = EXTERNAL / "python-can"
+    if ext.exists():  # CAN FD, FD-64 and error objects written by Vector tools
+        for name in ("test_CanFdMessage.blf", "test_CanFdMessage64.blf", "test_CanErrorFrameExt.blf",
+                     "test_CanMessage2.blf", "issue_1905.blf", "test_CanMessage.asc.gz"):
+            assert read_fast(ext / name, log_suffix(ext / name)) is not None, name
+
+
+def test_truncated_blf_reports_why():
+    raw = read_fast(SAMPLES / "tire2_truncated.blf", ".blf")
+    assert raw.incomplete and "header declares" in raw.incomplete
