@@ -63,3 +63,21 @@ def test_unknown_suffix_lists_the_known_ones(tmp_path):
     f.write_bytes(b"1")
     with pytest.raises(UnsupportedFormatError, match=r"known: .*\.blf"):
         read_frames(f)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".db", ".mf4", ".trc", ".log.gz", ".asc.gz", ".blf", ".asc", ".log"])
+def test_every_python_can_format_reads_like_python_can(tmp_path, suffix):
+    """Written by python-can's own writer, read back by python-can's reader and by ours."""
+    src = list(can.LogReader(str(SAMPLES / "tire1_v10.log")))[:500]
+    path = tmp_path / f"x{suffix}"
+    with can.Logger(str(path)) as log:
+        for m in src:
+            log.on_message_received(m)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = list(can.LogReader(str(path)))
+        frames = read_frames(path)
+    assert frames.height == len(ref) > 400
+    assert frames["arbitration_id"].to_list() == [m.arbitration_id for m in ref]
+    assert frames["payload"].to_list() == [bytes(m.data) for m in ref]
+    np.testing.assert_array_equal(frames["t_s"].to_numpy(), [m.timestamp for m in ref])
