@@ -1,0 +1,124 @@
+"""One recording, analysed: every braking event with the model beside it, sigma_meas, and
+v* from the data and the model. ``analyze`` is what ``rigreplay analyze`` prints and what the
+Rerun layer draws."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rigreplay.decoders.recording import Recording
+from rigreplay.models import Rig, Tire, load_rig, load_tire
+from rigreplay.replay.errors import ReplayError
+
+from .events import BrakingEvent, EventOptions, find_events
+from .model_alongside import ModelOptions, ModelRun, run_alongside
+from .oscillation import GrowthSeries, Oscillation, OscillationOptions, VStar, band_pass, growth_series, v_star_from_growth
+
+
+@dataclass(frozen=True)
+class AnalysisOptions:
+    events: EventOptions = EventOptions()
+    oscillation: OscillationOptions = OscillationOptions()
+    model: ModelOptions = ModelOptions()
+
+
+@dataclass(frozen=True)
+class EventAnalysis:
+    event: BrakingEvent
+    model: ModelRun
+    oscillation: Oscillation
+    growth: GrowthSeries
+    v_star_measured: VStar
+
+    def summary(self) -> dict:
+        g, m = self.growth, self.model
+        # the model's peak over the speeds the measurement covers (down to the floor), for comparison
+        fin = np.isfinite(m.sigma_per_s) & (m.sigma_t_s <= self.oscillation.t_s[-1])
+        return {
+            "event": self.event.index,
+            "t_brake_s": self.event.t_brake_s,
+            "t_lock_s": self.event.t_lock_s,
+            "t_stop_s": self.event.t_stop_s,
+            "v_lock_mps": self.event.v_lock_mps,
+            "normal_load_n": m.normal_load_n,
+            "v_star_measured_mps": self.v_star_measured.v_star_mps,
+            "v_star_measured_ci_mps": list(self.v_star_measured.ci_mps) if self.v_star_measured.ci_mps else None,
+            "v_star_measured_note": self.v_star_measured.reason,
+            "v_star_model_mps": m.v_star_mps,
+            "v_star_model_ci_mps": list(m.v_star_ci_mps) if m.v_star_ci_mps else None,
+            "v_star_difference_mps": (self.v_star_measured.v_star_mps - m.v_star_mps
+                                      if self.v_star_measured.v_star_mps is not None and m.v_star_mps is not None
+                                      else None),
+            "peak_sigma_measured_per_s": float(np.max(g.sigma_per_s)) if g.sigma_per_s.size else None,
+            "peak_sigma_model_per_s": float(np.max(m.sigma_per_s[fin])) if fin.any() else None,
+            "mode_frequency_hz": self.oscillation.frequency_hz,
+            "model_status": m.status,
+        }
+
+
+@dataclass(frozen=True)
+class Analysis:
+    recording: Recording
+    tire: Tire
+    rig: Rig
+    events: list[EventAnalysis]
+    notes: list[str] = field(default_factory=list)
+
+    def summary(self) -> dict:
+        return {
+            "file": self.recording.path,
+            "tire": self.tire.name,
+            "rig": self.rig.name,
+            "test_id": self.recording.metadata.get("test_id"),
+            "duration_s": self.recording.duration_s,
+            "events": [e.summary() for e in self.events],
+            "notes": self.notes,
+        }
+
+
+def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path | None) -> tuple[Tire, Rig]:
+    """Tire and rig files from the flags, else from the log's manifest / MCAP metadata
+    (paths there are relative to the log)."""
+    base = Path(rec.path).parent
+    out = []
+    for flag, key, loader, what in ((tire, "tire_file", load_tire, "tire"), (rig, "rig_file", load_rig, "rig")):
+        if flag is not None:
+            out.append(loader(flag))
+        elif rec.metadata.get(key):
+            out.append(loader(base / rec.metadata[key]))
+        else:
+            raise ReplayError(rec.path, f"no {what} parameters: pass --{what} FILE.toml (the log's metadata names "
+                                        f"no {key})")
+    return out[0], out[1]
+
+
+def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = AnalysisOptions()) -> Analysis:
+    events = find_events(rec, opt.events)
+    notes = [] if events else ["no braking event (no wheel lock while the drum turned)"]
+    f = rec.frame
+    t = f["t_s"].to_numpy()
+    out = []
+    for ev in events:
+        if ev.i_end - ev.i_lock < 50:
+            notes.append(f"event {ev.index} at t = {ev.t_lock_s:.3f} s is too short to analyse")
+            continue
+        run = run_alongside(tire, rig, f, ev.i_lock, ev.i_end, opt.model)
+        freq = run.frequency_at_lock_hz if math.isfinite(run.frequency_at_lock_hz) else 15.0
+        # the measured oscillation is analysed only while the drum is above the floor speed: the
+        # stop's own transient would leak backwards through the zero-phase filter and the Hilbert
+        # transform's tails and fake a growth just above the floor
+        v_ev = f["dyno_speed_mps"].to_numpy()[ev.i_lock: ev.i_end]
+        below = np.flatnonzero(np.nan_to_num(v_ev, nan=np.inf) < opt.oscillation.floor_mps)
+        i_cut = ev.i_lock + (int(below[0]) if below.size else v_ev.size)
+        if i_cut - ev.i_lock < 50:
+            i_cut = ev.i_end
+        sl = slice(ev.i_lock, i_cut)
+        osc = band_pass(t[sl], f["ring_speed_radps"].to_numpy()[sl], freq, opt.oscillation)
+        g = growth_series(osc, t[sl], f["dyno_speed_mps"].to_numpy()[sl], opt.oscillation)
+        out.append(EventAnalysis(ev, run, osc, g, v_star_from_growth(g, opt.oscillation, osc)))
+    for role, spans in rec.gaps.items():
+        notes.append(f"{role}: {len(spans)} gap(s), first at t = {spans[0][0]:.3f}-{spans[0][1]:.3f} s (left empty)")
+    return Analysis(rec, tire, rig, out, notes)

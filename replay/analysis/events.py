@@ -1,0 +1,93 @@
+"""Braking events in a recording: brake apply -> wheel lock -> drum stop.
+
+Lock is the first moment after a brake apply at which the hub speed (smoothed over a few ms)
+falls to ~0 while the drum still turns, confirmed by the hub's mean speed staying ~0 over the
+next ``confirm_s`` (a locked hub on a compliant suspension keeps oscillating about zero, so
+the instantaneous speed is not a test); the drum stop is when the drum speed falls below ``stop_speed_mps``. Without
+a brake channel the apply is taken as the last time the hub turned freely before the lock.
+Thresholds are parameters (``EventOptions``): rigs differ in encoder resolution.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rigreplay.decoders.recording import Recording
+
+
+@dataclass(frozen=True)
+class EventOptions:
+    lock_speed_radps: float = 0.5  # hub (smoothed) slower than this = the moment of lock
+    smooth_s: float = 0.004  # smoothing of the hub speed for that test
+    confirm_s: float = 0.1  # ... and its mean over this long after must stay below locked_mean_radps
+    locked_mean_radps: float = 1.0
+    moving_drum_mps: float = 0.5  # the drum still turns (else a stop, not a lock)
+    stop_speed_mps: float = 0.05  # the drum has stopped
+    brake_on_nm: float = 20.0  # brake torque above this = applied
+    brake_on_pa: float = 2e4  # or brake pressure above this (0.2 bar)
+
+
+@dataclass(frozen=True)
+class BrakingEvent:
+    index: int
+    t_brake_s: float | None
+    t_lock_s: float
+    t_stop_s: float | None  # None: the log ends while the drum still turns
+    v_lock_mps: float
+    i_lock: int  # row of the lock in the recording frame
+    i_end: int  # row after the last of the event (stop, or end of log)
+
+
+def _brake_on(frame, opt: EventOptions) -> np.ndarray | None:
+    cols = []
+    if "brake_torque_nm" in frame.columns:
+        cols.append(np.nan_to_num(frame["brake_torque_nm"].to_numpy()) > opt.brake_on_nm)
+    if "brake_pressure_pa" in frame.columns:
+        cols.append(np.nan_to_num(frame["brake_pressure_pa"].to_numpy()) > opt.brake_on_pa)
+    return np.logical_or.reduce(cols) if cols else None
+
+
+def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[BrakingEvent]:
+    f = rec.frame
+    t = f["t_s"].to_numpy()
+    v = f["dyno_speed_mps"].to_numpy()
+    w = f["wheel_speed_radps"].to_numpy()
+    brake = _brake_on(f, opt)
+    dt = max(float(np.median(np.diff(t))), 1e-9)
+    w0 = np.nan_to_num(w)
+    n_s = max(1, int(round(opt.smooth_s / dt)))
+    w_s = np.convolve(w0, np.ones(n_s) / n_s, mode="same")
+    n_c = max(1, int(round(opt.confirm_s / dt)))
+    csum = np.concatenate([[0.0], np.cumsum(w0)])
+    ahead = np.full(t.size, np.inf)
+    ahead[: t.size - n_c] = np.abs(csum[n_c + 1:] - csum[1: t.size - n_c + 1]) / n_c  # mean of the next n_c
+    candidate = (np.abs(w_s) < opt.lock_speed_radps) & (np.nan_to_num(v) > opt.moving_drum_mps)
+    if brake is not None:
+        candidate &= brake
+    locked = candidate & (ahead < opt.locked_mean_radps)
+    events: list[BrakingEvent] = []
+    i = 0
+    n = t.size
+    while i < n:
+        cand = np.flatnonzero(locked[i:])
+        if cand.size == 0:
+            break
+        j = i + int(cand[0])
+        after = np.flatnonzero(np.nan_to_num(v[j:], nan=np.inf) < opt.stop_speed_mps)
+        end = j + int(after[0]) if after.size else n
+        t_stop = float(t[end]) if after.size else None
+        t_brake = None
+        if brake is not None:
+            off = np.flatnonzero(~brake[:j])
+            t_brake = float(t[off[-1] + 1]) if off.size else float(t[0])
+        else:
+            free = np.flatnonzero(np.abs(w[:j]) > 2 * opt.lock_speed_radps)
+            t_brake = float(t[free[-1]]) if free.size else None
+        events.append(BrakingEvent(len(events), t_brake, float(t[j]), t_stop, float(v[j]), j, end))
+        # next event: the drum must spin up again (hub free) before another lock counts
+        rest = np.flatnonzero(np.isfinite(ahead[end:]) & (ahead[end:] > 5 * opt.locked_mean_radps))
+        if rest.size == 0:
+            break
+        i = end + int(rest[0])
+    return events
