@@ -16,8 +16,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/rigreplay bifurcation --tire sample_logs/tires/tire2.toml --rig sample_logs/rig.toml
-	$(VENV)/bin/rigreplay bifurcation --tire sample_logs/tires/tire1.toml --rig sample_logs/rig.toml
+	$(VENV)/bin/rigreplay export sample_logs/tire2_v10.blf -o $(OUT)/tire2_v10.rrd
 
 test: $(STAMP)
 	$(PY) -m pytest -n 2 -q

@@ -17,6 +17,9 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 # name -> module under rigreplay.replay.commands (imported only when that command runs)
 COMMANDS = {
+    "analyze": "analyze",
+    "export": "export",
+    "view": "view",
     "decode": "decode",
     "bifurcation": "bifurcation",
     "simulate": "simulate",

@@ -26,7 +26,7 @@ class OscillationOptions:
     rel_band: float = 0.35
     window_s: float = 0.3
     step_s: float = 0.025
-    edge_s: float = 0.08  # dropped at both ends of an event (filter transients, lock shock)
+    edge_s: float = 0.15  # dropped at both ends of an event (filter transients, lock shock)
     floor_mps: float = 1.0
     fit_span_mps: float = 1.5
     z_min: float = 2.0  # mean |sigma|/se each side of a sign change for it to count
@@ -77,7 +77,9 @@ def band_pass(t_s: np.ndarray, x: np.ndarray, frequency_hz: float, opt: Oscillat
     else:
         padlen = min(3 * (2 * len(sos) + 1), x.size - 1)
         y = signal.sosfiltfilt(sos, x, padlen=padlen)
-    env = np.abs(signal.hilbert(y))
+    # the analytic signal's end effects spread about a period: pad by mirroring, then crop
+    pad = min(y.size - 1, int(round(2.0 / frequency_hz * fs)))
+    env = np.abs(signal.hilbert(np.pad(y, pad, mode="reflect")))[pad: pad + y.size] if pad > 0 else np.abs(signal.hilbert(y))
     return Oscillation(t_s, y, env, float(frequency_hz))
 
 

@@ -1,0 +1,47 @@
+"""Arguments and steps shared by the commands that analyse one log (analyze, export, view)."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_log_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", type=Path, metavar="LOG", help="rig log: CAN (.blf .asc .log .trc .csv .mf4 .db, .gz) or .mcap")
+    p.add_argument("--tire", type=Path, metavar="TIRE.toml",
+                   help="tire parameters (default: the tire_file in the log's manifest / MCAP metadata)")
+    p.add_argument("--rig", type=Path, metavar="RIG.toml",
+                   help="rig parameters (default: the rig_file in the log's manifest / MCAP metadata)")
+    p.add_argument("--dbc", type=Path, metavar="DBC", help="CAN database (default: from the manifest or beside the log)")
+    p.add_argument("--channels", type=Path, metavar="MAP.toml",
+                   help="channel mapping, roles -> signals/topics (default: the sample rig's)")
+
+
+def analyse(args):
+    """Decode, resolve parameters, analyse: returns (analysis, seconds per stage)."""
+    import time
+
+    from rigreplay.decoders.recording import open_recording
+    from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
+
+    t0 = time.perf_counter()
+    rec = open_recording(args.log, dbc=args.dbc, channels=args.channels)
+    t1 = time.perf_counter()
+    tire, rig = resolve_parameters(rec, args.tire, args.rig)
+    analysis = analyze(rec, tire, rig)
+    t2 = time.perf_counter()
+    return analysis, {"decode_s": t1 - t0, "model_and_estimation_s": t2 - t1}
+
+
+def print_summary(analysis) -> None:
+    s = analysis.summary()
+    print(f"{s['file']}: {s['tire']} on {s['rig']}, {s['duration_s']:.2f} s, {len(s['events'])} braking event(s)")
+    for e in s["events"]:
+        vm, ci, mm = e["v_star_measured_mps"], e["v_star_measured_ci_mps"], e["v_star_model_mps"]
+        meas = "none" if vm is None else f"{vm:.2f} m/s" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
+        print(f"  event {e['event']}: lock t = {e['t_lock_s']:.3f} s at {e['v_lock_mps']:.2f} m/s, "
+              f"F_z {e['normal_load_n']:.0f} N; v* measured {meas}, model "
+              f"{'none' if mm is None else f'{mm:.2f} m/s'}")
+        if vm is None:
+            print(f"    ({e['v_star_measured_note']})")
+    for n in s["notes"]:
+        print(f"  note: {n}")

@@ -1,0 +1,57 @@
+"""``rigreplay export``: the analysis of one log as an .rrd file, headless."""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from ._log_args import add_log_arguments, analyse, print_summary
+
+HELP = "analyse a log and write it, with the model beside it, to an .rrd file (no viewer needed)"
+DESCRIPTION = """\
+Write the measured signals, the model's prediction, the growth rates, v* and a summary to an
+.rrd file with a default layout; open it later with `rerun OUT.rrd` (rerun-sdk 0.41). Nothing
+is displayed and no viewer process is started: this is the path for CI and batch jobs. The
+file appears under its name only when complete.
+
+examples:
+  rigreplay export sample_logs/tire2_v10.blf -o out/tire2.rrd
+  rigreplay export my_rig.mcap --tire my_tire.toml --rig my_rig.toml -o out/my_rig.rrd --timings
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.rrd", help=".rrd file to write")
+    p.add_argument("--timings", action="store_true", help="print the time spent decoding, analysing and in Rerun")
+
+
+def write_rrd(analysis, path: Path) -> float:
+    """Seconds spent in Rerun."""
+    from rigreplay.replay.atomic import atomic_path
+    from rigreplay.replay.rerun_out.blueprint import build_blueprint
+    from rigreplay.replay.rerun_out.send import send_analysis
+    from rigreplay.replay.rerun_out.sinks import SINKS, new_stream
+
+    t0 = time.perf_counter()
+    with atomic_path(path) as tmp:
+        stream = new_stream(analysis.recording.path)
+        SINKS["file"](stream, build_blueprint(len(analysis.events)), path=tmp)
+        send_analysis(stream, analysis)
+        stream.flush()
+        stream.disconnect()
+    return time.perf_counter() - t0
+
+
+def run(args: argparse.Namespace) -> int:
+    from rigreplay.replay.errors import ReplayError
+
+    if args.output.suffix.lower() != ".rrd":
+        raise ReplayError(str(args.output), "the output must be an .rrd file")
+    analysis, timing = analyse(args)
+    timing["rerun_s"] = write_rrd(analysis, args.output)
+    print_summary(analysis)
+    print(f"wrote {args.output} (open it with: rerun {args.output})")
+    if args.timings:
+        print("timings: " + ", ".join(f"{k.removesuffix('_s')} {v:.3f} s" for k, v in timing.items()))
+    return 0

@@ -1,0 +1,76 @@
+"""``rigreplay view``: the analysis of one log in a Rerun viewer."""
+from __future__ import annotations
+
+import argparse
+
+from ._log_args import add_log_arguments, analyse, print_summary
+
+HELP = "analyse a log and show it in the Rerun viewer (spawned, running, or in a browser)"
+DESCRIPTION = """\
+Show the measured signals beside the model, the growth rates and v* in a Rerun viewer:
+by default a viewer is spawned (the `rerun` program from rerun-sdk 0.41); --connect URL
+streams to a viewer that is already running (e.g. rerun+http://127.0.0.1:9876/proxy);
+--serve-web serves the web viewer and keeps serving until Ctrl-C.
+
+--pace X replays at X times wall-clock speed, chunk by chunk, with the growth rate
+computed incrementally from the data seen so far, as if the rig were live (the final
+zero-phase estimate and the model follow when each event ends).
+
+examples:
+  rigreplay view sample_logs/tire2_v10.blf
+  rigreplay view sample_logs/tire2_v10.mcap --pace 1.0
+  rigreplay view sample_logs/tire2_two_events.blf --serve-web
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_log_arguments(p)
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--connect", metavar="URL", nargs="?", const="", default=None,
+                       help="stream to a running viewer (default URL: rerun's default local viewer)")
+    where.add_argument("--serve-web", action="store_true", help="serve the web viewer (until Ctrl-C)")
+    p.add_argument("--no-browser", action="store_true", help="with --serve-web: do not open a browser")
+    p.add_argument("--web-port", type=int, default=None, help="with --serve-web: the web viewer's port")
+    p.add_argument("--pace", type=float, default=0.0, metavar="X",
+                   help="replay at X times real time, incrementally (default 0: all at once)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from rigreplay.replay.errors import ReplayError
+    from rigreplay.replay.rerun_out.blueprint import build_blueprint
+    from rigreplay.replay.rerun_out.live import replay_live
+    from rigreplay.replay.rerun_out.send import send_analysis
+    from rigreplay.replay.rerun_out.sinks import SINKS, new_stream
+
+    if args.pace < 0:
+        raise ReplayError("--pace", f"must be >= 0, got {args.pace}")
+    analysis, _ = analyse(args)
+    print_summary(analysis)
+    stream = new_stream(analysis.recording.path)
+    bp = build_blueprint(len(analysis.events))
+    if args.serve_web:
+        url = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port)
+        print(f"serving {url} (web viewer on port {args.web_port or 9090}); Ctrl-C to stop")
+    elif args.connect is not None:
+        SINKS["connect"](stream, bp, url=args.connect or None)
+    else:
+        SINKS["spawn"](stream, bp)
+    if args.pace > 0:
+        with tqdm(total=round(analysis.recording.duration_s, 2), unit="s log", desc="live replay") as bar:
+            def progress(now, _end):
+                bar.update(round(now, 2) - bar.n)
+            replay_live(stream, analysis, pace=args.pace, progress=progress)
+    else:
+        send_analysis(stream, analysis)
+    stream.flush()
+    if args.serve_web:
+        try:
+            while True:
+                time.sleep(1)
+        except KeyboardInterrupt:
+            pass
+    return 0

@@ -1,0 +1,1 @@
+"""The analysis in the Rerun viewer: entity layout, blueprint, and where the stream goes."""

@@ -1,0 +1,41 @@
+"""The default layout: ring speed (measured vs model, envelope) above the growth rates, drum and
+wheel speed, load and brake below; a second tab for sigma against drum speed; the summary."""
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+
+from .layout import EVENTS, SIGNALS, SUMMARY, TIMELINE, event_root
+
+
+def build_blueprint(n_events: int) -> rrb.Blueprint:
+    ring_contents = [f"{SIGNALS}/ring_speed_radps"] + [f"{event_root(i)}/ring_speed_radps/**" for i in range(n_events)]
+    sigma_contents = [f"{event_root(i)}/sigma_per_s/**" for i in range(n_events)] or ["/nothing"]
+    bif_contents = [f"{event_root(i)}/bifurcation/**" for i in range(n_events)] or ["/nothing"]
+    time_tab = rrb.Vertical(
+        rrb.TimeSeriesView(name="Ring speed: measured vs model [rad/s]", origin="/", contents=ring_contents),
+        rrb.TimeSeriesView(name="Growth rate sigma [1/s] (measured vs model)", origin="/", contents=sigma_contents),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(name="Drum [m/s] and wheel [rad/s] speed", origin="/",
+                               contents=[f"{SIGNALS}/dyno_speed_mps", f"{SIGNALS}/wheel_speed_radps"]),
+            rrb.TimeSeriesView(name="Normal load [N]", origin=f"{SIGNALS}/normal_load_n"),
+            rrb.TimeSeriesView(name="Brake torque [N m]", origin="/",
+                               contents=[f"{SIGNALS}/brake_torque_nm"]),
+        ),
+        row_shares=[3, 2, 2],
+        name="against log time",
+    )
+    speed_tab = rrb.Vertical(
+        rrb.TimeSeriesView(name="sigma [1/s] against drum speed [mm/s] (select the drum_speed_mm_per_s timeline)",
+                           origin="/", contents=bif_contents),
+        name="against drum speed",
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Tabs(time_tab, speed_tab),
+            rrb.Vertical(rrb.TextDocumentView(name="Summary", origin=SUMMARY),
+                         rrb.TextLogView(name="Events", origin=EVENTS), row_shares=[2, 1]),
+            column_shares=[3, 1],
+        ),
+        rrb.TimePanel(timeline=TIMELINE),
+        collapse_panels=False,
+    )

@@ -1,0 +1,212 @@
+"""Analysis -> Rerun, column-wise: every series goes out in one ``send_columns`` call (the
+per-sample ``rr.log`` path is only the benchmark's baseline)."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import rerun as rr
+
+from rigreplay.decoders.recording import Recording
+
+from ..analysis.analyze import Analysis, EventAnalysis
+from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, SIGNAL_STYLE, SIGNALS, SPEED_TIMELINE, SUMMARY, TIMELINE,
+                     WALL_TIMELINE, ZERO, event_root)
+
+ABSOLUTE_AFTER_S = 1e8  # log times beyond this are Unix seconds (1973 on): also give a wall-clock timeline
+
+
+def _indexes(rec: Recording, t_s: np.ndarray, speed_mps: np.ndarray | None = None) -> list:
+    idx = [rr.TimeColumn(TIMELINE, duration=t_s)]
+    if rec.start_epoch_s > ABSOLUTE_AFTER_S:
+        idx.append(rr.TimeColumn(WALL_TIMELINE, timestamp=rec.start_epoch_s + t_s))
+    if speed_mps is not None:
+        idx.append(rr.TimeColumn(SPEED_TIMELINE, sequence=np.round(np.nan_to_num(speed_mps) * 1000).astype(np.int64)))
+    return idx
+
+
+def style(stream, path: str, name: str, color, *, points: bool = False, width: float = 1.5) -> None:
+    if points:
+        rr.log(path, rr.SeriesPoints(names=name, colors=[color], marker_sizes=[3.0]), static=True, recording=stream)
+    else:
+        rr.log(path, rr.SeriesLines(names=name, colors=[color], widths=[width]), static=True, recording=stream)
+
+
+def scalars(stream, rec: Recording, path: str, t_s, values, *, speed_mps=None) -> None:
+    t_s = np.asarray(t_s, float)
+    if t_s.size == 0:
+        return
+    rr.send_columns(path, indexes=_indexes(rec, t_s, speed_mps),
+                    columns=rr.Scalars.columns(scalars=np.asarray(values, float)), recording=stream)
+
+
+def _with_gap_breaks(t: np.ndarray, v: np.ndarray, spans) -> tuple[np.ndarray, np.ndarray]:
+    """Insert a NaN just after each gap start so the plotted line breaks instead of bridging it."""
+    if not spans:
+        return t, v
+    starts = np.array([a for a, _ in spans])
+    at = np.searchsorted(t, starts, side="right")
+    return np.insert(t, at, starts + 1e-9), np.insert(v, at, np.nan)
+
+
+def send_properties(stream, analysis: Analysis) -> None:
+    def fields(obj) -> dict:
+        out = {}
+        for f in dataclasses.fields(obj):
+            if not f.compare:
+                continue
+            val = getattr(obj, f.name)
+            if dataclasses.is_dataclass(val):
+                for k, x in fields(val).items():
+                    out[f"{f.name}.{k}"] = x
+            elif val is not None:
+                out[f.name] = val
+        return out
+
+    rr.send_property("tire", rr.AnyValues(**fields(analysis.tire)), recording=stream)
+    rr.send_property("rig", rr.AnyValues(**fields(analysis.rig)), recording=stream)
+    rec = analysis.recording
+    rr.send_property("source", rr.AnyValues(file=rec.path, **{f"channel.{k}": v for k, v in rec.sources.items()},
+                                            **{f"meta.{k}": v for k, v in rec.metadata.items()}), recording=stream)
+
+
+def send_signal_styles(stream, rec: Recording) -> None:
+    for role in rec.series:
+        label, color = SIGNAL_STYLE.get(role, (role, (100, 100, 100)))
+        style(stream, f"{SIGNALS}/{role}", label, color)
+
+
+def send_signals(stream, rec: Recording, *, t_from_s: float = -np.inf, t_to_s: float = np.inf) -> None:
+    """Each role's own samples in [t_from_s, t_to_s) (the whole log by default)."""
+    for role, table in rec.series.items():
+        t = table["t_s"].to_numpy()
+        m = (t >= t_from_s) & (t < t_to_s)
+        spans = [s for s in rec.gaps.get(role, []) if t_from_s <= s[0] < t_to_s]
+        tt, vv = _with_gap_breaks(t[m], table["value"].to_numpy()[m], spans)
+        scalars(stream, rec, f"{SIGNALS}/{role}", tt, vv)
+
+
+def send_event(stream, rec: Recording, ea: EventAnalysis) -> None:
+    root = event_root(ea.event.index)
+    m, osc, g = ea.model, ea.oscillation, ea.growth
+    f = rec.frame
+    sl = slice(ea.event.i_lock, ea.event.i_end)
+    style(stream, f"{root}/ring_speed_radps/measured", f"event {ea.event.index}: ring speed measured [rad/s]", MEASURED)
+    scalars(stream, rec, f"{root}/ring_speed_radps/measured", f["t_s"].to_numpy()[sl], f["ring_speed_radps"].to_numpy()[sl])
+    style(stream, f"{root}/ring_speed_radps/model", f"event {ea.event.index}: ring speed model [rad/s]", MODEL)
+    scalars(stream, rec, f"{root}/ring_speed_radps/model", m.t_s, m.ring_speed_radps)
+    style(stream, f"{root}/ring_speed_radps/band", f"event {ea.event.index}: torsional mode (band-pass) [rad/s]",
+          (23, 190, 207), width=1.0)
+    scalars(stream, rec, f"{root}/ring_speed_radps/band", osc.t_s, osc.band_radps)
+    for name, sign in (("envelope", 1.0), ("envelope_neg", -1.0)):
+        style(stream, f"{root}/ring_speed_radps/{name}", f"event {ea.event.index}: envelope [rad/s]", ENVELOPE)
+        scalars(stream, rec, f"{root}/ring_speed_radps/{name}", osc.t_s, sign * osc.envelope_radps)
+    send_growth(stream, rec, ea.event.index, g)
+    style(stream, f"{root}/sigma_per_s/model", f"event {ea.event.index}: sigma model [1/s]", MODEL)
+    v_model = np.interp(m.sigma_t_s, f["t_s"].to_numpy()[sl], np.nan_to_num(f["dyno_speed_mps"].to_numpy()[sl]))
+    scalars(stream, rec, f"{root}/sigma_per_s/model", m.sigma_t_s, m.sigma_per_s)
+    style(stream, f"{root}/sigma_per_s/zero", "sigma = 0", ZERO, width=1.0)
+    scalars(stream, rec, f"{root}/sigma_per_s/zero", [m.t_s[0], m.t_s[-1]], [0.0, 0.0])
+    style(stream, f"{root}/frequency_hz/model", f"event {ea.event.index}: mode frequency model [Hz]", MODEL)
+    scalars(stream, rec, f"{root}/frequency_hz/model", m.sigma_t_s, m.frequency_hz)
+    # the bifurcation picture on the drum-speed index
+    b = f"{root}/bifurcation"
+    style(stream, f"{b}/sigma_model_per_s", f"event {ea.event.index}: sigma model vs drum speed [1/s]", MODEL)
+    order = np.argsort(v_model)
+    scalars(stream, rec, f"{b}/sigma_model_per_s", m.sigma_t_s[order], m.sigma_per_s[order], speed_mps=v_model[order])
+    style(stream, f"{b}/sigma_measured_per_s", f"event {ea.event.index}: sigma measured vs drum speed [1/s]", MEASURED,
+          points=True)
+    o = np.argsort(g.v_mps)
+    scalars(stream, rec, f"{b}/sigma_measured_per_s", g.t_s[o], g.sigma_per_s[o], speed_mps=g.v_mps[o])
+    style(stream, f"{b}/zero", "sigma = 0", ZERO, width=1.0)
+    vmax = float(np.nanmax(v_model)) if v_model.size else 1.0
+    scalars(stream, rec, f"{b}/zero", [m.t_s[0], m.t_s[-1]], [0.0, 0.0], speed_mps=np.array([0.0, vmax]))
+    for name, v, color in (("hopf_model", m.v_star_mps, MODEL), ("v_star_measured", ea.v_star_measured.v_star_mps, MEASURED)):
+        if v is None:
+            continue
+        style(stream, f"{b}/{name}", f"event {ea.event.index}: {name.replace('_', ' ')} = {v:.2f} m/s", color, points=True)
+        t_at = float(np.interp(-v, -v_model, m.sigma_t_s)) if v_model.size else m.t_s[0]
+        scalars(stream, rec, f"{b}/{name}", [t_at], [0.0], speed_mps=np.array([v]))
+    send_event_log(stream, rec, ea)
+
+
+def send_growth(stream, rec: Recording, index: int, g, *, first: bool = True, name: str = "measured") -> None:
+    """sigma_meas and its 2-se band; ``name="live"`` for the causal estimate sent during a live replay."""
+    path = f"{event_root(index)}/sigma_per_s/{name}"
+    if first:
+        style(stream, path, f"event {index}: sigma {name} [1/s]", MEASURED if name == "measured" else (140, 86, 75))
+        for side in ("upper", "lower"):
+            style(stream, f"{path}/{side}", f"event {index}: sigma {name} +-2 se [1/s]", (158, 202, 225), width=1.0)
+    scalars(stream, rec, path, g.t_s, g.sigma_per_s)
+    scalars(stream, rec, f"{path}/upper", g.t_s, g.sigma_per_s + 2 * g.sigma_se_per_s)
+    scalars(stream, rec, f"{path}/lower", g.t_s, g.sigma_per_s - 2 * g.sigma_se_per_s)
+
+
+def send_event_log(stream, rec: Recording, ea: EventAnalysis) -> None:
+    e = ea.event
+    items = []
+    if e.t_brake_s is not None:
+        items.append((e.t_brake_s, f"event {e.index}: brake applied", "INFO"))
+    items.append((e.t_lock_s, f"event {e.index}: wheel locked at {e.v_lock_mps:.2f} m/s", "INFO"))
+    if e.t_stop_s is not None:
+        items.append((e.t_stop_s, f"event {e.index}: drum stopped", "INFO"))
+    vs = ea.v_star_measured.v_star_mps
+    items.append((e.t_stop_s or e.t_lock_s,
+                  f"event {e.index}: v* measured {'none' if vs is None else f'{vs:.2f} m/s'}, model "
+                  f"{'none' if ea.model.v_star_mps is None else f'{ea.model.v_star_mps:.2f} m/s'}", "INFO"))
+    send_text_log(stream, rec, items)
+
+
+def send_text_log(stream, rec: Recording, items) -> None:
+    if not items:
+        return
+    t = np.array([x[0] for x in items], float)
+    rr.send_columns(EVENTS, indexes=_indexes(rec, t),
+                    columns=rr.TextLog.columns(text=[x[1] for x in items], level=[x[2] for x in items]),
+                    recording=stream)
+
+
+def send_gaps(stream, rec: Recording) -> None:
+    items = [(a, f"gap in {role}: no samples from {a:.3f} to {b:.3f} s (left empty)", "WARN")
+             for role, spans in rec.gaps.items() for a, b in spans]
+    send_text_log(stream, rec, sorted(items))
+
+
+def summary_markdown(analysis: Analysis) -> str:
+    s = analysis.summary()
+    lines = [f"# {s['tire']} on {s['rig']}", "", f"`{s['file']}` — {s['duration_s']:.2f} s"
+             + (f", test {s['test_id']}" if s.get("test_id") else ""), ""]
+    if not s["events"]:
+        lines.append("**No braking event** in this log.")
+    for e in s["events"]:
+        vm = e["v_star_measured_mps"]
+        ci = e["v_star_measured_ci_mps"]
+        mm = e["v_star_model_mps"]
+        lines += [f"## Event {e['event']}: lock at t = {e['t_lock_s']:.3f} s, {e['v_lock_mps']:.2f} m/s, "
+                  f"F_z = {e['normal_load_n']:.0f} N", "",
+                  "| | measured | model |", "|---|---|---|",
+                  f"| v* [m/s] | {'none' if vm is None else f'{vm:.2f}'}"
+                  f"{'' if not ci else f' ({ci[0]:.2f} to {ci[1]:.2f})'} | {'none' if mm is None else f'{mm:.2f}'} |",
+                  f"| peak sigma [1/s] | {e['peak_sigma_measured_per_s']:.2f} | "
+                  f"{e['peak_sigma_model_per_s'] if e['peak_sigma_model_per_s'] is None else round(e['peak_sigma_model_per_s'], 2)} |",
+                  f"| mode frequency [Hz] | | {e['mode_frequency_hz']:.1f} |", "", f"_{e['v_star_measured_note']}_", ""]
+    if s["notes"]:
+        lines += ["## Notes", *[f"- {n}" for n in s["notes"]]]
+    lines += ["", "Growth rate against speed: select the `drum_speed_mm_per_s` timeline in the time panel."]
+    return "\n".join(lines)
+
+
+def send_summary(stream, analysis: Analysis) -> None:
+    rr.log(SUMMARY, rr.TextDocument(summary_markdown(analysis), media_type=rr.MediaType.MARKDOWN), static=True,
+           recording=stream)
+
+
+def send_analysis(stream, analysis: Analysis) -> None:
+    rec = analysis.recording
+    send_properties(stream, analysis)
+    send_signal_styles(stream, rec)
+    send_signals(stream, rec)
+    send_gaps(stream, rec)
+    for ea in analysis.events:
+        send_event(stream, rec, ea)
+    send_summary(stream, analysis)

@@ -1,0 +1,39 @@
+"""Where a recording stream goes: a file, a spawned viewer, a running viewer, or the web viewer.
+One registry, one function each; every one gets the default blueprint."""
+from __future__ import annotations
+
+import uuid
+from pathlib import Path
+
+import rerun as rr
+
+APPLICATION_ID = "rigreplay"
+
+
+def new_stream(source: str) -> rr.RecordingStream:
+    """A stream whose recording id is stable for the same log (re-exports replace, not duplicate)."""
+    rid = uuid.uuid5(uuid.NAMESPACE_URL, f"rigreplay:{Path(source).resolve()}")
+    stream = rr.RecordingStream(APPLICATION_ID, recording_id=rid, send_properties=True)
+    rr.send_recording_name(Path(source).name, recording=stream)
+    return stream
+
+
+def to_file(stream, blueprint, *, path: Path, **_) -> None:
+    stream.save(str(path), default_blueprint=blueprint)
+
+
+def to_spawned_viewer(stream, blueprint, **_) -> None:
+    stream.spawn(default_blueprint=blueprint)
+
+
+def to_running_viewer(stream, blueprint, *, url: str | None = None, **_) -> None:
+    stream.connect_grpc(url, default_blueprint=blueprint)
+
+
+def to_web_viewer(stream, blueprint, *, open_browser: bool = True, web_port: int | None = None, **_) -> str:
+    url = stream.serve_grpc(default_blueprint=blueprint)
+    rr.serve_web_viewer(connect_to=url, open_browser=open_browser, web_port=web_port)
+    return url
+
+
+SINKS = {"file": to_file, "spawn": to_spawned_viewer, "connect": to_running_viewer, "serve-web": to_web_viewer}

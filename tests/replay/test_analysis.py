@@ -1,0 +1,122 @@
+"""The analysis of a recording: events, sigma_meas and v* — on analytic signals first, then on
+the sample logs against the simulator's truth (an independent route: the truth is the model's
+own v* at the log's load, and the log is what the simulator's sensors wrote)."""
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from rigreplay.decoders.recording import open_recording
+from rigreplay.models import crossings, growth_rate
+from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
+from rigreplay.replay.analysis.oscillation import OscillationOptions, band_pass, growth_series, v_star_from_growth
+
+from ..conftest import SAMPLES
+
+
+def synthetic(sigma_of_v, *, v0=9.0, decel=4.0, f_hz=16.0, noise=0.0, seed=0):
+    """x(t) = exp(int sigma(v(t)) dt) sin(2 pi f t) with v(t) = v0 - decel t: sigma and v* known exactly."""
+    t = np.arange(0, v0 / decel, 1e-3)
+    v = v0 - decel * t
+    sig = sigma_of_v(v)
+    amp = np.exp(np.concatenate([[0.0], np.cumsum(0.5 * (sig[1:] + sig[:-1]) * np.diff(t))]))
+    x = amp * np.sin(2 * np.pi * f_hz * t) + noise * np.random.default_rng(seed).standard_normal(t.size)
+    return t, v, x
+
+
+def test_growth_rate_of_an_analytic_oscillation():
+    t, v, x = synthetic(lambda v: np.full_like(v, -1.5))
+    opt = OscillationOptions()
+    g = growth_series(band_pass(t, x, 16.0, opt), t, v, opt)
+    assert np.median(g.sigma_per_s) == pytest.approx(-1.5, abs=0.05)
+    assert np.all(np.abs(g.sigma_per_s + 1.5) < 0.2)
+
+
+@pytest.mark.parametrize("v_star", [3.0, 4.7, 6.0])
+def test_v_star_of_an_analytic_oscillation(v_star):
+    t, v, x = synthetic(lambda v: 0.6 * (v_star - v), noise=0.01)  # sigma = 0 exactly at v_star
+    opt = OscillationOptions()
+    osc = band_pass(t, x, 16.0, opt)
+    g = growth_series(osc, t, v, opt)
+    est = v_star_from_growth(g, opt, osc)
+    assert est.v_star_mps == pytest.approx(v_star, abs=0.1)
+    lo, hi = est.ci_mps
+    assert lo < v_star < hi and hi - lo < 0.5
+
+
+def test_decaying_only_oscillation_has_no_v_star():
+    t, v, x = synthetic(lambda v: np.full_like(v, -3.0), noise=0.002)
+    opt = OscillationOptions()
+    osc = band_pass(t, x, 16.0, opt)
+    est = v_star_from_growth(growth_series(osc, t, v, opt), opt, osc)
+    assert est.v_star_mps is None and est.ci_mps is None
+
+
+def _analyse(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = open_recording(SAMPLES / name)
+    tire, rig = resolve_parameters(rec, None, None)
+    return analyze(rec, tire, rig), json.loads((SAMPLES / f"{name}.truth.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def tire2():
+    return _analyse("tire2_v10.blf")
+
+
+def test_tire2_events_match_the_simulators_truth(tire2):
+    a, truth = tire2
+    assert len(a.events) == len(truth["events"]) == 1
+    ev, tr = a.events[0].event, truth["events"][0]
+    off = truth["first_sample_s"]
+    assert ev.t_lock_s + off == pytest.approx(tr["t_lock_s"], abs=0.03)
+    assert ev.t_stop_s + off == pytest.approx(tr["t_rest_s"], abs=0.05)
+    assert ev.t_brake_s + off == pytest.approx(tr["t_brake_s"], abs=0.02)
+
+
+def test_tire2_v_star_measured_and_model_agree_with_truth(tire2):
+    a, truth = tire2
+    s = a.events[0].summary()
+    assert s["v_star_model_mps"] == pytest.approx(truth["v_star_mps"], abs=0.05)  # load measured, not nominal
+    assert s["v_star_measured_mps"] == pytest.approx(truth["v_star_mps"], abs=0.25)
+    lo, hi = s["v_star_measured_ci_mps"]
+    assert lo < s["v_star_measured_mps"] < hi and hi - lo < 0.5
+    assert abs(s["v_star_difference_mps"]) < 0.25
+    assert s["mode_frequency_hz"] == pytest.approx(truth["frequency_at_v_star_hz"], rel=0.03)
+
+
+def test_tire1_is_stable_above_the_floor():
+    a, truth = _analyse("tire1_v10.asc")
+    s = a.events[0].summary()
+    assert s["v_star_measured_mps"] is None and s["v_star_measured_ci_mps"] is None
+    assert s["v_star_model_mps"] == pytest.approx(truth["v_star_mps"], abs=0.05) and s["v_star_model_mps"] < 1.0
+
+
+def test_two_events_and_no_event():
+    a, truth = _analyse("tire2_two_events.blf")
+    assert [round(e.event.t_lock_s, 1) for e in a.events] == [round(e["t_lock_s"], 1) for e in truth["events"]]
+    assert all(e.v_star_measured.v_star_mps == pytest.approx(truth["v_star_mps"], abs=0.25) for e in a.events)
+    none, _ = _analyse("tire1_coastdown.log")
+    assert none.events == [] and "no braking event" in none.notes[0]
+
+
+def test_model_alongside_follows_the_measured_ring_and_sigma_model_is_the_growth_rate(tire2, tire2_params=None):
+    a, truth = tire2
+    ea = a.events[0]
+    f = a.recording.frame
+    sl = slice(ea.event.i_lock, ea.event.i_end)
+    meas = f["ring_speed_radps"].to_numpy()[sl]
+    model = ea.model.ring_speed_radps
+    first = (ea.model.t_s - ea.model.t_s[0]) < 0.5
+    ok = first & np.isfinite(model)
+    assert np.corrcoef(meas[ok], model[ok])[0, 1] > 0.8
+    # sigma_model at the event's speeds equals the stability module's growth rate there
+    v = np.interp(ea.model.sigma_t_s, f["t_s"].to_numpy()[sl], f["dyno_speed_mps"].to_numpy()[sl])
+    k = np.flatnonzero(v > 1.0)[::20]
+    ref = growth_rate(a.tire, a.rig, v[k], normal_load_n=ea.model.normal_load_n)
+    np.testing.assert_allclose(ea.model.sigma_per_s[k], ref.sigma_per_s, atol=0.05)
+    assert ea.model.v_star_mps == pytest.approx(crossings(a.tire, a.rig, normal_load_n=ea.model.normal_load_n).v_star_mps)

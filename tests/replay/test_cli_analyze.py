@@ -1,0 +1,43 @@
+"""``rigreplay analyze`` as a user runs it."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from rigreplay.replay.cli import main
+
+from ..conftest import SAMPLES
+
+
+def test_json_has_the_documented_keys(capsys):
+    assert main(["analyze", str(SAMPLES / "tire2_v10.blf"), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["tire"] == "tire2" and len(out["events"]) == 1
+    e = out["events"][0]
+    for key in ("t_lock_s", "v_star_measured_mps", "v_star_measured_ci_mps", "v_star_model_mps",
+                "peak_sigma_measured_per_s", "peak_sigma_model_per_s"):
+        assert key in e
+    truth = json.loads((SAMPLES / "tire2_v10.blf.truth.json").read_text())
+    assert e["v_star_model_mps"] == pytest.approx(truth["v_star_mps"], abs=0.05)
+
+
+def test_tire1_prints_null_measured(capsys):
+    assert main(["analyze", str(SAMPLES / "tire1_v10.log"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["events"][0]["v_star_measured_mps"] is None
+
+
+def test_no_event_is_not_an_error(capsys):
+    assert main(["analyze", str(SAMPLES / "tire1_coastdown.log")]) == 0
+    assert "no braking event" in capsys.readouterr().out
+
+
+def test_parameters_from_flags_when_the_log_has_no_metadata(tmp_path, capsys):
+    log = tmp_path / "t.blf"
+    shutil.copy(SAMPLES / "tire2_v10.blf", log)
+    args = ["analyze", str(log), "--dbc", str(SAMPLES / "rig.dbc"), "--json"]
+    assert main(args) == 1
+    assert "no tire parameters: pass --tire" in capsys.readouterr().err
+    assert main(args + ["--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml")]) == 0
+    assert json.loads(capsys.readouterr().out)["events"][0]["v_star_model_mps"] > 4

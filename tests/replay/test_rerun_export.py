@@ -1,0 +1,138 @@
+"""The .rrd a user opens: read back with rerun's own API, values checked against independent
+routes (python-can + cantools for the signals, the TOML for the properties), verified by
+``rerun rrd verify``; interrupted exports leave nothing; live replay sends incrementally."""
+from __future__ import annotations
+
+import json
+import warnings
+
+import can
+import cantools
+import numpy as np
+import pytest
+
+from rigreplay.decoders.recording import open_recording
+from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
+from rigreplay.replay.cli import main
+from rigreplay.replay.rerun_out.live import replay_live
+from rigreplay.replay.rerun_out.sinks import new_stream
+
+from ..conftest import SAMPLES
+from .rrd_read import Rrd, rrd_verify
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rrd") / "tire2.rrd"
+    assert main(["export", str(SAMPLES / "tire2_v10.blf"), "-o", str(out)]) == 0
+    rrd = Rrd(out)
+    yield out, rrd
+    rrd.close()
+
+
+def test_rrd_verifies(exported):
+    out, _ = exported
+    res = rrd_verify(out)
+    assert res.returncode == 0, res.stderr
+
+
+def test_documented_entities_are_there(exported):
+    _, rrd = exported
+    ents = rrd.entities()
+    for e in ["/signals/ring_speed_radps", "/signals/dyno_speed_mps", "/signals/wheel_speed_radps",
+              "/signals/normal_load_n", "/signals/brake_torque_nm", "/event_0/ring_speed_radps/measured",
+              "/event_0/ring_speed_radps/model", "/event_0/ring_speed_radps/envelope", "/event_0/sigma_per_s/measured",
+              "/event_0/sigma_per_s/model", "/event_0/sigma_per_s/zero", "/events", "/summary"]:
+        assert e in ents, e
+
+
+def test_ring_speed_equals_cantools_decode_of_the_log(exported):
+    _, rrd = exported
+    t, v = rrd.series("/signals/ring_speed_radps")
+    db = cantools.database.load_file(str(SAMPLES / "rig.dbc"))
+    ref = [(m.timestamp, db.decode_message(m.arbitration_id, m.data)["RingSpeed"])
+           for m in can.LogReader(str(SAMPLES / "tire2_v10.blf")) if m.arbitration_id == 0x100]
+    t_ref = np.array([x[0] for x in ref])
+    np.testing.assert_allclose(v, [x[1] for x in ref], atol=1e-9)
+    np.testing.assert_allclose(t, t_ref - t_ref.min() + (t[0]), atol=2e-6)  # rerun keeps ns
+
+
+def test_drum_speed_in_si_and_hopf_point_on_speed_index(exported):
+    _, rrd = exported
+    _, v = rrd.series("/signals/dyno_speed_mps")
+    assert np.nanmax(v) == pytest.approx(10.0, abs=0.1)  # the log says km/h
+    truth = json.loads((SAMPLES / "tire2_v10.blf.truth.json").read_text())
+    idx, val = rrd.series("/event_0/bifurcation/hopf_model", index="drum_speed_mm_per_s")
+    assert idx[0] / 1000 == pytest.approx(truth["v_star_mps"], abs=0.05) and val[0] == 0.0
+    s_idx, s_val = rrd.series("/event_0/bifurcation/sigma_model_per_s", index="drum_speed_mm_per_s")
+    below, above = s_val[s_idx < idx[0] - 200], s_val[s_idx > idx[0] + 200]
+    assert np.all(below > 0) and np.all(above < 0)  # sigma changes sign at the Hopf speed
+
+
+def test_properties_hold_the_tire_and_rig_files(exported):
+    import tomllib
+
+    _, rrd = exported
+    props = rrd.properties()
+    tire = tomllib.loads((SAMPLES / "tires/tire2.toml").read_text())
+    assert props["property:tire:name"][0] == "tire2"
+    assert props["property:tire:ct_nms_per_rad"][0] == pytest.approx(1.5)
+    flat = json.dumps(tire)
+    assert "11000" in flat and props["property:tire:kt_table_tangent_nm_per_rad"][-1] == pytest.approx(11000.0)
+    assert props["property:rig:kst_nm_per_rad"][0] == pytest.approx(9400.0)
+
+
+def test_summary_text_names_both_v_stars(exported):
+    _, rrd = exported
+    text = rrd.static()["/summary:TextDocument:text"][0]
+    assert "tire2" in text and "v* [m/s]" in text and "| 4.7" in text
+
+
+def test_interrupted_export_leaves_no_file(tmp_path, monkeypatch):
+    import rigreplay.replay.rerun_out.send as send
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(send, "send_summary", boom)
+    out = tmp_path / "x.rrd"
+    assert main(["export", str(SAMPLES / "tire2_v10.blf"), "-o", str(out)]) == 130
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_of_a_log_without_ring_speed_says_which_role(tmp_path, capsys):
+    m = tmp_path / "map.toml"
+    m.write_text('[roles.ring_speed_radps]\nsources = [{ signal = "RingSensor.Nope" }]\n')
+    assert main(["export", str(SAMPLES / "tire2_v10.blf"), "--channels", str(m), "-o", str(tmp_path / "x.rrd")]) == 1
+    err = capsys.readouterr().err
+    assert "ring_speed_radps" in err and "--channels" in err and "RingSensor.RingSpeed" in err
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_live_replay_streams_chunks_and_incremental_growth(tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = open_recording(SAMPLES / "tire2_v10.mcap")
+    tire, rig = resolve_parameters(rec, None, None)
+    analysis = analyze(rec, tire, rig)
+    out = tmp_path / "live.rrd"
+    stream = new_stream(rec.path)
+    stream.save(str(out))
+    slept = []
+    n = replay_live(stream, analysis, pace=1000.0, sleep=slept.append)
+    stream.flush()
+    stream.disconnect()
+    assert n == int(np.ceil(rec.duration_s / 0.1)) + 1
+    assert sum(slept) <= rec.duration_s / 1000.0 + 0.01  # never more than the paced wall-clock time
+    rrd = Rrd(out)
+    try:
+        t_live, s_live = rrd.series("/event_0/sigma_per_s/live")
+        t_fin, s_fin = rrd.series("/event_0/sigma_per_s/measured")
+        assert t_live.size > 20 and t_fin.size > 20
+        assert np.all(np.diff(t_live) > 0)  # windows sent once each, in order
+        # the causal estimate lags but tells the same story: negative early, positive late
+        assert s_live[:5].mean() < 0 < s_live[-5:].mean()
+        _, ring = rrd.series("/signals/ring_speed_radps")
+        assert ring.size == rec.series["ring_speed_radps"].height
+    finally:
+        rrd.close()
