@@ -1,0 +1,51 @@
+"""``rigreplay view --connect`` streams to a running viewer: here a headless ``rerun`` that
+saves what it receives (``rerun --port P --save FILE``), read back with rerun's API."""
+from __future__ import annotations
+
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from rigreplay.replay.cli import main
+
+from ..conftest import SAMPLES
+from .rrd_read import Rrd
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_view_connect_streams_to_a_running_viewer(tmp_path):
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    port = _free_port()
+    recv = tmp_path / "received.rrd"
+    proc = subprocess.Popen([exe, "--port", str(port), "--save", str(recv)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+                break
+            except OSError:
+                time.sleep(0.1)
+        assert main(["view", str(SAMPLES / "tire2_v10.blf"), "--connect", f"rerun+http://127.0.0.1:{port}/proxy"]) == 0
+        time.sleep(1.0)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+    # (rerun's --save stream has no footer when stopped, so `rrd verify` does not apply to it)
+    rrd = Rrd(recv)
+    try:
+        assert {"/signals/ring_speed_radps", "/event_0/sigma_per_s/measured", "/summary"} <= rrd.entities()
+        _, ring = rrd.series("/signals/ring_speed_radps")
+        assert ring.size > 6000
+    finally:
+        rrd.close()
