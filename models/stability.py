@@ -63,3 +63,14 @@ def quasi_static_margin(tire: Tire, rig: Rig, v_mps, *, normal_load_n: float | N
     fz = rig.normal_load_n if normal_load_n is None else normal_load_n
     dg = k.dg_dv(v, tire.mu_s, tire.mu_c, tire.vs_mps, tire.alpha)
     return -dg * tire.radius_m**2 * fz - tire.ct_nms_per_rad
+
+
+def tangent_kt_at(tire: Tire, rig: Rig, v_mps: float, *, normal_load_n: float | None = None) -> float:
+    """The sidewall's tangent stiffness [Nm/rad] at the locked equilibrium at drum speed v: what a
+    linear-K_T tire would need to behave alike there (for a linear tire, its K_T)."""
+    if tire.kt_table is None:
+        return float(tire.kt_nm_per_rad)
+    p, tab = pack(tire, rig, normal_load_n=normal_load_n)
+    y = equilibrium_state(float(v_mps), p, tab)
+    _, kt = k.sidewall(float(y[k.TH_R] - y[k.TH_W]), p[k.KT], tab[0], tab[1], tab[2])
+    return float(kt)

@@ -20,6 +20,7 @@ COMMANDS = {
     "analyze": "analyze",
     "export": "export",
     "view": "view",
+    "batch": "batch",
     "decode": "decode",
     "bifurcation": "bifurcation",
     "simulate": "simulate",

@@ -1,0 +1,309 @@
+"""Many logs, one answer: analyse every log (in parallel: local processes or a Dask cluster),
+one summary row per event, a Markdown report, and a comparison .rrd.
+
+- A job is ``analyse_one(path, options)``: a plain, picklable function, so the same work runs
+  in a ``ProcessPoolExecutor`` or on ``dask.distributed`` workers with identical results.
+- A log that cannot be read is a row with its error, never the end of the batch.
+- Re-running skips logs whose results are up to date: the cache key hashes the log's bytes,
+  the tire/rig/DBC/channel-map files the job used, the options and rigreplay's version.
+- Outputs are written atomically, rows in a deterministic order (file, event).
+"""
+from __future__ import annotations
+
+import glob
+import hashlib
+import json
+import os
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from rigreplay.decoders.can_frames import can_suffixes
+
+from .atomic import atomic_path
+
+VERSION = "1"  # bump when results change meaning: invalidates every cached result
+
+SIDECAR_SUFFIXES = (".json", ".toml", ".dbc", ".md", ".txt", ".rrd", ".parquet", ".csv", ".part")
+
+
+@dataclass(frozen=True)
+class BatchOptions:
+    tire: str | None = None
+    rig: str | None = None
+    dbc: str | None = None
+    channels: str | None = None
+    rrd_dir: str | None = None  # write per-log .rrd files here when set
+
+
+COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_star_measured_mps",
+           "v_star_measured_ci_low_mps", "v_star_measured_ci_high_mps", "v_star_model_mps", "v_star_difference_mps",
+           "peak_sigma_measured_per_s", "peak_sigma_model_per_s", "mode_frequency_hz", "kt_effective_nm_per_rad",
+           "status", "error", "tire_file", "rig_file"]
+
+
+def log_suffixes() -> set[str]:
+    return set(can_suffixes()) | {".mcap"} | {s + ".gz" for s in (".asc", ".log", ".csv", ".trc")}
+
+
+def expand(inputs: list[str]) -> list[Path]:
+    """Files, folders (recursively: every file with a log suffix) and globs -> sorted, unique logs."""
+    from rigreplay.decoders.can_frames import log_suffix
+
+    known = log_suffixes()
+    found: set[Path] = set()
+    for item in inputs:
+        matches = [Path(m) for m in glob.glob(item, recursive=True)] if glob.has_magic(item) else [Path(item)]
+        if not matches:
+            raise FileNotFoundError(2, "No such file or directory (nor a matching glob)", item)
+        for m in matches:
+            if m.is_dir():
+                found |= {p for p in m.rglob("*") if p.is_file() and log_suffix(p) in known
+                          and not p.name.endswith(SIDECAR_SUFFIXES)}
+            elif m.exists() or not glob.has_magic(item):
+                found.add(m)
+    return sorted(found, key=lambda p: str(p))
+
+
+def _digest(paths: list[Path | None], extra: dict) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        if p is not None and p.exists():
+            h.update(str(p.name).encode())
+            h.update(p.read_bytes())
+    h.update(json.dumps(extra, sort_keys=True).encode())
+    h.update(VERSION.encode())
+    return h.hexdigest()[:32]
+
+
+def cache_key(path: Path, opt: BatchOptions) -> str:
+    """What the result of this log depends on: its bytes, its sidecars and parameter files, options."""
+    deps: list[Path | None] = [path, path.with_name(path.name + ".manifest.json")]
+    for f in (opt.tire, opt.rig, opt.dbc, opt.channels):
+        deps.append(Path(f) if f else None)
+    meta = {}
+    man = path.with_name(path.name + ".manifest.json")
+    if man.exists():
+        try:
+            meta = json.loads(man.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            meta = {}
+    for key in ("tire_file", "rig_file", "dbc"):
+        if meta.get(key):
+            deps.append(path.parent / meta[key])
+    if path.suffix.lower() == ".mcap" or not meta:
+        deps += sorted(path.parent.glob("*.dbc"))
+        deps += sorted(path.parent.glob("**/*.toml"))  # tire/rig files named in MCAP metadata live nearby
+    return _digest(deps, {k: v for k, v in asdict(opt).items() if k != "rrd_dir"} | {"rrd": bool(opt.rrd_dir)})
+
+
+def _error_row(path: Path, status: str, what: str) -> dict:
+    row = {c: None for c in COLUMNS}
+    row.update(file=str(path), status=status, error=what)
+    return row
+
+
+def analyse_one(path: str, opt: BatchOptions) -> list[dict]:
+    """Rows for one log (one per event; one row when it has none or cannot be read)."""
+    from rigreplay.decoders.recording import open_recording
+    from rigreplay.models.stability import tangent_kt_at
+    from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
+    from rigreplay.replay.errors import describe, user_errors
+
+    p = Path(path)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            rec = open_recording(p, dbc=opt.dbc, channels=opt.channels)
+            tire, rig = resolve_parameters(rec, opt.tire, opt.rig)
+            analysis = analyze(rec, tire, rig)
+        warned = "; ".join(dict.fromkeys(str(w.message) for w in caught))
+        if opt.rrd_dir:
+            from rigreplay.replay.commands.export import write_rrd
+
+            write_rrd(analysis, Path(opt.rrd_dir) / (p.name.replace(".", "_") + ".rrd"))
+    except user_errors() as exc:
+        return [_error_row(p, "error", describe(exc))]
+    except Exception as exc:  # a bug must not end the batch either; the row says what happened
+        return [_error_row(p, "internal error", f"{type(exc).__name__}: {exc}")]
+    s = analysis.summary()
+    if not s["events"]:
+        row = _error_row(p, "no event", warned or None)
+        row.update(tire=s["tire"], test_id=s["test_id"], tire_file=analysis.tire.source, rig_file=analysis.rig.source)
+        return [row]
+    rows = []
+    for e in s["events"]:
+        ci = e["v_star_measured_ci_mps"] or [None, None]
+        v_ref = e["v_star_model_mps"] or e["v_lock_mps"]
+        rows.append({
+            "file": str(p), "tire": s["tire"], "test_id": s["test_id"], "event": e["event"],
+            "normal_load_n": e["normal_load_n"], "v0_mps": e["v_lock_mps"],
+            "v_star_measured_mps": e["v_star_measured_mps"], "v_star_measured_ci_low_mps": ci[0],
+            "v_star_measured_ci_high_mps": ci[1], "v_star_model_mps": e["v_star_model_mps"],
+            "v_star_difference_mps": e["v_star_difference_mps"],
+            "peak_sigma_measured_per_s": e["peak_sigma_measured_per_s"],
+            "peak_sigma_model_per_s": e["peak_sigma_model_per_s"], "mode_frequency_hz": e["mode_frequency_hz"],
+            "kt_effective_nm_per_rad": tangent_kt_at(analysis.tire, analysis.rig, v_ref, normal_load_n=e["normal_load_n"]),
+            "status": ("unstable" if e["v_star_measured_mps"] is not None
+                       else "incomplete: log ends before the drum stops" if e["t_stop_s"] is None
+                       else "stable above floor"),
+            "error": warned or None, "tire_file": analysis.tire.source, "rig_file": analysis.rig.source,
+        })
+    return rows
+
+
+# ---------------------------------------------------------------- running the jobs
+
+
+def _run_local(paths: list[Path], opt: BatchOptions, workers: int, on_done) -> dict[str, list[dict]]:
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    out: dict[str, list[dict]] = {}
+    if workers <= 1:
+        for p in paths:
+            out[str(p)] = analyse_one(str(p), opt)
+            on_done(p)
+        return out
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        futs = {pool.submit(analyse_one, str(p), opt): p for p in paths}
+        for f in as_completed(futs):
+            p = futs[f]
+            try:
+                out[str(p)] = f.result()
+            except Exception as exc:  # the worker itself died (e.g. out of memory)
+                out[str(p)] = [_error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")]
+            on_done(p)
+    return out
+
+
+def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[str, list[dict]]:
+    from distributed import Client, as_completed
+
+    client = address if isinstance(address, Client) else Client(address)
+    try:
+        futs = client.map(analyse_one, [str(p) for p in paths], opt=opt, pure=False)
+        back = {f.key: p for f, p in zip(futs, paths)}
+        out: dict[str, list[dict]] = {}
+        for f in as_completed(futs):
+            p = back[f.key]
+            try:
+                out[str(p)] = f.result()
+            except Exception as exc:
+                out[str(p)] = [_error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")]
+            on_done(p)
+        return out
+    finally:
+        if not isinstance(address, Client):
+            client.close()
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    rows: list[dict]
+    analysed: int
+    skipped: int  # up to date in the cache
+    outputs: dict[str, Path]
+
+
+def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = BatchOptions(), workers: int = 1,
+              scheduler=None, force: bool = False, progress: bool = True) -> BatchResult:
+    from tqdm import tqdm
+
+    out_dir = Path(out_dir)
+    paths = expand(inputs)
+    cache_dir = out_dir / "cache"
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    keys = {str(p): cache_key(p, opt) for p in paths}
+    results: dict[str, list[dict]] = {}
+    todo = []
+    for p in paths:
+        hit = cache_dir / f"{keys[str(p)]}.json"
+        if not force and hit.exists() and (not opt.rrd_dir or (Path(opt.rrd_dir) / (p.name.replace(".", "_") + ".rrd")).exists()):
+            results[str(p)] = json.loads(hit.read_text())
+        else:
+            todo.append(p)
+    bar = tqdm(total=len(todo), unit="log", desc="analysing", disable=not progress or not todo)
+
+    def done(_p):
+        bar.update(1)
+
+    try:
+        if todo:
+            fresh = (_run_dask(todo, opt, scheduler, done) if scheduler is not None
+                     else _run_local(todo, opt, workers, done))
+            for path, rows in fresh.items():
+                results[path] = rows
+                with atomic_path(cache_dir / f"{keys[path]}.json") as tmp:
+                    tmp.write_text(json.dumps(rows))
+    finally:
+        bar.close()
+    rows = [r for p in paths for r in results[str(p)]]
+    rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
+    outputs = write_outputs(rows, out_dir)
+    return BatchResult(rows, len(todo), len(paths) - len(todo), outputs)
+
+
+# ---------------------------------------------------------------- outputs
+
+
+def summary_frame(rows: list[dict]):
+    import polars as pl
+
+    schema = {c: pl.Float64 for c in COLUMNS}
+    schema.update(file=pl.Utf8, tire=pl.Utf8, test_id=pl.Utf8, event=pl.Int64, status=pl.Utf8, error=pl.Utf8,
+                  tire_file=pl.Utf8, rig_file=pl.Utf8)
+    return pl.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema, orient="row")
+
+
+RESULT_STATUSES = ["unstable", "stable above floor"]
+
+
+def report_markdown(frame) -> str:
+    import polars as pl
+
+    lines = ["# rigreplay batch report", ""]
+    ok = frame.filter(pl.col("status").is_in(RESULT_STATUSES))
+    lines += [f"{frame['file'].n_unique()} logs, {ok.height} braking events, "
+              f"{frame.filter(pl.col('status') == 'error').height} unreadable logs.", ""]
+    if ok.height:
+        lines += ["| tire | events | unstable | v* measured [m/s] | v* model [m/s] | measured - model [m/s] |",
+                  "|---|---|---|---|---|---|"]
+        for tire in sorted(ok["tire"].unique().to_list()):
+            t = ok.filter(pl.col("tire") == tire)
+            unst = t.filter(pl.col("v_star_measured_mps").is_not_null())
+
+            def fmt(col, frame=unst):
+                s = frame[col].drop_nulls()
+                return "-" if s.is_empty() else f"{s.mean():.2f}" + (f" ± {s.std():.2f}" if s.len() > 1 else "")
+
+            lines.append(f"| {tire} | {t.height} | {unst.height} | {fmt('v_star_measured_mps')} | "
+                         f"{fmt('v_star_model_mps', t)} | {fmt('v_star_difference_mps')} |")
+        lines.append("")
+    bad = frame.filter(~pl.col("status").is_in(RESULT_STATUSES))
+    if bad.height:
+        lines += ["## Logs without a result", ""]
+        lines += [f"- `{r['file']}`: {r['status']}{': ' + r['error'] if r['error'] else ''}" for r in bad.iter_rows(named=True)]
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
+    frame = summary_frame(rows)
+    outs = {"parquet": out_dir / "summary.parquet", "csv": out_dir / "summary.csv",
+            "report": out_dir / "report.md", "rrd": out_dir / "comparison.rrd"}
+    with atomic_path(outs["parquet"]) as tmp:
+        frame.write_parquet(tmp)
+    with atomic_path(outs["csv"]) as tmp:
+        frame.write_csv(tmp)
+    with atomic_path(outs["report"]) as tmp:
+        tmp.write_text(report_markdown(frame))
+    from .rerun_out.comparison import write_comparison
+
+    with atomic_path(outs["rrd"]) as tmp:
+        write_comparison(frame, tmp)
+    return outs
+
+
+def default_workers() -> int:
+    return max(1, min(os.cpu_count() or 1, 8))

@@ -1,0 +1,59 @@
+"""``rigreplay batch``: many logs, one summary table, report and comparison .rrd."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+HELP = "analyse many logs in parallel (local processes or a Dask cluster): summary table, report, comparison .rrd"
+DESCRIPTION = """\
+Analyse every log given (files, folders searched recursively, globs) and write to OUT_DIR:
+  summary.parquet, summary.csv  one row per braking event: file, tire, test id, F_z, v0,
+                                v* measured with its interval, v* model, their difference,
+                                peak growth rates, mode frequency, status (and the error of a
+                                log that could not be read: a bad log never stops the batch)
+  report.md                     per tire: how many events went unstable, v* measured vs model
+  comparison.rrd                v* per tire side by side; measured v* against K_T over the
+                                model's v*(K_T) curve (the paper's Figure 4 with the data on it)
+  rrd/                          one .rrd per log, with --per-log-rrd
+Results are cached in OUT_DIR/cache by content hash (log, its manifest, parameter files,
+options): a re-run only analyses what changed, unless --force.
+
+examples:
+  rigreplay batch sample_logs -o out/batch
+  rigreplay batch 'rig_logs/**/*.blf' -o out/batch --workers 2 --per-log-rrd
+  rigreplay batch rig_logs -o out/batch --scheduler tcp://scheduler:8786
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("inputs", nargs="+", metavar="PATH_OR_GLOB", help="log files, folders (recursive) or globs")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR")
+    p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: cores, max 8)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask distributed cluster instead")
+    p.add_argument("--per-log-rrd", action="store_true", help="also write one .rrd per log into OUT_DIR/rrd/")
+    p.add_argument("--force", action="store_true", help="re-analyse every log, ignoring cached results")
+    p.add_argument("--tire", type=Path, help="tire file for logs whose metadata names none")
+    p.add_argument("--rig", type=Path, help="rig file for logs whose metadata names none")
+    p.add_argument("--dbc", type=Path, help="DBC for CAN logs whose manifest names none")
+    p.add_argument("--channels", type=Path, help="channel mapping for every log")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rigreplay.replay.batch import BatchOptions, default_workers, run_batch
+    from rigreplay.replay.errors import ReplayError
+
+    if args.workers is not None and args.workers < 1:
+        raise ReplayError("--workers", f"must be >= 1, got {args.workers}")
+    opt = BatchOptions(tire=str(args.tire) if args.tire else None, rig=str(args.rig) if args.rig else None,
+                       dbc=str(args.dbc) if args.dbc else None, channels=str(args.channels) if args.channels else None,
+                       rrd_dir=str(args.output / "rrd") if args.per_log_rrd else None)
+    res = run_batch(args.inputs, args.output, opt=opt, workers=args.workers or default_workers(),
+                    scheduler=args.scheduler, force=args.force, progress=not args.no_progress)
+    n_files = len({r["file"] for r in res.rows})
+    bad = sum(r["status"] in ("error", "internal error") for r in res.rows)
+    print(f"{n_files} logs ({res.analysed} analysed, {res.skipped} up to date), {len(res.rows)} rows, {bad} unreadable")
+    for name, path in res.outputs.items():
+        print(f"wrote {path}")
+    print((res.outputs["report"]).read_text())
+    return 0

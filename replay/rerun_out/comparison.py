@@ -1,0 +1,92 @@
+"""The batch's comparison .rrd: per-tire v* (measured with its interval, model) side by side,
+and measured v* against K_T over the model's v*(K_T) curve for each tire on its rig — the
+paper's Figure 4 with the data on it.
+
+Timelines: ``event_index`` (the summary table's row order) and ``kt_nm_per_rad`` (sidewall
+stiffness, integer N m/rad). A tire with a stiffness table is placed at its tangent stiffness
+at the locked equilibrium at v* (``kt_effective_nm_per_rad``); its curve is the linear-K_T
+tire with all other parameters equal.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+KT_GRID_NM_PER_RAD = np.geomspace(2000.0, 80000.0, 60)
+PALETTE = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75)]
+
+
+def _curve(tire_file: str, rig_file: str, load_n: float):
+    from rigreplay.models import load_rig, load_tire, sweep
+
+    tire, rig = load_tire(tire_file), load_rig(rig_file)  # sweeping K_T replaces a table by a constant
+    return sweep(tire, rig, {"kt_nm_per_rad": KT_GRID_NM_PER_RAD}, normal_load_n=load_n).v_star_mps
+
+
+def write_comparison(frame, path: Path) -> None:
+    import polars as pl
+
+    from .sinks import APPLICATION_ID
+
+    stream = rr.RecordingStream(APPLICATION_ID, recording_id="rigreplay-batch-comparison")
+    ok = frame.with_row_index("row").filter(pl.col("v_star_model_mps").is_not_null() | pl.col("v0_mps").is_not_null())
+    tires = sorted(ok["tire"].drop_nulls().unique().to_list())
+    views_events, views_kt = [], []
+    stream.save(str(path), default_blueprint=None)
+    for i, tire in enumerate(tires):
+        color = PALETTE[i % len(PALETTE)]
+        t = ok.filter(pl.col("tire") == tire)
+        idx = [rr.TimeColumn("event_index", sequence=t["row"].to_numpy().astype(np.int64))]
+        root = f"/tires/{tire}"
+        for name, col, c in (("v_star_measured_mps", "v_star_measured_mps", color),
+                             ("v_star_measured_ci_low_mps", "v_star_measured_ci_low_mps", (170, 170, 170)),
+                             ("v_star_measured_ci_high_mps", "v_star_measured_ci_high_mps", (170, 170, 170)),
+                             ("v_star_model_mps", "v_star_model_mps", (0, 0, 0))):
+            rr.log(f"{root}/{name}", rr.SeriesPoints(names=f"{tire}: {name.replace('_mps', ' [m/s]')}", colors=[c],
+                                                    marker_sizes=[4.0]), static=True, recording=stream)
+            vals = t[col].cast(pl.Float64).fill_null(np.nan).to_numpy()
+            rr.send_columns(f"{root}/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=vals), recording=stream)
+        views_events.append(f"{root}/**")
+        # Figure 4: the model's v*(K_T) for this tire on its rig, and the measured points
+        first = t.row(0, named=True)
+        if first["tire_file"] and first["rig_file"]:
+            load = float(t["normal_load_n"].drop_nulls().mean()) if t["normal_load_n"].drop_nulls().len() else None
+            curve = _curve(first["tire_file"], first["rig_file"], load)
+            fig = f"/figure4/{tire}"
+            rr.log(f"{fig}/v_star_model_mps", rr.SeriesLines(names=f"{tire}: model v*(K_T) [m/s]", colors=[color]),
+                   static=True, recording=stream)
+            rr.send_columns(f"{fig}/v_star_model_mps",
+                            indexes=[rr.TimeColumn("kt_nm_per_rad", sequence=np.round(KT_GRID_NM_PER_RAD).astype(np.int64))],
+                            columns=rr.Scalars.columns(scalars=np.nan_to_num(curve, nan=0.0)), recording=stream)
+            meas = t.filter(pl.col("v_star_measured_mps").is_not_null() & pl.col("kt_effective_nm_per_rad").is_not_null())
+            if meas.height:
+                rr.log(f"{fig}/v_star_measured_mps", rr.SeriesPoints(names=f"{tire}: measured v* [m/s]", colors=[color],
+                                                                    marker_sizes=[5.0]), static=True, recording=stream)
+                rr.send_columns(f"{fig}/v_star_measured_mps",
+                                indexes=[rr.TimeColumn("kt_nm_per_rad",
+                                                       sequence=np.round(meas["kt_effective_nm_per_rad"].to_numpy()).astype(np.int64))],
+                                columns=rr.Scalars.columns(scalars=meas["v_star_measured_mps"].to_numpy()), recording=stream)
+            views_kt.append(f"{fig}/**")
+    from rigreplay.replay.batch import report_markdown
+
+    rr.log("/report", rr.TextDocument(report_markdown(frame), media_type=rr.MediaType.MARKDOWN), static=True,
+           recording=stream)
+    bp = rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Tabs(
+                rrb.TimeSeriesView(name="v* per event [m/s] (timeline event_index)", origin="/",
+                                   contents=views_events or ["/nothing"]),
+                rrb.TimeSeriesView(name="v* [m/s] against K_T [N m/rad] (timeline kt_nm_per_rad): Figure 4",
+                                   origin="/", contents=views_kt or ["/nothing"]),
+            ),
+            rrb.TextDocumentView(name="Report", origin="/report"),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline="event_index"),
+    )
+    rr.send_blueprint(bp, recording=stream)
+    stream.flush()
+    stream.disconnect()

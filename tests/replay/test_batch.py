@@ -1,0 +1,100 @@
+"""``rigreplay batch``: the sample logs give the paper's answer, bad logs are rows, re-runs
+skip what is up to date, and a Dask cluster gives the same table as local processes."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import polars as pl
+import pytest
+
+from rigreplay.replay.batch import BatchOptions, run_batch
+from rigreplay.replay.cli import main
+
+from ..conftest import SAMPLES
+from .rrd_read import Rrd, rrd_verify
+
+
+@pytest.fixture()
+def logs(tmp_path):
+    """A small rig folder: tire 2 and tire 1 tests, their sidecars and parameter files, one corrupt log."""
+    d = tmp_path / "logs"
+    (d / "tires").mkdir(parents=True)
+    for name in ("tire2_v10.blf", "tire1_v10.log"):
+        for suffix in ("", ".manifest.json", ".truth.json"):
+            shutil.copy(SAMPLES / f"{name}{suffix}", d / f"{name}{suffix}")
+    for f in ("rig.dbc", "rig.toml", "tires/tire1.toml", "tires/tire2.toml"):
+        shutil.copy(SAMPLES / f, d / f)
+    (d / "sub").mkdir()
+    (d / "sub" / "broken.blf").write_bytes(b"LOGG" + bytes(300))
+    return d
+
+
+def test_batch_finds_tire2_unstable_and_tire1_stable(logs, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["batch", str(logs), "-o", str(out), "--workers", "1", "--no-progress"]) == 0
+    frame = pl.read_parquet(out / "summary.parquet")
+    assert sorted(frame["file"].str.split("/").list.last().to_list()) == ["broken.blf", "tire1_v10.log", "tire2_v10.blf"]
+    t2 = frame.filter(pl.col("tire") == "tire2").row(0, named=True)
+    t1 = frame.filter(pl.col("tire") == "tire1").row(0, named=True)
+    assert t2["status"] == "unstable" and 4.0 <= t2["v_star_measured_mps"] <= 5.2  # the paper: about 4 m/s
+    assert t2["v_star_measured_ci_low_mps"] < t2["v_star_measured_mps"] < t2["v_star_measured_ci_high_mps"]
+    assert t1["status"] == "stable above floor" and t1["v_star_measured_mps"] is None and t1["v_star_model_mps"] < 1.0
+    bad = frame.filter(pl.col("file").str.ends_with("broken.blf")).row(0, named=True)
+    assert bad["status"] == "error" and "broken.blf" in bad["error"]
+    # the model column is what `rigreplay bifurcation` says at the event's load
+    capsys.readouterr()
+    assert main(["bifurcation", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
+                 "--load-n", str(t2["normal_load_n"]), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["v_star_mps"] == pytest.approx(t2["v_star_model_mps"], abs=1e-6)
+    assert pl.read_csv(out / "summary.csv").height == frame.height
+    report = (out / "report.md").read_text()
+    assert "| tire2 | 1 | 1 |" in report and "broken.blf" in report
+
+
+def test_rerun_skips_up_to_date_logs_and_outputs_are_deterministic(logs, tmp_path):
+    out = tmp_path / "out"
+    first = run_batch([str(logs)], out, progress=False)
+    csv1 = (out / "summary.csv").read_bytes()
+    again = run_batch([str(logs)], out, progress=False)
+    assert (first.analysed, again.analysed, again.skipped) == (3, 0, 3)
+    assert (out / "summary.csv").read_bytes() == csv1
+    (logs / "tires/tire1.toml").write_text((logs / "tires/tire1.toml").read_text().replace("1.1", "1.2", 1))
+    changed = run_batch([str(logs)], out, progress=False)
+    assert changed.analysed >= 1 and changed.skipped >= 1  # tire 1's log is redone, tire 2's is not
+    assert run_batch([str(logs)], out, progress=False, force=True).analysed == 3
+
+
+def test_comparison_rrd_has_figure4_with_the_data(logs, tmp_path):
+    out = tmp_path / "out"
+    res = run_batch([str(logs / "tire2_v10.blf")], out, progress=False)
+    assert rrd_verify(res.outputs["rrd"]).returncode == 0
+    rrd = Rrd(res.outputs["rrd"])
+    try:
+        kt, v_model = rrd.series("/figure4/tire2/v_star_model_mps", index="kt_nm_per_rad")
+        kt_m, v_meas = rrd.series("/figure4/tire2/v_star_measured_mps", index="kt_nm_per_rad")
+        row = res.rows[0]
+        assert v_meas[0] == pytest.approx(row["v_star_measured_mps"])
+        # the linear-K_T curve at the tire's effective stiffness passes near the measured point
+        import numpy as np
+
+        assert float(np.interp(kt_m[0], kt, v_model)) == pytest.approx(row["v_star_model_mps"], abs=0.3)
+        _, per_event = rrd.series("/tires/tire2/v_star_measured_mps", index="event_index")
+        assert per_event[0] == pytest.approx(row["v_star_measured_mps"])
+    finally:
+        rrd.close()
+
+
+def test_dask_cluster_gives_the_local_result(logs, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    local = run_batch([str(logs)], tmp_path / "local", progress=False, workers=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        remote = run_batch([str(logs)], tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
+    assert remote.analysed == 3
+    assert (tmp_path / "dask" / "summary.csv").read_bytes() == (tmp_path / "local" / "summary.csv").read_bytes()
+
+
+def test_per_log_rrd_when_asked(logs, tmp_path):
+    out = tmp_path / "out"
+    run_batch([str(logs / "tire2_v10.blf")], out, opt=BatchOptions(rrd_dir=str(out / "rrd")), progress=False)
+    assert rrd_verify(out / "rrd" / "tire2_v10_blf.rrd").returncode == 0
