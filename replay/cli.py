@@ -21,6 +21,7 @@ COMMANDS = {
     "export": "export",
     "view": "view",
     "batch": "batch",
+    "fit": "fit",
     "decode": "decode",
     "bifurcation": "bifurcation",
     "simulate": "simulate",
