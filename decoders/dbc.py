@@ -56,7 +56,8 @@ def physical(raw: np.ndarray, signal) -> np.ndarray:
     """Raw bits -> physical value: IEEE float, or two's complement when signed, then scale/offset."""
     n = signal.length
     if signal.is_float:
-        value = raw.astype(np.uint32).view(np.float32).astype(np.float64) if n == 32 else raw.view(np.float64)
+        with np.errstate(invalid="ignore"):  # NaN/inf bit patterns are values too (cantools gives them)
+            value = raw.astype(np.uint32).view(np.float32).astype(np.float64) if n == 32 else raw.view(np.float64)
     elif signal.is_signed:
         if n < 64:  # sign-extend inside uint64, then read as int64
             high = np.uint64(((1 << 64) - 1) ^ ((1 << n) - 1))

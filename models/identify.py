@@ -16,6 +16,7 @@ Models never import decoders: these functions take arrays.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -175,9 +176,10 @@ def fit_modes(t_s: np.ndarray, x: np.ndarray, guesses: list[tuple[float, float]]
         for sg, f in guesses:
             p0 += [amp0 / len(guesses), sg, f, float(rng.uniform(0, 2 * np.pi))]
         try:
-            with np.errstate(over="ignore"):
+            with np.errstate(over="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", optimize.OptimizeWarning)  # an infinite covariance is rejected below
                 p, cov = optimize.curve_fit(damped_modes, t, x, p0=p0, maxfev=20000)
-        except (RuntimeError, ValueError, optimize.OptimizeWarning):
+        except (RuntimeError, ValueError):
             continue
         r = x - damped_modes(t, *p)
         cost = float(r @ r)

@@ -119,6 +119,10 @@ def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = Analysi
         osc = band_pass(t[sl], f["ring_speed_radps"].to_numpy()[sl], freq, opt.oscillation)
         g = growth_series(osc, t[sl], f["dyno_speed_mps"].to_numpy()[sl], opt.oscillation)
         out.append(EventAnalysis(ev, run, osc, g, v_star_from_growth(g, opt.oscillation, osc)))
+    lost = {r: n for r, n in rec.dropped.items() if n}
+    if lost:
+        notes.append("dropped samples (single lost frames, not interpolated in the plots' own samples): "
+                     + ", ".join(f"{r} {n}" for r, n in lost.items()))
     for role, spans in rec.gaps.items():
         notes.append(f"{role}: {len(spans)} gap(s), first at t = {spans[0][0]:.3f}-{spans[0][1]:.3f} s (left empty)")
     return Analysis(rec, tire, rig, out, notes)
