@@ -142,32 +142,22 @@ def _parse_blf(b, start_timestamp, dlc2len):
         stamp = (tsf / 1e5 if flags == 1 else tsf / 1e9) + start_timestamp
         big = ts > np.uint64(9007199254740992)
         o = off[n]
-        if obj_type == 1 or obj_type == 86:  # CAN_MESSAGE(2)
-            if p + 16 > m:
+        if obj_type == 1 or obj_type == 86 or obj_type == 73:
+            # CAN_MESSAGE(2) and CAN_ERROR_EXT: the same fields at other offsets
+            is_err = obj_type == 73
+            size, at_dlc, at_id, at_data = (32, 10, 16, 24) if is_err else (16, 3, 4, 8)
+            if p + size > m:
                 break
-            d = b[p + 3]
-            cid = _u32(b, p + 4)
+            d = b[p + at_dlc]
+            cid = _u32(b, p + at_id)
             nd = min(np.int64(d), 8)
             ch[n] = _u16(b, p) - 1
-            rtr[n] = (b[p + 2] & 0x80) != 0
+            rtr[n] = (not is_err) and (b[p + 2] & 0x80) != 0
             fd[n] = False
-            err[n] = False
+            err[n] = is_err
             dlc[n] = d
             for j in range(nd):
-                pay[o + j] = b[p + 8 + j]
-        elif obj_type == 73:  # CAN_ERROR_EXT
-            if p + 32 > m:
-                break
-            d = b[p + 10]
-            cid = _u32(b, p + 16)
-            nd = min(np.int64(d), 8)
-            ch[n] = _u16(b, p) - 1
-            rtr[n] = False
-            fd[n] = False
-            err[n] = True
-            dlc[n] = d
-            for j in range(nd):
-                pay[o + j] = b[p + 24 + j]
+                pay[o + j] = b[p + at_data + j]
         elif obj_type == 100:  # CAN_FD_MESSAGE
             if p + 84 > m:
                 break
