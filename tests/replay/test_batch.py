@@ -98,3 +98,13 @@ def test_per_log_rrd_when_asked(logs, tmp_path):
     out = tmp_path / "out"
     run_batch([str(logs / "tire2_v10.blf")], out, opt=BatchOptions(rrd_dir=str(out / "rrd")), progress=False)
     assert rrd_verify(out / "rrd" / "tire2_v10_blf.rrd").returncode == 0
+
+
+def test_batch_over_the_sample_logs_folder(tmp_path):
+    res = run_batch([str(SAMPLES)], tmp_path / "out", progress=False)
+    frame = pl.read_parquet(res.outputs["parquet"])
+    t2 = frame.filter((pl.col("tire") == "tire2") & (pl.col("status") == "unstable"))
+    t1 = frame.filter((pl.col("tire") == "tire1") & pl.col("event").is_not_null())
+    assert t2.height >= 5 and t2["v_star_measured_mps"].is_between(4.0, 5.2).all()
+    assert t1.height == 2 and t1["v_star_measured_mps"].is_null().all() and (t1["v_star_model_mps"] < 1.0).all()
+    assert frame.filter(pl.col("file").str.ends_with("tire1_coastdown.log"))["status"].to_list() == ["no event"]

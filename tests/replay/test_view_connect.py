@@ -49,3 +49,25 @@ def test_view_connect_streams_to_a_running_viewer(tmp_path):
         assert ring.size > 6000
     finally:
         rrd.close()
+
+
+def test_view_serve_web_serves_the_web_viewer(tmp_path):
+    import urllib.request
+
+    web = _free_port()
+    exe = str(Path(sys.executable).with_name("rigreplay"))
+    proc = subprocess.Popen([exe, "view", str(SAMPLES / "tire2_v10.blf"), "--serve-web", "--no-browser",
+                             "--web-port", str(web)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        page = None
+        while time.monotonic() < deadline and page is None:
+            try:
+                page = urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=1).read()
+            except OSError:
+                time.sleep(0.3)
+        assert page is not None and b"<html" in page.lower()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    assert "serving" in out and proc.returncode == 0, err
