@@ -2,7 +2,8 @@
 
 - Prediction: the 5-state model (3-state on a rigid rig) from the measured state at lock —
   ring speed, hub speed and ring-to-hub twist as measured (smoothed over ``seed_window_s``),
-  bristle state and hub angle at the locked equilibrium (neither is measured) — with the drum
+  the hub angle such that the integrated hub speed oscillates about the suspension's
+  equilibrium, the bristle state at the locked equilibrium (not measured) — with the drum
   *driven* by the measured drum speed and load (``drum="driven"``), so errors in the road-load
   model do not leak into the ring prediction.
 - sigma_model(t) = sigma(v_drum(t), F_z(t)): the frozen-speed growth rate at the measured
@@ -25,6 +26,8 @@ from rigreplay.models.stability import growth_rate_packed
 @dataclass(frozen=True)
 class ModelOptions:
     seed_window_s: float = 0.004
+    hub_window_s: float = 0.3
+    drive_smooth_s: float = 0.05  # moving-average span of the measured drum speed and load
     sigma_rate_hz: float = 100.0  # sigma_model sampled at this rate
     model: int | None = None  # None: the rig's suspension decides (rigid -> 3, compliant -> 5)
 
@@ -77,9 +80,25 @@ def seed_state(tire: Tire, rig: Rig, t, ring, wheel, twist, v_lock, fz, t_lock, 
     y[k.W_R] = float(np.nanmean(ring[m]))
     if p[k.SUSP] == k.SUSP_COMPLIANT:
         y[k.W_W] = float(np.nanmean(wheel[m]))
+        # the hub angle is not measured, its speed is: integrate the hub speed over the first
+        # ``hub_window_s`` after lock and place the lock angle so that the hub oscillates about
+        # the suspension's equilibrium deflection (instead of assuming it starts there)
+        a = (t >= t_lock) & (t <= t_lock + opt.hub_window_s) & np.isfinite(wheel)
+        if a.sum() > 10:
+            ang = np.concatenate([[0.0], np.cumsum(0.5 * (wheel[a][1:] + wheel[a][:-1]) * np.diff(t[a]))])
+            y[k.TH_W] = y[k.TH_W] - float(np.mean(ang))
     if twist is not None and np.isfinite(twist[m]).any():
         y[k.TH_R] = y[k.TH_W] + float(np.nanmean(twist[m]))
     return y
+
+
+def _smooth(t: np.ndarray, x: np.ndarray, span_s: float) -> np.ndarray:
+    """Centred moving average over ``span_s`` (shorter at the ends, where fewer samples exist)."""
+    n = max(1, int(round(span_s / float(np.median(np.diff(t))))))
+    if n < 2 or x.size < n:
+        return x
+    kernel = np.ones(n)
+    return np.convolve(x, kernel, mode="same") / np.convolve(np.ones_like(x), kernel, mode="same")
 
 
 def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> ModelRun:
@@ -93,8 +112,12 @@ def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: Mod
     twist = frame["ring_twist_rad"].to_numpy() if "ring_twist_rad" in frame.columns else None
     y0 = seed_state(tire, rig, t, frame["ring_speed_radps"].to_numpy(), frame["wheel_speed_radps"].to_numpy(),
                     twist, v[0], fz_mean, t[i_lock], opt)
-    # the drive: measured speed and load from the lock on (clamped >= 0: the drum does not reverse)
-    drive = Drive(te[ok] - te[0], np.maximum(v[ok], 0.0), fz[ok])
+    # the drive: measured speed and load from the lock on (clamped >= 0: the drum does not reverse),
+    # smoothed over drive_smooth_s: the sensors' noise is not a load on the tire (fed through, the
+    # load cell's 12 N of noise acts as a random torque on the ring), and drum and load change
+    # slowly next to the torsional mode
+    drive = Drive(te[ok] - te[0], np.maximum(_smooth(te[ok], v[ok], opt.drive_smooth_s), 0.0),
+                  _smooth(te[ok], fz[ok], opt.drive_smooth_s))
     dur = float(te[-1] - te[0])
     res = simulate(tire, rig, y0=y0, t_end_s=dur, t_eval_s=te - te[0], model=opt.model, drum="driven",
                    drive=drive, normal_load_n=fz_mean)

@@ -1,5 +1,6 @@
-"""The default layout: ring speed (measured vs model, envelope) above the growth rates, drum and
-wheel speed, load and brake below; a second tab for sigma against drum speed; the summary."""
+"""The default layout: the ring speed after each lock (measured vs model, band, envelope) above
+the growth rates; drum speed, wheel and ring speed, load and brake below (one unit per plot);
+a second tab for sigma against drum speed; the summary and the event log on the right."""
 from __future__ import annotations
 
 import rerun.blueprint as rrb
@@ -8,18 +9,18 @@ from .layout import EVENTS, SIGNALS, SUMMARY, TIMELINE, event_root
 
 
 def build_blueprint(n_events: int) -> rrb.Blueprint:
-    ring_contents = [f"{SIGNALS}/ring_speed_radps"] + [f"{event_root(i)}/ring_speed_radps/**" for i in range(n_events)]
+    ring_contents = [f"{event_root(i)}/ring_speed_radps/**" for i in range(n_events)] or [f"{SIGNALS}/ring_speed_radps"]
     sigma_contents = [f"{event_root(i)}/sigma_per_s/**" for i in range(n_events)] or ["/nothing"]
     bif_contents = [f"{event_root(i)}/bifurcation/**" for i in range(n_events)] or ["/nothing"]
     time_tab = rrb.Vertical(
-        rrb.TimeSeriesView(name="Ring speed: measured vs model [rad/s]", origin="/", contents=ring_contents),
-        rrb.TimeSeriesView(name="Growth rate sigma [1/s] (measured vs model)", origin="/", contents=sigma_contents),
+        rrb.TimeSeriesView(name="Ring speed after lock: measured vs model [rad/s]", origin="/", contents=ring_contents),
+        rrb.TimeSeriesView(name="Growth rate sigma [1/s]: measured vs model", origin="/", contents=sigma_contents),
         rrb.Horizontal(
-            rrb.TimeSeriesView(name="Drum [m/s] and wheel [rad/s] speed", origin="/",
-                               contents=[f"{SIGNALS}/dyno_speed_mps", f"{SIGNALS}/wheel_speed_radps"]),
+            rrb.TimeSeriesView(name="Drum speed [m/s]", origin=f"{SIGNALS}/dyno_speed_mps"),
+            rrb.TimeSeriesView(name="Wheel and ring speed [rad/s]", origin="/",
+                               contents=[f"{SIGNALS}/wheel_speed_radps", f"{SIGNALS}/ring_speed_radps"]),
             rrb.TimeSeriesView(name="Normal load [N]", origin=f"{SIGNALS}/normal_load_n"),
-            rrb.TimeSeriesView(name="Brake torque [N m]", origin="/",
-                               contents=[f"{SIGNALS}/brake_torque_nm"]),
+            rrb.TimeSeriesView(name="Brake torque [N m]", origin=f"{SIGNALS}/brake_torque_nm"),
         ),
         row_shares=[3, 2, 2],
         name="against log time",

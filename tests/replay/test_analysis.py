@@ -104,16 +104,17 @@ def test_two_events_and_no_event():
     assert none.events == [] and "no braking event" in none.notes[0]
 
 
-def test_model_alongside_follows_the_measured_ring_and_sigma_model_is_the_growth_rate(tire2, tire2_params=None):
+def test_model_alongside_follows_the_measured_ring_and_sigma_model_is_the_growth_rate(tire2):
     a, truth = tire2
     ea = a.events[0]
     f = a.recording.frame
     sl = slice(ea.event.i_lock, ea.event.i_end)
     meas = f["ring_speed_radps"].to_numpy()[sl]
     model = ea.model.ring_speed_radps
-    first = (ea.model.t_s - ea.model.t_s[0]) < 0.5
-    ok = first & np.isfinite(model)
-    assert np.corrcoef(meas[ok], model[ok])[0, 1] > 0.8
+    ok = np.isfinite(model)
+    assert ok.mean() > 0.99
+    assert np.corrcoef(meas[ok], model[ok])[0, 1] > 0.85  # in phase over the whole event
+    assert 0.6 < np.std(model[ok]) / np.std(meas[ok]) < 1.4  # and of the measured size
     # sigma_model at the event's speeds equals the stability module's growth rate there
     v = np.interp(ea.model.sigma_t_s, f["t_s"].to_numpy()[sl], f["dyno_speed_mps"].to_numpy()[sl])
     k = np.flatnonzero(v > 1.0)[::20]
