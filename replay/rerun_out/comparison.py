@@ -41,11 +41,13 @@ def write_comparison(frame, path: Path) -> None:
         t = ok.filter(pl.col("tire") == tire)
         idx = [rr.TimeColumn("event_index", sequence=t["row"].to_numpy().astype(np.int64))]
         root = f"/tires/{tire}"
-        for name, col, c in (("v_star_measured_mps", "v_star_measured_mps", color),
-                             ("v_star_measured_ci_low_mps", "v_star_measured_ci_low_mps", (170, 170, 170)),
-                             ("v_star_measured_ci_high_mps", "v_star_measured_ci_high_mps", (170, 170, 170)),
-                             ("v_star_model_mps", "v_star_model_mps", (0, 0, 0))):
-            rr.log(f"{root}/{name}", rr.SeriesPoints(names=f"{tire}: {name.replace('_mps', ' [m/s]')}", colors=[c],
+        light = tuple(min(255, c + 110) for c in color)
+        for name, label, c in (("v_star_measured_mps", "v* measured", color),
+                               ("v_star_measured_ci_low_mps", "v* measured, 95 % low", (170, 170, 170)),
+                               ("v_star_measured_ci_high_mps", "v* measured, 95 % high", (170, 170, 170)),
+                               ("v_star_model_mps", "v* model", light)):
+            col = name
+            rr.log(f"{root}/{name}", rr.SeriesPoints(names=f"{tire}: {label} [m/s]", colors=[c],
                                                     marker_sizes=[4.0]), static=True, recording=stream)
             vals = t[col].cast(pl.Float64).fill_null(np.nan).to_numpy()
             rr.send_columns(f"{root}/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=vals), recording=stream)
