@@ -66,14 +66,15 @@ class McapLog:
     schema_of: dict[str, str] = field(default_factory=dict)  # topic -> schema name
 
 
-def iter_records(path: str | Path, *, topics: set[str] | None = None):
+def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: set[str] = frozenset()):
     """(kind, record) for messages ("message", RawMessage) and metadata ("metadata", (name, dict))
-    in file order; a break in the file ends the iteration with a warning."""
+    in file order; with ``topics``, only messages on those topics or whose schema is in
+    ``schemas``. A break in the file ends the iteration with a warning."""
     from mcap.records import Channel, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     path = Path(path)
-    schemas: dict[int, Schema] = {}
+    known: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     count = 0
     last_ns = None
@@ -81,16 +82,18 @@ def iter_records(path: str | Path, *, topics: set[str] | None = None):
         try:
             for record in StreamReader(f, validate_crcs=True).records:
                 if isinstance(record, Schema):
-                    schemas[record.id] = record
+                    known[record.id] = record
                 elif isinstance(record, Channel):
                     channels[record.id] = record
                 elif isinstance(record, Metadata):
                     yield "metadata", (record.name, dict(record.metadata))
                 elif isinstance(record, Message):
                     ch = channels.get(record.channel_id)
-                    if ch is None or (topics is not None and ch.topic not in topics):
+                    if ch is None:
                         continue
-                    sc = schemas.get(ch.schema_id)
+                    sc = known.get(ch.schema_id)
+                    if topics is not None and ch.topic not in topics and (sc is None or sc.name not in schemas):
+                        continue
                     count += 1
                     last_ns = record.log_time
                     yield "message", RawMessage(ch.topic, sc.name if sc else "", ch.message_encoding, ch.id,
@@ -136,9 +139,10 @@ def _ros2_can_frame(msg) -> dict:
 CAN_FRAME_SCHEMAS = {"can_msgs/msg/Frame": _ros2_can_frame}
 
 
-def read_mcap(path: str | Path, *, topics: list[str] | None = None) -> McapLog:
+def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bool = False) -> McapLog:
     """Decoded messages of the topics asked for (default: all), one frame per topic, ``t_s``
-    from the message log time (seconds since the Unix epoch), sorted by it."""
+    from the message log time (seconds since the Unix epoch), sorted by it. ``with_can`` adds
+    every topic carrying raw CAN frames (``CAN_FRAME_SCHEMAS``) to the topics asked for."""
     from mcap.exceptions import McapError
 
     path = Path(path)
@@ -152,7 +156,7 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None) -> McapLog:
     can_rows: list[dict] = []
     metadata: dict[str, dict[str, str]] = {}
     undecodable: dict[str, str] = {}
-    for kind, rec in iter_records(path, topics=wanted):
+    for kind, rec in iter_records(path, topics=wanted, schemas=set(CAN_FRAME_SCHEMAS) if with_can else frozenset()):
         if kind == "metadata":
             metadata[rec[0]] = rec[1]
             continue
@@ -175,7 +179,7 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None) -> McapLog:
         flat: dict = {"t_s": rec.log_time_ns / 1e9}
         _flatten(msg, "", flat)
         rows.setdefault(rec.topic, []).append(flat)
-    if wanted:
+    if wanted and not with_can:
         missing = wanted - set(rows) - set(schema_of) - set(undecodable)
         if missing:
             raise McapTopicError(str(path), f"no messages on {', '.join(sorted(missing))}")

@@ -109,9 +109,10 @@ def _from_can(path: Path, dbc, _map: ChannelMap) -> _Signals:
 
 def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     topics = sorted({s.topic for cands in cmap.roles.values() for s in cands if s.topic})
-    log = read_mcap(path, topics=None)  # all topics: raw CAN may sit on any of them
+    # only the mapped topics are decoded, and any topic of raw CAN frames (the DBC's signals)
+    log = read_mcap(path, topics=topics or None, with_can=True)
     meta = {k: v for rec in log.metadata.values() for k, v in rec.items()}
-    out = _Signals(mcap={t: f for t, f in log.topics.items() if t in topics or not topics}, metadata=meta)
+    out = _Signals(mcap=dict(log.topics), metadata=meta)
     if log.can_frames is not None and log.can_frames.height:
         db = load_dbc(_find_dbc(path, dbc, meta))
         dec = decode_can(log.can_frames, db, source=str(path))

@@ -174,3 +174,26 @@ def test_not_mcap_is_a_clear_error(tmp_path, content):
             warnings.simplefilter("error")
             read_mcap(f)
     assert str(f) in str(info.value)
+
+
+def test_recording_decodes_only_the_mapped_topics(tmp_path, monkeypatch):
+    """A map naming no status topic: the 67 /rig/status messages are never decoded."""
+    import rigreplay.decoders.mcap_log as ml
+    from rigreplay.decoders.recording import open_recording
+
+    roles = (("dyno_speed_mps", "drum", "dyno_speed_mps", "m/s"), ("wheel_speed_radps", "wheel", "wheel_speed_radps", "rad/s"),
+             ("ring_speed_radps", "ring", "ring_speed_radps", "rad/s"), ("normal_load_n", "load", "normal_load_n", "N"),
+             ("brake_torque_nm", "brake", "brake_torque_nm", "Nm"), ("brake_pressure_pa", "brake", "brake_pressure_bar", "bar"),
+             ("ring_twist_rad", "ring", "ring_twist_rad", "rad"), ("test_phase", "ring", "ring_speed_radps", ""))
+    m = tmp_path / "map.toml"
+    m.write_text("".join(f'[roles.{r}]\nsources = [{{ topic = "/rig/{t}", field = "{f}", unit = "{u}" }}]\n'
+                         for r, t, f, u in roles))
+    full = read_mcap(SAMPLES / "tire2_v10.mcap")
+    mapped = sum(full.topics[f"/rig/{t}"].height for t in ("drum", "wheel", "ring", "load", "brake"))
+    decoded = []
+    real = ml._flatten
+    monkeypatch.setattr(ml, "_flatten", lambda obj, prefix, out: (decoded.append(prefix) if prefix == "" else None,
+                                                                  real(obj, prefix, out))[1])
+    rec = open_recording(SAMPLES / "tire2_v10.mcap", channels=m)
+    assert len(decoded) == mapped < mapped + full.topics["/rig/status"].height
+    assert rec.frame.height > 6000
