@@ -30,7 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                        help="stream to a running viewer (default URL: rerun's default local viewer)")
     where.add_argument("--serve-web", action="store_true", help="serve the web viewer (until Ctrl-C)")
     p.add_argument("--no-browser", action="store_true", help="with --serve-web: do not open a browser")
-    p.add_argument("--web-port", type=int, default=None, help="with --serve-web: the web viewer's port")
+    p.add_argument("--web-port", type=int, default=None, help="with --serve-web: the web viewer's port (default 9090)")
+    p.add_argument("--grpc-port", type=int, default=None, help="with --serve-web: the data server's port (default 9876)")
     p.add_argument("--pace", type=float, default=0.0, metavar="X",
                    help="replay at X times real time, incrementally (default 0: all at once)")
 
@@ -53,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     stream = new_stream(analysis.recording.path)
     bp = build_blueprint(len(analysis.events))
     if args.serve_web:
-        url = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port)
+        url = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,
+                                 grpc_port=args.grpc_port)
         print(f"serving {url} (web viewer on port {args.web_port or 9090}); Ctrl-C to stop")
     elif args.connect is not None:
         SINKS["connect"](stream, bp, url=args.connect or None)

@@ -30,8 +30,9 @@ def to_running_viewer(stream, blueprint, *, url: str | None = None, **_) -> None
     stream.connect_grpc(url, default_blueprint=blueprint)
 
 
-def to_web_viewer(stream, blueprint, *, open_browser: bool = True, web_port: int | None = None, **_) -> str:
-    url = stream.serve_grpc(default_blueprint=blueprint)
+def to_web_viewer(stream, blueprint, *, open_browser: bool = True, web_port: int | None = None,
+                  grpc_port: int | None = None, **_) -> str:
+    url = stream.serve_grpc(grpc_port=grpc_port, default_blueprint=blueprint)
     rr.serve_web_viewer(connect_to=url, open_browser=open_browser, web_port=web_port)
     return url
 

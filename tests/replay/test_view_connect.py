@@ -54,10 +54,10 @@ def test_view_connect_streams_to_a_running_viewer(tmp_path):
 def test_view_serve_web_serves_the_web_viewer(tmp_path):
     import urllib.request
 
-    web = _free_port()
+    web, grpc = _free_port(), _free_port()
     exe = str(Path(sys.executable).with_name("rigreplay"))
     proc = subprocess.Popen([exe, "view", str(SAMPLES / "tire2_v10.blf"), "--serve-web", "--no-browser",
-                             "--web-port", str(web)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--web-port", str(web), "--grpc-port", str(grpc)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
         page = None
