@@ -22,7 +22,7 @@ from rigreplay.decoders.can_frames import can_suffixes
 
 from .atomic import atomic_path
 
-VERSION = "1"  # bump when results change meaning: invalidates every cached result
+VERSION = "2"  # bump when results change meaning: invalidates every cached result
 
 SIDECAR_SUFFIXES = (".json", ".toml", ".dbc", ".md", ".txt", ".rrd", ".parquet", ".csv", ".part")
 
@@ -39,7 +39,7 @@ class BatchOptions:
 COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_star_measured_mps",
            "v_star_measured_ci_low_mps", "v_star_measured_ci_high_mps", "v_star_model_mps", "v_star_difference_mps",
            "peak_sigma_measured_per_s", "peak_sigma_model_per_s", "mode_frequency_hz", "kt_effective_nm_per_rad",
-           "status", "error", "tire_file", "rig_file"]
+           "status", "error", "warnings", "tire_file", "rig_file"]
 
 
 def log_suffixes() -> set[str]:
@@ -128,7 +128,8 @@ def analyse_one(path: str, opt: BatchOptions) -> list[dict]:
         return [_error_row(p, "internal error", f"{type(exc).__name__}: {exc}")]
     s = analysis.summary()
     if not s["events"]:
-        row = _error_row(p, "no event", warned or None)
+        row = _error_row(p, "no event", None)
+        row["warnings"] = warned or None
         row.update(tire=s["tire"], test_id=s["test_id"], tire_file=analysis.tire.source, rig_file=analysis.rig.source)
         return [row]
     rows = []
@@ -147,7 +148,8 @@ def analyse_one(path: str, opt: BatchOptions) -> list[dict]:
             "status": ("unstable" if e["v_star_measured_mps"] is not None
                        else "incomplete: log ends before the drum stops" if e["t_stop_s"] is None
                        else "stable above floor"),
-            "error": warned or None, "tire_file": analysis.tire.source, "rig_file": analysis.rig.source,
+            "error": None, "warnings": warned or None, "tire_file": analysis.tire.source,
+            "rig_file": analysis.rig.source,
         })
     return rows
 
@@ -252,7 +254,7 @@ def summary_frame(rows: list[dict]):
     import polars as pl
 
     schema = {c: pl.Float64 for c in COLUMNS}
-    schema.update(file=pl.Utf8, tire=pl.Utf8, test_id=pl.Utf8, event=pl.Int64, status=pl.Utf8, error=pl.Utf8,
+    schema.update(file=pl.Utf8, tire=pl.Utf8, test_id=pl.Utf8, event=pl.Int64, status=pl.Utf8, error=pl.Utf8, warnings=pl.Utf8,
                   tire_file=pl.Utf8, rig_file=pl.Utf8)
     return pl.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema, orient="row")
 
@@ -284,7 +286,8 @@ def report_markdown(frame) -> str:
     bad = frame.filter(~pl.col("status").is_in(RESULT_STATUSES))
     if bad.height:
         lines += ["## Logs without a result", ""]
-        lines += [f"- `{r['file']}`: {r['status']}{': ' + r['error'] if r['error'] else ''}" for r in bad.iter_rows(named=True)]
+        lines += [f"- `{r['file']}`: {r['status']}" + "".join(f": {r[k]}" for k in ("error", "warnings") if r[k])
+                  for r in bad.iter_rows(named=True)]
     return "\n".join(lines) + "\n"
 
 
