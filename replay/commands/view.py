@@ -53,26 +53,27 @@ def run(args: argparse.Namespace) -> int:
     print_summary(analysis)
     stream = new_stream(analysis.recording.path)
     bp = build_blueprint(len(analysis.events))
-    if args.serve_web:
-        url = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,
-                                 grpc_port=args.grpc_port)
-        print(f"serving {url} (web viewer on port {args.web_port or 9090}); Ctrl-C to stop")
-    elif args.connect is not None:
-        SINKS["connect"](stream, bp, url=args.connect or None)
-    else:
-        SINKS["spawn"](stream, bp)
-    if args.pace > 0:
-        with tqdm(total=round(analysis.recording.duration_s, 2), unit="s log", desc="live replay") as bar:
-            def progress(now, _end):
-                bar.update(round(now, 2) - bar.n)
-            replay_live(stream, analysis, pace=args.pace, progress=progress)
-    else:
-        send_analysis(stream, analysis)
-    stream.flush()
-    if args.serve_web:
-        try:
-            while True:
-                time.sleep(1)
-        except KeyboardInterrupt:
-            pass
+    try:
+        if args.serve_web:
+            url = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,
+                                     grpc_port=args.grpc_port)
+            print(f"serving {url} (web viewer on port {args.web_port or 9090}); Ctrl-C to stop", flush=True)
+        elif args.connect is not None:
+            SINKS["connect"](stream, bp, url=args.connect or None)
+        else:
+            SINKS["spawn"](stream, bp)
+        if args.pace > 0:
+            with tqdm(total=round(analysis.recording.duration_s, 2), unit="s log", desc="live replay") as bar:
+                def progress(now, _end):
+                    bar.update(round(now, 2) - bar.n)
+                replay_live(stream, analysis, pace=args.pace, progress=progress)
+        else:
+            send_analysis(stream, analysis)
+        stream.flush()
+        while args.serve_web:  # serve until Ctrl-C
+            time.sleep(1)
+    except KeyboardInterrupt:
+        if not args.serve_web:
+            raise
+        # Ctrl-C is how a served viewer is stopped, whenever it comes: not an error
     return 0
