@@ -136,3 +136,29 @@ def test_live_replay_streams_chunks_and_incremental_growth(tmp_path):
         assert ring.size == rec.series["ring_speed_radps"].height
     finally:
         rrd.close()
+
+
+def test_a_gap_in_the_log_is_marked_not_bridged(tmp_path):
+    """Drop 0.4 s of frames from a candump log: the .rrd's lines break there and the event log says so."""
+    lines = (SAMPLES / "tire1_v10.log").read_text().splitlines()
+    t = [float(x.split(")")[0][1:]) for x in lines]
+    t0 = t[0]
+    kept = [x for x, tt in zip(lines, t) if not (1.0 <= tt - t0 < 1.4)]
+    log = tmp_path / "gappy.log"
+    log.write_text("\n".join(kept) + "\n")
+    for suffix in (".manifest.json",):
+        (tmp_path / f"gappy.log{suffix}").write_text((SAMPLES / f"tire1_v10.log{suffix}").read_text()
+                                                     .replace('"tires/', f'"{SAMPLES}/tires/')
+                                                     .replace('"rig.toml"', f'"{SAMPLES}/rig.toml"')
+                                                     .replace('"rig.dbc"', f'"{SAMPLES}/rig.dbc"'))
+    out = tmp_path / "gappy.rrd"
+    assert main(["export", str(log), "-o", str(out)]) == 0
+    rrd = Rrd(out)
+    try:
+        tt, v = rrd.series("/signals/dyno_speed_mps")
+        inside = (tt > 0.97) & (tt < 1.41)  # the break sits just after the last sample before the gap
+        assert np.isnan(v[inside]).any() and np.isfinite(v[~inside]).mean() > 0.99
+        texts = rrd.table("log_time_s")["/events:TextLog:text"].drop_nulls().to_list()
+        assert any("gap in dyno_speed_mps" in str(x) for x in texts)
+    finally:
+        rrd.close()
