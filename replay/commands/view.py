@@ -37,6 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
+    import sys
     import time
 
     from tqdm import tqdm
@@ -61,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
         elif args.connect is not None:
             SINKS["connect"](stream, bp, url=args.connect or None)
         else:
+            if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+                print("warning: no display (DISPLAY / WAYLAND_DISPLAY unset): a spawned viewer cannot open a window "
+                      "here; use --serve-web, --connect URL, or `rigreplay export LOG -o OUT.rrd`", file=sys.stderr)
             SINKS["spawn"](stream, bp)
         if args.pace > 0:
             with tqdm(total=round(analysis.recording.duration_s, 2), unit="s log", desc="live replay") as bar:
@@ -76,4 +81,11 @@ def run(args: argparse.Namespace) -> int:
         if not args.serve_web:
             raise
         # Ctrl-C is how a served viewer is stopped, whenever it comes: not an error
+    except RuntimeError as exc:  # the SDK's gRPC client: nobody listening at the viewer's address
+        if "connect" not in str(exc):
+            raise
+        where = args.connect or "rerun+http://127.0.0.1:9876/proxy"
+        raise ReplayError(where, f"could not reach a Rerun viewer ({str(exc).splitlines()[0]}); is one running"
+                                 f"{'' if args.connect is not None else ' (the spawned one needs a display)'}? "
+                                 f"`rigreplay export LOG -o OUT.rrd` needs none") from None
     return 0

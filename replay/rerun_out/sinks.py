@@ -2,6 +2,8 @@
 One registry, one function each; every one gets the default blueprint."""
 from __future__ import annotations
 
+import shutil
+import sys
 import uuid
 from pathlib import Path
 
@@ -22,8 +24,15 @@ def to_file(stream, blueprint, *, path: Path, **_) -> None:
     stream.save(str(path), default_blueprint=blueprint)
 
 
+def viewer_executable() -> str | None:
+    """The `rerun` viewer of the SDK in use: beside this Python (a venv's bin/, which need not be
+    on PATH when rigreplay is run by its full path), else whatever PATH has."""
+    beside = Path(sys.executable).with_name("rerun")
+    return str(beside) if beside.exists() else shutil.which("rerun")
+
+
 def to_spawned_viewer(stream, blueprint, **_) -> None:
-    stream.spawn(default_blueprint=blueprint)
+    rr.spawn(recording=stream, default_blueprint=blueprint, executable_path=viewer_executable())
 
 
 def to_running_viewer(stream, blueprint, *, url: str | None = None, **_) -> None:

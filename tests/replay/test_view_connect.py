@@ -71,3 +71,10 @@ def test_view_serve_web_serves_the_web_viewer(tmp_path):
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     assert "serving" in out and proc.returncode == 0, err
+
+
+def test_view_connect_to_nobody_is_a_clear_error(capsys):
+    port = _free_port()
+    assert main(["view", str(SAMPLES / "tire1_v10.log"), "--connect", f"rerun+http://127.0.0.1:{port}/proxy"]) == 1
+    err = capsys.readouterr().err
+    assert f"error: rerun+http://127.0.0.1:{port}/proxy: could not reach a Rerun viewer" in err
