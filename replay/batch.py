@@ -103,8 +103,19 @@ def _error_row(path: Path, status: str, what: str) -> dict:
     return row
 
 
-def analyse_one(path: str, opt: BatchOptions) -> list[dict]:
-    """Rows for one log (one per event; one row when it has none or cannot be read)."""
+def rrd_names(paths: list[Path]) -> dict[str, str]:
+    """Per-log .rrd file names, unique across folders: the path below the logs' common folder,
+    separators and dots as underscores (rig_logs/a/t1.blf, rig_logs/b/t1.blf -> a_t1_blf.rrd, b_t1_blf.rrd)."""
+    if not paths:
+        return {}
+    absolute = [p.resolve() for p in paths]
+    root = Path(os.path.commonpath([str(a.parent) for a in absolute]))
+    return {str(p): "_".join(a.relative_to(root).parts).replace(".", "_") + ".rrd" for p, a in zip(paths, absolute)}
+
+
+def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> list[dict]:
+    """Rows for one log (one per event; one row when it has none or cannot be read); with
+    ``opt.rrd_dir``, also its .rrd as ``rrd_name`` there."""
     from rigreplay.decoders.recording import open_recording
     from rigreplay.models.stability import tangent_kt_at
     from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
@@ -121,7 +132,7 @@ def analyse_one(path: str, opt: BatchOptions) -> list[dict]:
         if opt.rrd_dir:
             from rigreplay.replay.commands.export import write_rrd
 
-            write_rrd(analysis, Path(opt.rrd_dir) / (p.name.replace(".", "_") + ".rrd"))
+            write_rrd(analysis, Path(opt.rrd_dir) / (rrd_name or p.name.replace(".", "_") + ".rrd"))
     except user_errors() as exc:
         return [_error_row(p, "error", describe(exc))]
     except Exception as exc:  # a bug must not end the batch either; the row says what happened
@@ -157,19 +168,19 @@ def analyse_one(path: str, opt: BatchOptions) -> list[dict]:
 # ---------------------------------------------------------------- running the jobs
 
 
-def _run_local(paths: list[Path], opt: BatchOptions, workers: int, on_done) -> dict[str, list[dict]]:
+def _run_local(paths: list[Path], opt: BatchOptions, names: dict[str, str], workers: int, on_done) -> dict[str, list[dict]]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     out: dict[str, list[dict]] = {}
     if workers <= 1:
         for p in paths:
-            out[str(p)] = analyse_one(str(p), opt)
+            out[str(p)] = analyse_one(str(p), opt, names.get(str(p)))
             on_done(p)
         return out
     import multiprocessing as mp
 
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-        futs = {pool.submit(analyse_one, str(p), opt): p for p in paths}
+        futs = {pool.submit(analyse_one, str(p), opt, names.get(str(p))): p for p in paths}
         for f in as_completed(futs):
             p = futs[f]
             try:
@@ -180,12 +191,13 @@ def _run_local(paths: list[Path], opt: BatchOptions, workers: int, on_done) -> d
     return out
 
 
-def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[str, list[dict]]:
+def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], address, on_done) -> dict[str, list[dict]]:
     from distributed import Client, as_completed
 
     client = address if isinstance(address, Client) else Client(address)
     try:
-        futs = client.map(analyse_one, [str(p) for p in paths], opt=opt, pure=False)
+        futs = client.map(analyse_one, [str(p) for p in paths], [opt] * len(paths), [names.get(str(p)) for p in paths],
+                          pure=False)
         back = {f.key: p for f, p in zip(futs, paths)}
         out: dict[str, list[dict]] = {}
         for f in as_completed(futs):
@@ -218,11 +230,12 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     cache_dir = out_dir / "cache"
     cache_dir.mkdir(parents=True, exist_ok=True)
     keys = {str(p): cache_key(p, opt) for p in paths}
+    names = rrd_names(paths)
     results: dict[str, list[dict]] = {}
     todo = []
     for p in paths:
         hit = cache_dir / f"{keys[str(p)]}.json"
-        if not force and hit.exists() and (not opt.rrd_dir or (Path(opt.rrd_dir) / (p.name.replace(".", "_") + ".rrd")).exists()):
+        if not force and hit.exists() and (not opt.rrd_dir or (Path(opt.rrd_dir) / names[str(p)]).exists()):
             results[str(p)] = json.loads(hit.read_text())
         else:
             todo.append(p)
@@ -233,8 +246,8 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
 
     try:
         if todo:
-            fresh = (_run_dask(todo, opt, scheduler, done) if scheduler is not None
-                     else _run_local(todo, opt, workers, done))
+            fresh = (_run_dask(todo, opt, names, scheduler, done) if scheduler is not None
+                     else _run_local(todo, opt, names, workers, done))
             for path, rows in fresh.items():
                 results[path] = rows
                 with atomic_path(cache_dir / f"{keys[path]}.json") as tmp:

@@ -94,10 +94,17 @@ def test_dask_cluster_gives_the_local_result(logs, tmp_path):
     assert (tmp_path / "dask" / "summary.csv").read_bytes() == (tmp_path / "local" / "summary.csv").read_bytes()
 
 
-def test_per_log_rrd_when_asked(logs, tmp_path):
+def test_per_log_rrd_when_asked_unique_across_folders(logs, tmp_path):
+    (logs / "again").mkdir()
+    for suffix in ("", ".manifest.json"):
+        shutil.copy(logs / f"tire2_v10.blf{suffix}", logs / "again" / f"tire2_v10.blf{suffix}")
+    (logs / "again" / "tire2_v10.blf.manifest.json").write_text(
+        (logs / "tire2_v10.blf.manifest.json").read_text().replace('"tires/', '"../tires/').replace('"rig.', '"../rig.'))
     out = tmp_path / "out"
-    run_batch([str(logs / "tire2_v10.blf")], out, opt=BatchOptions(rrd_dir=str(out / "rrd")), progress=False)
-    assert rrd_verify(out / "rrd" / "tire2_v10_blf.rrd").returncode == 0
+    run_batch([str(logs / "tire2_v10.blf"), str(logs / "again" / "tire2_v10.blf")], out,
+              opt=BatchOptions(rrd_dir=str(out / "rrd")), progress=False)
+    assert sorted(p.name for p in (out / "rrd").iterdir()) == ["again_tire2_v10_blf.rrd", "tire2_v10_blf.rrd"]
+    assert rrd_verify(out / "rrd" / "again_tire2_v10_blf.rrd").returncode == 0
 
 
 def test_batch_over_the_sample_logs_folder(tmp_path):
