@@ -121,7 +121,7 @@ def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = Analysi
         out.append(EventAnalysis(ev, run, osc, g, v_star_from_growth(g, opt.oscillation, osc)))
     lost = {r: n for r, n in rec.dropped.items() if n}
     if lost:
-        notes.append("dropped samples (single lost frames, not interpolated in the plots' own samples): "
+        notes.append("dropped samples (single lost frames): "
                      + ", ".join(f"{r} {n}" for r, n in lost.items()))
     for role, spans in rec.gaps.items():
         notes.append(f"{role}: {len(spans)} gap(s), first at t = {spans[0][0]:.3f}-{spans[0][1]:.3f} s (left empty)")

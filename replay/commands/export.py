@@ -43,6 +43,22 @@ def write_rrd(analysis, path: Path) -> float:
     return time.perf_counter() - t0
 
 
+def viewer_command() -> str:
+    """How to start the viewer that matches this SDK, as short as it can be written here."""
+    import os
+    import shutil
+
+    from rigreplay.replay.rerun_out.sinks import viewer_executable
+
+    exe = viewer_executable()
+    if exe is None:
+        return "rerun"
+    if shutil.which("rerun") == exe:
+        return "rerun"
+    rel = os.path.relpath(exe)
+    return rel if not rel.startswith("..") else exe
+
+
 def run(args: argparse.Namespace) -> int:
     from rigreplay.replay.errors import ReplayError
 
@@ -51,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     analysis, timing = analyse(args)
     timing["rerun_s"] = write_rrd(analysis, args.output)
     print_summary(analysis)
-    print(f"wrote {args.output} (open it with: rerun {args.output})")
+    print(f"wrote {args.output} (open it with: {viewer_command()} {args.output})")
     if args.timings:
         print("timings: " + ", ".join(f"{k.removesuffix('_s')} {v:.3f} s" for k, v in timing.items()))
     return 0
