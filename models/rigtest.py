@@ -2,7 +2,8 @@
 
 Phases: the drum spins the free-rolling tire up to v0 under speed control and settles;
 the dyno switches to road-load (drum mass M); a brake-torque ramp on the hub slows it until
-it locks; the locked wheel is held by the brake and carried by the compliant suspension
+it locks; the locked wheel is held by the brake and carried by the suspension — compliant
+(5-state model) or, on a rig whose file says ``suspension = "rigid"``, fixed (3-state) —
 until the drum stops; a short tail at rest.
 
 Assumptions made here (the analysis does not depend on them):
@@ -120,8 +121,12 @@ def run_test(tire: Tire, rig: Rig, plan: RigTestPlan = RigTestPlan()) -> RigTest
     y_lock[k.TH_W] = 0.0
     y_lock[k.W_W] = 0.0
     v_lock = float(y_lock[k.V])
-    p[k.SUSP] = k.SUSP_COMPLIANT
+    # a rigid rig holds the hub fixed (3-state model), a compliant one carries it on K_ST, C_ST (5-state)
+    p[k.SUSP] = k.SUSP_RIGID if rig.suspension == "rigid" else k.SUSP_COMPLIANT
     t, y, last, t_rest, status = _run(p, tab, y_lock, t_lock, t_max, grid[grid > t_lock], plan, k.V, 0.0)
+    if p[k.SUSP] == k.SUSP_RIGID:
+        y[:, k.TH_W] = y[:, k.W_W] = 0.0
+        last[k.TH_W] = last[k.W_W] = 0.0
     tb_hold = np.array([k.brake_torque(x, p) for x in t])
     keep(t, y, np.full(t.size, PHASES["locked"]), tb_hold)
     through = np.abs(rig.kst_nm_per_rad * y[:, k.TH_W] + rig.cst_nms_per_rad * y[:, k.W_W])

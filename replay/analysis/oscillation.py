@@ -125,6 +125,11 @@ def v_star_from_growth(g: GrowthSeries, opt: OscillationOptions, osc: Oscillatio
     v, s, se = g.v_mps[keep][order], g.sigma_per_s[keep][order], g.sigma_se_per_s[keep][order]
     neg = s < 0
     turn = np.flatnonzero(neg[:-1] & ~neg[1:])
+    top = slice(0, min(4, s.size))
+    if np.mean(s[top] / se[top]) > opt.z_min:
+        return VStar(None, None, f"sigma_meas is already positive at the highest speeds ({v[0]:.2f} m/s): the "
+                                 "oscillation grows from the lock on, so v* is above this test's speed range "
+                                 "(test from a higher speed)")
     if not neg.any():
         return VStar(None, None, f"sigma_meas is never negative above {opt.floor_mps:g} m/s: "
                                  "unstable over the whole event (v* above the lock speed?)")

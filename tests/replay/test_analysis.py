@@ -121,3 +121,23 @@ def test_model_alongside_follows_the_measured_ring_and_sigma_model_is_the_growth
     ref = growth_rate(a.tire, a.rig, v[k], normal_load_n=ea.model.normal_load_n)
     np.testing.assert_allclose(ea.model.sigma_per_s[k], ref.sigma_per_s, atol=0.05)
     assert ea.model.v_star_mps == pytest.approx(crossings(a.tire, a.rig, normal_load_n=ea.model.normal_load_n).v_star_mps)
+
+
+def test_rigid_rig_uses_the_3_state_model_and_reports_growth_from_lock(tmp_path):
+    """On a rigid rig tire 2's v* (3-state) is ~11.3 m/s, above the 10 m/s test: the simulated
+    oscillation grows from the lock on, and the analysis says so instead of inventing a v*."""
+    from rigreplay.models import load_rig, load_tire
+    from rigreplay.replay.cli import main
+
+    rig_file = tmp_path / "rigid.toml"
+    rig_file.write_text((SAMPLES / "rig.toml").read_text().replace('suspension = "compliant"', 'suspension = "rigid"'))
+    log = tmp_path / "rigid.blf"
+    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(rig_file), "-o", str(log),
+                 "--seed", "3"]) == 0
+    rec = open_recording(log)
+    tire, rig = load_tire(SAMPLES / "tires/tire2.toml"), load_rig(rig_file)
+    s = analyze(rec, tire, rig).events[0].summary()
+    assert s["v_star_model_mps"] == pytest.approx(crossings(tire, rig, model=3, normal_load_n=s["normal_load_n"]).v_star_mps)
+    assert s["v_star_model_mps"] > s["v_lock_mps"]
+    assert s["v_star_measured_mps"] is None and "grows from the lock on" in s["v_star_measured_note"]
+    assert s["peak_sigma_measured_per_s"] > 0.5
