@@ -54,3 +54,39 @@ def test_mutated_logs_raise_only_project_errors(tmp_path_factory, m):
         else:
             assert rec.frame.height > 0
     assert time.perf_counter() - t0 < TIME_LIMIT_S
+
+
+@pytest.fixture(scope="module")
+def plain_blf(tmp_path_factory):
+    """A BLF with uncompressed containers (python-can's writer, compression_level=0): mutations
+    land in the object stream itself, where the compiled parser reads sizes and offsets."""
+    import can
+
+    path = tmp_path_factory.mktemp("plain") / "plain.blf"
+    msgs = list(can.LogReader(str(SAMPLES / "tire2_v10.blf")))[:3000]
+    with can.BLFWriter(str(path), compression_level=0) as w:
+        for m in msgs:
+            w.on_message_received(m)
+    return path.read_bytes()
+
+
+@settings(max_examples=int(__import__("os").environ.get("RIGREPLAY_FUZZ_EXAMPLES", 60)), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(data=st.data())
+def test_compiled_blf_parser_survives_mutated_object_streams(plain_blf, tmp_path_factory, data):
+    from rigreplay.decoders.can_frames import read_frames
+
+    raw = bytearray(plain_blf)
+    for _ in range(data.draw(st.integers(1, 40))):
+        i = data.draw(st.integers(144, len(raw) - 1))  # past the file header: inside objects
+        raw[i] = data.draw(st.integers(0, 255))
+    f = tmp_path_factory.mktemp("mut") / "m.blf"
+    f.write_bytes(bytes(raw))
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            frames = read_frames(f)
+        except DecodeError:
+            return
+    assert frames.height <= 3000 * 2 and time.perf_counter() - t0 < TIME_LIMIT_S
