@@ -22,7 +22,7 @@ from rigreplay.decoders.can_frames import can_suffixes
 
 from .atomic import atomic_path
 
-VERSION = "2"  # bump when results change meaning: invalidates every cached result
+VERSION = "3"  # bump when results change meaning: invalidates every cached result
 
 SIDECAR_SUFFIXES = (".json", ".toml", ".dbc", ".md", ".txt", ".rrd", ".parquet", ".csv", ".part")
 
@@ -36,7 +36,7 @@ class BatchOptions:
     rrd_dir: str | None = None  # write per-log .rrd files here when set
 
 
-COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_star_measured_mps",
+COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_lock_mps", "v_star_measured_mps",
            "v_star_measured_ci_low_mps", "v_star_measured_ci_high_mps", "v_star_model_mps", "v_star_difference_mps",
            "peak_sigma_measured_per_s", "peak_sigma_model_per_s", "mode_frequency_hz", "kt_effective_nm_per_rad",
            "status", "error", "warnings", "tire_file", "rig_file"]
@@ -149,7 +149,7 @@ def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> li
         v_ref = e["v_star_model_mps"] or e["v_lock_mps"]
         rows.append({
             "file": str(p), "tire": s["tire"], "test_id": s["test_id"], "event": e["event"],
-            "normal_load_n": e["normal_load_n"], "v0_mps": e["v_lock_mps"],
+            "normal_load_n": e["normal_load_n"], "v0_mps": e["v0_mps"], "v_lock_mps": e["v_lock_mps"],
             "v_star_measured_mps": e["v_star_measured_mps"], "v_star_measured_ci_low_mps": ci[0],
             "v_star_measured_ci_high_mps": ci[1], "v_star_model_mps": e["v_star_model_mps"],
             "v_star_difference_mps": e["v_star_difference_mps"],

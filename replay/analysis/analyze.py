@@ -43,6 +43,7 @@ class EventAnalysis:
             "t_lock_s": self.event.t_lock_s,
             "t_stop_s": self.event.t_stop_s,
             "v_lock_mps": self.event.v_lock_mps,
+            "v0_mps": self.event.v_brake_mps,
             "normal_load_n": m.normal_load_n,
             "v_star_measured_mps": self.v_star_measured.v_star_mps,
             "v_star_measured_ci_mps": list(self.v_star_measured.ci_mps) if self.v_star_measured.ci_mps else None,

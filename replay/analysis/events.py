@@ -35,6 +35,7 @@ class BrakingEvent:
     t_lock_s: float
     t_stop_s: float | None  # None: the log ends while the drum still turns
     v_lock_mps: float
+    v_brake_mps: float | None  # drum speed when the brake was applied: the test's v0
     i_lock: int  # row of the lock in the recording frame
     i_end: int  # row after the last of the event (stop, or end of log)
 
@@ -84,7 +85,8 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
         else:
             free = np.flatnonzero(np.abs(w[:j]) > 2 * opt.lock_speed_radps)
             t_brake = float(t[free[-1]]) if free.size else None
-        events.append(BrakingEvent(len(events), t_brake, float(t[j]), t_stop, float(v[j]), j, end))
+        v_brake = float(np.interp(t_brake, t[np.isfinite(v)], v[np.isfinite(v)])) if t_brake is not None else None
+        events.append(BrakingEvent(len(events), t_brake, float(t[j]), t_stop, float(v[j]), v_brake, j, end))
         # next event: the drum must spin up again (hub free) before another lock counts
         rest = np.flatnonzero(np.isfinite(ahead[end:]) & (ahead[end:] > 5 * opt.locked_mean_radps))
         if rest.size == 0:

@@ -7,7 +7,8 @@ from pathlib import Path
 HELP = "analyse many logs in parallel (local processes or a Dask cluster): summary table, report, comparison .rrd"
 DESCRIPTION = """\
 Analyse every log given (files, folders searched recursively, globs) and write to OUT_DIR:
-  summary.parquet, summary.csv  one row per braking event: file, tire, test id, F_z, v0,
+  summary.parquet, summary.csv  one row per braking event: file, tire, test id, F_z, v0 (drum
+                                speed at brake apply), v at lock,
                                 v* measured with its interval, v* model, their difference,
                                 peak growth rates, mode frequency, status, the error of a log
                                 that could not be read (a bad log never stops the batch), and

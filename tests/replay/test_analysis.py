@@ -76,6 +76,8 @@ def test_tire2_events_match_the_simulators_truth(tire2):
     assert ev.t_lock_s + off == pytest.approx(tr["t_lock_s"], abs=0.03)
     assert ev.t_stop_s + off == pytest.approx(tr["t_rest_s"], abs=0.05)
     assert ev.t_brake_s + off == pytest.approx(tr["t_brake_s"], abs=0.02)
+    assert ev.v_brake_mps == pytest.approx(truth["plans"][0]["v0_mps"], abs=0.15)  # v0, less the road-load coast
+    assert ev.v_lock_mps == pytest.approx(tr["v_lock_mps"], abs=0.1)
 
 
 def test_tire2_v_star_measured_and_model_agree_with_truth(tire2):
