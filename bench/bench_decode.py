@@ -55,8 +55,6 @@ def make_log(path: Path, n_frames: int) -> None:
 
 
 def _logger(tmp: Path, suffix: str):
-    import can
-
     from can.io.logger import MESSAGE_WRITERS
 
     return MESSAGE_WRITERS[suffix](str(tmp))

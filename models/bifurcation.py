@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 
 from . import kernel as k
 from .params import Rig, Tire, with_value
-from .stability import growth_rate_packed, n_states
+from .stability import growth_rate_packed
 from .system import pack
 
 # Default speed range [m/s] searched for crossings, and its grid. The floor avoids v = 0,

@@ -25,7 +25,6 @@ from scipy import optimize
 
 from . import kernel as k
 from .params import Rig, Tire
-from .stability import growth_rate_packed
 from .system import pack
 
 MU_BOUNDS = ((0.05, 0.05), (3.0, 3.0))

@@ -3,7 +3,6 @@ fits (``models.identify``) -> a fitted tire file the other commands accept, with
 JSON of uncertainties and residuals, and optionally an .rrd of the fits over the data."""
 from __future__ import annotations
 
-import json
 import tomllib
 import warnings
 from dataclasses import dataclass

@@ -87,7 +87,7 @@ def test_comparison_rrd_has_figure4_with_the_data(logs, tmp_path):
 
 def test_dask_cluster_gives_the_local_result(logs, tmp_path):
     distributed = pytest.importorskip("distributed")
-    local = run_batch([str(logs)], tmp_path / "local", progress=False, workers=2)
+    run_batch([str(logs)], tmp_path / "local", progress=False, workers=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         remote = run_batch([str(logs)], tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
     assert remote.analysed == 3
