@@ -29,14 +29,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def write_rrd(analysis, path: Path) -> float:
     """Seconds spent in Rerun."""
     from rigreplay.replay.atomic import atomic_path
-    from rigreplay.replay.rerun_out.blueprint import build_blueprint
+    from rigreplay.replay.rerun_out.blueprint import for_analysis
     from rigreplay.replay.rerun_out.send import send_analysis
     from rigreplay.replay.rerun_out.sinks import SINKS, new_stream
 
     t0 = time.perf_counter()
     with atomic_path(path) as tmp:
         stream = new_stream(analysis.recording.path)
-        SINKS["file"](stream, build_blueprint(len(analysis.events)), path=tmp)
+        SINKS["file"](stream, for_analysis(analysis), path=tmp)
         send_analysis(stream, analysis)
         stream.flush()
         stream.disconnect()

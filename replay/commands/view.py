@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from rigreplay.replay.errors import ReplayError
-    from rigreplay.replay.rerun_out.blueprint import build_blueprint
+    from rigreplay.replay.rerun_out.blueprint import for_analysis
     from rigreplay.replay.rerun_out.live import replay_live
     from rigreplay.replay.rerun_out.send import send_analysis
     from rigreplay.replay.rerun_out.sinks import SINKS, new_stream
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     analysis, _ = analyse(args)
     print_summary(analysis)
     stream = new_stream(analysis.recording.path)
-    bp = build_blueprint(len(analysis.events))
+    bp = for_analysis(analysis)
     try:
         if args.serve_web:
             url = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,

@@ -5,10 +5,15 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from .layout import EVENTS, SIGNALS, SUMMARY, TIMELINE, event_root
+from .layout import EVENTS, SIGNALS, SPEED_TIMELINE, SUMMARY, TIMELINE, event_root
 
 
-def build_blueprint(n_events: int) -> rrb.Blueprint:
+def _everything(timeline: str) -> rrb.VisibleTimeRange:
+    """The whole timeline, wherever the time cursor is (a speed index is not played like time)."""
+    return rrb.VisibleTimeRange(timeline, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+
+
+def build_blueprint(n_events: int, *, max_speed_mps: float = 12.0) -> rrb.Blueprint:
     ring_contents = [f"{event_root(i)}/ring_speed_radps/**" for i in range(n_events)] or [f"{SIGNALS}/ring_speed_radps"]
     sigma_contents = [f"{event_root(i)}/sigma_per_s/**" for i in range(n_events)] or ["/nothing"]
     bif_contents = [f"{event_root(i)}/bifurcation/**" for i in range(n_events)] or ["/nothing"]
@@ -27,7 +32,10 @@ def build_blueprint(n_events: int) -> rrb.Blueprint:
     )
     speed_tab = rrb.Vertical(
         rrb.TimeSeriesView(name="sigma [1/s] against drum speed [mm/s] (select the drum_speed_mm_per_s timeline)",
-                           origin="/", contents=bif_contents),
+                           origin="/", contents=bif_contents, time_ranges=_everything(SPEED_TIMELINE),
+                           axis_x=rrb.TimeAxis(view_range=rrb.TimeRange(
+                               start=rrb.TimeRangeBoundary.absolute(seq=0),
+                               end=rrb.TimeRangeBoundary.absolute(seq=int(1000 * max_speed_mps))))),
         name="against drum speed",
     )
     return rrb.Blueprint(
@@ -37,6 +45,12 @@ def build_blueprint(n_events: int) -> rrb.Blueprint:
                          rrb.TextLogView(name="Events", origin=EVENTS), row_shares=[2, 1]),
             column_shares=[3, 1],
         ),
-        rrb.TimePanel(timeline=TIMELINE),
+        rrb.TimePanel(timeline=TIMELINE, play_state="paused"),
         collapse_panels=False,
     )
+
+
+def for_analysis(analysis) -> rrb.Blueprint:
+    """The layout for one analysed recording (the speed axis spans its fastest event)."""
+    speeds = [e.event.v_brake_mps or e.event.v_lock_mps for e in analysis.events]
+    return build_blueprint(len(analysis.events), max_speed_mps=(max(speeds) if speeds else 11.5) + 0.5)
