@@ -405,7 +405,8 @@ _TX = np.frombuffer(b"tx", np.uint8)
 @nb.njit(cache=True)
 def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
     """Classic data frames ``t ch id[x] Rx|Tx d dlc bytes...``; other lines' spans go back to
-    Python (which checks them against python-can's own message pattern)."""
+    Python (which checks them against python-can's own message pattern). Status FALLBACK: a
+    line only python-can's reader handles (the arrays are then unused)."""
     n_lines = 1
     for k in range(begin, b.size):
         if b[k] == 10:
@@ -415,6 +416,7 @@ def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
     n_other = 0
     starts = np.empty(16, np.int64)
     ends = np.empty(16, np.int64)
+    status = OK
     n = 0
     i = begin
     while i < b.size:
@@ -447,10 +449,12 @@ def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
         cid = _hex(b, s, e - 1 if extended else e)
         c5 = b[starts[4]]
         if cid < 0 or c5 == 114 or c5 == 82:  # remote frames and odd ids: python-can's reader
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, other, n_other
+            status = FALLBACK
+            break
         d = _hex(b, starts[5], ends[5])
         if d < 0 or d > 15:
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, other, n_other
+            status = FALLBACK
+            break
         length = dlc2len[d]
         want = min(length, 8)
         o = off[n]
@@ -466,10 +470,13 @@ def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
                 q += 1
             v = _hex(b, k, q)
             if v < 0 or v > 255:
-                return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, other, n_other
+                status = FALLBACK
+                break
             pay[o + got] = v
             got += 1
             k = q
+        if status != OK:
+            break
         t[n] = stamp
         ch[n] = chn - 1
         aid[n] = cid
@@ -480,7 +487,7 @@ def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
         dlc[n] = length
         off[n + 1] = o + got
         n += 1
-    return OK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, other, n_other
+    return status, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, other, n_other
 
 
 def _asc_header_end(text: bytes) -> tuple[int, bool] | None:
@@ -537,6 +544,7 @@ def _parse_candump(b, pow10):
     ends = np.empty(4, np.int64)
     names = np.empty((64, 2), np.int64)  # distinct channel tokens (start, end)
     n_names = 0
+    status = OK  # FALLBACK: a line only python-can's reader handles (the arrays are then unused)
     n = 0
     i = 0
     while i < b.size:
@@ -549,15 +557,19 @@ def _parse_candump(b, pow10):
             continue
         if nt == 4:
             if ends[3] - starts[3] != 1 or not (b[starts[3]] | 32) in (114, 116):
-                return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+                status = FALLBACK
+                break
         elif nt != 3:
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+            status = FALLBACK
+            break
         s, e = starts[0], ends[0]
         if e - s < 3 or b[s] != 40 or b[e - 1] != 41:
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+            status = FALLBACK
+            break
         ok, stamp = _float(b, s + 1, e - 1, pow10)
         if not ok:
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+            status = FALLBACK
+            break
         # channel token, interned
         cs, ce = starts[1], ends[1]
         code = -1
@@ -574,7 +586,8 @@ def _parse_candump(b, pow10):
                     break
         if code < 0:
             if n_names == names.shape[0]:
-                return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+                status = FALLBACK
+                break
             names[n_names, 0] = cs
             names[n_names, 1] = ce
             code = n_names
@@ -584,28 +597,36 @@ def _parse_candump(b, pow10):
         while h < fe and b[h] != 35:
             h += 1
         if h >= fe:
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+            status = FALLBACK
+            break
         cid = _hex(b, fs, h)
         if cid < 0 or ((cid & 0x20000000) != 0 and (cid & 0x80) != 0):
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+            status = FALLBACK
+            break
         d0 = h + 1
         is_fd = False
         if d0 < fe and b[d0] == 35:
             if d0 + 1 >= fe or _hexval(b[d0 + 1]) < 0 or b[d0 + 1] > 57:
-                return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+                status = FALLBACK
+                break
             is_fd = True
             d0 += 2
         o = off[n]
         if d0 < fe and (b[d0] | 32) == 114:  # remote
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+            status = FALLBACK
+            break
         nbytes = fe - d0
         if nbytes % 2 != 0 or nbytes > 128:
-            return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+            status = FALLBACK
+            break
         for q in range(nbytes // 2):
             v = _hex(b, d0 + 2 * q, d0 + 2 * q + 2)
             if v < 0:
-                return FALLBACK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+                status = FALLBACK
+                break
             pay[o + q] = v
+        if status != OK:
+            break
         t[n] = stamp
         ch[n] = code
         aid[n] = cid & 0x1FFFFFFF
@@ -616,7 +637,7 @@ def _parse_candump(b, pow10):
         dlc[n] = nbytes // 2
         off[n + 1] = o + nbytes // 2
         n += 1
-    return OK, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
+    return status, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
 
 
 def _candump(raw: bytes, path: Path):
