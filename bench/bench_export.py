@@ -47,7 +47,7 @@ def per_sample_scalars(stream, rec, path, t_s, values, *, speed_mps=None):
 
 
 def rerun_seconds(analysis, out: Path) -> float:
-    from rigreplay.replay.commands.export import write_rrd
+    from rigreplay.replay.rerun_out.rrd_file import write_rrd
 
     return write_rrd(analysis, out)
 

@@ -55,10 +55,18 @@ class DampingFit:
     ct_nms_per_rad: float
     ct_se_nms_per_rad: float
     modes: tuple  # Mode per fitted oscillatory mode
+    trend: tuple[float, float]  # c0 [rad], c1 [rad/s] of the fitted linear trend
     residual_rms_rad: float
     t_from_s: float
     t_to_s: float
     frequency_hz: float  # of the largest mode
+
+    def response(self, t_s: np.ndarray) -> np.ndarray:
+        """The fitted curve (trend + damped modes) at times ``t_s`` of the log."""
+        p = [*self.trend]
+        for m in self.modes:
+            p += [m.amplitude, m.sigma_per_s, m.frequency_hz, m.phase_rad]
+        return damped_modes(np.asarray(t_s, float) - self.t_from_s, *p)
 
 
 def initial_speed(ev: DrumEvent, *, span_s: float = 0.05) -> float:
@@ -163,9 +171,11 @@ class Mode:
     phase_rad: float
 
 
-def fit_modes(t_s: np.ndarray, x: np.ndarray, guesses: list[tuple[float, float]]) -> tuple[list[Mode], float]:
+def fit_modes(t_s: np.ndarray, x: np.ndarray,
+              guesses: list[tuple[float, float]]) -> tuple[list[Mode], tuple[float, float], float]:
     """Least-squares sum of damped sinusoids (magnitude, phase, decay, frequency each) plus a linear
-    trend; ``guesses`` are (sigma, frequency) starting points. Returns the modes and the rms residual."""
+    trend; ``guesses`` are (sigma, frequency) starting points. Returns the modes (amplitude and
+    frequency positive, the same curve), the trend (c0, c1) and the rms residual."""
     t = t_s - t_s[0]
     amp0 = float(np.std(x)) * np.sqrt(2)
     best = None
@@ -191,10 +201,12 @@ def fit_modes(t_s: np.ndarray, x: np.ndarray, guesses: list[tuple[float, float]]
     modes = []
     for i in range(2, len(p), 4):
         a, sg, f, ph = p[i: i + 4]
+        if f < 0:  # a sin(-wt + ph) = -a sin(wt - ph)
+            a, f, ph = -a, -f, -ph
         if a < 0:
             a, ph = -a, ph + np.pi
-        modes.append(Mode(float(sg), float(se[i + 1]), float(abs(f)), float(a), float(np.mod(ph, 2 * np.pi))))
-    return modes, float(np.sqrt(cost / t.size))
+        modes.append(Mode(float(sg), float(se[i + 1]), float(f), float(a), float(np.mod(ph, 2 * np.pi))))
+    return modes, (float(p[0]), float(p[1])), float(np.sqrt(cost / t.size))
 
 
 def model_modes(tire: Tire, rig: Rig, ct: float, v_mps: np.ndarray, fz_n: np.ndarray, *, model=None) -> np.ndarray:
@@ -236,7 +248,7 @@ def fit_damping(t_s, twist_rad, v_mps, fz_n, tire: Tire, rig: Rig, *, model: int
     pick = np.linspace(0, t_s.size - 1, n_speeds).astype(int)
     vv, ff = v_mps[pick], fz_n[pick]
     guess = model_modes(tire, rig, tire.ct_nms_per_rad, vv[:1], ff[:1], model=model)[0]
-    modes, rms = fit_modes(t_s, x, [(float(sg), float(f)) for sg, f in guess])
+    modes, trend, rms = fit_modes(t_s, x, [(float(sg), float(f)) for sg, f in guess])
     if not all(m.sigma_per_s < 0 for m in modes):
         raise ValueError("the oscillation does not decay in this segment (a fitted mode grows): "
                          "fit C_T above v*, where it decays")
@@ -263,4 +275,4 @@ def fit_damping(t_s, twist_rad, v_mps, fz_n, tire: Tire, rig: Rig, *, model: int
     info = float(np.sum((d / tol) ** 2))
     ct_se = float(1 / np.sqrt(info)) if info > 0 else float("nan")
     main = max(modes, key=lambda m: m.amplitude)
-    return DampingFit(ct, ct_se, tuple(modes), rms, float(t_s[0]), float(t_s[-1]), main.frequency_hz)
+    return DampingFit(ct, ct_se, tuple(modes), trend, rms, float(t_s[0]), float(t_s[-1]), main.frequency_hz)

@@ -130,7 +130,7 @@ def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> li
             analysis = analyze(rec, tire, rig)
         warned = "; ".join(dict.fromkeys(str(w.message) for w in caught))
         if opt.rrd_dir:
-            from rigreplay.replay.commands.export import write_rrd
+            from rigreplay.replay.rerun_out.rrd_file import write_rrd
 
             write_rrd(analysis, Path(opt.rrd_dir) / (rrd_name or p.name.replace(".", "_") + ".rrd"))
     except user_errors() as exc:
@@ -312,12 +312,12 @@ def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
         frame.write_parquet(tmp)
     with atomic_path(outs["csv"]) as tmp:
         frame.write_csv(tmp)
+    report = report_markdown(frame)
     with atomic_path(outs["report"]) as tmp:
-        tmp.write_text(report_markdown(frame))
+        tmp.write_text(report)
     from .rerun_out.comparison import write_comparison
 
-    with atomic_path(outs["rrd"]) as tmp:
-        write_comparison(frame, tmp)
+    write_comparison(frame, outs["rrd"], report=report)
     return outs
 
 

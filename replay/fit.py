@@ -161,39 +161,27 @@ def write_fit_rrd(res: FitResult, tire: Tire, rig: Rig, path: Path) -> None:
     import rerun as rr
     import rerun.blueprint as rrb
 
-    from rigreplay.models.identify import damped_modes
+    from .rerun_out.rrd_file import rrd_file
+    from .rerun_out.send import scalars, style
+    from .rerun_out.sinks import APPLICATION_ID
 
-    from .atomic import atomic_path
-    from .rerun_out.send import style
+    def pair(stream, ev, root, quantity, label, t, measured, fitted):
+        for name, vals, color in (("measured", measured, (31, 119, 180)), ("fitted", fitted, (214, 39, 40))):
+            style(stream, f"{root}/{quantity}/{name}", f"{Path(ev.log).name} #{ev.index}: {label} {name}", color)
+            scalars(stream, ev.recording, f"{root}/{quantity}/{name}", t, vals)
 
-    with atomic_path(path) as tmp:
-        stream = rr.RecordingStream("rigreplay", recording_id="rigreplay-fit")
-        stream.save(str(tmp))
+    bp = rrb.Blueprint(rrb.Vertical(
+        rrb.TimeSeriesView(name="Drum speed: measured vs fitted friction [m/s]", origin="/",
+                           contents=["/fit/*/drum_speed_mps/**"]),
+        rrb.TimeSeriesView(name="Sidewall twist after lock: measured vs fitted damped modes [rad]", origin="/",
+                           contents=["/fit/*/ring_twist_rad/**"])))
+    with rrd_file(path, rr.RecordingStream(APPLICATION_ID, recording_id="rigreplay-fit"), blueprint=bp) as stream:
         for i, ev in enumerate(res.events):
             t, v, fz, _ = _arrays(ev)
-            root = f"/fit/event_{i}"
             vm = drum_speed_model(DrumEvent(t, v, fz), res.friction.mu_s, res.friction.mu_c, tire, rig,
                                   v_min_mps=V_MIN_MPS)
-            for name, vals, color in (("measured", v, (31, 119, 180)), ("fitted", vm, (214, 39, 40))):
-                style(stream, f"{root}/drum_speed_mps/{name}", f"{Path(ev.log).name} #{ev.index}: drum speed {name} [m/s]", color)
-                rr.send_columns(f"{root}/drum_speed_mps/{name}", indexes=[rr.TimeColumn("log_time_s", duration=t)],
-                                columns=rr.Scalars.columns(scalars=vals), recording=stream)
-        for i, (ev, d) in enumerate(res.damping):
+            pair(stream, ev, f"/fit/event_{i}", "drum_speed_mps", "drum speed [m/s]", t, v, vm)
+        for ev, d in res.damping:
             t, tw, _, _ = damping_segment(ev)
-            root = f"/fit/event_{res.events.index(ev)}"
-            p = [0.0, 0.0]
-            for m in d.modes:
-                p += [m.amplitude, m.sigma_per_s, m.frequency_hz, m.phase_rad]
-            resid_trend = np.polyfit(t - t[0], tw - damped_modes(t - t[0], *p), 1)
-            fitted = damped_modes(t - t[0], *p) + np.polyval(resid_trend, t - t[0])
-            for name, vals, color in (("measured", tw, (31, 119, 180)), ("fitted", fitted, (214, 39, 40))):
-                style(stream, f"{root}/ring_twist_rad/{name}", f"{Path(ev.log).name} #{ev.index}: sidewall twist {name} [rad]", color)
-                rr.send_columns(f"{root}/ring_twist_rad/{name}", indexes=[rr.TimeColumn("log_time_s", duration=t)],
-                                columns=rr.Scalars.columns(scalars=vals), recording=stream)
-        rr.send_blueprint(rrb.Blueprint(rrb.Vertical(
-            rrb.TimeSeriesView(name="Drum speed: measured vs fitted friction [m/s]", origin="/",
-                               contents=["/fit/*/drum_speed_mps/**"]),
-            rrb.TimeSeriesView(name="Sidewall twist after lock: measured vs fitted damped modes [rad]", origin="/",
-                               contents=["/fit/*/ring_twist_rad/**"]))), recording=stream)
-        stream.flush()
-        stream.disconnect()
+            pair(stream, ev, f"/fit/event_{res.events.index(ev)}", "ring_twist_rad", "sidewall twist [rad]", t, tw,
+                 d.response(t))

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import time
 from pathlib import Path
 
 from ._log_args import add_log_arguments, analyse, print_summary
@@ -26,23 +25,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--timings", action="store_true", help="print the time spent decoding, analysing and in Rerun")
 
 
-def write_rrd(analysis, path: Path) -> float:
-    """Seconds spent in Rerun."""
-    from rigreplay.replay.atomic import atomic_path
-    from rigreplay.replay.rerun_out.blueprint import for_analysis
-    from rigreplay.replay.rerun_out.send import send_analysis
-    from rigreplay.replay.rerun_out.sinks import SINKS, new_stream
-
-    t0 = time.perf_counter()
-    with atomic_path(path) as tmp:
-        stream = new_stream(analysis.recording.path)
-        SINKS["file"](stream, for_analysis(analysis), path=tmp)
-        send_analysis(stream, analysis)
-        stream.flush()
-        stream.disconnect()
-    return time.perf_counter() - t0
-
-
 def viewer_command() -> str:
     """How to start the viewer that matches this SDK, as short as it can be written here."""
     import os
@@ -64,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.output.suffix.lower() != ".rrd":
         raise ReplayError(str(args.output), "the output must be an .rrd file")
+    from rigreplay.replay.rerun_out.rrd_file import write_rrd
+
     analysis, timing = analyse(args)
     timing["rerun_s"] = write_rrd(analysis, args.output)
     print_summary(analysis)

@@ -26,69 +26,66 @@ def _curve(tire_file: str, rig_file: str, load_n: float):
     return sweep(tire, rig, {"kt_nm_per_rad": KT_GRID_NM_PER_RAD}, normal_load_n=load_n).v_star_mps
 
 
-def write_comparison(frame, path: Path) -> None:
+def write_comparison(frame, path: Path, *, report: str) -> None:
+    """The comparison recording of a batch's summary table (and its Markdown report) to ``path``."""
     import polars as pl
 
+    from .rrd_file import rrd_file
     from .sinks import APPLICATION_ID
 
-    stream = rr.RecordingStream(APPLICATION_ID, recording_id="rigreplay-batch-comparison")
     ok = frame.with_row_index("row").filter(pl.col("v_star_model_mps").is_not_null() | pl.col("v0_mps").is_not_null())
     tires = sorted(ok["tire"].drop_nulls().unique().to_list())
     views_events, views_kt = [], []
-    stream.save(str(path), default_blueprint=None)
-    for i, tire in enumerate(tires):
-        color = PALETTE[i % len(PALETTE)]
-        t = ok.filter(pl.col("tire") == tire)
-        idx = [rr.TimeColumn("event_index", sequence=t["row"].to_numpy().astype(np.int64))]
-        root = f"/tires/{tire}"
-        light = tuple(min(255, c + 110) for c in color)
-        for name, label, c in (("v_star_measured_mps", "v* measured", color),
-                               ("v_star_measured_ci_low_mps", "v* measured, 95 % low", (170, 170, 170)),
-                               ("v_star_measured_ci_high_mps", "v* measured, 95 % high", (170, 170, 170)),
-                               ("v_star_model_mps", "v* model", light)):
-            col = name
-            rr.log(f"{root}/{name}", rr.SeriesPoints(names=f"{tire}: {label} [m/s]", colors=[c],
-                                                    marker_sizes=[4.0]), static=True, recording=stream)
-            vals = t[col].cast(pl.Float64).fill_null(np.nan).to_numpy()
-            rr.send_columns(f"{root}/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=vals), recording=stream)
-        views_events.append(f"{root}/**")
-        # Figure 4: the model's v*(K_T) for this tire on its rig, and the measured points
-        first = t.row(0, named=True)
-        if first["tire_file"] and first["rig_file"]:
-            load = float(t["normal_load_n"].drop_nulls().mean()) if t["normal_load_n"].drop_nulls().len() else None
-            curve = _curve(first["tire_file"], first["rig_file"], load)
-            fig = f"/figure4/{tire}"
-            rr.log(f"{fig}/v_star_model_mps", rr.SeriesLines(names=f"{tire}: model v*(K_T) [m/s]", colors=[color]),
-                   static=True, recording=stream)
-            rr.send_columns(f"{fig}/v_star_model_mps",
-                            indexes=[rr.TimeColumn("kt_nm_per_rad", sequence=np.round(KT_GRID_NM_PER_RAD).astype(np.int64))],
-                            columns=rr.Scalars.columns(scalars=np.nan_to_num(curve, nan=0.0)), recording=stream)
-            meas = t.filter(pl.col("v_star_measured_mps").is_not_null() & pl.col("kt_effective_nm_per_rad").is_not_null())
-            if meas.height:
-                rr.log(f"{fig}/v_star_measured_mps", rr.SeriesPoints(names=f"{tire}: measured v* [m/s]", colors=[color],
-                                                                    marker_sizes=[5.0]), static=True, recording=stream)
-                rr.send_columns(f"{fig}/v_star_measured_mps",
-                                indexes=[rr.TimeColumn("kt_nm_per_rad",
-                                                       sequence=np.round(meas["kt_effective_nm_per_rad"].to_numpy()).astype(np.int64))],
-                                columns=rr.Scalars.columns(scalars=meas["v_star_measured_mps"].to_numpy()), recording=stream)
-            views_kt.append(f"{fig}/**")
-    from rigreplay.replay.batch import report_markdown
+    with rrd_file(path, rr.RecordingStream(APPLICATION_ID, recording_id="rigreplay-batch-comparison")) as stream:
+        for i, tire in enumerate(tires):
+            color = PALETTE[i % len(PALETTE)]
+            t = ok.filter(pl.col("tire") == tire)
+            idx = [rr.TimeColumn("event_index", sequence=t["row"].to_numpy().astype(np.int64))]
+            root = f"/tires/{tire}"
+            light = tuple(min(255, c + 110) for c in color)
+            for name, label, c in (("v_star_measured_mps", "v* measured", color),
+                                   ("v_star_measured_ci_low_mps", "v* measured, 95 % low", (170, 170, 170)),
+                                   ("v_star_measured_ci_high_mps", "v* measured, 95 % high", (170, 170, 170)),
+                                   ("v_star_model_mps", "v* model", light)):
+                rr.log(f"{root}/{name}", rr.SeriesPoints(names=f"{tire}: {label} [m/s]", colors=[c],
+                                                        marker_sizes=[4.0]), static=True, recording=stream)
+                vals = t[name].cast(pl.Float64).fill_null(np.nan).to_numpy()
+                rr.send_columns(f"{root}/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=vals), recording=stream)
+            views_events.append(f"{root}/**")
+            # Figure 4: the model's v*(K_T) for this tire on its rig, and the measured points
+            first = t.row(0, named=True)
+            if first["tire_file"] and first["rig_file"]:
+                load = float(t["normal_load_n"].drop_nulls().mean()) if t["normal_load_n"].drop_nulls().len() else None
+                curve = _curve(first["tire_file"], first["rig_file"], load)
+                fig = f"/figure4/{tire}"
+                rr.log(f"{fig}/v_star_model_mps", rr.SeriesLines(names=f"{tire}: model v*(K_T) [m/s]", colors=[color]),
+                       static=True, recording=stream)
+                rr.send_columns(f"{fig}/v_star_model_mps",
+                                indexes=[rr.TimeColumn("kt_nm_per_rad", sequence=np.round(KT_GRID_NM_PER_RAD).astype(np.int64))],
+                                columns=rr.Scalars.columns(scalars=np.nan_to_num(curve, nan=0.0)), recording=stream)
+                meas = t.filter(pl.col("v_star_measured_mps").is_not_null() & pl.col("kt_effective_nm_per_rad").is_not_null())
+                if meas.height:
+                    rr.log(f"{fig}/v_star_measured_mps", rr.SeriesPoints(names=f"{tire}: measured v* [m/s]", colors=[color],
+                                                                        marker_sizes=[5.0]), static=True, recording=stream)
+                    rr.send_columns(f"{fig}/v_star_measured_mps",
+                                    indexes=[rr.TimeColumn("kt_nm_per_rad",
+                                                           sequence=np.round(meas["kt_effective_nm_per_rad"].to_numpy()).astype(np.int64))],
+                                    columns=rr.Scalars.columns(scalars=meas["v_star_measured_mps"].to_numpy()), recording=stream)
+                views_kt.append(f"{fig}/**")
 
-    rr.log("/report", rr.TextDocument(report_markdown(frame), media_type=rr.MediaType.MARKDOWN), static=True,
-           recording=stream)
-    bp = rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Tabs(
-                rrb.TimeSeriesView(name="v* per event [m/s] (timeline event_index)", origin="/",
-                                   contents=views_events or ["/nothing"]),
-                rrb.TimeSeriesView(name="v* [m/s] against K_T [N m/rad] (timeline kt_nm_per_rad): Figure 4",
-                                   origin="/", contents=views_kt or ["/nothing"]),
+        rr.log("/report", rr.TextDocument(report, media_type=rr.MediaType.MARKDOWN), static=True,
+               recording=stream)
+        bp = rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Tabs(
+                    rrb.TimeSeriesView(name="v* per event [m/s] (timeline event_index)", origin="/",
+                                       contents=views_events or ["/nothing"]),
+                    rrb.TimeSeriesView(name="v* [m/s] against K_T [N m/rad] (timeline kt_nm_per_rad): Figure 4",
+                                       origin="/", contents=views_kt or ["/nothing"]),
+                ),
+                rrb.TextDocumentView(name="Report", origin="/report"),
+                column_shares=[3, 2],
             ),
-            rrb.TextDocumentView(name="Report", origin="/report"),
-            column_shares=[3, 2],
-        ),
-        rrb.TimePanel(timeline="event_index"),
-    )
-    rr.send_blueprint(bp, recording=stream)
-    stream.flush()
-    stream.disconnect()
+            rrb.TimePanel(timeline="event_index"),
+        )
+        rr.send_blueprint(bp, recording=stream)

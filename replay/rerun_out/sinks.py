@@ -20,10 +20,6 @@ def new_stream(source: str) -> rr.RecordingStream:
     return stream
 
 
-def to_file(stream, blueprint, *, path: Path, **_) -> None:
-    stream.save(str(path), default_blueprint=blueprint)
-
-
 def viewer_executable() -> str | None:
     """The `rerun` viewer of the SDK in use: beside this Python (a venv's bin/, which need not be
     on PATH when rigreplay is run by its full path), else whatever PATH has."""
@@ -46,4 +42,5 @@ def to_web_viewer(stream, blueprint, *, open_browser: bool = True, web_port: int
     return url
 
 
-SINKS = {"file": to_file, "spawn": to_spawned_viewer, "connect": to_running_viewer, "serve-web": to_web_viewer}
+# (files: rrd_file.py, which also makes the write atomic)
+SINKS = {"spawn": to_spawned_viewer, "connect": to_running_viewer, "serve-web": to_web_viewer}

@@ -42,11 +42,12 @@ def test_fit_modes_recovers_two_damped_sinusoids():
     x = (3e-3 * np.exp(-1.2 * t) * np.sin(2 * np.pi * 16.3 * t + 0.4)
          + 2e-3 * np.exp(-24.0 * t) * np.sin(2 * np.pi * 52.0 * t + 2.0) + 1e-3 + 1e-4 * t)
     x = x + np.random.default_rng(1).normal(0, 2e-5, t.size)
-    modes, rms = fit_modes(t, x, [(-1.0, 16.0), (-20.0, 50.0)])
+    modes, trend, rms = fit_modes(t, x, [(-1.0, 16.0), (-20.0, 50.0)])
     by_f = sorted(modes, key=lambda m: m.frequency_hz)
     assert by_f[0].sigma_per_s == pytest.approx(-1.2, abs=0.1) and by_f[0].frequency_hz == pytest.approx(16.3, abs=0.05)
     assert by_f[1].sigma_per_s == pytest.approx(-24.0, abs=0.5) and by_f[1].frequency_hz == pytest.approx(52.0, abs=0.1)
     assert rms == pytest.approx(2e-5, rel=0.2)
+    assert trend[0] == pytest.approx(1e-3, abs=5e-5)
 
 
 def test_damping_fit_recovers_ct_from_the_models_own_modes(tire2, rig):

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from rigreplay.models import load_tire
@@ -52,7 +53,9 @@ def test_fit_rrd_shows_the_fits_over_the_data(tmp_path):
         _, fitted = rrd.series("/fit/event_0/drum_speed_mps/fitted")
         ok = meas > 0.3
         assert abs(meas[ok] - fitted[ok]).max() < 0.05
-        assert {"/fit/event_0/ring_twist_rad/measured", "/fit/event_0/ring_twist_rad/fitted"} <= rrd.entities()
+        _, tw = rrd.series("/fit/event_0/ring_twist_rad/measured")
+        _, tw_fit = rrd.series("/fit/event_0/ring_twist_rad/fitted")
+        assert tw.size > 300 and np.std(tw - tw_fit) < 0.1 * np.std(tw)  # the fitted modes follow the twist
     finally:
         rrd.close()
 
