@@ -77,8 +77,13 @@ class _Signals:
         return out
 
 
-def _sidecar(path: Path) -> dict:
-    side = path.with_name(path.name + ".manifest.json")
+def manifest_path(path: Path) -> Path:
+    return path.with_name(path.name + ".manifest.json")
+
+
+def read_manifest(path: Path) -> dict[str, str]:
+    """The log's ``<log>.manifest.json`` (tire, rig, test id, tire/rig file, DBC), {} when absent."""
+    side = manifest_path(path)
     if not side.exists():
         return {}
     try:
@@ -100,7 +105,7 @@ def _find_dbc(path: Path, dbc: str | Path | None, meta: dict) -> Path:
 
 
 def _from_can(path: Path, dbc, _map: ChannelMap) -> _Signals:
-    meta = _sidecar(path)
+    meta = read_manifest(path)
     db = load_dbc(_find_dbc(path, dbc, meta))
     frames = read_frames(path)
     dec = decode_can(frames, db, source=str(path))
@@ -124,12 +129,23 @@ def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
 SIGNAL_READERS = {".mcap": _from_mcap}
 
 
-def _reader_for(path: Path):
+def _reader(path: Path):
     suffix = log_suffix(path)
     if suffix in SIGNAL_READERS:
         return SIGNAL_READERS[suffix]
-    if suffix.removesuffix(".gz") in can_suffixes():
-        return _from_can
+    return _from_can if suffix.removesuffix(".gz") in can_suffixes() else None
+
+
+def is_log(path: Path) -> bool:
+    """Whether ``open_recording`` has a reader for this file's suffix."""
+    return _reader(Path(path)) is not None
+
+
+def _reader_for(path: Path):
+    reader = _reader(path)
+    if reader is not None:
+        return reader
+    suffix = log_suffix(path)
     known = sorted(set(SIGNAL_READERS) | set(can_suffixes()))
     raise UnsupportedFormatError(str(path), f"no reader for {suffix or 'files without a suffix'} (known: {', '.join(known)})")
 

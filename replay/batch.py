@@ -18,14 +18,9 @@ import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from rigreplay.decoders.can_frames import can_suffixes
-
 from .atomic import atomic_path
 
 VERSION = "3"  # bump when results change meaning: invalidates every cached result
-
-SIDECAR_SUFFIXES = (".json", ".toml", ".dbc", ".md", ".txt", ".rrd", ".parquet", ".csv", ".part")
-
 
 @dataclass(frozen=True)
 class BatchOptions:
@@ -42,15 +37,11 @@ COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_loc
            "status", "error", "warnings", "tire_file", "rig_file"]
 
 
-def log_suffixes() -> set[str]:
-    return set(can_suffixes()) | {".mcap"} | {s + ".gz" for s in (".asc", ".log", ".csv", ".trc")}
-
-
 def expand(inputs: list[str]) -> list[Path]:
-    """Files, folders (recursively: every file with a log suffix) and globs -> sorted, unique logs."""
-    from rigreplay.decoders.can_frames import log_suffix
+    """Files, folders (recursively: every file rigreplay can read, hidden ones — such as
+    half-written outputs — left out) and globs -> sorted, unique logs."""
+    from rigreplay.decoders.recording import is_log
 
-    known = log_suffixes()
     found: set[Path] = set()
     for item in inputs:
         matches = [Path(m) for m in glob.glob(item, recursive=True)] if glob.has_magic(item) else [Path(item)]
@@ -58,10 +49,9 @@ def expand(inputs: list[str]) -> list[Path]:
             raise FileNotFoundError(2, "No such file or directory (nor a matching glob)", item)
         for m in matches:
             if m.is_dir():
-                found |= {p for p in m.rglob("*") if p.is_file() and log_suffix(p) in known
-                          and not p.name.endswith(SIDECAR_SUFFIXES)}
-            elif m.exists() or not glob.has_magic(item):
-                found.add(m)
+                found |= {p for p in m.rglob("*") if p.is_file() and is_log(p) and not p.name.startswith(".")}
+            else:
+                found.add(m)  # named explicitly (a missing one becomes an error row)
     return sorted(found, key=lambda p: str(p))
 
 
@@ -78,16 +68,16 @@ def _digest(paths: list[Path | None], extra: dict) -> str:
 
 def cache_key(path: Path, opt: BatchOptions) -> str:
     """What the result of this log depends on: its bytes, its sidecars and parameter files, options."""
-    deps: list[Path | None] = [path, path.with_name(path.name + ".manifest.json")]
+    from rigreplay.decoders.errors import DecodeError
+    from rigreplay.decoders.recording import manifest_path, read_manifest
+
+    deps: list[Path | None] = [path, manifest_path(path)]
     for f in (opt.tire, opt.rig, opt.dbc, opt.channels):
         deps.append(Path(f) if f else None)
-    meta = {}
-    man = path.with_name(path.name + ".manifest.json")
-    if man.exists():
-        try:
-            meta = json.loads(man.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            meta = {}
+    try:
+        meta = read_manifest(path)
+    except DecodeError:  # hashed all the same; the job reports it
+        meta = {}
     for key in ("tire_file", "rig_file", "dbc"):
         if meta.get(key):
             deps.append(path.parent / meta[key])
@@ -226,7 +216,9 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     from tqdm import tqdm
 
     out_dir = Path(out_dir)
-    paths = expand(inputs)
+    out_abs = out_dir.resolve()
+    # the batch's own outputs (summary.csv is a python-can format) are never inputs
+    paths = [p for p in expand(inputs) if not p.resolve().is_relative_to(out_abs)]
     cache_dir = out_dir / "cache"
     cache_dir.mkdir(parents=True, exist_ok=True)
     keys = {str(p): cache_key(p, opt) for p in paths}

@@ -115,3 +115,10 @@ def test_batch_over_the_sample_logs_folder(tmp_path):
     assert t2.height >= 5 and t2["v_star_measured_mps"].is_between(4.0, 5.2).all()
     assert t1.height == 2 and t1["v_star_measured_mps"].is_null().all() and (t1["v_star_model_mps"] < 1.0).all()
     assert frame.filter(pl.col("file").str.ends_with("tire1_coastdown.log"))["status"].to_list() == ["no event"]
+
+
+def test_outputs_inside_the_input_folder_are_not_read_back_as_logs(logs):
+    first = run_batch([str(logs)], logs / "out", progress=False)
+    assert (logs / "out" / "summary.csv").exists()
+    again = run_batch([str(logs)], logs / "out", progress=False, force=True)
+    assert [r["file"] for r in again.rows] == [r["file"] for r in first.rows]
