@@ -52,7 +52,7 @@ def pgn_of(frame_id: np.ndarray) -> np.ndarray:
     return (dp << 16) | (pf << 8) | np.where(pf >= 240, ps, 0)
 
 
-def _is_j1939(db, message) -> bool:
+def _is_j1939(message) -> bool:
     return getattr(message, "protocol", None) == "j1939"
 
 
@@ -74,7 +74,7 @@ def decode_can(frames: pl.DataFrame, db, *, source: str = "", only: set[str] | N
     which = np.full(fid.size, -1, np.int64)
     messages = [m for m in db.messages if only is None or m.name in only]
     for k, m in enumerate(messages):
-        if _is_j1939(db, m):
+        if _is_j1939(m):
             hit = ext & (pgn_of(fid) == int(pgn_of(np.array([m.frame_id]))[0]))
         else:
             hit = (fid == m.frame_id) & (ext == bool(m.is_extended_frame))

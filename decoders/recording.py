@@ -174,10 +174,10 @@ def _gaps(t: np.ndarray) -> tuple[np.ndarray, float]:
     return np.flatnonzero(dt > GAP_FACTOR * period), period
 
 
-def _align(t_base: np.ndarray, t: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """v at t_base: linear between neighbouring samples, NaN across gaps and outside the range."""
+def _align(t_base: np.ndarray, t: np.ndarray, v: np.ndarray, gap_idx: np.ndarray) -> np.ndarray:
+    """v at t_base: linear between neighbouring samples, NaN across the gaps (after samples
+    ``gap_idx``, from ``_gaps``) and outside the range."""
     out = np.interp(t_base, t, v, left=np.nan, right=np.nan)
-    gap_idx, _ = _gaps(t)
     if gap_idx.size:
         k = np.searchsorted(t, t_base, side="right") - 1  # sample at or before
         inside = np.isin(k, gap_idx) & (t_base > t[np.clip(k, 0, t.size - 1)])
@@ -229,18 +229,17 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
     gaps: dict[str, list[tuple[float, float]]] = {}
     dropped: dict[str, int] = {}
     for role, (t, v) in series.items():
-        cols[role] = v if role == BASE_ROLE else _align(t_base, t, v)
         gi, period = _gaps(t)
+        cols[role] = v if role == BASE_ROLE else _align(t_base, t, v, gi)
         if gi.size:
             gaps[role] = [(float(t[i] - t0), float(t[i + 1] - t0)) for i in gi]
         if t.size > 2:
             dt = np.diff(t)
             dropped[role] = int(np.sum((dt > 1.5 * period) & (dt <= GAP_FACTOR * period)))
+        if role == BASE_ROLE:
+            base_gaps = gi
+    cols["ring_gap_after"] = np.isin(np.arange(t_base.size), base_gaps)
     frame = pl.DataFrame(cols)
-    gi, _ = _gaps(t_base)
-    gap_after = np.zeros(t_base.size, bool)
-    gap_after[gi] = True
-    frame = frame.with_columns(pl.Series("ring_gap_after", gap_after))
     return Recording(
         path=str(path), frame=frame,
         series={r: pl.DataFrame({"t_s": t - t0, "value": v}) for r, (t, v) in series.items()},

@@ -25,6 +25,7 @@ from scipy import optimize
 
 from . import kernel as k
 from .params import Rig, Tire
+from .stability import frozen_jacobian
 from .system import pack
 
 MU_BOUNDS = ((0.05, 0.05), (3.0, 3.0))
@@ -211,8 +212,6 @@ def fit_modes(t_s: np.ndarray, x: np.ndarray,
 
 def model_modes(tire: Tire, rig: Rig, ct: float, v_mps: np.ndarray, fz_n: np.ndarray, *, model=None) -> np.ndarray:
     """(speeds, oscillatory modes, [sigma, f_hz]) of the frozen-speed model at each (v, F_z)."""
-    from .stability import frozen_jacobian
-
     p, tab = pack(replace(tire, ct_nms_per_rad=float(ct)), rig, model=model)
     rows = []
     for v, fz in zip(v_mps, fz_n):

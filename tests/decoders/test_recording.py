@@ -9,7 +9,7 @@ import polars as pl
 import pytest
 
 from rigreplay.decoders.channels import MappingError, load_map
-from rigreplay.decoders.recording import TimestampWarning, _align, open_recording
+from rigreplay.decoders.recording import TimestampWarning, _align, _gaps, open_recording
 
 from ..conftest import SAMPLES
 
@@ -85,7 +85,7 @@ def test_alignment_leaves_gaps_empty_and_reports_them():
     t = np.concatenate([np.arange(0, 1, 0.01), np.arange(1.5, 2, 0.01)])
     v = np.ones_like(t)
     tb = np.arange(0, 2, 0.001)
-    out = _align(tb, t, v)
+    out = _align(tb, t, v, _gaps(t)[0])
     assert np.all(np.isnan(out[(tb > 0.995) & (tb < 1.5)]))
     assert np.all(out[(tb < 0.98) | ((tb > 1.5) & (tb < 1.98))] == 1.0)
 
