@@ -50,7 +50,7 @@ def test_mutated_logs_raise_only_project_errors(tmp_path_factory, m):
         try:
             rec = open_recording(f)
         except DecodeError as exc:
-            assert str(f) in str(exc) or exc.source
+            assert exc.source == str(f) and str(exc).startswith(f"{f}: ")  # names the broken log
         else:
             assert rec.frame.height > 0
     assert time.perf_counter() - t0 < TIME_LIMIT_S

@@ -75,11 +75,12 @@ def test_properties_hold_the_tire_and_rig_files(exported):
     _, rrd = exported
     props = rrd.properties()
     tire = tomllib.loads((SAMPLES / "tires/tire2.toml").read_text())
-    assert props["property:tire:name"][0] == "tire2"
-    assert props["property:tire:ct_nms_per_rad"][0] == pytest.approx(1.5)
-    flat = json.dumps(tire)
-    assert "11000" in flat and props["property:tire:kt_table_tangent_nm_per_rad"][-1] == pytest.approx(11000.0)
-    assert props["property:rig:kst_nm_per_rad"][0] == pytest.approx(9400.0)
+    rig = tomllib.loads((SAMPLES / "rig.toml").read_text())
+    assert props["property:tire:name"][0] == tire["name"]
+    assert props["property:tire:ct_nms_per_rad"][0] == pytest.approx(tire["ct_nms_per_rad"])
+    assert props["property:tire:kt_table_tangent_nm_per_rad"] == pytest.approx(tire["kt_table"]["tangent_nm_per_rad"])
+    assert props["property:tire:kt_table_deflection_rad"] == pytest.approx(tire["kt_table"]["deflection_rad"])
+    assert props["property:rig:kst_nm_per_rad"][0] == pytest.approx(rig["kst_nm_per_rad"])
 
 
 def test_summary_text_names_both_v_stars(exported):
