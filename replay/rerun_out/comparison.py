@@ -31,6 +31,7 @@ def write_comparison(frame, path: Path, *, report: str) -> None:
     import polars as pl
 
     from .rrd_file import rrd_file
+    from .send import style
     from .sinks import APPLICATION_ID
 
     ok = frame.with_row_index("row").filter(pl.col("v_star_model_mps").is_not_null() | pl.col("v0_mps").is_not_null())
@@ -47,8 +48,7 @@ def write_comparison(frame, path: Path, *, report: str) -> None:
                                    ("v_star_measured_ci_low_mps", "v* measured, 95 % low", (170, 170, 170)),
                                    ("v_star_measured_ci_high_mps", "v* measured, 95 % high", (170, 170, 170)),
                                    ("v_star_model_mps", "v* model", light)):
-                rr.log(f"{root}/{name}", rr.SeriesPoints(names=f"{tire}: {label} [m/s]", colors=[c],
-                                                        marker_sizes=[4.0]), static=True, recording=stream)
+                style(stream, f"{root}/{name}", f"{tire}: {label} [m/s]", c, points=True, marker_size=4.0)
                 vals = t[name].cast(pl.Float64).fill_null(np.nan).to_numpy()
                 rr.send_columns(f"{root}/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=vals), recording=stream)
             views_events.append(f"{root}/**")
@@ -58,15 +58,14 @@ def write_comparison(frame, path: Path, *, report: str) -> None:
                 load = float(t["normal_load_n"].drop_nulls().mean()) if t["normal_load_n"].drop_nulls().len() else None
                 curve = _curve(first["tire_file"], first["rig_file"], load)
                 fig = f"/figure4/{tire}"
-                rr.log(f"{fig}/v_star_model_mps", rr.SeriesLines(names=f"{tire}: model v*(K_T) [m/s]", colors=[color]),
-                       static=True, recording=stream)
+                style(stream, f"{fig}/v_star_model_mps", f"{tire}: model v*(K_T) [m/s]", color)
                 rr.send_columns(f"{fig}/v_star_model_mps",
                                 indexes=[rr.TimeColumn("kt_nm_per_rad", sequence=np.round(KT_GRID_NM_PER_RAD).astype(np.int64))],
                                 columns=rr.Scalars.columns(scalars=np.nan_to_num(curve, nan=0.0)), recording=stream)
                 meas = t.filter(pl.col("v_star_measured_mps").is_not_null() & pl.col("kt_effective_nm_per_rad").is_not_null())
                 if meas.height:
-                    rr.log(f"{fig}/v_star_measured_mps", rr.SeriesPoints(names=f"{tire}: measured v* [m/s]", colors=[color],
-                                                                        marker_sizes=[5.0]), static=True, recording=stream)
+                    style(stream, f"{fig}/v_star_measured_mps", f"{tire}: measured v* [m/s]", color, points=True,
+                          marker_size=5.0)
                     rr.send_columns(f"{fig}/v_star_measured_mps",
                                     indexes=[rr.TimeColumn("kt_nm_per_rad",
                                                            sequence=np.round(meas["kt_effective_nm_per_rad"].to_numpy()).astype(np.int64))],

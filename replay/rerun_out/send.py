@@ -25,9 +25,12 @@ def _indexes(rec: Recording, t_s: np.ndarray, speed_mps: np.ndarray | None = Non
     return idx
 
 
-def style(stream, path: str, name: str, color, *, points: bool = False, width: float = 1.5) -> None:
+def style(stream, path: str, name: str, color, *, points: bool = False, width: float = 1.5,
+          marker_size: float = 3.0) -> None:
+    """A series' legend name and colour (static): a line, or points when ``points``."""
     if points:
-        rr.log(path, rr.SeriesPoints(names=name, colors=[color], marker_sizes=[3.0]), static=True, recording=stream)
+        rr.log(path, rr.SeriesPoints(names=name, colors=[color], marker_sizes=[marker_size]), static=True,
+               recording=stream)
     else:
         rr.log(path, rr.SeriesLines(names=name, colors=[color], widths=[width]), static=True, recording=stream)
 
