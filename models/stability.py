@@ -74,3 +74,67 @@ def tangent_kt_at(tire: Tire, rig: Rig, v_mps: float, *, normal_load_n: float | 
     y = equilibrium_state(float(v_mps), p, tab)
     _, kt = k.sidewall(float(y[k.TH_R] - y[k.TH_W]), p[k.KT], tab[0], tab[1], tab[2])
     return float(kt)
+
+
+def mode_frequencies_packed(v_mps, p: np.ndarray, tab) -> np.ndarray:
+    """(n speeds, n states // 2) frequencies [Hz] of the oscillatory modes at each speed, the
+    growth-rate mode (max Re lambda, the one ``growth_rate`` reports) first, the others after
+    it by decreasing Re lambda; NaN where a speed has fewer oscillatory modes."""
+    v = np.atleast_1d(np.asarray(v_mps, float))
+    n = n_states(p)
+    out = np.full((v.size, n // 2), np.nan)
+    for i, x in enumerate(v):
+        lam = np.linalg.eigvals(frozen_jacobian(float(x), p, tab))
+        top = lam[np.argmax(lam.real)]
+        osc = lam[lam.imag > 1e-9]
+        osc = osc[np.argsort(-osc.real)]
+        freqs = [abs(top.imag)] + [z.imag for z in osc if not np.isclose(z, top) and not np.isclose(z, np.conj(top))]
+        freqs = np.asarray(freqs[: n // 2]) / (2 * np.pi)
+        out[i, : freqs.size] = freqs
+    return out
+
+
+
+def abs_term_matrix(v_mps: float, p: np.ndarray, tab) -> np.ndarray:
+    """dJ/ds: how the frozen Jacobian changes when the derivative of the LuGre term's |omega_r| is
+    s instead of 0 (MODEL.md linearises it with 0, right for an oscillation about omega_r = 0;
+    a ring that also drifts at omega_bar sees a first-harmonic slope N(omega_bar / A), see
+    ``abs_describing_function``). The term is -kappa R |omega_r| z in zdot, and mu carries sigma1 zdot."""
+    y = equilibrium_state(v_mps, p, tab)
+    n = n_states(p)
+    d = -p[k.KAPPA] * p[k.R] * y[k.Z]
+    dj = np.zeros((n, n))
+    dj[k.Z, k.W_R] = d
+    dj[k.W_R, k.W_R] = p[k.FZ] * p[k.R] * p[k.S1] * d / p[k.JR]
+    return dj
+
+
+def abs_describing_function(ratio):
+    """First-harmonic gain of |x| for x = c + A sin(wt), as a function of c / A: (2/pi)(asin r +
+    r sqrt(1 - r^2)) for |r| < 1, sign(r) beyond (the offset never lets x change sign)."""
+    r = np.clip(np.asarray(ratio, float), -1.0, 1.0)
+    return (2 / np.pi) * (np.arcsin(r) + r * np.sqrt(1 - r * r))
+
+
+def abs_slope_sensitivity_packed(v_mps, p: np.ndarray, tab, *, ds: float = 1e-3) -> np.ndarray:
+    """d sigma / d s [1/s] at each speed: the growth-rate mode's change per unit slope s of the
+    |omega_r| term (central difference of the eigenvalue nearest the growth mode)."""
+    v = np.atleast_1d(np.asarray(v_mps, float))
+    out = np.full(v.size, np.nan)
+    for i, x in enumerate(v):
+        jac = frozen_jacobian(float(x), p, tab)
+        lam = np.linalg.eigvals(jac)
+        top = lam[np.argmax(lam.real)]
+        dj = abs_term_matrix(float(x), p, tab)
+        lp = np.linalg.eigvals(jac + ds * dj)
+        lm = np.linalg.eigvals(jac - ds * dj)
+        out[i] = (lp[np.argmin(np.abs(lp - top))].real - lm[np.argmin(np.abs(lm - top))].real) / (2 * ds)
+    return out
+
+
+def ring_equilibrium_slope_packed(v_mps, p: np.ndarray, tab, *, dv: float = 1e-3) -> np.ndarray:
+    """d theta_r* / dv [rad per m/s]: on a drum decelerating at v_dot the locked ring drifts at
+    omega_bar = (d theta_r* / dv) v_dot (sidewall and suspension wind up as mu(v) rises)."""
+    v = np.atleast_1d(np.asarray(v_mps, float))
+    return np.array([(equilibrium_state(x + dv, p, tab)[k.TH_R] - equilibrium_state(max(x - dv, 1e-6), p, tab)[k.TH_R])
+                     / (x + dv - max(x - dv, 1e-6)) for x in v])

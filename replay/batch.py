@@ -18,6 +18,7 @@ import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from .analysis.oscillation import STATUSES
 from .atomic import atomic_path
 
 VERSION = "3"  # bump when results change meaning: invalidates every cached result
@@ -32,7 +33,8 @@ class BatchOptions:
 
 
 COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_lock_mps", "v_star_measured_mps",
-           "v_star_measured_ci_low_mps", "v_star_measured_ci_high_mps", "v_star_model_mps", "v_star_difference_mps",
+           "v_star_measured_ci_low_mps", "v_star_measured_ci_high_mps", "v_star_measured_bound_mps", "amplitude_to_noise",
+           "v_star_model_mps", "v_star_difference_mps",
            "peak_sigma_measured_per_s", "peak_sigma_model_per_s", "mode_frequency_hz", "kt_effective_nm_per_rad",
            "status", "error", "warnings", "tire_file", "rig_file"]
 
@@ -141,15 +143,18 @@ def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> li
             "file": str(p), "tire": s["tire"], "test_id": s["test_id"], "event": e["event"],
             "normal_load_n": e["normal_load_n"], "v0_mps": e["v0_mps"], "v_lock_mps": e["v_lock_mps"],
             "v_star_measured_mps": e["v_star_measured_mps"], "v_star_measured_ci_low_mps": ci[0],
-            "v_star_measured_ci_high_mps": ci[1], "v_star_model_mps": e["v_star_model_mps"],
+            "v_star_measured_ci_high_mps": ci[1], "v_star_measured_bound_mps": e["v_star_measured_bound_mps"],
+            "amplitude_to_noise": e["amplitude_to_noise"], "v_star_model_mps": e["v_star_model_mps"],
             "v_star_difference_mps": e["v_star_difference_mps"],
             "peak_sigma_measured_per_s": e["peak_sigma_measured_per_s"],
             "peak_sigma_model_per_s": e["peak_sigma_model_per_s"], "mode_frequency_hz": e["mode_frequency_hz"],
             "kt_effective_nm_per_rad": tangent_kt_at(analysis.tire, analysis.rig, v_ref, normal_load_n=e["normal_load_n"]),
-            "status": ("unstable" if e["v_star_measured_mps"] is not None
-                       else "incomplete: log ends before the drum stops" if e["t_stop_s"] is None
-                       else "stable above floor"),
-            "error": None, "warnings": warned or None, "tire_file": analysis.tire.source,
+            # what the data show (analysis.oscillation.STATUSES); a log that ends mid-event says so in warnings
+            "status": e["v_star_measured_status"],
+            "error": None,
+            "warnings": "; ".join(w for w in (warned, None if e["t_stop_s"] is not None else
+                                               "the log ends before the drum stops") if w) or None,
+            "tire_file": analysis.tire.source,
             "rig_file": analysis.rig.source,
         })
     return rows
@@ -264,7 +269,7 @@ def summary_frame(rows: list[dict]):
     return pl.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema, orient="row")
 
 
-RESULT_STATUSES = ["unstable", "stable above floor"]
+RESULT_STATUSES = list(STATUSES)
 
 
 def report_markdown(frame) -> str:
@@ -275,8 +280,9 @@ def report_markdown(frame) -> str:
     lines += [f"{frame['file'].n_unique()} logs, {ok.height} braking events, "
               f"{frame.filter(pl.col('status') == 'error').height} unreadable logs.", ""]
     if ok.height:
-        lines += ["| tire | events | unstable | v* measured [m/s] | v* model [m/s] | measured - model [m/s] |",
-                  "|---|---|---|---|---|---|"]
+        lines += ["| tire | events | v* measured | v* above the test | v* below the data | not observable | "
+                  "stable above floor | v* measured [m/s] | v* model [m/s] | measured - model [m/s] |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
         for tire in sorted(ok["tire"].unique().to_list()):
             t = ok.filter(pl.col("tire") == tire)
             unst = t.filter(pl.col("v_star_measured_mps").is_not_null())
@@ -285,7 +291,8 @@ def report_markdown(frame) -> str:
                 s = frame[col].drop_nulls()
                 return "-" if s.is_empty() else f"{s.mean():.2f}" + (f" ± {s.std():.2f}" if s.len() > 1 else "")
 
-            lines.append(f"| {tire} | {t.height} | {unst.height} | {fmt('v_star_measured_mps')} | "
+            counts = " | ".join(str(t.filter(pl.col("status") == st).height) for st in STATUSES)
+            lines.append(f"| {tire} | {t.height} | {counts} | {fmt('v_star_measured_mps')} | "
                          f"{fmt('v_star_model_mps', t)} | {fmt('v_star_difference_mps')} |")
         lines.append("")
     bad = frame.filter(~pl.col("status").is_in(RESULT_STATUSES))

@@ -15,7 +15,9 @@ from rigreplay.replay.errors import ReplayError
 
 from .events import BrakingEvent, EventOptions, find_events
 from .model_alongside import ModelOptions, ModelRun, run_alongside
-from .oscillation import GrowthSeries, Oscillation, OscillationOptions, VStar, band_pass, growth_series, v_star_from_growth
+from .estimator import Estimate, estimate
+from .mode_model import ModeModel, mode_model
+from .oscillation import GrowthSeries, Oscillation, OscillationOptions, VStar, band_pass
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,8 @@ class EventAnalysis:
     oscillation: Oscillation
     growth: GrowthSeries
     v_star_measured: VStar
+    estimate: Estimate
+    modes: ModeModel  # the model's view of the growth mode the estimate used
 
     def summary(self) -> dict:
         g, m = self.growth, self.model
@@ -48,6 +52,9 @@ class EventAnalysis:
             "v_star_measured_mps": self.v_star_measured.v_star_mps,
             "v_star_measured_ci_mps": list(self.v_star_measured.ci_mps) if self.v_star_measured.ci_mps else None,
             "v_star_measured_note": self.v_star_measured.reason,
+            "v_star_measured_status": self.v_star_measured.status,
+            "v_star_measured_bound_mps": self.v_star_measured.bound_mps,
+            "amplitude_to_noise": self.v_star_measured.amplitude_to_noise,
             "v_star_model_mps": m.v_star_mps,
             "v_star_model_ci_mps": list(m.v_star_ci_mps) if m.v_star_ci_mps else None,
             "v_star_difference_mps": (self.v_star_measured.v_star_mps - m.v_star_mps
@@ -80,6 +87,18 @@ class Analysis:
         }
 
 
+def measured_text(e: dict) -> str:
+    """v* measured in words: the value and its 95 % interval, or what the data show instead."""
+    vm, ci, st, b = e["v_star_measured_mps"], e["v_star_measured_ci_mps"], e["v_star_measured_status"], \
+        e["v_star_measured_bound_mps"]
+    if vm is not None:
+        return f"{vm:.2f} m/s" + (f" (95 %: {ci[0]:.2f} to {ci[1]:.2f})" if ci else "")
+    return {"above": f">= {b:.2f} m/s (above the test's speeds)" if b is not None else "above the test's speeds",
+            "below": f"<= {b:.2f} m/s (below the data)" if b is not None else "below the data",
+            "stable_above_floor": "none: stable above the floor",
+            "not_observable": "not observable"}.get(st, st)
+
+
 def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path | None) -> tuple[Tire, Rig]:
     """Tire and rig files from the flags, else from the log's manifest / MCAP metadata
     (paths there are relative to the log)."""
@@ -96,6 +115,34 @@ def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path 
     return out[0], out[1]
 
 
+def event_slice(frame, ev: BrakingEvent, opt: OscillationOptions) -> slice:
+    """From the lock to where the drum falls below half the lowest analysed speed (the stop's own
+    transient is not the tire's oscillation)."""
+    v_ev = frame["dyno_speed_mps"].to_numpy()[ev.i_lock: ev.i_end]
+    below = np.flatnonzero(np.nan_to_num(v_ev, nan=np.inf) < 0.5 * opt.v_min_mps)
+    i_cut = ev.i_lock + (int(below[0]) if below.size else v_ev.size)
+    return slice(ev.i_lock, i_cut if i_cut - ev.i_lock >= 50 else ev.i_end)
+
+
+def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt: AnalysisOptions,
+                  *, t_to_s: float | None = None) -> EventAnalysis:
+    """The measured oscillation of one event beside its model run (``t_to_s``: data so far)."""
+    sl = event_slice(f, ev, opt.oscillation)
+    t = f["t_s"].to_numpy()[sl]
+    ring = f["ring_speed_radps"].to_numpy()[sl]
+    v = f["dyno_speed_mps"].to_numpy()[sl]
+    mm = mode_model(tire, rig, model=opt.model.model, normal_load_n=run.normal_load_n,
+                    v_max_mps=float(np.nanmax(v)) if np.isfinite(v).any() else 1.0)
+    est = estimate(t, ring, t, v, mm, opt.oscillation, t_to_s=t_to_s, log_ends_mid_event=ev.t_stop_s is None)
+    freq = float(np.median(est.amplitude.frequency_hz)) if est.amplitude.t_s.size else (
+        run.frequency_at_lock_hz if math.isfinite(run.frequency_at_lock_hz) else 15.0)
+    tb, band = band_pass(t, ring, freq, opt.oscillation, causal=t_to_s is not None)
+    a = est.amplitude
+    env = (np.interp(tb, a.t_s, a.amplitude_radps, left=np.nan, right=np.nan) if a.t_s.size
+           else np.full(tb.size, np.nan))
+    return EventAnalysis(ev, run, Oscillation(tb, band, env, freq), est.growth, est.v_star, est, mm)
+
+
 def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = AnalysisOptions()) -> Analysis:
     events = find_events(rec, opt.events)
     notes = [] if events else ["no braking event (no wheel lock while the drum turned)"]
@@ -107,19 +154,7 @@ def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = Analysi
             notes.append(f"event {ev.index} at t = {ev.t_lock_s:.3f} s is too short to analyse")
             continue
         run = run_alongside(tire, rig, f, ev.i_lock, ev.i_end, opt.model)
-        freq = run.frequency_at_lock_hz if math.isfinite(run.frequency_at_lock_hz) else 15.0
-        # the measured oscillation is analysed only while the drum is above the floor speed: the
-        # stop's own transient would leak backwards through the zero-phase filter and the Hilbert
-        # transform's tails and fake a growth just above the floor
-        v_ev = f["dyno_speed_mps"].to_numpy()[ev.i_lock: ev.i_end]
-        below = np.flatnonzero(np.nan_to_num(v_ev, nan=np.inf) < opt.oscillation.floor_mps)
-        i_cut = ev.i_lock + (int(below[0]) if below.size else v_ev.size)
-        if i_cut - ev.i_lock < 50:
-            i_cut = ev.i_end
-        sl = slice(ev.i_lock, i_cut)
-        osc = band_pass(t[sl], f["ring_speed_radps"].to_numpy()[sl], freq, opt.oscillation)
-        g = growth_series(osc, t[sl], f["dyno_speed_mps"].to_numpy()[sl], opt.oscillation)
-        out.append(EventAnalysis(ev, run, osc, g, v_star_from_growth(g, opt.oscillation, osc)))
+        out.append(analyse_event(tire, rig, f, ev, run, opt))
     lost = {r: n for r, n in rec.dropped.items() if n}
     if lost:
         notes.append("dropped samples (single lost frames): "

@@ -33,15 +33,16 @@ def analyse(args):
 
 
 def print_summary(analysis) -> None:
+    from rigreplay.replay.analysis.analyze import measured_text
+
     s = analysis.summary()
     print(f"{s['file']}: {s['tire']} on {s['rig']}, {s['duration_s']:.2f} s, {len(s['events'])} braking event(s)")
     for e in s["events"]:
-        vm, ci, mm = e["v_star_measured_mps"], e["v_star_measured_ci_mps"], e["v_star_model_mps"]
-        meas = "none" if vm is None else f"{vm:.2f} m/s" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
+        mm = e["v_star_model_mps"]
+        meas = measured_text(e)
         print(f"  event {e['event']}: lock t = {e['t_lock_s']:.3f} s at {e['v_lock_mps']:.2f} m/s, "
               f"F_z {e['normal_load_n']:.0f} N; v* measured {meas}, model "
               f"{'none' if mm is None else f'{mm:.2f} m/s'}")
-        if vm is None:
-            print(f"    ({e['v_star_measured_note']})")
+        print(f"    ({e['v_star_measured_status']}: {e['v_star_measured_note']})")
     for n in s["notes"]:
         print(f"  note: {n}")

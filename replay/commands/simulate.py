@@ -32,17 +32,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--test-id", type=int, default=1, help="test number written into the log's metadata")
     p.add_argument("--mcap-encoding", default="json", choices=("json", "protobuf", "can"),
                    help="for .mcap: decoded signals as JSON or protobuf, or raw CAN frames (ROS 2 can_msgs/Frame)")
+    p.add_argument("--ring-rate-hz", type=float, default=1000.0,
+                   help="sample rate of the ring speed sensor [Hz] (default 1000)")
+    p.add_argument("--ring-noise-scale", type=float, default=1.0,
+                   help="factor on the ring sensor's noise (0.02 rad/s, 2e-5 rad at 1; default 1)")
+    p.add_argument("--brake-rate-nm-per-s", type=float, default=6000.0,
+                   help="slope of the brake-torque ramp on the hub [N m/s] (default 6000)")
 
 
 def run(args: argparse.Namespace) -> int:
     from rigreplay.models import load_rig, load_tire
     from rigreplay.models.rigtest import RigTestPlan
     from rigreplay.replay.simulator.recording import write_recording
+    from rigreplay.replay.simulator.sensors import SensorOptions
 
     tire, rig = load_tire(args.tire), load_rig(args.rig)
-    plans = [RigTestPlan(v0_mps=v, brake=not args.coast_down) for v in (args.v0_mps or [10.0])]
+    plans = [RigTestPlan(v0_mps=v, brake=not args.coast_down, brake_rate_nm_per_s=args.brake_rate_nm_per_s)
+             for v in (args.v0_mps or [10.0])]
     truth = write_recording(args.output, tire, rig, tire_file=args.tire, rig_file=args.rig, plans=plans,
-                            seed=args.seed, test_id=args.test_id, mcap_encoding=args.mcap_encoding)
+                            seed=args.seed, test_id=args.test_id, mcap_encoding=args.mcap_encoding,
+                            sensor_options=SensorOptions(ring_rate_hz=args.ring_rate_hz,
+                                                         ring_noise_scale=args.ring_noise_scale))
     vs = "none" if truth["v_star_mps"] is None else f"{truth['v_star_mps']:.3f} m/s"
     locks = ", ".join(f"t = {e['t_lock_s']:.3f} s at {e['v_lock_mps']:.2f} m/s" for e in truth["events"]) or "no event"
     print(f"wrote {args.output} ({tire.name} on {rig.name}; model v* {vs}; lock: {locks})")

@@ -9,7 +9,7 @@ import rerun as rr
 
 from rigreplay.decoders.recording import Recording
 
-from ..analysis.analyze import Analysis, EventAnalysis
+from ..analysis.analyze import Analysis, EventAnalysis, measured_text
 from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, SIGNAL_STYLE, SIGNALS, SPEED_TIMELINE, SUMMARY, TIMELINE,
                      WALL_TIMELINE, ZERO, event_root)
 
@@ -153,9 +153,8 @@ def send_event_log(stream, rec: Recording, ea: EventAnalysis) -> None:
     items.append((e.t_lock_s, f"event {e.index}: wheel locked at {e.v_lock_mps:.2f} m/s", "INFO"))
     if e.t_stop_s is not None:
         items.append((e.t_stop_s, f"event {e.index}: drum stopped", "INFO"))
-    vs = ea.v_star_measured.v_star_mps
     items.append((e.t_stop_s or e.t_lock_s,
-                  f"event {e.index}: v* measured {'none' if vs is None else f'{vs:.2f} m/s'}, model "
+                  f"event {e.index}: v* measured {measured_text(ea.summary())}, model "
                   f"{'none' if ea.model.v_star_mps is None else f'{ea.model.v_star_mps:.2f} m/s'}", "INFO"))
     send_text_log(stream, rec, items)
 
@@ -182,14 +181,12 @@ def summary_markdown(analysis: Analysis) -> str:
     if not s["events"]:
         lines.append("**No braking event** in this log.")
     for e in s["events"]:
-        vm = e["v_star_measured_mps"]
-        ci = e["v_star_measured_ci_mps"]
         mm = e["v_star_model_mps"]
         lines += [f"## Event {e['event']}: lock at t = {e['t_lock_s']:.3f} s, {e['v_lock_mps']:.2f} m/s, "
                   f"F_z = {e['normal_load_n']:.0f} N", "",
                   "| | measured | model |", "|---|---|---|",
-                  f"| v* [m/s] | {'none' if vm is None else f'{vm:.2f}'}"
-                  f"{'' if not ci else f' ({ci[0]:.2f} to {ci[1]:.2f})'} | {'none' if mm is None else f'{mm:.2f}'} |",
+                  f"| v* | {measured_text(e)} | {'none' if mm is None else f'{mm:.2f} m/s'} |",
+                  f"| status | {e['v_star_measured_status']} | |",
                   f"| peak sigma [1/s] | {e['peak_sigma_measured_per_s']:.2f} | "
                   f"{e['peak_sigma_model_per_s'] if e['peak_sigma_model_per_s'] is None else round(e['peak_sigma_model_per_s'], 2)} |",
                   f"| mode frequency [Hz] | | {e['mode_frequency_hz']:.1f} |", "", f"_{e['v_star_measured_note']}_", ""]

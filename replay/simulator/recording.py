@@ -48,7 +48,8 @@ def _rel(path: Path, start: Path) -> str:
 
 
 def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_file: Path, plans: list[RigTestPlan],
-                    seed: int = 0, test_id: int = 1, mcap_encoding: str = "json") -> dict:
+                    seed: int = 0, test_id: int = 1, mcap_encoding: str = "json",
+                    sensor_options: sensors.SensorOptions = sensors.SensorOptions()) -> dict:
     """Simulate and write one recording; returns the truth written beside it."""
     out = Path(out)
     suffix = "".join(out.suffixes[-2:]) if out.suffix == ".gz" else out.suffix
@@ -57,7 +58,7 @@ def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_fil
     if mcap_encoding not in MCAP_ENCODINGS:
         raise ReplayError(str(out), f"unknown MCAP encoding {mcap_encoding!r} (known: {', '.join(MCAP_ENCODINGS)})")
     truth, events = join_tests([run_test(tire, rig, plan) for plan in plans])
-    samples = sensors.sample(truth, seed=seed)
+    samples = sensors.sample(truth, seed=seed, options=sensor_options)
     tire_id = int("".join(ch for ch in tire.name if ch.isdigit()) or 0) % 256
     meta = {"tire": tire.name, "rig": rig.name, "test_id": f"T{test_id:04d}",
             "tire_file": _rel(tire_file, out.parent), "rig_file": _rel(rig_file, out.parent)}
@@ -87,7 +88,7 @@ def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_fil
         "first_sample_s": float(min(t["t_s"][0] for t in samples.values())),
         "tire": _plain(dataclasses.asdict(tire)), "rig": _plain(dataclasses.asdict(rig)),
         "plans": [dataclasses.asdict(p) for p in plans],
-        "sensors": {s.name: {"rate_hz": s.rate_hz, "signals": [dataclasses.asdict(x) for x in s.signals]} for s in sensors.SENSORS},
+        "sensors": {s.name: {"rate_hz": s.rate_hz, "signals": [dataclasses.asdict(x) for x in s.signals]} for s in sensor_options.sensors()},
     }
     _write_json(Path(f"{out}{TRUTH_SUFFIX}"), truth_doc)
     return truth_doc

@@ -6,6 +6,7 @@ jitter, seconds from the start of the log). Seeded: the same seed gives the same
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,12 +63,26 @@ def _truth_of(name: str, truth: RigTestTruth, t: np.ndarray) -> np.ndarray:
     return np.interp(t, truth.t_s, series[name])
 
 
-def sample(truth: RigTestTruth, *, seed: int) -> dict[str, dict[str, np.ndarray]]:
+@dataclass(frozen=True)
+class SensorOptions:
+    """Variations of the rig's sensors, for test matrices: the ring sensor's sample rate and a
+    factor on the ring sensor's noise (speed and twist)."""
+    ring_rate_hz: float = 1000.0
+    ring_noise_scale: float = 1.0
+
+    def sensors(self) -> tuple[Sensor, ...]:
+        def ring(s: Sensor) -> Sensor:
+            sig = tuple(dataclasses.replace(x, noise_sd=x.noise_sd * self.ring_noise_scale) for x in s.signals)
+            return dataclasses.replace(s, rate_hz=self.ring_rate_hz, signals=sig)
+        return tuple(ring(s) if s.name == "ring" else s for s in SENSORS)
+
+
+def sample(truth: RigTestTruth, *, seed: int, options: SensorOptions = SensorOptions()) -> dict[str, dict[str, np.ndarray]]:
     """{sensor name: {"t_s": ..., signal name: ...}} for one recording."""
     rng = np.random.default_rng(seed)
     t_end = truth.t_s[-1]
     out = {}
-    for sensor in SENSORS:
+    for sensor in options.sensors():
         t_true = np.arange(0.0, t_end, 1.0 / sensor.rate_hz)
         keep = rng.random(t_true.size) >= DROP_PROBABILITY
         keep[0] = True

@@ -1,5 +1,5 @@
-"""The analysis of a recording: events, sigma_meas and v* — on analytic signals first, then on
-the sample logs against the simulator's truth (an independent route: the truth is the model's
+"""The analysis of a recording: events, sigma_meas and v* on the sample logs (the estimator on
+analytic signals: test_estimator.py) against the simulator's truth (an independent route: the truth is the model's
 own v* at the log's load, and the log is what the simulator's sensors wrote)."""
 from __future__ import annotations
 
@@ -12,47 +12,8 @@ import pytest
 from rigreplay.decoders.recording import open_recording
 from rigreplay.models import crossings, growth_rate
 from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
-from rigreplay.replay.analysis.oscillation import OscillationOptions, band_pass, growth_series, v_star_from_growth
 
 from ..conftest import SAMPLES
-
-
-def synthetic(sigma_of_v, *, v0=9.0, decel=4.0, f_hz=16.0, noise=0.0, seed=0):
-    """x(t) = exp(int sigma(v(t)) dt) sin(2 pi f t) with v(t) = v0 - decel t: sigma and v* known exactly."""
-    t = np.arange(0, v0 / decel, 1e-3)
-    v = v0 - decel * t
-    sig = sigma_of_v(v)
-    amp = np.exp(np.concatenate([[0.0], np.cumsum(0.5 * (sig[1:] + sig[:-1]) * np.diff(t))]))
-    x = amp * np.sin(2 * np.pi * f_hz * t) + noise * np.random.default_rng(seed).standard_normal(t.size)
-    return t, v, x
-
-
-def test_growth_rate_of_an_analytic_oscillation():
-    t, v, x = synthetic(lambda v: np.full_like(v, -1.5))
-    opt = OscillationOptions()
-    g = growth_series(band_pass(t, x, 16.0, opt), t, v, opt)
-    assert np.median(g.sigma_per_s) == pytest.approx(-1.5, abs=0.05)
-    assert np.all(np.abs(g.sigma_per_s + 1.5) < 0.2)
-
-
-@pytest.mark.parametrize("v_star", [3.0, 4.7, 6.0])
-def test_v_star_of_an_analytic_oscillation(v_star):
-    t, v, x = synthetic(lambda v: 0.6 * (v_star - v), noise=0.01)  # sigma = 0 exactly at v_star
-    opt = OscillationOptions()
-    osc = band_pass(t, x, 16.0, opt)
-    g = growth_series(osc, t, v, opt)
-    est = v_star_from_growth(g, opt, osc)
-    assert est.v_star_mps == pytest.approx(v_star, abs=0.1)
-    lo, hi = est.ci_mps
-    assert lo < v_star < hi and hi - lo < 0.5
-
-
-def test_decaying_only_oscillation_has_no_v_star():
-    t, v, x = synthetic(lambda v: np.full_like(v, -3.0), noise=0.002)
-    opt = OscillationOptions()
-    osc = band_pass(t, x, 16.0, opt)
-    est = v_star_from_growth(growth_series(osc, t, v, opt), opt, osc)
-    assert est.v_star_mps is None and est.ci_mps is None
 
 
 def _analyse(name):
@@ -95,6 +56,7 @@ def test_tire1_is_stable_above_the_floor():
     a, truth = _analyse("tire1_v10.asc")
     s = a.events[0].summary()
     assert s["v_star_measured_mps"] is None and s["v_star_measured_ci_mps"] is None
+    assert s["v_star_measured_status"] == "stable_above_floor"
     assert s["v_star_model_mps"] == pytest.approx(truth["v_star_mps"], abs=0.05) and s["v_star_model_mps"] < 1.0
 
 
@@ -142,4 +104,5 @@ def test_rigid_rig_uses_the_3_state_model_and_reports_growth_from_lock(tmp_path)
     assert s["v_star_model_mps"] == pytest.approx(crossings(tire, rig, model=3, normal_load_n=s["normal_load_n"]).v_star_mps)
     assert s["v_star_model_mps"] > s["v_lock_mps"]
     assert s["v_star_measured_mps"] is None and "grows from the lock on" in s["v_star_measured_note"]
+    assert s["v_star_measured_status"] == "above" and s["v_star_measured_bound_mps"] <= s["v_lock_mps"]
     assert s["peak_sigma_measured_per_s"] > 0.5

@@ -37,9 +37,9 @@ def test_batch_finds_tire2_unstable_and_tire1_stable(logs, tmp_path, capsys):
     assert sorted(frame["file"].str.split("/").list.last().to_list()) == ["broken.blf", "tire1_v10.log", "tire2_v10.blf"]
     t2 = frame.filter(pl.col("tire") == "tire2").row(0, named=True)
     t1 = frame.filter(pl.col("tire") == "tire1").row(0, named=True)
-    assert t2["status"] == "unstable" and 4.0 <= t2["v_star_measured_mps"] <= 5.2  # the paper: about 4 m/s
+    assert t2["status"] == "measured" and 4.0 <= t2["v_star_measured_mps"] <= 5.2  # the paper: about 4 m/s
     assert t2["v_star_measured_ci_low_mps"] < t2["v_star_measured_mps"] < t2["v_star_measured_ci_high_mps"]
-    assert t1["status"] == "stable above floor" and t1["v_star_measured_mps"] is None and t1["v_star_model_mps"] < 1.0
+    assert t1["status"] == "stable_above_floor" and t1["v_star_measured_mps"] is None and t1["v_star_model_mps"] < 1.0
     bad = frame.filter(pl.col("file").str.ends_with("broken.blf")).row(0, named=True)
     assert bad["status"] == "error" and "broken.blf" in bad["error"]
     # the model column is what `rigreplay bifurcation` says at the event's load
@@ -110,7 +110,7 @@ def test_per_log_rrd_when_asked_unique_across_folders(logs, tmp_path):
 def test_batch_over_the_sample_logs_folder(tmp_path):
     res = run_batch([str(SAMPLES)], tmp_path / "out", progress=False)
     frame = pl.read_parquet(res.outputs["parquet"])
-    t2 = frame.filter((pl.col("tire") == "tire2") & (pl.col("status") == "unstable"))
+    t2 = frame.filter((pl.col("tire") == "tire2") & (pl.col("status") == "measured"))
     t1 = frame.filter((pl.col("tire") == "tire1") & pl.col("event").is_not_null())
     assert t2.height >= 5 and t2["v_star_measured_mps"].is_between(4.0, 5.2).all()
     assert t1.height == 2 and t1["v_star_measured_mps"].is_null().all() and (t1["v_star_model_mps"] < 1.0).all()

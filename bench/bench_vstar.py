@@ -1,0 +1,106 @@
+"""Measured v* over the simulated test matrix (``bench/vstar_matrix.py``, 42 logs made with
+``rigreplay simulate``): the whole table (truth, measured, interval, status) and the targets.
+
+- where the truth v* lies in [1.2 m/s, 0.95 v_lock] and the mode's amplitude near v* is at least
+  5x the noise: |measured - truth| <= max(0.25 m/s, 5 %) in at least 95 % of those cases;
+- everywhere else: the right status (``above`` when v* > v_lock, ``stable_above_floor`` or
+  ``not_observable`` when v* is under the floor, ``not_observable``/``measured`` in between);
+- the 95 % interval covers the truth in at least 90 % of the measured cases;
+- estimation time of a 60 s, 1 kHz recording with 10 events under 2 s.
+
+The amplitude-to-noise ratio near v* is read from the measured amplitude series (the window
+nearest the truth's speed, amplitude over its standard error).
+
+    .venv/bin/python bench/bench_vstar.py [--cases N] [--folder DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import vstar_matrix as vm  # noqa: E402
+
+
+def right_status(status: str, truth: float | None, v_lock: float, floor: float) -> bool:
+    if truth is None or truth < floor:
+        return status in ("stable_above_floor", "not_observable")
+    if truth > v_lock:
+        return status in ("above", "not_observable")
+    return status in ("measured", "not_observable", "above" if truth > 0.9 * v_lock else "measured")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cases", type=int, default=None, help="only the first N cases")
+    ap.add_argument("--folder", type=Path, default=Path("out/vstar_matrix"))
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore")
+    from rigreplay.decoders.recording import open_recording
+    from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
+
+    cases = vm.matrix()[: args.cases]
+    rows = []
+    t_est = 0.0
+    for c in cases:
+        log = vm.make(c, args.folder)
+        tr = vm.truth(log)
+        rec = open_recording(log)
+        tire, rig = resolve_parameters(rec, None, None)
+        t0 = time.perf_counter()
+        a = analyze(rec, tire, rig)
+        t_est += time.perf_counter() - t0
+        for ea in a.events:
+            vs = ea.v_star_measured
+            truth = tr["v_star_mps"]
+            amp = ea.estimate.amplitude
+            anr = None
+            if truth is not None and amp.t_s.size:
+                i = int(np.argmin(np.abs(amp.v_mps - truth)))
+                anr = float(amp.amplitude_radps[i] / amp.amplitude_se_radps[i])
+            rows.append(dict(case=c.name, truth=truth, v_lock=ea.event.v_lock_mps, status=vs.status,
+                             measured=vs.v_star_mps, ci=vs.ci_mps, bound=vs.bound_mps, anr=anr, reason=vs.reason))
+    floor = 1.2
+    print(f"{'case':42s} {'truth':>6s} {'v_lock':>6s} {'A/N':>6s} {'status':18s} {'meas':>6s} {'95 % interval':>15s} "
+          f"{'bound':>6s}  target")
+    in_target, ok_target, covered, n_meas, ok_status, n_status = 0, 0, 0, 0, 0, 0
+    for r in rows:
+        t, m = r["truth"], r["measured"]
+        targeted = t is not None and floor <= t <= 0.95 * r["v_lock"] and (r["anr"] or 0) >= 5
+        verdict = ""
+        if targeted:
+            in_target += 1
+            good = m is not None and abs(m - t) <= max(0.25, 0.05 * t)
+            ok_target += good
+            verdict = "ok" if good else "MISS"
+        else:
+            n_status += 1
+            good = right_status(r["status"], t, r["v_lock"], floor)
+            ok_status += good
+            verdict = "status ok" if good else "STATUS WRONG"
+        if m is not None:
+            n_meas += 1
+            cov = r["ci"] is not None and r["ci"][0] <= t <= r["ci"][1]
+            covered += cov
+            verdict += "" if cov else " (interval misses)"
+        ci = f"{r['ci'][0]:.2f}-{r['ci'][1]:.2f}" if r["ci"] else ""
+        fmt = (lambda x: f"{x:6.2f}" if x is not None else f"{'':6s}")
+        print(f"{r['case']:42s} {fmt(t)} {fmt(r['v_lock'])} {fmt(r['anr'])} {r['status']:18s} {fmt(m)} {ci:>15s} "
+              f"{fmt(r['bound'])}  {verdict}")
+    print()
+    print(f"accuracy: {ok_target}/{in_target} targeted cases within max(0.25 m/s, 5 %) "
+          f"({100 * ok_target / max(in_target, 1):.0f} %, target >= 95 %)")
+    print(f"status: {ok_status}/{n_status} other cases with the right status")
+    print(f"coverage: {covered}/{n_meas} measured intervals hold the truth ({100 * covered / max(n_meas, 1):.0f} %, "
+          f"target >= 90 %)")
+    print(f"estimation (analyze) time: {t_est:.2f} s for {len(cases)} logs")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,97 @@
+"""The simulated test matrix for the measured-v* estimator (issue: measured v* over the whole
+observable range). Each case is a tire/rig/sensor variant written with ``rigreplay simulate``
+(the CLI, in process) into a folder of logs with their truth sidecars; the benchmark
+(``bench/bench_vstar.py``) and a handful of tests (``tests/replay/test_vstar_matrix.py``) use it.
+
+Axes: constant K_T 5000-25000 Nm/rad on tire 2's other parameters (v* ~ 9 -> 1.7 m/s on the
+sample rig), tire 1 and tire 2 (table) as they are, v0 8-14 m/s, drum mass 250-800 kg
+(deceleration about 8 -> 3 m/s^2), ring-speed noise x1 and x4, ring sensor at 500 Hz and
+2 kHz, compliant and rigid suspension.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import tomli_w
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_logs"
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    tire: str  # "tire1", "tire2" (table) or "kt<K_T>" (tire 2 with a constant K_T)
+    v0_mps: float
+    drum_mass_kg: float
+    noise_scale: float
+    ring_rate_hz: float
+    suspension: str
+    seed: int
+
+
+def case(tire: str, v0: float, mass: float, noise: float, rate: float, susp: str, seed: int) -> Case:
+    name = f"{tire}_v{v0:g}_m{mass:g}_n{noise:g}_r{rate:g}_{susp[:4]}_s{seed}"
+    return Case(name, tire, v0, mass, noise, rate, susp, seed)
+
+
+def matrix() -> list[Case]:
+    """48 cases: a rotating design over the axes (every level of every axis appears often, every
+    K_T meets every v0), seeds all different."""
+    kts = ["kt5000", "kt8000", "kt13000", "kt17000", "kt25000"]
+    v0s = [8.0, 10.0, 14.0]
+    masses = [250.0, 400.0, 800.0]
+    noises = [1.0, 4.0]
+    rates = [500.0, 2000.0]
+    out = []
+    for i, (kt, v0) in enumerate(itertools.product(kts, v0s)):
+        for j in range(2):
+            out.append(case(kt, v0, masses[(i + j) % 3], noises[(i + j) % 2], rates[(i // 2 + j) % 2],
+                            "compliant", 100 + 2 * i + j))
+    for i, (t, v0) in enumerate(itertools.product(["tire1", "tire2"], v0s)):
+        out.append(case(t, v0, masses[i % 3], noises[(i + 1) % 2], rates[i % 2], "compliant", 200 + i))
+    for i, (kt, v0) in enumerate(itertools.product(["kt5000", "kt25000", "tire2"], [10.0, 14.0])):
+        out.append(case(kt, v0, masses[(i + 1) % 3], noises[i % 2], rates[(i + 1) % 2], "rigid", 300 + i))
+    return out
+
+
+def _write_params(c: Case, folder: Path) -> tuple[Path, Path]:
+    base_tire = "tire1" if c.tire == "tire1" else "tire2"
+    tire = tomllib.loads((SAMPLES / "tires" / f"{base_tire}.toml").read_text())
+    if c.tire.startswith("kt"):
+        tire.pop("kt_table", None)
+        tire["kt_nm_per_rad"] = float(c.tire[2:])
+        tire["name"] = f"tire2-{c.tire}"
+    rig = tomllib.loads((SAMPLES / "rig.toml").read_text())
+    rig["drum_mass_kg"] = c.drum_mass_kg
+    rig["suspension"] = c.suspension
+    rig["name"] = f"dyno-{c.suspension}-m{c.drum_mass_kg:g}"
+    tire_file, rig_file = folder / f"{c.name}.tire.toml", folder / f"{c.name}.rig.toml"
+    tire_file.write_text(tomli_w.dumps(tire))
+    rig_file.write_text(tomli_w.dumps(rig))
+    return tire_file, rig_file
+
+
+def make(c: Case, folder: Path, *, suffix: str = ".blf") -> Path:
+    """The case's log (made once; reused while its truth sidecar exists)."""
+    from rigreplay.replay.cli import main
+
+    folder.mkdir(parents=True, exist_ok=True)
+    log = folder / f"{c.name}{suffix}"
+    if Path(f"{log}.truth.json").exists():
+        return log
+    tire_file, rig_file = _write_params(c, folder)
+    rc = main(["simulate", "--tire", str(tire_file), "--rig", str(rig_file), "-o", str(log),
+               "--v0-mps", f"{c.v0_mps:g}", "--seed", str(c.seed), "--ring-rate-hz", f"{c.ring_rate_hz:g}",
+               "--ring-noise-scale", f"{c.noise_scale:g}"])
+    if rc != 0:
+        raise RuntimeError(f"simulate failed for {c.name}")
+    return log
+
+
+def truth(log: Path) -> dict:
+    return json.loads(Path(f"{log}.truth.json").read_text())

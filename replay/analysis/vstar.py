@@ -1,0 +1,91 @@
+"""Step 3 of the estimate: v* and a status that says what the data show.
+
+v* is the highest speed at which the fitted sigma(v) turns from negative (above) to positive
+(below), provided the mode is observable (fitted amplitude >= ``snr_observable`` x its standard
+error) somewhere below it: a turn the data never show the regrowth of is ``not_observable``.
+Its 95 % interval comes from the fit's covariance by the delta method,
+sd(v*) = se(sigma(v*)) / |d sigma/dv|, widened by ``model_error_mps`` in quadrature (what the
+fit's shapes and the model's linearisation leave, measured on the matrix of
+``bench/bench_vstar.py``). Without a turn: ``above`` (sigma > 0 at the first usable speed: v* is
+at least the highest speed where sigma is significantly positive), ``not_observable`` (the mode
+went into the noise before the floor), ``stable_above_floor`` (observed down to the floor), or
+``below`` (observed down to a speed above the floor, where the data end: v* is at most the
+lowest speed where sigma is significantly negative).
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import optimize
+
+from .growth_fit import GrowthFit
+from .oscillation import AmplitudeSeries, OscillationOptions, VStar
+
+
+def _sigma1(fit: GrowthFit, v: float) -> tuple[float, float]:
+    s, se = fit.sigma(np.atleast_1d(float(v)))
+    return float(s[0]), float(se[0])
+
+
+def _turns(fit: GrowthFit, v_lo: float, v_hi: float) -> list[float]:
+    """Speeds in [v_lo, v_hi] where the fitted sigma turns from < 0 (above) to > 0 (below), highest first."""
+    grid = np.linspace(v_lo, v_hi, 600)[::-1]
+    s, _ = fit.sigma(grid)
+    return [float(optimize.brentq(lambda x: _sigma1(fit, x)[0], grid[i + 1], grid[i]))
+            for i in np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))]
+
+
+def _no_fit(a: AmplitudeSeries, opt: OscillationOptions) -> VStar:
+    snr = a.amplitude_radps[a.used] / a.amplitude_se_radps[a.used] if a.used.any() else np.zeros(1)
+    return VStar(None, None, f"{int(a.used.sum())} usable amplitude window(s) after lock, the mode out of the sensor "
+                             f"noise in {int(np.sum(snr >= opt.snr_observable))}: too little to estimate a growth rate "
+                             "from", "not_observable", amplitude_to_noise=float(np.max(snr)))
+
+
+def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: OscillationOptions, *,
+           log_ends_mid_event: bool = False) -> VStar:
+    if fit is None:
+        return _no_fit(a, opt)
+    m = fit.mask
+    v, amp, se = a.v_mps[m], a.amplitude_radps[m], a.amplitude_se_radps[m]
+    # observable: the *fitted* amplitude stands out of the noise (single windows of pure noise
+    # reach 3 se now and then; the fitted curve does not)
+    obs = np.exp(fit.ln_amplitude) >= opt.snr_observable * se
+    if not obs.any():
+        return VStar(None, None, "the mode never stands out of the sensor noise", "not_observable",
+                     amplitude_to_noise=float(np.max(amp / se)))
+    v_hi, v_lo = float(v[obs].max()), float(v[obs].min())
+    lost_anr = float(np.median(amp[v < v_lo] / se[v < v_lo])) if np.any(v < v_lo) else None
+    for r in _turns(fit, float(v.min()), float(v.max())):
+        if not np.any(obs & (v < r)):
+            return VStar(None, None, f"sigma turns positive near {r:.2f} m/s, but the mode is lost in the sensor "
+                                     f"noise below {v_lo:.2f} m/s (amplitude/noise {lost_anr or 0:.1f} there) and is "
+                                     "not seen to regrow", "not_observable", amplitude_to_noise=lost_anr)
+        if not np.any(obs & (v > r)) and r > v_hi + 0.05:
+            continue
+        _, se_r = _sigma1(fit, r)
+        slope = (_sigma1(fit, r + 1e-3)[0] - _sigma1(fit, r - 1e-3)[0]) / 2e-3
+        if not slope < 0:
+            continue
+        sd = float(np.hypot(se_r / abs(slope), opt.model_error_mps))
+        return VStar(r, (r - 1.96 * sd, r + 1.96 * sd),
+                     f"sigma(v), {fit.basis.name} fitted to the log-amplitude over {v.max():.2f}-{v.min():.2f} m/s, "
+                     f"crosses zero at {r:.2f} m/s (decaying above, growing below)", "measured")
+    grid = np.linspace(v_lo, v_hi, 400)[::-1]
+    s, sse = fit.sigma(grid)
+    if _sigma1(fit, v_hi)[0] > 0:
+        sig = s - 2 * sse > 0
+        bound = float(grid[sig][0]) if sig.any() else v_lo
+        return VStar(None, None, f"sigma > 0 from the first usable speed ({v_hi:.2f} m/s) on: the oscillation grows "
+                                 f"from the lock on, v* >= {bound:.2f} m/s (test from a higher speed to see it)",
+                     "above", bound_mps=bound)
+    if v_lo <= opt.floor_mps + 0.25 and not log_ends_mid_event:
+        return VStar(None, None, f"sigma < 0 down to {v_lo:.2f} m/s: stable above the {opt.floor_mps:g} m/s floor",
+                     "stable_above_floor")
+    if lost_anr is not None and v.min() < v_lo - 0.1:
+        return VStar(None, None, f"the mode decays into the sensor noise at {v_lo:.2f} m/s (amplitude/noise "
+                                 f"{lost_anr:.1f} below it) before it could turn: v* below that speed cannot be seen",
+                     "not_observable", amplitude_to_noise=lost_anr)
+    sig = s + 2 * sse < 0
+    bound = float(grid[sig][-1]) if sig.any() else v_hi
+    return VStar(None, None, f"sigma < 0 down to the last usable speed, {v_lo:.2f} m/s: v* <= {bound:.2f} m/s",
+                 "below", bound_mps=bound)
