@@ -38,5 +38,7 @@ samples: $(STAMP)
 	$(SIM) --tire sample_logs/tires/tire1.toml -o sample_logs/tire1_v10.log --seed 1 --test-id 1
 	$(SIM) --tire sample_logs/tires/tire2.toml -o sample_logs/tire2_two_events.blf --v0-mps 10 --v0-mps 8 --seed 3 --test-id 3
 	$(SIM) --tire sample_logs/tires/tire1.toml -o sample_logs/tire1_coastdown.log --coast-down --seed 4 --test-id 4
+	$(SIM) --tire sample_logs/tires/tire_stiff.toml -o sample_logs/tire_stiff_v10.blf --seed 6 --test-id 6
+	$(SIM) --tire sample_logs/tires/tire_soft.toml -o sample_logs/tire_soft_v10.blf --seed 7 --test-id 7
 	$(SIM) --tire sample_logs/tires/tire2.toml -o sample_logs/tire2_truncated.blf --seed 5 --test-id 5
 	$(PY) -c "import pathlib; p = pathlib.Path('sample_logs/tire2_truncated.blf'); b = p.read_bytes(); p.write_bytes(b[: int(len(b) * 0.6)])"

@@ -38,13 +38,14 @@ def right_status(status: str, truth: float | None, v_lock: float, floor: float) 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", type=int, default=None, help="only the first N cases")
+    ap.add_argument("--replicas", type=int, default=1, help="repeat the matrix with other seeds (coverage over seeds)")
     ap.add_argument("--folder", type=Path, default=Path("out/vstar_matrix"))
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     from rigreplay.decoders.recording import open_recording
     from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
 
-    cases = vm.matrix()[: args.cases]
+    cases = vm.matrix(args.replicas)[: args.cases]
     rows = []
     t_est = 0.0
     for c in cases:
@@ -98,8 +99,46 @@ def main(argv=None) -> int:
     print(f"status: {ok_status}/{n_status} other cases with the right status")
     print(f"coverage: {covered}/{n_meas} measured intervals hold the truth ({100 * covered / max(n_meas, 1):.0f} %, "
           f"target >= 90 %)")
-    print(f"estimation (analyze) time: {t_est:.2f} s for {len(cases)} logs")
+    print(f"analysis time (events, model alongside, estimate): {t_est:.2f} s for {len(cases)} logs")
+    timing(args.folder)
     return 0
+
+
+def timing(folder: Path) -> None:
+    """Estimation time of a 60 s, 1 kHz recording with 10 braking events (target < 2 s), beside
+    the whole analysis (event detection and the model run alongside included)."""
+    from rigreplay.decoders.recording import open_recording
+    from rigreplay.replay.analysis import analyze as an
+    from rigreplay.replay.cli import main
+
+    log = folder / "long_60s_10_events.blf"
+    if not Path(f"{log}.truth.json").exists():
+        args = ["simulate", "--tire", str(vm.SAMPLES / "tires/tire2.toml"), "--rig", str(vm.SAMPLES / "rig.toml"),
+                "-o", str(log), "--seed", "7"]
+        for v0 in (10, 8, 12, 9, 11, 10, 8, 12, 9, 11):
+            args += ["--v0-mps", str(v0)]
+        assert main(args) == 0
+    rec = open_recording(log)
+    tire, rig = an.resolve_parameters(rec, None, None)
+    spent = {"estimate": 0.0}
+    real = an.estimate
+
+    def timed(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return real(*a, **k)
+        finally:
+            spent["estimate"] += time.perf_counter() - t0
+
+    an.estimate = timed
+    try:
+        t0 = time.perf_counter()
+        a = an.analyze(rec, tire, rig)
+        total = time.perf_counter() - t0
+    finally:
+        an.estimate = real
+    print(f"60 s log: {rec.duration_s:.1f} s, {rec.frame.height} rows, {len(a.events)} events: estimation "
+          f"{spent['estimate']:.2f} s (target < 2 s), whole analysis {total:.2f} s")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@ observable range). Each case is a tire/rig/sensor variant written with ``rigrepl
 (the CLI, in process) into a folder of logs with their truth sidecars; the benchmark
 (``bench/bench_vstar.py``) and a handful of tests (``tests/replay/test_vstar_matrix.py``) use it.
 
-Axes: constant K_T 5000-25000 Nm/rad on tire 2's other parameters (v* ~ 9 -> 1.7 m/s on the
+Axes (46 cases; ``matrix(replicas)`` repeats them with other seeds): constant K_T 5000-25000 Nm/rad on tire 2's other parameters (v* ~ 9 -> 1.7 m/s on the
 sample rig), tire 1 and tire 2 (table) as they are, v0 8-14 m/s, drum mass 250-800 kg
 (deceleration about 8 -> 3 m/s^2), ring-speed noise x1 and x4, ring sensor at 500 Hz and
 2 kHz, compliant and rigid suspension.
@@ -39,23 +39,29 @@ def case(tire: str, v0: float, mass: float, noise: float, rate: float, susp: str
     return Case(name, tire, v0, mass, noise, rate, susp, seed)
 
 
-def matrix() -> list[Case]:
-    """48 cases: a rotating design over the axes (every level of every axis appears often, every
-    K_T meets every v0), seeds all different."""
+def matrix(replicas: int = 1) -> list[Case]:
+    """46 cases: the issue's own four (constant K_T on the sample rig from 10 m/s), then a rotating
+    design over the axes (every level of every axis appears often, every K_T meets every v0);
+    seeds all different. ``replicas`` > 1 repeats the whole design with other seeds."""
+    return [c for r in range(replicas) for c in _design(1000 * r)]
+
+
+def _design(seed0: int) -> list[Case]:
     kts = ["kt5000", "kt8000", "kt13000", "kt17000", "kt25000"]
     v0s = [8.0, 10.0, 14.0]
     masses = [250.0, 400.0, 800.0]
     noises = [1.0, 4.0]
     rates = [500.0, 2000.0]
-    out = []
+    out = [case(kt, 10.0, 400.0, 1.0, 1000.0, "compliant", seed0 + 50 + i)
+           for i, kt in enumerate(["kt5000", "kt13000", "kt17000", "kt25000"])]
     for i, (kt, v0) in enumerate(itertools.product(kts, v0s)):
         for j in range(2):
             out.append(case(kt, v0, masses[(i + j) % 3], noises[(i + j) % 2], rates[(i // 2 + j) % 2],
-                            "compliant", 100 + 2 * i + j))
+                            "compliant", seed0 + 100 + 2 * i + j))
     for i, (t, v0) in enumerate(itertools.product(["tire1", "tire2"], v0s)):
-        out.append(case(t, v0, masses[i % 3], noises[(i + 1) % 2], rates[i % 2], "compliant", 200 + i))
+        out.append(case(t, v0, masses[i % 3], noises[(i + 1) % 2], rates[i % 2], "compliant", seed0 + 200 + i))
     for i, (kt, v0) in enumerate(itertools.product(["kt5000", "kt25000", "tire2"], [10.0, 14.0])):
-        out.append(case(kt, v0, masses[(i + 1) % 3], noises[i % 2], rates[(i + 1) % 2], "rigid", 300 + i))
+        out.append(case(kt, v0, masses[(i + 1) % 3], noises[i % 2], rates[(i + 1) % 2], "rigid", seed0 + 300 + i))
     return out
 
 

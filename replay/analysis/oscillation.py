@@ -34,7 +34,7 @@ class OscillationOptions:
     # v* and its status (vstar.py)
     floor_mps: float = 1.0  # a v* below this is not claimed ("stable above the floor")
     snr_observable: float = 3.0  # fitted A / se at least this: the mode is observable there
-    model_error_mps: float = 0.1  # added in quadrature to the interval's standard deviation
+    model_error_mps: float = 0.06  # added in quadrature to the interval's sd (calibrated on bench_vstar.py)
     # display only: the band-pass drawn in the viewer
     rel_band: float = 0.35
     order: int = 4

@@ -9,14 +9,21 @@ from ._log_args import add_log_arguments, analyse, print_summary
 HELP = "find the braking events in a log and estimate v* from the data and from the model"
 DESCRIPTION = """\
 For each braking event (brake apply, wheel lock, drum stop): run the model beside it (driven
-by the measured drum speed and load, seeded from the measured state at lock), isolate the
-torsional mode of the measured ring speed, estimate its growth rate sigma_meas(t) and the
-de-stabilizing speed v* where sigma_meas turns positive (with a 95 % interval), and the
-model's Hopf speed at the event's load.
+by the measured drum speed and load, seeded from the measured state at lock), measure the
+amplitude of the torsional mode in the ring speed after lock, fit its growth rate sigma(v)
+over the whole event, and find the de-stabilizing speed v* where sigma turns positive; beside
+it, the model's Hopf speed at the event's load. What the data show is a status:
+  measured            v* with a 95 % interval
+  above               sigma > 0 from the lock on: v* >= a bound (test from a higher speed)
+  below               sigma < 0 down to where the data end, above the floor: v* <= a bound
+  not_observable      the mode went into the sensor noise before it could turn
+  stable_above_floor  sigma < 0 down to the 1 m/s floor
+(docs/estimation.md explains the method.)
 
---json prints per event: t_lock_s, v_lock_mps, normal_load_n, v_star_measured_mps (null when
-none), v_star_measured_ci_mps, v_star_model_mps, v_star_model_ci_mps, peak growth rates, the
-mode frequency, and a note on how v* was found (or why not).
+--json prints per event: t_lock_s, v_lock_mps, normal_load_n, v_star_measured_status,
+v_star_measured_mps (null unless measured), v_star_measured_ci_mps, v_star_measured_bound_mps,
+amplitude_to_noise, v_star_model_mps, v_star_model_ci_mps, peak growth rates, the mode
+frequency, and a note on what the data show.
 
 examples:
   rigreplay analyze sample_logs/tire2_v10.blf

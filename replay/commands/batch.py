@@ -9,11 +9,13 @@ DESCRIPTION = """\
 Analyse every log given (files, folders searched recursively, globs) and write to OUT_DIR:
   summary.parquet, summary.csv  one row per braking event: file, tire, test id, F_z, v0 (drum
                                 speed at brake apply), v at lock,
-                                v* measured with its interval, v* model, their difference,
-                                peak growth rates, mode frequency, status, the error of a log
+                                v* measured with its interval or bound, v* model, their
+                                difference, peak growth rates, mode frequency, the status
+                                (measured, above, below, not_observable, stable_above_floor;
+                                error, no event), the error of a log
                                 that could not be read (a bad log never stops the batch), and
                                 the warnings reading it gave (truncated, unknown ids, ...)
-  report.md                     per tire: how many events went unstable, v* measured vs model
+  report.md                     per tire: events per status, v* measured vs model
   comparison.rrd                v* per tire side by side; measured v* against K_T over the
                                 model's v*(K_T) curve (the paper's Figure 4 with the data on it)
   rrd/                          one .rrd per log, with --per-log-rrd
