@@ -1,8 +1,10 @@
 """Decoder errors: one root, subclasses that also inherit the builtin they resemble."""
 from __future__ import annotations
 
+from ..models.errors import RigreplayError
 
-class DecodeError(Exception):
+
+class DecodeError(RigreplayError):
     """Root of the errors raised by ``rigreplay.decoders``; ``source`` names the file."""
 
     def __init__(self, source: str, what: str):

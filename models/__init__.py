@@ -4,13 +4,14 @@ the dyno drum, equilibria, growth rates, Hopf speeds, simulation and identificat
 Models never import decoders or rerun.
 """
 from .bifurcation import Crossings, Sweep, crossings, sweep
-from .errors import ModelError, ParameterError
+from .errors import ArgumentError, IdentificationError, ModelError, ParameterError, RigreplayError, SimulationError
 from .params import Rig, SidewallTable, Tire, load_rig, load_tire, with_value
 from .stability import GrowthRate, growth_rate, quasi_static_margin
 from .system import Drive, pack
 
 __all__ = [
-    "Crossings", "Drive", "GrowthRate", "ModelError", "ParameterError", "Rig", "SidewallTable",
+    "ArgumentError", "Crossings", "Drive", "GrowthRate", "IdentificationError", "ModelError", "ParameterError",
+    "Rig", "RigreplayError", "SidewallTable", "SimulationError",
     "Sweep", "Tire", "crossings", "growth_rate", "load_rig", "load_tire", "pack",
     "quasi_static_margin", "sweep", "with_value",
 ]

@@ -18,6 +18,7 @@ from numba import njit, prange
 from scipy.optimize import brentq
 
 from . import kernel as k
+from .errors import ArgumentError
 from .params import Rig, Tire, with_value
 from .stability import growth_rate_packed
 from .system import pack
@@ -52,7 +53,7 @@ class Crossings:
 
 def speed_grid(v_min_mps: float, v_max_mps: float, n: int) -> np.ndarray:
     if not (0 < v_min_mps < v_max_mps):
-        raise ValueError(f"need 0 < v_min_mps < v_max_mps, got {v_min_mps}, {v_max_mps}")
+        raise ArgumentError("speed range", f"need 0 < v_min_mps < v_max_mps, got {v_min_mps}, {v_max_mps}")
     return np.linspace(v_min_mps, v_max_mps, n)
 
 
@@ -239,7 +240,7 @@ def _index_of(tire, rig, name, model, normal_load_n):
     """Kernel index of a named parameter; sweeping K_T replaces a sidewall table by a constant."""
     if name not in _INDEX:
         with_value(tire, rig, name, 1.0)  # raises the error that lists the known names
-        raise ValueError(f"{name} cannot be swept")
+        raise ArgumentError(name, "cannot be swept")
     new_tab = None
     if name == "kt_nm_per_rad" and tire.kt_table is not None:
         t2, r2 = with_value(tire, rig, name, 1.0)

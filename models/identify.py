@@ -24,6 +24,7 @@ from numba import njit
 from scipy import optimize
 
 from . import kernel as k
+from .errors import IdentificationError
 from .params import Rig, Tire
 from .stability import frozen_jacobian
 from .system import pack
@@ -115,7 +116,7 @@ def drum_speed_model(ev: DrumEvent, mu_s: float, mu_c: float, tire: Tire, rig: R
 def _fit_one(ev: DrumEvent, tire: Tire, rig: Rig, v_min_mps: float):
     use = ev.dyno_speed_mps > v_min_mps
     if use.sum() < 20:
-        raise ValueError(f"the drum is above {v_min_mps} m/s for only {int(use.sum())} samples")
+        raise IdentificationError(f"the drum is above {v_min_mps} m/s for only {int(use.sum())} samples")
 
     v0 = initial_speed(ev)
 
@@ -140,7 +141,7 @@ def _fit_one(ev: DrumEvent, tire: Tire, rig: Rig, v_min_mps: float):
 
 def fit_friction(events: list[DrumEvent], tire: Tire, rig: Rig, *, v_min_mps: float = 0.3) -> FrictionFit:
     if not events:
-        raise ValueError("no braking event to fit friction to")
+        raise IdentificationError("no braking event to fit friction to")
     # (the grid search in _fit_one starts from no tire's values: mu_s in 0.3..2, mu_c <= mu_s)
     fits = [_fit_one(ev, tire, rig, v_min_mps) for ev in events]
     xs = np.array([f[0] for f in fits])
@@ -196,7 +197,7 @@ def fit_modes(t_s: np.ndarray, x: np.ndarray,
         if np.all(np.isfinite(cov)) and (best is None or cost < best[0]):
             best = (cost, p, cov)
     if best is None:
-        raise ValueError("the damped-oscillation fit did not converge")
+        raise IdentificationError("the damped-oscillation fit did not converge")
     cost, p, cov = best
     se = np.sqrt(np.diag(cov))
     modes = []
@@ -243,13 +244,13 @@ def fit_damping(t_s, twist_rad, v_mps, fz_n, tire: Tire, rig: Rig, *, model: int
     ok = np.isfinite(x) & np.isfinite(v_mps) & np.isfinite(fz_n)
     t_s, x, v_mps, fz_n = t_s[ok], x[ok], np.asarray(v_mps, float)[ok], np.asarray(fz_n, float)[ok]
     if t_s.size < 100 or t_s[-1] - t_s[0] < 0.15:
-        raise ValueError(f"the oscillation segment is too short ({t_s[-1] - t_s[0] if t_s.size else 0:.2f} s) to fit")
+        raise IdentificationError(f"the oscillation segment is too short ({t_s[-1] - t_s[0] if t_s.size else 0:.2f} s) to fit")
     pick = np.linspace(0, t_s.size - 1, n_speeds).astype(int)
     vv, ff = v_mps[pick], fz_n[pick]
     guess = model_modes(tire, rig, tire.ct_nms_per_rad, vv[:1], ff[:1], model=model)[0]
     modes, trend, rms = fit_modes(t_s, x, [(float(sg), float(f)) for sg, f in guess])
     if not all(m.sigma_per_s < 0 for m in modes):
-        raise ValueError("the oscillation does not decay in this segment (a fitted mode grows): "
+        raise IdentificationError("the oscillation does not decay in this segment (a fitted mode grows): "
                          "fit C_T above v*, where it decays")
     tol = np.array([m.sigma_se_per_s + systematic * abs(m.sigma_per_s) for m in modes])
     fit = np.array([m.sigma_per_s for m in modes])
@@ -268,7 +269,7 @@ def fit_damping(t_s, twist_rad, v_mps, fz_n, tire: Tire, rig: Rig, *, model: int
                                    options={"xatol": 1e-5})
     ct = float(np.exp(res.x))
     if ct <= ct_bounds[0] * 1.01 or ct >= ct_bounds[1] * 0.99:
-        raise ValueError(f"no C_T in [{ct_bounds[0]:g}, {ct_bounds[1]:g}] Nm s/rad matches the measured decay "
+        raise IdentificationError(f"no C_T in [{ct_bounds[0]:g}, {ct_bounds[1]:g}] Nm s/rad matches the measured decay "
                          f"(fitted sigma: {', '.join(f'{s:.2f}' for s in fit)} 1/s)")
     d = (sig(ct * 1.01) - sig(ct * 0.99)) / (0.02 * ct)
     info = float(np.sum((d / tol) ** 2))

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernel as k
+from .errors import SimulationError
 from .params import Rig, Tire
 from .rosenbrock import STATUS_MESSAGES, integrate
 from .simulate import DEFAULT_ATOL
@@ -65,8 +66,6 @@ class RigTestTruth:
     brake_held: bool
 
 
-class SimulationFailed(RuntimeError):
-    pass
 
 
 def _run(p, tab, y0, t0, t1, t_grid, plan, rest_index=-1, rest_level=0.0):
@@ -76,7 +75,7 @@ def _run(p, tab, y0, t0, t1, t_grid, plan, rest_index=-1, rest_level=0.0):
     status, t_end, *_ = integrate(t0, t1, y0, p, tab, t_grid[sel], plan.rtol, DEFAULT_ATOL,
                                   1e-5, 5_000_000, rest_index, rest_level, True, out, last)
     if status < 0:
-        raise SimulationFailed(f"integration failed at t = {t_end:.4f} s: {STATUS_MESSAGES[status]}")
+        raise SimulationError(f"integration failed at t = {t_end:.4f} s: {STATUS_MESSAGES[status]}")
     keep = t_grid[sel] <= t_end
     return t_grid[sel][keep], out[keep], last, float(t_end), status
 
@@ -113,7 +112,7 @@ def run_test(tire: Tire, rig: Rig, plan: RigTestPlan = RigTestPlan()) -> RigTest
     tb = np.array([k.brake_torque(x, p) for x in t])
     keep(t, y, np.where(t < t_brake, PHASES["road_load"], PHASES["braking"]), tb)
     if status != 1:
-        raise SimulationFailed("the wheel never locked (brake too weak for the transmitted torque?)")
+        raise SimulationError("the wheel never locked (brake too weak for the transmitted torque?)")
     tb_lock = k.brake_torque(t_lock, p)
     # lock: the brake holds the hub, the compliant suspension carries it (see module doc)
     y_lock = last.copy()
@@ -132,7 +131,7 @@ def run_test(tire: Tire, rig: Rig, plan: RigTestPlan = RigTestPlan()) -> RigTest
     through = np.abs(rig.kst_nm_per_rad * y[:, k.TH_W] + rig.cst_nms_per_rad * y[:, k.W_W])
     held = bool(np.all(through <= tb_hold)) and tb_lock > 0
     if status != 1:
-        raise SimulationFailed("the drum did not come to rest within 60 s")
+        raise SimulationError("the drum did not come to rest within 60 s")
     # tail at rest: drum held at 0, brake still on
     p[k.DRUM] = k.DRUM_FROZEN
     last[k.V] = 0.0

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernel as k
+from .errors import ArgumentError
 from .params import Rig, Tire
 from .rosenbrock import STATUS_MESSAGES, integrate
 from .system import Drive, pack
@@ -79,19 +80,19 @@ def simulate(
     (constant v = y0[5]) or "driven" (v and F_z from ``drive``).
     """
     if not (t_end_s > 0 and np.isfinite(t_end_s)):
-        raise ValueError(f"t_end_s must be positive and finite, got {t_end_s}")
+        raise ArgumentError("t_end_s", f"must be positive and finite, got {t_end_s}")
     if rtol <= 0:
-        raise ValueError(f"rtol must be > 0, got {rtol}")
+        raise ArgumentError("rtol", f"must be > 0, got {rtol}")
     y0 = np.asarray(y0, float)
     if y0.shape != (k.NY,):
-        raise ValueError(f"y0 must have {k.NY} states, got shape {y0.shape}")
+        raise ArgumentError("y0", f"must have {k.NY} states, got shape {y0.shape}")
     p, tab = pack(tire, rig, model=model, drum=drum, normal_load_n=normal_load_n, drive=drive)
     if p[k.SUSP] == k.SUSP_RIGID:
         y0 = y0.copy()
         y0[k.TH_W] = y0[k.W_W] = 0.0
     t_eval = np.linspace(0.0, t_end_s, 2001) if t_eval_s is None else np.asarray(t_eval_s, float)
     if t_eval.size and (np.any(np.diff(t_eval) < 0) or t_eval[0] < 0 or t_eval[-1] > t_end_s):
-        raise ValueError("t_eval_s must be sorted and inside [0, t_end_s]")
+        raise ArgumentError("t_eval_s", "must be sorted and inside [0, t_end_s]")
     atol = DEFAULT_ATOL if atol is None else np.broadcast_to(np.asarray(atol, float), (k.NY,)).copy()
     out = np.full((t_eval.size, k.NY), np.nan)
     y_last = np.zeros(k.NY)

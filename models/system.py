@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernel as k
+from .errors import ArgumentError
 from .params import Rig, Tire
 
 MODELS = {3: k.SUSP_RIGID, 5: k.SUSP_COMPLIANT}
@@ -26,7 +27,7 @@ def model_states(rig: Rig, model: int | None) -> int:
     """3 or 5: the model asked for, else the one the rig's suspension implies."""
     n = rig.model_states if model is None else int(model)
     if n not in MODELS:
-        raise ValueError(f"model must be 3 or 5, got {model!r}")
+        raise ArgumentError("model", f"must be 3 or 5, got {model!r}")
     return n
 
 
@@ -41,9 +42,9 @@ def pack(
 ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
     """The kernel's ``(p, tab)`` for a tire on a rig."""
     if drum not in DRUM_MODES:
-        raise ValueError(f"drum must be one of {', '.join(DRUM_MODES)}, got {drum!r}")
+        raise ArgumentError("drum", f"must be one of {', '.join(DRUM_MODES)}, got {drum!r}")
     if drum == "driven" and drive is None:
-        raise ValueError("drum='driven' needs a drive (measured speed and load)")
+        raise ArgumentError("drum", "'driven' needs a drive (measured speed and load)")
     p = np.zeros(k.NP)
     p[k.R] = tire.radius_m
     p[k.JR] = tire.jr_kgm2
@@ -77,5 +78,5 @@ def pack(
         dv = np.ascontiguousarray(drive.dyno_speed_mps, float)
         dfz = np.ascontiguousarray(drive.normal_load_n, float)
         if dt.size < 2 or not np.all(np.diff(dt) > 0):
-            raise ValueError("drive.t_s must be strictly increasing with at least 2 samples")
+            raise ArgumentError("drive.t_s", "must be strictly increasing with at least 2 samples")
     return p, (kx, kk, kT, dt, dv, dfz)

@@ -42,7 +42,7 @@ COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_loc
 def expand(inputs: list[str]) -> list[Path]:
     """Files, folders (recursively: every file rigreplay can read, hidden ones — such as
     half-written outputs — left out) and globs -> sorted, unique logs."""
-    from rigreplay.decoders.recording import is_log
+    from ..decoders.recording import is_log
 
     found: set[Path] = set()
     for item in inputs:
@@ -70,8 +70,8 @@ def _digest(paths: list[Path | None], extra: dict) -> str:
 
 def cache_key(path: Path, opt: BatchOptions) -> str:
     """What the result of this log depends on: its bytes, its sidecars and parameter files, options."""
-    from rigreplay.decoders.errors import DecodeError
-    from rigreplay.decoders.recording import manifest_path, read_manifest
+    from ..decoders.errors import DecodeError
+    from ..decoders.recording import manifest_path, read_manifest
 
     deps: list[Path | None] = [path, manifest_path(path)]
     for f in (opt.tire, opt.rig, opt.dbc, opt.channels):
@@ -108,10 +108,10 @@ def rrd_names(paths: list[Path]) -> dict[str, str]:
 def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> list[dict]:
     """Rows for one log (one per event; one row when it has none or cannot be read); with
     ``opt.rrd_dir``, also its .rrd as ``rrd_name`` there."""
-    from rigreplay.decoders.recording import open_recording
-    from rigreplay.models.stability import tangent_kt_at
-    from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
-    from rigreplay.replay.errors import describe, user_errors
+    from ..decoders.recording import open_recording
+    from ..models.stability import tangent_kt_at
+    from .analysis.analyze import analyze, resolve_parameters
+    from .errors import describe, user_errors
 
     p = Path(path)
     try:
@@ -122,7 +122,7 @@ def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> li
             analysis = analyze(rec, tire, rig)
         warned = "; ".join(dict.fromkeys(str(w.message) for w in caught))
         if opt.rrd_dir:
-            from rigreplay.replay.rerun_out.rrd_file import write_rrd
+            from .rerun_out.rrd_file import write_rrd
 
             write_rrd(analysis, Path(opt.rrd_dir) / (rrd_name or p.name.replace(".", "_") + ".rrd"))
     except user_errors() as exc:

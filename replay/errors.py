@@ -1,8 +1,10 @@
 """Errors a user can act on, and how the CLI prints them."""
 from __future__ import annotations
 
+from ..models.errors import RigreplayError
 
-class ReplayError(Exception):
+
+class ReplayError(RigreplayError):
     """Root of the errors raised by ``rigreplay.replay``. ``source`` names the file."""
 
     def __init__(self, source: str, what: str):
@@ -11,12 +13,13 @@ class ReplayError(Exception):
         super().__init__(f"{source}: {what}")
 
 
+class OutputError(ReplayError):
+    """An output cannot be written where or as asked (the format, the folder)."""
+
+
 def user_errors() -> tuple[type[BaseException], ...]:
     """Exception types the CLI reports as ``error: <file>: <what>`` instead of a traceback."""
-    from rigreplay.decoders.errors import DecodeError
-    from rigreplay.models.errors import ModelError
-
-    return (ReplayError, ModelError, DecodeError, OSError)
+    return (RigreplayError, OSError)
 
 
 def describe(exc: BaseException) -> str:

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rigreplay.decoders.recording import Recording, open_recording
-from rigreplay.models import Rig, Tire
-from rigreplay.models.identify import DampingFit, DrumEvent, FrictionFit, drum_speed_model, fit_damping, fit_friction
+from ..decoders.recording import Recording, open_recording
+from ..models import Rig, Tire
+from ..models.identify import DampingFit, DrumEvent, FrictionFit, drum_speed_model, fit_damping, fit_friction
 
 from .analysis.analyze import analyze
 from .errors import ReplayError

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from rigreplay.decoders.recording import Recording
-from rigreplay.models import Rig, Tire, load_rig, load_tire
-from rigreplay.replay.errors import ReplayError
+from ...decoders.recording import Recording
+from ...models import Rig, Tire, load_rig, load_tire
+from ..errors import ReplayError
 
 from .events import BrakingEvent, EventOptions, find_events
 from .model_alongside import ModelOptions, ModelRun, run_alongside

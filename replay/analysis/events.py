@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigreplay.decoders.recording import Recording
+from ...decoders.recording import Recording
 
 
 @dataclass(frozen=True)

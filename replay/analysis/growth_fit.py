@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize, signal
 
-from rigreplay.models.stability import abs_describing_function
+from ...models.stability import abs_describing_function
 
 from .mode_model import ModeModel
 from .oscillation import AmplitudeSeries, GrowthSeries, OscillationOptions

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigreplay.models import Rig, Tire, pack
-from rigreplay.models.stability import (abs_slope_sensitivity_packed, growth_rate_packed, mode_frequencies_packed,
+from ...models import Rig, Tire, pack
+from ...models.stability import (abs_slope_sensitivity_packed, growth_rate_packed, mode_frequencies_packed,
                                         ring_equilibrium_slope_packed)
 
 

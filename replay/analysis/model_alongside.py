@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigreplay.models import Drive, Rig, Tire, crossings, pack
-from rigreplay.models import kernel as k
-from rigreplay.models.simulate import simulate
-from rigreplay.models.stability import growth_rate_packed
+from ...models import Drive, Rig, Tire, crossings, pack
+from ...models import kernel as k
+from ...models.simulate import simulate
+from ...models.stability import growth_rate_packed
 
 
 @dataclass(frozen=True)

@@ -20,8 +20,8 @@ def analyse(args):
     """Decode, resolve parameters, analyse: returns (analysis, seconds per stage)."""
     import time
 
-    from rigreplay.decoders.recording import open_recording
-    from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
+    from ...decoders.recording import open_recording
+    from ..analysis.analyze import analyze, resolve_parameters
 
     t0 = time.perf_counter()
     rec = open_recording(args.log, dbc=args.dbc, channels=args.channels)
@@ -33,7 +33,7 @@ def analyse(args):
 
 
 def print_summary(analysis) -> None:
-    from rigreplay.replay.analysis.analyze import measured_text
+    from ..analysis.analyze import measured_text
 
     s = analysis.summary()
     print(f"{s['file']}: {s['tire']} on {s['rig']}, {s['duration_s']:.2f} s, {len(s['events'])} braking event(s)")

@@ -44,11 +44,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rigreplay.replay.batch import BatchOptions, default_workers, run_batch
-    from rigreplay.replay.errors import ReplayError
+    from ..batch import BatchOptions, default_workers, run_batch
+    from ...models.errors import ArgumentError
 
     if args.workers is not None and args.workers < 1:
-        raise ReplayError("--workers", f"must be >= 1, got {args.workers}")
+        raise ArgumentError("--workers", f"must be >= 1, got {args.workers}")
     opt = BatchOptions(tire=str(args.tire) if args.tire else None, rig=str(args.rig) if args.rig else None,
                        dbc=str(args.dbc) if args.dbc else None, channels=str(args.channels) if args.channels else None,
                        rrd_dir=str(args.output / "rrd") if args.per_log_rrd else None)

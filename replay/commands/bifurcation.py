@@ -28,7 +28,7 @@ def parse_sweep(text: str) -> tuple[str, np.ndarray]:
         lo, hi, n = rng.split(":")
         lo_f, hi_f, n_i = float(lo), float(hi), int(n)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected NAME=LO:HI:N (e.g. kt_nm_per_rad=4000:50000:20), got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected NAME=LO:HI:N (e.g. kt_nm_per_rad=4000:50000:20), got {text!r}") from None
     if n_i < 1 or not (math.isfinite(lo_f) and math.isfinite(hi_f)):
         raise argparse.ArgumentTypeError(f"N must be >= 1 and LO, HI finite in {text!r}")
     return name.strip(), np.linspace(lo_f, hi_f, n_i)
@@ -53,8 +53,8 @@ def _num(x: float) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rigreplay.models import crossings, load_rig, load_tire, sweep
-    from rigreplay.models.system import model_states
+    from ...models import crossings, load_rig, load_tire, sweep
+    from ...models.system import model_states
 
     tire = load_tire(args.tire)
     rig = load_rig(args.rig)

@@ -50,18 +50,18 @@ WRITERS = {".parquet": _write_parquet, ".csv": _write_csv}
 
 
 def run(args: argparse.Namespace) -> int:
-    from rigreplay.decoders.can_frames import read_frames
-    from rigreplay.decoders.recording import open_recording
-    from rigreplay.replay.atomic import atomic_path
-    from rigreplay.replay.errors import ReplayError
+    from ...decoders.can_frames import read_frames
+    from ...decoders.recording import open_recording
+    from ..atomic import atomic_path
+    from ..errors import OutputError, ReplayError
 
     writer = WRITERS.get(args.output.suffix.lower())
     if writer is None:
-        raise ReplayError(str(args.output), f"cannot write {args.output.suffix or 'files without a suffix'} "
+        raise OutputError(str(args.output), f"cannot write {args.output.suffix or 'files without a suffix'} "
                                             f"(known: {', '.join(WRITERS)})")
     if args.table == "frames":
         if args.log.suffix.lower() == ".mcap":
-            from rigreplay.decoders.mcap_log import read_mcap
+            from ...decoders.mcap_log import read_mcap
 
             frame = read_mcap(args.log).can_frames
             if frame is None:

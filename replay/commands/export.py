@@ -30,7 +30,7 @@ def viewer_command() -> str:
     import os
     import shutil
 
-    from rigreplay.replay.rerun_out.sinks import viewer_executable
+    from ..rerun_out.sinks import viewer_executable
 
     exe = viewer_executable()
     if exe is None:
@@ -42,11 +42,11 @@ def viewer_command() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rigreplay.replay.errors import ReplayError
+    from ..errors import OutputError
 
     if args.output.suffix.lower() != ".rrd":
-        raise ReplayError(str(args.output), "the output must be an .rrd file")
-    from rigreplay.replay.rerun_out.rrd_file import write_rrd
+        raise OutputError(str(args.output), "the output must be an .rrd file")
+    from ..rerun_out.rrd_file import write_rrd
 
     analysis, timing = analyse(args)
     timing["rerun_s"] = write_rrd(analysis, args.output)

@@ -38,9 +38,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rigreplay.models import load_rig, load_tire
-    from rigreplay.replay.atomic import atomic_path
-    from rigreplay.replay.fit import fit_json, fit_logs, fitted_tire_toml, write_fit_rrd
+    from ...models import load_rig, load_tire
+    from ..atomic import atomic_path
+    from ..fit import fit_json, fit_logs, fitted_tire_toml, write_fit_rrd
 
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     res = fit_logs(args.logs, tire, rig, dbc=args.dbc, channels=args.channels)

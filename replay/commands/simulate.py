@@ -41,10 +41,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rigreplay.models import load_rig, load_tire
-    from rigreplay.models.rigtest import RigTestPlan
-    from rigreplay.replay.simulator.recording import write_recording
-    from rigreplay.replay.simulator.sensors import SensorOptions
+    from ...models import load_rig, load_tire
+    from ...models.rigtest import RigTestPlan
+    from ..simulator.recording import write_recording
+    from ..simulator.sensors import SensorOptions
 
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     plans = [RigTestPlan(v0_mps=v, brake=not args.coast_down, brake_rate_nm_per_s=args.brake_rate_nm_per_s)

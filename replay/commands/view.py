@@ -43,14 +43,15 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from rigreplay.replay.errors import ReplayError
-    from rigreplay.replay.rerun_out.blueprint import for_analysis
-    from rigreplay.replay.rerun_out.live import replay_live
-    from rigreplay.replay.rerun_out.send import send_analysis
-    from rigreplay.replay.rerun_out.sinks import SINKS, new_stream
+    from ...models.errors import ArgumentError
+    from ..errors import ReplayError
+    from ..rerun_out.blueprint import for_analysis
+    from ..rerun_out.live import replay_live
+    from ..rerun_out.send import send_analysis
+    from ..rerun_out.sinks import SINKS, new_stream
 
     if args.pace < 0:
-        raise ReplayError("--pace", f"must be >= 0, got {args.pace}")
+        raise ArgumentError("--pace", f"must be >= 0, got {args.pace}")
     analysis, _ = analyse(args)
     print_summary(analysis)
     stream = new_stream(analysis.recording.path)

@@ -20,7 +20,7 @@ PALETTE = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 
 
 
 def _curve(tire_file: str, rig_file: str, load_n: float):
-    from rigreplay.models import load_rig, load_tire, sweep
+    from ...models import load_rig, load_tire, sweep
 
     tire, rig = load_tire(tire_file), load_rig(rig_file)  # sweeping K_T replaces a table by a constant
     return sweep(tire, rig, {"kt_nm_per_rad": KT_GRID_NM_PER_RAD}, normal_load_n=load_n).v_star_mps

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import rerun as rr
 
-from rigreplay.decoders.recording import Recording
+from ...decoders.recording import Recording
 
 from ..analysis.analyze import Analysis, EventAnalysis, measured_text
 from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, SIGNAL_STYLE, SIGNALS, SPEED_TIMELINE, SUMMARY, TIMELINE,

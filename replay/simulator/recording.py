@@ -9,11 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from rigreplay.models import Rig, Tire, crossings
-from rigreplay.models.rigtest import RigTestPlan, RigTestTruth, run_test
+from ...models import Rig, Tire, crossings
+from ...models.rigtest import RigTestPlan, RigTestTruth, run_test
 
 from ..atomic import atomic_path
-from ..errors import ReplayError
+from ...models.errors import ArgumentError
+from ..errors import OutputError
 from . import can_log, mcap_log, sensors
 
 TRUTH_SUFFIX = ".truth.json"
@@ -54,9 +55,9 @@ def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_fil
     out = Path(out)
     suffix = "".join(out.suffixes[-2:]) if out.suffix == ".gz" else out.suffix
     if suffix != ".mcap" and suffix not in can_suffixes():
-        raise ReplayError(str(out), f"cannot write this format (known: .mcap, {', '.join(sorted(can_suffixes()))})")
+        raise OutputError(str(out), f"cannot write this format (known: .mcap, {', '.join(sorted(can_suffixes()))})")
     if mcap_encoding not in MCAP_ENCODINGS:
-        raise ReplayError(str(out), f"unknown MCAP encoding {mcap_encoding!r} (known: {', '.join(MCAP_ENCODINGS)})")
+        raise ArgumentError(str(out), f"unknown MCAP encoding {mcap_encoding!r} (known: {', '.join(MCAP_ENCODINGS)})")
     truth, events = join_tests([run_test(tire, rig, plan) for plan in plans])
     samples = sensors.sample(truth, seed=seed, options=sensor_options)
     tire_id = int("".join(ch for ch in tire.name if ch.isdigit()) or 0) % 256

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigreplay.models import kernel as k
-from rigreplay.models.rigtest import RigTestTruth
+from ...models import kernel as k
+from ...models.rigtest import RigTestTruth
 
 
 @dataclass(frozen=True)

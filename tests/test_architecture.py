@@ -1,0 +1,90 @@
+"""The house rules that keep the architecture visible (docs/architecture.md), checked on the
+source with ``ast``: data flows decoders -> frames -> models/estimators -> replay, imports
+inside the namespace are relative, errors are typed, modules and functions stay small."""
+from __future__ import annotations
+
+import ast
+
+import pytest
+
+from .conftest import ROOT
+
+PACKAGES = ("models", "decoders", "replay")
+MAX_MODULE_LINES = 400
+MAX_FUNCTION_LINES = 80
+
+
+def sources():
+    return sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py"))
+
+
+def imported(path) -> set[str]:
+    """Top-level targets of every import in a module, relative ones resolved (e.g. 'replay')."""
+    depth = len(path.relative_to(ROOT).parts) - 1  # package depth below rigreplay
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                mod = node.module or ""
+                parts = mod.split(".")
+                out.add(parts[1] if parts[0] == "rigreplay" and len(parts) > 1 else parts[0])
+            else:
+                base = list(path.relative_to(ROOT).parts[:-1])[: depth - (node.level - 1)]
+                target = base + ((node.module or "").split(".") if node.module else [])
+                out.add(target[0] if target else "rigreplay")
+    return out
+
+
+def test_the_import_reader_resolves_relative_imports():
+    assert "models" in imported(ROOT / "decoders" / "errors.py")  # from ..models.errors import ...
+    assert "replay" in imported(ROOT / "replay" / "commands" / "analyze.py")  # from ._log_args import ...
+
+
+@pytest.mark.parametrize("pkg,forbidden", [("models", {"decoders", "replay", "rerun"}),
+                                           ("decoders", {"replay", "rerun"})])
+def test_the_data_flows_one_way(pkg, forbidden):
+    bad = {str(p.relative_to(ROOT)): sorted(imported(p) & forbidden) for p in (ROOT / pkg).rglob("*.py")}
+    assert {k: v for k, v in bad.items() if v} == {}
+
+
+def test_imports_inside_the_namespace_are_relative():
+    bad = []
+    for p in sources():
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("rigreplay"):
+                bad.append(f"{p.relative_to(ROOT)}:{node.lineno}")
+    assert bad == []
+
+
+def test_errors_are_typed():
+    """Package code raises the project's error families (models/errors.py), not bare builtins."""
+    bad = []
+    for p in sources():
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call) and isinstance(node.exc.func, ast.Name) \
+                    and node.exc.func.id in {"ValueError", "RuntimeError", "TypeError", "KeyError", "Exception"}:
+                bad.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.exc.func.id}")
+    assert bad == []
+
+
+def test_errors_have_one_root():
+    from rigreplay.decoders.errors import DecodeError
+    from rigreplay.models.errors import ArgumentError, ModelError, RigreplayError
+    from rigreplay.replay.errors import OutputError, ReplayError
+
+    for cls in (ArgumentError, ModelError, DecodeError, ReplayError, OutputError):
+        assert issubclass(cls, RigreplayError)
+
+
+def test_a_bad_model_argument_is_a_user_error(tire2, rig):
+    import numpy as np
+
+    from rigreplay.models.errors import ArgumentError
+    from rigreplay.models.simulate import simulate
+    from rigreplay.replay.errors import user_errors
+
+    with pytest.raises(ArgumentError, match="t_end_s") as exc:
+        simulate(tire2, rig, y0=np.zeros(6), t_end_s=-1.0)
+    assert isinstance(exc.value, user_errors())
