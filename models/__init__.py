@@ -5,12 +5,12 @@ Models never import decoders or rerun.
 """
 from .bifurcation import Crossings, Sweep, crossings, sweep
 from .errors import ArgumentError, IdentificationError, ModelError, ParameterError, RigreplayError, SimulationError
-from .params import Rig, SidewallTable, Tire, load_rig, load_tire, with_value
+from .params import Rig, SidewallTable, Tire, load_rig, load_tire
 from .stability import GrowthRate, growth_rate, quasi_static_margin
-from .system import Drive, pack
+from .system import KERNEL_PARAMETERS, Drive, pack, with_value
 
 __all__ = [
-    "ArgumentError", "Crossings", "Drive", "GrowthRate", "IdentificationError", "ModelError", "ParameterError",
+    "KERNEL_PARAMETERS", "ArgumentError", "Crossings", "Drive", "GrowthRate", "IdentificationError", "ModelError", "ParameterError",
     "Rig", "RigreplayError", "SidewallTable", "SimulationError",
     "Sweep", "Tire", "crossings", "growth_rate", "load_rig", "load_tire", "pack",
     "quasi_static_margin", "sweep", "with_value",

@@ -19,9 +19,9 @@ from scipy.optimize import brentq
 
 from . import kernel as k
 from .errors import ArgumentError
-from .params import Rig, Tire, with_value
+from .params import Rig, Tire
 from .stability import growth_rate_packed
-from .system import pack
+from .system import KERNEL_INDEX, pack, with_value
 
 # Default speed range [m/s] searched for crossings, and its grid. The floor avoids v = 0,
 # where the equilibrium (and so sigma) is undefined.
@@ -153,7 +153,7 @@ def _crossings_many(P, tab, v_grid, n_bisect, out, below_unstable):
     for row in prange(m):
         p = P[row].copy()
         p[k.DRUM] = k.DRUM_FROZEN
-        n = 5 if p[k.SUSP] == k.SUSP_COMPLIANT else 3
+        n = k.n_states(p)
         y = np.zeros(k.NY)
         jac = np.zeros((k.NY, k.NY))
         a = np.zeros((n, n))
@@ -228,21 +228,12 @@ def sweep(tire: Tire, rig: Rig, axes: dict[str, np.ndarray], *, model: int | Non
     return Sweep(names, values, v_star_of(cr, d).reshape(shape), cr.reshape(shape + (MAX_CROSSINGS,)))
 
 
-_INDEX = {
-    "radius_m": k.R, "jr_kgm2": k.JR, "jw_kgm2": k.JW, "ct_nms_per_rad": k.CT, "kt_nm_per_rad": k.KT,
-    "kst_nm_per_rad": k.KST, "cst_nms_per_rad": k.CST, "sigma0_per_m": k.S0, "sigma1_s_per_m": k.S1,
-    "sigma2_s_per_m": k.S2, "mu_s": k.MUS, "mu_c": k.MUC, "vs_mps": k.VS, "alpha": k.ALPHA,
-    "kappa_per_m": k.KAPPA, "normal_load_n": k.FZ, "drum_mass_kg": k.M,
-}
-
-
 def _index_of(tire, rig, name, model, normal_load_n):
     """Kernel index of a named parameter; sweeping K_T replaces a sidewall table by a constant."""
-    if name not in _INDEX:
+    if name not in KERNEL_INDEX:
         with_value(tire, rig, name, 1.0)  # raises the error that lists the known names
-        raise ArgumentError(name, "cannot be swept")
     new_tab = None
     if name == "kt_nm_per_rad" and tire.kt_table is not None:
         t2, r2 = with_value(tire, rig, name, 1.0)
         _, new_tab = pack(t2, r2, model=model, normal_load_n=normal_load_n)
-    return _INDEX[name], new_tab
+    return KERNEL_INDEX[name], new_tab

@@ -29,6 +29,12 @@ NY = 6
 # rolling freely with the brake torque acting on it (the rig simulator's pre-lock phase;
 # then theta_w, omega_w are the hub's own angle and speed)
 SUSP_RIGID, SUSP_COMPLIANT, SUSP_FREE = 0.0, 1.0, 2.0
+
+
+@njit(cache=True)
+def n_states(p):
+    """5 states (theta_r, omega_r, z, theta_w, omega_w) on a compliant suspension, else 3."""
+    return 5 if p[SUSP] == SUSP_COMPLIANT else 3
 # drum modes (p[DRUM]): frozen speed, road-load drum equation, driven by the drive table
 DRUM_FROZEN, DRUM_COUPLED, DRUM_DRIVEN = 0.0, 1.0, 2.0
 

@@ -4,7 +4,6 @@ Every physical quantity carries its unit in its name. The TOML keys are the fiel
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -197,22 +196,3 @@ def load_tire(path: str | Path) -> Tire:
 
 def load_rig(path: str | Path) -> Rig:
     return rig_from_dict(_read_toml(path), source=str(path))
-
-
-# --- parameter overrides by name (used by sweeps and by identification) ---------------------
-
-_NOT_NUMERIC = {"name", "source", "kt_table", "suspension"}
-SWEEPABLE = {f.name for cls in (Tire, Rig) for f in dataclasses.fields(cls) if f.name not in _NOT_NUMERIC}
-
-
-def with_value(tire: Tire, rig: Rig, name: str, value: float) -> tuple[Tire, Rig]:
-    """Return (tire, rig) with one named parameter replaced.
-
-    ``kt_nm_per_rad`` on a tire with a table replaces the table by that constant stiffness.
-    """
-    if name not in SWEEPABLE:
-        raise ParameterError("<sweep>", name, f"not a parameter (known: {', '.join(sorted(SWEEPABLE))})")
-    if name in {f.name for f in dataclasses.fields(Tire)}:
-        extra = {"kt_table": None} if name == "kt_nm_per_rad" else {}
-        return dataclasses.replace(tire, **{name: float(value)}, **extra), rig
-    return tire, dataclasses.replace(rig, **{name: float(value)})

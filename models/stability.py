@@ -14,10 +14,6 @@ from .params import Rig, Tire
 from .system import pack
 
 
-def n_states(p: np.ndarray) -> int:
-    return 5 if p[k.SUSP] == k.SUSP_COMPLIANT else 3
-
-
 def equilibrium_state(v_mps: float, p: np.ndarray, tab) -> np.ndarray:
     y = np.zeros(k.NY)
     k.equilibrium(float(v_mps), p, tab, y)
@@ -31,7 +27,7 @@ def frozen_jacobian(v_mps: float, p: np.ndarray, tab) -> np.ndarray:
     y = equilibrium_state(v_mps, pf, tab)
     jac = np.zeros((k.NY, k.NY))
     k.jacobian(0.0, y, pf, tab, jac)
-    n = n_states(pf)
+    n = k.n_states(pf)
     return jac[:n, :n]
 
 
@@ -81,7 +77,7 @@ def mode_frequencies_packed(v_mps, p: np.ndarray, tab) -> np.ndarray:
     growth-rate mode (max Re lambda, the one ``growth_rate`` reports) first, the others after
     it by decreasing Re lambda; NaN where a speed has fewer oscillatory modes."""
     v = np.atleast_1d(np.asarray(v_mps, float))
-    n = n_states(p)
+    n = k.n_states(p)
     out = np.full((v.size, n // 2), np.nan)
     for i, x in enumerate(v):
         lam = np.linalg.eigvals(frozen_jacobian(float(x), p, tab))
@@ -101,7 +97,7 @@ def abs_term_matrix(v_mps: float, p: np.ndarray, tab) -> np.ndarray:
     a ring that also drifts at omega_bar sees a first-harmonic slope N(omega_bar / A), see
     ``abs_describing_function``). The term is -kappa R |omega_r| z in zdot, and mu carries sigma1 zdot."""
     y = equilibrium_state(v_mps, p, tab)
-    n = n_states(p)
+    n = k.n_states(p)
     d = -p[k.KAPPA] * p[k.R] * y[k.Z]
     dj = np.zeros((n, n))
     dj[k.Z, k.W_R] = d

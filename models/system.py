@@ -1,17 +1,42 @@
 """From parameter dataclasses to the kernel's parameter vector and tables."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import kernel as k
-from .errors import ArgumentError
+from .errors import ArgumentError, ParameterError
 from .params import Rig, Tire
 
+# One table of the models: number of states -> the kernel's suspension code. A rig's file names
+# its suspension (params.SUSPENSIONS: "rigid" -> 3, "compliant" -> 5); the kernel reads the code
+# (kernel.n_states turns it back into 3 or 5 inside compiled code).
 MODELS = {3: k.SUSP_RIGID, 5: k.SUSP_COMPLIANT}
 DRUM_MODES = {"frozen": k.DRUM_FROZEN, "coupled": k.DRUM_COUPLED, "driven": k.DRUM_DRIVEN}
 _EMPTY = np.zeros(0)
+
+
+@dataclass(frozen=True)
+class KernelParameter:
+    """A Tire or Rig field and where it goes in the kernel's parameter vector."""
+
+    name: str
+    index: int
+    owner: str  # "tire" or "rig"
+
+
+# The one table that packing, sweeping and validation read: a new kernel parameter is one row.
+KERNEL_PARAMETERS = tuple(KernelParameter(n, i, o) for n, i, o in (
+    ("radius_m", k.R, "tire"), ("jr_kgm2", k.JR, "tire"), ("ct_nms_per_rad", k.CT, "tire"),
+    ("kt_nm_per_rad", k.KT, "tire"), ("sigma0_per_m", k.S0, "tire"), ("sigma1_s_per_m", k.S1, "tire"),
+    ("sigma2_s_per_m", k.S2, "tire"), ("mu_s", k.MUS, "tire"), ("mu_c", k.MUC, "tire"), ("vs_mps", k.VS, "tire"),
+    ("alpha", k.ALPHA, "tire"), ("kappa_per_m", k.KAPPA, "tire"),
+    ("jw_kgm2", k.JW, "rig"), ("kst_nm_per_rad", k.KST, "rig"), ("cst_nms_per_rad", k.CST, "rig"),
+    ("normal_load_n", k.FZ, "rig"), ("drum_mass_kg", k.M, "rig"),
+))
+KERNEL_INDEX = {kp.name: kp.index for kp in KERNEL_PARAMETERS}
 
 
 @dataclass(frozen=True)
@@ -46,23 +71,11 @@ def pack(
     if drum == "driven" and drive is None:
         raise ArgumentError("drum", "'driven' needs a drive (measured speed and load)")
     p = np.zeros(k.NP)
-    p[k.R] = tire.radius_m
-    p[k.JR] = tire.jr_kgm2
-    p[k.JW] = rig.jw_kgm2
-    p[k.CT] = tire.ct_nms_per_rad
-    p[k.KT] = tire.kt_nm_per_rad if tire.kt_table is None else np.nan
-    p[k.KST] = rig.kst_nm_per_rad
-    p[k.CST] = rig.cst_nms_per_rad
-    p[k.S0] = tire.sigma0_per_m
-    p[k.S1] = tire.sigma1_s_per_m
-    p[k.S2] = tire.sigma2_s_per_m
-    p[k.MUS] = tire.mu_s
-    p[k.MUC] = tire.mu_c
-    p[k.VS] = tire.vs_mps
-    p[k.ALPHA] = tire.alpha
-    p[k.KAPPA] = tire.kappa_per_m
-    p[k.FZ] = rig.normal_load_n if normal_load_n is None else normal_load_n
-    p[k.M] = rig.drum_mass_kg
+    for kp in KERNEL_PARAMETERS:
+        value = getattr(tire if kp.owner == "tire" else rig, kp.name)
+        p[kp.index] = np.nan if value is None else value  # K_T of a tire with a table: the table
+    if normal_load_n is not None:
+        p[k.FZ] = normal_load_n
     p[k.SUSP] = MODELS[model_states(rig, model)]
     p[k.DRUM] = DRUM_MODES[drum]
     if tire.kt_table is None:
@@ -80,3 +93,20 @@ def pack(
         if dt.size < 2 or not np.all(np.diff(dt) > 0):
             raise ArgumentError("drive.t_s", "must be strictly increasing with at least 2 samples")
     return p, (kx, kk, kT, dt, dv, dfz)
+
+
+# --- parameter overrides by name (used by sweeps and by identification) ---------------------
+
+
+def with_value(tire: Tire, rig: Rig, name: str, value: float) -> tuple[Tire, Rig]:
+    """Return (tire, rig) with one named parameter replaced.
+
+    ``kt_nm_per_rad`` on a tire with a table replaces the table by that constant stiffness.
+    """
+    known = KERNEL_INDEX  # what the kernel reads (patch_length_m enters only through kappa_per_m)
+    if name not in known:
+        raise ParameterError("<sweep>", name, f"not a parameter the model reads (known: {', '.join(sorted(known))})")
+    if KERNEL_PARAMETERS[list(known).index(name)].owner == "tire":
+        extra = {"kt_table": None} if name == "kt_nm_per_rad" else {}
+        return dataclasses.replace(tire, **{name: float(value)}, **extra), rig
+    return tire, dataclasses.replace(rig, **{name: float(value)})

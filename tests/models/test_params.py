@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from rigreplay.models import ParameterError, load_rig, load_tire
-from rigreplay.models.params import with_value
+from rigreplay.models.system import with_value
 
 
 def test_sample_files_hold_appendix_ii(tire1, tire2, rig):
@@ -95,3 +95,27 @@ def test_with_value_replaces_one_field(tire2, rig):
     assert r.kst_nm_per_rad == 1234 and t is tire2
     with pytest.raises(ParameterError, match="not a parameter"):
         with_value(tire2, rig, "colour", 1)
+
+
+def test_the_kernel_parameter_table_packs_every_field_at_its_index(tire1, rig):
+    """Each named parameter, set to its own value, lands where the kernel reads it (kernel.py
+    names the indices independently of the table)."""
+    from rigreplay.models import kernel as k
+    from rigreplay.models.system import KERNEL_PARAMETERS, pack
+
+    named = {"radius_m": k.R, "jr_kgm2": k.JR, "jw_kgm2": k.JW, "ct_nms_per_rad": k.CT, "kt_nm_per_rad": k.KT,
+             "kst_nm_per_rad": k.KST, "cst_nms_per_rad": k.CST, "sigma0_per_m": k.S0, "sigma1_s_per_m": k.S1,
+             "sigma2_s_per_m": k.S2, "mu_s": k.MUS, "mu_c": k.MUC, "vs_mps": k.VS, "alpha": k.ALPHA,
+             "kappa_per_m": k.KAPPA, "normal_load_n": k.FZ, "drum_mass_kg": k.M}
+    assert {kp.name: kp.index for kp in KERNEL_PARAMETERS} == named
+    t, r = tire1, rig
+    for i, kp in enumerate(KERNEL_PARAMETERS):
+        t, r = with_value(t, r, kp.name, 1000.0 + i)
+    p, _ = pack(t, r)
+    for i, kp in enumerate(KERNEL_PARAMETERS):
+        assert p[kp.index] == 1000.0 + i
+
+
+def test_a_parameter_the_kernel_does_not_read_cannot_be_varied(tire1, rig):
+    with pytest.raises(ParameterError, match="patch_length_m.*kappa_per_m"):
+        with_value(tire1, rig, "patch_length_m", 0.3)
