@@ -15,6 +15,7 @@ import polars as pl
 
 from .errors import CorruptLogError, UnsupportedFormatError, not_content_hint
 from .fast_can import RawFrames, read_fast
+from .formats import format_of
 
 MAX_PAYLOAD_BYTES = 64  # CAN FD
 
@@ -40,17 +41,6 @@ def _blf_short(reader, path: Path) -> str | None:
 COMPLETENESS_CHECKS = {"BLFReader": _blf_short}
 
 
-def can_suffixes() -> dict[str, type]:
-    from can.io.player import MESSAGE_READERS
-
-    return dict(MESSAGE_READERS)
-
-
-def log_suffix(path: Path) -> str:
-    s = [x.lower() for x in path.suffixes]
-    return "".join(s[-2:]) if s and s[-1] == ".gz" and len(s) >= 2 else (s[-1] if s else "")
-
-
 def read_frames(path: str | Path) -> pl.DataFrame:
     """All frames of a CAN log (``t_s`` as the log gives it, seconds).
 
@@ -58,11 +48,10 @@ def read_frames(path: str | Path) -> pl.DataFrame:
     ~10× faster); anything they do not handle, and every other format, through python-can.
     """
     path = Path(path)
-    suffix = log_suffix(path)
-    base = suffix.removesuffix(".gz")
-    if base not in can_suffixes():
-        raise UnsupportedFormatError(str(path), f"no CAN reader for {suffix or 'files without a suffix'} "
-                                                f"(known: {', '.join(sorted(can_suffixes()))}, and .gz of the text ones)")
+    fmt = format_of(path)
+    if fmt.family != "can":
+        raise UnsupportedFormatError(str(path), f"is not a CAN log ({fmt.suffix}): read it with open_recording")
+    suffix, base = fmt.suffix, fmt.base
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
     fast = read_fast(path, suffix)

@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .can_frames import can_suffixes, log_suffix, read_frames
+from .can_frames import read_frames
 from .can_signals import decode_can, load_dbc
 from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
-from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
+from .errors import CorruptLogError, DecodeError
+from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .mcap_log import read_mcap
 
 BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
@@ -77,10 +78,6 @@ class _Signals:
         return out
 
 
-def manifest_path(path: Path) -> Path:
-    return path.with_name(path.name + ".manifest.json")
-
-
 def read_manifest(path: Path) -> dict[str, str]:
     """The log's ``<log>.manifest.json`` (tire, rig, test id, tire/rig file, DBC), {} when absent."""
     side = manifest_path(path)
@@ -125,29 +122,20 @@ def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     return out
 
 
-# suffix -> reader of the signals a log offers; CAN suffixes are added from python-can's registry
-SIGNAL_READERS = {".mcap": _from_mcap}
-
-
-def _reader(path: Path):
-    suffix = log_suffix(path)
-    if suffix in SIGNAL_READERS:
-        return SIGNAL_READERS[suffix]
-    return _from_can if suffix.removesuffix(".gz") in can_suffixes() else None
-
-
-def is_log(path: Path) -> bool:
-    """Whether ``open_recording`` has a reader for this file's suffix."""
-    return _reader(Path(path)) is not None
+# format family (formats.py) -> reader of the signals a log of that family offers
+SIGNAL_READERS = {"can": _from_can, "mcap": _from_mcap}
 
 
 def _reader_for(path: Path):
-    reader = _reader(path)
-    if reader is not None:
-        return reader
-    suffix = log_suffix(path)
-    known = sorted(set(SIGNAL_READERS) | set(can_suffixes()))
-    raise UnsupportedFormatError(str(path), f"no reader for {suffix or 'files without a suffix'} (known: {', '.join(known)})")
+    return SIGNAL_READERS[format_of(path).family]
+
+
+def raw_frames(path: str | Path):
+    """The raw CAN frames of a log (layer 1), None when it has none (an MCAP of decoded messages)."""
+    path = Path(path)
+    if format_of(path).family == "mcap":
+        return read_mcap(path).can_frames
+    return read_frames(path)
 
 
 # ---------------------------------------------------------------- alignment

@@ -42,7 +42,7 @@ COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_loc
 def expand(inputs: list[str]) -> list[Path]:
     """Files, folders (recursively: every file rigreplay can read, hidden ones — such as
     half-written outputs — left out) and globs -> sorted, unique logs."""
-    from ..decoders.recording import is_log
+    from ..decoders.formats import is_log
 
     found: set[Path] = set()
     for item in inputs:
@@ -71,7 +71,8 @@ def _digest(paths: list[Path | None], extra: dict) -> str:
 def cache_key(path: Path, opt: BatchOptions) -> str:
     """What the result of this log depends on: its bytes, its sidecars and parameter files, options."""
     from ..decoders.errors import DecodeError
-    from ..decoders.recording import manifest_path, read_manifest
+    from ..decoders.formats import format_of, manifest_path
+    from ..decoders.recording import read_manifest
 
     deps: list[Path | None] = [path, manifest_path(path)]
     for f in (opt.tire, opt.rig, opt.dbc, opt.channels):
@@ -83,7 +84,7 @@ def cache_key(path: Path, opt: BatchOptions) -> str:
     for key in ("tire_file", "rig_file", "dbc"):
         if meta.get(key):
             deps.append(path.parent / meta[key])
-    if path.suffix.lower() == ".mcap" or not meta:
+    if not format_of(path).metadata_in_sidecar or not meta:
         deps += sorted(path.parent.glob("*.dbc"))
         deps += sorted(path.parent.glob("**/*.toml"))  # tire/rig files named in MCAP metadata live nearby
     return _digest(deps, {k: v for k, v in asdict(opt).items() if k != "rrd_dir"} | {"rrd": bool(opt.rrd_dir)})

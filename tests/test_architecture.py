@@ -49,6 +49,16 @@ def test_the_data_flows_one_way(pkg, forbidden):
     assert {k: v for k, v in bad.items() if v} == {}
 
 
+def test_decoders_take_only_the_error_root_from_the_models():
+    bad = []
+    for p in (ROOT / "decoders").rglob("*.py"):
+        for node in ast.walk(ast.parse(p.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 2 and (node.module or "").startswith("models") \
+                    and node.module != "models.errors":
+                bad.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.module}")
+    assert bad == []
+
+
 def test_imports_inside_the_namespace_are_relative():
     bad = []
     for p in sources():

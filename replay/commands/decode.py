@@ -50,8 +50,7 @@ WRITERS = {".parquet": _write_parquet, ".csv": _write_csv}
 
 
 def run(args: argparse.Namespace) -> int:
-    from ...decoders.can_frames import read_frames
-    from ...decoders.recording import open_recording
+    from ...decoders.recording import open_recording, raw_frames
     from ..atomic import atomic_path
     from ..errors import OutputError, ReplayError
 
@@ -60,14 +59,9 @@ def run(args: argparse.Namespace) -> int:
         raise OutputError(str(args.output), f"cannot write {args.output.suffix or 'files without a suffix'} "
                                             f"(known: {', '.join(WRITERS)})")
     if args.table == "frames":
-        if args.log.suffix.lower() == ".mcap":
-            from ...decoders.mcap_log import read_mcap
-
-            frame = read_mcap(args.log).can_frames
-            if frame is None:
-                raise ReplayError(str(args.log), "has no raw CAN frames (use --table recording)")
-        else:
-            frame = read_frames(args.log)
+        frame = raw_frames(args.log)
+        if frame is None:
+            raise ReplayError(str(args.log), "has no raw CAN frames (use --table recording)")
         what = "CAN frames"
     else:
         rec = open_recording(args.log, dbc=args.dbc, channels=args.channels)

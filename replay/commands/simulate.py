@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ...decoders.formats import MCAP_ENCODINGS
+
 HELP = "simulate a locked-wheel braking test on the dyno and write a rig log (CAN or MCAP)"
 DESCRIPTION = """\
 Simulate a whole test (spin-up to v0, settle, road-load, brake ramp until the wheel locks,
@@ -30,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--coast-down", action="store_true", help="no brake: a road-load coast-down with no event")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise, jitter and drops (default 0)")
     p.add_argument("--test-id", type=int, default=1, help="test number written into the log's metadata")
-    p.add_argument("--mcap-encoding", default="json", choices=("json", "protobuf", "can"),
+    p.add_argument("--mcap-encoding", default="json", choices=MCAP_ENCODINGS,
                    help="for .mcap: decoded signals as JSON or protobuf, or raw CAN frames (ROS 2 can_msgs/Frame)")
     p.add_argument("--ring-rate-hz", type=float, default=1000.0,
                    help="sample rate of the ring speed sensor [Hz] (default 1000)")

@@ -5,27 +5,44 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ...decoders.formats import MCAP_ENCODINGS, format_of, manifest_path
 from ...models import Rig, Tire, crossings
-from ...models.rigtest import RigTestPlan, RigTestTruth, run_test
-
-from ..atomic import atomic_path
 from ...models.errors import ArgumentError
-from ..errors import OutputError
+from ...models.rigtest import RigTestPlan, RigTestTruth, run_test
+from ..atomic import atomic_path
 from . import can_log, mcap_log, sensors
 
 TRUTH_SUFFIX = ".truth.json"
-MANIFEST_SUFFIX = ".manifest.json"
-MCAP_ENCODINGS = {"json": "write_json", "protobuf": "write_protobuf", "can": "write_ros2_can"}
 
 
-def can_suffixes() -> set[str]:
-    from can.io.logger import MESSAGE_WRITERS
+@dataclass(frozen=True)
+class LogWriter:
+    """How the simulator writes one (format family, MCAP encoding): ``write(path, samples, meta,
+    test_id, tire_id)``; ``uses_dbc``: the log carries raw CAN frames, decoded with rig.dbc."""
+    write: Callable[[Path, dict, dict, int, int], None]
+    uses_dbc: bool
 
-    return {s for s in MESSAGE_WRITERS if s not in {".txt", ".db"}}
+
+def _can_frames(samples, test_id, tire_id):
+    return can_log.frames(samples, test_id=test_id, tire_id=tire_id)
+
+
+# (family from decoders.formats, MCAP encoding) -> writer; a new output format is one row
+WRITERS = {
+    ("can", None): LogWriter(lambda f, s, m, i, t: can_log.write(f, _can_frames(s, i, t)), True),
+    ("mcap", "json"): LogWriter(lambda f, s, m, i, t: mcap_log.write_json(f, s, m, epoch_s=can_log.LOG_START_EPOCH_S),
+                                False),
+    ("mcap", "protobuf"): LogWriter(
+        lambda f, s, m, i, t: mcap_log.write_protobuf(f, s, m, epoch_s=can_log.LOG_START_EPOCH_S), False),
+    ("mcap", "can"): LogWriter(lambda f, s, m, i, t: mcap_log.write_ros2_can(f, _can_frames(s, i, t), m), True),
+}
+assert {enc for fam, enc in WRITERS if fam == "mcap"} == set(MCAP_ENCODINGS)
 
 
 def join_tests(tests: list[RigTestTruth]) -> tuple[RigTestTruth, list[dict]]:
@@ -53,32 +70,26 @@ def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_fil
                     sensor_options: sensors.SensorOptions = sensors.SensorOptions()) -> dict:
     """Simulate and write one recording; returns the truth written beside it."""
     out = Path(out)
-    suffix = "".join(out.suffixes[-2:]) if out.suffix == ".gz" else out.suffix
-    if suffix != ".mcap" and suffix not in can_suffixes():
-        raise OutputError(str(out), f"cannot write this format (known: .mcap, {', '.join(sorted(can_suffixes()))})")
-    if mcap_encoding not in MCAP_ENCODINGS:
+    fmt = format_of(out, writing=True)
+    writer = WRITERS.get((fmt.family, mcap_encoding if fmt.family == "mcap" else None))
+    if writer is None:
         raise ArgumentError(str(out), f"unknown MCAP encoding {mcap_encoding!r} (known: {', '.join(MCAP_ENCODINGS)})")
     truth, events = join_tests([run_test(tire, rig, plan) for plan in plans])
     samples = sensors.sample(truth, seed=seed, options=sensor_options)
     tire_id = int("".join(ch for ch in tire.name if ch.isdigit()) or 0) % 256
     meta = {"tire": tire.name, "rig": rig.name, "test_id": f"T{test_id:04d}",
             "tire_file": _rel(tire_file, out.parent), "rig_file": _rel(rig_file, out.parent)}
+    if writer.uses_dbc:
+        meta["dbc"] = "rig.dbc"
     with atomic_path(out) as tmp:
-        if suffix == ".mcap" and mcap_encoding == "can":
-            meta["dbc"] = "rig.dbc"
-            mcap_log.write_ros2_can(tmp, can_log.frames(samples, test_id=test_id, tire_id=tire_id), meta)
-        elif suffix == ".mcap":
-            getattr(mcap_log, MCAP_ENCODINGS[mcap_encoding])(tmp, samples, meta, epoch_s=can_log.LOG_START_EPOCH_S)
-        else:
-            meta["dbc"] = "rig.dbc"
-            can_log.write(tmp, can_log.frames(samples, test_id=test_id, tire_id=tire_id))
-    if "dbc" in meta:
+        writer.write(tmp, samples, meta, test_id, tire_id)
+    if writer.uses_dbc:
         dbc = out.parent / "rig.dbc"
         if not dbc.exists():
             with atomic_path(dbc) as tmp:
                 tmp.write_text(can_log.dbc_text())
-    if suffix != ".mcap":
-        _write_json(Path(f"{out}{MANIFEST_SUFFIX}"), meta)
+    if fmt.metadata_in_sidecar:
+        _write_json(manifest_path(out), meta)
     model = crossings(tire, rig, normal_load_n=truth.normal_load_n)
     truth_doc = {
         "log": out.name, "seed": seed, "metadata": meta, "normal_load_n": truth.normal_load_n,

@@ -7,7 +7,7 @@ import can
 import numpy as np
 import pytest
 
-from rigreplay.decoders.can_frames import log_suffix
+from rigreplay.decoders.formats import log_suffix
 from rigreplay.decoders.fast_can import read_fast
 
 from ..conftest import EXTERNAL, SAMPLES
