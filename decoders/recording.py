@@ -42,6 +42,7 @@ class Recording:
     start_epoch_s: float  # log time of t_s = 0 (Unix seconds when the log is absolute)
     gaps: dict[str, list[tuple[float, float]]] = field(default_factory=dict)  # role -> [(t0, t1)] s
     dropped: dict[str, int] = field(default_factory=dict)  # role -> steps of 1.5..3 periods (a lost sample)
+    inputs: tuple[str, ...] = ()  # every file this recording was read from: log, manifest, DBC, channel map
 
     @property
     def duration_s(self) -> float:
@@ -59,6 +60,7 @@ class _Signals:
     can_units: dict[str, dict[str, str]] = field(default_factory=dict)
     mcap: dict[str, pl.DataFrame] = field(default_factory=dict)  # topic -> t_s + fields
     metadata: dict[str, str] = field(default_factory=dict)
+    inputs: list[str] = field(default_factory=list)  # the files read besides the log (manifest, DBC)
 
     def get(self, src: Source) -> tuple[np.ndarray, np.ndarray, str | None] | None:
         if src.signal:
@@ -106,7 +108,9 @@ def _from_can(path: Path, dbc, _map: ChannelMap) -> _Signals:
     db = load_dbc(_find_dbc(path, dbc, meta))
     frames = read_frames(path)
     dec = decode_can(frames, db, source=str(path))
-    return _Signals(can=dec.messages, can_units=dec.units, metadata=meta)
+    side = manifest_path(path)
+    return _Signals(can=dec.messages, can_units=dec.units, metadata=meta,
+                    inputs=[str(side)] * side.exists() + [str(_find_dbc(path, dbc, meta))])
 
 
 def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
@@ -116,9 +120,9 @@ def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     meta = {k: v for rec in log.metadata.values() for k, v in rec.items()}
     out = _Signals(mcap=dict(log.topics), metadata=meta)
     if log.can_frames is not None and log.can_frames.height:
-        db = load_dbc(_find_dbc(path, dbc, meta))
-        dec = decode_can(log.can_frames, db, source=str(path))
-        out.can, out.can_units = dec.messages, dec.units
+        dbc_path = _find_dbc(path, dbc, meta)
+        dec = decode_can(log.can_frames, load_dbc(dbc_path), source=str(path))
+        out.can, out.can_units, out.inputs = dec.messages, dec.units, [str(dbc_path)]
     return out
 
 
@@ -231,4 +235,5 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
     return Recording(
         path=str(path), frame=frame,
         series={r: pl.DataFrame({"t_s": t - t0, "value": v}) for r, (t, v) in series.items()},
-        sources=sources, metadata=sig.metadata, start_epoch_s=t0, gaps=gaps, dropped=dropped)
+        sources=sources, metadata=sig.metadata, start_epoch_s=t0, gaps=gaps, dropped=dropped,
+        inputs=tuple(dict.fromkeys([str(path), *sig.inputs] + ([str(cmap.source)] if channels is not None else []))))

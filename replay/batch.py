@@ -4,8 +4,11 @@ one summary row per event, a Markdown report, and a comparison .rrd.
 - A job is ``analyse_one(path, options)``: a plain, picklable function, so the same work runs
   in a ``ProcessPoolExecutor`` or on ``dask.distributed`` workers with identical results.
 - A log that cannot be read is a row with its error, never the end of the batch.
-- Re-running skips logs whose results are up to date: the cache key hashes the log's bytes,
-  the tire/rig/DBC/channel-map files the job used, the options and rigreplay's version.
+- Re-running skips logs whose results are up to date. Each job returns the files it actually
+  read (log, manifest, DBC, channel map, tire and rig files: ``Recording.inputs`` and the
+  parameter files' sources); the cache entry of a log, keyed by its path and the options, stores
+  their digests, and is a hit only while every one of them is unchanged. A broken entry is a
+  miss. Errors are not cached (they are quick to find again, and the fix may be anywhere).
 - Outputs are written atomically, rows in a deterministic order (file, event).
 """
 from __future__ import annotations
@@ -20,6 +23,7 @@ from pathlib import Path
 
 from .analysis.oscillation import STATUSES
 from .atomic import atomic_path
+from .batch_table import error_row, event_rows, summary_frame
 
 VERSION = "3"  # bump when results change meaning: invalidates every cached result
 
@@ -32,11 +36,10 @@ class BatchOptions:
     rrd_dir: str | None = None  # write per-log .rrd files here when set
 
 
-COLUMNS = ["file", "tire", "test_id", "event", "normal_load_n", "v0_mps", "v_lock_mps", "v_star_measured_mps",
-           "v_star_measured_ci_low_mps", "v_star_measured_ci_high_mps", "v_star_measured_bound_mps", "amplitude_to_noise",
-           "v_star_model_mps", "v_star_difference_mps",
-           "peak_sigma_measured_per_s", "peak_sigma_model_per_s", "mode_frequency_hz", "kt_effective_nm_per_rad",
-           "status", "error", "warnings", "tire_file", "rig_file"]
+@dataclass(frozen=True)
+class JobResult:
+    rows: list[dict]
+    inputs: tuple[str, ...]  # the files the job read; empty when it failed (not cached)
 
 
 def expand(inputs: list[str]) -> list[Path]:
@@ -57,43 +60,38 @@ def expand(inputs: list[str]) -> list[Path]:
     return sorted(found, key=lambda p: str(p))
 
 
-def _digest(paths: list[Path | None], extra: dict) -> str:
-    h = hashlib.sha256()
-    for p in paths:
-        if p is not None and p.exists():
-            h.update(str(p.name).encode())
-            h.update(p.read_bytes())
-    h.update(json.dumps(extra, sort_keys=True).encode())
-    h.update(VERSION.encode())
-    return h.hexdigest()[:32]
+def _file_digest(path: str) -> str | None:
+    p = Path(path)
+    if not p.is_file():
+        return None
+    return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-def cache_key(path: Path, opt: BatchOptions) -> str:
-    """What the result of this log depends on: its bytes, its sidecars and parameter files, options."""
-    from ..decoders.errors import DecodeError
-    from ..decoders.formats import format_of, manifest_path
-    from ..decoders.recording import read_manifest
+def cache_entry(cache_dir: Path, path: Path, opt: BatchOptions) -> Path:
+    """Where a log's cached result lives: keyed by its absolute path, the options and the version."""
+    opts = {k: v for k, v in asdict(opt).items() if k != "rrd_dir"} | {"rrd": bool(opt.rrd_dir)}
+    key = json.dumps([str(path.resolve()), opts, VERSION], sort_keys=True)
+    return cache_dir / f"{hashlib.sha256(key.encode()).hexdigest()[:32]}.json"
 
-    deps: list[Path | None] = [path, manifest_path(path)]
-    for f in (opt.tire, opt.rig, opt.dbc, opt.channels):
-        deps.append(Path(f) if f else None)
+
+def cached_rows(entry: Path) -> list[dict] | None:
+    """The cached rows while every file they were made from is unchanged; None otherwise (a
+    missing, broken or stale entry is a miss)."""
     try:
-        meta = read_manifest(path)
-    except DecodeError:  # hashed all the same; the job reports it
-        meta = {}
-    for key in ("tire_file", "rig_file", "dbc"):
-        if meta.get(key):
-            deps.append(path.parent / meta[key])
-    if not format_of(path).metadata_in_sidecar or not meta:
-        deps += sorted(path.parent.glob("*.dbc"))
-        deps += sorted(path.parent.glob("**/*.toml"))  # tire/rig files named in MCAP metadata live nearby
-    return _digest(deps, {k: v for k, v in asdict(opt).items() if k != "rrd_dir"} | {"rrd": bool(opt.rrd_dir)})
+        doc = json.loads(entry.read_text())
+        if all(_file_digest(f) == d for f, d in doc["inputs"].items()):
+            return doc["rows"]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass
+    return None
 
 
-def _error_row(path: Path, status: str, what: str) -> dict:
-    row = {c: None for c in COLUMNS}
-    row.update(file=str(path), status=status, error=what)
-    return row
+def store(entry: Path, job: JobResult) -> None:
+    if not job.inputs:
+        return
+    doc = {"inputs": {f: _file_digest(f) for f in job.inputs}, "rows": job.rows}
+    with atomic_path(entry) as tmp:
+        tmp.write_text(json.dumps(doc))
 
 
 def rrd_names(paths: list[Path]) -> dict[str, str]:
@@ -106,11 +104,11 @@ def rrd_names(paths: list[Path]) -> dict[str, str]:
     return {str(p): "_".join(a.relative_to(root).parts).replace(".", "_") + ".rrd" for p, a in zip(paths, absolute)}
 
 
-def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> list[dict]:
-    """Rows for one log (one per event; one row when it has none or cannot be read); with
-    ``opt.rrd_dir``, also its .rrd as ``rrd_name`` there."""
+def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> JobResult:
+    """Rows for one log (one per event; one row when it has none or cannot be read) and the files
+    it read; with ``opt.rrd_dir``, also its .rrd as ``rrd_name`` there."""
+    from ..decoders.formats import manifest_path
     from ..decoders.recording import open_recording
-    from ..models.stability import tangent_kt_at
     from .analysis.analyze import analyze, resolve_parameters
     from .errors import describe, user_errors
 
@@ -127,47 +125,21 @@ def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> li
 
             write_rrd(analysis, Path(opt.rrd_dir) / (rrd_name or p.name.replace(".", "_") + ".rrd"))
     except user_errors() as exc:
-        return [_error_row(p, "error", describe(exc))]
+        return JobResult([error_row(p, "error", describe(exc))], ())
     except Exception as exc:  # a bug must not end the batch either; the row says what happened
-        return [_error_row(p, "internal error", f"{type(exc).__name__}: {exc}")]
-    s = analysis.summary()
-    if not s["events"]:
-        row = _error_row(p, "no event", None)
-        row["warnings"] = warned or None
-        row.update(tire=s["tire"], test_id=s["test_id"], tire_file=analysis.tire.source, rig_file=analysis.rig.source)
-        return [row]
-    rows = []
-    for e in s["events"]:
-        ci = e["v_star_measured_ci_mps"] or [None, None]
-        v_ref = e["v_star_model_mps"] or e["v_lock_mps"]
-        rows.append({
-            "file": str(p), "tire": s["tire"], "test_id": s["test_id"], "event": e["event"],
-            "normal_load_n": e["normal_load_n"], "v0_mps": e["v0_mps"], "v_lock_mps": e["v_lock_mps"],
-            "v_star_measured_mps": e["v_star_measured_mps"], "v_star_measured_ci_low_mps": ci[0],
-            "v_star_measured_ci_high_mps": ci[1], "v_star_measured_bound_mps": e["v_star_measured_bound_mps"],
-            "amplitude_to_noise": e["amplitude_to_noise"], "v_star_model_mps": e["v_star_model_mps"],
-            "v_star_difference_mps": e["v_star_difference_mps"],
-            "peak_sigma_measured_per_s": e["peak_sigma_measured_per_s"],
-            "peak_sigma_model_per_s": e["peak_sigma_model_per_s"], "mode_frequency_hz": e["mode_frequency_hz"],
-            "kt_effective_nm_per_rad": tangent_kt_at(analysis.tire, analysis.rig, v_ref, normal_load_n=e["normal_load_n"]),
-            # what the data show (analysis.oscillation.STATUSES); a log that ends mid-event says so in warnings
-            "status": e["v_star_measured_status"],
-            "error": None,
-            "warnings": "; ".join(w for w in (warned, None if e["t_stop_s"] is not None else
-                                               "the log ends before the drum stops") if w) or None,
-            "tire_file": analysis.tire.source,
-            "rig_file": analysis.rig.source,
-        })
-    return rows
+        return JobResult([error_row(p, "internal error", f"{type(exc).__name__}: {exc}")], ())
+    # a manifest that appears later changes what the log means: its absence is an input too
+    inputs = (*rec.inputs, str(manifest_path(p)), tire.source, rig.source)
+    return JobResult(event_rows(str(p), analysis, warned or None), tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)))
 
 
 # ---------------------------------------------------------------- running the jobs
 
 
-def _run_local(paths: list[Path], opt: BatchOptions, names: dict[str, str], workers: int, on_done) -> dict[str, list[dict]]:
+def _run_local(paths: list[Path], opt: BatchOptions, names: dict[str, str], workers: int, on_done) -> dict[str, JobResult]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    out: dict[str, list[dict]] = {}
+    out: dict[str, JobResult] = {}
     if workers <= 1:
         for p in paths:
             out[str(p)] = analyse_one(str(p), opt, names.get(str(p)))
@@ -182,12 +154,12 @@ def _run_local(paths: list[Path], opt: BatchOptions, names: dict[str, str], work
             try:
                 out[str(p)] = f.result()
             except Exception as exc:  # the worker itself died (e.g. out of memory)
-                out[str(p)] = [_error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")]
+                out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
             on_done(p)
     return out
 
 
-def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], address, on_done) -> dict[str, list[dict]]:
+def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], address, on_done) -> dict[str, JobResult]:
     from distributed import Client, as_completed
 
     client = address if isinstance(address, Client) else Client(address)
@@ -195,13 +167,13 @@ def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], addre
         futs = client.map(analyse_one, [str(p) for p in paths], [opt] * len(paths), [names.get(str(p)) for p in paths],
                           pure=False)
         back = {f.key: p for f, p in zip(futs, paths)}
-        out: dict[str, list[dict]] = {}
+        out: dict[str, JobResult] = {}
         for f in as_completed(futs):
             p = back[f.key]
             try:
                 out[str(p)] = f.result()
             except Exception as exc:
-                out[str(p)] = [_error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")]
+                out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
             on_done(p)
         return out
     finally:
@@ -227,14 +199,14 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     paths = [p for p in expand(inputs) if not p.resolve().is_relative_to(out_abs)]
     cache_dir = out_dir / "cache"
     cache_dir.mkdir(parents=True, exist_ok=True)
-    keys = {str(p): cache_key(p, opt) for p in paths}
+    entries = {str(p): cache_entry(cache_dir, p, opt) for p in paths}
     names = rrd_names(paths)
     results: dict[str, list[dict]] = {}
     todo = []
     for p in paths:
-        hit = cache_dir / f"{keys[str(p)]}.json"
-        if not force and hit.exists() and (not opt.rrd_dir or (Path(opt.rrd_dir) / names[str(p)]).exists()):
-            results[str(p)] = json.loads(hit.read_text())
+        rows = None if force else cached_rows(entries[str(p)])
+        if rows is not None and (not opt.rrd_dir or (Path(opt.rrd_dir) / names[str(p)]).exists()):
+            results[str(p)] = rows
         else:
             todo.append(p)
     bar = tqdm(total=len(todo), unit="log", desc="analysing", disable=not progress or not todo)
@@ -246,10 +218,9 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
         if todo:
             fresh = (_run_dask(todo, opt, names, scheduler, done) if scheduler is not None
                      else _run_local(todo, opt, names, workers, done))
-            for path, rows in fresh.items():
-                results[path] = rows
-                with atomic_path(cache_dir / f"{keys[path]}.json") as tmp:
-                    tmp.write_text(json.dumps(rows))
+            for path, job in fresh.items():
+                results[path] = job.rows
+                store(entries[path], job)
     finally:
         bar.close()
     rows = [r for p in paths for r in results[str(p)]]
@@ -259,15 +230,6 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
 
 
 # ---------------------------------------------------------------- outputs
-
-
-def summary_frame(rows: list[dict]):
-    import polars as pl
-
-    schema = {c: pl.Float64 for c in COLUMNS}
-    schema.update(file=pl.Utf8, tire=pl.Utf8, test_id=pl.Utf8, event=pl.Int64, status=pl.Utf8, error=pl.Utf8, warnings=pl.Utf8,
-                  tire_file=pl.Utf8, rig_file=pl.Utf8)
-    return pl.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema, orient="row")
 
 
 RESULT_STATUSES = list(STATUSES)
@@ -315,9 +277,10 @@ def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
     report = report_markdown(frame)
     with atomic_path(outs["report"]) as tmp:
         tmp.write_text(report)
+    from .batch_figures import kt_curves
     from .rerun_out.comparison import write_comparison
 
-    write_comparison(frame, outs["rrd"], report=report)
+    write_comparison(frame, kt_curves(frame), outs["rrd"], report=report)
     return outs
 
 

@@ -156,32 +156,30 @@ def fit_json(res: FitResult, logs: list[Path], tire_file: Path) -> dict:
     }
 
 
-def write_fit_rrd(res: FitResult, tire: Tire, rig: Rig, path: Path) -> None:
-    """Measured vs fitted drum speed, and the twist with the fitted damped response over it."""
-    import rerun as rr
-    import rerun.blueprint as rrb
+@dataclass(frozen=True)
+class FitCurve:
+    """One measured quantity of one event beside what the fit makes of it (for the fit's view)."""
+    entity: str  # e.g. /fit/event_0/drum_speed_mps
+    label: str
+    quantity: str  # "drum_speed_mps" or "ring_twist_rad"
+    recording: object  # the event's Recording (for its timelines)
+    t_s: np.ndarray
+    measured: np.ndarray
+    fitted: np.ndarray
 
-    from .rerun_out.rrd_file import rrd_file
-    from .rerun_out.send import scalars, style
-    from .rerun_out.sinks import APPLICATION_ID
 
-    def pair(stream, ev, root, quantity, label, t, measured, fitted):
-        for name, vals, color in (("measured", measured, (31, 119, 180)), ("fitted", fitted, (214, 39, 40))):
-            style(stream, f"{root}/{quantity}/{name}", f"{Path(ev.log).name} #{ev.index}: {label} {name}", color)
-            scalars(stream, ev.recording, f"{root}/{quantity}/{name}", t, vals)
-
-    bp = rrb.Blueprint(rrb.Vertical(
-        rrb.TimeSeriesView(name="Drum speed: measured vs fitted friction [m/s]", origin="/",
-                           contents=["/fit/*/drum_speed_mps/**"]),
-        rrb.TimeSeriesView(name="Sidewall twist after lock: measured vs fitted damped modes [rad]", origin="/",
-                           contents=["/fit/*/ring_twist_rad/**"])))
-    with rrd_file(path, rr.RecordingStream(APPLICATION_ID, recording_id="rigreplay-fit"), blueprint=bp) as stream:
-        for i, ev in enumerate(res.events):
-            t, v, fz, _ = _arrays(ev)
-            vm = drum_speed_model(DrumEvent(t, v, fz), res.friction.mu_s, res.friction.mu_c, tire, rig,
-                                  v_min_mps=V_MIN_MPS)
-            pair(stream, ev, f"/fit/event_{i}", "drum_speed_mps", "drum speed [m/s]", t, v, vm)
-        for ev, d in res.damping:
-            t, tw, _, _ = damping_segment(ev)
-            pair(stream, ev, f"/fit/event_{res.events.index(ev)}", "ring_twist_rad", "sidewall twist [rad]", t, tw,
-                 d.response(t))
+def fit_curves(res: FitResult, tire: Tire, rig: Rig) -> list[FitCurve]:
+    """Measured vs fitted drum speed per event, and the sidewall twist after lock with the fitted
+    damped response over it (``tire`` carries the fitted friction)."""
+    out = []
+    for i, ev in enumerate(res.events):
+        t, v, fz, _ = _arrays(ev)
+        vm = drum_speed_model(DrumEvent(t, v, fz), res.friction.mu_s, res.friction.mu_c, tire, rig, v_min_mps=V_MIN_MPS)
+        out.append(FitCurve(f"/fit/event_{i}/drum_speed_mps", f"{Path(ev.log).name} #{ev.index}: drum speed [m/s]",
+                            "drum_speed_mps", ev.recording, t, v, vm))
+    for ev, d in res.damping:
+        t, tw, _, _ = damping_segment(ev)
+        out.append(FitCurve(f"/fit/event_{res.events.index(ev)}/ring_twist_rad",
+                            f"{Path(ev.log).name} #{ev.index}: sidewall twist [rad]", "ring_twist_rad", ev.recording,
+                            t, tw, d.response(t)))
+    return out

@@ -147,7 +147,6 @@ def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = Analysi
     events = find_events(rec, opt.events)
     notes = [] if events else ["no braking event (no wheel lock while the drum turned)"]
     f = rec.frame
-    t = f["t_s"].to_numpy()
     out = []
     for ev in events:
         if ev.i_end - ev.i_lock < 50:

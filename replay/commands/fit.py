@@ -40,7 +40,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ...models import load_rig, load_tire
     from ..atomic import atomic_path
-    from ..fit import fit_json, fit_logs, fitted_tire_toml, write_fit_rrd
+    from ..fit import fit_curves, fit_json, fit_logs, fitted_tire_toml
 
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     res = fit_logs(args.logs, tire, rig, dbc=args.dbc, channels=args.channels)
@@ -54,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     if args.rrd:
         from dataclasses import replace
 
-        write_fit_rrd(res, replace(tire, mu_s=res.friction.mu_s, mu_c=res.friction.mu_c), rig, args.rrd)
+        from ..rerun_out.fit_view import write_fit_rrd
+
+        write_fit_rrd(fit_curves(res, replace(tire, mu_s=res.friction.mu_s, mu_c=res.friction.mu_c), rig), args.rrd)
     if args.json:
         print(json.dumps(info, indent=2))
     else:

@@ -15,19 +15,12 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-KT_GRID_NM_PER_RAD = np.geomspace(2000.0, 80000.0, 60)
 PALETTE = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75)]
 
 
-def _curve(tire_file: str, rig_file: str, load_n: float):
-    from ...models import load_rig, load_tire, sweep
-
-    tire, rig = load_tire(tire_file), load_rig(rig_file)  # sweeping K_T replaces a table by a constant
-    return sweep(tire, rig, {"kt_nm_per_rad": KT_GRID_NM_PER_RAD}, normal_load_n=load_n).v_star_mps
-
-
-def write_comparison(frame, path: Path, *, report: str) -> None:
-    """The comparison recording of a batch's summary table (and its Markdown report) to ``path``."""
+def write_comparison(frame, curves, path: Path, *, report: str) -> None:
+    """The comparison recording of a batch's summary table, its tires' v*(K_T) curves
+    (``batch_figures.KtCurve``) and its Markdown report, to ``path``."""
     import polars as pl
 
     from .rrd_file import rrd_file
@@ -36,6 +29,7 @@ def write_comparison(frame, path: Path, *, report: str) -> None:
 
     ok = frame.with_row_index("row").filter(pl.col("v_star_model_mps").is_not_null() | pl.col("v0_mps").is_not_null())
     tires = sorted(ok["tire"].drop_nulls().unique().to_list())
+    by_tire = {c.tire: c for c in curves}
     views_events, views_kt = [], []
     with rrd_file(path, rr.RecordingStream(APPLICATION_ID, recording_id="rigreplay-batch-comparison")) as stream:
         for i, tire in enumerate(tires):
@@ -53,15 +47,15 @@ def write_comparison(frame, path: Path, *, report: str) -> None:
                 rr.send_columns(f"{root}/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=vals), recording=stream)
             views_events.append(f"{root}/**")
             # Figure 4: the model's v*(K_T) for this tire on its rig, and the measured points
-            first = t.row(0, named=True)
-            if first["tire_file"] and first["rig_file"]:
-                load = float(t["normal_load_n"].drop_nulls().mean()) if t["normal_load_n"].drop_nulls().len() else None
-                curve = _curve(first["tire_file"], first["rig_file"], load)
+            curve = by_tire.get(tire)
+            if curve is not None:
                 fig = f"/figure4/{tire}"
+                has = np.isfinite(curve.v_star_mps)  # no v* is drawn as nothing, not as 0
                 style(stream, f"{fig}/v_star_model_mps", f"{tire}: model v*(K_T) [m/s]", color)
                 rr.send_columns(f"{fig}/v_star_model_mps",
-                                indexes=[rr.TimeColumn("kt_nm_per_rad", sequence=np.round(KT_GRID_NM_PER_RAD).astype(np.int64))],
-                                columns=rr.Scalars.columns(scalars=np.nan_to_num(curve, nan=0.0)), recording=stream)
+                                indexes=[rr.TimeColumn("kt_nm_per_rad",
+                                                       sequence=np.round(curve.kt_nm_per_rad[has]).astype(np.int64))],
+                                columns=rr.Scalars.columns(scalars=curve.v_star_mps[has]), recording=stream)
                 meas = t.filter(pl.col("v_star_measured_mps").is_not_null() & pl.col("kt_effective_nm_per_rad").is_not_null())
                 if meas.height:
                     style(stream, f"{fig}/v_star_measured_mps", f"{tire}: measured v* [m/s]", color, points=True,

@@ -57,11 +57,15 @@ def test_rerun_skips_up_to_date_logs_and_outputs_are_deterministic(logs, tmp_pat
     first = run_batch([str(logs)], out, progress=False)
     csv1 = (out / "summary.csv").read_bytes()
     again = run_batch([str(logs)], out, progress=False)
-    assert (first.analysed, again.analysed, again.skipped) == (3, 0, 3)
+    # the two good logs come from the cache; the broken one is tried again (errors are not cached)
+    assert (first.analysed, again.analysed, again.skipped) == (3, 1, 2)
     assert (out / "summary.csv").read_bytes() == csv1
     (logs / "tires/tire1.toml").write_text((logs / "tires/tire1.toml").read_text().replace("1.1", "1.2", 1))
     changed = run_batch([str(logs)], out, progress=False)
-    assert changed.analysed >= 1 and changed.skipped >= 1  # tire 1's log is redone, tire 2's is not
+    assert (changed.analysed, changed.skipped) == (2, 1)  # tire 1's log (and the broken one) redone, tire 2's not
+    for entry in (out / "cache").glob("*.json"):  # a broken cache entry is a miss, not the end of the batch
+        entry.write_text("{not json")
+    assert run_batch([str(logs)], out, progress=False).analysed == 3
     assert run_batch([str(logs)], out, progress=False, force=True).analysed == 3
 
 

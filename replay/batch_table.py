@@ -1,0 +1,114 @@
+"""The batch's summary table, defined once: each column's name, dtype, unit and how it is read
+from an analysed event. The rows, the parquet/CSV schema and the documentation of the table
+all come from ``TABLE``; a new column is one line.
+
+A row is made from an ``EventRow``: the log's summary, one event's summary, the analysis and the
+warnings reading it gave. A log that has no event, or cannot be read, is one row with only the
+file, status and error (and what is known of tire and test).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class EventRow:
+    file: str
+    log: dict  # Analysis.summary()
+    event: dict  # EventAnalysis.summary()
+    analysis: Any  # Analysis
+    warnings: str | None
+
+
+@dataclass(frozen=True)
+class Column:
+    name: str
+    dtype: str  # "str", "int" or "float"
+    unit: str  # "" when none; the name carries it too
+    value: Callable[[EventRow], Any]
+    doc: str = ""
+
+
+def _ci(i: int) -> Callable[[EventRow], Any]:
+    return lambda r: (r.event["v_star_measured_ci_mps"] or [None, None])[i]
+
+
+def _kt_effective(r: EventRow):
+    from ..models.stability import tangent_kt_at
+
+    v_ref = r.event["v_star_model_mps"] or r.event["v_lock_mps"]
+    return tangent_kt_at(r.analysis.tire, r.analysis.rig, v_ref, normal_load_n=r.event["normal_load_n"])
+
+
+def _warnings(r: EventRow):
+    ends = None if r.event["t_stop_s"] is not None else "the log ends before the drum stops"
+    return "; ".join(w for w in (r.warnings, ends) if w) or None
+
+
+def _event(key: str) -> Callable[[EventRow], Any]:
+    return lambda r: r.event[key]
+
+
+TABLE = (
+    Column("file", "str", "", lambda r: r.file, "the log"),
+    Column("tire", "str", "", lambda r: r.log["tire"]),
+    Column("test_id", "str", "", lambda r: r.log["test_id"]),
+    Column("event", "int", "", _event("event"), "index of the braking event in the log"),
+    Column("normal_load_n", "float", "N", _event("normal_load_n"), "mean measured F_z after lock"),
+    Column("v0_mps", "float", "m/s", _event("v0_mps"), "drum speed at brake apply"),
+    Column("v_lock_mps", "float", "m/s", _event("v_lock_mps")),
+    Column("v_star_measured_mps", "float", "m/s", _event("v_star_measured_mps"), "when the status is measured"),
+    Column("v_star_measured_ci_low_mps", "float", "m/s", _ci(0), "95 % interval"),
+    Column("v_star_measured_ci_high_mps", "float", "m/s", _ci(1)),
+    Column("v_star_measured_bound_mps", "float", "m/s", _event("v_star_measured_bound_mps"),
+           "above: v* >= bound; below: v* <= bound"),
+    Column("amplitude_to_noise", "float", "", _event("amplitude_to_noise"), "not_observable: where the mode was lost"),
+    Column("v_star_model_mps", "float", "m/s", _event("v_star_model_mps"), "Hopf speed at the event's load"),
+    Column("v_star_difference_mps", "float", "m/s", _event("v_star_difference_mps"), "measured - model"),
+    Column("peak_sigma_measured_per_s", "float", "1/s", _event("peak_sigma_measured_per_s")),
+    Column("peak_sigma_model_per_s", "float", "1/s", _event("peak_sigma_model_per_s")),
+    Column("mode_frequency_hz", "float", "Hz", _event("mode_frequency_hz")),
+    Column("kt_effective_nm_per_rad", "float", "N m/rad", _kt_effective,
+           "tangent sidewall stiffness at the locked equilibrium at v* (Figure 4's axis)"),
+    Column("status", "str", "", _event("v_star_measured_status"),
+           "measured, above, below, not_observable, stable_above_floor; no event, error, internal error"),
+    Column("error", "str", "", lambda r: None),
+    Column("warnings", "str", "", _warnings, "what reading the log warned about"),
+    Column("tire_file", "str", "", lambda r: r.analysis.tire.source),
+    Column("rig_file", "str", "", lambda r: r.analysis.rig.source),
+)
+COLUMNS = [c.name for c in TABLE]
+
+
+def event_rows(file: str, analysis, warnings: str | None) -> list[dict]:
+    """The rows of an analysed log: one per event, or one "no event" row."""
+    log = analysis.summary()
+    if not log["events"]:
+        row = error_row(file, "no event", None)
+        row.update(tire=log["tire"], test_id=log["test_id"], warnings=warnings or None,
+                   tire_file=analysis.tire.source, rig_file=analysis.rig.source)
+        return [row]
+    return [{c.name: c.value(EventRow(file, log, e, analysis, warnings)) for c in TABLE} for e in log["events"]]
+
+
+def error_row(file: str, status: str, what: str | None) -> dict:
+    row = {c: None for c in COLUMNS}
+    row.update(file=str(file), status=status, error=what)
+    return row
+
+
+def summary_frame(rows: list[dict]):
+    import polars as pl
+
+    dtypes = {"str": pl.Utf8, "int": pl.Int64, "float": pl.Float64}
+    schema = {c.name: dtypes[c.dtype] for c in TABLE}
+    return pl.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema, orient="row")
+
+
+def columns_markdown() -> str:
+    """The table's documentation, from the table itself."""
+    lines = ["| column | unit | what |", "|---|---|---|"]
+    lines += [f"| `{c.name}` | {c.unit} | {c.doc} |" for c in TABLE]
+    return "\n".join(lines)
