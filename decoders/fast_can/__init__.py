@@ -1,0 +1,49 @@
+"""Compiled frame readers for the three formats rig logs come in most: BLF, ASC, candump.
+
+python-can's readers build one ``can.Message`` per frame in Python (≈0.2–0.3 M frames/s);
+these parse the whole file with numba into column arrays and give *the same frames*
+(count, ids, flags, DLC, payload, timestamps to the bit) as python-can's reader — the tests
+compare both on every python-can test log and on the sample logs.
+
+Each parser handles the constructs rig logs use and reports anything else by status
+``FALLBACK``; ``read_fast`` then returns ``None`` and the caller uses python-can's own reader
+for that file, so an exotic file is slower, never wrong.  Timestamps are parsed the way
+Python's ``float()`` does (one correctly rounded division of an exact integer mantissa by an
+exact power of ten); a mantissa beyond 2**53 falls back too.
+
+Semantics copied from python-can 4.6 (``can/io/blf.py``, ``asc.py``, ``canutils.py``):
+BLF objects may straddle containers (the decompressed containers form one stream), a
+container cut short yields the frames in its readable part; ASC timestamps are relative (the
+reader's default), the line ending the header is consumed; candump channels are strings
+unless all digits.
+"""
+from __future__ import annotations
+
+import gzip
+import zlib
+from pathlib import Path
+
+from .asc import _asc
+from .blf import _blf
+from .candump import _candump
+from .common import RawFrames
+
+__all__ = ["FAST_READERS", "RawFrames", "read_fast"]
+
+# suffix (without .gz) -> parser of the file's bytes; None from a parser means "use python-can"
+FAST_READERS = {".blf": _blf, ".asc": _asc, ".log": _candump}
+
+
+def read_fast(path: Path, suffix: str) -> RawFrames | None:
+    """Frames through a compiled parser, or ``None`` when this file needs python-can's reader."""
+    base = suffix.removesuffix(".gz")
+    parser = FAST_READERS.get(base)
+    if parser is None or (suffix.endswith(".gz") and base == ".blf"):
+        return None
+    raw = path.read_bytes()
+    if suffix.endswith(".gz"):
+        try:
+            raw = gzip.decompress(raw)
+        except (OSError, EOFError, zlib.error):
+            return None
+    return parser(raw, path)

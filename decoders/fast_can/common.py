@@ -1,0 +1,150 @@
+"""What the three compiled readers share: statuses, the column arrays a parser fills
+(``Columns``, allocated by ``_alloc`` in this order), the frames they make (``RawFrames``), and
+the byte-level helpers of the two text formats."""
+from __future__ import annotations
+
+from collections import namedtuple
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+OK, FALLBACK, BROKEN = 0, 1, 2
+
+_DLC2LEN = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64], np.int64)
+_POW10 = np.array([10.0 ** k for k in range(23)])
+
+
+@dataclass(frozen=True)
+class RawFrames:
+    """Column arrays of one log; ``payload[offsets[i]:offsets[i+1]]`` is frame i's data."""
+
+    t_s: np.ndarray
+    channel_code: np.ndarray  # index into channel_names
+    channel_names: tuple[str | None, ...]
+    arbitration_id: np.ndarray
+    is_extended_id: np.ndarray
+    is_fd: np.ndarray
+    is_remote_frame: np.ndarray
+    is_error_frame: np.ndarray
+    dlc: np.ndarray
+    payload: np.ndarray
+    offsets: np.ndarray
+    incomplete: str | None = None  # why the log is known to break off, if it does
+
+
+@nb.njit(cache=True)
+def _alloc(n_frames, n_bytes):
+    return (np.empty(n_frames, np.float64), np.empty(n_frames, np.int64), np.empty(n_frames, np.uint32),
+            np.empty(n_frames, np.bool_), np.empty(n_frames, np.bool_), np.empty(n_frames, np.bool_),
+            np.empty(n_frames, np.bool_), np.empty(n_frames, np.uint8), np.empty(n_bytes, np.uint8),
+            np.zeros(n_frames + 1, np.int64))
+
+
+# The column arrays every parser fills, in the order ``_alloc`` returns them (the compiled
+# parsers pass them as a plain tuple; Python names them here).
+Columns = namedtuple("Columns", "t_s channel arbitration_id is_extended_id is_fd is_remote_frame is_error_frame "
+                                "dlc payload offsets")
+
+
+def _int_channels(ch: np.ndarray):
+    values, codes = np.unique(ch, return_inverse=True)
+    return codes, tuple(str(int(v)) for v in values)
+
+
+def _finish(n, cols, codes, names, *, incomplete=None) -> RawFrames:
+    c = Columns._make(cols)
+    return RawFrames(c.t_s[:n], codes, names, c.arbitration_id[:n], c.is_extended_id[:n], c.is_fd[:n],
+                     c.is_remote_frame[:n], c.is_error_frame[:n], c.dlc[:n], c.payload[:c.offsets[n]],
+                     c.offsets[:n + 1], incomplete)
+
+
+# ----------------------------------------------------------------------------- text helpers
+
+
+@nb.njit(cache=True)
+def _ws(c):
+    return c == 32 or c == 9 or c == 13 or c == 11 or c == 12
+
+
+@nb.njit(cache=True)
+def _hexval(c):
+    if 48 <= c <= 57:
+        return c - 48
+    if 65 <= c <= 70:
+        return c - 55
+    if 97 <= c <= 102:
+        return c - 87
+    return -1
+
+
+@nb.njit(cache=True)
+def _float(b, i, j, pow10):
+    """Python float() of b[i:j] for plain decimals 'ddd.ddd'; returns (ok, value)."""
+    mant = np.int64(0)
+    frac = -1
+    digits = 0
+    for k in range(i, j):
+        c = b[k]
+        if 48 <= c <= 57:
+            mant = mant * 10 + (c - 48)
+            digits += 1
+            if frac >= 0:
+                frac += 1
+            if digits > 18:
+                return False, 0.0
+        elif c == 46 and frac < 0:
+            frac = 0
+        else:
+            return False, 0.0
+    if digits == 0 or mant > 9007199254740992 or frac > 22:
+        return False, 0.0
+    if frac <= 0:
+        return True, np.float64(mant)
+    return True, np.float64(mant) / pow10[frac]
+
+
+@nb.njit(cache=True)
+def _hex(b, i, j):
+    if j <= i or j - i > 8:
+        return -1
+    v = np.int64(0)
+    for k in range(i, j):
+        h = _hexval(b[k])
+        if h < 0:
+            return -1
+        v = v * 16 + h
+    return v
+
+
+@nb.njit(cache=True)
+def _tokens(b, i, j, starts, ends):
+    """Split b[i:j] on whitespace into at most len(starts) tokens; returns the count (len+1 if more)."""
+    n = 0
+    k = i
+    while k < j:
+        while k < j and _ws(b[k]):
+            k += 1
+        if k >= j:
+            break
+        if n == starts.size:
+            return n + 1
+        starts[n] = k
+        while k < j and not _ws(b[k]):
+            k += 1
+        ends[n] = k
+        n += 1
+    return n
+
+
+@nb.njit(cache=True)
+def _lower_eq(b, i, j, word):
+    if j - i != word.size:
+        return False
+    for k in range(word.size):
+        c = b[i + k]
+        if 65 <= c <= 90:
+            c += 32
+        if c != word[k]:
+            return False
+    return True
