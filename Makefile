@@ -19,6 +19,7 @@ demo: $(STAMP)
 	$(VENV)/bin/rigreplay export sample_logs/tire2_v10.blf -o $(OUT)/tire2_v10.rrd
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -n 2 -q
 
 bench: $(STAMP)

@@ -9,6 +9,7 @@ Usage: python bench/bench_decode.py [--frames N]
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import subprocess
 import sys
@@ -68,10 +69,8 @@ def baseline(path: Path) -> tuple[float, int]:
     t0 = time.perf_counter()
     n = 0
     for m in can.LogReader(str(path)):
-        try:
+        with contextlib.suppress(KeyError):
             db.decode_message(m.arbitration_id, m.data)
-        except KeyError:
-            pass
         n += 1
     return time.perf_counter() - t0, n
 

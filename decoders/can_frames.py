@@ -7,6 +7,7 @@ frame count and time where it stopped.
 """
 from __future__ import annotations
 
+import contextlib
 import warnings
 from pathlib import Path
 
@@ -120,10 +121,8 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
     finally:
         stop = getattr(reader, "stop", None)
         if stop is not None:
-            try:
+            with contextlib.suppress(Exception):  # closing a reader of a broken file may fail too
                 stop()
-            except Exception:
-                pass
     return pl.DataFrame(cols, schema=FRAME_SCHEMA)
 
 

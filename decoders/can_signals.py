@@ -98,7 +98,7 @@ def decode_can(frames: pl.DataFrame, db, *, source: str = "", only: set[str] | N
     unknown: dict[int, int] = {}
     if only is None and (which < 0).any():
         ids, counts = np.unique(fid[which < 0], return_counts=True)
-        unknown = dict(zip(ids.tolist(), counts.tolist()))
+        unknown = dict(zip(ids.tolist(), counts.tolist(), strict=True))
     if unknown:
         shown = ", ".join(f"0x{i:X} ({c})" for i, c in list(unknown.items())[:8])
         warnings.warn(f"{source}: {sum(unknown.values())} frames with ids not in the DBC: {shown}"

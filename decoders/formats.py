@@ -64,7 +64,7 @@ def format_of(path: str | Path, *, writing: bool = False) -> LogFormat:
     can = can_write_suffixes() if writing else can_read_suffixes()
     if base in can:
         return LogFormat("can", suffix, base, True, True)
-    what = "files without a suffix" if not suffix else suffix
+    what = suffix or "files without a suffix"
     raise UnsupportedFormatError(str(path), f"no {'writer' if writing else 'reader'} for {what} (known: "
                                             f"{', '.join(known_suffixes(writing=writing))}, and .gz of the text ones)")
 

@@ -45,7 +45,7 @@ class Crossings:
     @property
     def v_star_mps(self) -> float | None:
         """The highest crossing below which the system is unstable (None if there is none)."""
-        for v, d in zip(self.crossings_mps, self.destabilizing):
+        for v, d in zip(self.crossings_mps, self.destabilizing, strict=True):
             if d:
                 return v
         return None
@@ -218,7 +218,7 @@ def sweep(tire: Tire, rig: Rig, axes: dict[str, np.ndarray], *, model: int | Non
     mesh = np.meshgrid(*values, indexing="ij")
     p0, tab = pack(tire, rig, model=model, normal_load_n=normal_load_n)
     P = np.repeat(p0[None, :], mesh[0].size if mesh else 1, axis=0)
-    for name, vals in zip(names, mesh):
+    for name, vals in zip(names, mesh, strict=True):
         idx, new_tab = _index_of(tire, rig, name, model, normal_load_n)
         if new_tab is not None:
             tab = new_tab

@@ -146,10 +146,7 @@ def fit_friction(events: list[DrumEvent], tire: Tire, rig: Rig, *, v_min_mps: fl
     fits = [_fit_one(ev, tire, rig, v_min_mps) for ev in events]
     xs = np.array([f[0] for f in fits])
     rms = float(np.sqrt(np.mean([f[2] ** 2 for f in fits])))
-    if len(fits) > 1:
-        sd = xs.std(axis=0, ddof=1)
-    else:
-        sd = fits[0][1]
+    sd = xs.std(axis=0, ddof=1) if len(fits) > 1 else fits[0][1]
     mean = xs.mean(axis=0)
     return FrictionFit(float(mean[0]), float(mean[1]), float(sd[0]), float(sd[1]),
                        tuple((float(a), float(b)) for a, b in xs), rms, len(fits))
@@ -182,7 +179,7 @@ def fit_modes(t_s: np.ndarray, x: np.ndarray,
     amp0 = float(np.std(x)) * np.sqrt(2)
     best = None
     rng = np.random.default_rng(0)
-    for trial in range(12):
+    for _trial in range(12):
         p0 = [float(np.mean(x)), 0.0]
         for sg, f in guesses:
             p0 += [amp0 / len(guesses), sg, f, float(rng.uniform(0, 2 * np.pi))]
@@ -215,7 +212,7 @@ def model_modes(tire: Tire, rig: Rig, ct: float, v_mps: np.ndarray, fz_n: np.nda
     """(speeds, oscillatory modes, [sigma, f_hz]) of the frozen-speed model at each (v, F_z)."""
     p, tab = pack(replace(tire, ct_nms_per_rad=float(ct)), rig, model=model)
     rows = []
-    for v, fz in zip(v_mps, fz_n):
+    for v, fz in zip(v_mps, fz_n, strict=True):
         p[k.FZ] = fz
         lam = np.linalg.eigvals(frozen_jacobian(float(v), p, tab))
         lam = lam[lam.imag > 1e-6]

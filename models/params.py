@@ -138,7 +138,7 @@ def _table(source: str, data: Any) -> SidewallTable:
     ks = [_number(source, f"{key}.tangent_nm_per_rad", v, may_be_zero=False) for v in k]
     if xs[0] != 0.0:
         raise ParameterError(source, f"{key}.deflection_rad", "must start at 0 rad")
-    if any(b <= a for a, b in zip(xs, xs[1:])):
+    if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
         raise ParameterError(source, f"{key}.deflection_rad", "must be strictly increasing")
     return SidewallTable(tuple(xs), tuple(ks))
 

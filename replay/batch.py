@@ -101,7 +101,7 @@ def rrd_names(paths: list[Path]) -> dict[str, str]:
         return {}
     absolute = [p.resolve() for p in paths]
     root = Path(os.path.commonpath([str(a.parent) for a in absolute]))
-    return {str(p): "_".join(a.relative_to(root).parts).replace(".", "_") + ".rrd" for p, a in zip(paths, absolute)}
+    return {str(p): "_".join(a.relative_to(root).parts).replace(".", "_") + ".rrd" for p, a in zip(paths, absolute, strict=True)}
 
 
 def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> JobResult:
@@ -166,7 +166,7 @@ def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], addre
     try:
         futs = client.map(analyse_one, [str(p) for p in paths], [opt] * len(paths), [names.get(str(p)) for p in paths],
                           pure=False)
-        back = {f.key: p for f, p in zip(futs, paths)}
+        back = {f.key: p for f, p in zip(futs, paths, strict=True)}
         out: dict[str, JobResult] = {}
         for f in as_completed(futs):
             p = back[f.key]

@@ -98,3 +98,17 @@ def test_a_bad_model_argument_is_a_user_error(tire2, rig):
     with pytest.raises(ArgumentError, match="t_end_s") as exc:
         simulate(tire2, rig, y0=np.zeros(6), t_end_s=-1.0)
     assert isinstance(exc.value, user_errors())
+
+
+def test_modules_and_functions_stay_small():
+    """No module over 400 lines; no function over 80 lines but the compiled (numba) kernels."""
+    long = []
+    for p in sources():
+        src = p.read_text()
+        if src.count("\n") > MAX_MODULE_LINES:
+            long.append(f"{p.relative_to(ROOT)}: {src.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES \
+                    and not any("jit" in ast.unparse(d) for d in node.decorator_list):
+                long.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name}")
+    assert long == []

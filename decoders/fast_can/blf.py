@@ -199,7 +199,7 @@ def _blf(raw: bytes, path: Path):
     status, broke, n, cols, (ticks, big_at, ten_us) = _parse_blf(stream, start, _DLC2LEN)
     if status == FALLBACK or (outer_broken is not None and n == 0):
         return None
-    for tick, i, ten in zip(ticks.tolist(), big_at.tolist(), ten_us.tolist()):
+    for tick, i, ten in zip(ticks.tolist(), big_at.tolist(), ten_us.tolist(), strict=True):
         cols[0][i] = float(Decimal(tick) * (Decimal("1e-5") if ten else Decimal("1e-9"))) + start
     ch = cols[1][:n]
     codes, names = _int_channels(ch)

@@ -143,7 +143,10 @@ def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt:
     return EventAnalysis(ev, run, Oscillation(tb, band, env, freq), est.growth, est.v_star, est, mm)
 
 
-def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = AnalysisOptions()) -> Analysis:
+DEFAULT_OPTIONS = AnalysisOptions()
+
+
+def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = DEFAULT_OPTIONS) -> Analysis:
     events = find_events(rec, opt.events)
     notes = [] if events else ["no braking event (no wheel lock while the drum turned)"]
     f = rec.frame

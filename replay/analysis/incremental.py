@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analyze import Analysis, AnalysisOptions, EventAnalysis, event_slice
+from .analyze import DEFAULT_OPTIONS, Analysis, AnalysisOptions, EventAnalysis, event_slice
 from .estimator import estimate
 from .events import find_events
 from .oscillation import GrowthSeries
@@ -27,7 +27,7 @@ class LiveChunk:
     finished: list[EventAnalysis]  # events whose drum stopped in this chunk (the offline result)
 
 
-def updates(analysis: Analysis, *, chunk_s: float = 0.1, opt: AnalysisOptions = AnalysisOptions(),
+def updates(analysis: Analysis, *, chunk_s: float = 0.1, opt: AnalysisOptions = DEFAULT_OPTIONS,
             min_samples: int = 200) -> Iterator[LiveChunk]:
     rec = analysis.recording
     f = rec.frame

@@ -50,7 +50,7 @@ def sigma_model(tire: Tire, rig: Rig, v_mps: np.ndarray, fz_n: np.ndarray, *, mo
     p, tab = pack(tire, rig, model=model)
     sig = np.full(v_mps.size, np.nan)
     freq = np.full(v_mps.size, np.nan)
-    for i, (v, fz) in enumerate(zip(v_mps, fz_n)):
+    for i, (v, fz) in enumerate(zip(v_mps, fz_n, strict=True)):
         if not (np.isfinite(v) and np.isfinite(fz) and v > 0 and fz > 0):
             continue
         p[k.FZ] = fz

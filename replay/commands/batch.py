@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     n_files = len({r["file"] for r in res.rows})
     bad = sum(r["status"] in ("error", "internal error") for r in res.rows)
     print(f"{n_files} logs ({res.analysed} analysed, {res.skipped} up to date), {len(res.rows)} rows, {bad} unreadable")
-    for name, path in res.outputs.items():
+    for path in res.outputs.values():
         print(f"wrote {path}")
     print((res.outputs["report"]).read_text())
     return 0

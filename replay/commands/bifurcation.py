@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
             vs = "none" if c.v_star_mps is None else f"{c.v_star_mps:.3f} m/s ({c.frequency_at_v_star_hz:.1f} Hz)"
             print(f"{tire.name} on {rig.name} ({model}-state, F_z {head['normal_load_n']:.0f} N): v* = {vs}")
             listed = ", ".join(f"{v:.3f}{' (destabilizing)' if d else ' (restabilizing)'}"
-                               for v, d in zip(c.crossings_mps, c.destabilizing)) or "none"
+                               for v, d in zip(c.crossings_mps, c.destabilizing, strict=True)) or "none"
             print(f"sigma = 0 crossings in [{c.v_min_mps:g}, {c.v_max_mps:g}] m/s: {listed}")
         return 0
     axes = dict(args.sweep)
@@ -89,11 +89,11 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"{tire.name} on {rig.name} ({model}-state): v* [m/s] over {' x '.join(s.names)} (- = no crossing)")
     if len(s.names) == 1:
-        for x, v in zip(s.values[0], s.v_star_mps):
+        for x, v in zip(s.values[0], s.v_star_mps, strict=True):
             print(f"  {s.names[0]} = {x:12.6g}   v* = {'-' if not np.isfinite(v) else f'{v:.3f}'}")
     else:
         flat = s.v_star_mps.reshape(s.values[0].size, -1)
         print(f"  rows: {s.names[0]}; columns: {' x '.join(s.names[1:])}")
-        for x, row in zip(s.values[0], flat):
+        for x, row in zip(s.values[0], flat, strict=True):
             print(f"  {x:10.5g} " + " ".join("   -  " if not np.isfinite(v) else f"{v:6.2f}" for v in row))
     return 0

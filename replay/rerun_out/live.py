@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import time
 
-from ..analysis.analyze import Analysis, AnalysisOptions
+from ..analysis.analyze import DEFAULT_OPTIONS, Analysis, AnalysisOptions
 from ..analysis.incremental import updates
 from .send import send_event, send_gaps, send_growth, send_properties, send_signal_styles, send_signals, send_summary
 
 
 def replay_live(stream, analysis: Analysis, *, pace: float, chunk_s: float = 0.1,
-                opt: AnalysisOptions = AnalysisOptions(), progress=None, sleep=time.sleep) -> int:
+                opt: AnalysisOptions = DEFAULT_OPTIONS, progress=None, sleep=time.sleep) -> int:
     """Stream ``analysis.recording`` chunk by chunk; returns the number of chunks sent."""
     rec = analysis.recording
     send_properties(stream, analysis)

@@ -49,7 +49,7 @@ def frames(samples: dict, *, test_id: int, tire_id: int) -> list:
                                    is_extended_id=msg.is_extended_frame, dlc=len(data), data=data, channel=1))
     status = db.get_message_by_name("RigStatus")
     st = samples["status"]
-    for i, (t, phase) in enumerate(zip(st["t_s"], st["test_phase"])):
+    for i, (t, phase) in enumerate(zip(st["t_s"], st["test_phase"], strict=True)):
         values = {"StatusMux": 0, "TestPhase": int(phase)} if i % 2 == 0 else {"StatusMux": 1, "TestId": test_id, "TireId": tire_id}
         data = status.encode(values, strict=False)
         out.append(can.Message(timestamp=LOG_START_EPOCH_S + t, arbitration_id=status.frame_id, is_extended_id=True,

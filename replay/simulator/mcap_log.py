@@ -47,7 +47,7 @@ def _rows(samples: dict):
         names = _fields(table)
         cols = [np.asarray(table[c], float) for c in names]
         for i, t in enumerate(table["t_s"]):
-            events.append((float(t), sensor, {n: float(c[i]) for n, c in zip(names, cols)}))
+            events.append((float(t), sensor, {n: float(c[i]) for n, c in zip(names, cols, strict=True)}))
     events.sort(key=lambda e: e[0])
     for t, sensor, row in events:
         yield sensor, t, row

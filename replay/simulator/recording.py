@@ -67,7 +67,7 @@ def _rel(path: Path, start: Path) -> str:
 
 def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_file: Path, plans: list[RigTestPlan],
                     seed: int = 0, test_id: int = 1, mcap_encoding: str = "json",
-                    sensor_options: sensors.SensorOptions = sensors.SensorOptions()) -> dict:
+                    sensor_options: sensors.SensorOptions = sensors.DEFAULT_SENSORS) -> dict:
     """Simulate and write one recording; returns the truth written beside it."""
     out = Path(out)
     fmt = format_of(out, writing=True)

@@ -77,7 +77,10 @@ class SensorOptions:
         return tuple(ring(s) if s.name == "ring" else s for s in SENSORS)
 
 
-def sample(truth: RigTestTruth, *, seed: int, options: SensorOptions = SensorOptions()) -> dict[str, dict[str, np.ndarray]]:
+DEFAULT_SENSORS = SensorOptions()
+
+
+def sample(truth: RigTestTruth, *, seed: int, options: SensorOptions = DEFAULT_SENSORS) -> dict[str, dict[str, np.ndarray]]:
     """{sensor name: {"t_s": ..., signal name: ...}} for one recording."""
     rng = np.random.default_rng(seed)
     t_end = truth.t_s[-1]

@@ -44,7 +44,7 @@ def test_fast_parser_equals_python_can_or_declines(path):
     assert raw.is_remote_frame.tolist() == [m.is_remote_frame for m in ref]
     assert raw.is_error_frame.tolist() == [m.is_error_frame for m in ref]
     assert raw.dlc.tolist() == [m.dlc for m in ref]
-    assert [bytes(raw.payload[a:b]) for a, b in zip(raw.offsets[:-1], raw.offsets[1:])] == [bytes(m.data) for m in ref]
+    assert [bytes(raw.payload[a:b]) for a, b in zip(raw.offsets[:-1], raw.offsets[1:], strict=False)] == [bytes(m.data) for m in ref]
 
 
 def test_fast_path_covers_the_rig_formats_and_real_blf_objects():

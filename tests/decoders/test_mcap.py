@@ -169,10 +169,9 @@ def test_truncated_mcap_keeps_messages_and_warns(tmp_path):
 def test_not_mcap_is_a_clear_error(tmp_path, content):
     f = tmp_path / "bad.mcap"
     f.write_bytes(content)
-    with pytest.raises(CorruptLogError) as info:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            read_mcap(f)
+    with pytest.raises(CorruptLogError) as info, warnings.catch_warnings():
+        warnings.simplefilter("error")
+        read_mcap(f)
     assert str(f) in str(info.value)
 
 

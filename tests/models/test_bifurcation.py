@@ -71,7 +71,7 @@ def test_compiled_route_matches_eigenvalue_route_on_random_parameters(tire2, rig
         rows.append(p)
         refs.append(crossings(t, r, model=model).crossings_mps)
     cr, d = crossings_many(np.array(rows), tab)
-    for row, ref in zip(cr, refs):
+    for row, ref in zip(cr, refs, strict=True):
         got = row[np.isfinite(row)]
         np.testing.assert_allclose(got, ref, atol=1e-6)
     assert np.isfinite(v_star_of(cr, d)).sum() > 10

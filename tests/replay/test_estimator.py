@@ -104,7 +104,7 @@ def test_frequency_off_by_ten_percent_is_corrected_from_the_data():
 def test_describing_function_of_abs_is_the_first_harmonic_gain():
     for r in (0.0, 0.2, 0.5, 0.9, 1.0, 1.5, -0.4):
         # b1 / A of |r + sin(phi)|, by quadrature
-        b1 = integrate.quad(lambda p: abs(r + np.sin(p)) * np.sin(p), 0, 2 * np.pi, limit=200)[0] / np.pi
+        b1 = integrate.quad(lambda p, r=r: abs(r + np.sin(p)) * np.sin(p), 0, 2 * np.pi, limit=200)[0] / np.pi
         assert abs_describing_function(r) == pytest.approx(b1, abs=1e-6)
 
 

@@ -144,7 +144,7 @@ def test_a_gap_in_the_log_is_marked_not_bridged(tmp_path):
     lines = (SAMPLES / "tire1_v10.log").read_text().splitlines()
     t = [float(x.split(")")[0][1:]) for x in lines]
     t0 = t[0]
-    kept = [x for x, tt in zip(lines, t) if not (1.0 <= tt - t0 < 1.4)]
+    kept = [x for x, tt in zip(lines, t, strict=True) if not (1.0 <= tt - t0 < 1.4)]
     log = tmp_path / "gappy.log"
     log.write_text("\n".join(kept) + "\n")
     for suffix in (".manifest.json",):

@@ -70,7 +70,7 @@ def mcap_messages(path, factories):
     out: dict[str, list] = {}
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=factories)
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
+        for _schema, channel, message, decoded in reader.iter_decoded_messages():
             out.setdefault(channel.topic, []).append((message.log_time, decoded))
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     return out, meta
@@ -170,8 +170,7 @@ def test_sample_logs_cover_the_issue():
 
 def test_atomic_path_leaves_nothing_on_failure(tmp_path):
     final = tmp_path / "out.blf"
-    with pytest.raises(RuntimeError):
-        with atomic_path(final) as tmp:
-            tmp.write_bytes(b"half")
-            raise RuntimeError("writer died")
+    with pytest.raises(RuntimeError), atomic_path(final) as tmp:
+        tmp.write_bytes(b"half")
+        raise RuntimeError("writer died")
     assert not final.exists() and list(tmp_path.iterdir()) == []
