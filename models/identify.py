@@ -1,6 +1,6 @@
 """Parameter identification from measured braking events (the paper's section 4).
 
-Friction (MODEL.md): with v_s and α held fixed and steady-state LuGre (μ = g(v)), μ_s and μ_c
+Friction (docs/model.md): with v_s and α held fixed and steady-state LuGre (μ = g(v)), μ_s and μ_c
 are the least-squares fit of the drum speed integrated from ``M·v̇ = −g(v)·F_z(t)`` (measured
 load, same initial speed) to the measured drum speed over the locked phase. The fit stops at
 ``v_min_mps`` (near rest g' is unbounded and the drum stops within a sample).

@@ -1,4 +1,4 @@
-"""The equations of MODEL.md, written once as numba-compiled kernels.
+"""The equations of docs/model.md, written once as numba-compiled kernels.
 
 Simulation (``rosenbrock``), equilibria and eigen-analysis (``equilibrium``, ``bifurcation``)
 all call these functions; nothing else restates the physics.
@@ -64,7 +64,7 @@ def dg_dv(v, mu_s, mu_c, vs, alpha):
 def sidewall(d, kt_lin, kx, kk, kT):
     """Sidewall torque T_T(d) [Nm] and tangent stiffness dT/dd [Nm/rad] at deflection d [rad].
 
-    No table: linear, K_T * d. Table (MODEL.md assumption): piecewise-linear tangent
+    No table: linear, K_T * d. Table (docs/model.md assumption): piecewise-linear tangent
     stiffness, torque its integral, constant tangent past the last point, odd symmetry.
     """
     n = kx.size
@@ -129,7 +129,7 @@ def brake_torque(t, p):
 # --- right-hand side ---------------------------------------------------------------------------
 @njit(cache=True)
 def rhs(t, y, p, tab, out):
-    """dy/dt of MODEL.md's ring / hub / bristle / drum equations, written into ``out``."""
+    """dy/dt of docs/model.md's ring / hub / bristle / drum equations, written into ``out``."""
     v, vdot, fz = forcing(t, y, p, tab)
     r = p[R]
     w_r, z = y[W_R], y[Z]
@@ -169,7 +169,7 @@ def jacobian(t, y, p, tab, out):
     """Analytic d(rhs)/dy into ``out`` (6 x 6).
 
     The |omega_r| term has derivative sign(omega_r), taken as 0 at omega_r = 0: at the
-    equilibrium this is MODEL.md's first-harmonic argument (|omega_r| has no component at
+    equilibrium this is docs/model.md's first-harmonic argument (|omega_r| has no component at
     the oscillation frequency), and it is what np.sign gives.
     """
     out[:, :] = 0.0
@@ -232,7 +232,7 @@ def jacobian(t, y, p, tab, out):
 # --- equilibrium at a frozen drum speed --------------------------------------------------------
 @njit(cache=True)
 def equilibrium(v, p, tab, out):
-    """MODEL.md's equilibrium at drum speed v > 0 and load p[FZ], written into ``out`` (6,)."""
+    """docs/model.md's equilibrium at drum speed v > 0 and load p[FZ], written into ``out`` (6,)."""
     g = stribeck(v, p[MUS], p[MUC], p[VS], p[ALPHA])
     torque = p[FZ] * p[R] * (g + p[S2] * v)
     th_w = torque / p[KST] if p[SUSP] == SUSP_COMPLIANT else 0.0

@@ -12,7 +12,7 @@ from typing import Any
 
 from .errors import ParameterError
 
-# Rule for the LuGre load-distribution factor kappa. MODEL.md (assumption): the OCR lost the
+# Rule for the LuGre load-distribution factor kappa. docs/model.md (assumption): the OCR lost the
 # formula; "uniform" is the uniform-load approximation kappa = 7 / (6 L) quoted from
 # Canudas de Wit et al. 2003. A tire file may instead give ``kappa_per_m`` directly.
 KAPPA_RULES = {"uniform": lambda patch_length_m: 7.0 / (6.0 * patch_length_m)}
@@ -22,7 +22,7 @@ KAPPA_RULES = {"uniform": lambda patch_length_m: 7.0 / (6.0 * patch_length_m)}
 class SidewallTable:
     """Nonlinear sidewall: tangent stiffness dT/d(dtheta) against deflection.
 
-    MODEL.md (assumption): the table is the *tangent* stiffness; the torque is its integral
+    docs/model.md (assumption): the table is the *tangent* stiffness; the torque is its integral
     (piecewise-linear tangent, so piecewise-quadratic torque). Beyond the last point the
     tangent stays at its last value. The sidewall is symmetric: T(-x) = -T(x).
     """

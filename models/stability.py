@@ -93,7 +93,7 @@ def mode_frequencies_packed(v_mps, p: np.ndarray, tab) -> np.ndarray:
 
 def abs_term_matrix(v_mps: float, p: np.ndarray, tab) -> np.ndarray:
     """dJ/ds: how the frozen Jacobian changes when the derivative of the LuGre term's |omega_r| is
-    s instead of 0 (MODEL.md linearises it with 0, right for an oscillation about omega_r = 0;
+    s instead of 0 (docs/model.md linearises it with 0, right for an oscillation about omega_r = 0;
     a ring that also drifts at omega_bar sees a first-harmonic slope N(omega_bar / A), see
     ``abs_describing_function``). The term is -kappa R |omega_r| z in zdot, and mu carries sigma1 zdot."""
     y = equilibrium_state(v_mps, p, tab)

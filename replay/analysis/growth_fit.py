@@ -11,7 +11,7 @@ noise), so windows where the mode is buried count for what they say: that it is 
 Windows overlap (each sample is in 1/step_fraction of them): the BIC and the covariance count
 that many fewer independent windows.
 
-Drift term (``drift_correction``). MODEL.md linearises the LuGre term kappa R |omega_r| z with
+Drift term (``drift_correction``). docs/model.md linearises the LuGre term kappa R |omega_r| z with
 derivative 0: right for an oscillation about omega_r = 0. On a decelerating drum the locked
 ring also drifts, omega_bar = (d theta_r*/dv) dv/dt, as the sidewall and the suspension wind up
 with mu(v); an oscillation of amplitude A then sees the first-harmonic slope
@@ -20,7 +20,7 @@ sigma(v) + s d sigma/ds instead of sigma(v). For small oscillations (A ~ omega_b
 hundredths of a rad/s) this moves the amplitude's minimum by up to 0.4 m/s below v*. The term
 is computed from the model's equilibrium and eigenvalues (``ModeModel``) with A from the fit
 itself (three passes); sigma(v), the quantity reported, is the derivative-0 growth rate of
-MODEL.md.
+docs/model.md.
 """
 from __future__ import annotations
 

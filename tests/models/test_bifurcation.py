@@ -1,4 +1,4 @@
-"""The paper's findings (MODEL.md, "What the paper reports"), and the two crossing routes agreeing."""
+"""The paper's findings (docs/model.md, "What the paper reports"), and the two crossing routes agreeing."""
 from __future__ import annotations
 
 import dataclasses

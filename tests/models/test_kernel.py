@@ -1,4 +1,4 @@
-"""The compiled equations against MODEL.md restated independently, and the analytic Jacobian
+"""The compiled equations against docs/model.md restated independently, and the analytic Jacobian
 against central finite differences at many random states."""
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from rigreplay.models import kernel as k
 
 
 def model_md_rhs(y, tire, rig, *, compliant, drum, fz):
-    """MODEL.md's equations, written out again by hand (scalars, plain math)."""
+    """docs/model.md's equations, written out again by hand (scalars, plain math)."""
     th_r, w_r, z, th_w, w_w, v = y
     if not compliant:
         th_w = w_w = 0.0
