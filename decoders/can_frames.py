@@ -64,12 +64,24 @@ def read_frames(path: str | Path) -> pl.DataFrame:
     return _read_with_python_can(path, base)
 
 
+def log_time_text(t_s: float, t0_s: float) -> str:
+    """A time in a log as a person reads it: seconds into the log, and the wall clock (ISO 8601,
+    UTC) when the log's timestamps are absolute."""
+    import datetime as dt
+
+    text = f"t = {t_s - t0_s:.3f} s into the log"
+    if t0_s > 1e8:  # absolute (epoch) timestamps: BLF, candump, MCAP
+        text += f" ({dt.datetime.fromtimestamp(t_s, dt.timezone.utc).isoformat(timespec='milliseconds')})"
+    return text
+
+
 def _warn_incomplete(path: Path, frames: pl.DataFrame, why: str) -> None:
     n = frames.height
     if n == 0:
         raise CorruptLogError(str(path), f"no frame could be read ({why})")
-    warnings.warn(f"{path}: log breaks off after frame {n} (t = {frames['t_s'][-1]:.6f} s): {why}; "
-                  f"keeping the {n} frames read", TruncatedLogWarning, stacklevel=3)
+    t = frames["t_s"]
+    warnings.warn(f"{path}: {why}; keeping the {n} frames read (the last at {log_time_text(t[-1], t[0])})",
+                  TruncatedLogWarning, stacklevel=3)
 
 
 def _from_raw(raw: RawFrames) -> pl.DataFrame:
@@ -111,8 +123,9 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
         if n == 0:
             raise CorruptLogError(str(path), not_content_hint(path)
                                   or f"no frame could be read: {type(exc).__name__}: {exc}") from None
-        warnings.warn(f"{path}: log breaks off after frame {n} (t = {cols['t_s'][-1]:.6f} s): "
-                      f"{type(exc).__name__}: {exc}; keeping the {n} frames read", TruncatedLogWarning, stacklevel=2)
+        warnings.warn(f"{path}: log breaks off after frame {n} ({type(exc).__name__}: {exc}); keeping the {n} frames "
+                      f"read (the last at {log_time_text(cols['t_s'][-1], cols['t_s'][0])})", TruncatedLogWarning,
+                      stacklevel=2)
     else:
         check = COMPLETENESS_CHECKS.get(type(reader).__name__)
         why = check(reader, path) if check else None

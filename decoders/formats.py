@@ -19,9 +19,10 @@ MCAP_SUFFIX = ".mcap"
 # what an MCAP file of a rig carries: decoded signals as JSON or protobuf messages, or the raw
 # CAN frames (ROS 2 can_msgs/Frame) decoded with a DBC
 MCAP_ENCODINGS = ("json", "protobuf", "can")
-# python-can writes these, but its readers cannot read them back as logs (.txt is a printout,
-# .db needs its table written first): the simulator does not offer them
-_WRITE_ONLY = {".txt"}
+# python-can writes these, but not as logs rigreplay reads back whole: .txt is a printout, and
+# the SqliteWriter (.db) drops the frames still queued for its writer thread when it stops
+# (a 3451-frame test log came back with 261). The simulator does not offer them.
+_NOT_WRITTEN = {".txt", ".db"}
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ def can_read_suffixes() -> set[str]:
 def can_write_suffixes() -> set[str]:
     from can.io.logger import MESSAGE_WRITERS
 
-    return set(MESSAGE_WRITERS) - _WRITE_ONLY
+    return set(MESSAGE_WRITERS) - _NOT_WRITTEN
 
 
 def known_suffixes(*, writing: bool = False) -> list[str]:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import polars as pl
 
-from .can_frames import FRAME_SCHEMA, TruncatedLogWarning
+from .can_frames import FRAME_SCHEMA, TruncatedLogWarning, log_time_text
 from .errors import CorruptLogError, DecodeError, not_content_hint
 
 
@@ -65,21 +65,138 @@ class McapLog:
     schema_of: dict[str, str] = field(default_factory=dict)  # topic -> schema name
 
 
-def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: set[str] = frozenset()):
-    """(kind, record) for messages ("message", RawMessage) and metadata ("metadata", (name, dict))
-    in file order; with ``topics``, only messages on those topics or whose schema is in
-    ``schemas``. A break in the file ends the iteration with a warning."""
+def _records(f, path: Path, damage: list):
+    """Every record of an MCAP file in file order, chunks opened. Salvages what a damaged file
+    still holds: a chunk whose CRC fails or that does not decompress is skipped (and said so in
+    ``damage``), a chunk cut by the end of the file gives the records in its readable part, an
+    unknown or broken record outside chunks ends the pass there."""
+    import io
+    import struct
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.opcode import Opcode
     from mcap.records import Channel, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
+    from mcap.stream_reader import read_magic
+
+    readers = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.METADATA: Metadata.read}
+    read_magic(ReadDataStream(f))
+    while True:
+        head = f.read(9)
+        if len(head) < 9:
+            damage.append(f"a record header cut at byte {f.tell() - len(head)}" if head
+                          else f"the file ends at byte {f.tell()} without its footer (cut)")
+            return
+        opcode, length = head[0], struct.unpack("<Q", head[1:])[0]
+        at = f.tell() - 9
+        body = f.read(length)
+        if opcode == Opcode.FOOTER:
+            return
+        if opcode == Opcode.CHUNK:
+            yield from _chunk_records(body, at, len(body) < length, damage)
+        elif opcode in readers or opcode == Opcode.MESSAGE:
+            if len(body) < length:
+                damage.append(f"a record cut at byte {at} (the file ends)")
+                return
+            stream = ReadDataStream(io.BytesIO(body))
+            yield Message.read(stream, length) if opcode == Opcode.MESSAGE else readers[opcode](stream)
+        elif len(body) < length:
+            damage.append(f"a record cut at byte {at} (the file ends)")
+            return
+
+
+def _chunk_records(body: bytes, at: int, cut: bool, damage: list):
+    import io
+    import struct
+    import zlib
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.opcode import Opcode
+    from mcap.records import Channel, Message, Schema
+
+    try:
+        start_ns, end_ns, size, crc, n = struct.unpack_from("<QQQII", body)
+        compression = body[32:32 + n].decode()
+        (data_len,) = struct.unpack_from("<Q", body, 32 + n)
+        data = body[40 + n: 40 + n + data_len]
+    except (struct.error, UnicodeDecodeError):
+        damage.append(f"an unreadable chunk at byte {at} (skipped)")
+        return
+    when = f"chunk at byte {at} ({(end_ns - start_ns) / 1e9:.3f} s of messages)"
+    raw, broken = _inflate_chunk(compression, data, size, cut)
+    damaged = broken or cut
+    if broken:
+        damage.append(f"{when} does not decompress ({broken}); its readable part kept")
+    elif cut:
+        damage.append(f"{when} cut by the end of the file; its readable records kept")
+    elif crc and zlib.crc32(raw) != crc:
+        damaged = True
+        damage.append(f"{when} fails its CRC; its messages kept where they decode and lie in its time span")
+    readers = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read}
+    pos = 0
+    while pos + 9 <= len(raw):
+        opcode, length = raw[pos], struct.unpack_from("<Q", raw, pos + 1)[0]
+        content = raw[pos + 9: pos + 9 + length]
+        if len(content) < length:
+            return
+        stream = ReadDataStream(io.BytesIO(content))
+        try:
+            if opcode == Opcode.MESSAGE:
+                msg = Message.read(stream, length)
+                if not damaged or start_ns <= msg.log_time <= end_ns:  # damaged: the chunk's own time span
+                    yield msg
+            elif opcode in readers:
+                yield readers[opcode](stream)
+        except (struct.error, UnicodeDecodeError, EOFError, ValueError):
+            damage.append(f"a broken record inside the {when}; the rest of the chunk skipped")
+            return
+        pos += 9 + length
+
+
+def _inflate_chunk(compression: str, data: bytes, size: int, cut: bool) -> tuple[bytes, str | None]:
+    """A chunk's records, and why it did not decompress whole (None: it did). A damaged or cut
+    compressed chunk gives what decompresses before the damage, fed in small pieces."""
+    if compression not in ("zstd", "lz4"):
+        return data, None
+    if compression == "lz4":
+        import lz4.frame
+
+        try:
+            return lz4.frame.decompress(data), None
+        except Exception as exc:  # lz4 raises RuntimeError on damaged data
+            return b"", type(exc).__name__
+    import zstandard
+
+    if not cut:
+        try:
+            return zstandard.decompress(data, size), None
+        except zstandard.ZstdError:
+            pass
+    d, out, why = zstandard.ZstdDecompressor().decompressobj(), [], None
+    for i in range(0, len(data), 4096):
+        try:
+            out.append(d.decompress(data[i:i + 4096]))
+        except zstandard.ZstdError as exc:
+            why = type(exc).__name__
+            break
+    return b"".join(out), why
+
+
+def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: set[str] = frozenset()):
+    """("metadata", (name, {key: value})) and ("message", RawMessage) records of an MCAP file
+    in file order; with ``topics``, only messages on those topics or whose schema is in
+    ``schemas``. Damage is salvaged (``_records``) and ends the iteration with a warning that
+    says what was skipped and where."""
+    from mcap.records import Channel, Message, Metadata, Schema
 
     path = Path(path)
     known: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     count = 0
-    last_ns = None
+    first_ns = last_ns = None
+    damage: list[str] = []
     with open(path, "rb") as f:
         try:
-            for record in StreamReader(f, validate_crcs=True).records:
+            for record in _records(f, path, damage):
                 if isinstance(record, Schema):
                     known[record.id] = record
                 elif isinstance(record, Channel):
@@ -94,16 +211,20 @@ def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: s
                     if topics is not None and ch.topic not in topics and (sc is None or sc.name not in schemas):
                         continue
                     count += 1
+                    first_ns = record.log_time if first_ns is None else first_ns
                     last_ns = record.log_time
                     yield "message", RawMessage(ch.topic, sc.name if sc else "", ch.message_encoding, ch.id,
                                                 record.sequence, record.log_time, record.publish_time, record.data, sc)
-        except Exception as exc:  # mcap raises its own errors and struct/EOF ones on a cut file
-            if count == 0 and not channels:
-                hint = not_content_hint(path)
-                raise CorruptLogError(str(path), hint or f"not a readable MCAP file: {type(exc).__name__}: {exc}") from None
-            where = f"t = {last_ns / 1e9:.6f} s" if last_ns is not None else "before any message"
-            warnings.warn(f"{path}: MCAP breaks off after {count} messages ({where}): {type(exc).__name__}: {exc}; "
-                          f"keeping what was read", TruncatedLogWarning, stacklevel=3)
+        except Exception as exc:  # mcap raises its own errors and struct/EOF ones on a damaged file
+            damage.append(f"an unreadable record ({type(exc).__name__}: {exc})")
+    if damage:
+        if count == 0 and not channels:
+            hint = not_content_hint(path)
+            raise CorruptLogError(str(path), hint or f"not a readable MCAP file: {damage[0]}")
+        where = (f"the last at {log_time_text(last_ns / 1e9, first_ns / 1e9)}" if last_ns is not None
+                 else "before any message")
+        warnings.warn(f"{path}: MCAP damaged: {'; '.join(damage[:5])}{' ...' if len(damage) > 5 else ''}; keeping the "
+                      f"{count} messages read ({where})", TruncatedLogWarning, stacklevel=3)
 
 
 def _flatten(obj, prefix: str, out: dict) -> None:
@@ -142,7 +263,6 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
     """Decoded messages of the topics asked for (default: all), one frame per topic, ``t_s``
     from the message log time (seconds since the Unix epoch), sorted by it. ``with_can`` adds
     every topic carrying raw CAN frames (``CAN_FRAME_SCHEMAS``) to the topics asked for."""
-    from mcap.exceptions import McapError
 
     path = Path(path)
     if not path.exists():
@@ -155,6 +275,7 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
     can_rows: list[dict] = []
     metadata: dict[str, dict[str, str]] = {}
     undecodable: dict[str, str] = {}
+    bad: dict[str, list] = {}  # topic -> [count, first error, its log time]
     for kind, rec in iter_records(path, topics=wanted, schemas=set(CAN_FRAME_SCHEMAS) if with_can else frozenset()):
         if kind == "metadata":
             metadata[rec[0]] = rec[1]
@@ -167,9 +288,9 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
             continue
         try:
             msg = dec(rec.data)
-        except (McapError, ValueError, TypeError, KeyError, IndexError, UnicodeDecodeError) as exc:
-            raise CorruptLogError(str(path), f"message on {rec.topic} at t = {rec.log_time_ns / 1e9:.6f} s does not "
-                                             f"decode as {rec.message_encoding}: {exc}") from None
+        except Exception as exc:  # json, protobuf and the ROS 2 deserializer raise many kinds
+            bad.setdefault(rec.topic, [0, f"{type(exc).__name__}: {exc}", rec.log_time_ns])[0] += 1
+            continue
         schema_of[rec.topic] = rec.schema_name
         to_frame = CAN_FRAME_SCHEMAS.get(rec.schema_name)
         if to_frame is not None:
@@ -178,6 +299,12 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
         flat: dict = {"t_s": rec.log_time_ns / 1e9}
         _flatten(msg, "", flat)
         rows.setdefault(rec.topic, []).append(flat)
+    if bad:
+        warnings.warn(f"{path}: messages that do not decode were skipped: " + "; ".join(
+            f"{n} on {t} (the first at {log_time_text(ns / 1e9, ns / 1e9).split(' (')[-1].rstrip(')')}: {e})"
+            for t, (n, e, ns) in bad.items()), UserWarning, stacklevel=2)
+        if not rows and not can_rows:
+            raise CorruptLogError(str(path), "no message decodes: " + next(iter(bad.values()))[1])
     if wanted and not with_can:
         missing = wanted - set(rows) - set(schema_of) - set(undecodable)
         if missing:

@@ -117,7 +117,7 @@ def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> Jo
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             rec = open_recording(p, dbc=opt.dbc, channels=opt.channels)
-            tire, rig = resolve_parameters(rec, opt.tire, opt.rig)
+            tire, rig = resolve_parameters(rec, opt.tire, opt.rig, metadata_first=True)
             analysis = analyze(rec, tire, rig)
         warned = "; ".join(dict.fromkeys(str(w.message) for w in caught))
         if opt.rrd_dir:

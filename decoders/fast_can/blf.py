@@ -9,7 +9,7 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from .common import _DLC2LEN, BROKEN, FALLBACK, OK, _alloc, _finish, _int_channels
+from .common import _DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels
 
 @nb.njit(cache=True)
 def _u16(b, i):
@@ -163,6 +163,79 @@ _FILE_HEADER = struct.Struct("<4sLBBBBBBBBQQLL8H8H")
 _OBJ_BASE = struct.Struct("<4sHHLL")
 
 
+def _containers(raw: bytes, pos: int):
+    """(method, body, end) of each log container, and the damage found: outer objects with a bad
+    signature or a size beyond the file are skipped to the next ``LOBJ`` (python-can would stop
+    there; a rig engineer wants the intact containers after it). Returns None for a file only
+    python-can's reader handles."""
+    bodies, skipped, broken_at = [], [], None
+    while pos < len(raw):
+        base = raw[pos:pos + _OBJ_BASE.size]
+        if len(base) < _OBJ_BASE.size:
+            broken_at = pos  # a partial object header at the end: the file was cut
+            break
+        sig, _, _, obj_size, obj_type = _OBJ_BASE.unpack(base)
+        end = pos + obj_size + obj_size % 4
+        nxt = raw.find(b"LOBJ", pos + 1)
+        if sig != b"LOBJ":
+            skipped.append(pos)
+            if not (obj_size >= _OBJ_BASE.size and raw[end:end + 4] == b"LOBJ"):
+                # a damaged header whose size does not lead to the next object: skip to that object
+                if nxt < 0:
+                    broken_at = pos
+                    break
+                pos = nxt
+                continue
+        if (obj_size < _OBJ_BASE.size or end > len(raw)) and nxt >= 0:
+            # a size beyond the file, yet more objects after it: the object ends where the next begins
+            skipped.append(pos)
+            obj_size = nxt - pos
+        body = raw[pos + _OBJ_BASE.size:pos + obj_size]
+        pos += obj_size + obj_size % 4
+        if obj_type != 10:
+            continue
+        method = struct.unpack_from("<H", body)[0] if len(body) >= 2 else -1
+        if method not in (0, 2):
+            return None  # python-can logs and skips: leave odd files to it
+        bodies.append((method, body[16:], pos))
+    return bodies, skipped, broken_at
+
+
+def _parse_stream(stream: np.ndarray, start: float, parts: list, resync: list, at: int) -> int:
+    """The compiled parser over one stretch of the decompressed stream; where the stretch breaks
+    (objects cut in two by a lost container, garbage from a damaged one) it resumes at the next
+    ``LOBJ``. Appends each run's (n, columns, big ticks) to ``parts`` and the byte offsets (from
+    ``at``) where it resynchronised to ``resync``; returns the last run's status."""
+    off = 0
+    while True:
+        status, broke, n, cols, bigs = _parse_blf(stream[off:], start, _DLC2LEN)
+        parts.append((n, cols, bigs))
+        if status != BROKEN:
+            return status
+        nxt = bytes(stream[off + broke + 1:]).find(b"LOBJ")
+        if nxt < 0:
+            return OK
+        resync.append(at + off + broke)
+        off += broke + 1 + nxt
+
+
+def _join(parts):
+    """One set of columns from several parser runs (payload offsets and big-tick rows shifted)."""
+    n_all = sum(n for n, _, _ in parts)
+    cols, base_rows, base_bytes, off = [[] for _ in range(9)], 0, 0, [np.zeros(1, np.int64)]
+    ticks, big_at, ten = [], [], []
+    for n, c, (tk, at, tn) in parts:
+        for k in range(8):
+            cols[k].append(c[k][:n])
+        cols[8].append(c[8][:c[9][n]])
+        off.append(c[9][1:n + 1] + base_bytes)
+        ticks.append(tk), big_at.append(at + base_rows), ten.append(tn)
+        base_rows += n
+        base_bytes += int(c[9][n])
+    joined = tuple(np.concatenate(x) for x in cols) + (np.concatenate(off),)
+    return n_all, joined, (np.concatenate(ticks), np.concatenate(big_at), np.concatenate(ten))
+
+
 def _blf(raw: bytes, path: Path):
     from can.io.blf import systemtime_to_timestamp
 
@@ -172,69 +245,96 @@ def _blf(raw: bytes, path: Path):
     if head[0] != b"LOGG":
         return None
     start = systemtime_to_timestamp(head[14:22])
-    pos = head[1]
-    bodies = []  # (method, compressed bytes) of each container, decompressed below in threads
-    outer_broken = None
-    while pos < len(raw):
-        base = raw[pos:pos + _OBJ_BASE.size]
-        if len(base) < _OBJ_BASE.size:
-            outer_broken = pos  # python-can raises on a partial object header
-            break
-        sig, _, _, obj_size, obj_type = _OBJ_BASE.unpack(base)
-        if sig != b"LOBJ":
-            outer_broken = pos
-            break
-        body = raw[pos + _OBJ_BASE.size:pos + obj_size]
-        pos += obj_size + obj_size % 4
-        if obj_type != 10:
-            continue
-        method = struct.unpack_from("<H", body)[0] if len(body) >= 2 else -1
-        if method not in (0, 2):
-            return None  # python-can logs and skips: leave odd files to it
-        bodies.append((method, body[16:], pos))
+    found = _containers(raw, head[1])
+    if found is None:
+        return None
+    bodies, skipped, outer_broken = found
     parts = _inflate(bodies)
-    if len(parts) < len(bodies):
-        outer_broken = bodies[len(parts)][2]
-    stream = np.frombuffer(b"".join(parts), np.uint8)
-    status, broke, n, cols, (ticks, big_at, ten_us) = _parse_blf(stream, start, _DLC2LEN)
-    if status == FALLBACK or (outer_broken is not None and n == 0):
+    bad_zlib = [b[2] for b, (_, damaged) in zip(bodies, parts, strict=True) if damaged]
+    # stretches of the stream: runs of intact containers, each damaged container on its own
+    # (its garbage must not swallow the intact containers after it)
+    stretches, run = [], []
+    for data, damaged in parts:
+        if damaged:
+            stretches += [b"".join(run)] * bool(run) + [data or b""]
+            run = []
+        elif data:
+            run.append(data)
+    stretches += [b"".join(run)] * bool(run) or [b""]
+    runs, resync, at, status = [], [], 0, OK
+    for chunk in stretches:
+        status = _parse_stream(np.frombuffer(chunk, np.uint8), start, runs, resync, at)
+        if status == FALLBACK:
+            return None
+        at += len(chunk)
+    n, cols, (ticks, big_at, ten_us) = runs[0] if len(runs) == 1 else _join(runs)
+    if outer_broken is not None and n == 0:
         return None
     for tick, i, ten in zip(ticks.tolist(), big_at.tolist(), ten_us.tolist(), strict=True):
         cols[0][i] = float(Decimal(tick) * (Decimal("1e-5") if ten else Decimal("1e-9"))) + start
-    ch = cols[1][:n]
-    codes, names = _int_channels(ch)
-    why = None
-    if status == BROKEN:
-        why = f"no object header at byte {broke} of the decompressed stream"
-    elif outer_broken is not None:
-        why = f"unreadable object at byte {outer_broken} of the file"
+    damage_found = bool(skipped or bad_zlib or resync)
+    codes, names = _int_channels(cols[1][:n])
+    damage = [f"damaged object header at byte {b} of the file (read up to the next object)" for b in skipped]
+    damage += [f"corrupt container ending at byte {b} of the file (skipped)" for b in bad_zlib]
+    damage += [f"broken object at byte {b} of the decompressed stream (skipped to the next object)" for b in resync]
+    if outer_broken is not None:
+        damage.append(f"unreadable object at byte {outer_broken} of the file")
     elif head[10] > len(raw):
-        why = f"the header declares {head[10]} bytes but the file has {len(raw)}"
-    return _finish(n, cols, codes, names, incomplete=why)
+        damage.append(f"the header declares {head[10]} bytes but the file has {len(raw)}")
+    frames = _finish(n, cols, codes, names, incomplete="; ".join(damage) or None)
+    if damage_found:
+        frames = _plausible(frames, start, systemtime_to_timestamp(head[22:30]))
+    return frames
 
 
-def _inflate(bodies) -> list[bytes]:
-    """Decompressed containers in order, up to the first that is not valid zlib. zlib releases
-    the GIL, so a thread pool inflates containers on all cores."""
+def _plausible(frames, start_s: float, stop_s: float):
+    """After damage, frames whose timestamp lies outside the file's own start..stop (from its
+    header, 1 s margin) are garbage inflated from a corrupt container: dropped, and said so."""
+    if not stop_s > start_s:
+        return frames
+    keep = (frames.t_s >= start_s - 1.0) & (frames.t_s <= stop_s + 1.0)
+    if keep.all():
+        return frames
+    idx = np.flatnonzero(keep)
+    lo, hi = frames.offsets[idx], frames.offsets[idx + 1]
+    pay = np.concatenate([frames.payload[a:b] for a, b in zip(lo, hi, strict=True)]) if idx.size else frames.payload[:0]
+    off = np.concatenate([[0], np.cumsum(hi - lo)]).astype(np.int64)
+    why = f"{frames.incomplete}; {int((~keep).sum())} frames with timestamps outside the file's start and stop dropped"
+    return RawFrames(frames.t_s[idx], frames.channel_code[idx], frames.channel_names, frames.arbitration_id[idx],
+                     frames.is_extended_id[idx], frames.is_fd[idx], frames.is_remote_frame[idx],
+                     frames.is_error_frame[idx], frames.dlc[idx], pay, off, why)
+
+
+def _inflate(bodies) -> list[tuple[bytes | None, bool]]:
+    """Decompressed containers in order, each with whether it was damaged. zlib releases the
+    GIL, so a thread pool inflates containers on all cores."""
     from concurrent.futures import ThreadPoolExecutor
 
     def one(item):
         method, data, _ = item
         if method == 0:
-            return data
+            return data, False
         try:
-            return zlib.decompressobj().decompress(data)  # a cut container yields its readable part
+            return zlib.decompressobj().decompress(data), False  # a cut container yields its readable part
         except zlib.error:
-            return None
+            return _salvage(data), True
 
     if len(bodies) < 8:
         out = [one(b) for b in bodies]
     else:
         with ThreadPoolExecutor() as pool:
             out = list(pool.map(one, bodies, chunksize=16))
-    good = []
-    for part in out:
-        if part is None:
+    return out  # (data, damaged): the readable prefix of a container that is not valid zlib (None: nothing)
+
+
+def _salvage(data: bytes, piece: int = 1024) -> bytes | None:
+    """What a damaged zlib container gives before the damage: fed in small pieces, the output
+    up to the piece that fails is kept (the parser resumes at the next object after it)."""
+    d, out = zlib.decompressobj(), []
+    for i in range(0, len(data), piece):
+        try:
+            out.append(d.decompress(data[i:i + piece]))
+        except zlib.error:
             break
-        good.append(part)
-    return good
+    got = b"".join(out)
+    return got or None

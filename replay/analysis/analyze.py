@@ -99,13 +99,15 @@ def measured_text(e: dict) -> str:
             "not_observable": "not observable"}.get(st, st)
 
 
-def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path | None) -> tuple[Tire, Rig]:
-    """Tire and rig files from the flags, else from the log's manifest / MCAP metadata
-    (paths there are relative to the log)."""
+def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path | None, *,
+                       metadata_first: bool = False) -> tuple[Tire, Rig]:
+    """Tire and rig files from the flags, else from the log's manifest / MCAP metadata (paths
+    there are relative to the log). ``metadata_first`` (a batch): the log's own files win and the
+    flags are for logs whose metadata names none."""
     base = Path(rec.path).parent
     out = []
     for flag, key, loader, what in ((tire, "tire_file", load_tire, "tire"), (rig, "rig_file", load_rig, "rig")):
-        if flag is not None:
+        if flag is not None and not (metadata_first and rec.metadata.get(key)):
             out.append(loader(flag))
         elif rec.metadata.get(key):
             out.append(loader(base / rec.metadata[key]))

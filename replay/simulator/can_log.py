@@ -45,14 +45,14 @@ def frames(samples: dict, *, test_id: int, tire_id: int) -> list:
             if msg_name == "WheelEncoder":
                 values["WheelCounter"] = i % 256
             data = msg.encode(values, scaling=True, strict=False)
-            out.append(can.Message(timestamp=LOG_START_EPOCH_S + t, arbitration_id=msg.frame_id,
+            out.append(can.Message(timestamp=float(LOG_START_EPOCH_S + t), arbitration_id=msg.frame_id,
                                    is_extended_id=msg.is_extended_frame, dlc=len(data), data=data, channel=1))
     status = db.get_message_by_name("RigStatus")
     st = samples["status"]
     for i, (t, phase) in enumerate(zip(st["t_s"], st["test_phase"], strict=True)):
         values = {"StatusMux": 0, "TestPhase": int(phase)} if i % 2 == 0 else {"StatusMux": 1, "TestId": test_id, "TireId": tire_id}
         data = status.encode(values, strict=False)
-        out.append(can.Message(timestamp=LOG_START_EPOCH_S + t, arbitration_id=status.frame_id, is_extended_id=True,
+        out.append(can.Message(timestamp=float(LOG_START_EPOCH_S + t), arbitration_id=status.frame_id, is_extended_id=True,
                                dlc=len(data), data=data, channel=1))
     out.sort(key=lambda m: m.timestamp)
     return out

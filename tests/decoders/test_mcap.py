@@ -146,7 +146,7 @@ def test_mcap_without_summary_reads_the_same(tmp_path):
     idx = data.rfind(b"\x0f\x04\x00\x00\x00\x00\x00\x00\x00")  # DataEnd: opcode + length 4
     assert idx > 0
     cut.write_bytes(data[: idx])
-    with pytest.warns(TruncatedLogWarning, match="breaks off after"):
+    with pytest.warns(TruncatedLogWarning, match="without its footer"):
         got = read_mcap(cut)
     for topic, frame in full.topics.items():
         assert got.topics[topic].equals(frame)
@@ -157,10 +157,17 @@ def test_truncated_mcap_keeps_messages_and_warns(tmp_path):
     full = sum(f.height for f in read_mcap(SAMPLES / "tire2_v10.mcap").topics.values())
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) // 2])  # inside the message indexes after the (one) chunk
-    with pytest.warns(TruncatedLogWarning, match=r"breaks off after \d+ messages \(t = "):
+    with pytest.warns(TruncatedLogWarning, match=r"keeping the \d+ messages read \(the last at t = "):
         log = read_mcap(cut)
     assert sum(f.height for f in log.topics.values()) == full
-    cut.write_bytes(data[: len(data) // 5])  # inside the compressed chunk: nothing is readable
+    cut.write_bytes(data[: len(data) // 5])  # inside the compressed chunk: its readable records are kept
+    with pytest.warns(TruncatedLogWarning, match="cut by the end of the file"):
+        log = read_mcap(cut)
+    n = sum(f.height for f in log.topics.values())
+    assert 0.05 * full < n < full  # the messages before the cut, in order, none invented
+    t = log.topics["/rig/ring"]["t_s"]
+    assert t.is_sorted() and t[-1] < read_mcap(SAMPLES / "tire2_v10.mcap").topics["/rig/ring"]["t_s"][-1]
+    cut.write_bytes(data[:100])  # inside the first record: nothing is readable
     with pytest.raises(CorruptLogError, match="cut.mcap"):
         read_mcap(cut)
 

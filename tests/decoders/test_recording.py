@@ -92,7 +92,7 @@ def test_alignment_leaves_gaps_empty_and_reports_them():
 
 def test_dropped_frames_counted_and_truncated_log_keeps_its_part(blf):
     assert 0 < blf.dropped["ring_speed_radps"] < 0.01 * blf.frame.height  # 0.2 % dropped by the simulator
-    with pytest.warns(UserWarning, match="breaks off"):
+    with pytest.warns(UserWarning, match="keeping the"):
         cut = open_recording(SAMPLES / "tire2_truncated.blf")
     assert 0.4 * blf.duration_s < cut.duration_s < blf.duration_s
 

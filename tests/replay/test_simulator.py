@@ -9,6 +9,8 @@ import can
 import cantools
 import numpy as np
 import pytest
+
+from rigreplay.decoders.formats import can_write_suffixes
 from mcap.reader import make_reader
 
 from rigreplay.models.rigtest import RigTestPlan, run_test
@@ -47,7 +49,7 @@ def decode_can(path, db):
             if name != "RigStatus"}
 
 
-@pytest.mark.parametrize("suffix", [".blf", ".asc", ".log"])
+@pytest.mark.parametrize("suffix", sorted(can_write_suffixes()))  # every format the simulator offers
 def test_can_logs_round_trip_through_python_can_and_cantools(tmp_path, tire2, rig, expected, suffix):
     out = write(tmp_path, tire2, rig, f"t{suffix}")
     db = cantools.database.load_file(str(tmp_path / "rig.dbc"))
