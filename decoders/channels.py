@@ -39,6 +39,19 @@ ROLES: dict[str, tuple[str, bool, str]] = {
     "test_phase": ("count", False, "rig controller's test phase code"),
 }
 
+# role -> (lowest, highest) value a working rig's sensor can give, SI; outside it a value is not a
+# measurement (a saturated or garbage signal, 0xFF payloads, inf): left empty and warned about
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "dyno_speed_mps": (-5.0, 100.0),
+    "wheel_speed_radps": (-500.0, 500.0),
+    "ring_speed_radps": (-500.0, 500.0),
+    "normal_load_n": (0.0, 1e5),
+    "brake_torque_nm": (-1e5, 1e5),
+    "brake_pressure_pa": (-1e6, 5e7),
+    "ring_twist_rad": (-3.2, 3.2),
+    "test_phase": (-1e9, 1e9),
+}
+
 # unit as written in DBCs and mapping files -> (quantity, factor to SI)
 UNITS: dict[str, tuple[str, float]] = {
     "m/s": ("speed", 1.0), "km/h": ("speed", 1 / 3.6), "kph": ("speed", 1 / 3.6), "mph": ("speed", 0.44704),
@@ -101,6 +114,30 @@ def load_map(path: str | Path | None = None) -> ChannelMap:
     return ChannelMap({**_load(DEFAULT_MAP).roles, **own.roles}, own.source, frozenset(own.roles))
 
 
+def _source(path: Path, role: str, where: str, s) -> Source:
+    """One candidate source of a role in a mapping file, checked."""
+    if not isinstance(s, dict):
+        raise MappingError(str(path), f"{where} must be a table")
+    extra = set(s) - {"signal", "topic", "field", "unit", "sign"}
+    if extra:
+        raise MappingError(str(path), f"{where}: unknown key(s) {', '.join(sorted(extra))}")
+    for key in ("signal", "topic", "field", "unit"):
+        if key in s and not isinstance(s[key], str):
+            raise MappingError(str(path), f"{where}: {key} must be a string, got {s[key]!r}")
+    if ("signal" in s) == ("topic" in s):
+        raise MappingError(str(path), f"{where} needs either signal = 'Message.Signal' or topic + field")
+    if "signal" in s and "." not in s["signal"]:
+        raise MappingError(str(path), f"{where}: signal must be 'Message.Signal', got {s['signal']!r}")
+    if "topic" in s and ("field" not in s or "unit" not in s):
+        raise MappingError(str(path), f"{where}: an MCAP source needs field and unit")
+    if "unit" in s:
+        si_factor(s["unit"], role, f"{path}: {where}")
+    sign = s.get("sign", 1.0)
+    if sign not in (1, -1, 1.0, -1.0):
+        raise MappingError(str(path), f"{where}: sign must be 1 or -1")
+    return Source(s.get("signal"), s.get("topic"), s.get("field"), s.get("unit"), float(sign))
+
+
 def _load(path: Path) -> ChannelMap:
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
@@ -117,25 +154,6 @@ def _load(path: Path) -> ChannelMap:
             raise MappingError(str(path), f"unknown role {role!r} (known: {', '.join(ROLES)})")
         if not isinstance(spec, dict) or not isinstance(spec.get("sources"), list) or not spec["sources"]:
             raise MappingError(str(path), f"roles.{role} needs a non-empty 'sources' list")
-        cands = []
-        for i, s in enumerate(spec["sources"]):
-            where = f"roles.{role}.sources[{i}]"
-            if not isinstance(s, dict):
-                raise MappingError(str(path), f"{where} must be a table")
-            extra = set(s) - {"signal", "topic", "field", "unit", "sign"}
-            if extra:
-                raise MappingError(str(path), f"{where}: unknown key(s) {', '.join(sorted(extra))}")
-            if ("signal" in s) == ("topic" in s):
-                raise MappingError(str(path), f"{where} needs either signal = 'Message.Signal' or topic + field")
-            if "signal" in s and "." not in s["signal"]:
-                raise MappingError(str(path), f"{where}: signal must be 'Message.Signal', got {s['signal']!r}")
-            if "topic" in s and ("field" not in s or "unit" not in s):
-                raise MappingError(str(path), f"{where}: an MCAP source needs field and unit")
-            if "unit" in s:
-                si_factor(s["unit"], role, f"{path}: {where}")
-            sign = s.get("sign", 1.0)
-            if sign not in (1, -1, 1.0, -1.0):
-                raise MappingError(str(path), f"{where}: sign must be 1 or -1")
-            cands.append(Source(s.get("signal"), s.get("topic"), s.get("field"), s.get("unit"), float(sign)))
+        cands = [_source(path, role, f"roles.{role}.sources[{i}]", s) for i, s in enumerate(spec["sources"])]
         roles[role] = tuple(cands)
     return ChannelMap(roles, str(path))

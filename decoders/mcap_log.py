@@ -312,9 +312,26 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
     if undecodable:
         warnings.warn(f"{path}: no decoder for " + ", ".join(f"{t} ({e})" for t, e in undecodable.items())
                       + " (known: json, protobuf, ros2msg)", UserWarning, stacklevel=2)
-    frames = {t: pl.DataFrame(r, infer_schema_length=None).sort("t_s", maintain_order=True) for t, r in rows.items()}
+    frames = {t: _numbers(pl.DataFrame(r, infer_schema_length=None).sort("t_s", maintain_order=True), t, path)
+              for t, r in rows.items()}
     can = pl.DataFrame(can_rows, schema=FRAME_SCHEMA).sort("t_s", maintain_order=True) if can_rows else None
     return McapLog(frames, metadata, can, schema_of)
+
+
+def _numbers(frame: pl.DataFrame, topic: str, path: Path) -> pl.DataFrame:
+    """A field that is a number in most messages but not in a few (a string where a number
+    belongs) stays a number column, the odd values left empty and counted in a warning."""
+    for c in frame.columns:
+        if frame[c].dtype != pl.Utf8:
+            continue
+        as_num = frame[c].cast(pl.Float64, strict=False)
+        n, bad = frame[c].drop_nulls().len(), as_num.is_null().sum() - frame[c].is_null().sum()
+        if n and bad <= 0.5 * n:
+            frame = frame.with_columns(as_num.alias(c))
+            if bad:
+                warnings.warn(f"{path}: {bad} of {n} values of {topic} {c} are not numbers (left empty)",
+                              UserWarning, stacklevel=3)
+    return frame
 
 
 def _decoder(factories, rec: RawMessage, path: Path):

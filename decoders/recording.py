@@ -19,8 +19,8 @@ import polars as pl
 
 from .can_frames import read_frames
 from .can_signals import decode_can, load_dbc
-from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
-from .errors import CorruptLogError, DecodeError
+from .channels import PLAUSIBLE, ROLES, ChannelMap, MappingError, Source, load_map, si_factor
+from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .mcap_log import read_mcap
 
@@ -154,6 +154,12 @@ def _clean(t: np.ndarray, v: np.ndarray, role: str, path: Path) -> tuple[np.ndar
         warnings.warn(f"{path}: {role}: {back} timestamps went backwards, {int(dup.sum())} repeated; "
                       f"sorted and kept the first of each repeat", TimestampWarning, stacklevel=3)
     keep = ~dup & np.isfinite(t) & ~np.isnan(v)  # NaN = absent (e.g. another multiplexer value)
+    lo, hi = PLAUSIBLE.get(role, (-np.inf, np.inf))
+    odd = keep & ~((v >= lo) & (v <= hi))  # inf, 1e300, a saturated or garbage signal
+    if odd.any():
+        warnings.warn(f"{path}: {role}: {int(odd.sum())} of {int(keep.sum())} values outside the plausible "
+                      f"{lo:g}..{hi:g} (e.g. {v[odd][0]:g}) left empty", UserWarning, stacklevel=3)
+        keep &= ~odd
     return t[keep], v[keep]
 
 
@@ -181,9 +187,11 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
                    channels: str | Path | ChannelMap | None = None) -> Recording:
     """Read a rig log of any supported format into a ``Recording`` (see module doc)."""
     path = Path(path)
-    reader = _reader_for(path)
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
+    if path.is_dir():
+        raise UnsupportedFormatError(str(path), "is a folder, not a log (batch reads folders)")
+    reader = _reader_for(path)
     cmap = channels if isinstance(channels, ChannelMap) else load_map(channels)
     sig = reader(path, dbc, cmap)
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}

@@ -215,6 +215,9 @@ def sweep(tire: Tire, rig: Rig, axes: dict[str, np.ndarray], *, model: int | Non
     """v* over the Cartesian product of the given parameter axes (any number of them)."""
     names = tuple(axes)
     values = tuple(np.asarray(axes[n], float) for n in names)
+    for n, vals in zip(names, values, strict=True):
+        for x in vals.ravel():
+            with_value(tire, rig, n, float(x))  # each value by the rules of a parameter file
     mesh = np.meshgrid(*values, indexing="ij")
     p0, tab = pack(tire, rig, model=model, normal_load_n=normal_load_n)
     P = np.repeat(p0[None, :], mesh[0].size if mesh else 1, axis=0)

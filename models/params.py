@@ -196,3 +196,10 @@ def load_tire(path: str | Path) -> Tire:
 
 def load_rig(path: str | Path) -> Rig:
     return rig_from_dict(_read_toml(path), source=str(path))
+
+
+def check_value(source: str, key: str, value: float) -> float:
+    """A parameter value by the same rules as in a file (finite; > 0, or >= 0 where zero is allowed)."""
+    rules = {**_TIRE_NUMBERS, **_RIG_NUMBERS}
+    may_be_zero = rules[key][1] if key in rules else False
+    return _number(source, key, value, may_be_zero=may_be_zero)

@@ -8,7 +8,7 @@ import numpy as np
 
 from . import kernel as k
 from .errors import ArgumentError, ParameterError
-from .params import Rig, Tire
+from .params import Rig, Tire, check_value
 
 # One table of the models: number of states -> the kernel's suspension code. A rig's file names
 # its suspension (params.SUSPENSIONS: "rigid" -> 3, "compliant" -> 5); the kernel reads the code
@@ -106,6 +106,7 @@ def with_value(tire: Tire, rig: Rig, name: str, value: float) -> tuple[Tire, Rig
     known = KERNEL_INDEX  # what the kernel reads (patch_length_m enters only through kappa_per_m)
     if name not in known:
         raise ParameterError("<sweep>", name, f"not a parameter the model reads (known: {', '.join(sorted(known))})")
+    value = check_value("<sweep>", name, value)
     if KERNEL_PARAMETERS[list(known).index(name)].owner == "tire":
         extra = {"kt_table": None} if name == "kt_nm_per_rad" else {}
         return dataclasses.replace(tire, **{name: float(value)}, **extra), rig

@@ -31,8 +31,8 @@ class Column:
     doc: str = ""
 
 
-def _ci(i: int) -> Callable[[EventRow], Any]:
-    return lambda r: (r.event["v_star_measured_ci_mps"] or [None, None])[i]
+def _ci(i: int, key: str = "v_star_measured_ci_mps") -> Callable[[EventRow], Any]:
+    return lambda r: (r.event[key] or [None, None])[i]
 
 
 def _kt_effective(r: EventRow):
@@ -66,6 +66,8 @@ TABLE = (
            "above: v* >= bound; below: v* <= bound"),
     Column("amplitude_to_noise", "float", "", _event("amplitude_to_noise"), "not_observable: where the mode was lost"),
     Column("v_star_model_mps", "float", "m/s", _event("v_star_model_mps"), "Hopf speed at the event's load"),
+    Column("v_star_model_ci_low_mps", "float", "m/s", _ci(0, "v_star_model_ci_mps"), "over the load's +-2 sd band"),
+    Column("v_star_model_ci_high_mps", "float", "m/s", _ci(1, "v_star_model_ci_mps")),
     Column("v_star_difference_mps", "float", "m/s", _event("v_star_difference_mps"), "measured - model"),
     Column("peak_sigma_measured_per_s", "float", "1/s", _event("peak_sigma_measured_per_s")),
     Column("peak_sigma_model_per_s", "float", "1/s", _event("peak_sigma_model_per_s")),
@@ -105,6 +107,27 @@ def summary_frame(rows: list[dict]):
     dtypes = {"str": pl.Utf8, "int": pl.Int64, "float": pl.Float64}
     schema = {c.name: dtypes[c.dtype] for c in TABLE}
     return pl.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema, orient="row")
+
+
+UNREADABLE = ("error", "internal error")
+UNSTABLE = ("measured", "above")  # the oscillation grows within the test's speeds
+
+
+def mismatched(row: dict) -> bool:
+    """Measured and model v* disagree beyond their intervals (the two intervals do not overlap)."""
+    m, k = row.get("v_star_measured_mps"), row.get("v_star_model_mps")
+    if m is None or k is None:
+        return False
+    lo = row.get("v_star_measured_ci_low_mps") if row.get("v_star_measured_ci_low_mps") is not None else m
+    hi = row.get("v_star_measured_ci_high_mps") if row.get("v_star_measured_ci_high_mps") is not None else m
+    klo = row.get("v_star_model_ci_low_mps") if row.get("v_star_model_ci_low_mps") is not None else k
+    khi = row.get("v_star_model_ci_high_mps") if row.get("v_star_model_ci_high_mps") is not None else k
+    return hi < klo or khi < lo
+
+
+# --fail-on NAME -> whether a row fails the batch
+FAIL_ON = {"error": lambda r: r["status"] in UNREADABLE, "unstable": lambda r: r["status"] in UNSTABLE,
+           "mismatch": mismatched}
 
 
 def columns_markdown() -> str:

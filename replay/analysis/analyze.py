@@ -74,6 +74,7 @@ class Analysis:
     rig: Rig
     events: list[EventAnalysis]
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # what reading the log warned about
 
     def summary(self) -> dict:
         return {
@@ -84,6 +85,7 @@ class Analysis:
             "duration_s": self.recording.duration_s,
             "events": [e.summary() for e in self.events],
             "notes": self.notes,
+            "warnings": self.warnings,
         }
 
 

@@ -2,7 +2,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+from . import _types as T
 
 HELP = "analyse many logs in parallel (local processes or a Dask cluster): summary table, report, comparison .rrd"
 DESCRIPTION = """\
@@ -19,6 +22,8 @@ Analyse every log given (files, folders searched recursively, globs) and write t
   comparison.rrd                v* per tire side by side; measured v* against K_T over the
                                 model's v*(K_T) curve (the paper's Figure 4 with the data on it)
   rrd/                          one .rrd per log, with --per-log-rrd
+Exit status: 0; 2 when any log could not be read (its row says why); 3 with --fail-on
+unstable / mismatch when an event is; 1 for an error of the command itself.
 Results are cached in OUT_DIR/cache by content hash (log, its manifest, parameter files,
 options): a re-run only analyses what changed, unless --force.
 
@@ -32,7 +37,7 @@ examples:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("inputs", nargs="+", metavar="PATH_OR_GLOB", help="log files, folders (recursive) or globs")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="local worker processes (default: cores, max 8)")
+    p.add_argument("--workers", type=T.natural, default=None, metavar="N", help="local worker processes (default: cores, max 8)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask distributed cluster instead")
     p.add_argument("--per-log-rrd", action="store_true", help="also write one .rrd per log into OUT_DIR/rrd/")
     p.add_argument("--force", action="store_true", help="re-analyse every log, ignoring cached results")
@@ -41,10 +46,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dbc", type=Path, help="DBC for CAN logs whose manifest names none")
     p.add_argument("--channels", type=Path, help="channel mapping for every log")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary table as JSON (one object per row)")
+    p.add_argument("--fail-on", action="append", default=[], choices=("error", "unstable", "mismatch"),
+                   help="exit 3 when any event is unstable (v* measured or above the test) or when measured and "
+                        "model v* disagree beyond their intervals (mismatch); 'error' is always on: exit 2 when "
+                        "any log cannot be read")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..batch import BatchOptions, default_workers, run_batch
+    from ..batch_table import FAIL_ON
     from ...models.errors import ArgumentError
 
     if args.workers is not None and args.workers < 1:
@@ -55,9 +66,21 @@ def run(args: argparse.Namespace) -> int:
     res = run_batch(args.inputs, args.output, opt=opt, workers=args.workers or default_workers(),
                     scheduler=args.scheduler, force=args.force, progress=not args.no_progress)
     n_files = len({r["file"] for r in res.rows})
-    bad = sum(r["status"] in ("error", "internal error") for r in res.rows)
-    print(f"{n_files} logs ({res.analysed} analysed, {res.skipped} up to date), {len(res.rows)} rows, {bad} unreadable")
-    for path in res.outputs.values():
-        print(f"wrote {path}")
-    print((res.outputs["report"]).read_text())
+    bad = sum(FAIL_ON["error"](r) for r in res.rows)
+    if args.json:
+        import json
+
+        print(json.dumps(res.rows, indent=2))
+    else:
+        print(f"{n_files} logs ({res.analysed} analysed, {res.skipped} up to date), {len(res.rows)} rows, "
+              f"{bad} unreadable")
+        for path in res.outputs.values():
+            print(f"wrote {path}")
+        print((res.outputs["report"]).read_text())
+    if bad:
+        return 2
+    failed = {name: sum(FAIL_ON[name](r) for r in res.rows) for name in args.fail_on if name != "error"}
+    if any(failed.values()):
+        print("failing (--fail-on): " + ", ".join(f"{n} {name}" for name, n in failed.items() if n), file=sys.stderr)
+        return 3
     return 0

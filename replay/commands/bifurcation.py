@@ -8,6 +8,8 @@ import sys
 
 import numpy as np
 
+from . import _types as T
+
 HELP = "print the model's de-stabilizing speed v* (all sigma = 0 crossings), or sweep parameters"
 DESCRIPTION = """\
 Print the model's de-stabilizing speed v* for a tire on a rig: every drum speed where the
@@ -39,10 +41,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rig", required=True, metavar="RIG.toml", help="rig parameter file")
     p.add_argument("--model", type=int, choices=(3, 5), default=None,
                    help="3-state (rigid suspension) or 5-state (compliant); default: from the rig's suspension")
-    p.add_argument("--load-n", type=float, default=None, metavar="FZ_N",
+    p.add_argument("--load-n", type=T.positive, default=None, metavar="FZ_N",
                    help="normal load F_z [N] (default: the rig's nominal load)")
-    p.add_argument("--v-min-mps", type=float, default=None, help="lowest drum speed searched [m/s] (default 0.1)")
-    p.add_argument("--v-max-mps", type=float, default=None, help="highest drum speed searched [m/s] (default 30)")
+    p.add_argument("--v-min-mps", type=T.positive, default=None, help="lowest drum speed searched [m/s] (default 0.1)")
+    p.add_argument("--v-max-mps", type=T.positive, default=None, help="highest drum speed searched [m/s] (default 30)")
     p.add_argument("--sweep", action="append", type=parse_sweep, default=[], metavar="NAME=LO:HI:N",
                    help="sweep a parameter (repeat for a plane); NAME is a tire/rig key such as kt_nm_per_rad")
     p.add_argument("--json", action="store_true", help="machine-readable output (keys v_star_mps, crossings_mps)")
@@ -77,6 +79,11 @@ def run(args: argparse.Namespace) -> int:
                                for v, d in zip(c.crossings_mps, c.destabilizing, strict=True)) or "none"
             print(f"sigma = 0 crossings in [{c.v_min_mps:g}, {c.v_max_mps:g}] m/s: {listed}")
         return 0
+    names = [n for n, _ in args.sweep]
+    if len(set(names)) < len(names):
+        from ...models.errors import ArgumentError
+
+        raise ArgumentError("--sweep", f"each parameter can be swept once, got {', '.join(names)}")
     axes = dict(args.sweep)
     s = sweep(tire, rig, axes, model=model, normal_load_n=args.load_n, **grid)
     if args.json:

@@ -42,6 +42,10 @@ def run(args: argparse.Namespace) -> int:
     from ..atomic import atomic_path
     from ..fit import fit_curves, fit_json, fit_logs, fitted_tire_toml
 
+    if args.output.suffix.lower() != ".toml":
+        from ..errors import OutputError
+
+        raise OutputError(str(args.output), "the fitted tire is a tire file: name it .toml")
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     res = fit_logs(args.logs, tire, rig, dbc=args.dbc, channels=args.channels)
     with atomic_path(args.output) as tmp:

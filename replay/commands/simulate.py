@@ -5,6 +5,7 @@ import argparse
 from pathlib import Path
 
 from ...decoders.formats import MCAP_ENCODINGS
+from . import _types as T
 
 HELP = "simulate a locked-wheel braking test on the dyno and write a rig log (CAN or MCAP)"
 DESCRIPTION = """\
@@ -27,18 +28,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tire", required=True, type=Path, metavar="TIRE.toml")
     p.add_argument("--rig", required=True, type=Path, metavar="RIG.toml")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="log to write; format by suffix")
-    p.add_argument("--v0-mps", type=float, action="append", default=None,
+    p.add_argument("--v0-mps", type=T.in_range(0.5, 60.0, "m/s"), action="append", default=None,
                    help="drum speed at the switch to road-load [m/s]; repeat for several braking events (default 10)")
     p.add_argument("--coast-down", action="store_true", help="no brake: a road-load coast-down with no event")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise, jitter and drops (default 0)")
-    p.add_argument("--test-id", type=int, default=1, help="test number written into the log's metadata")
+    p.add_argument("--seed", type=T.natural, default=0, help="seed of the sensor noise, jitter and drops (default 0)")
+    p.add_argument("--test-id", type=T.natural, default=1, help="test number written into the log's metadata")
     p.add_argument("--mcap-encoding", default="json", choices=MCAP_ENCODINGS,
                    help="for .mcap: decoded signals as JSON or protobuf, or raw CAN frames (ROS 2 can_msgs/Frame)")
-    p.add_argument("--ring-rate-hz", type=float, default=1000.0,
+    p.add_argument("--ring-rate-hz", type=T.in_range(50.0, 100000.0, "Hz"), default=1000.0,
                    help="sample rate of the ring speed sensor [Hz] (default 1000)")
-    p.add_argument("--ring-noise-scale", type=float, default=1.0,
+    p.add_argument("--ring-noise-scale", type=T.non_negative, default=1.0,
                    help="factor on the ring sensor's noise (0.02 rad/s, 2e-5 rad at 1; default 1)")
-    p.add_argument("--brake-rate-nm-per-s", type=float, default=6000.0,
+    p.add_argument("--brake-rate-nm-per-s", type=T.positive, default=6000.0,
                    help="slope of the brake-torque ramp on the hub [N m/s] (default 6000)")
 
 

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from . import _types as T
+
 from ._log_args import add_log_arguments, analyse, print_summary
 
 HELP = "analyse a log and show it in the Rerun viewer (spawned, running, or in a browser)"
@@ -26,13 +28,13 @@ examples:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_log_arguments(p)
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--connect", metavar="URL", nargs="?", const="", default=None,
+    where.add_argument("--connect", metavar="URL", nargs="?", const="", default=None, type=T.viewer_url,
                        help="stream to a running viewer (default URL: rerun's default local viewer)")
     where.add_argument("--serve-web", action="store_true", help="serve the web viewer (until Ctrl-C)")
     p.add_argument("--no-browser", action="store_true", help="with --serve-web: do not open a browser")
-    p.add_argument("--web-port", type=int, default=None, help="with --serve-web: the web viewer's port (default 9090)")
-    p.add_argument("--grpc-port", type=int, default=None, help="with --serve-web: the data server's port (default 9876)")
-    p.add_argument("--pace", type=float, default=0.0, metavar="X",
+    p.add_argument("--web-port", type=T.port, default=None, help="with --serve-web: the web viewer's port (default 9090)")
+    p.add_argument("--grpc-port", type=T.port, default=None, help="with --serve-web: the data server's port (default 9876)")
+    p.add_argument("--pace", type=T.non_negative, default=0.0, metavar="X",
                    help="replay at X times real time, incrementally (default 0: all at once)")
 
 

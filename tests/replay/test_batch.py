@@ -32,7 +32,7 @@ def logs(tmp_path):
 
 def test_batch_finds_tire2_unstable_and_tire1_stable(logs, tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["batch", str(logs), "-o", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert main(["batch", str(logs), "-o", str(out), "--workers", "1", "--no-progress"]) == 2  # broken.blf unreadable
     frame = pl.read_parquet(out / "summary.parquet")
     assert sorted(frame["file"].str.split("/").list.last().to_list()) == ["broken.blf", "tire1_v10.log", "tire2_v10.blf"]
     t2 = frame.filter(pl.col("tire") == "tire2").row(0, named=True)

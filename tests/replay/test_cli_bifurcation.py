@@ -63,4 +63,4 @@ def test_errors_are_one_line_and_exit_nonzero(args, needle):
 def test_bad_sweep_syntax_is_a_usage_error():
     proc = subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "bifurcation", "--tire", TIRE2,
                            "--rig", RIG, "--sweep", "kt=1:2"], capture_output=True, text=True)
-    assert proc.returncode == 2 and "NAME=LO:HI:N" in proc.stderr
+    assert proc.returncode == 1 and proc.stderr.startswith("error: ") and "NAME=LO:HI:N" in proc.stderr

@@ -1,0 +1,68 @@
+"""Argument types that check a flag's value where it is parsed, so a user mistake is a one-line
+error naming the flag (``error: argument --load-n: ...``), never a failure deep in the model."""
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def _number(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return x
+
+
+def positive(text: str) -> float:
+    x = _number(text)
+    if not x > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return x
+
+
+def non_negative(text: str) -> float:
+    x = _number(text)
+    if x < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return x
+
+
+def in_range(lo: float, hi: float, unit: str):
+    """A finite number in (lo, hi]."""
+    def check(text: str) -> float:
+        x = _number(text)
+        if not lo < x <= hi:
+            raise argparse.ArgumentTypeError(f"must be in ({lo:g}, {hi:g}] {unit}, got {text!r}")
+        return x
+    check.__name__ = f"number in ({lo:g}, {hi:g}] {unit}"
+    return check
+
+
+def natural(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return n
+
+
+def port(text: str) -> int:
+    n = natural(text)
+    if not 0 < n < 65536:
+        raise argparse.ArgumentTypeError(f"must be a port in 1..65535, got {text!r}")
+    return n
+
+
+RERUN_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
+
+
+def viewer_url(text: str) -> str:
+    if text and not text.startswith(RERUN_SCHEMES):
+        raise argparse.ArgumentTypeError(f"a viewer address starts with one of {', '.join(RERUN_SCHEMES)} "
+                                         f"(e.g. rerun+http://127.0.0.1:9876/proxy), got {text!r}")
+    return text
