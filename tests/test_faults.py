@@ -181,12 +181,11 @@ def test_13_implausible_values_are_left_empty_and_warned(tmp_path):
                 w.on_message_received(can.Message(timestamp=1.7e9 + i * 1e-3, arbitration_id=m.frame_id,
                                                   is_extended_id=m.is_extended_frame, data=b"\xff" * m.length))
     shutil.copy(SAMPLES / "rig.dbc", tmp_path / "rig.dbc")
-    with pytest.warns(UserWarning, match="outside the plausible"):
-        with pytest.raises(Exception) as exc:  # noqa: PT011, B017 - whichever: no sample of the base role is left
-            open_recording(log)
     from rigreplay.models.errors import RigreplayError
 
-    assert isinstance(exc.value, RigreplayError)
+    # no plausible ring sample is left: a clear error, after the warnings that say why
+    with pytest.warns(UserWarning, match="outside the plausible"), pytest.raises(RigreplayError):
+        open_recording(log)
 
 
 def test_15_warnings_give_log_time_and_iso_time():
