@@ -38,8 +38,16 @@ def _blf_short(reader, path: Path) -> str | None:
     return f"the header declares {declared} bytes but the file has {size}" if declared and size < declared else None
 
 
+def _asc_cut(reader, path: Path) -> str | None:
+    from .fast_can.asc import asc_cut
+
+    with open(path, "rb") as f:
+        f.seek(max(0, path.stat().st_size - 256))
+        return asc_cut(f.read())
+
+
 # reader class name -> check that says why a log that read without an error is incomplete
-COMPLETENESS_CHECKS = {"BLFReader": _blf_short}
+COMPLETENESS_CHECKS = {"BLFReader": _blf_short, "ASCReader": _asc_cut}
 
 
 def read_frames(path: str | Path) -> pl.DataFrame:
@@ -109,16 +117,15 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
         raise CorruptLogError(str(path), not_content_hint(path) or f"cannot open as {base}: {exc}") from None
     try:
         for m in reader:
-            cols["t_s"].append(m.timestamp)
-            cols["channel"].append(None if m.channel is None else str(m.channel))
-            cols["arbitration_id"].append(m.arbitration_id)
-            cols["is_extended_id"].append(m.is_extended_id)
-            cols["is_fd"].append(m.is_fd)
-            cols["is_remote_frame"].append(m.is_remote_frame)
-            cols["is_error_frame"].append(m.is_error_frame)
-            cols["dlc"].append(m.dlc)
-            cols["payload"].append(bytes(m.data))
+            _append(cols, m)
     except Exception as exc:
+        salvaged = _salvage_lines(path, base)
+        if salvaged is not None:
+            cols, bad = salvaged
+            warnings.warn(f"{path}: {bad[0]} line(s) that are not {base} frames skipped (the first: line {bad[1]}, "
+                          f"{type(exc).__name__}: {exc}); keeping the {len(cols['t_s'])} frames read",
+                          TruncatedLogWarning, stacklevel=2)
+            return pl.DataFrame(cols, schema=FRAME_SCHEMA)
         n = len(cols["t_s"])
         if n == 0:
             raise CorruptLogError(str(path), not_content_hint(path)
@@ -137,6 +144,48 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
             with contextlib.suppress(Exception):  # closing a reader of a broken file may fail too
                 stop()
     return pl.DataFrame(cols, schema=FRAME_SCHEMA)
+
+
+# text formats whose every frame is one line: a line python-can cannot parse is skipped, not the end
+LINE_FORMATS = {".log": "CanutilsLogReader"}
+
+
+def _salvage_lines(path: Path, base: str):
+    """The frames of a line-per-frame text log read line by line, skipping the lines that do not
+    parse; (columns, (number of bad lines, first bad line number)), or None for other formats."""
+    import io
+
+    import can
+
+    reader_name = LINE_FORMATS.get(base)
+    if reader_name is None or path.suffix.lower() == ".gz":
+        return None
+    cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
+    bad, first = 0, None
+    with open(path, encoding="utf-8", errors="replace") as f:
+        for no, line in enumerate(f, start=1):
+            if not line.strip():
+                continue
+            try:
+                msgs = list(getattr(can, reader_name)(io.StringIO(line)))
+            except Exception:  # python-can raises many kinds on a garbage line
+                bad, first = bad + 1, first or no
+                continue
+            for m in msgs:
+                _append(cols, m)
+    return (cols, (bad, first)) if bad else None
+
+
+def _append(cols: dict, m) -> None:
+    cols["t_s"].append(m.timestamp)
+    cols["channel"].append(None if m.channel is None else str(m.channel))
+    cols["arbitration_id"].append(m.arbitration_id)
+    cols["is_extended_id"].append(m.is_extended_id)
+    cols["is_fd"].append(m.is_fd)
+    cols["is_remote_frame"].append(m.is_remote_frame)
+    cols["is_error_frame"].append(m.is_error_frame)
+    cols["dlc"].append(m.dlc)
+    cols["payload"].append(bytes(m.data))
 
 
 def payload_matrix(frames: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:

@@ -36,10 +36,35 @@ def load_dbc(path: str | Path):
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
     try:
-        return cantools.database.load_file(str(path), strict=False)
+        db = cantools.database.load_file(str(path), strict=False)
     except Exception as exc:  # cantools raises its own ParseError and several builtins
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DbcError(str(path), f"not a loadable DBC: {first}") from None
+    _check_dbc(path, db)
+    return db
+
+
+def _check_dbc(path: Path, db) -> None:
+    """What loads but is suspect: signals that overlap (cantools' strict check) and a file that
+    looks cut (a message count below the BO_ lines, no final line break)."""
+    import warnings
+
+    import cantools
+
+    if path.suffix.lower() != ".dbc":
+        return
+    text = path.read_bytes()
+    try:
+        cantools.database.load_file(str(path), strict=True)
+    except Exception as exc:  # overlapping or out-of-frame signals
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        warnings.warn(f"{path}: {first} (decoded as written, check the DBC)", DecodeWarning, stacklevel=3)
+    declared = sum(1 for line in text.splitlines() if line.lstrip().startswith(b"BO_ "))
+    unended = bool(text) and not text.endswith((b"\n", b"\r"))
+    if declared > len(db.messages) or unended:
+        tail = ", and no line break at its end" if unended else ""
+        warnings.warn(f"{path}: {len(db.messages)} messages loaded of {declared} BO_ lines{tail}: the file may be cut",
+                      DecodeWarning, stacklevel=3)
 
 
 def pgn_of(frame_id: np.ndarray) -> np.ndarray:

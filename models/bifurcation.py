@@ -41,6 +41,7 @@ class Crossings:
     v_min_mps: float
     v_max_mps: float
     frequency_at_v_star_hz: float | None = field(default=None)
+    unstable_at_v_max: bool = False  # sigma > 0 at the top of the range: v* (if any) lies above it
 
     @property
     def v_star_mps(self) -> float | None:
@@ -54,7 +55,9 @@ class Crossings:
 def speed_grid(v_min_mps: float, v_max_mps: float, n: int) -> np.ndarray:
     if not (0 < v_min_mps < v_max_mps):
         raise ArgumentError("speed range", f"need 0 < v_min_mps < v_max_mps, got {v_min_mps}, {v_max_mps}")
-    return np.linspace(v_min_mps, v_max_mps, n)
+    # geometric: narrow unstable bands live at low speed (a 0.3 m/s band near 0.3 m/s is missed by
+    # a 0.2 m/s linear step, not by a 3.9 % one)
+    return np.geomspace(v_min_mps, v_max_mps, n)
 
 
 def crossings_packed(p, tab, *, v_min_mps=V_MIN_MPS, v_max_mps=V_MAX_MPS, n_grid=N_GRID, xtol_mps=1e-9) -> Crossings:
@@ -69,11 +72,10 @@ def crossings_packed(p, tab, *, v_min_mps=V_MIN_MPS, v_max_mps=V_MAX_MPS, n_grid
         root = brentq(sigma, v[i], v[i + 1], xtol=xtol_mps)
         found.append((root, bool(sig[i] > 0)))
     found.sort(reverse=True)
-    result = Crossings(tuple(r for r, _ in found), tuple(d for _, d in found), v_min_mps, v_max_mps)
-    if result.v_star_mps is not None:
-        freq = growth_rate_packed(result.v_star_mps, p, tab).frequency_hz[0]
-        result = Crossings(result.crossings_mps, result.destabilizing, v_min_mps, v_max_mps, float(freq))
-    return result
+    crossed = (tuple(r for r, _ in found), tuple(d for _, d in found), v_min_mps, v_max_mps)
+    v_star = Crossings(*crossed).v_star_mps
+    freq = None if v_star is None else float(growth_rate_packed(v_star, p, tab).frequency_hz[0])
+    return Crossings(*crossed, freq, bool(sig[-1] > 0))
 
 
 def crossings(tire: Tire, rig: Rig, *, model: int | None = None, normal_load_n: float | None = None, **grid) -> Crossings:

@@ -136,6 +136,22 @@ def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> Jo
 # ---------------------------------------------------------------- running the jobs
 
 
+def _die_with_parent(parent_pid: int) -> None:
+    """A worker ends when the batch that started it is killed (even by SIGKILL): Linux's
+    PR_SET_PDEATHSIG, and at once if the parent died before the worker got here; elsewhere the
+    pool's own shutdown is all there is."""
+    import contextlib
+    import ctypes
+    import signal
+    import sys
+
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError):
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
 def _run_local(paths: list[Path], opt: BatchOptions, names: dict[str, str], workers: int, on_done) -> dict[str, JobResult]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -147,7 +163,7 @@ def _run_local(paths: list[Path], opt: BatchOptions, names: dict[str, str], work
         return out
     import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
         futs = {pool.submit(analyse_one, str(p), opt, names.get(str(p))): p for p in paths}
         for f in as_completed(futs):
             p = futs[f]

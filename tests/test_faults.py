@@ -211,3 +211,81 @@ def test_contract_batch_exit_codes_and_fail_on(tmp_path, capsys):
 def test_contract_analyze_json_carries_the_warnings(capsys):
     rc, out, _ = run(capsys, "analyze", str(SAMPLES / "tire2_truncated.blf"), "--json")
     assert rc == 0 and any("keeping the" in w for w in json.loads(out)["warnings"])
+
+
+def test_14_bifurcation_says_when_sigma_is_positive_at_the_top_of_the_range(tmp_path, capsys):
+    (tmp_path / "t.toml").write_text((SAMPLES / "tires/tire2.toml").read_text().replace("ct_nms_per_rad = 1.5",
+                                                                                          "ct_nms_per_rad = 0.3"))
+    (tmp_path / "r.toml").write_text((SAMPLES / "rig.toml").read_text().replace('"compliant"', '"rigid"'))
+    rc, out, _ = run(capsys, "bifurcation", "--tire", str(tmp_path / "t.toml"), "--rig", str(tmp_path / "r.toml"), "--json")
+    doc = json.loads(out)
+    assert rc == 0 and doc["v_star_mps"] is None and doc["unstable_at_v_max"] is True
+    rc, out, _ = run(capsys, "bifurcation", "--tire", str(tmp_path / "t.toml"), "--rig", str(tmp_path / "r.toml"),
+                     "--v-max-mps", "60", "--json")
+    assert json.loads(out)["v_star_mps"] == pytest.approx(32.7, abs=0.1)  # an eigenvalue scan's answer
+
+
+def test_14_a_sweep_finds_a_narrow_low_speed_band(tmp_path, tire1, rig):
+    import dataclasses
+
+    from rigreplay.models import crossings, sweep
+
+    soft = dataclasses.replace(rig, kst_nm_per_rad=2000.0)
+    single = crossings(tire1, soft).v_star_mps
+    swept = sweep(tire1, rig, {"kst_nm_per_rad": [2000.0]}).v_star_mps[0]
+    assert single == pytest.approx(0.298, abs=0.005) and swept == pytest.approx(single, abs=1e-3)
+
+
+def test_16_killing_the_batch_ends_its_workers(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for name in ("tire2_v10.blf", "tire1_v10.asc", "tire1_v10.log", "tire2_two_events.blf"):
+        for suffix in ("", ".manifest.json"):
+            shutil.copy(SAMPLES / (name + suffix), logs / (name + suffix))
+    shutil.copy(SAMPLES / "rig.dbc", logs / "rig.dbc")
+    (logs / "tires").mkdir()
+    for t in ("tire1.toml", "tire2.toml"):
+        shutil.copy(SAMPLES / "tires" / t, logs / "tires" / t)
+    shutil.copy(SAMPLES / "rig.toml", logs / "rig.toml")
+    p = subprocess.Popen([sys.executable, "-m", "rigreplay.replay.cli", "batch", str(logs), "-o", str(tmp_path / "o"),
+                          "--workers", "2", "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    kids: list[str] = []
+    for _ in range(200):  # the workers are up once the parent has children
+        kids = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
+        if len(kids) >= 2 or p.poll() is not None:
+            break
+        time.sleep(0.05)
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    deadline = time.time() + 10
+    while time.time() < deadline and any(os.path.exists(f"/proc/{k}") for k in kids):
+        time.sleep(0.1)
+    assert kids and not [k for k in kids if os.path.exists(f"/proc/{k}")]
+
+
+def test_5_a_garbage_line_in_a_candump_log_is_skipped_and_counted(tmp_path):
+    lines = (SAMPLES / "tire1_v10.log").read_text().splitlines(True)
+    lines.insert(len(lines) // 3, "garbage !!! not a frame\n")
+    (tmp_path / "g.log").write_text("".join(lines))
+    f, said = frames_of(tmp_path / "g.log")
+    assert f.height == read_frames(SAMPLES / "tire1_v10.log").height
+    assert any("1 line(s) that are not .log frames skipped" in w for w in said)
+
+
+def test_10_11_a_cut_dbc_and_a_cut_asc_warn(tmp_path):
+    from rigreplay.decoders.can_signals import DecodeWarning, load_dbc
+
+    text = (SAMPLES / "rig.dbc").read_text()
+    (tmp_path / "cut.dbc").write_text(text[: len(text) // 2])
+    with pytest.warns(DecodeWarning, match="may be cut"):
+        load_dbc(tmp_path / "cut.dbc")
+    raw = (SAMPLES / "tire1_v10.asc").read_bytes()
+    (tmp_path / "cut.asc").write_bytes(raw[: len(raw) // 2])
+    _, said = frames_of(tmp_path / "cut.asc")
+    assert any("no 'End TriggerBlock' line" in w for w in said)

@@ -122,6 +122,11 @@ def _asc_header_end(text: bytes) -> tuple[int, bool] | None:
     return pos, hexbase
 
 
+def asc_cut(raw: bytes) -> str | None:
+    """An ASC log ends with its 'End TriggerBlock' line; without it, the log was cut."""
+    return None if b"end triggerblock" in raw[-256:].lower() else "no 'End TriggerBlock' line at its end (the log was cut)"
+
+
 def _asc(raw: bytes, path: Path):
     from can.io.asc import ASC_MESSAGE_REGEX
 
@@ -138,4 +143,4 @@ def _asc(raw: bytes, path: Path):
         if ASC_MESSAGE_REGEX.match(line) and not re.match(r"^\d+\.\d+\s+Start of measurement", line):
             return None  # a frame kind parsed only by python-can (error, remote, CAN FD)
     codes, names = _int_channels(cols[1][:n])
-    return _finish(n, cols, codes, names)
+    return _finish(n, cols, codes, names, incomplete=asc_cut(raw))

@@ -68,12 +68,14 @@ def run(args: argparse.Namespace) -> int:
         c = crossings(tire, rig, model=model, normal_load_n=args.load_n, **grid)
         out = head | {"v_star_mps": c.v_star_mps, "crossings_mps": list(c.crossings_mps),
                       "destabilizing": list(c.destabilizing), "frequency_at_v_star_hz": c.frequency_at_v_star_hz,
-                      "v_range_mps": [c.v_min_mps, c.v_max_mps]}
+                      "v_range_mps": [c.v_min_mps, c.v_max_mps], "unstable_at_v_max": c.unstable_at_v_max}
         if args.json:
             json.dump(out, sys.stdout, indent=2)
             print()
         else:
             vs = "none" if c.v_star_mps is None else f"{c.v_star_mps:.3f} m/s ({c.frequency_at_v_star_hz:.1f} Hz)"
+            if c.unstable_at_v_max:
+                vs += f"; sigma > 0 at {c.v_max_mps:g} m/s: unstable above the range searched (raise --v-max-mps)"
             print(f"{tire.name} on {rig.name} ({model}-state, F_z {head['normal_load_n']:.0f} N): v* = {vs}")
             listed = ", ".join(f"{v:.3f}{' (destabilizing)' if d else ' (restabilizing)'}"
                                for v, d in zip(c.crossings_mps, c.destabilizing, strict=True)) or "none"
