@@ -2,6 +2,8 @@
 one of the project's own errors — never another exception, never a hang."""
 from __future__ import annotations
 
+import functools
+import pathlib
 import time
 import warnings
 
@@ -14,14 +16,32 @@ from rigreplay.decoders.recording import open_recording
 
 from ..conftest import SAMPLES
 
-LOGS = ["tire2_v10.blf", "tire1_v10.asc", "tire1_v10.log", "tire2_v10.mcap", "tire2_v10_protobuf.mcap"]
+LOGS = ["tire2_v10.blf", "tire1_v10.asc", "tire1_v10.log", "tire2_v10.mcap", "tire2_v10_protobuf.mcap",
+        "tire2_v10_rawcan.mcap", "tire1_v10.csv", "tire1_v10.trc"]
 TIME_LIMIT_S = 20.0
+
+
+@functools.lru_cache(maxsize=None)
+def source_bytes(name: str) -> bytes:
+    """A sample log's bytes; the CSV and TRC twins of tire1_v10.log written once with python-can."""
+    path = SAMPLES / name
+    if path.exists():
+        return path.read_bytes()
+    import tempfile
+
+    import can
+
+    out = pathlib.Path(tempfile.mkdtemp()) / name
+    with can.Logger(str(out)) as w:
+        for m in can.LogReader(str(SAMPLES / "tire1_v10.log")):
+            w.on_message_received(m)
+    return out.read_bytes()
 
 
 @st.composite
 def mutations(draw):
     name = draw(st.sampled_from(LOGS))
-    data = bytearray((SAMPLES / name).read_bytes())
+    data = bytearray(source_bytes(name))
     kind = draw(st.sampled_from(["cut", "flip", "zero", "both"]))
     if kind in ("cut", "both"):
         data = data[: draw(st.integers(0, len(data)))]
