@@ -107,14 +107,37 @@ def _from_raw(raw: RawFrames) -> pl.DataFrame:
     }, schema=FRAME_SCHEMA)
 
 
+@contextlib.contextmanager
+def _quiet_destructors():
+    """A reader that fails half-way through its constructor (asammdf on a cut MF4) complains
+    again from its ``__del__``; that traceback is not for the user: collect it here, silently."""
+    import gc
+    import sys
+
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda _: None
+    try:
+        yield
+    finally:
+        gc.collect()
+        sys.unraisablehook = hook
+
+
 def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
     import can
 
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
-    try:
-        reader = can.LogReader(str(path))
-    except Exception as exc:  # python-can raises many kinds on a bad header
-        raise CorruptLogError(str(path), not_content_hint(path) or f"cannot open as {base}: {exc}") from None
+    failed = None
+    with _quiet_destructors():
+        try:
+            reader = can.LogReader(str(path))
+        except Exception as exc:  # python-can raises many kinds on a bad header
+            failed = str(exc)
+            exc.__traceback__ = None  # let the half-built reader go now, while its complaints are muted
+    if failed is not None:
+        why = "the file is cut or damaged where its block pointers lead" if "seek" in failed else failed
+        raise CorruptLogError(str(path), not_content_hint(path) or f"cannot open as {base}: {why}; "
+                                                                   "nothing could be read")
     try:
         for m in reader:
             _append(cols, m)

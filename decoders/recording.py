@@ -218,6 +218,9 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
         role = missing[0]
         tried = "; ".join(s.describe() for s in cmap.roles.get(role, ())) or "nothing (the map has no entry)"
         avail = sig.available()
+        if not avail:
+            raise MappingError(str(path), f"the analysis needs {role} ({ROLES[role][2]}) but no signal of the log "
+                                          "could be decoded (no frame matches the DBC, or the log holds none)")
         raise MappingError(str(path), f"the analysis needs {role} ({ROLES[role][2]}) but the log has none of: "
                                       f"{tried}. Map it in a channels file (--channels) to one of: "
                                       f"{', '.join(avail[:40])}{' ...' if len(avail) > 40 else ''}")

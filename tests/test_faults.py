@@ -289,3 +289,12 @@ def test_10_11_a_cut_dbc_and_a_cut_asc_warn(tmp_path):
     (tmp_path / "cut.asc").write_bytes(raw[: len(raw) // 2])
     _, said = frames_of(tmp_path / "cut.asc")
     assert any("no 'End TriggerBlock' line" in w for w in said)
+
+
+def test_8_a_cut_mf4_is_a_clear_error_without_a_library_traceback(tmp_path, capsys):
+    rc, _, _ = run(capsys, "simulate", "--tire", TIRE, "--rig", RIG, "-o", str(tmp_path / "t.mf4"))
+    assert rc == 0
+    raw = (tmp_path / "t.mf4").read_bytes()
+    (tmp_path / "cut.mf4").write_bytes(raw[: len(raw) // 2])
+    rc, _, err = run(capsys, "decode", str(tmp_path / "cut.mf4"), "-o", str(tmp_path / "x.parquet"))
+    assert rc == 1 and err.startswith(f"error: {tmp_path / 'cut.mf4'}: ") and "Traceback" not in err

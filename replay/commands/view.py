@@ -62,7 +62,10 @@ def run(args: argparse.Namespace) -> int:
         if args.serve_web:
             url = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,
                                      grpc_port=args.grpc_port)
-            print(f"serving {url} (web viewer on port {args.web_port or 9090}); Ctrl-C to stop", flush=True)
+            from urllib.parse import quote
+
+            page = f"http://localhost:{args.web_port or 9090}/?url={quote(url, safe='')}"
+            print(f"serving the web viewer: open {page}\n(data at {url}; Ctrl-C to stop)", flush=True)
         elif args.connect is not None:
             SINKS["connect"](stream, bp, url=args.connect or None)
         else:
