@@ -32,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                        help="stream to a running viewer (default URL: rerun's default local viewer)")
     where.add_argument("--serve-web", action="store_true", help="serve the web viewer (until Ctrl-C)")
     p.add_argument("--no-browser", action="store_true", help="with --serve-web: do not open a browser")
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
+                   help="with --serve-web: the address to listen on (default 127.0.0.1, this machine only; "
+                        "0.0.0.0 for every interface)")
     p.add_argument("--web-port", type=T.port, default=None, help="with --serve-web: the web viewer's port (default 9090)")
     p.add_argument("--grpc-port", type=T.port, default=None, help="with --serve-web: the data server's port (default 9876)")
     p.add_argument("--pace", type=T.non_negative, default=0.0, metavar="X",
@@ -58,14 +61,14 @@ def run(args: argparse.Namespace) -> int:
     print_summary(analysis)
     stream = new_stream(analysis.recording.path)
     bp = for_analysis(analysis)
+    server = None
     try:
         if args.serve_web:
-            url = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,
-                                     grpc_port=args.grpc_port)
-            from urllib.parse import quote
+            def announce(page, url):
+                print(f"serving the web viewer: open {page}\n(data at {url}; Ctrl-C to stop)", flush=True)
 
-            page = f"http://localhost:{args.web_port or 9090}/?url={quote(url, safe='')}"
-            print(f"serving the web viewer: open {page}\n(data at {url}; Ctrl-C to stop)", flush=True)
+            _, _, server = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,
+                                              grpc_port=args.grpc_port, bind=args.bind, announce=announce)
         elif args.connect is not None:
             SINKS["connect"](stream, bp, url=args.connect or None)
         else:
@@ -94,4 +97,8 @@ def run(args: argparse.Namespace) -> int:
         raise ReplayError(where, f"could not reach a Rerun viewer ({str(exc).splitlines()[0]}); is one running"
                                  f"{'' if args.connect is not None else ' (the spawned one needs a display)'}? "
                                  f"`rigreplay export LOG -o OUT.rrd` needs none") from None
+    finally:
+        if server is not None:
+            server.terminate()
+            server.wait(timeout=10)
     return 0

@@ -36,10 +36,36 @@ def to_running_viewer(stream, blueprint, *, url: str | None = None, **_) -> None
 
 
 def to_web_viewer(stream, blueprint, *, open_browser: bool = True, web_port: int | None = None,
-                  grpc_port: int | None = None, **_) -> str:
-    url = stream.serve_grpc(grpc_port=grpc_port, default_blueprint=blueprint)
-    rr.serve_web_viewer(connect_to=url, open_browser=open_browser, web_port=web_port)
-    return url
+                  grpc_port: int | None = None, bind: str = "127.0.0.1", announce=None, **_):
+    """The web viewer and its data server, run by the SDK's own ``rerun`` program so that they
+    listen on ``bind`` only (127.0.0.1 unless asked: the SDK's in-process server listens on every
+    interface); the recording streams to it. ``announce(page, url)`` is called as soon as the
+    server is up. Returns (page URL, data URL, the server process)."""
+    import subprocess
+    import time
+    from urllib.parse import quote
+
+    grpc_port, web_port = grpc_port or 9876, web_port or 9090
+    exe = viewer_executable()
+    if exe is None:
+        raise FileNotFoundError(2, "the rerun program of the SDK was not found", "rerun")
+    server = subprocess.Popen([exe, "--serve-web", "--bind", bind, "--port", str(grpc_port),
+                               "--web-viewer-port", str(web_port)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
+    url = f"rerun+http://{host}:{grpc_port}/proxy"
+    page = f"http://{host}:{web_port}/?url={quote(url, safe='')}"
+    if announce is not None:
+        announce(page, url)
+    time.sleep(0.5)
+    if server.poll() is not None:
+        raise OSError(f"the web viewer could not start on {bind} (ports {grpc_port}, {web_port} in use?)")
+    stream.connect_grpc(url, default_blueprint=blueprint)
+    if open_browser:
+        import webbrowser
+
+        webbrowser.open(page)
+    return page, url, server
 
 
 # (files: rrd_file.py, which also makes the write atomic)

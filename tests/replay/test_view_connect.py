@@ -51,6 +51,20 @@ def test_view_connect_streams_to_a_running_viewer(tmp_path):
         rrd.close()
 
 
+def listening_addresses(port: int) -> set[str]:
+    """The IPv4 addresses a TCP port is listened on, from /proc/net/tcp (state 0A = LISTEN)."""
+    import socket
+    import struct
+
+    out = set()
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        local, state = line.split()[1], line.split()[3]
+        addr, p = local.split(":")
+        if state == "0A" and int(p, 16) == port:
+            out.add(socket.inet_ntoa(struct.pack("<I", int(addr, 16))))
+    return out
+
+
 def test_view_serve_web_serves_the_web_viewer(tmp_path):
     import urllib.request
 
@@ -67,6 +81,7 @@ def test_view_serve_web_serves_the_web_viewer(tmp_path):
             except OSError:
                 time.sleep(0.3)
         assert page is not None and b"<html" in page.lower()
+        assert listening_addresses(web) == {"127.0.0.1"}  # not every interface, unless --bind says so
     finally:
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
