@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from ..rerun_out.blueprint import for_analysis
     from ..rerun_out.live import replay_live
     from ..rerun_out.send import send_analysis
-    from ..rerun_out.sinks import SINKS, new_stream
+    from ..rerun_out.sinks import SINKS, new_stream, stop_server
 
     if args.pace < 0:
         raise ArgumentError("--pace", f"must be >= 0, got {args.pace}")
@@ -90,8 +90,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.serve_web:
             raise
         # Ctrl-C is how a served viewer is stopped, whenever it comes: not an error
-    except RuntimeError as exc:  # the SDK's gRPC client: nobody listening at the viewer's address
-        if "connect" not in str(exc):
+    except (RuntimeError, ConnectionError) as exc:  # nobody listening at the viewer's address
+        if "connect" not in str(exc) and "listens" not in str(exc):
             raise
         where = args.connect or "rerun+http://127.0.0.1:9876/proxy"
         raise ReplayError(where, f"could not reach a Rerun viewer ({str(exc).splitlines()[0]}); is one running"
@@ -99,6 +99,5 @@ def run(args: argparse.Namespace) -> int:
                                  f"`rigreplay export LOG -o OUT.rrd` needs none") from None
     finally:
         if server is not None:
-            server.terminate()
-            server.wait(timeout=10)
+            stop_server(server)
     return 0

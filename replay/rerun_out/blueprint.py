@@ -17,9 +17,15 @@ def build_blueprint(n_events: int, *, max_speed_mps: float = 12.0) -> rrb.Bluepr
     ring_contents = [f"{event_root(i)}/ring_speed_radps/**" for i in range(n_events)] or [f"{SIGNALS}/ring_speed_radps"]
     sigma_contents = [f"{event_root(i)}/sigma_per_s/**" for i in range(n_events)] or ["/nothing"]
     bif_contents = [f"{event_root(i)}/bifurcation/**" for i in range(n_events)] or ["/nothing"]
+    speed_views = [rrb.Spatial2DView(name=f"event {i}: sigma [1/s] against drum speed [m/s]",
+                                     origin=f"{event_root(i)}/sigma_vs_speed") for i in range(n_events)]
     time_tab = rrb.Vertical(
         rrb.TimeSeriesView(name="Ring speed after lock: measured vs model [rad/s]", origin="/", contents=ring_contents),
-        rrb.TimeSeriesView(name="Growth rate sigma [1/s]: measured vs model", origin="/", contents=sigma_contents),
+        rrb.Horizontal(
+            rrb.TimeSeriesView(name="Growth rate sigma [1/s]: measured vs model", origin="/", contents=sigma_contents),
+            *(speed_views[:1] if len(speed_views) == 1 else [rrb.Tabs(*speed_views)] if speed_views else []),
+            column_shares=[1, 1] if speed_views else None,
+        ),
         rrb.Horizontal(
             rrb.TimeSeriesView(name="Drum speed [m/s]", origin=f"{SIGNALS}/dyno_speed_mps"),
             rrb.TimeSeriesView(name="Wheel and ring speed [rad/s]", origin="/",
@@ -46,7 +52,7 @@ def build_blueprint(n_events: int, *, max_speed_mps: float = 12.0) -> rrb.Bluepr
             column_shares=[3, 1],
         ),
         rrb.TimePanel(timeline=TIMELINE, play_state="paused"),
-        collapse_panels=False,
+        collapse_panels=True,
     )
 
 

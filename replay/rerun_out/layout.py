@@ -21,6 +21,8 @@ Entities
   /event_<i>/frequency_hz/model        the model's mode frequency
   /event_<i>/bifurcation/...           the same sigma series on drum_speed_mm_per_s, the model's
                                        sigma(v) at the event's load, and its Hopf point v*_model
+  /event_<i>/sigma_vs_speed/...        sigma against drum speed as static 2-D geometry (no timeline):
+                                       axes, the model's and the fitted sigma(v) (+-2 se), v* markers
   /events                              text log: brake, lock, drum stop, gaps, per event
   /summary                             markdown: tire, rig, v* measured vs model per event
   recording properties                 /__properties: tire, rig (every parameter), source

@@ -10,6 +10,8 @@ import rerun as rr
 from ...decoders.recording import Recording
 
 from ..analysis.analyze import Analysis, EventAnalysis, measured_text
+from ..analysis.picture import sigma_of_speed
+from .plot2d import send_sigma_of_speed
 from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, SIGNAL_STYLE, SIGNALS, SPEED_TIMELINE, SUMMARY, TIMELINE,
                      WALL_TIMELINE, ZERO, event_root)
 
@@ -130,6 +132,7 @@ def send_event(stream, rec: Recording, ea: EventAnalysis) -> None:
         style(stream, f"{b}/{name}", f"event {ea.event.index}: {name.replace('_', ' ')} = {v:.2f} m/s", color, points=True)
         t_at = float(np.interp(-v, -v_model, m.sigma_t_s)) if v_model.size else m.t_s[0]
         scalars(stream, rec, f"{b}/{name}", [t_at], [0.0], speed_mps=np.array([v]))
+    send_sigma_of_speed(stream, f"{root}/sigma_vs_speed", sigma_of_speed(ea))
     send_event_log(stream, rec, ea)
 
 
@@ -192,7 +195,7 @@ def summary_markdown(analysis: Analysis) -> str:
                   f"| mode frequency [Hz] | | {e['mode_frequency_hz']:.1f} |", "", f"_{e['v_star_measured_note']}_", ""]
     if s["notes"]:
         lines += ["## Notes", *[f"- {n}" for n in s["notes"]]]
-    lines += ["", "Growth rate against speed: select the `drum_speed_mm_per_s` timeline in the time panel."]
+    lines += ["", "Growth rate against drum speed, with both v*: the view beside the growth rate."]
     return "\n".join(lines)
 
 

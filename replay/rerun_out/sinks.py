@@ -31,7 +31,23 @@ def to_spawned_viewer(stream, blueprint, **_) -> None:
     rr.spawn(recording=stream, default_blueprint=blueprint, executable_path=viewer_executable())
 
 
+def reachable(url: str | None, *, timeout_s: float = 3.0) -> bool:
+    """Whether something listens at a viewer's gRPC address (the SDK's client would otherwise
+    buffer, and block once its buffer is full, for a viewer that never comes)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit((url or "rerun+http://127.0.0.1:9876/proxy").replace("rerun+", "", 1).replace("rerun://", "http://"))
+    try:
+        with socket.create_connection((parts.hostname or "127.0.0.1", parts.port or 9876), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
 def to_running_viewer(stream, blueprint, *, url: str | None = None, **_) -> None:
+    if not reachable(url):
+        raise ConnectionError(f"nothing listens at {url or 'rerun+http://127.0.0.1:9876/proxy'}")
     stream.connect_grpc(url, default_blueprint=blueprint)
 
 
@@ -49,23 +65,45 @@ def to_web_viewer(stream, blueprint, *, open_browser: bool = True, web_port: int
     exe = viewer_executable()
     if exe is None:
         raise FileNotFoundError(2, "the rerun program of the SDK was not found", "rerun")
+    # its own process group: the `rerun` launcher starts the viewer binary as a child, and both
+    # must go when the server is stopped (stop_server)
     server = subprocess.Popen([exe, "--serve-web", "--bind", bind, "--port", str(grpc_port),
                                "--web-viewer-port", str(web_port)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
     url = f"rerun+http://{host}:{grpc_port}/proxy"
     page = f"http://{host}:{web_port}/?url={quote(url, safe='')}"
-    if announce is not None:
-        announce(page, url)
-    time.sleep(0.5)
-    if server.poll() is not None:
-        raise OSError(f"the web viewer could not start on {bind} (ports {grpc_port}, {web_port} in use?)")
-    stream.connect_grpc(url, default_blueprint=blueprint)
-    if open_browser:
-        import webbrowser
+    try:
+        if announce is not None:
+            announce(page, url)
+        time.sleep(0.5)
+        if server.poll() is not None:
+            raise OSError(f"the web viewer could not start on {bind} (ports {grpc_port}, {web_port} in use?)")
+        stream.connect_grpc(url, default_blueprint=blueprint)
+        if open_browser:
+            import webbrowser
 
-        webbrowser.open(page)
+            webbrowser.open(page)
+    except BaseException:  # Ctrl-C while starting, or no server: never leave it running
+        stop_server(server)
+        raise
     return page, url, server
+
+
+def stop_server(server) -> None:
+    """Stop a server started by ``to_web_viewer``: its whole process group."""
+    import os
+    import signal
+    import subprocess
+
+    try:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=10)
+    except ProcessLookupError:
+        return
+    except subprocess.TimeoutExpired:
+        os.killpg(server.pid, signal.SIGKILL)
+        server.wait(timeout=10)
 
 
 # (files: rrd_file.py, which also makes the write atomic)

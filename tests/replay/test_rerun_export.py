@@ -163,3 +163,19 @@ def test_a_gap_in_the_log_is_marked_not_bridged(tmp_path):
         assert any("gap in dyno_speed_mps" in str(x) for x in texts)
     finally:
         rrd.close()
+
+
+def test_sigma_against_speed_view_draws_both_v_stars_where_the_analysis_puts_them(exported):
+    """The 2-D sigma(v) picture needs no timeline: its markers sit on sigma = 0 at v* (x = v * scale)."""
+    import json
+
+    from rigreplay.replay.rerun_out.plot2d import PX_PER_MPS
+
+    out, rrd = exported
+    static = rrd.static()
+    xy = np.asarray(static["/event_0/sigma_vs_speed/v_star:Points2D:positions"], float).reshape(-1, 2)
+    truth = json.loads((SAMPLES / "tire2_v10.blf.truth.json").read_text())["v_star_mps"]
+    assert xy.shape == (2, 2) and np.allclose(xy[:, 1], 0.0)
+    assert np.all(np.abs(xy[:, 0] / PX_PER_MPS - truth) < 0.25)  # model and measured v*, both near the truth
+    labels = static["/event_0/sigma_vs_speed/v_star_label:Points2D:labels"]
+    assert any("v* model" in x for x in labels) and any("v* measured" in x for x in labels)
