@@ -102,37 +102,32 @@ def test_6_an_mcap_cut_at_10_percent_keeps_what_it_holds(tmp_path, name):
     assert sum(f.height for f in log.topics.values()) + (log.can_frames.height if log.can_frames is not None else 0) > 0
 
 
-def test_6_one_bad_json_message_in_a_hundred_is_skipped_and_counted(tmp_path):
+def json_mcap(path, payloads) -> None:
+    """An MCAP of JSON messages on /rig/ring, one per payload (bytes), 1 ms apart."""
     from mcap.writer import Writer
 
-    path = tmp_path / "s.mcap"
     with open(path, "wb") as f:
         w = Writer(f)
         w.start()
         sid = w.register_schema(name="ring", encoding="jsonschema", data=b"{}")
         cid = w.register_channel(topic="/rig/ring", message_encoding="json", schema_id=sid)
-        for i in range(100):
-            data = b"{not json" if i == 37 else json.dumps({"ring_speed_radps": 0.1 * i}).encode()
+        for i, data in enumerate(payloads):
             w.add_message(channel_id=cid, log_time=i * 10**6, publish_time=i * 10**6, data=data)
         w.finish()
+
+
+def test_6_one_bad_json_message_in_a_hundred_is_skipped_and_counted(tmp_path):
+    path = tmp_path / "s.mcap"
+    json_mcap(path, [b"{not json" if i == 37 else json.dumps({"ring_speed_radps": 0.1 * i}).encode()
+                     for i in range(100)])
     with pytest.warns(UserWarning, match="1 on /rig/ring"):
         log = read_mcap(path)
     assert log.topics["/rig/ring"].height == 99
 
 
 def test_6_a_string_in_a_number_field_is_left_empty(tmp_path):
-    from mcap.writer import Writer
-
     path = tmp_path / "s.mcap"
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start()
-        sid = w.register_schema(name="ring", encoding="jsonschema", data=b"{}")
-        cid = w.register_channel(topic="/rig/ring", message_encoding="json", schema_id=sid)
-        for i in range(50):
-            w.add_message(channel_id=cid, log_time=i * 10**6, publish_time=i * 10**6,
-                          data=json.dumps({"ring_speed_radps": "oops" if i == 7 else 1.0 * i}).encode())
-        w.finish()
+    json_mcap(path, [json.dumps({"ring_speed_radps": "oops" if i == 7 else 1.0 * i}).encode() for i in range(50)])
     with pytest.warns(UserWarning, match="1 of 50 values"):
         col = read_mcap(path).topics["/rig/ring"]["ring_speed_radps"]
     assert col.dtype.is_float() and col.null_count() == 1
