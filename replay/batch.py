@@ -179,15 +179,19 @@ def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], addre
     from distributed import Client, as_completed
 
     client = address if isinstance(address, Client) else Client(address)
+    # workers run elsewhere (another folder, another machine sharing the files): every path they
+    # get is absolute; the rows keep the paths as the user wrote them
+    opt = _absolute(opt)
     try:
-        futs = client.map(analyse_one, [str(p) for p in paths], [opt] * len(paths), [names.get(str(p)) for p in paths],
-                          pure=False)
+        futs = client.map(analyse_one, [str(p.resolve()) for p in paths], [opt] * len(paths),
+                          [names.get(str(p)) for p in paths], pure=False)
         back = {f.key: p for f, p in zip(futs, paths, strict=True)}
         out: dict[str, JobResult] = {}
         for f in as_completed(futs):
             p = back[f.key]
             try:
-                out[str(p)] = f.result()
+                job = f.result()
+                out[str(p)] = JobResult([r | {"file": str(p)} for r in job.rows], job.inputs)
             except Exception as exc:
                 out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
             on_done(p)
@@ -195,6 +199,12 @@ def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], addre
     finally:
         if not isinstance(address, Client):
             client.close()
+
+
+def _absolute(opt: BatchOptions) -> BatchOptions:
+    from dataclasses import replace
+
+    return replace(opt, **{k: str(Path(v).resolve()) for k, v in asdict(opt).items() if v is not None})
 
 
 @dataclass(frozen=True)

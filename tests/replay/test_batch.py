@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import polars as pl
 import pytest
@@ -126,3 +127,16 @@ def test_outputs_inside_the_input_folder_are_not_read_back_as_logs(logs):
     assert (logs / "out" / "summary.csv").exists()
     again = run_batch([str(logs)], logs / "out", progress=False, force=True)
     assert [r["file"] for r in again.rows] == [r["file"] for r in first.rows]
+
+
+def test_dask_workers_in_another_folder_get_absolute_paths(logs, tmp_path, monkeypatch):
+    """Relative paths as a user types them work on workers whose working folder is elsewhere."""
+    distributed = pytest.importorskip("distributed")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # the workers start here...
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        monkeypatch.chdir(logs.parent)  # ...the user types paths relative to here
+        res = run_batch([logs.name], tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
+    errors = [r for r in res.rows if r["status"] in ("error", "internal error") and "broken" not in r["file"]]
+    assert errors == [] and all(not Path(r["file"]).is_absolute() for r in res.rows)
