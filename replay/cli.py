@@ -38,6 +38,7 @@ COMMANDS = {
     "fit": "fit",
     "decode": "decode",
     "bifurcation": "bifurcation",
+    "design": "design",
     "simulate": "simulate",
 }
 
