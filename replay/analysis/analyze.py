@@ -128,19 +128,18 @@ def event_slice(frame, ev: BrakingEvent, opt: OscillationOptions) -> slice:
     return slice(ev.i_lock, i_cut if i_cut - ev.i_lock >= 50 else ev.i_end)
 
 
-def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt: AnalysisOptions,
-                  *, t_to_s: float | None = None) -> EventAnalysis:
-    """The measured oscillation of one event beside its model run (``t_to_s``: data so far)."""
+def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt: AnalysisOptions) -> EventAnalysis:
+    """The measured oscillation of one event beside its model run."""
     sl = event_slice(f, ev, opt.oscillation)
     t = f["t_s"].to_numpy()[sl]
     ring = f["ring_speed_radps"].to_numpy()[sl]
     v = f["dyno_speed_mps"].to_numpy()[sl]
     mm = mode_model(tire, rig, model=opt.model.model, normal_load_n=run.normal_load_n,
                     v_max_mps=float(np.nanmax(v)) if np.isfinite(v).any() else 1.0)
-    est = estimate(t, ring, t, v, mm, opt.oscillation, t_to_s=t_to_s, log_ends_mid_event=ev.t_stop_s is None)
+    est = estimate(t, ring, t, v, mm, opt.oscillation, log_ends_mid_event=ev.t_stop_s is None)
     freq = float(np.median(est.amplitude.frequency_hz)) if est.amplitude.t_s.size else (
         run.frequency_at_lock_hz if math.isfinite(run.frequency_at_lock_hz) else 15.0)
-    tb, band = band_pass(t, ring, freq, opt.oscillation, causal=t_to_s is not None)
+    tb, band = band_pass(t, ring, freq, opt.oscillation)
     a = est.amplitude
     env = (np.interp(tb, a.t_s, a.amplitude_radps, left=np.nan, right=np.nan) if a.t_s.size
            else np.full(tb.size, np.nan))

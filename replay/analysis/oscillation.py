@@ -97,8 +97,7 @@ def uniform(t_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return grid, np.interp(grid, t_s[ok], np.asarray(x, float)[ok])
 
 
-def band_pass(t_s: np.ndarray, x: np.ndarray, frequency_hz: float, opt: OscillationOptions,
-              *, causal: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def band_pass(t_s: np.ndarray, x: np.ndarray, frequency_hz: float, opt: OscillationOptions) -> tuple[np.ndarray, np.ndarray]:
     """The ring speed band-passed around the mode, for display (the estimate does not use it)."""
     t, x = uniform(t_s, x)
     fs = 1.0 / float(t[1] - t[0]) if t.size > 1 else 1.0
@@ -107,5 +106,5 @@ def band_pass(t_s: np.ndarray, x: np.ndarray, frequency_hz: float, opt: Oscillat
         return t, np.full(t.size, np.nan)
     sos = signal.butter(opt.order, [lo, hi], btype="band", fs=fs, output="sos")
     x = x - np.mean(x)
-    y = signal.sosfilt(sos, x) if causal else signal.sosfiltfilt(sos, x, padlen=min(3 * (2 * len(sos) + 1), x.size - 1))
+    y = signal.sosfiltfilt(sos, x, padlen=min(3 * (2 * len(sos) + 1), x.size - 1))
     return t, y
