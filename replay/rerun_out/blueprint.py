@@ -8,6 +8,11 @@ import rerun.blueprint as rrb
 from .layout import EVENTS, SIGNALS, SPEED_TIMELINE, SUMMARY, TIMELINE, event_root
 
 
+def _series(**kw) -> rrb.TimeSeriesView:
+    """A time-series view with its legend in the top-right corner, out of the data's way."""
+    return rrb.TimeSeriesView(plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.RightTop), **kw)
+
+
 def _everything(timeline: str) -> rrb.VisibleTimeRange:
     """The whole timeline, wherever the time cursor is (a speed index is not played like time)."""
     return rrb.VisibleTimeRange(timeline, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
@@ -20,24 +25,24 @@ def build_blueprint(n_events: int, *, max_speed_mps: float = 12.0) -> rrb.Bluepr
     speed_views = [rrb.Spatial2DView(name=f"event {i}: sigma [1/s] against drum speed [m/s]",
                                      origin=f"{event_root(i)}/sigma_vs_speed") for i in range(n_events)]
     time_tab = rrb.Vertical(
-        rrb.TimeSeriesView(name="Ring speed after lock: measured vs model [rad/s]", origin="/", contents=ring_contents),
+        _series(name="Ring speed after lock: measured vs model [rad/s]", origin="/", contents=ring_contents),
         rrb.Horizontal(
-            rrb.TimeSeriesView(name="Growth rate sigma [1/s]: measured vs model", origin="/", contents=sigma_contents),
+            _series(name="Growth rate sigma [1/s]: measured vs model", origin="/", contents=sigma_contents),
             *(speed_views[:1] if len(speed_views) == 1 else [rrb.Tabs(*speed_views)] if speed_views else []),
             column_shares=[1, 1] if speed_views else None,
         ),
         rrb.Horizontal(
-            rrb.TimeSeriesView(name="Drum speed [m/s]", origin=f"{SIGNALS}/dyno_speed_mps"),
-            rrb.TimeSeriesView(name="Wheel and ring speed [rad/s]", origin="/",
+            _series(name="Drum speed [m/s]", origin=f"{SIGNALS}/dyno_speed_mps"),
+            _series(name="Wheel and ring speed [rad/s]", origin="/",
                                contents=[f"{SIGNALS}/wheel_speed_radps", f"{SIGNALS}/ring_speed_radps"]),
-            rrb.TimeSeriesView(name="Normal load [N]", origin=f"{SIGNALS}/normal_load_n"),
-            rrb.TimeSeriesView(name="Brake torque [N m]", origin=f"{SIGNALS}/brake_torque_nm"),
+            _series(name="Normal load [N]", origin=f"{SIGNALS}/normal_load_n"),
+            _series(name="Brake torque [N m]", origin=f"{SIGNALS}/brake_torque_nm"),
         ),
         row_shares=[3, 2, 2],
         name="against log time",
     )
     speed_tab = rrb.Vertical(
-        rrb.TimeSeriesView(name="sigma [1/s] against drum speed [mm/s] (select the drum_speed_mm_per_s timeline)",
+        _series(name="sigma [1/s] against drum speed [mm/s] (select the drum_speed_mm_per_s timeline)",
                            origin="/", contents=bif_contents, time_ranges=_everything(SPEED_TIMELINE),
                            axis_x=rrb.TimeAxis(view_range=rrb.TimeRange(
                                start=rrb.TimeRangeBoundary.absolute(seq=0),
@@ -51,7 +56,7 @@ def build_blueprint(n_events: int, *, max_speed_mps: float = 12.0) -> rrb.Bluepr
                          rrb.TextLogView(name="Events", origin=EVENTS), row_shares=[2, 1]),
             column_shares=[3, 1],
         ),
-        rrb.TimePanel(timeline=TIMELINE, play_state="paused"),
+        rrb.TimePanel(timeline=TIMELINE, play_state="paused", state="collapsed"),
         collapse_panels=True,
     )
 
