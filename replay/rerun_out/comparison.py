@@ -66,11 +66,22 @@ def write_comparison(frame, curves, path: Path, *, report: str) -> None:
                                     columns=rr.Scalars.columns(scalars=meas["v_star_measured_mps"].to_numpy()), recording=stream)
                 views_kt.append(f"{fig}/**")
 
+        # Figure 4 again as 2-D geometry, readable without switching the time panel's timeline
+        from .plot2d import send_figure4
+
+        colors = {tire: PALETTE[i % len(PALETTE)] for i, tire in enumerate(tires)}
+        measured = ok.filter(pl.col("v_star_measured_mps").is_not_null() & pl.col("kt_effective_nm_per_rad").is_not_null())
+        points = {tire: (measured.filter(pl.col("tire") == tire)["kt_effective_nm_per_rad"].to_numpy(),
+                         measured.filter(pl.col("tire") == tire)["v_star_measured_mps"].to_numpy()) for tire in tires}
+        send_figure4(stream, "/figure4_plot", {c.tire: (c.kt_nm_per_rad, c.v_star_mps) for c in curves if c.tire in colors},
+                     points, colors)
         rr.log("/report", rr.TextDocument(report, media_type=rr.MediaType.MARKDOWN), static=True,
                recording=stream)
         bp = rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Tabs(
+                    rrb.Spatial2DView(name="Figure 4: v* [m/s] against K_T [N m/rad], model curves and measured points",
+                                      origin="/figure4_plot"),
                     rrb.TimeSeriesView(name="v* per event [m/s] (timeline event_index)", origin="/",
                                        contents=views_events or ["/nothing"]),
                     rrb.TimeSeriesView(name="v* [m/s] against K_T [N m/rad] (timeline kt_nm_per_rad): Figure 4",
@@ -79,6 +90,7 @@ def write_comparison(frame, curves, path: Path, *, report: str) -> None:
                 rrb.TextDocumentView(name="Report", origin="/report"),
                 column_shares=[3, 2],
             ),
-            rrb.TimePanel(timeline="event_index"),
+            rrb.TimePanel(timeline="event_index", play_state="paused", state="collapsed"),
+            collapse_panels=True,
         )
         rr.send_blueprint(bp, recording=stream)

@@ -73,3 +73,44 @@ def send_sigma_of_speed(stream, root: str, p) -> None:
         rr.log(f"{root}/status", rr.Points2D([[p.v_max_mps * PX_PER_MPS / 2, -SIGMA_RANGE_PER_S[1] * PX_PER_PER_S]],
                                              labels=[f"v* measured: {p.status}"], radii=[0.1], show_labels=True),
                static=True, recording=stream)
+
+
+# Figure 4 (v* against K_T, K_T on a log axis) as 2-D geometry: no timeline to switch either
+PX_PER_DECADE = 300.0
+PX_PER_MPS_V = 25.0
+
+
+def _kt_xy(kt, v) -> np.ndarray:
+    return np.c_[np.log10(np.asarray(kt, float)) * PX_PER_DECADE, -np.asarray(v, float) * PX_PER_MPS_V]
+
+
+def send_figure4(stream, root: str, curves, points, colors) -> None:
+    """``curves``: tire -> (K_T grid, model v*); ``points``: tire -> (K_T effective, measured v*);
+    ``colors``: tire -> RGB. NaN (no v*) is drawn as nothing."""
+    kt_lo, kt_hi, v_hi = 2000.0, 80000.0, 12.0
+    x0, x1 = np.log10(kt_lo) * PX_PER_DECADE, np.log10(kt_hi) * PX_PER_DECADE
+    rr.log(f"{root}/axes", rr.LineStrips2D([[[x0, -v_hi * PX_PER_MPS_V], [x0, 0], [x1, 0]]], colors=[(160, 160, 160)],
+                                           radii=[0.8]), static=True, recording=stream)
+    kt_ticks = [2000, 5000, 10000, 20000, 50000]
+    v_ticks = np.arange(0, v_hi + 1e-9, 2)
+    pos = [[np.log10(k) * PX_PER_DECADE, 14] for k in kt_ticks] + [[x0 - 30, -v * PX_PER_MPS_V] for v in v_ticks]
+    labels = [f"{k / 1000:g}k" for k in kt_ticks] + [f"{v:g} m/s" for v in v_ticks]
+    rr.log(f"{root}/ticks", rr.Points2D(pos, labels=labels, radii=[0.5], colors=[(160, 160, 160)], show_labels=True),
+           static=True, recording=stream)
+    rr.log(f"{root}/axis_label", rr.Points2D([[(x0 + x1) / 2, 40]], labels=["sidewall stiffness K_T [N m/rad]"],
+                                             radii=[0.1], show_labels=True), static=True, recording=stream)
+    for i, (tire, (kt, v)) in enumerate(sorted(curves.items())):
+        color = colors[tire]
+        ok = np.isfinite(v) & (np.asarray(kt) >= kt_lo) & (np.asarray(kt) <= kt_hi)
+        runs = np.split(np.flatnonzero(ok), np.flatnonzero(np.diff(np.flatnonzero(ok)) > 1) + 1)
+        strips = [_kt_xy(np.asarray(kt)[r], np.minimum(np.asarray(v)[r], v_hi)) for r in runs if r.size > 1]
+        if strips:
+            rr.log(f"{root}/{tire}/model", rr.LineStrips2D(strips, colors=[color], radii=[1.2]), static=True,
+                   recording=stream)
+        rr.log(f"{root}/{tire}/legend", rr.Points2D([[x1 - 260, -v_hi * PX_PER_MPS_V + 18 * i]], colors=[color],
+                                                    radii=[4.0], labels=[f"{tire}: model v*(K_T), measured v*"],
+                                                    show_labels=True), static=True, recording=stream)
+        kt_m, v_m = points.get(tire, (np.zeros(0), np.zeros(0)))
+        if len(kt_m):
+            rr.log(f"{root}/{tire}/measured", rr.Points2D(_kt_xy(kt_m, v_m), colors=[color], radii=[6.0]),
+                   static=True, recording=stream)

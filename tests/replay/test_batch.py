@@ -140,3 +140,20 @@ def test_dask_workers_in_another_folder_get_absolute_paths(logs, tmp_path, monke
         res = run_batch([logs.name], tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
     errors = [r for r in res.rows if r["status"] in ("error", "internal error") and "broken" not in r["file"]]
     assert errors == [] and all(not Path(r["file"]).is_absolute() for r in res.rows)
+
+
+def test_comparison_draws_figure4_without_a_timeline(logs, tmp_path):
+    """The 2-D Figure 4: a measured point per event with v*, at its effective K_T (log axis) and v*."""
+    import numpy as np
+
+    from rigreplay.replay.rerun_out.plot2d import PX_PER_DECADE, PX_PER_MPS_V
+
+    res = run_batch([str(logs / "tire2_v10.blf")], tmp_path / "out", progress=False)
+    row = pl.read_parquet(res.outputs["parquet"]).row(0, named=True)
+    rrd = Rrd(res.outputs["rrd"])
+    try:
+        xy = np.asarray(rrd.static()["/figure4_plot/tire2/measured:Points2D:positions"], float).reshape(-1, 2)
+    finally:
+        rrd.close()
+    assert xy[0, 0] == pytest.approx(np.log10(row["kt_effective_nm_per_rad"]) * PX_PER_DECADE, rel=1e-6)
+    assert -xy[0, 1] / PX_PER_MPS_V == pytest.approx(row["v_star_measured_mps"], rel=1e-6)
