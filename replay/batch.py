@@ -258,14 +258,11 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
 # ---------------------------------------------------------------- outputs
 
 
-RESULT_STATUSES = list(STATUSES)
-
-
 def report_markdown(frame) -> str:
     import polars as pl
 
     lines = ["# rigreplay batch report", ""]
-    ok = frame.filter(pl.col("status").is_in(RESULT_STATUSES))
+    ok = frame.filter(pl.col("status").is_in(STATUSES))
     lines += [f"{frame['file'].n_unique()} logs, {ok.height} braking events, "
               f"{frame.filter(pl.col('status') == 'error').height} unreadable logs.", ""]
     if ok.height:
@@ -284,7 +281,7 @@ def report_markdown(frame) -> str:
             lines.append(f"| {tire} | {t.height} | {counts} | {fmt('v_star_measured_mps')} | "
                          f"{fmt('v_star_model_mps', t)} | {fmt('v_star_difference_mps')} |")
         lines.append("")
-    bad = frame.filter(~pl.col("status").is_in(RESULT_STATUSES))
+    bad = frame.filter(~pl.col("status").is_in(STATUSES))
     if bad.height:
         lines += ["## Logs without a result", ""]
         lines += [f"- `{r['file']}`: {r['status']}" + "".join(f": {r[k]}" for k in ("error", "warnings") if r[k])

@@ -1,6 +1,6 @@
 """The batch's summary table, defined once: each column's name, dtype, unit and how it is read
-from an analysed event. The rows, the parquet/CSV schema and the documentation of the table
-all come from ``TABLE``; a new column is one line.
+from an analysed event. The rows and the parquet/CSV schema both come from ``TABLE``; a new
+column is one line.
 
 A row is made from an ``EventRow``: the log's summary, one event's summary, the analysis and the
 warnings reading it gave. A log that has no event, or cannot be read, is one row with only the
@@ -128,10 +128,3 @@ def mismatched(row: dict) -> bool:
 # --fail-on NAME -> whether a row fails the batch
 FAIL_ON = {"error": lambda r: r["status"] in UNREADABLE, "unstable": lambda r: r["status"] in UNSTABLE,
            "mismatch": mismatched}
-
-
-def columns_markdown() -> str:
-    """The table's documentation, from the table itself."""
-    lines = ["| column | unit | what |", "|---|---|---|"]
-    lines += [f"| `{c.name}` | {c.unit} | {c.doc} |" for c in TABLE]
-    return "\n".join(lines)
