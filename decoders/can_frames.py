@@ -123,6 +123,15 @@ def _quiet_destructors():
         sys.unraisablehook = hook
 
 
+def _layout_reason(path: Path) -> str | None:
+    """What is missing from a file whose reader could not even open it (MF4: see mf4_layout)."""
+    if path.suffix.lower() in (".mf4", ".mdf"):
+        from .mf4_layout import unreadable_reason
+
+        return unreadable_reason(path)
+    return None
+
+
 def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
     import can
 
@@ -135,7 +144,8 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
             failed = str(exc)
             exc.__traceback__ = None  # let the half-built reader go now, while its complaints are muted
     if failed is not None:
-        why = "the file is cut or damaged where its block pointers lead" if "seek" in failed else failed
+        why = _layout_reason(path) or ("the file is cut or damaged where its block pointers lead"
+                                       if "seek" in failed else failed)
         raise CorruptLogError(str(path), not_content_hint(path) or f"cannot open as {base}: {why}; "
                                                                    "nothing could be read")
     try:

@@ -293,3 +293,24 @@ def test_8_a_cut_mf4_is_a_clear_error_without_a_library_traceback(tmp_path, caps
     (tmp_path / "cut.mf4").write_bytes(raw[: len(raw) // 2])
     rc, _, err = run(capsys, "decode", str(tmp_path / "cut.mf4"), "-o", str(tmp_path / "x.parquet"))
     assert rc == 1 and err.startswith(f"error: {tmp_path / 'cut.mf4'}: ") and "Traceback" not in err
+    # the message says what is missing: the layout (written after the data) lies past the cut
+    assert f"past the end of the file (byte {len(raw) // 2})" in err and "channel layout" in err
+
+
+def test_8_mf4_layout_reasons_follow_the_block_links(tmp_path):
+    from rigreplay.decoders.mf4_layout import unreadable_reason
+
+    run_ok = main(["simulate", "--tire", TIRE, "--rig", RIG, "-o", str(tmp_path / "t.mf4")])
+    assert run_ok == 0
+    raw = (tmp_path / "t.mf4").read_bytes()
+    assert unreadable_reason(tmp_path / "t.mf4") is None  # intact: every link lands on a block
+    for frac in (0.1, 0.5, 0.9, 0.97, 0.999):
+        cut = tmp_path / "c.mf4"
+        cut.write_bytes(raw[: int(len(raw) * frac)])
+        why = unreadable_reason(cut)
+        assert why is not None and (f"byte {int(len(raw) * frac)}" in why or "is cut" in why), (frac, why)
+    damaged = bytearray(raw)
+    hd_first_dg = int.from_bytes(raw[88:96], "little")  # ##HD at 64: 24-byte header, then link 0
+    damaged[hd_first_dg: hd_first_dg + 4] = b"XXXX"
+    (tmp_path / "d.mf4").write_bytes(bytes(damaged))
+    assert "holds no block" in unreadable_reason(tmp_path / "d.mf4")
