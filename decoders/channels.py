@@ -9,6 +9,9 @@ first that the log has is used, so one file serves a rig's CAN logs and its MCAP
       { topic = "/rig/drum", field = "dyno_speed_mps", unit = "m/s" },  # MCAP: topic + field
     ]
 
+An optional role with ``sources = []`` is one the rig does not measure (e.g. the sidewall
+twist on the paper's rig): it is not read even where the log has it.
+
 ``unit`` overrides the DBC's unit (and is required for MCAP fields); every value is
 converted to the SI unit the role's name carries. ``sign = -1`` flips a sensor mounted the
 other way round.
@@ -152,8 +155,10 @@ def _load(path: Path) -> ChannelMap:
     for role, spec in roles_doc.items():
         if role not in ROLES:
             raise MappingError(str(path), f"unknown role {role!r} (known: {', '.join(ROLES)})")
-        if not isinstance(spec, dict) or not isinstance(spec.get("sources"), list) or not spec["sources"]:
-            raise MappingError(str(path), f"roles.{role} needs a non-empty 'sources' list")
+        if not isinstance(spec, dict) or not isinstance(spec.get("sources"), list):
+            raise MappingError(str(path), f"roles.{role} needs a 'sources' list")
+        if not spec["sources"] and ROLES[role][1]:
+            raise MappingError(str(path), f"roles.{role}: the analysis needs it, so its 'sources' list cannot be empty")
         cands = [_source(path, role, f"roles.{role}.sources[{i}]", s) for i, s in enumerate(spec["sources"])]
         roles[role] = tuple(cands)
     return ChannelMap(roles, str(path))

@@ -211,7 +211,7 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
             sources[role] = f"{src.describe()} [{unit}]" if unit else src.describe()
             break
     missing = sorted((r for r in cmap.required if r not in series), key=lambda r: r not in cmap.own_roles)
-    for role in cmap.own_roles - set(series) - set(cmap.required):
+    for role in cmap.own_roles - set(series) - set(cmap.required) - {r for r, c in cmap.roles.items() if not c}:
         warnings.warn(f"{path}: {role} is mapped in {cmap.source} but the log has none of: "
                       + "; ".join(s.describe() for s in cmap.roles[role]), UserWarning, stacklevel=2)
     if missing:

@@ -20,8 +20,11 @@ from numba import njit
 R, JR, JW, CT, KT, KST, CST, S0, S1, S2, MUS, MUC, VS, ALPHA, KAPPA, FZ, M, SUSP, DRUM = range(19)
 # brake on a free-rolling hub (SUSP_FREE only): ramp start [s], rate [Nm/s], maximum [Nm],
 # and the hub speed [rad/s] over which the brake's Coulomb torque is regularised (tanh)
-TB_T0, TB_RATE, TB_MAX, W_EPS = range(19, 23)
-NP = 23
+TB_T0, TB_RATE, TB_MAX, W_EPS, TB_SHAPE = range(19, 24)
+NP = 24
+# brake-torque shapes (p[TB_SHAPE]), each rising from TB_T0 to TB_MAX with initial slope TB_RATE
+# (a step has none: TB_MAX at once)
+TB_RAMP, TB_STEP, TB_EXPONENTIAL = 0.0, 1.0, 2.0
 # state indices
 TH_R, W_R, Z, TH_W, W_W, V = range(6)
 NY = 6
@@ -122,8 +125,17 @@ def forcing(t, y, p, tab):
 
 @njit(cache=True)
 def brake_torque(t, p):
-    """Brake torque [Nm] of the ramp: 0 before TB_T0, then TB_RATE per second up to TB_MAX."""
-    return min(max(t - p[TB_T0], 0.0) * p[TB_RATE], p[TB_MAX])
+    """Brake torque [Nm]: 0 before TB_T0, then by p[TB_SHAPE] — a ramp of TB_RATE per second up
+    to TB_MAX; a step to TB_MAX; or TB_MAX (1 - exp(-(t - TB_T0) TB_RATE / TB_MAX)), a first-order
+    pressure build-up with the same initial slope."""
+    dt = t - p[TB_T0]
+    if dt < 0.0:
+        return 0.0
+    if p[TB_SHAPE] == TB_STEP:
+        return p[TB_MAX]
+    if p[TB_SHAPE] == TB_EXPONENTIAL:
+        return p[TB_MAX] * (1.0 - np.exp(-dt * p[TB_RATE] / p[TB_MAX]))
+    return min(dt * p[TB_RATE], p[TB_MAX])
 
 
 # --- right-hand side ---------------------------------------------------------------------------

@@ -31,6 +31,7 @@ from .rosenbrock import STATUS_MESSAGES, integrate
 from .simulate import DEFAULT_ATOL
 from .system import Drive, pack
 
+BRAKE_SHAPES = {"ramp": k.TB_RAMP, "step": k.TB_STEP, "exponential": k.TB_EXPONENTIAL}
 PHASES = {"spin_up": 0, "settle": 1, "road_load": 2, "braking": 3, "locked": 4, "at_rest": 5}
 
 
@@ -40,7 +41,8 @@ class RigTestPlan:
     spin_up_s: float = 2.0
     settle_s: float = 1.0
     brake_delay_s: float = 0.3  # after the switch to road-load
-    brake_rate_nm_per_s: float = 6000.0
+    brake_rate_nm_per_s: float = 6000.0  # the ramp's slope; the exponential's initial slope
+    brake_shape: str = "ramp"  # one of BRAKE_SHAPES
     brake_max_nm: float = 1500.0
     brake: bool = True  # False: a coast-down in road-load with no brake (no event)
     coast_s: float = 3.0  # road-load time of a coast-down
@@ -89,8 +91,11 @@ def run_test(tire: Tire, rig: Rig, plan: RigTestPlan = RigTestPlan()) -> RigTest
     fz = rig.normal_load_n
     drive = Drive(np.array([0.0, plan.spin_up_s, t_switch]), np.array([0.0, plan.v0_mps, plan.v0_mps]), np.full(3, fz))
     p, tab = pack(tire, rig, model=5, drum="driven", drive=drive)
-    p[k.SUSP], p[k.TB_T0], p[k.TB_RATE], p[k.TB_MAX], p[k.W_EPS] = (
-        k.SUSP_FREE, np.inf, plan.brake_rate_nm_per_s, plan.brake_max_nm, plan.brake_eps_radps)
+    if plan.brake_shape not in BRAKE_SHAPES:
+        raise SimulationError(f"brake shape {plan.brake_shape!r}: use one of {', '.join(BRAKE_SHAPES)}")
+    p[k.SUSP], p[k.TB_T0], p[k.TB_RATE], p[k.TB_MAX], p[k.W_EPS], p[k.TB_SHAPE] = (
+        k.SUSP_FREE, np.inf, plan.brake_rate_nm_per_s, plan.brake_max_nm, plan.brake_eps_radps,
+        BRAKE_SHAPES[plan.brake_shape])
     ts, ys, phases, tbs = [], [], [], []
 
     def keep(t, y, phase_of_t, tb):

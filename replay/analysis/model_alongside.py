@@ -1,11 +1,11 @@
 """The model run beside a measured event.
 
-- Prediction: the 5-state model (3-state on a rigid rig) from the measured state at lock —
-  ring speed, hub speed and ring-to-hub twist as measured (smoothed over ``seed_window_s``),
-  the hub angle such that the integrated hub speed oscillates about the suspension's
-  equilibrium, the bristle state at the locked equilibrium (not measured) — with the drum
-  *driven* by the measured drum speed and load (``drum="driven"``), so errors in the road-load
-  model do not leak into the ring prediction.
+- Prediction: the 5-state model (3-state on a rigid rig) from the state at lock estimated
+  from the first ``seed_window_s`` of the measured ring and hub speed (and the twist when a
+  channel map gives it; lock_state.py: least squares on the linearised response, refined
+  with the nonlinear model) — with the drum *driven* by the measured drum speed and load
+  (``drum="driven"``, low-passed), so errors in the road-load model do not leak into the ring
+  prediction.
 - sigma_model(t) = sigma(v_drum(t), F_z(t)): the frozen-speed growth rate at the measured
   speed and load, and its frequency.
 - v*_model: the Hopf speed at the event's mean load, with the range it spans over the load's
@@ -19,15 +19,19 @@ import numpy as np
 
 from ...models import Drive, Rig, Tire, crossings, pack
 from ...models import kernel as k
+from ...models.identify import DrumEvent, initial_speed
 from ...models.simulate import simulate
-from ...models.stability import growth_rate_packed
+from ...models.stability import growth_rate_packed, mode_frequencies_packed
+from .lock_state import LockState, estimate_lock_state
+
+SEED_CHANNELS = ("ring_speed_radps", "wheel_speed_radps", "ring_twist_rad")  # used when the frame has them
 
 
 @dataclass(frozen=True)
 class ModelOptions:
-    seed_window_s: float = 0.004
-    hub_window_s: float = 0.3
-    drive_smooth_s: float = 0.05  # moving-average span of the measured drum speed and load
+    seed_window_s: float = 0.25  # the state at lock is fitted to the speeds over this long after lock
+    seed_refine: bool = True  # refine the linear estimate with the nonlinear model over that window
+    drive_cutoff_fraction: float = 0.25  # measured drum speed and load low-passed at this x the lowest mode
     sigma_rate_hz: float = 100.0  # sigma_model sampled at this rate
     model: int | None = None  # None: the rig's suspension decides (rigid -> 3, compliant -> 5)
 
@@ -72,33 +76,41 @@ def v_star_model(tire: Tire, rig: Rig, fz_n: np.ndarray, *, model=None):
     return v, ci, mean
 
 
-def seed_state(tire: Tire, rig: Rig, t, ring, wheel, twist, v_lock, fz, t_lock, opt: ModelOptions) -> np.ndarray:
-    p, tab = pack(tire, rig, model=opt.model, normal_load_n=fz)
-    y = np.zeros(k.NY)
-    k.equilibrium(float(v_lock), p, tab, y)
-    m = np.abs(t - t_lock) <= opt.seed_window_s
-    y[k.W_R] = float(np.nanmean(ring[m]))
-    if p[k.SUSP] == k.SUSP_COMPLIANT:
-        y[k.W_W] = float(np.nanmean(wheel[m]))
-        # the hub angle is not measured, its speed is: integrate the hub speed over the first
-        # ``hub_window_s`` after lock and place the lock angle so that the hub oscillates about
-        # the suspension's equilibrium deflection (instead of assuming it starts there)
-        a = (t >= t_lock) & (t <= t_lock + opt.hub_window_s) & np.isfinite(wheel)
-        if a.sum() > 10:
-            ang = np.concatenate([[0.0], np.cumsum(0.5 * (wheel[a][1:] + wheel[a][:-1]) * np.diff(t[a]))])
-            y[k.TH_W] = y[k.TH_W] - float(np.mean(ang))
-    if twist is not None and np.isfinite(twist[m]).any():
-        y[k.TH_R] = y[k.TH_W] + float(np.nanmean(twist[m]))
-    return y
+def lowest_mode_hz(tire: Tire, rig: Rig, v_mps: float, fz_n: float, *, model=None) -> float:
+    """The lowest oscillatory mode's frequency [Hz] of the locked model at (v, F_z)."""
+    p, tab = pack(tire, rig, model=model, normal_load_n=fz_n)
+    f = np.asarray(mode_frequencies_packed(float(v_mps), p, tab), float).ravel()
+    f = f[np.isfinite(f) & (f > 0)]
+    return float(f.min()) if f.size else 10.0
 
 
-def _smooth(t: np.ndarray, x: np.ndarray, span_s: float) -> np.ndarray:
-    """Centred moving average over ``span_s`` (shorter at the ends, where fewer samples exist)."""
-    n = max(1, int(round(span_s / float(np.median(np.diff(t))))))
-    if n < 2 or x.size < n:
+def low_pass(t: np.ndarray, x: np.ndarray, cutoff_hz: float) -> np.ndarray:
+    """Zero-phase 2nd-order Butterworth low-pass (scipy's sosfiltfilt) on roughly uniform samples."""
+    from scipy.signal import butter, sosfiltfilt
+
+    dt = float(np.median(np.diff(t)))
+    nyq = 0.5 / dt
+    if not (0 < cutoff_hz < nyq) or x.size < 16:
         return x
-    kernel = np.ones(n)
-    return np.convolve(x, kernel, mode="same") / np.convolve(np.ones_like(x), kernel, mode="same")
+    sos = butter(2, cutoff_hz / nyq, output="sos")
+    return sosfiltfilt(sos, x, padlen=min(x.size - 1, int(3 / (cutoff_hz * dt))))
+
+
+def seed_state(tire: Tire, rig: Rig, frame, i_lock: int, v_lock_mps: float, fz_n: float,
+               opt: ModelOptions, drive: Drive | None = None) -> LockState:
+    """The state at lock from the first ``seed_window_s`` of the mapped speeds (and the twist,
+    when mapped): see lock_state.py. ``drive`` is the alongside run's (None: drum frozen)."""
+    p, tab = pack(tire, rig, model=opt.model, normal_load_n=fz_n)
+    t = frame["t_s"].to_numpy()
+    measured = {c: frame[c].to_numpy() for c in SEED_CHANNELS if c in frame.columns}
+
+    def window(y0, tau):  # the alongside model itself (same drive) over the seed window
+        return simulate(tire, rig, y0=y0, t_end_s=float(tau[-1]), t_eval_s=tau, model=opt.model,
+                        drum="driven" if drive is not None else "frozen", drive=drive, normal_load_n=fz_n).y
+
+    return estimate_lock_state(p, tab, t_s=t, measured=measured, t_lock_s=float(t[i_lock]),
+                               v_lock_mps=v_lock_mps, window_s=opt.seed_window_s,
+                               simulate_window=window if opt.seed_refine else None)
 
 
 def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> ModelRun:
@@ -109,15 +121,17 @@ def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: Mod
     fz = frame["normal_load_n"].to_numpy()[ev]
     ok = np.isfinite(v) & np.isfinite(fz)
     fz_mean = float(np.nanmean(fz))
-    twist = frame["ring_twist_rad"].to_numpy() if "ring_twist_rad" in frame.columns else None
-    y0 = seed_state(tire, rig, t, frame["ring_speed_radps"].to_numpy(), frame["wheel_speed_radps"].to_numpy(),
-                    twist, v[0], fz_mean, t[i_lock], opt)
     # the drive: measured speed and load from the lock on (clamped >= 0: the drum does not reverse),
-    # smoothed over drive_smooth_s: the sensors' noise is not a load on the tire (fed through, the
-    # load cell's 12 N of noise acts as a random torque on the ring), and drum and load change
-    # slowly next to the torsional mode
-    drive = Drive(te[ok] - te[0], np.maximum(_smooth(te[ok], v[ok], opt.drive_smooth_s), 0.0),
-                  _smooth(te[ok], fz[ok], opt.drive_smooth_s))
+    # low-passed well below the model's lowest oscillatory mode: the sensors' noise is not a load
+    # on the tire. Fed through, the load cell's ~12 N of noise near the mode's frequency drives
+    # the ring resonantly (on a tire near v* it dephased the prediction completely); the drum and
+    # the load change slowly next to the torsional mode.
+    v_max = float(np.nanmax(v[ok])) if ok.any() else 1.0
+    cut = opt.drive_cutoff_fraction * lowest_mode_hz(tire, rig, v_max, fz_mean, model=opt.model)
+    drive = Drive(te[ok] - te[0], np.maximum(low_pass(te[ok], v[ok], cut), 0.0), low_pass(te[ok], fz[ok], cut))
+    v_lock = initial_speed(DrumEvent(te[ok], v[ok], fz[ok])) if ok.sum() > 3 else float(v[0])
+    seed = seed_state(tire, rig, frame, i_lock, v_lock, fz_mean, opt, drive)
+    y0 = seed.y0
     dur = float(te[-1] - te[0])
     res = simulate(tire, rig, y0=y0, t_end_s=dur, t_eval_s=te - te[0], model=opt.model, drum="driven",
                    drive=drive, normal_load_n=fz_mean)

@@ -40,7 +40,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ring-noise-scale", type=T.non_negative, default=1.0,
                    help="factor on the ring sensor's noise (0.02 rad/s, 2e-5 rad at 1; default 1)")
     p.add_argument("--brake-rate-nm-per-s", type=T.positive, default=6000.0,
-                   help="slope of the brake-torque ramp on the hub [N m/s] (default 6000)")
+                   help="slope of the brake-torque ramp on the hub, or the exponential's initial slope [N m/s] "
+                        "(default 6000)")
+    p.add_argument("--brake-shape", choices=("ramp", "step", "exponential"), default="ramp",
+                   help="how the brake torque rises to its 1500 N m maximum: a ramp, a step, or a first-order "
+                        "(exponential) build-up (default ramp)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     from ..simulator.sensors import SensorOptions
 
     tire, rig = load_tire(args.tire), load_rig(args.rig)
-    plans = [RigTestPlan(v0_mps=v, brake=not args.coast_down, brake_rate_nm_per_s=args.brake_rate_nm_per_s)
+    plans = [RigTestPlan(v0_mps=v, brake=not args.coast_down, brake_rate_nm_per_s=args.brake_rate_nm_per_s,
+                         brake_shape=args.brake_shape)
              for v in (args.v0_mps or [10.0])]
     truth = write_recording(args.output, tire, rig, tire_file=args.tire, rig_file=args.rig, plans=plans,
                             seed=args.seed, test_id=args.test_id, mcap_encoding=args.mcap_encoding,

@@ -1,0 +1,179 @@
+"""The model's state at lock, estimated from the first cycles of the measured speeds.
+
+A rig measures ring and hub speed (the paper's rig no sidewall twist, and nobody the
+bristle deflection or the hub angle); the model alongside needs the whole state at lock.
+Near the locked equilibrium ``y_eq(v_lock)`` the deviation evolves as
+``x(τ) = expm(J τ) x0`` (J the frozen-speed Jacobian at the lock speed, τ = t − t_lock), and
+every measured speed is a row of that: ``ω_ring(τ) = [expm(J τ)]_{ω_r,:} x0 + bias``. So x0
+is a linear least-squares problem over the first ``window_s`` after lock:
+
+- the channels used are whatever the frame has (ring speed; hub speed on a compliant rig;
+  the twist, ring minus hub angle, when mapped), each weighted by its own noise level (the
+  scatter of its second differences, so a 10x noisier channel weighs 100x less);
+- every channel gets a constant offset (speed sensors' bias; the twist sensor's zero);
+- states the data do not constrain (e.g. the bristle deflection, which relaxes within a
+  millisecond) stay at the equilibrium: the solution is the minimum-norm one in units scaled
+  by each state's equilibrium-to-oscillation size.
+
+Assumptions (stated where made): over ``window_s`` the drum's deceleration moves the
+equilibrium by much less than the oscillation (it moves the ring by ω̄ ~ 0.02 rad/s against
+oscillations of ~1 rad/s) and the oscillation is small enough for the linearisation
+(checked afterwards: ``linear_residual_rms`` against the noise).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+from scipy.linalg import expm
+
+from ...models import kernel as k
+from ...models.stability import equilibrium_state, frozen_jacobian
+
+STATES = (k.TH_R, k.W_R, k.Z, k.TH_W, k.W_W)  # the frozen Jacobian's order (first n of these)
+# state scales: how big a deviation of each state typically is, so that "minimum norm" means
+# "closest to the equilibrium" in comparable units (rad, rad/s, m, rad, rad/s)
+SCALE = {k.TH_R: 1e-2, k.W_R: 1.0, k.Z: 1e-4, k.TH_W: 1e-2, k.W_W: 1.0}
+
+
+@dataclass(frozen=True)
+class LockState:
+    y0: np.ndarray  # (6,) the full state at lock
+    channels: tuple[str, ...]  # the measured channels it was estimated from
+    n_samples: int
+    linear_residual_rms: dict[str, float]  # per channel, in its unit
+    noise_rms: dict[str, float]  # per channel: the noise level its weight came from
+
+
+def _noise_rms(x: np.ndarray) -> float:
+    """White-noise level from second differences (insensitive to a smooth oscillation)."""
+    d2 = np.diff(x, 2)
+    d2 = d2[np.isfinite(d2)]
+    if d2.size < 5:
+        return float("nan")
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+# what each measurable channel is, as a function of the 6-state vector (or a trajectory of them)
+CHANNELS = {
+    "ring_speed_radps": lambda y: y[..., k.W_R],
+    "wheel_speed_radps": lambda y: y[..., k.W_W],
+    "ring_twist_rad": lambda y: y[..., k.TH_R] - y[..., k.TH_W],  # ring minus hub angle
+}
+
+
+def _output_row(channel: str, n: int) -> np.ndarray:
+    """The channel as a linear function of the n-state deviation (the hub angle is 0 on a rigid
+    rig, whose model has no hub states)."""
+    return CHANNELS[channel](np.eye(k.NY))[list(STATES[:n])]
+
+
+def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[str, np.ndarray],
+                        t_lock_s: float, v_lock_mps: float, window_s: float = 0.25,
+                        simulate_window=None) -> LockState:
+    """The state at ``t_lock_s`` from ``measured`` channels (name -> samples at ``t_s``);
+    ``p``/``tab`` packed for the locked model (3 or 5 states) at the event's load.
+    ``simulate_window(y0, tau_s) -> (len(tau_s), 6)``, when given, refines the linear estimate
+    with the nonlinear model over the same window."""
+    n = k.n_states(p)
+    y_eq = equilibrium_state(float(v_lock_mps), p, tab)
+    jac = frozen_jacobian(float(v_lock_mps), p, tab)
+    usable = {c: x for c, x in measured.items() if c in CHANNELS
+              if x is not None and not (c == "wheel_speed_radps" and n == 3)}  # rigid rig: the hub is still
+    sel = (t_s >= t_lock_s) & (t_s <= t_lock_s + window_s)
+    tau = t_s[sel] - t_lock_s
+    scale = np.array([SCALE[s] for s in STATES[:n]])
+    if tau.size < 2 * n or not usable:
+        return LockState(y_eq, (), int(tau.size), {}, {})
+    # expm(J τ) at every sample; scaled so that a unit column is a typical deviation of its state
+    phi = np.stack([expm(jac * x) for x in tau]) * scale[None, None, :]
+    blocks, rhs, names, noise, col, row_tau = [], [], [], {}, 0, []
+    n_off = len(usable)
+    for c, x in usable.items():
+        xs = np.asarray(x, float)[sel]
+        ok = np.isfinite(xs)
+        if ok.sum() < 2 * n:
+            continue
+        sd = _noise_rms(xs[ok])
+        w = 1.0 / sd if np.isfinite(sd) and sd > 0 else 1.0 / max(float(np.std(xs[ok])), 1e-12)
+        a = np.zeros((int(ok.sum()), n + n_off))
+        a[:, :n] = (_output_row(c, n) @ phi)[ok]
+        a[:, n + col] = 1.0  # the channel's offset
+        blocks.append(w * a)
+        row_tau.append(tau[ok])
+        rhs.append(w * (xs[ok] - CHANNELS[c](y_eq)))
+        names.append((c, ok, w))
+        noise[c] = sd
+        col += 1
+    if not blocks:
+        return LockState(y_eq, (), int(tau.size), {}, {})
+    a, b, row_tau = np.vstack(blocks), np.concatenate(rhs), np.concatenate(row_tau)
+
+    def linear(upto_s):
+        m = row_tau <= upto_s
+        return np.linalg.lstsq(a[m], b[m], rcond=1e-8)[0]
+
+    def state(u):
+        y0 = y_eq.copy()
+        for i, s in enumerate(STATES[:n]):
+            y0[s] += u[i] * scale[i]
+        return y0
+
+    sol = linear(window_s)
+    resid, start = {}, 0
+    for c, ok, w in names:
+        m = int(ok.sum())
+        r = (a[start:start + m] @ sol - b[start:start + m]) / w
+        resid[c] = float(np.sqrt(np.mean(r ** 2)))
+        start += m
+    if simulate_window is not None:
+        fit = _Refinement(n, state, simulate_window, tau, sel, usable, names)
+        # continuation over growing windows (a quarter, a half, all of it): a long window from a
+        # poor start ends in a local minimum once the phase error passes half a cycle. Two starts:
+        # the linear fit over the whole window and over the first quarter (better when the first
+        # cycles are large, where the linearisation is poor); the lower final cost wins.
+        best = None
+        for u0 in (sol, linear(window_s / 4)):
+            u = u0
+            for frac in (0.25, 0.5, 1.0):
+                u = fit.solve(u, frac * window_s)
+            cost = fit.cost(u, window_s)
+            if best is None or cost < best[0]:
+                best = (cost, u)
+        if best[0] < fit.cost(sol, window_s):
+            sol = best[1]
+    return LockState(state(sol), tuple(c for c, _, _ in names), int(tau.size), resid, noise)
+
+
+class _Refinement:
+    """The fit with the nonlinear model: the first cycles after a hard lock are large (hub speed
+    ~8 rad/s after a step; the twist starts ~0.08 rad from its equilibrium, across a stiffness
+    table), where the linearisation's error would carry into the whole prediction. A small
+    ridge keeps the states the data do not constrain near the equilibrium."""
+
+    def __init__(self, n, state, simulate_window, tau, sel, usable, names, *, ridge: float = 1e-2):
+        self.n, self.state, self.sim, self.tau, self.ridge = n, state, simulate_window, tau, ridge
+        self.data = [(c, np.asarray(usable[c], float)[sel], ok, w) for c, ok, w in names]
+
+    def residuals(self, u, upto_s):
+        m = self.tau <= upto_s
+        y = self.sim(self.state(u), self.tau[m])
+        parts = [self.ridge * u[: self.n]]
+        for j, (c, xs, ok, w) in enumerate(self.data):
+            keep = ok[m]
+            pred = CHANNELS[c](y)[keep] + u[self.n + j]
+            parts.append(np.where(np.isfinite(pred), w * (pred - xs[m][keep]), 1e6))
+        return np.concatenate(parts)
+
+    def cost(self, u, upto_s) -> float:
+        r = self.residuals(u, upto_s)
+        return float(r @ r)
+
+    def solve(self, u0, upto_s):
+        try:
+            res = optimize.least_squares(self.residuals, u0, args=(upto_s,), method="trf", x_scale=1.0,
+                                         max_nfev=20 * u0.size, ftol=1e-4, xtol=1e-4)
+        except (ValueError, FloatingPointError):
+            return u0
+        return res.x if np.all(np.isfinite(res.x)) else u0
