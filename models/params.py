@@ -31,6 +31,23 @@ class SidewallTable:
     tangent_nm_per_rad: tuple[float, ...]
 
 
+UNCERTAIN_KEYS = ("mu_s", "mu_c", "vs_mps", "alpha", "ct_nms_per_rad", "kt_factor")
+
+
+@dataclass(frozen=True)
+class ParameterCovariance:
+    """A tire file's ``[uncertainty]`` table: the 1-sigma covariance of some of its values, by key
+    (``kt_factor``: a factor on the stiffness law, nominally 1)."""
+
+    parameters: tuple[str, ...]
+    covariance: tuple[tuple[float, ...], ...]
+
+    def matrix(self):
+        import numpy as np
+
+        return np.array(self.covariance, float)
+
+
 @dataclass(frozen=True)
 class Tire:
     name: str
@@ -49,6 +66,8 @@ class Tire:
     kt_nm_per_rad: float | None = None
     kt_table: SidewallTable | None = None
     source: str = field(default="<memory>", compare=False)
+    # the fitted values' covariance (``rigreplay fit`` writes it); None: no uncertainty known
+    uncertainty: ParameterCovariance | None = field(default=None, compare=False)
 
     def tangent_stiffness_nm_per_rad(self, deflection_rad: float) -> float:
         """K_T at a deflection (the constant K_T when the tire has no table)."""
@@ -94,7 +113,7 @@ _TIRE_NUMBERS = {
     "kappa_per_m": (False, False),
     "kt_nm_per_rad": (False, False),
 }
-_TIRE_OTHER = {"name", "kappa_rule", "kt_table"}
+_TIRE_OTHER = {"name", "kappa_rule", "kt_table", "uncertainty"}
 _RIG_NUMBERS = {
     "drum_mass_kg": (True, False),
     "normal_load_n": (True, False),
@@ -160,7 +179,28 @@ def tire_from_dict(data: dict, *, source: str = "<memory>") -> Tire:
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise ParameterError(source, "name", "must be a string")
-    return Tire(name=name, kt_table=table, source=source, **values)
+    unc = _uncertainty(source, data["uncertainty"]) if "uncertainty" in data else None
+    return Tire(name=name, kt_table=table, source=source, uncertainty=unc, **values)
+
+
+def _uncertainty(source: str, doc) -> ParameterCovariance:
+    if not isinstance(doc, dict) or not isinstance(doc.get("parameters"), list) or not isinstance(
+            doc.get("covariance"), list):
+        raise ParameterError(source, "uncertainty", "needs parameters = [...] and covariance = [[...], ...]")
+    names = doc["parameters"]
+    bad = [x for x in names if x not in UNCERTAIN_KEYS]
+    if bad:
+        raise ParameterError(source, "uncertainty", f"unknown parameter(s) {bad} (known: {', '.join(UNCERTAIN_KEYS)})")
+    rows = doc["covariance"]
+    if len(rows) != len(names) or any(not isinstance(r, list) or len(r) != len(names) for r in rows):
+        raise ParameterError(source, "uncertainty", f"covariance must be {len(names)} x {len(names)}")
+    try:
+        cov = tuple(tuple(float(x) for x in r) for r in rows)
+    except (TypeError, ValueError):
+        raise ParameterError(source, "uncertainty", "covariance entries must be numbers") from None
+    if any(not math.isfinite(x) for r in cov for x in r) or any(cov[i][i] < 0 for i in range(len(cov))):
+        raise ParameterError(source, "uncertainty", "covariance must be finite with a non-negative diagonal")
+    return ParameterCovariance(tuple(names), cov)
 
 
 def rig_from_dict(data: dict, *, source: str = "<memory>") -> Rig:

@@ -1,8 +1,22 @@
-"""Identification from rig logs (the paper's section 4): logs -> events -> friction and damping
-fits (``models.identify``) -> a fitted tire file the other commands accept, with a companion
-JSON of uncertainties and residuals, and optionally an .rrd of the fits over the data."""
+"""Identification from rig logs (the paper's section 4): logs -> events -> what the mapped
+channels allow -> a fitted tire file the other commands accept (with the fitted parameters'
+covariance in its ``[uncertainty]`` table) and a companion JSON saying, for every parameter,
+whether it was fitted, held fixed, or could not be identified, and why.
+
+- friction (``mu_s``, ``mu_c``; ``vs``, ``alpha`` on request): from the drum's deceleration,
+  per event (models.identify.fit_friction_event: drum speed, load, drum mass, and the measured
+  ring speed for the slip);
+- torsion (``ct``, ``kt``): from the oscillation after lock in the measured ring and hub speed
+  (analysis/torsion_fit.py), per event, with the fitted friction;
+- uncertainty: per parameter, the events' inverse-variance mean; its standard error scaled by
+  the Birge ratio (the scatter between events beyond their own errors, which is model error
+  the single fits cannot see) and, in quadrature, a relative model-error floor calibrated on
+  the simulated matrix of bench/bench_fit.py (``MODEL_ERROR``). The 95 % interval is ±1.96 sd.
+"""
 from __future__ import annotations
 
+import dataclasses
+import math
 import tomllib
 import warnings
 from dataclasses import dataclass
@@ -12,15 +26,26 @@ import numpy as np
 
 from ..decoders.recording import Recording, open_recording
 from ..models import Rig, Tire
-from ..models.identify import DampingFit, DrumEvent, FrictionFit, drum_speed_model, fit_damping, fit_friction
-
-from .analysis.analyze import analyze
+from ..models.errors import IdentificationError
+from ..models.identify import FRICTION_PARAMETERS, DrumEvent, FrictionEventFit, drum_speed_model, fit_friction_event
+from .analysis.events import find_events
+from .analysis.model_alongside import ModelOptions, event_drive
+from .analysis.torsion_fit import TORSION_PARAMETERS, TorsionFit, fit_torsion, with_torsion
 from .errors import ReplayError
 
-# the free oscillation used for C_T: from just after the lock shock, for this long
-DAMPING_FROM_S = 0.03
-DAMPING_SPAN_S = 0.37
 V_MIN_MPS = 0.3  # the friction fit stops here (near rest g' is unbounded)
+TORSION_WINDOW_S = 0.4  # the torsion fit's span after lock
+
+PARAMETERS = FRICTION_PARAMETERS + TORSION_PARAMETERS
+DEFAULT_FREE = ("mu_s", "mu_c", "ct", "kt")
+# --free name -> (the tire file's key, unit)
+TIRE_KEYS = {"mu_s": ("mu_s", ""), "mu_c": ("mu_c", ""), "vs": ("vs_mps", "m/s"), "alpha": ("alpha", ""),
+             "ct": ("ct_nms_per_rad", "N m s/rad"), "kt": ("kt_factor", "")}
+# relative model-error floor [1] added in quadrature to each parameter's standard error; calibrated
+# on bench/bench_fit.py (the smallest values that give >= 90 % coverage there, rounded up)
+MODEL_ERROR = {"mu_s": 0.004, "mu_c": 0.006, "vs": 0.05, "alpha": 0.05, "ct": 0.04, "kt": 0.01}
+# a parameter whose relative standard error exceeds this is reported as not identifiable
+IDENTIFIABLE_REL_SD = 0.3
 
 
 @dataclass(frozen=True)
@@ -30,128 +55,277 @@ class EventData:
     recording: Recording
     i_lock: int
     i_end: int
-    v_star_mps: float | None
+
+
+@dataclass(frozen=True)
+class Parameter:
+    name: str
+    state: str  # "fitted", "fixed" or "not_identifiable"
+    value: float
+    sd: float | None = None
+    reason: str = ""
+    per_event: tuple[float, ...] = ()
+
+    @property
+    def ci95(self) -> tuple[float, float] | None:
+        return None if self.sd is None else (self.value - 1.96 * self.sd, self.value + 1.96 * self.sd)
 
 
 @dataclass(frozen=True)
 class FitResult:
-    friction: FrictionFit
-    damping: list[tuple[EventData, DampingFit]]
-    ct_nms_per_rad: float
-    ct_se_nms_per_rad: float
-    ct_spread_nms_per_rad: float
-    skipped: list[str]  # events whose damping could not be fitted, and why
+    parameters: dict[str, Parameter]
+    tire: Tire  # the starting tire with the fitted values
+    covariance_names: tuple[str, ...]
+    covariance: np.ndarray
+    friction: list[tuple[EventData, FrictionEventFit]]
+    torsion: list[tuple[EventData, TorsionFit]]
+    kt_at_lock_nm_per_rad: float | None  # the fitted tire's tangent K_T at the (first) lock
+    kt_at_lock_sd_nm_per_rad: float | None
+    drum_residual_rms_mps: float
+    skipped: list[str]
     events: list[EventData]
 
 
+def parse_free(text: str) -> tuple[str, ...]:
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    bad = [x for x in names if x not in PARAMETERS]
+    if bad or not names:
+        from ..models.errors import ArgumentError
+
+        raise ArgumentError("--free", f"unknown parameter(s) {', '.join(bad) or '(none given)'}; "
+                                      f"choose from {', '.join(PARAMETERS)}")
+    return names
+
+
 def collect_events(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None) -> list[EventData]:
+    """The complete braking events (lock to drum stop) of the logs."""
     out, empty = [], []
     for log in logs:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             rec = open_recording(log, dbc=dbc, channels=channels)
-        a = analyze(rec, tire, rig)
-        if not a.events:
+        events = find_events(rec)
+        if not events:
             empty.append(f"{log}: no braking event")
-        for ea in a.events:
-            if ea.event.t_stop_s is None:
-                empty.append(f"{log} (event {ea.event.index}: the log ends before the drum stops)")
+        for ev in events:
+            if ev.t_stop_s is None:
+                empty.append(f"{log} (event {ev.index}: the log ends before the drum stops)")
                 continue
-            out.append(EventData(str(log), ea.event.index, rec, ea.event.i_lock, ea.event.i_end, ea.model.v_star_mps))
+            out.append(EventData(str(log), ev.index, rec, ev.i_lock, ev.i_end))
     if not out:
         raise ReplayError(", ".join(map(str, logs)), "no complete braking event (lock to drum stop) to fit ("
                           + "; ".join(empty) + ")")
     return out
 
 
-def _arrays(ev: EventData):
+def _column(ev: EventData, name: str) -> np.ndarray | None:
     f = ev.recording.frame
-    sl = slice(ev.i_lock, ev.i_end)
-    return (f["t_s"].to_numpy()[sl], f["dyno_speed_mps"].to_numpy()[sl], f["normal_load_n"].to_numpy()[sl],
-            f["ring_twist_rad"].to_numpy()[sl] if "ring_twist_rad" in f.columns else None)
+    return f[name].to_numpy()[ev.i_lock:ev.i_end] if name in f.columns else None
 
 
-def damping_segment(ev: EventData):
-    t, v, fz, tw = _arrays(ev)
-    m = (t >= t[0] + DAMPING_FROM_S) & (t < t[0] + DAMPING_FROM_S + DAMPING_SPAN_S)
-    return t[m], tw[m] if tw is not None else None, v[m], fz[m]
+def drum_event(ev: EventData) -> DrumEvent:
+    return DrumEvent(_column(ev, "t_s"), _column(ev, "dyno_speed_mps"), _column(ev, "normal_load_n"),
+                     _column(ev, "ring_speed_radps"))
 
 
-def fit_logs(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None) -> FitResult:
-    events = collect_events(logs, tire, rig, dbc=dbc, channels=channels)
-    drum = []
-    for ev in events:
-        t, v, fz, _ = _arrays(ev)
-        drum.append(DrumEvent(t, v, fz))
-    try:
-        friction = fit_friction(drum, tire, rig, v_min_mps=V_MIN_MPS)
-    except ValueError as exc:
-        raise ReplayError(events[0].log, f"friction cannot be fitted: {exc}") from None
-    # damping with the fitted friction (the decay depends on the friction slope too)
-    from dataclasses import replace
+def combine(name: str, values: np.ndarray, ses: np.ndarray) -> tuple[float, float]:
+    """Inverse-variance mean over events and its honest standard deviation (module doc)."""
+    ok = np.isfinite(values) & np.isfinite(ses) & (ses > 0)
+    if not ok.any():
+        return float(np.nanmean(values)), float("nan")
+    x, s = values[ok], ses[ok]
+    w = 1 / s ** 2
+    mean = float(np.sum(w * x) / np.sum(w))
+    se = float(1 / np.sqrt(np.sum(w)))
+    if x.size > 1:
+        birge = math.sqrt(float(np.sum(w * (x - mean) ** 2)) / (x.size - 1))
+        se *= max(1.0, birge)
+    return mean, math.hypot(se, MODEL_ERROR[name] * abs(mean))
 
-    tire_mu = replace(tire, mu_s=friction.mu_s, mu_c=friction.mu_c)
-    fits, skipped = [], []
-    for ev in events:
-        t, tw, v, fz = damping_segment(ev)
-        if tw is None:
-            skipped.append(f"{ev.log} event {ev.index}: no ring_twist_rad channel (map the sidewall twist)")
+
+def _fit_friction(events, tire, rig, free, notes):
+    """Per-event friction fits with the free friction parameters; a parameter the data do not
+    constrain (relative sd > IDENTIFIABLE_REL_SD, or a fit on a bound) is dropped and the rest refitted."""
+    want = tuple(x for x in FRICTION_PARAMETERS if x in free)
+    status: dict[str, Parameter] = {}
+    while want:
+        fits, failed = [], []
+        for ev in events:
+            try:
+                fits.append((ev, fit_friction_event(drum_event(ev), tire, rig, free=want, v_min_mps=V_MIN_MPS)))
+            except IdentificationError as exc:
+                failed.append(f"{ev.log} event {ev.index}: {exc}")
+        if not fits:
+            reason = "; ".join(failed)
+            for x in want:
+                status[x] = Parameter(x, "not_identifiable", getattr(tire, TIRE_KEYS[x][0]), reason=reason)
+            return [], status
+        vals = {x: np.array([f.values[x] for _, f in fits]) for x in want}
+        ses = {x: np.array([f.se(x) for _, f in fits]) for x in want}
+        combined = {x: combine(x, vals[x], ses[x]) for x in want}
+        weak = [x for x in want if x in ("vs", "alpha")
+                and not (combined[x][1] <= IDENTIFIABLE_REL_SD * abs(combined[x][0]))]
+        if weak:
+            for x in weak:
+                status[x] = Parameter(x, "not_identifiable", getattr(tire, TIRE_KEYS[x][0]),
+                                      reason=f"the drum's deceleration does not constrain it (fitted "
+                                             f"{combined[x][0]:.3g} +- {combined[x][1]:.2g}); held at the tire file's value")
+            want = tuple(x for x in want if x not in weak)
             continue
-        if ev.v_star_mps is not None and np.nanmin(v) <= ev.v_star_mps:
-            skipped.append(f"{ev.log} event {ev.index}: the drum is already below v* = {ev.v_star_mps:.2f} m/s "
-                           f"after the lock: no decaying part")
-            continue
+        for x in want:
+            status[x] = Parameter(x, "fitted", combined[x][0], combined[x][1], per_event=tuple(map(float, vals[x])))
+        notes.extend(failed)
+        return fits, status
+    return [], status
+
+
+def _fit_torsion(events, tire, rig, free, notes):
+    want = tuple(x for x in TORSION_PARAMETERS if x in free)
+    if not want:
+        return [], {}
+    opt = ModelOptions()
+    fits = []
+    for ev in events:
+        f = ev.recording.frame
         try:
-            fits.append((ev, fit_damping(t, tw, v, fz, tire_mu, rig)))
-        except ValueError as exc:
-            skipped.append(f"{ev.log} event {ev.index}: {exc}")
-    if not fits:
-        raise ReplayError(events[0].log, "no usable decaying oscillation to fit C_T: " + "; ".join(skipped))
-    ct = np.array([f.ct_nms_per_rad for _, f in fits])
-    se = np.array([f.ct_se_nms_per_rad for _, f in fits])
-    w = 1 / np.where(np.isfinite(se) & (se > 0), se, np.nanmax(se[np.isfinite(se)], initial=1.0)) ** 2
-    ct_mean = float(np.sum(w * ct) / np.sum(w))
-    ct_se = float(1 / np.sqrt(np.sum(w)))
-    spread = float(ct.std(ddof=1)) if ct.size > 1 else 0.0
-    return FitResult(friction, fits, ct_mean, ct_se, spread, skipped, events)
+            ed = event_drive(tire, rig, f, ev.i_lock, ev.i_end, opt)
+            measured = {c: f[c].to_numpy() for c in ("ring_speed_radps", "wheel_speed_radps", "ring_twist_rad")
+                        if c in f.columns}
+            fits.append((ev, fit_torsion(tire, rig, t_s=f["t_s"].to_numpy(), measured=measured,
+                                         t_lock_s=float(f["t_s"][ev.i_lock]), v_lock_mps=ed.v_lock_mps,
+                                         normal_load_n=ed.normal_load_n, drive=ed.drive, y0_guess=ed.seed.y0,
+                                         free=want, window_s=TORSION_WINDOW_S, model=opt.model)))
+        except IdentificationError as exc:
+            notes.append(f"{ev.log} event {ev.index}: {exc}")
+    status = {}
+    for x in want:
+        if not fits:
+            status[x] = Parameter(x, "not_identifiable", 1.0 if x == "kt" else tire.ct_nms_per_rad,
+                                  reason="no event's oscillation after lock could be fitted")
+            continue
+        vals = np.array([t.ct_nms_per_rad if x == "ct" else t.kt_factor for _, t in fits])
+        ses = np.array([t.ct_se_nms_per_rad if x == "ct" else t.kt_factor_se for _, t in fits])
+        mean, sd = combine(x, vals, ses)
+        if not (sd <= IDENTIFIABLE_REL_SD * abs(mean)):
+            status[x] = Parameter(x, "not_identifiable", 1.0 if x == "kt" else tire.ct_nms_per_rad,
+                                  reason=f"the oscillation after lock is too small or too short to constrain it "
+                                         f"(fitted {mean:.3g} +- {sd:.2g}); held at the tire file's value")
+        else:
+            status[x] = Parameter(x, "fitted", mean, sd, per_event=tuple(map(float, vals)))
+    return fits, status
+
+
+def fit_logs(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None,
+             free: tuple[str, ...] = DEFAULT_FREE) -> FitResult:
+    events = collect_events(logs, tire, rig, dbc=dbc, channels=channels)
+    notes: list[str] = []
+    friction, status = _fit_friction(events, tire, rig, free, notes)
+    fitted = tire
+    for x, p in status.items():
+        if p.state == "fitted":
+            fitted = dataclasses.replace(fitted, **{TIRE_KEYS[x][0]: p.value})
+    # the torsion with the fitted friction (the oscillation's decay depends on the friction slope too)
+    torsion, st = _fit_torsion(events, fitted, rig, free, notes)
+    status.update(st)
+    if "ct" in st and st["ct"].state == "fitted":
+        fitted = with_torsion(fitted, ct=st["ct"].value)
+    if "kt" in st and st["kt"].state == "fitted":
+        fitted = with_torsion(fitted, kt_factor=st["kt"].value)
+    for x in PARAMETERS:
+        if x not in status:
+            value = 1.0 if x == "kt" else getattr(tire, TIRE_KEYS[x][0])
+            status[x] = Parameter(x, "fixed", value, reason="not in --free: the tire file's value")
+    if not any(p.state == "fitted" for p in status.values()):
+        raise ReplayError(events[0].log, "nothing could be fitted: " + "; ".join(
+            f"{p.name}: {p.reason}" for p in status.values() if p.state == "not_identifiable"))
+    names = tuple(x for x in PARAMETERS if status[x].state == "fitted")
+    cov = np.diag([status[x].sd ** 2 for x in names])
+    # the correlations the per-event fits see (mu_s with mu_c; C_T with K_T), at the combined sds
+    for group, source in ((FRICTION_PARAMETERS, friction), (TORSION_PARAMETERS, torsion)):
+        idx = [names.index(x) for x in group if x in names]
+        if len(idx) == 2 and source:
+            r = _mean_correlation(group, names, source)
+            i, j = idx
+            cov[i, j] = cov[j, i] = r * status[names[i]].sd * status[names[j]].sd
+    kt_lock = kt_sd = None
+    if torsion:
+        tf = torsion[0][1]
+        kt_lock = tf.kt_at_lock_nm_per_rad * (status["kt"].value / tf.kt_factor if status["kt"].state == "fitted" else 1)
+        kt_sd = kt_lock * status["kt"].sd / status["kt"].value if status["kt"].state == "fitted" else None
+    rms = float(np.sqrt(np.mean([f.residual_rms_mps ** 2 for _, f in friction]))) if friction else float("nan")
+    return FitResult(status, fitted, names, cov, friction, torsion, kt_lock, kt_sd, rms, notes, events)
+
+
+def _mean_correlation(group, names, fits) -> float:
+    rs = []
+    for _, f in fits:
+        if isinstance(f, TorsionFit):
+            rs.append(f.correlation)
+        elif all(x in f.free for x in group[:2]):
+            c = f.covariance
+            i, j = f.free.index(group[0]), f.free.index(group[1])
+            rs.append(c[i, j] / math.sqrt(c[i, i] * c[j, j]))
+    rs = [r for r in rs if np.isfinite(r)]
+    return float(np.clip(np.mean(rs), -0.99, 0.99)) if rs else 0.0
+
+
+def _fmt(p: Parameter) -> str:
+    unit = TIRE_KEYS[p.name][1]
+    if p.state == "fitted":
+        return f"{p.name} = {p.value:.5g} +- {p.sd:.2g}{' ' + unit if unit else ''}"
+    return f"{p.name} = {p.value:.5g} ({p.state.replace('_', ' ')})"
 
 
 def fitted_tire_toml(source: Path, res: FitResult, logs: list[Path]) -> str:
+    """The starting tire file with the fitted values and an ``[uncertainty]`` table (their
+    covariance, in the tire file's keys; ``kt_factor`` is the factor on the stiffness law)."""
     import tomli_w
 
     doc = tomllib.loads(source.read_text())
+    doc.pop("uncertainty", None)
     doc["name"] = f"{doc.get('name', 'tire')}-fitted"
-    doc["mu_s"] = round(res.friction.mu_s, 6)
-    doc["mu_c"] = round(res.friction.mu_c, 6)
-    doc["ct_nms_per_rad"] = round(res.ct_nms_per_rad, 6)
-    f = res.friction
-    head = [
-        f"# Fitted by `rigreplay fit` from {len(logs)} log(s), {f.n_tests} braking event(s); other values from {source}.",
-        f"# mu_s = {f.mu_s:.4f} +- {f.mu_s_sd:.4f}, mu_c = {f.mu_c:.4f} +- {f.mu_c_sd:.4f} "
-        f"({'spread over the tests' if f.n_tests > 1 else 'standard error'}); v_s and alpha held fixed; "
-        f"drum-speed residual rms {f.residual_rms_mps:.4f} m/s.",
-        f"# ct_nms_per_rad = {res.ct_nms_per_rad:.4f} +- {res.ct_se_nms_per_rad:.4f} (spread over events "
-        f"{res.ct_spread_nms_per_rad:.4f}); stiffness as given. Details: the companion .fit.json.",
-    ]
+    t = res.tire
+    for x in ("mu_s", "mu_c", "vs", "alpha", "ct"):
+        if res.parameters[x].state == "fitted":
+            doc[TIRE_KEYS[x][0]] = round(float(getattr(t, TIRE_KEYS[x][0])), 6)
+    if res.parameters["kt"].state == "fitted":
+        if t.kt_table is None:
+            doc["kt_nm_per_rad"] = round(float(t.kt_nm_per_rad), 3)
+        else:
+            doc["kt_table"]["tangent_nm_per_rad"] = [round(float(x), 3) for x in t.kt_table.tangent_nm_per_rad]
+    if res.covariance_names:
+        doc["uncertainty"] = {"parameters": [TIRE_KEYS[x][0] for x in res.covariance_names],
+                              "covariance": [[float(v) for v in row] for row in res.covariance],
+                              "note": "1-sigma covariance of the fitted values (kt_factor: the factor on the "
+                                      "stiffness law), from rigreplay fit"}
+    n_ev = len(res.events)
+    head = [f"# Fitted by `rigreplay fit` from {len(logs)} log(s), {n_ev} braking event(s); other values from {source}."]
+    head += ["# " + "; ".join(_fmt(res.parameters[x]) for x in PARAMETERS)]
+    if res.kt_at_lock_nm_per_rad is not None and res.parameters["kt"].state == "fitted":
+        head.append(f"# effective K_T at lock {res.kt_at_lock_nm_per_rad:.0f} +- {res.kt_at_lock_sd_nm_per_rad:.0f} "
+                    f"N m/rad. Details: the companion .fit.json.")
     return "\n".join(head) + "\n" + tomli_w.dumps(doc)
 
 
 def fit_json(res: FitResult, logs: list[Path], tire_file: Path) -> dict:
-    f = res.friction
+    params = {}
+    for x in PARAMETERS:
+        p = res.parameters[x]
+        params[x] = {"state": p.state, "value": p.value, "sd": p.sd, "ci95": list(p.ci95) if p.ci95 else None,
+                     "tire_key": TIRE_KEYS[x][0], "unit": TIRE_KEYS[x][1], "reason": p.reason,
+                     "per_event": list(p.per_event)}
     return {
         "logs": [str(x) for x in logs], "tire_file": str(tire_file),
-        "mu_s": f.mu_s, "mu_s_sd": f.mu_s_sd, "mu_c": f.mu_c, "mu_c_sd": f.mu_c_sd,
-        "mu_per_test": [{"mu_s": a, "mu_c": b} for a, b in f.per_test],
-        "drum_residual_rms_mps": f.residual_rms_mps,
-        "ct_nms_per_rad": res.ct_nms_per_rad, "ct_se_nms_per_rad": res.ct_se_nms_per_rad,
-        "ct_spread_nms_per_rad": res.ct_spread_nms_per_rad,
-        "ct_per_event": [{"log": ev.log, "event": ev.index, "ct_nms_per_rad": d.ct_nms_per_rad,
-                          "ct_se_nms_per_rad": d.ct_se_nms_per_rad, "t_from_s": d.t_from_s, "t_to_s": d.t_to_s,
-                          "twist_residual_rms_rad": d.residual_rms_rad,
-                          "modes": [{"sigma_per_s": m.sigma_per_s, "sigma_se_per_s": m.sigma_se_per_s,
-                                     "frequency_hz": m.frequency_hz, "amplitude_rad": m.amplitude,
-                                     "phase_rad": m.phase_rad} for m in d.modes]}
-                         for ev, d in res.damping],
+        "parameters": params,
+        "kt_at_lock_nm_per_rad": res.kt_at_lock_nm_per_rad, "kt_at_lock_sd_nm_per_rad": res.kt_at_lock_sd_nm_per_rad,
+        "covariance": {"parameters": list(res.covariance_names), "matrix": res.covariance.tolist()},
+        "drum_residual_rms_mps": res.drum_residual_rms_mps,
+        "events": [{"log": ev.log, "event": ev.index} for ev in res.events],
+        "torsion_per_event": [{"log": ev.log, "event": ev.index, "ct_nms_per_rad": t.ct_nms_per_rad,
+                               "ct_se_nms_per_rad": t.ct_se_nms_per_rad, "kt_factor": t.kt_factor,
+                               "kt_factor_se": t.kt_factor_se, "kt_at_lock_nm_per_rad": t.kt_at_lock_nm_per_rad,
+                               "channels": list(t.measured), "residual_rms": t.residual_rms,
+                               "noise_rms": t.noise_rms} for ev, t in res.torsion],
         "skipped": res.skipped,
     }
 
@@ -161,25 +335,27 @@ class FitCurve:
     """One measured quantity of one event beside what the fit makes of it (for the fit's view)."""
     entity: str  # e.g. /fit/event_0/drum_speed_mps
     label: str
-    quantity: str  # "drum_speed_mps" or "ring_twist_rad"
+    quantity: str  # "drum_speed_mps", "ring_speed_radps", "wheel_speed_radps" or "ring_twist_rad"
     recording: object  # the event's Recording (for its timelines)
     t_s: np.ndarray
     measured: np.ndarray
     fitted: np.ndarray
 
 
-def fit_curves(res: FitResult, tire: Tire, rig: Rig) -> list[FitCurve]:
-    """Measured vs fitted drum speed per event, and the sidewall twist after lock with the fitted
-    damped response over it (``tire`` carries the fitted friction)."""
+def fit_curves(res: FitResult, rig: Rig) -> list[FitCurve]:
+    """Measured vs fitted drum speed per event, and the speeds after lock with the fitted model's."""
     out = []
-    for i, ev in enumerate(res.events):
-        t, v, fz, _ = _arrays(ev)
-        vm = drum_speed_model(DrumEvent(t, v, fz), res.friction.mu_s, res.friction.mu_c, tire, rig, v_min_mps=V_MIN_MPS)
-        out.append(FitCurve(f"/fit/event_{i}/drum_speed_mps", f"{Path(ev.log).name} #{ev.index}: drum speed [m/s]",
-                            "drum_speed_mps", ev.recording, t, v, vm))
-    for ev, d in res.damping:
-        t, tw, _, _ = damping_segment(ev)
-        out.append(FitCurve(f"/fit/event_{res.events.index(ev)}/ring_twist_rad",
-                            f"{Path(ev.log).name} #{ev.index}: sidewall twist [rad]", "ring_twist_rad", ev.recording,
-                            t, tw, d.response(t)))
+    p = res.tire
+    for ev, _ in res.friction:
+        de = drum_event(ev)
+        vm = drum_speed_model(de, p.mu_s, p.mu_c, p, rig, v_min_mps=V_MIN_MPS)
+        out.append(FitCurve(f"/fit/event_{res.events.index(ev)}/drum_speed_mps",
+                            f"{Path(ev.log).name} #{ev.index}: drum speed [m/s]", "drum_speed_mps", ev.recording,
+                            de.t_s, de.dyno_speed_mps, vm))
+    units = {"ring_speed_radps": "ring speed [rad/s]", "wheel_speed_radps": "hub speed [rad/s]",
+             "ring_twist_rad": "sidewall twist [rad]"}
+    for ev, t in res.torsion:
+        for c, meas in t.measured.items():
+            out.append(FitCurve(f"/fit/event_{res.events.index(ev)}/{c}", f"{Path(ev.log).name} #{ev.index}: {units[c]}",
+                                c, ev.recording, t.t_s, meas, t.fitted[c]))
     return out

@@ -46,7 +46,7 @@ class LockState:
     noise_rms: dict[str, float]  # per channel: the noise level its weight came from
 
 
-def _noise_rms(x: np.ndarray) -> float:
+def noise_rms(x: np.ndarray) -> float:
     """White-noise level from second differences (insensitive to a smooth oscillation)."""
     d2 = np.diff(x, 2)
     d2 = d2[np.isfinite(d2)]
@@ -95,7 +95,7 @@ def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[s
         ok = np.isfinite(xs)
         if ok.sum() < 2 * n:
             continue
-        sd = _noise_rms(xs[ok])
+        sd = noise_rms(xs[ok])
         w = 1.0 / sd if np.isfinite(sd) and sd > 0 else 1.0 / max(float(np.std(xs[ok])), 1e-12)
         a = np.zeros((int(ok.sum()), n + n_off))
         a[:, :n] = (_output_row(c, n) @ phi)[ok]

@@ -113,7 +113,17 @@ def seed_state(tire: Tire, rig: Rig, frame, i_lock: int, v_lock_mps: float, fz_n
                                simulate_window=window if opt.seed_refine else None)
 
 
-def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> ModelRun:
+@dataclass(frozen=True)
+class EventDrive:
+    """What drives the model through one event: the measured drum speed and load (low-passed),
+    the speed at lock, the mean load; and the state at lock estimated from the speeds."""
+    drive: Drive
+    v_lock_mps: float
+    normal_load_n: float
+    seed: LockState
+
+
+def event_drive(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> EventDrive:
     t = frame["t_s"].to_numpy()
     ev = slice(i_lock, i_end)
     te = t[ev]
@@ -130,8 +140,17 @@ def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: Mod
     cut = opt.drive_cutoff_fraction * lowest_mode_hz(tire, rig, v_max, fz_mean, model=opt.model)
     drive = Drive(te[ok] - te[0], np.maximum(low_pass(te[ok], v[ok], cut), 0.0), low_pass(te[ok], fz[ok], cut))
     v_lock = initial_speed(DrumEvent(te[ok], v[ok], fz[ok])) if ok.sum() > 3 else float(v[0])
-    seed = seed_state(tire, rig, frame, i_lock, v_lock, fz_mean, opt, drive)
-    y0 = seed.y0
+    return EventDrive(drive, float(v_lock), fz_mean, seed_state(tire, rig, frame, i_lock, v_lock, fz_mean, opt, drive))
+
+
+def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> ModelRun:
+    t = frame["t_s"].to_numpy()
+    ev = slice(i_lock, i_end)
+    te = t[ev]
+    v = frame["dyno_speed_mps"].to_numpy()[ev]
+    fz = frame["normal_load_n"].to_numpy()[ev]
+    ed = event_drive(tire, rig, frame, i_lock, i_end, opt)
+    drive, fz_mean, y0 = ed.drive, ed.normal_load_n, ed.seed.y0
     dur = float(te[-1] - te[0])
     res = simulate(tire, rig, y0=y0, t_end_s=dur, t_eval_s=te - te[0], model=opt.model, drum="driven",
                    drive=drive, normal_load_n=fz_mean)

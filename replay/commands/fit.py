@@ -5,23 +5,25 @@ import argparse
 import json
 from pathlib import Path
 
-HELP = "identify mu_s, mu_c and C_T from braking tests and write a fitted tire file"
+HELP = "identify friction, damping and stiffness from braking tests and write a fitted tire file"
 DESCRIPTION = """\
-Identify the tire's friction and damping from one or more braking tests (the paper's
-section 4):
-  friction  mu_s, mu_c: least squares between the measured drum speed and the one integrated
-            from M dv/dt = -g(v) F_z from the same initial speed (v_s, alpha held fixed),
-            per test, averaged over the tests (the spread is reported);
-  damping   C_T: damped sinusoids (magnitude, phase, decay, frequency) fitted to the sidewall
-            twist just after lock (above v*, where it decays); C_T is the value whose model
-            decay rates match, with the stiffness as given.
-Writes FITTED.toml (the tire file with the fitted values; uncertainties and residuals in its
-header) and FITTED.fit.json; --rrd shows the fits over the data.
+Identify what the mapped channels allow from one or more braking tests (the paper's section 4):
+  friction  mu_s, mu_c (and vs, alpha with --free): least squares between the measured drum
+            speed and the one integrated from M dv/dt = -g(v - R w_ring) F_z, per event (drum
+            speed, load and ring speed; the rig file's drum mass);
+  torsion   ct (C_T) and kt (a factor on the tire file's stiffness law; reported as the effective
+            K_T at lock): the model fitted to the measured ring and hub speed (and the twist when
+            mapped) over the first 0.4 s after lock, with the fitted friction.
+Each parameter ends fitted (value +- sd; 95 % interval +- 1.96 sd, including the scatter between
+events and a model-error floor), fixed (not in --free) or not identifiable (with the reason).
+Writes FITTED.toml (the tire file with the fitted values and an [uncertainty] table that
+analyze and bifurcation read for v*'s interval) and FITTED.fit.json; --rrd shows the fits over
+the data.
 
 examples:
   rigreplay fit sample_logs/tire2_v10.blf sample_logs/tire2_two_events.blf \\
       --tire sample_logs/tires/tire2.toml --rig sample_logs/rig.toml -o out/tire2_fitted.toml
-  rigreplay fit run1.mcap run2.mcap --tire t.toml --rig r.toml -o t_fit.toml --rrd out/fit.rrd --json
+  rigreplay fit run1.mcap run2.mcap --tire t.toml --rig r.toml -o t_fit.toml --free mu_s,mu_c,ct --json
 """
 
 
@@ -33,6 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", required=True, type=Path, metavar="FITTED.toml")
     p.add_argument("--dbc", type=Path)
     p.add_argument("--channels", type=Path)
+    p.add_argument("--free", default="mu_s,mu_c,ct,kt", metavar="NAMES",
+                   help="comma-separated parameters to fit, of mu_s, mu_c, vs, alpha, ct, kt (default "
+                        "mu_s,mu_c,ct,kt); the others keep the --tire file's values")
     p.add_argument("--rrd", type=Path, metavar="OUT.rrd", help="also write the fits over the data to an .rrd")
     p.add_argument("--json", action="store_true", help="print the fit as JSON")
 
@@ -40,14 +45,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ...models import load_rig, load_tire
     from ..atomic import atomic_path
-    from ..fit import fit_curves, fit_json, fit_logs, fitted_tire_toml
+    from ..fit import PARAMETERS, fit_curves, fit_json, fit_logs, fitted_tire_toml, parse_free
 
     if args.output.suffix.lower() != ".toml":
         from ..errors import OutputError
 
         raise OutputError(str(args.output), "the fitted tire is a tire file: name it .toml")
+    free = parse_free(args.free)
     tire, rig = load_tire(args.tire), load_rig(args.rig)
-    res = fit_logs(args.logs, tire, rig, dbc=args.dbc, channels=args.channels)
+    res = fit_logs(args.logs, tire, rig, dbc=args.dbc, channels=args.channels, free=free)
     with atomic_path(args.output) as tmp:
         tmp.write_text(fitted_tire_toml(args.tire, res, args.logs))
     load_tire(args.output)  # the file we wrote must load like any tire file
@@ -56,20 +62,24 @@ def run(args: argparse.Namespace) -> int:
     with atomic_path(companion) as tmp:
         tmp.write_text(json.dumps(info, indent=2))
     if args.rrd:
-        from dataclasses import replace
-
         from ..rerun_out.fit_view import write_fit_rrd
 
-        write_fit_rrd(fit_curves(res, replace(tire, mu_s=res.friction.mu_s, mu_c=res.friction.mu_c), rig), args.rrd)
+        write_fit_rrd(fit_curves(res, rig), args.rrd)
     if args.json:
         print(json.dumps(info, indent=2))
-    else:
-        f = res.friction
-        print(f"mu_s = {f.mu_s:.4f} +- {f.mu_s_sd:.4f}, mu_c = {f.mu_c:.4f} +- {f.mu_c_sd:.4f} "
-              f"({f.n_tests} test(s); drum residual {f.residual_rms_mps:.4f} m/s rms)")
-        print(f"C_T = {res.ct_nms_per_rad:.3f} +- {res.ct_se_nms_per_rad:.3f} Nm s/rad "
-              f"({len(res.damping)} event(s), spread {res.ct_spread_nms_per_rad:.3f})")
-        for s in res.skipped:
-            print(f"  skipped: {s}")
-        print(f"wrote {args.output} and {companion}" + (f" and {args.rrd}" if args.rrd else ""))
+        return 0
+    print(f"{len(res.events)} braking event(s) from {len(args.logs)} log(s)")
+    for x in PARAMETERS:
+        p = res.parameters[x]
+        name = "kt (factor on the stiffness law)" if x == "kt" else x
+        if p.state == "fitted":
+            lo, hi = p.ci95
+            print(f"  {name:34s} {p.value:10.5g} +- {p.sd:.2g}  [95 %: {lo:.5g} .. {hi:.5g}]  fitted")
+        else:
+            print(f"  {name:34s} {p.value:10.5g}  {p.state.replace('_', ' ')}" + (f": {p.reason}" if p.reason else ""))
+    if res.kt_at_lock_nm_per_rad is not None and res.parameters["kt"].state == "fitted":
+        print(f"  effective K_T at lock {res.kt_at_lock_nm_per_rad:.0f} +- {res.kt_at_lock_sd_nm_per_rad:.0f} N m/rad")
+    for s in res.skipped:
+        print(f"  skipped: {s}")
+    print(f"wrote {args.output} and {companion}" + (f" and {args.rrd}" if args.rrd else ""))
     return 0

@@ -11,7 +11,9 @@ from .send import scalars, style
 from .sinks import APPLICATION_ID
 
 VIEWS = {"drum_speed_mps": "Drum speed: measured vs fitted friction [m/s]",
-         "ring_twist_rad": "Sidewall twist after lock: measured vs fitted damped modes [rad]"}
+         "ring_speed_radps": "Ring speed after lock: measured vs fitted model [rad/s]",
+         "wheel_speed_radps": "Hub speed after lock: measured vs fitted model [rad/s]",
+         "ring_twist_rad": "Sidewall twist after lock: measured vs fitted model [rad]"}
 
 
 def write_fit_rrd(curves, path: Path) -> None:
