@@ -1,23 +1,19 @@
-"""Parameter identification from measured braking events (the paper's section 4).
+"""Friction identification from measured braking events (the paper's section 4).
 
-Friction (docs/model.md): with v_s and α held fixed and steady-state LuGre (μ = g(v)), μ_s and μ_c
-are the least-squares fit of the drum speed integrated from ``M·v̇ = −g(v)·F_z(t)`` (measured
-load, same initial speed) to the measured drum speed over the locked phase. The fit stops at
-``v_min_mps`` (near rest g' is unbounded and the drum stops within a sample).
+Friction (docs/model.md): mu_s and mu_c (and v_s, alpha on request) are the least-squares fit
+of the drum speed predicted from ``M·v̇ = −μ·F_z(t)`` (measured load, same initial speed) to
+the measured drum speed over the locked phase. With the measured ring speed, μ is LuGre's
+driven by the measured slip v − R·ω_ring (below v* the ring swings by several rad/s, up to
+stick, where g(v) is not the friction); without it, μ = g(v). The fit stops at ``v_min_mps``
+(near rest g' is unbounded and the drum stops within a sample).
 
-Damping: C_T from the decaying oscillation just after lock (above v*): one damped sinusoid
-``A·exp(σ t)·sin(2π f t + φ)`` (magnitude, phase, decay, frequency) per oscillatory mode of the
-model, plus a linear trend, fitted to the measured sidewall twist; C_T is the value whose
-frozen-speed modal decay rates (stiffness given) best match the fitted ones. The mode that
-identifies C_T is the torsional one: for a stiff tire (tire 1, K_T 53000) it is the ~100 Hz
-mode, the 19 Hz one being the hub on the suspension, which C_T hardly damps.
-
-Models never import decoders: these functions take arrays.
+The torsion parameters (C_T, K_T) are fitted by replay/analysis/torsion_fit.py (output error
+of the whole model on the measured speeds). Models never import decoders: these functions
+take arrays.
 """
 from __future__ import annotations
 
-import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -26,10 +22,7 @@ from scipy import optimize
 from . import kernel as k
 from .errors import IdentificationError
 from .params import Rig, Tire
-from .stability import frozen_jacobian
-from .system import pack
 
-MU_BOUNDS = ((0.05, 0.05), (3.0, 3.0))
 
 
 @dataclass(frozen=True)
@@ -54,25 +47,6 @@ class FrictionFit:
     per_test: tuple[tuple[float, float], ...]
     residual_rms_mps: float
     n_tests: int
-
-
-@dataclass(frozen=True)
-class DampingFit:
-    ct_nms_per_rad: float
-    ct_se_nms_per_rad: float
-    modes: tuple  # Mode per fitted oscillatory mode
-    trend: tuple[float, float]  # c0 [rad], c1 [rad/s] of the fitted linear trend
-    residual_rms_rad: float
-    t_from_s: float
-    t_to_s: float
-    frequency_hz: float  # of the largest mode
-
-    def response(self, t_s: np.ndarray) -> np.ndarray:
-        """The fitted curve (trend + damped modes) at times ``t_s`` of the log."""
-        p = [*self.trend]
-        for m in self.modes:
-            p += [m.amplitude, m.sigma_per_s, m.frequency_hz, m.phase_rad]
-        return damped_modes(np.asarray(t_s, float) - self.t_from_s, *p)
 
 
 def initial_speed(ev: DrumEvent, *, span_s: float = 0.05) -> float:
@@ -252,126 +226,3 @@ def fit_friction(events: list[DrumEvent], tire: Tire, rig: Rig, *, v_min_mps: fl
     mean = xs.mean(axis=0)
     return FrictionFit(float(mean[0]), float(mean[1]), float(sd[0]), float(sd[1]),
                        tuple((float(a), float(b)) for a, b in xs), rms, len(fits))
-
-
-def damped_modes(t, *p):
-    """c0 + c1 t + sum_i a_i exp(s_i t) sin(2 pi f_i t + phi_i); p = (c0, c1, a1, s1, f1, phi1, a2, ...)."""
-    out = p[0] + p[1] * t
-    for i in range(2, len(p), 4):
-        a, sg, f, ph = p[i: i + 4]
-        out = out + a * np.exp(sg * t) * np.sin(2 * np.pi * f * t + ph)
-    return out
-
-
-@dataclass(frozen=True)
-class Mode:
-    sigma_per_s: float
-    sigma_se_per_s: float
-    frequency_hz: float
-    amplitude: float
-    phase_rad: float
-
-
-def fit_modes(t_s: np.ndarray, x: np.ndarray,
-              guesses: list[tuple[float, float]]) -> tuple[list[Mode], tuple[float, float], float]:
-    """Least-squares sum of damped sinusoids (magnitude, phase, decay, frequency each) plus a linear
-    trend; ``guesses`` are (sigma, frequency) starting points. Returns the modes (amplitude and
-    frequency positive, the same curve), the trend (c0, c1) and the rms residual."""
-    t = t_s - t_s[0]
-    amp0 = float(np.std(x)) * np.sqrt(2)
-    best = None
-    rng = np.random.default_rng(0)
-    for _trial in range(12):
-        p0 = [float(np.mean(x)), 0.0]
-        for sg, f in guesses:
-            p0 += [amp0 / len(guesses), sg, f, float(rng.uniform(0, 2 * np.pi))]
-        try:
-            with np.errstate(over="ignore"), warnings.catch_warnings():
-                warnings.simplefilter("ignore", optimize.OptimizeWarning)  # an infinite covariance is rejected below
-                p, cov = optimize.curve_fit(damped_modes, t, x, p0=p0, maxfev=20000)
-        except (RuntimeError, ValueError):
-            continue
-        r = x - damped_modes(t, *p)
-        cost = float(r @ r)
-        if np.all(np.isfinite(cov)) and (best is None or cost < best[0]):
-            best = (cost, p, cov)
-    if best is None:
-        raise IdentificationError("the damped-oscillation fit did not converge")
-    cost, p, cov = best
-    se = np.sqrt(np.diag(cov))
-    modes = []
-    for i in range(2, len(p), 4):
-        a, sg, f, ph = p[i: i + 4]
-        if f < 0:  # a sin(-wt + ph) = -a sin(wt - ph)
-            a, f, ph = -a, -f, -ph
-        if a < 0:
-            a, ph = -a, ph + np.pi
-        modes.append(Mode(float(sg), float(se[i + 1]), float(f), float(a), float(np.mod(ph, 2 * np.pi))))
-    return modes, (float(p[0]), float(p[1])), float(np.sqrt(cost / t.size))
-
-
-def model_modes(tire: Tire, rig: Rig, ct: float, v_mps: np.ndarray, fz_n: np.ndarray, *, model=None) -> np.ndarray:
-    """(speeds, oscillatory modes, [sigma, f_hz]) of the frozen-speed model at each (v, F_z)."""
-    p, tab = pack(replace(tire, ct_nms_per_rad=float(ct)), rig, model=model)
-    rows = []
-    for v, fz in zip(v_mps, fz_n, strict=True):
-        p[k.FZ] = fz
-        lam = np.linalg.eigvals(frozen_jacobian(float(v), p, tab))
-        lam = lam[lam.imag > 1e-6]
-        lam = lam[np.argsort(lam.imag)]
-        rows.append(np.c_[lam.real, lam.imag / (2 * np.pi)])
-    return np.array(rows)
-
-
-def _sigma_at(modes_model: np.ndarray, f_hz: float) -> float:
-    """Mean over the speeds of the decay rate of the model mode nearest to f_hz."""
-    j = int(np.argmin(np.abs(modes_model[0, :, 1] - f_hz)))
-    return float(np.mean(modes_model[:, j, 0]))
-
-
-def fit_damping(t_s, twist_rad, v_mps, fz_n, tire: Tire, rig: Rig, *, model: int | None = None,
-                n_speeds: int = 5, systematic: float = 0.03, ct_bounds=(1e-3, 50.0)) -> DampingFit:
-    """C_T from the free oscillation just after lock (arrays of that segment only).
-
-    Every oscillatory mode of the model is fitted in the measured sidewall twist (ring minus hub
-    angle: the coordinate C_T acts on); C_T is the value whose modal decay rates best match the
-    fitted ones, each weighted by its standard error plus ``systematic`` x |sigma| (the frozen-speed
-    model ignores the deceleration and amplitude effects: a mode that C_T hardly moves then carries
-    no weight). The stiffness (K_T or the table) is the tire file's.
-    """
-    t_s, x = np.asarray(t_s, float), np.asarray(twist_rad, float)
-    ok = np.isfinite(x) & np.isfinite(v_mps) & np.isfinite(fz_n)
-    t_s, x, v_mps, fz_n = t_s[ok], x[ok], np.asarray(v_mps, float)[ok], np.asarray(fz_n, float)[ok]
-    if t_s.size < 100 or t_s[-1] - t_s[0] < 0.15:
-        raise IdentificationError(f"the oscillation segment is too short ({t_s[-1] - t_s[0] if t_s.size else 0:.2f} s) to fit")
-    pick = np.linspace(0, t_s.size - 1, n_speeds).astype(int)
-    vv, ff = v_mps[pick], fz_n[pick]
-    guess = model_modes(tire, rig, tire.ct_nms_per_rad, vv[:1], ff[:1], model=model)[0]
-    modes, trend, rms = fit_modes(t_s, x, [(float(sg), float(f)) for sg, f in guess])
-    if not all(m.sigma_per_s < 0 for m in modes):
-        raise IdentificationError("the oscillation does not decay in this segment (a fitted mode grows): "
-                         "fit C_T above v*, where it decays")
-    tol = np.array([m.sigma_se_per_s + systematic * abs(m.sigma_per_s) for m in modes])
-    fit = np.array([m.sigma_per_s for m in modes])
-
-    def sig(ct):
-        mm = model_modes(tire, rig, ct, vv, ff, model=model)
-        return np.array([_sigma_at(mm, m.frequency_hz) for m in modes])
-
-    def cost(log_ct):
-        return float(np.sum(((sig(np.exp(log_ct)) - fit) / tol) ** 2))
-
-    lo, hi = np.log(ct_bounds[0]), np.log(ct_bounds[1])
-    grid = np.linspace(lo, hi, 25)
-    g0 = grid[int(np.argmin([cost(g) for g in grid]))]
-    res = optimize.minimize_scalar(cost, bounds=(max(lo, g0 - 0.5), min(hi, g0 + 0.5)), method="bounded",
-                                   options={"xatol": 1e-5})
-    ct = float(np.exp(res.x))
-    if ct <= ct_bounds[0] * 1.01 or ct >= ct_bounds[1] * 0.99:
-        raise IdentificationError(f"no C_T in [{ct_bounds[0]:g}, {ct_bounds[1]:g}] Nm s/rad matches the measured decay "
-                         f"(fitted sigma: {', '.join(f'{s:.2f}' for s in fit)} 1/s)")
-    d = (sig(ct * 1.01) - sig(ct * 0.99)) / (0.02 * ct)
-    info = float(np.sum((d / tol) ** 2))
-    ct_se = float(1 / np.sqrt(info)) if info > 0 else float("nan")
-    main = max(modes, key=lambda m: m.amplitude)
-    return DampingFit(ct, ct_se, tuple(modes), trend, rms, float(t_s[0]), float(t_s[-1]), main.frequency_hz)

@@ -66,7 +66,7 @@ TABLE = (
            "above: v* >= bound; below: v* <= bound"),
     Column("amplitude_to_noise", "float", "", _event("amplitude_to_noise"), "not_observable: where the mode was lost"),
     Column("v_star_model_mps", "float", "m/s", _event("v_star_model_mps"), "Hopf speed at the event's load"),
-    Column("v_star_model_ci_low_mps", "float", "m/s", _ci(0, "v_star_model_ci_mps"), "over the load's +-2 sd band"),
+    Column("v_star_model_ci_low_mps", "float", "m/s", _ci(0, "v_star_model_ci_mps"), "over the load's +-2 sd band, and the fitted parameters' 95 % when the tire file has them"),
     Column("v_star_model_ci_high_mps", "float", "m/s", _ci(1, "v_star_model_ci_mps")),
     Column("v_star_difference_mps", "float", "m/s", _event("v_star_difference_mps"), "measured - model"),
     Column("peak_sigma_measured_per_s", "float", "1/s", _event("peak_sigma_measured_per_s")),

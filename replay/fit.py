@@ -43,7 +43,9 @@ TIRE_KEYS = {"mu_s": ("mu_s", ""), "mu_c": ("mu_c", ""), "vs": ("vs_mps", "m/s")
              "ct": ("ct_nms_per_rad", "N m s/rad"), "kt": ("kt_factor", "")}
 # relative model-error floor [1] added in quadrature to each parameter's standard error; calibrated
 # on bench/bench_fit.py (the smallest values that give >= 90 % coverage there, rounded up)
-MODEL_ERROR = {"mu_s": 0.004, "mu_c": 0.006, "vs": 0.05, "alpha": 0.05, "ct": 0.04, "kt": 0.01}
+# (mu: mostly the load cell's zero drift, ~0.3 % of F_z by the lock, which no drum fit can tell
+# from friction)
+MODEL_ERROR = {"mu_s": 0.006, "mu_c": 0.006, "vs": 0.05, "alpha": 0.05, "ct": 0.04, "kt": 0.01}
 # a parameter whose relative standard error exceeds this is reported as not identifiable
 IDENTIFIABLE_REL_SD = 0.3
 
@@ -183,7 +185,7 @@ def _fit_torsion(events, tire, rig, free, notes):
     want = tuple(x for x in TORSION_PARAMETERS if x in free)
     if not want:
         return [], {}
-    opt = ModelOptions()
+    opt = ModelOptions(seed_refine=False)  # the torsion fit refines the state at lock itself
     fits = []
     for ev in events:
         f = ev.recording.frame

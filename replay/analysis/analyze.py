@@ -57,6 +57,7 @@ class EventAnalysis:
             "amplitude_to_noise": self.v_star_measured.amplitude_to_noise,
             "v_star_model_mps": m.v_star_mps,
             "v_star_model_ci_mps": list(m.v_star_ci_mps) if m.v_star_ci_mps else None,
+            "v_star_model_sd_from_parameters_mps": m.v_star_sd_from_parameters_mps,
             "v_star_difference_mps": (self.v_star_measured.v_star_mps - m.v_star_mps
                                       if self.v_star_measured.v_star_mps is not None and m.v_star_mps is not None
                                       else None),

@@ -9,7 +9,8 @@
 - sigma_model(t) = sigma(v_drum(t), F_z(t)): the frozen-speed growth rate at the measured
   speed and load, and its frequency.
 - v*_model: the Hopf speed at the event's mean load, with the range it spans over the load's
-  2-sigma band as its interval.
+  2-sigma band as its interval, widened (in quadrature) by +- 1.96 sd from the tire file's fitted
+  parameter covariance when it has one (models/uncertainty.py).
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from ...models import kernel as k
 from ...models.identify import DrumEvent, initial_speed
 from ...models.simulate import simulate
 from ...models.stability import growth_rate_packed, mode_frequencies_packed
+from ...models.uncertainty import v_star_sd_from_parameters
 from .lock_state import LockState, estimate_lock_state
 
 SEED_CHANNELS = ("ring_speed_radps", "wheel_speed_radps", "ring_twist_rad")  # used when the frame has them
@@ -48,6 +50,7 @@ class ModelRun:
     v_star_ci_mps: tuple[float, float] | None
     normal_load_n: float
     frequency_at_lock_hz: float
+    v_star_sd_from_parameters_mps: float | None = None  # from the tire file's fitted covariance
 
 
 def sigma_model(tire: Tire, rig: Rig, v_mps: np.ndarray, fz_n: np.ndarray, *, model=None):
@@ -64,6 +67,9 @@ def sigma_model(tire: Tire, rig: Rig, v_mps: np.ndarray, fz_n: np.ndarray, *, mo
 
 
 def v_star_model(tire: Tire, rig: Rig, fz_n: np.ndarray, *, model=None):
+    """v* at the mean load; its interval spans the v* over the load's 2-sigma band and, when the
+    tire file carries a fitted covariance, +- 1.96 sd from the parameters, combined in quadrature
+    on each side. Returns (v*, interval, mean load, sd from the parameters or None)."""
     fz = fz_n[np.isfinite(fz_n)]
     mean = float(np.mean(fz))
     sd = float(np.std(fz))
@@ -73,7 +79,11 @@ def v_star_model(tire: Tire, rig: Rig, fz_n: np.ndarray, *, model=None):
     v = at[mean]
     others = [x for x in at.values() if x is not None]
     ci = (min(others), max(others)) if v is not None and others else None
-    return v, ci, mean
+    sd_par = v_star_sd_from_parameters(tire, rig, v, model=model, normal_load_n=mean)
+    if ci is not None and sd_par is not None and np.isfinite(sd_par):
+        half = 1.96 * sd_par
+        ci = (v - float(np.hypot(v - ci[0], half)), v + float(np.hypot(ci[1] - v, half)))
+    return v, ci, mean, sd_par
 
 
 def lowest_mode_hz(tire: Tire, rig: Rig, v_mps: float, fz_n: float, *, model=None) -> float:
@@ -157,7 +167,7 @@ def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: Mod
     step = max(1, int(round(1.0 / (opt.sigma_rate_hz * np.median(np.diff(te))))))
     ts = te[::step]
     sig, freq = sigma_model(tire, rig, v[::step], fz[::step], model=opt.model)
-    vs, ci, load = v_star_model(tire, rig, fz, model=opt.model)
+    vs, ci, load, vs_sd = v_star_model(tire, rig, fz, model=opt.model)
     f_lock = float(freq[np.isfinite(freq)][0]) if np.isfinite(freq).any() else float("nan")
     return ModelRun(te, res.ring_speed_radps,
-                    res.message, ts, sig, freq, vs, ci, load, f_lock)
+                    res.message, ts, sig, freq, vs, ci, load, f_lock, vs_sd)

@@ -32,6 +32,7 @@ from ...models.errors import IdentificationError
 from ...models.params import Rig, Tire
 from ...models.simulate import simulate
 from ...models.stability import equilibrium_state, tangent_kt_at
+from ...models.uncertainty import scaled_stiffness
 from .lock_state import CHANNELS, SCALE, STATES, noise_rms
 
 TORSION_PARAMETERS = ("ct", "kt")
@@ -40,13 +41,7 @@ TORSION_PARAMETERS = ("ct", "kt")
 def with_torsion(tire: Tire, *, ct: float | None = None, kt_factor: float = 1.0) -> Tire:
     """The tire with C_T replaced and its stiffness law scaled by ``kt_factor``."""
     out = tire if ct is None else dataclasses.replace(tire, ct_nms_per_rad=float(ct))
-    if kt_factor == 1.0:
-        return out
-    if out.kt_table is None:
-        return dataclasses.replace(out, kt_nm_per_rad=float(out.kt_nm_per_rad) * kt_factor)
-    tab = out.kt_table
-    scaled = dataclasses.replace(tab, tangent_nm_per_rad=tuple(float(x) * kt_factor for x in tab.tangent_nm_per_rad))
-    return dataclasses.replace(out, kt_table=scaled)
+    return scaled_stiffness(out, kt_factor)
 
 
 @dataclass(frozen=True)
@@ -142,11 +137,13 @@ def _channel_data(measured, sel, n):
 def fit_torsion(tire: Tire, rig: Rig, *, t_s: np.ndarray, measured: dict[str, np.ndarray], t_lock_s: float,
                 v_lock_mps: float, normal_load_n: float, drive, y0_guess: np.ndarray,
                 free: tuple[str, ...] = TORSION_PARAMETERS, window_s: float = 0.4,
-                model: int | None = None, max_residual_to_noise: float = 5.0) -> TorsionFit:
+                model: int | None = None, max_residual_to_noise: float = 5.0,
+                max_residual_to_signal: float = 0.25) -> TorsionFit:
     """Fit the ``free`` torsion parameters over ``window_s`` after ``t_lock_s`` (see module doc).
     ``drive`` drives the drum from the lock on (time 0 = lock); ``y0_guess`` is the state at
-    lock estimated with the tire file's values. A fit whose residual exceeds
-    ``max_residual_to_noise`` x the channel's noise does not describe the event: refused."""
+    lock estimated with the tire file's values. A fit whose residual exceeds both
+    ``max_residual_to_noise`` x a channel's noise and ``max_residual_to_signal`` x its signal
+    does not describe the event: refused."""
     free = tuple(x for x in TORSION_PARAMETERS if x in free)
     sel = (t_s >= t_lock_s) & (t_s <= t_lock_s + window_s)
     tau = t_s[sel] - t_lock_s
@@ -164,14 +161,14 @@ def fit_torsion(tire: Tire, rig: Rig, *, t_s: np.ndarray, measured: dict[str, np
     u0 = pb.u0(y0_guess)
     starts = [u0]
     if "kt" in free:
-        starts = [np.where(np.arange(u0.size) == free.index("kt"), np.log(fk), u0) for fk in (0.6, 0.8, 1.0, 1.25, 1.6)]
+        starts = [np.where(np.arange(u0.size) == free.index("kt"), np.log(fk), u0) for fk in (0.6, 0.85, 1.2, 1.7)]
     res = min((pb.solve(u, spans[0], max_nfev=15) for u in starts), key=lambda r: r.cost)
     for span in spans[1:]:
         res = pb.solve(res.x, span)
-    return _result(pb, res, t_s[sel], max_residual_to_noise)
+    return _result(pb, res, t_s[sel], max_residual_to_noise, max_residual_to_signal)
 
 
-def _result(pb: _Problem, res, t_window, max_residual_to_noise) -> TorsionFit:
+def _result(pb: _Problem, res, t_window, max_residual_to_noise, max_residual_to_signal) -> TorsionFit:
     u, free = res.x, pb.free
     m = sum(int(ok.sum()) for _, _, ok, _, _ in pb.data)
     s2 = 2 * res.cost / max(1, m - u.size)
@@ -180,10 +177,11 @@ def _result(pb: _Problem, res, t_window, max_residual_to_noise) -> TorsionFit:
     pred = pb.predict(u, pb.tau[-1])
     rms = {c: float(np.sqrt(np.nanmean((pred[c][ok] - xs[ok]) ** 2))) for c, xs, ok, _, _ in pb.data}
     noise = {c: sd for c, _, _, _, sd in pb.data}
-    worst = max(rms, key=lambda c: rms[c] / noise[c] if noise[c] > 0 else 0.0)
-    if noise[worst] > 0 and rms[worst] > max_residual_to_noise * noise[worst]:
-        raise IdentificationError(f"the model does not follow the oscillation after lock ({worst}: residual "
-                                  f"{rms[worst]:.3g} against noise {noise[worst]:.2g})")
+    signal = {c: float(np.std(xs[ok])) for c, xs, ok, _, _ in pb.data}
+    for c in rms:  # far above the noise and a good part of the signal itself: not a description of it
+        if rms[c] > max_residual_to_noise * noise[c] and rms[c] > max_residual_to_signal * signal[c]:
+            raise IdentificationError(f"the model does not follow the oscillation after lock ({c}: residual "
+                                      f"{rms[c]:.3g} against noise {noise[c]:.2g} and signal {signal[c]:.3g})")
     fitted_tire = pb.tire_of(u)
     ct = fitted_tire.ct_nms_per_rad
     ct_se = ct * se[free.index("ct")] if "ct" in free else float("nan")

@@ -57,6 +57,7 @@ def _num(x: float) -> float | None:
 def run(args: argparse.Namespace) -> int:
     from ...models import crossings, load_rig, load_tire, sweep
     from ...models.system import model_states
+    from ...models.uncertainty import v_star_sd_from_parameters
 
     tire = load_tire(args.tire)
     rig = load_rig(args.rig)
@@ -66,7 +67,11 @@ def run(args: argparse.Namespace) -> int:
             "normal_load_n": args.load_n if args.load_n is not None else rig.normal_load_n}
     if not args.sweep:
         c = crossings(tire, rig, model=model, normal_load_n=args.load_n, **grid)
-        out = head | {"v_star_mps": c.v_star_mps, "crossings_mps": list(c.crossings_mps),
+        # a fitted tire file carries its parameters' covariance: v*'s sd from it (delta method)
+        sd = v_star_sd_from_parameters(tire, rig, c.v_star_mps, model=model, normal_load_n=args.load_n)
+        ci = None if sd is None or not math.isfinite(sd) else [c.v_star_mps - 1.96 * sd, c.v_star_mps + 1.96 * sd]
+        out = head | {"v_star_mps": c.v_star_mps, "v_star_sd_from_parameters_mps": _num(sd),
+                      "v_star_ci95_from_parameters_mps": ci, "crossings_mps": list(c.crossings_mps),
                       "destabilizing": list(c.destabilizing), "frequency_at_v_star_hz": c.frequency_at_v_star_hz,
                       "v_range_mps": [c.v_min_mps, c.v_max_mps], "unstable_at_v_max": c.unstable_at_v_max}
         if args.json:
@@ -74,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
             print()
         else:
             vs = "none" if c.v_star_mps is None else f"{c.v_star_mps:.3f} m/s ({c.frequency_at_v_star_hz:.1f} Hz)"
+            if ci is not None:
+                vs += f", 95 % from the fitted parameters {ci[0]:.3f} to {ci[1]:.3f} m/s"
             if c.unstable_at_v_max:
                 vs += f"; sigma > 0 at {c.v_max_mps:g} m/s: unstable above the range searched (raise --v-max-mps)"
             print(f"{tire.name} on {rig.name} ({model}-state, F_z {head['normal_load_n']:.0f} N): v* = {vs}")

@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from rigreplay.models import kernel as k
-from rigreplay.models.identify import DrumEvent, drum_speed_model, fit_damping, fit_friction, fit_modes, model_modes
+from rigreplay.models.identify import DrumEvent, drum_speed_model, fit_friction
 
 
 def test_drum_speed_with_constant_friction_is_a_straight_line(tire2, rig):
@@ -37,34 +37,20 @@ def test_friction_fit_recovers_a_trajectory_integrated_by_scipy(tire1, rig):
     assert fit.n_tests == 2 and fit.residual_rms_mps == pytest.approx(0.003, rel=0.2)
 
 
-def test_fit_modes_recovers_two_damped_sinusoids():
-    t = np.arange(0, 0.4, 1e-3)
-    x = (3e-3 * np.exp(-1.2 * t) * np.sin(2 * np.pi * 16.3 * t + 0.4)
-         + 2e-3 * np.exp(-24.0 * t) * np.sin(2 * np.pi * 52.0 * t + 2.0) + 1e-3 + 1e-4 * t)
-    x = x + np.random.default_rng(1).normal(0, 2e-5, t.size)
-    modes, trend, rms = fit_modes(t, x, [(-1.0, 16.0), (-20.0, 50.0)])
-    by_f = sorted(modes, key=lambda m: m.frequency_hz)
-    assert by_f[0].sigma_per_s == pytest.approx(-1.2, abs=0.1) and by_f[0].frequency_hz == pytest.approx(16.3, abs=0.05)
-    assert by_f[1].sigma_per_s == pytest.approx(-24.0, abs=0.5) and by_f[1].frequency_hz == pytest.approx(52.0, abs=0.1)
-    assert rms == pytest.approx(2e-5, rel=0.2)
-    assert trend[0] == pytest.approx(1e-3, abs=5e-5)
+def test_the_measured_slip_removes_the_bias_of_a_swinging_ring(tire2, rigid_rig):
+    """The whole model (coupled drum, rigid rig: the ring swings by ~10 rad/s below v* = 11 m/s),
+    integrated by the project's Rosenbrock solver: fitted from its drum and ring speed the friction
+    comes back within 0.3 %; fitted as if the ring were still, it is several % off."""
+    from rigreplay.models.simulate import locked_initial_state, simulate
 
-
-def test_damping_fit_recovers_ct_from_the_models_own_modes(tire2, rig):
-    """A twist signal made of the frozen model's modes for C_T = 1.3: the fit must return 1.3."""
-    ct_true = 1.3
-    v, fz = np.full(5, 8.0), np.full(5, 2100.0)
-    mm = model_modes(tire2, rig, ct_true, v, fz)[0]
-    t = np.arange(0, 0.37, 1e-3)
-    x = sum(4e-3 / (j + 1) * np.exp(s * t) * np.sin(2 * np.pi * f * t + j) for j, (s, f) in enumerate(mm))
-    x = x + np.random.default_rng(2).normal(0, 1e-5, t.size)
-    fit = fit_damping(t, x, np.full(t.size, 8.0), np.full(t.size, 2100.0), tire2, rig)
-    assert fit.ct_nms_per_rad == pytest.approx(ct_true, rel=0.05)
-    assert fit.ct_se_nms_per_rad < 0.3
-
-
-def test_damping_fit_refuses_a_growing_oscillation(tire2, rig):
-    t = np.arange(0, 0.4, 1e-3)
-    x = 1e-3 * np.exp(2.0 * t) * np.sin(2 * np.pi * 16.0 * t)
-    with pytest.raises(ValueError, match="does not decay|did not converge|no C_T"):
-        fit_damping(t, x, np.full(t.size, 3.0), np.full(t.size, 2100.0), tire2, rig)
+    y0 = locked_initial_state(tire2, rigid_rig, v0_mps=10.0, ring_speed_radps=3.0)
+    t = np.arange(0.0, 2.2, 1e-3)
+    res = simulate(tire2, rigid_rig, y0=y0, t_end_s=float(t[-1]), t_eval_s=t, drum="coupled", rtol=1e-8)
+    ok = np.isfinite(res.dyno_speed_mps)
+    t, v, w = t[ok], res.dyno_speed_mps[ok], res.ring_speed_radps[ok]
+    assert np.nanmax(np.abs(w[t > 1.0])) > 5.0  # the ring does swing
+    fz = np.full(t.size, rigid_rig.normal_load_n)
+    with_slip = fit_friction([DrumEvent(t, v, fz, w)], tire2, rigid_rig)
+    still = fit_friction([DrumEvent(t, v, fz)], tire2, rigid_rig)
+    assert with_slip.mu_s == pytest.approx(tire2.mu_s, rel=3e-3) and with_slip.mu_c == pytest.approx(tire2.mu_c, rel=3e-3)
+    assert abs(still.mu_s - tire2.mu_s) / tire2.mu_s > 0.01 or abs(still.mu_c - tire2.mu_c) / tire2.mu_c > 0.01

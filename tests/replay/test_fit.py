@@ -2,17 +2,20 @@
 from __future__ import annotations
 
 import json
+import tomllib
 
 import numpy as np
 import pytest
 
-from rigreplay.models import load_tire
+from rigreplay.models import load_rig, load_tire
+from rigreplay.models.stability import tangent_kt_at
 from rigreplay.replay.cli import main
 
 from ..conftest import SAMPLES
 from .rrd_read import Rrd, rrd_verify
 
 RIG = str(SAMPLES / "rig.toml")
+NO_TWIST = "[roles.ring_twist_rad]\nsources = []  # the paper's rig measures no sidewall twist\n"
 
 
 def _fit(tmp_path, logs, tire, name="fitted", extra=()):
@@ -21,26 +24,81 @@ def _fit(tmp_path, logs, tire, name="fitted", extra=()):
     return out, json.loads(out.with_suffix(".fit.json").read_text())
 
 
+def _off_tire(tmp_path, tire="tire2", *, mu=1.15, ct=1.8, kt=1.3):
+    """The tire file with mu, C_T and the stiffness law off by these factors."""
+    import tomli_w
+
+    doc = tomllib.loads((SAMPLES / f"tires/{tire}.toml").read_text())
+    doc["mu_s"] *= mu
+    doc["mu_c"] *= mu
+    doc["ct_nms_per_rad"] *= ct
+    if "kt_table" in doc:
+        doc["kt_table"]["tangent_nm_per_rad"] = [x * kt for x in doc["kt_table"]["tangent_nm_per_rad"]]
+    else:
+        doc["kt_nm_per_rad"] *= kt
+    out = tmp_path / f"{tire}_off.toml"
+    out.write_text(tomli_w.dumps(doc))
+    return out
+
+
+def _value(info, name):
+    p = info["parameters"][name]
+    assert p["state"] == "fitted", p
+    return p["value"]
+
+
 @pytest.mark.parametrize("log, tire", [("tire2_v10.blf", "tire2"), ("tire1_v10.asc", "tire1")])
-def test_fit_recovers_the_simulated_parameters(tmp_path, log, tire):
-    truth = json.loads((SAMPLES / f"{log}.truth.json").read_text())["tire"]
-    out, info = _fit(tmp_path, [SAMPLES / log], SAMPLES / f"tires/{tire}.toml")
-    assert info["mu_s"] == pytest.approx(truth["mu_s"], rel=0.02)
-    assert info["mu_c"] == pytest.approx(truth["mu_c"], rel=0.02)
-    assert info["ct_nms_per_rad"] == pytest.approx(truth["ct_nms_per_rad"], rel=0.15)
-    fitted = load_tire(out)  # a tire file the other commands accept
-    assert fitted.mu_s == pytest.approx(info["mu_s"], abs=1e-5) and fitted.name == f"{tire}-fitted"
-    assert "+-" in out.read_text().splitlines()[1]  # uncertainties in the header
+def test_fit_without_a_twist_channel_recovers_the_simulated_parameters(tmp_path, log, tire):
+    """From a tire file that is off (mu x1.15, C_T x1.8, stiffness x1.3), with the twist not
+    mapped: mu within 2 %, C_T within 15 %, the effective K_T at lock within 10 % (the issue's
+    targets), each truth inside its 95 % interval."""
+    truth = json.loads((SAMPLES / f"{log}.truth.json").read_text())
+    cmap = tmp_path / "no_twist.toml"
+    cmap.write_text(NO_TWIST)
+    out, info = _fit(tmp_path, [SAMPLES / log], _off_tire(tmp_path, tire), extra=["--channels", str(cmap)])
+    t = truth["tire"]
+    for name, rel in (("mu_s", 0.02), ("mu_c", 0.02), ("ct", 0.15)):
+        want = t["ct_nms_per_rad" if name == "ct" else name]
+        assert _value(info, name) == pytest.approx(want, rel=rel), name
+        lo, hi = info["parameters"][name]["ci95"]
+        assert lo <= want <= hi, (name, lo, hi, want)
+    true_tire, rig = load_tire(SAMPLES / f"tires/{tire}.toml"), load_rig(RIG)
+    v_lock = truth["events"][0]["v_lock_mps"]
+    want_kt = tangent_kt_at(true_tire, rig, v_lock)
+    assert tangent_kt_at(load_tire(out), rig, v_lock) == pytest.approx(want_kt, rel=0.10)
+    assert info["kt_at_lock_nm_per_rad"] == pytest.approx(want_kt, rel=0.10)
+    assert all(ev["channels"] == ["ring_speed_radps", "wheel_speed_radps"] for ev in info["torsion_per_event"])
+    fitted = load_tire(out)  # a tire file the other commands accept, with its covariance
+    assert fitted.mu_s == pytest.approx(_value(info, "mu_s"), abs=1e-5) and fitted.name.endswith("-fitted")
+    assert fitted.uncertainty is not None and "mu_s" in fitted.uncertainty.parameters
+    assert info["parameters"]["vs"]["state"] == "fixed" and info["parameters"]["alpha"]["state"] == "fixed"
 
 
-def test_refitting_a_fitted_files_own_simulation_reproduces_it(tmp_path):
-    first, info = _fit(tmp_path, [SAMPLES / "tire2_v10.blf"], SAMPLES / "tires/tire2.toml", "first")
-    log = tmp_path / "sim.blf"
-    assert main(["simulate", "--tire", str(first), "--rig", RIG, "-o", str(log), "--seed", "11"]) == 0
-    _, again = _fit(tmp_path, [log], first, "second")
-    assert again["mu_s"] == pytest.approx(info["mu_s"], rel=0.02)
-    assert again["mu_c"] == pytest.approx(info["mu_c"], rel=0.02)
-    assert again["ct_nms_per_rad"] == pytest.approx(info["ct_nms_per_rad"], rel=0.15)
+def test_free_chooses_what_is_fitted_and_the_rest_is_kept(tmp_path):
+    off = _off_tire(tmp_path, mu=1.0, kt=1.0)  # only C_T is off
+    out, info = _fit(tmp_path, [SAMPLES / "tire2_v10.blf"], off, extra=["--free", "ct"])
+    states = {k: v["state"] for k, v in info["parameters"].items()}
+    assert states == {"mu_s": "fixed", "mu_c": "fixed", "vs": "fixed", "alpha": "fixed", "ct": "fitted", "kt": "fixed"}
+    assert _value(info, "ct") == pytest.approx(1.5, rel=0.15)
+    doc = tomllib.loads(out.read_text())
+    start = tomllib.loads(off.read_text())
+    assert doc["mu_s"] == start["mu_s"] and doc["kt_table"] == start["kt_table"]
+    assert doc["uncertainty"]["parameters"] == ["ct_nms_per_rad"]
+
+
+def test_vs_and_alpha_are_fitted_only_where_the_drum_constrains_them(tmp_path, capsys):
+    """A 10 -> 0 m/s drum deceleration does constrain the Stribeck shape somewhat; whatever the
+    outcome, each of vs and alpha is either fitted (and then near the truth, 10 m/s and 0.75)
+    or reported not identifiable with a reason — never silently wrong."""
+    _, info = _fit(tmp_path, [SAMPLES / "tire2_v10.blf", SAMPLES / "tire2_two_events.blf"],
+                   SAMPLES / "tires/tire2.toml", extra=["--free", "mu_s,mu_c,vs,alpha"])
+    for name, truth in (("vs", 10.0), ("alpha", 0.75)):
+        p = info["parameters"][name]
+        if p["state"] == "fitted":
+            assert p["ci95"][0] <= truth <= p["ci95"][1], p
+        else:
+            assert p["state"] == "not_identifiable" and "does not constrain" in p["reason"]
+    assert _value(info, "mu_s") == pytest.approx(1.0, rel=0.02)
 
 
 def test_fit_rrd_shows_the_fits_over_the_data(tmp_path):
@@ -53,9 +111,9 @@ def test_fit_rrd_shows_the_fits_over_the_data(tmp_path):
         _, fitted = rrd.series("/fit/event_0/drum_speed_mps/fitted")
         ok = meas > 0.3
         assert abs(meas[ok] - fitted[ok]).max() < 0.05
-        _, tw = rrd.series("/fit/event_0/ring_twist_rad/measured")
-        _, tw_fit = rrd.series("/fit/event_0/ring_twist_rad/fitted")
-        assert tw.size > 300 and np.std(tw - tw_fit) < 0.1 * np.std(tw)  # the fitted modes follow the twist
+        _, w = rrd.series("/fit/event_0/ring_speed_radps/measured")
+        _, w_fit = rrd.series("/fit/event_0/ring_speed_radps/fitted")
+        assert w.size > 300 and np.std(w - w_fit) < 0.1 * np.std(w)  # the fitted model follows the ring
     finally:
         rrd.close()
 
@@ -68,11 +126,9 @@ def test_no_braking_event_is_a_clear_error(tmp_path, capsys):
     assert err.startswith("error: ") and "no braking event" in err and not out.exists()
 
 
-def test_no_usable_decay_is_a_clear_error(tmp_path, capsys):
-    m = tmp_path / "map.toml"  # the twist mapped to a signal the log lacks: nothing to fit C_T to
-    m.write_text('[roles.ring_twist_rad]\nsources = [{ signal = "RingSensor.Nope" }]\n')
+def test_unknown_free_parameter_is_a_clear_error(tmp_path, capsys):
     out = tmp_path / "x.toml"
     assert main(["fit", str(SAMPLES / "tire2_v10.blf"), "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", RIG,
-                 "--channels", str(m), "-o", str(out)]) == 1
+                 "-o", str(out), "--free", "mu_s,kst"]) == 1
     err = capsys.readouterr().err
-    assert "no usable decaying oscillation" in err and "ring_twist_rad" in err and not out.exists()
+    assert err.startswith("error: ") and "kst" in err and "choose from" in err and not out.exists()
