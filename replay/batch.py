@@ -104,9 +104,10 @@ def rrd_names(paths: list[Path]) -> dict[str, str]:
     return {str(p): "_".join(a.relative_to(root).parts).replace(".", "_") + ".rrd" for p, a in zip(paths, absolute, strict=True)}
 
 
-def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> JobResult:
-    """Rows for one log (one per event; one row when it has none or cannot be read) and the files
-    it read; with ``opt.rrd_dir``, also its .rrd as ``rrd_name`` there."""
+def analyse_log(path: str, opt: BatchOptions, rrd_name: str | None = None):
+    """(the Analysis or None, the JobResult) for one log: rows (one per event; one row when it
+    has none or cannot be read) and the files it read; with ``opt.rrd_dir``, also its .rrd as
+    ``rrd_name`` there."""
     from ..decoders.formats import manifest_path
     from ..decoders.recording import open_recording
     from .analysis.analyze import analyze, resolve_parameters
@@ -125,12 +126,18 @@ def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> Jo
 
             write_rrd(analysis, Path(opt.rrd_dir) / (rrd_name or p.name.replace(".", "_") + ".rrd"))
     except user_errors() as exc:
-        return JobResult([error_row(p, "error", describe(exc))], ())
+        return None, JobResult([error_row(p, "error", describe(exc))], ())
     except Exception as exc:  # a bug must not end the batch either; the row says what happened
-        return JobResult([error_row(p, "internal error", f"{type(exc).__name__}: {exc}")], ())
+        return None, JobResult([error_row(p, "internal error", f"{type(exc).__name__}: {exc}")], ())
     # a manifest that appears later changes what the log means: its absence is an input too
     inputs = (*rec.inputs, str(manifest_path(p)), tire.source, rig.source)
-    return JobResult(event_rows(str(p), analysis, warned or None), tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)))
+    return analysis, JobResult(event_rows(str(p), analysis, warned or None),
+                               tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)))
+
+
+def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> JobResult:
+    """``analyse_log`` without the Analysis (what a worker sends back)."""
+    return analyse_log(path, opt, rrd_name)[1]
 
 
 # ---------------------------------------------------------------- running the jobs
@@ -300,10 +307,18 @@ def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
     report = report_markdown(frame)
     with atomic_path(outs["report"]) as tmp:
         tmp.write_text(report)
-    from .batch_figures import kt_curves
+    from .batch_figures import kt_curves, kt_kst_planes
+    from .report.html import batch_images, document, write_report
     from .rerun_out.comparison import write_comparison
 
-    write_comparison(frame, kt_curves(frame), outs["rrd"], report=report)
+    curves = kt_curves(frame)
+    write_comparison(frame, curves, outs["rrd"], report=report)
+    # the same summary as a self-contained HTML page with Figure 4 and the Figure 5 planes (the
+    # per-event pictures are `rigreplay report`'s: a batch may hold thousands of logs)
+    outs["html"] = out_dir / "report.html"
+    images = batch_images(frame, curves, kt_kst_planes(frame))
+    write_report(outs["html"], document(title=f"rigreplay batch report: {frame['file'].n_unique()} logs", frame=frame,
+                                        batch_figures=images), images)
     return outs
 
 

@@ -35,6 +35,7 @@ COMMANDS = {
     "export": "export",
     "view": "view",
     "batch": "batch",
+    "report": "report",
     "fit": "fit",
     "decode": "decode",
     "bifurcation": "bifurcation",

@@ -19,6 +19,9 @@ Analyse every log given (files, folders searched recursively, globs) and write t
                                 that could not be read (a bad log never stops the batch), and
                                 the warnings reading it gave (truncated, unknown ids, ...)
   report.md                     per tire: events per status, v* measured vs model
+  report.html                   the summary table, Figure 4 with the measured v* and the
+                                Figure 5 plane per tire, images embedded (per-event pictures:
+                                rigreplay report)
   comparison.rrd                v* per tire side by side; measured v* against K_T over the
                                 model's v*(K_T) curve (the paper's Figure 4 with the data on it)
   rrd/                          one .rrd per log, with --per-log-rrd

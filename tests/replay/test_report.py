@@ -1,0 +1,126 @@
+"""``rigreplay report`` and the figures behind it: checked by content (the data behind each
+figure equal the analysis), the HTML references every figure, images decode at their size."""
+from __future__ import annotations
+
+import base64
+import io
+import re
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from rigreplay.replay.cli import main
+
+from ..conftest import SAMPLES
+
+
+@pytest.fixture(scope="module")
+def analysis():
+    import warnings
+
+    from rigreplay.decoders.recording import open_recording
+    from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec = open_recording(SAMPLES / "tire2_v10.blf")
+    tire, rig = resolve_parameters(rec, None, None)
+    return analyze(rec, tire, rig)
+
+
+def _line(fig, label):
+    ax = fig.axes[0]
+    (line,) = [ln for ln in ax.lines if ln.get_label() == label]
+    return line.get_xydata()
+
+
+def test_event_figures_draw_the_analysis_data(analysis):
+    from rigreplay.replay.analysis.picture import sigma_of_speed
+    from rigreplay.replay.report import figures as F
+
+    ea = analysis.events[0]
+    fig = F.ring_figure(ea, analysis.recording.frame, title="x")
+    xy = _line(fig, "model")
+    np.testing.assert_array_equal(xy[:, 1], ea.model.ring_speed_radps)
+    np.testing.assert_allclose(xy[:, 0], ea.model.t_s - ea.event.t_lock_s)
+    meas = _line(fig, "measured")
+    ring = analysis.recording.frame["ring_speed_radps"].to_numpy()[ea.event.i_lock:ea.event.i_end]
+    np.testing.assert_array_equal(meas[:, 1], ring)
+    pic = sigma_of_speed(ea)
+    fig = F.sigma_v_figure(pic, title="x")
+    np.testing.assert_array_equal(_line(fig, "σ model")[:, 1], pic.sigma_model_per_s)
+    np.testing.assert_array_equal(_line(fig, "σ measured")[:, 1], pic.sigma_fit_per_s)
+    marker = _line(fig, f"v* model {pic.v_star_model_mps:.2f} m/s")
+    assert marker[0, 0] == pic.v_star_model_mps and marker[0, 1] == 0.0
+    assert fig.axes[0].get_xlabel() == "drum speed [m/s]" and "[1/s]" in fig.axes[0].get_ylabel()
+    fig = F.sigma_t_figure(ea, title="x")
+    np.testing.assert_array_equal(_line(fig, "measured")[:, 1], ea.growth.sigma_per_s)
+
+
+def test_figures_are_reproducible_and_of_the_fixed_size(analysis):
+    from rigreplay.replay.report import figures as F
+
+    ea = analysis.events[0]
+    a = F.png_bytes(F.sigma_t_figure(ea, title="x"))
+    b = F.png_bytes(F.sigma_t_figure(ea, title="x"))
+    assert a == b
+    assert Image.open(io.BytesIO(a)).size == (800, 320)
+
+
+def test_figure5_is_the_sweep_with_the_events_marked(analysis):
+    from rigreplay.models import sweep
+    from rigreplay.replay.batch_figures import kt_kst_planes
+    from rigreplay.replay.batch_table import event_rows, summary_frame
+    from rigreplay.replay.report import figures as F
+
+    frame = summary_frame(event_rows(analysis.recording.path, analysis, None))
+    (plane,) = kt_kst_planes(frame)
+    direct = sweep(analysis.tire, analysis.rig, {"kt_nm_per_rad": plane.kt_nm_per_rad[::9],
+                                                  "kst_nm_per_rad": plane.kst_nm_per_rad[::9]},
+                   normal_load_n=frame["normal_load_n"][0]).v_star_mps
+    np.testing.assert_allclose(plane.v_star_mps[::9, ::9], direct, rtol=1e-9)
+    assert plane.marks[0].kst_nm_per_rad == analysis.rig.kst_nm_per_rad
+    assert plane.marks[0].kt_nm_per_rad == pytest.approx(frame["kt_effective_nm_per_rad"][0])
+    fig = F.figure5(plane)
+    mesh = fig.axes[0].collections[0]
+    np.testing.assert_allclose(np.ma.filled(mesh.get_array(), np.nan).reshape(plane.v_star_mps.shape),
+                               plane.v_star_mps)
+    stars = _line(fig, f"{plane.tire}: events")
+    assert stars[0, 0] == plane.marks[0].kst_nm_per_rad
+
+
+def test_report_command_writes_one_html_with_every_figure(tmp_path):
+    bad = tmp_path / "bad.blf"
+    bad.write_bytes(b"not a log at all" * 10)
+    out, figs = tmp_path / "r.html", tmp_path / "figs"
+    assert main(["report", str(SAMPLES / "tire2_v10.blf"), str(SAMPLES / "tire1_v10.asc"), str(bad),
+                 "-o", str(out), "--png", str(figs), "--no-progress"]) == 0
+    text = out.read_text()
+    pngs = sorted(figs.glob("*.png"))
+    # 3 per event (2 events) + Figure 4 + a Figure 5 plane per tire (both on the compliant rig)
+    assert len(pngs) == 3 * 2 + 1 + 2
+    ids = re.findall(r'<figure id="([^"]+)"><img src="data:image/png;base64,([^"]+)"', text)
+    assert sorted(i for i, _ in ids) == sorted(p.stem for p in pngs)
+    for name, b64 in ids:
+        im = Image.open(io.BytesIO(base64.b64decode(b64)))
+        assert im.size == ((800, 480) if name.startswith("figure") else (800, 320)), name
+        assert base64.b64decode(b64) == (figs / f"{name}.png").read_bytes()
+    assert "bad.blf" in text and "error" in text  # the unreadable log is a row, not a crash
+    assert "<script" not in text and "http" not in text.split("<body>")[1]  # self-contained
+
+
+def test_report_needs_an_html_name(tmp_path, capsys):
+    assert main(["report", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "r.pdf")]) == 1
+    assert "name it .html" in capsys.readouterr().err
+
+
+def test_batch_writes_report_html_beside_report_md(tmp_path):
+    out = tmp_path / "b"
+    assert main(["batch", str(SAMPLES / "tire2_v10.blf"), str(SAMPLES / "tire_stiff_v10.blf"), "-o", str(out),
+                 "--workers", "1", "--no-progress"]) == 0
+    text = (out / "report.html").read_text()
+    assert (out / "report.md").exists()
+    ids = re.findall(r'<figure id="([^"]+)">', text)
+    assert ids == ["figure4_v_star_against_kt", "figure5_tire2", "figure5_tire_stiff"]
+    assert "tire_stiff_v10.blf" in text and "v* measured [m/s]" in text
