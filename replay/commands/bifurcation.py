@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
 
 import numpy as np
+from pathlib import Path
 
 from . import _types as T
 
@@ -48,6 +50,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sweep", action="append", type=parse_sweep, default=[], metavar="NAME=LO:HI:N",
                    help="sweep a parameter (repeat for a plane); NAME is a tire/rig key such as kt_nm_per_rad")
     p.add_argument("--json", action="store_true", help="machine-readable output (keys v_star_mps, crossings_mps)")
+    p.add_argument("--png", type=Path, metavar="OUT.png",
+                   help="draw it: sigma(v) with the crossings; v* against a swept axis; the v* plane of two")
+    p.add_argument("--rrd", type=Path, metavar="OUT.rrd", help="the same picture (and the v* grid) as a Rerun recording")
 
 
 def _num(x: float) -> float | None:
@@ -87,6 +92,14 @@ def run(args: argparse.Namespace) -> int:
             listed = ", ".join(f"{v:.3f}{' (destabilizing)' if d else ' (restabilizing)'}"
                                for v, d in zip(c.crossings_mps, c.destabilizing, strict=True)) or "none"
             print(f"sigma = 0 crossings in [{c.v_min_mps:g}, {c.v_max_mps:g}] m/s: {listed}")
+        if args.png or args.rrd:
+            from ...models import growth_rate
+            from ..report.figures import growth_figure
+
+            v = np.linspace(c.v_min_mps, c.v_max_mps, 400)
+            sig = growth_rate(tire, rig, v, model=model, normal_load_n=args.load_n).sigma_per_s
+            _draw(args, lambda: growth_figure(v, sig, list(zip(c.crossings_mps, c.destabilizing, strict=True)),
+                                              title=f"{tire.name} on {rig.name}: growth rate against drum speed"))
         return 0
     names = [n for n, _ in args.sweep]
     if len(set(names)) < len(names):
@@ -94,7 +107,16 @@ def run(args: argparse.Namespace) -> int:
 
         raise ArgumentError("--sweep", f"each parameter can be swept once, got {', '.join(names)}")
     axes = dict(args.sweep)
+    if (args.png or args.rrd) and len(axes) > 2:
+        from ...models.errors import ArgumentError
+
+        raise ArgumentError("--png/--rrd", "a picture shows one or two swept axes, not more")
     s = sweep(tire, rig, axes, model=model, normal_load_n=args.load_n, **grid)
+    if args.png or args.rrd:
+        from ..report.figures import sweep_figure
+
+        _draw(args, lambda: sweep_figure(s, title=f"{tire.name} on {rig.name}: v* over {' x '.join(s.names)}"),
+              s=s, title=f"{tire.name} on {rig.name}: v* over {' x '.join(s.names)}")
     if args.json:
         vstar = np.vectorize(_num, otypes=[object])(s.v_star_mps).tolist()
         cr = [[_num(x) for x in row if math.isfinite(x)] for row in s.crossings_mps.reshape(-1, s.crossings_mps.shape[-1])]
@@ -110,6 +132,28 @@ def run(args: argparse.Namespace) -> int:
     else:
         flat = s.v_star_mps.reshape(s.values[0].size, -1)
         print(f"  rows: {s.names[0]}; columns: {' x '.join(s.names[1:])}")
+        cols = [", ".join(f"{x:g}" for x in combo) for combo in itertools.product(*s.values[1:])]
+        width = max(7, *(len(c) + 1 for c in cols))
+        print(f"  {'':>10s} " + "".join(f"{c:>{width}s}" for c in cols))
         for x, row in zip(s.values[0], flat, strict=True):
-            print(f"  {x:10.5g} " + " ".join("   -  " if not np.isfinite(v) else f"{v:6.2f}" for v in row))
+            print(f"  {x:10.5g} " + "".join(f"{'-':>{width}s}" if not np.isfinite(v) else f"{v:{width}.2f}" for v in row))
     return 0
+
+
+def _draw(args, make_figure, *, s=None, title: str = "") -> None:
+    """--png and --rrd of the picture ``make_figure`` draws (the sweep's grid into the .rrd too)."""
+    from ..atomic import atomic_path
+    from ..report.figures import png_bytes
+
+    png = png_bytes(make_figure())
+    if args.png:
+        with atomic_path(args.png) as tmp:
+            tmp.write_bytes(png)
+        print(f"wrote {args.png}")
+    if args.rrd:
+        from ..rerun_out.sweep_view import write_sweep_rrd
+
+        write_sweep_rrd(args.rrd, png=png, title=title or "growth rate against drum speed",
+                        names=s.names if s is not None else (), values=s.values if s is not None else (),
+                        v_star_mps=s.v_star_mps if s is not None else None)
+        print(f"wrote {args.rrd}")

@@ -174,3 +174,63 @@ def figure5(plane, *, title: str | None = None):
         ax.set_ylabel("sidewall stiffness K_T [N m/rad]")
         ax.set_title(title or f"{plane.tire}: v* over K_T × K_ST (the paper's Figure 5)")
     return fig
+
+
+# axis labels of parameters the sweeps use most; any other parameter's name carries its unit
+AXIS_LABELS = {"kt_nm_per_rad": "sidewall stiffness K_T [N m/rad]", "kst_nm_per_rad": "suspension stiffness K_ST [N m/rad]",
+               "ct_nms_per_rad": "sidewall damping C_T [N m s/rad]", "cst_nms_per_rad": "suspension damping C_ST [N m s/rad]",
+               "normal_load_n": "normal load F_z [N]", "drum_mass_kg": "drum mass M [kg]"}
+
+
+def _axis(ax, which: str, name: str, values) -> None:
+    getattr(ax, f"set_{which}label")(AXIS_LABELS.get(name, name))
+    v = np.asarray(values, float)
+    if v.size > 1 and v.min() > 0 and v.max() / v.min() > 10:
+        getattr(ax, f"set_{which}scale")("log")
+
+
+def sweep_figure(s, *, title: str):
+    """A ``models.Sweep`` of one axis (v* against it) or two (a heat map with contours, the first
+    axis up, white where there is no v*)."""
+    if len(s.names) == 1:
+        with plt.rc_context(RC):
+            fig, ax = _figure()
+            ax.plot(s.values[0], s.v_star_mps, "o-", color=MODEL, ms=3, lw=1.2, label="v* model")
+            _axis(ax, "x", s.names[0], s.values[0])
+            ax.set_ylabel("de-stabilizing speed v* [m/s]")
+            ax.set_ylim(bottom=0.0)
+            ax.set_title(title)
+            ax.legend(loc="upper right")
+        return fig
+    if len(s.names) != 2:
+        raise ValueError("a picture of a sweep needs one or two swept axes")
+    with plt.rc_context(RC):
+        fig, ax = _figure(PLANE_SIZE_IN)
+        ax.grid(False)
+        v = np.ma.masked_invalid(s.v_star_mps)
+        mesh = ax.pcolormesh(s.values[1], s.values[0], v, shading="gouraud", cmap="viridis")
+        if np.isfinite(s.v_star_mps).sum() > 4 and min(s.v_star_mps.shape) > 1:
+            cs = ax.contour(s.values[1], s.values[0], v, colors="white", linewidths=0.7, levels=8)
+            ax.clabel(cs, fmt="%.1f", fontsize=7)
+        fig.colorbar(mesh, ax=ax, label="model v* [m/s] (white: none)")
+        _axis(ax, "x", s.names[1], s.values[1])
+        _axis(ax, "y", s.names[0], s.values[0])
+        ax.set_title(title)
+    return fig
+
+
+def growth_figure(v_mps, sigma_per_s, crossings, *, title: str):
+    """The model's sigma(v) with every sigma = 0 crossing marked (destabilizing: filled)."""
+    with plt.rc_context(RC):
+        fig, ax = _figure()
+        ax.plot(v_mps, sigma_per_s, color=MODEL, lw=1.2, label="σ model")
+        ax.axhline(0.0, color=ZERO, lw=0.8)
+        for v, destab in crossings:
+            ax.plot([v], [0.0], "D", ms=10, mfc=MODEL if destab else "white", mec=MODEL, mew=2, ls="none",
+                    label=f"{'v*' if destab else 're-stabilizing'} {v:.2f} m/s")
+        _clip_to(ax, [sigma_per_s])
+        ax.set_xlabel("drum speed [m/s]")
+        ax.set_ylabel("growth rate σ [1/s]")
+        ax.set_title(title)
+        ax.legend(loc="upper right")
+    return fig

@@ -44,6 +44,12 @@ class Rrd:
         """Static columns (styles, the summary text document), first row."""
         return self.dataset.reader(index=None).to_polars().row(0, named=True)
 
+    def tensor(self, entity: str) -> np.ndarray:
+        """A static Tensor's data, shaped (read through pyarrow: polars has no union type)."""
+        t = self.dataset.reader(index=None).to_arrow_table()
+        (d,) = t.column(f"{entity}:Tensor:data").to_pylist()[0]
+        return np.asarray(d["buffer"], float).reshape(d["shape"])
+
     def properties(self) -> dict:
         """Recording properties (``property:<name>:<field>``; dots in field names become underscores)."""
         return self.dataset.segment_table().to_polars().row(0, named=True)

@@ -64,3 +64,42 @@ def test_bad_sweep_syntax_is_a_usage_error():
     proc = subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "bifurcation", "--tire", TIRE2,
                            "--rig", RIG, "--sweep", "kt=1:2"], capture_output=True, text=True)
     assert proc.returncode == 1 and proc.stderr.startswith("error: ") and "NAME=LO:HI:N" in proc.stderr
+
+
+def test_a_plane_prints_its_second_axis_as_column_headers(capsys):
+    assert main(["bifurcation", "--tire", TIRE2, "--rig", RIG, "--sweep", "kt_nm_per_rad=4000:40000:4",
+                 "--sweep", "kst_nm_per_rad=2000:60000:5"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    header = lines[2].split()
+    assert [float(x) for x in header] == [2000.0, 16500.0, 31000.0, 45500.0, 60000.0]
+    rows = [ln.split() for ln in lines[3:]]
+    assert [float(r[0]) for r in rows] == [4000.0, 16000.0, 28000.0, 40000.0]
+    assert all(len(r) == 6 for r in rows)
+
+
+def test_png_and_rrd_draw_the_plane(tmp_path, capsys):
+    import io
+
+    from PIL import Image
+
+    from rigreplay.models import load_rig, load_tire, sweep
+
+    from .rrd_read import Rrd, rrd_verify
+
+    png, rrd = tmp_path / "p.png", tmp_path / "p.rrd"
+    assert main(["bifurcation", "--tire", TIRE2, "--rig", RIG, "--sweep", "kt_nm_per_rad=4000:40000:6",
+                 "--sweep", "kst_nm_per_rad=2000:60000:7", "--png", str(png), "--rrd", str(rrd)]) == 0
+    assert Image.open(io.BytesIO(png.read_bytes())).size == (800, 480)
+    assert rrd_verify(rrd).returncode == 0
+    want = sweep(load_tire(TIRE2), load_rig(RIG), {"kt_nm_per_rad": np.linspace(4000, 40000, 6),
+                                                   "kst_nm_per_rad": np.linspace(2000, 60000, 7)}).v_star_mps
+    r = Rrd(rrd)
+    try:
+        got = r.tensor("/bifurcation/v_star_mps")
+        np.testing.assert_allclose(got, np.nan_to_num(want), rtol=1e-6)
+    finally:
+        r.close()
+    assert main(["bifurcation", "--tire", TIRE2, "--rig", RIG, "--sweep", "kt_nm_per_rad=4000:40000:3",
+                 "--sweep", "kst_nm_per_rad=2000:60000:3", "--sweep", "ct_nms_per_rad=1:2:2",
+                 "--png", str(png)]) == 1
+    assert "one or two swept axes" in capsys.readouterr().err
