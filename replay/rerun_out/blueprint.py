@@ -1,11 +1,21 @@
-"""The default layout: the ring speed after each lock (measured vs model, band, envelope) above
-the growth rates; drum speed, wheel and ring speed, load and brake below (one unit per plot);
-a second tab for sigma against drum speed; the summary and the event log on the right."""
+"""The default layout: per braking event (a tab each when there are several) the ring speed
+after lock (measured vs model, band, envelope) above the growth rates and sigma against drum
+speed, every time axis ranged to that event; drum speed, wheel and ring speed, load and brake
+below over the whole log (one unit per plot); the summary and the event log on the right."""
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import rerun.blueprint as rrb
 
-from .layout import EVENTS, SIGNALS, SPEED_TIMELINE, SUMMARY, TIMELINE, event_root
+from .layout import EVENTS, SIGNALS, SUMMARY, TIMELINE, event_root
+
+
+@dataclass(frozen=True)
+class EventSpan:
+    index: int
+    t_from_s: float  # log time the event's views start at (just before the lock)
+    t_to_s: float  # and end at (the drum stop, or the log's end)
 
 
 def _series(**kw) -> rrb.TimeSeriesView:
@@ -13,45 +23,45 @@ def _series(**kw) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.RightTop), **kw)
 
 
-def _everything(timeline: str) -> rrb.VisibleTimeRange:
-    """The whole timeline, wherever the time cursor is (a speed index is not played like time)."""
-    return rrb.VisibleTimeRange(timeline, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+def _ranged(span: EventSpan) -> dict:
+    """The x axis of a view shown over the event, and only its data in range."""
+    lo, hi = rrb.TimeRangeBoundary.absolute(seconds=span.t_from_s), rrb.TimeRangeBoundary.absolute(seconds=span.t_to_s)
+    return {"axis_x": rrb.TimeAxis(view_range=rrb.TimeRange(start=lo, end=hi)),
+            "time_ranges": rrb.VisibleTimeRange(TIMELINE, start=lo, end=hi)}
 
 
-def build_blueprint(n_events: int, *, max_speed_mps: float = 12.0) -> rrb.Blueprint:
-    ring_contents = [f"{event_root(i)}/ring_speed_radps/**" for i in range(n_events)] or [f"{SIGNALS}/ring_speed_radps"]
-    sigma_contents = [f"{event_root(i)}/sigma_per_s/**" for i in range(n_events)] or ["/nothing"]
-    bif_contents = [f"{event_root(i)}/bifurcation/**" for i in range(n_events)] or ["/nothing"]
-    speed_views = [rrb.Spatial2DView(name=f"event {i}: sigma [1/s] against drum speed [m/s]",
-                                     origin=f"{event_root(i)}/sigma_vs_speed") for i in range(n_events)]
-    time_tab = rrb.Vertical(
-        _series(name="Ring speed after lock: measured vs model [rad/s]", origin="/", contents=ring_contents),
+def _event_views(span: EventSpan) -> rrb.Vertical:
+    root = event_root(span.index)
+    return rrb.Vertical(
+        _series(name=f"event {span.index}: ring speed after lock, measured vs model [rad/s]", origin="/",
+                contents=[f"{root}/ring_speed_radps/**"], **_ranged(span)),
         rrb.Horizontal(
-            _series(name="Growth rate sigma [1/s]: measured vs model", origin="/", contents=sigma_contents),
-            *(speed_views[:1] if len(speed_views) == 1 else [rrb.Tabs(*speed_views)] if speed_views else []),
-            column_shares=[1, 1] if speed_views else None,
+            _series(name=f"event {span.index}: growth rate sigma [1/s], measured vs model", origin="/",
+                    contents=[f"{root}/sigma_per_s/**"], **_ranged(span)),
+            rrb.Spatial2DView(name=f"event {span.index}: sigma [1/s] against drum speed [m/s]",
+                              origin=f"{root}/sigma_vs_speed"),
         ),
-        rrb.Horizontal(
-            _series(name="Drum speed [m/s]", origin=f"{SIGNALS}/dyno_speed_mps"),
-            _series(name="Wheel and ring speed [rad/s]", origin="/",
-                               contents=[f"{SIGNALS}/wheel_speed_radps", f"{SIGNALS}/ring_speed_radps"]),
-            _series(name="Normal load [N]", origin=f"{SIGNALS}/normal_load_n"),
-            _series(name="Brake torque [N m]", origin=f"{SIGNALS}/brake_torque_nm"),
-        ),
-        row_shares=[3, 2, 2],
-        name="against log time",
+        row_shares=[3, 2],
+        name=f"event {span.index}",
     )
-    speed_tab = rrb.Vertical(
-        _series(name="sigma [1/s] against drum speed [mm/s] (select the drum_speed_mm_per_s timeline)",
-                           origin="/", contents=bif_contents, time_ranges=_everything(SPEED_TIMELINE),
-                           axis_x=rrb.TimeAxis(view_range=rrb.TimeRange(
-                               start=rrb.TimeRangeBoundary.absolute(seq=0),
-                               end=rrb.TimeRangeBoundary.absolute(seq=int(1000 * max_speed_mps))))),
-        name="against drum speed",
+
+
+def build_blueprint(spans: list[EventSpan]) -> rrb.Blueprint:
+    if spans:
+        events = [_event_views(s) for s in spans]
+        top = events[0] if len(events) == 1 else rrb.Tabs(*events)
+    else:
+        top = _series(name="Ring speed [rad/s] (no braking event)", origin=f"{SIGNALS}/ring_speed_radps")
+    signals = rrb.Horizontal(
+        _series(name="Drum speed [m/s]", origin=f"{SIGNALS}/dyno_speed_mps"),
+        _series(name="Wheel and ring speed [rad/s]", origin="/",
+                contents=[f"{SIGNALS}/wheel_speed_radps", f"{SIGNALS}/ring_speed_radps"]),
+        _series(name="Normal load [N]", origin=f"{SIGNALS}/normal_load_n"),
+        _series(name="Brake torque [N m]", origin=f"{SIGNALS}/brake_torque_nm"),
     )
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Tabs(time_tab, speed_tab),
+            rrb.Vertical(top, signals, row_shares=[5, 2]),
             rrb.Vertical(rrb.TextDocumentView(name="Summary", origin=SUMMARY),
                          rrb.TextLogView(name="Events", origin=EVENTS), row_shares=[2, 1]),
             column_shares=[3, 1],
@@ -61,7 +71,16 @@ def build_blueprint(n_events: int, *, max_speed_mps: float = 12.0) -> rrb.Bluepr
     )
 
 
+def event_spans(analysis) -> list[EventSpan]:
+    end = analysis.recording.duration_s
+    out = []
+    for e in analysis.events:
+        ev = e.event
+        stop = ev.t_stop_s if ev.t_stop_s is not None else end
+        out.append(EventSpan(ev.index, max(0.0, ev.t_lock_s - 0.1), min(end, stop + 0.1)))
+    return out
+
+
 def for_analysis(analysis) -> rrb.Blueprint:
-    """The layout for one analysed recording (the speed axis spans its fastest event)."""
-    speeds = [e.event.v_brake_mps or e.event.v_lock_mps for e in analysis.events]
-    return build_blueprint(len(analysis.events), max_speed_mps=(max(speeds) if speeds else 11.5) + 0.5)
+    """The layout for one analysed recording."""
+    return build_blueprint(event_spans(analysis))

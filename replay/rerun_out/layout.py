@@ -3,8 +3,6 @@
 Timelines
   log_time_s            duration since the log's first sample (every series)
   log_time              absolute wall-clock time, when the log has absolute timestamps
-  drum_speed_mm_per_s   the drum speed as an index (growth rates only): switch the time panel
-                        to it to read sigma against speed — the bifurcation picture
 
 Entities
   /signals/<role>                      measured channels in SI (ring_speed_radps, dyno_speed_mps,
@@ -19,8 +17,6 @@ Entities
   /event_<i>/sigma_per_s/model         sigma_model(t) = sigma(v_drum(t), F_z(t))
   /event_<i>/sigma_per_s/zero          sigma = 0
   /event_<i>/frequency_hz/model        the model's mode frequency
-  /event_<i>/bifurcation/...           the same sigma series on drum_speed_mm_per_s, the model's
-                                       sigma(v) at the event's load, and its Hopf point v*_model
   /event_<i>/sigma_vs_speed/...        sigma against drum speed as static 2-D geometry (no timeline):
                                        axes, the model's and the fitted sigma(v) (+-2 se), v* markers
   /events                              text log: brake, lock, drum stop, gaps, per event
@@ -31,7 +27,6 @@ from __future__ import annotations
 
 TIMELINE = "log_time_s"
 WALL_TIMELINE = "log_time"
-SPEED_TIMELINE = "drum_speed_mm_per_s"
 
 SIGNALS = "/signals"
 EVENTS = "/events"

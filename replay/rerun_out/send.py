@@ -12,18 +12,16 @@ from ...decoders.recording import Recording
 from ..analysis.analyze import Analysis, EventAnalysis, measured_text
 from ..analysis.picture import sigma_of_speed
 from .plot2d import send_sigma_of_speed
-from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, SIGNAL_STYLE, SIGNALS, SPEED_TIMELINE, SUMMARY, TIMELINE,
+from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, SIGNAL_STYLE, SIGNALS, SUMMARY, TIMELINE,
                      WALL_TIMELINE, ZERO, event_root)
 
 ABSOLUTE_AFTER_S = 1e8  # log times beyond this are Unix seconds (1973 on): also give a wall-clock timeline
 
 
-def _indexes(rec: Recording, t_s: np.ndarray, speed_mps: np.ndarray | None = None) -> list:
+def _indexes(rec: Recording, t_s: np.ndarray) -> list:
     idx = [rr.TimeColumn(TIMELINE, duration=t_s)]
     if rec.start_epoch_s > ABSOLUTE_AFTER_S:
         idx.append(rr.TimeColumn(WALL_TIMELINE, timestamp=rec.start_epoch_s + t_s))
-    if speed_mps is not None:
-        idx.append(rr.TimeColumn(SPEED_TIMELINE, sequence=np.round(np.nan_to_num(speed_mps) * 1000).astype(np.int64)))
     return idx
 
 
@@ -37,11 +35,11 @@ def style(stream, path: str, name: str, color, *, points: bool = False, width: f
         rr.log(path, rr.SeriesLines(names=name, colors=[color], widths=[width]), static=True, recording=stream)
 
 
-def scalars(stream, rec: Recording, path: str, t_s, values, *, speed_mps=None) -> None:
+def scalars(stream, rec: Recording, path: str, t_s, values) -> None:
     t_s = np.asarray(t_s, float)
     if t_s.size == 0:
         return
-    rr.send_columns(path, indexes=_indexes(rec, t_s, speed_mps),
+    rr.send_columns(path, indexes=_indexes(rec, t_s),
                     columns=rr.Scalars.columns(scalars=np.asarray(values, float)), recording=stream)
 
 
@@ -108,30 +106,11 @@ def send_event(stream, rec: Recording, ea: EventAnalysis) -> None:
         scalars(stream, rec, f"{root}/ring_speed_radps/{name}", osc.t_s, sign * osc.envelope_radps)
     send_growth(stream, rec, ea.event.index, g)
     style(stream, f"{root}/sigma_per_s/model", f"event {ea.event.index}: sigma model [1/s]", MODEL)
-    v_model = np.interp(m.sigma_t_s, f["t_s"].to_numpy()[sl], np.nan_to_num(f["dyno_speed_mps"].to_numpy()[sl]))
     scalars(stream, rec, f"{root}/sigma_per_s/model", m.sigma_t_s, m.sigma_per_s)
     style(stream, f"{root}/sigma_per_s/zero", "sigma = 0", ZERO, width=1.0)
     scalars(stream, rec, f"{root}/sigma_per_s/zero", [m.t_s[0], m.t_s[-1]], [0.0, 0.0])
     style(stream, f"{root}/frequency_hz/model", f"event {ea.event.index}: mode frequency model [Hz]", MODEL)
     scalars(stream, rec, f"{root}/frequency_hz/model", m.sigma_t_s, m.frequency_hz)
-    # the bifurcation picture on the drum-speed index
-    b = f"{root}/bifurcation"
-    style(stream, f"{b}/sigma_model_per_s", f"event {ea.event.index}: sigma model vs drum speed [1/s]", MODEL)
-    order = np.argsort(v_model)
-    scalars(stream, rec, f"{b}/sigma_model_per_s", m.sigma_t_s[order], m.sigma_per_s[order], speed_mps=v_model[order])
-    style(stream, f"{b}/sigma_measured_per_s", f"event {ea.event.index}: sigma measured vs drum speed [1/s]", MEASURED,
-          points=True)
-    o = np.argsort(g.v_mps)
-    scalars(stream, rec, f"{b}/sigma_measured_per_s", g.t_s[o], g.sigma_per_s[o], speed_mps=g.v_mps[o])
-    style(stream, f"{b}/zero", "sigma = 0", ZERO, width=1.0)
-    vmax = float(np.nanmax(v_model)) if v_model.size else 1.0
-    scalars(stream, rec, f"{b}/zero", [m.t_s[0], m.t_s[-1]], [0.0, 0.0], speed_mps=np.array([0.0, vmax]))
-    for name, v, color in (("hopf_model", m.v_star_mps, MODEL), ("v_star_measured", ea.v_star_measured.v_star_mps, MEASURED)):
-        if v is None:
-            continue
-        style(stream, f"{b}/{name}", f"event {ea.event.index}: {name.replace('_', ' ')} = {v:.2f} m/s", color, points=True)
-        t_at = float(np.interp(-v, -v_model, m.sigma_t_s)) if v_model.size else m.t_s[0]
-        scalars(stream, rec, f"{b}/{name}", [t_at], [0.0], speed_mps=np.array([v]))
     send_sigma_of_speed(stream, f"{root}/sigma_vs_speed", sigma_of_speed(ea))
     send_event_log(stream, rec, ea)
 

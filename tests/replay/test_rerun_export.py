@@ -57,16 +57,19 @@ def test_ring_speed_equals_cantools_decode_of_the_log(exported):
     np.testing.assert_allclose(t, t_ref - t_ref.min() + (t[0]), atol=2e-6)  # rerun keeps ns
 
 
-def test_drum_speed_in_si_and_hopf_point_on_speed_index(exported):
+def test_drum_speed_in_si_and_the_model_v_star_marker(exported):
     _, rrd = exported
     _, v = rrd.series("/signals/dyno_speed_mps")
     assert np.nanmax(v) == pytest.approx(10.0, abs=0.1)  # the log says km/h
     truth = json.loads((SAMPLES / "tire2_v10.blf.truth.json").read_text())
-    idx, val = rrd.series("/event_0/bifurcation/hopf_model", index="drum_speed_mm_per_s")
-    assert idx[0] / 1000 == pytest.approx(truth["v_star_mps"], abs=0.05) and val[0] == 0.0
-    s_idx, s_val = rrd.series("/event_0/bifurcation/sigma_model_per_s", index="drum_speed_mm_per_s")
-    below, above = s_val[s_idx < idx[0] - 200], s_val[s_idx > idx[0] + 200]
-    assert np.all(below > 0) and np.all(above < 0)  # sigma changes sign at the Hopf speed
+    from rigreplay.replay.rerun_out.plot2d import PX_PER_MPS
+
+    t = rrd.dataset.reader(index=None).to_arrow_table()
+    marks = t.column("/event_0/sigma_vs_speed/v_star:Points2D:positions").to_pylist()[0]
+    xs = sorted(p[0] / PX_PER_MPS for p in marks)
+    assert any(abs(x - truth["v_star_mps"]) < 0.05 for x in xs)  # the model's v* (at the event's load)
+    assert all(abs(p[1]) < 1e-6 for p in marks)  # on sigma = 0
+    assert "/event_0/bifurcation" not in {e.rsplit("/", 1)[0] for e in rrd.entities()}  # the old speed index is gone
 
 
 def test_properties_hold_the_tire_and_rig_files(exported):
