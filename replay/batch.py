@@ -311,12 +311,12 @@ def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
     from .report.html import batch_images, document, write_report
     from .rerun_out.comparison import write_comparison
 
-    curves = kt_curves(frame)
-    write_comparison(frame, curves, outs["rrd"], report=report)
+    curves, planes = kt_curves(frame), kt_kst_planes(frame)
+    write_comparison(frame, curves, outs["rrd"], report=report, planes=planes)
     # the same summary as a self-contained HTML page with Figure 4 and the Figure 5 planes (the
     # per-event pictures are `rigreplay report`'s: a batch may hold thousands of logs)
     outs["html"] = out_dir / "report.html"
-    images = batch_images(frame, curves, kt_kst_planes(frame))
+    images = batch_images(frame, curves, planes)
     write_report(outs["html"], document(title=f"rigreplay batch report: {frame['file'].n_unique()} logs", frame=frame,
                                         batch_figures=images), images)
     return outs

@@ -234,3 +234,40 @@ def growth_figure(v_mps, sigma_per_s, crossings, *, title: str):
         ax.set_title(title)
         ax.legend(loc="upper right")
     return fig
+
+
+def v_star_per_test_figure(frame, *, title: str = "v* per test: measured (95 % interval) and model"):
+    """One row per braking event, labelled by file and event: measured v* with its interval,
+    the model's v* as a diamond; nothing where there is none. 800 px wide, 26 px per row."""
+    import polars as pl
+
+    rows = frame.filter(pl.col("event").is_not_null()).sort(["tire", "file", "event"])
+    n = max(rows.height, 1)
+    with plt.rc_context(RC):
+        fig, ax = _figure((8.0, 1.4 + 0.26 * n))
+        labels = [f"{r['file'].rsplit('/', 1)[-1]} #{r['event']} ({r['tire']})" for r in rows.iter_rows(named=True)]
+        y = np.arange(rows.height)[::-1].astype(float)
+        tires = sorted(rows["tire"].unique().to_list()) if rows.height else []
+        for i, tire in enumerate(tires):
+            color = PALETTE[i % len(PALETTE)]
+            m = (rows["tire"] == tire).to_numpy()
+            meas = rows["v_star_measured_mps"].cast(pl.Float64).fill_null(np.nan).to_numpy()[m]
+            lo = rows["v_star_measured_ci_low_mps"].cast(pl.Float64).fill_null(np.nan).to_numpy()[m]
+            hi = rows["v_star_measured_ci_high_mps"].cast(pl.Float64).fill_null(np.nan).to_numpy()[m]
+            model = rows["v_star_model_mps"].cast(pl.Float64).fill_null(np.nan).to_numpy()[m]
+            has = np.isfinite(meas)
+            if has.any():
+                ax.errorbar(meas[has], y[m][has], xerr=np.nan_to_num(np.vstack([meas - lo, hi - meas])[:, has]),
+                            fmt="o", ms=7, color=color, mec="black", capsize=3, ls="none", label=f"{tire}: measured")
+            has = np.isfinite(model)
+            if has.any():
+                ax.plot(model[has], y[m][has], "D", ms=7, mfc="white", mec=color, mew=1.8, ls="none",
+                        label=f"{tire}: model")
+        ax.set_yticks(y, labels)
+        ax.set_ylim(-0.7, rows.height - 0.3)
+        ax.set_xlabel("de-stabilizing speed v* [m/s]")
+        ax.set_xlim(left=0.0)
+        ax.set_title(title)
+        if tires:  # outside, to the right: a legend over the points would hide some
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return fig

@@ -73,7 +73,8 @@ def event_images(analysis, *, svg: bool = False) -> dict[int, list[Image]]:
 
 
 def batch_images(frame, curves, planes, *, svg: bool = False) -> list[Image]:
-    out = []
+    out = [_image("v_star_per_test", "v* per test, labelled by file: measured with its 95 % interval, and model",
+                  F.v_star_per_test_figure(frame), svg=svg)]
     if curves:
         out.append(_image("figure4_v_star_against_kt", "v* against K_T: each tire's model curve and its measured v*",
                           F.figure4(frame, curves), svg=svg))

@@ -71,21 +71,31 @@ def test_rerun_skips_up_to_date_logs_and_outputs_are_deterministic(logs, tmp_pat
 
 
 def test_comparison_rrd_has_figure4_with_the_data(logs, tmp_path):
+    import numpy as np
+
+    from rigreplay.replay.rerun_out.plot2d import PX_PER_DECADE, PX_PER_MPS_V
+
     out = tmp_path / "out"
     res = run_batch([str(logs / "tire2_v10.blf")], out, progress=False)
     assert rrd_verify(res.outputs["rrd"]).returncode == 0
     rrd = Rrd(res.outputs["rrd"])
     try:
-        kt, v_model = rrd.series("/figure4/tire2/v_star_model_mps", index="kt_nm_per_rad")
-        kt_m, v_meas = rrd.series("/figure4/tire2/v_star_measured_mps", index="kt_nm_per_rad")
-        row = res.rows[0]
-        assert v_meas[0] == pytest.approx(row["v_star_measured_mps"])
-        # the linear-K_T curve at the tire's effective stiffness passes near the measured point
-        import numpy as np
+        t = rrd.dataset.reader(index=None).to_arrow_table()
 
+        def xy(col):  # the 2-D geometry back in K_T [N m/rad] and v* [m/s]
+            a = np.array(col, float).reshape(-1, 2)
+            return 10 ** (a[:, 0] / PX_PER_DECADE), -a[:, 1] / PX_PER_MPS_V
+
+        (strip,) = t.column("/figure4_plot/tire2/model:LineStrips2D:strips").to_pylist()[0][:1]
+        kt, v_model = xy(strip)
+        kt_m, v_meas = xy(t.column("/figure4_plot/tire2/measured:Points2D:positions").to_pylist()[0])
+        row = res.rows[0]
+        assert v_meas[0] == pytest.approx(row["v_star_measured_mps"], rel=1e-5)
+        assert kt_m[0] == pytest.approx(row["kt_effective_nm_per_rad"], rel=1e-5)
+        # the linear-K_T curve at the tire's effective stiffness passes near the measured point
         assert float(np.interp(kt_m[0], kt, v_model)) == pytest.approx(row["v_star_model_mps"], abs=0.3)
-        _, per_event = rrd.series("/tires/tire2/v_star_measured_mps", index="event_index")
-        assert per_event[0] == pytest.approx(row["v_star_measured_mps"])
+        cols = set(t.column_names)  # v* per test and the Figure 5 plane as the report's images
+        assert "/v_star_per_test:EncodedImage:blob" in cols and "/figure5/tire2:EncodedImage:blob" in cols
     finally:
         rrd.close()
 

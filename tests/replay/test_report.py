@@ -98,13 +98,14 @@ def test_report_command_writes_one_html_with_every_figure(tmp_path):
                  "-o", str(out), "--png", str(figs), "--no-progress"]) == 0
     text = out.read_text()
     pngs = sorted(figs.glob("*.png"))
-    # 3 per event (2 events) + Figure 4 + a Figure 5 plane per tire (both on the compliant rig)
-    assert len(pngs) == 3 * 2 + 1 + 2
+    # 3 per event (2 events) + v* per test + Figure 4 + a Figure 5 plane per tire (both on the compliant rig)
+    assert len(pngs) == 3 * 2 + 1 + 1 + 2
     ids = re.findall(r'<figure id="([^"]+)"><img src="data:image/png;base64,([^"]+)"', text)
     assert sorted(i for i, _ in ids) == sorted(p.stem for p in pngs)
     for name, b64 in ids:
         im = Image.open(io.BytesIO(base64.b64decode(b64)))
-        assert im.size == ((800, 480) if name.startswith("figure") else (800, 320)), name
+        if name != "v_star_per_test":  # (its height grows with the number of tests)
+            assert im.size == ((800, 480) if name.startswith("figure") else (800, 320)), name
         assert base64.b64decode(b64) == (figs / f"{name}.png").read_bytes()
     assert "bad.blf" in text and "error" in text  # the unreadable log is a row, not a crash
     assert "<script" not in text and "http" not in text.split("<body>")[1]  # self-contained
@@ -122,5 +123,23 @@ def test_batch_writes_report_html_beside_report_md(tmp_path):
     text = (out / "report.html").read_text()
     assert (out / "report.md").exists()
     ids = re.findall(r'<figure id="([^"]+)">', text)
-    assert ids == ["figure4_v_star_against_kt", "figure5_tire2", "figure5_tire_stiff"]
+    assert ids == ["v_star_per_test", "figure4_v_star_against_kt", "figure5_tire2", "figure5_tire_stiff"]
     assert "tire_stiff_v10.blf" in text and "v* measured [m/s]" in text
+
+
+def test_v_star_per_test_labels_rows_by_file_and_draws_nothing_without_v_star():
+    from rigreplay.replay.batch_table import COLUMNS, summary_frame
+    from rigreplay.replay.report import figures as F
+
+    rows = []
+    for i, (meas, model) in enumerate([(4.7, 4.73), (None, 2.1), (None, None)]):
+        r = {c: None for c in COLUMNS}
+        r.update(file=f"/x/log{i}.blf", tire="t", event=0, status="measured" if meas else "above",
+                 v_star_measured_mps=meas, v_star_measured_ci_low_mps=meas and meas - 0.1,
+                 v_star_measured_ci_high_mps=meas and meas + 0.1, v_star_model_mps=model)
+        rows.append(r)
+    fig = F.v_star_per_test_figure(summary_frame(rows))
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["log0.blf #0 (t)", "log1.blf #0 (t)", "log2.blf #0 (t)"]
+    model = _line(fig, "t: model")
+    assert sorted(model[:, 0].tolist()) == [2.1, 4.73]  # the third test has no v*: no marker
