@@ -1,0 +1,112 @@
+"""The web viewer in a real browser: ``rigreplay view --serve-web`` serves a two-event log,
+Debian's chromium (installed with apt-get when missing) opens it headless, puppeteer-core (npm,
+``tests/web/package.json``) takes a screenshot over the DevTools protocol, clicks the second
+event's tab and takes another; the plot areas must not be blank and the tab must switch."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from ..conftest import SAMPLES
+
+HERE = Path(__file__).resolve().parent
+NODE_HOME = Path.home() / ".cache" / "rigreplay-webtest"  # node_modules live here, not in the repo
+W, H = 1600, 1000
+TAB1_XY = (100, 41)  # the "event 1" tab of the default blueprint, CSS px from the top-left
+# plot areas, CSS px (x0, y0, x1, y1), clear of the legends (whose text alone is content):
+# ring speed, growth rate, sigma against speed
+AREAS = {"ring": (30, 100, 880, 420), "sigma_t": (30, 580, 590, 690), "sigma_v": (620, 480, 1190, 690)}
+
+
+def _chromium() -> str:
+    exe = shutil.which("chromium")
+    if exe:
+        return exe
+    if os.geteuid() != 0 or not shutil.which("apt-get"):
+        pytest.skip("no chromium, and apt-get cannot install it here (not root)")
+    env = {**os.environ, "DEBIAN_FRONTEND": "noninteractive"}
+    for cmd in (["apt-get", "update", "-qq"], ["apt-get", "install", "-y", "-qq", "--no-install-recommends", "chromium"]):
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+        if r.returncode != 0:
+            pytest.skip(f"apt-get could not install chromium: {r.stderr.strip()[-300:]}")
+    return shutil.which("chromium") or pytest.skip("chromium installed but not on PATH")
+
+
+def _puppeteer() -> Path:
+    if not shutil.which("node") or not shutil.which("npm"):
+        pytest.skip("no node/npm to run puppeteer-core")
+    NODE_HOME.mkdir(parents=True, exist_ok=True)
+    want = (HERE / "package.json").read_text()
+    if not (NODE_HOME / "node_modules" / "puppeteer-core").exists() or (NODE_HOME / "package.json").read_text() != want:
+        (NODE_HOME / "package.json").write_text(want)
+        r = subprocess.run(["npm", "install", "--no-audit", "--no-fund", "--loglevel=error"], cwd=NODE_HOME,
+                           capture_output=True, text=True, timeout=300)
+        if r.returncode != 0:
+            pytest.skip(f"npm could not install puppeteer-core: {r.stderr.strip()[-300:]}")
+    shutil.copy(HERE / "screenshot.mjs", NODE_HOME / "screenshot.mjs")
+    return NODE_HOME / "screenshot.mjs"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _content(png: Path, box) -> float:
+    """The fraction of pixels in ``box`` that differ clearly from the box's most common colour."""
+    im = np.asarray(Image.open(png).convert("RGB"), dtype=int)
+    x0, y0, x1, y1 = box
+    a = im[y0:y1, x0:x1].reshape(-1, 3)
+    values, counts = np.unique(a, axis=0, return_counts=True)
+    background = values[np.argmax(counts)]
+    return float(np.mean(np.abs(a - background).sum(axis=1) > 60))
+
+
+def test_web_viewer_shows_both_event_tabs(tmp_path):
+    chromium = _chromium()
+    script = _puppeteer()
+    web, grpc = _free_port(), _free_port()
+    view = subprocess.Popen([sys.executable, "-m", "rigreplay.replay.cli", "view", str(SAMPLES / "tire2_two_events.blf"),
+                             "--serve-web", "--no-browser", "--web-port", str(web), "--grpc-port", str(grpc)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        url = None
+        deadline = time.monotonic() + 120
+        while url is None and time.monotonic() < deadline:
+            line = view.stdout.readline()
+            if not line:
+                break
+            if line.startswith("serving the web viewer: open "):
+                url = line.split("open ", 1)[1].strip()
+        assert url is not None and url.startswith("http://127.0.0.1:"), "view --serve-web printed no URL"
+        r = subprocess.run(["node", str(script), chromium, url, str(tmp_path), str(W), str(H), *map(str, TAB1_XY)],
+                           capture_output=True, text=True, timeout=300, cwd=NODE_HOME)
+        assert r.returncode == 0, r.stderr[-2000:]
+        json.loads(r.stdout.strip().splitlines()[-1])
+        shots = [tmp_path / "tab0.png", tmp_path / "tab1.png"]
+        for shot in shots:
+            assert Image.open(shot).size == (W, H)
+            for name, box in AREAS.items():
+                assert _content(shot, box) > 0.02, f"{shot.name}: the {name} plot is blank"
+        a, b = (np.asarray(Image.open(s).convert("RGB"), dtype=int) for s in shots)
+        x0, y0, x1, y1 = AREAS["ring"]
+        changed = float(np.mean(np.abs(a[y0:y1, x0:x1] - b[y0:y1, x0:x1]).sum(axis=2) > 60))
+        assert changed > 0.01, "clicking the second event's tab changed nothing"
+    finally:
+        os.killpg(view.pid, signal.SIGINT)
+        try:
+            view.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(view.pid, signal.SIGKILL)
