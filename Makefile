@@ -11,6 +11,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[test,cluster]"
+	$(PY) -m rigreplay.replay.precompile
 	touch $(STAMP)
 
 setup: $(STAMP)

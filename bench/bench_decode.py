@@ -4,7 +4,9 @@ vectorised DBC) against python-can's LogReader + cantools' decode_message per fr
 The logs are written once by python-can's own writers into bench/.cache/ (rig DBC messages at
 the sample rig's rates, payloads from the simulator's encoder). Our peak memory is read from
 a child process's max RSS (numba's arrays are not seen by tracemalloc).
-Usage: python bench/bench_decode.py [--frames N]
+Also MCAP with JSON messages (a 60 s simulated recording): rigreplay's reader, which parses a
+channel's JSON payloads in one polars call, against mcap's reader + json.loads per message.
+Usage: python bench/bench_decode.py [--frames N] [--only can|mcap]
 """
 from __future__ import annotations
 
@@ -94,12 +96,72 @@ print(json.dumps({"s": best, "frames": frames.height, "decoded": rows,
 """
 
 
+def mcap_json_log(cache: Path) -> Path:
+    """A ~60 s recording (9 braking tests back to back) written by the rig simulator as MCAP/JSON."""
+    path = cache / "rig_60s_json.mcap"
+    if not path.exists():
+        from rigreplay.replay.cli import main as cli
+
+        samples = HERE.parent / "sample_logs"
+        rc = cli(["simulate", "--tire", str(samples / "tires/tire2.toml"), "--rig", str(samples / "rig.toml"),
+                  "-o", str(path), *sum((["--v0-mps", "10"] for _ in range(9)), [])])
+        assert rc == 0
+    return path
+
+
+def bench_mcap_json(cache: Path) -> None:
+    """rigreplay's MCAP reader (JSON parsed a channel at a time by polars) against mcap's reader
+    with json.loads per message (mcap's decoder factory protocol), both to decoded messages."""
+    import warnings
+
+    from mcap.reader import make_reader
+
+    from rigreplay.decoders.mcap_log import JsonDecoderFactory, read_mcap
+
+    path = mcap_json_log(cache)
+
+    def baseline():
+        n = 0
+        with open(path, "rb") as f:
+            for _schema, _channel, _message, decoded in make_reader(
+                    f, decoder_factories=[JsonDecoderFactory()]).iter_decoded_messages():
+                n += decoded is not None
+        return n
+
+    def ours():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return sum(f.height for f in read_mcap(path).topics.values())
+
+    t_base, n_base = _best(baseline)
+    t_ours, n_ours = _best(ours)
+    assert n_ours == n_base, (n_ours, n_base)
+    ratio = t_base / t_ours
+    print(f"mcap/json {n_base} messages: ours {t_ours:.2f} s ({n_ours / t_ours / 1e3:.0f} k msg/s), mcap reader + "
+          f"json.loads {t_base:.2f} s ({n_base / t_base / 1e3:.0f} k msg/s): ratio {ratio:.1f}x "
+          f"({'meets' if ratio >= 5 else 'MISSES'} the 5x target)")
+
+
+def _best(fn, repeat: int = 3):
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=1_000_000)
+    ap.add_argument("--only", choices=("can", "mcap"), default=None, help="only the CAN logs, or only MCAP/JSON")
     args = ap.parse_args()
     cache = HERE / ".cache"
     cache.mkdir(exist_ok=True)
+    if args.only != "can":
+        bench_mcap_json(cache)
+    if args.only == "mcap":
+        return
     for suffix in FORMATS:
         path = cache / f"rig_{args.frames}{suffix}"
         if not path.exists():

@@ -13,10 +13,14 @@ the same frame table as a CAN log's, so the DBC layer decodes them unchanged.
 from __future__ import annotations
 
 import json
+import struct
 import warnings
 from dataclasses import dataclass, field
+from typing import NamedTuple
 from pathlib import Path
 
+import numba as nb
+import numpy as np
 import polars as pl
 
 from .can_frames import FRAME_SCHEMA, TruncatedLogWarning, log_time_text
@@ -65,6 +69,53 @@ class McapLog:
     schema_of: dict[str, str] = field(default_factory=dict)  # topic -> schema name
 
 
+class MessageRecord(NamedTuple):
+    """An MCAP Message record (mcap.records.Message's fields), parsed without mcap's stream."""
+    channel_id: int
+    sequence: int
+    log_time: int
+    publish_time: int
+    data: bytes
+
+
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time (MCAP spec)
+
+
+@dataclass(frozen=True)
+class MessageBatch:
+    """Consecutive Message records of a chunk, as arrays; payload i is raw[start[i]:end[i]]."""
+    channel_id: np.ndarray
+    sequence: np.ndarray
+    log_time: np.ndarray  # uint64 ns
+    publish_time: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    raw: bytes
+
+    def take(self, mask) -> MessageBatch:
+        return MessageBatch(self.channel_id[mask], self.sequence[mask], self.log_time[mask], self.publish_time[mask],
+                            self.start[mask], self.end[mask], self.raw)
+
+    def records(self):
+        for c, q, t, pt, a, b in zip(self.channel_id.tolist(), self.sequence.tolist(), self.log_time.tolist(),
+                                     self.publish_time.tolist(), self.start.tolist(), self.end.tolist(), strict=True):
+            yield MessageRecord(c, q, t, pt, self.raw[a:b])
+
+
+@dataclass(frozen=True)
+class ChannelBatch:
+    """The messages of one channel from one MessageBatch."""
+    topic: str
+    schema_name: str
+    message_encoding: str
+    channel_id: int
+    log_time_ns: np.ndarray
+    data: list
+    schema: object = None
+    sequence: np.ndarray | None = None
+    publish_time_ns: np.ndarray | None = None
+
+
 def _records(f, path: Path, damage: list):
     """Every record of an MCAP file in file order, chunks opened. Salvages what a damaged file
     still holds: a chunk whose CRC fails or that does not decompress is skipped (and said so in
@@ -111,7 +162,7 @@ def _chunk_records(body: bytes, at: int, cut: bool, damage: list):
 
     from mcap.data_stream import ReadDataStream
     from mcap.opcode import Opcode
-    from mcap.records import Channel, Message, Schema
+    from mcap.records import Channel, Schema
 
     try:
         start_ns, end_ns, size, crc, n = struct.unpack_from("<QQQII", body)
@@ -132,24 +183,76 @@ def _chunk_records(body: bytes, at: int, cut: bool, damage: list):
         damaged = True
         damage.append(f"{when} fails its CRC; its messages kept where they decode and lie in its time span")
     readers = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read}
-    pos = 0
-    while pos + 9 <= len(raw):
-        opcode, length = raw[pos], struct.unpack_from("<Q", raw, pos + 1)[0]
-        content = raw[pos + 9: pos + 9 + length]
-        if len(content) < length:
-            return
-        stream = ReadDataStream(io.BytesIO(content))
-        try:
-            if opcode == Opcode.MESSAGE:
-                msg = Message.read(stream, length)
-                if not damaged or start_ns <= msg.log_time <= end_ns:  # damaged: the chunk's own time span
-                    yield msg
-            elif opcode in readers:
-                yield readers[opcode](stream)
-        except (struct.error, UnicodeDecodeError, EOFError, ValueError):
-            damage.append(f"a broken record inside the {when}; the rest of the chunk skipped")
-            return
-        pos += 9 + length
+    buf = np.frombuffer(raw, np.uint8)
+    ops, pos, lens, head = _scan_chunk(buf)
+    msg_op, other = int(Opcode.MESSAGE), {int(k): v for k, v in readers.items()}
+    is_msg = ops == msg_op
+    # runs of consecutive message records, and the other records between them, in file order
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], is_msg.astype(np.int8), [0]])))
+    runs = dict(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+    for i in sorted([*runs, *np.flatnonzero(~is_msg).tolist()]):
+        if i in runs:  # a run of messages: one batch
+            a, b = i, runs[i]
+            if np.any(lens[a:b] < 22):
+                damage.append(f"a broken record inside the {when}; the rest of the chunk skipped")
+                return
+            batch = MessageBatch(head[a:b, 0].astype(np.int64), head[a:b, 1].astype(np.int64), head[a:b, 2],
+                                 head[a:b, 3], pos[a:b] + 9 + 22, pos[a:b] + 9 + lens[a:b], raw)
+            if damaged:  # a damaged chunk: only messages in its own time span
+                batch = batch.take((batch.log_time >= start_ns) & (batch.log_time <= end_ns))
+            yield batch
+            continue
+        read = other.get(int(ops[i]))
+        if read is not None:
+            content = raw[pos[i] + 9: pos[i] + 9 + lens[i]]
+            try:
+                yield read(ReadDataStream(io.BytesIO(content)))
+            except (struct.error, UnicodeDecodeError, EOFError, ValueError):
+                damage.append(f"a broken record inside the {when}; the rest of the chunk skipped")
+                return
+
+
+@nb.njit(cache=True)
+def _scan_chunk(buf):
+    """(opcode, offset, length, message header) of every record wholly inside a decompressed
+    chunk; the header (channel id, sequence, log time, publish time) is filled for messages."""
+    n = 0
+    p = 0
+    size = buf.size
+    cap = max(16, size // 20)
+    ops = np.empty(cap, np.int64)
+    pos = np.empty(cap, np.int64)
+    lens = np.empty(cap, np.int64)
+    head = np.zeros((cap, 4), np.uint64)
+    while p + 9 <= size:
+        length = np.uint64(0)
+        for k in range(8):
+            length |= np.uint64(buf[p + 1 + k]) << np.uint64(8 * k)
+        if np.int64(length) < 0 or p + 9 + np.int64(length) > size:
+            break
+        if n == cap:
+            cap *= 2
+            ops2, pos2, lens2, head2 = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64), np.zeros((cap, 4), np.uint64)
+            ops2[:n], pos2[:n], lens2[:n], head2[:n] = ops[:n], pos[:n], lens[:n], head[:n]
+            ops, pos, lens, head = ops2, pos2, lens2, head2
+        ops[n] = buf[p]
+        pos[n] = p
+        lens[n] = np.int64(length)
+        if buf[p] == 0x05 and length >= 22:
+            q = p + 9
+            head[n, 0] = np.uint64(buf[q]) | (np.uint64(buf[q + 1]) << np.uint64(8))
+            s = np.uint64(0)
+            for k in range(4):
+                s |= np.uint64(buf[q + 2 + k]) << np.uint64(8 * k)
+            head[n, 1] = s
+            for f in range(2):
+                v = np.uint64(0)
+                for k in range(8):
+                    v |= np.uint64(buf[q + 6 + 8 * f + k]) << np.uint64(8 * k)
+                head[n, 2 + f] = v
+        n += 1
+        p += 9 + np.int64(length)
+    return ops[:n], pos[:n], lens[:n], head[:n]
 
 
 def _inflate_chunk(compression: str, data: bytes, size: int, cut: bool) -> tuple[bytes, str | None]:
@@ -186,6 +289,18 @@ def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: s
     in file order; with ``topics``, only messages on those topics or whose schema is in
     ``schemas``. Damage is salvaged (``_records``) and ends the iteration with a warning that
     says what was skipped and where."""
+    for kind, item in iter_batches(path, topics=topics, schemas=schemas):
+        if kind == "metadata":
+            yield kind, item
+            continue
+        for t, q, pt, d in zip(item.log_time_ns.tolist(), item.sequence.tolist(), item.publish_time_ns.tolist(),
+                               item.data, strict=True):
+            yield "message", RawMessage(item.topic, item.schema_name, item.message_encoding, item.channel_id,
+                                        q, t, pt, d, item.schema)
+
+
+def iter_batches(path: str | Path, *, topics: set[str] | None = None, schemas: set[str] = frozenset()):
+    """As ``iter_records``, the messages a channel and a chunk at a time: ("batch", ChannelBatch)."""
     from mcap.records import Channel, Message, Metadata, Schema
 
     path = Path(path)
@@ -203,18 +318,29 @@ def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: s
                     channels[record.id] = record
                 elif isinstance(record, Metadata):
                     yield "metadata", (record.name, dict(record.metadata))
-                elif isinstance(record, Message):
-                    ch = channels.get(record.channel_id)
-                    if ch is None:
-                        continue
-                    sc = known.get(ch.schema_id)
-                    if topics is not None and ch.topic not in topics and (sc is None or sc.name not in schemas):
-                        continue
-                    count += 1
-                    first_ns = record.log_time if first_ns is None else first_ns
-                    last_ns = record.log_time
-                    yield "message", RawMessage(ch.topic, sc.name if sc else "", ch.message_encoding, ch.id,
-                                                record.sequence, record.log_time, record.publish_time, record.data, sc)
+                elif isinstance(record, (MessageBatch, Message)):
+                    if isinstance(record, Message):  # a message outside any chunk
+                        record = MessageBatch(np.array([record.channel_id]), np.array([record.sequence]),
+                                              np.array([record.log_time], np.uint64),
+                                              np.array([record.publish_time], np.uint64),
+                                              np.array([0]), np.array([len(record.data)]), record.data)
+                    for cid in np.unique(record.channel_id).tolist():
+                        ch = channels.get(cid)
+                        if ch is None:
+                            continue
+                        sc = known.get(ch.schema_id)
+                        if topics is not None and ch.topic not in topics and (sc is None or sc.name not in schemas):
+                            continue
+                        sel = record.channel_id == cid
+                        times = record.log_time[sel]
+                        raw = record.raw
+                        data = [raw[a:b] for a, b in zip(record.start[sel].tolist(), record.end[sel].tolist(),
+                                                           strict=True)]
+                        count += len(data)
+                        first_ns = int(times[0]) if first_ns is None else first_ns
+                        last_ns = int(times[-1])
+                        yield "batch", ChannelBatch(ch.topic, sc.name if sc else "", ch.message_encoding, ch.id,
+                                                    times, data, sc, record.sequence[sel], record.publish_time[sel])
         except Exception as exc:  # mcap raises its own errors and struct/EOF ones on a damaged file
             damage.append(f"an unreadable record ({type(exc).__name__}: {exc})")
     if damage:
@@ -224,7 +350,7 @@ def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: s
         where = (f"the last at {log_time_text(last_ns / 1e9, first_ns / 1e9)}" if last_ns is not None
                  else "before any message")
         warnings.warn(f"{path}: MCAP damaged: {'; '.join(damage[:5])}{' ...' if len(damage) > 5 else ''}; keeping the "
-                      f"{count} messages read ({where})", TruncatedLogWarning, stacklevel=3)
+                      f"{count} messages read ({where})", TruncatedLogWarning, stacklevel=4)
 
 
 def _flatten(obj, prefix: str, out: dict) -> None:
@@ -276,46 +402,114 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
     metadata: dict[str, dict[str, str]] = {}
     undecodable: dict[str, str] = {}
     bad: dict[str, list] = {}  # topic -> [count, first error, its log time]
-    for kind, rec in iter_records(path, topics=wanted, schemas=set(CAN_FRAME_SCHEMAS) if with_can else frozenset()):
+    json_batches: dict[str, tuple[list, list]] = {}  # topic -> (log times [ns], raw JSON payloads)
+    for kind, item in iter_batches(path, topics=wanted, schemas=set(CAN_FRAME_SCHEMAS) if with_can else frozenset()):
         if kind == "metadata":
-            metadata[rec[0]] = rec[1]
+            metadata[item[0]] = item[1]
             continue
-        if rec.channel_id not in decoders:
-            decoders[rec.channel_id] = _decoder(factories, rec, path)
-        dec = decoders[rec.channel_id]
+        schema_of.setdefault(item.topic, item.schema_name)
+        if item.message_encoding == "json" and item.schema_name not in CAN_FRAME_SCHEMAS:
+            # a channel at a time: the payloads gathered here, parsed by polars in one call below
+            t_ns, docs = json_batches.setdefault(item.topic, ([], []))
+            t_ns.append(item.log_time_ns)
+            docs.extend(item.data)
+            continue
+        if item.channel_id not in decoders:
+            decoders[item.channel_id] = _decoder(factories, item, path)
+        dec = decoders[item.channel_id]
         if dec is None:
-            undecodable[rec.topic] = rec.message_encoding
+            undecodable[item.topic] = item.message_encoding
+            schema_of.pop(item.topic, None)
             continue
+        _decode_each(item, dec, rows, can_rows, bad)
+    for topic, (t_ns, docs) in json_batches.items():
+        frame = _json_frame(np.concatenate(t_ns), docs, topic, bad)
+        if frame is not None:
+            rows[topic] = frame
+    _report(path, bad, undecodable, wanted if not with_can else None, rows, can_rows, schema_of)
+    frames = {t: _numbers((r if isinstance(r, pl.DataFrame) else pl.DataFrame(r, infer_schema_length=None))
+                          .sort("t_s", maintain_order=True), t, path)
+              for t, r in rows.items()}
+    can = pl.DataFrame(can_rows, schema=FRAME_SCHEMA).sort("t_s", maintain_order=True) if can_rows else None
+    return McapLog(frames, metadata, can, schema_of)
+
+
+def _decode_each(item: ChannelBatch, dec, rows: dict, can_rows: list, bad: dict) -> None:
+    """Messages whose decoder is mcap's (protobuf, ROS 2): one at a time; a bad one skipped and counted."""
+    to_frame = CAN_FRAME_SCHEMAS.get(item.schema_name)
+    out = rows.setdefault(item.topic, []) if to_frame is None else can_rows
+    for ns, data in zip(item.log_time_ns.tolist(), item.data, strict=True):
         try:
-            msg = dec(rec.data)
-        except Exception as exc:  # json, protobuf and the ROS 2 deserializer raise many kinds
-            bad.setdefault(rec.topic, [0, f"{type(exc).__name__}: {exc}", rec.log_time_ns])[0] += 1
+            msg = dec(data)
+        except Exception as exc:  # protobuf and the ROS 2 deserializer raise many kinds
+            bad.setdefault(item.topic, [0, f"{type(exc).__name__}: {exc}", ns])[0] += 1
             continue
-        schema_of[rec.topic] = rec.schema_name
-        to_frame = CAN_FRAME_SCHEMAS.get(rec.schema_name)
         if to_frame is not None:
-            can_rows.append({"t_s": rec.log_time_ns / 1e9, **to_frame(msg)})
+            out.append({"t_s": ns / 1e9, **to_frame(msg)})
             continue
-        flat: dict = {"t_s": rec.log_time_ns / 1e9}
+        flat: dict = {"t_s": ns / 1e9}
         _flatten(msg, "", flat)
-        rows.setdefault(rec.topic, []).append(flat)
+        out.append(flat)
+    if to_frame is None and not out:
+        rows.pop(item.topic)
+
+
+def _report(path: Path, bad: dict, undecodable: dict, wanted: set | None, rows: dict, can_rows: list,
+            schema_of: dict) -> None:
+    """Warn of skipped and undecodable messages; fail when nothing decodes or a topic asked for is missing."""
     if bad:
         warnings.warn(f"{path}: messages that do not decode were skipped: " + "; ".join(
             f"{n} on {t} (the first at {log_time_text(ns / 1e9, ns / 1e9).split(' (')[-1].rstrip(')')}: {e})"
-            for t, (n, e, ns) in bad.items()), UserWarning, stacklevel=2)
+            for t, (n, e, ns) in bad.items()), UserWarning, stacklevel=3)
         if not rows and not can_rows:
             raise CorruptLogError(str(path), "no message decodes: " + next(iter(bad.values()))[1])
-    if wanted and not with_can:
+    if wanted:
         missing = wanted - set(rows) - set(schema_of) - set(undecodable)
         if missing:
             raise McapTopicError(str(path), f"no messages on {', '.join(sorted(missing))}")
     if undecodable:
         warnings.warn(f"{path}: no decoder for " + ", ".join(f"{t} ({e})" for t, e in undecodable.items())
-                      + " (known: json, protobuf, ros2msg)", UserWarning, stacklevel=2)
-    frames = {t: _numbers(pl.DataFrame(r, infer_schema_length=None).sort("t_s", maintain_order=True), t, path)
-              for t, r in rows.items()}
-    can = pl.DataFrame(can_rows, schema=FRAME_SCHEMA).sort("t_s", maintain_order=True) if can_rows else None
-    return McapLog(frames, metadata, can, schema_of)
+                      + " (known: json, protobuf, ros2msg)", UserWarning, stacklevel=3)
+
+
+def _unnest(frame: pl.DataFrame, prefix: str = "") -> pl.DataFrame:
+    """Struct columns (nested JSON objects) as dotted scalar columns, like ``_flatten``."""
+    cols = []
+    for c in frame.columns:
+        name = f"{prefix}{c}"
+        if isinstance(frame[c].dtype, pl.Struct):
+            inner = frame[c].struct.unnest()
+            cols.extend(_unnest(inner, f"{name}.").get_columns())
+        else:
+            cols.append(frame[c].alias(name))
+    return pl.DataFrame(cols)
+
+
+def _json_frame(t_ns: list, docs: list, topic: str, bad: dict) -> pl.DataFrame | None:
+    """One topic's JSON messages parsed by polars in one call (newline-delimited: a raw newline
+    can only be whitespace in valid JSON, so it is replaced by a space); if any document does
+    not parse, per message with json.loads instead, the bad ones skipped and counted."""
+    import io
+
+    try:
+        body = b"\n".join(d.replace(b"\n", b" ").replace(b"\r", b" ") for d in docs)
+        frame = pl.read_ndjson(io.BytesIO(body), infer_schema_length=None)
+        if frame.height != len(docs):
+            raise ValueError("a message is not one JSON object")
+        frame = _unnest(frame)
+        return frame.select(pl.Series("t_s", np.asarray(t_ns, np.int64) / 1e9), pl.exclude("t_s"))
+    except Exception:  # polars refuses the batch as a whole: find and skip the bad documents
+        out = []
+        for ns, d in zip(t_ns, docs, strict=True):
+            try:
+                msg = json.loads(d)
+            except Exception as exc:  # json raises ValueError/UnicodeDecodeError kinds
+                bad.setdefault(topic, [0, f"{type(exc).__name__}: {exc}", ns])[0] += 1
+                continue
+            flat: dict = {"t_s": ns / 1e9}
+            _flatten(msg, "", flat)
+            out.append(flat)
+        return pl.DataFrame(out, infer_schema_length=None) if out else None
 
 
 def _numbers(frame: pl.DataFrame, topic: str, path: Path) -> pl.DataFrame:
@@ -334,7 +528,7 @@ def _numbers(frame: pl.DataFrame, topic: str, path: Path) -> pl.DataFrame:
     return frame
 
 
-def _decoder(factories, rec: RawMessage, path: Path):
+def _decoder(factories, rec, path: Path):
     for f in factories:
         try:
             d = f.decoder_for(rec.message_encoding, rec.schema)

@@ -19,9 +19,13 @@ from scipy.optimize import brentq
 
 from . import kernel as k
 from .errors import ArgumentError
+from .jit_cache import notice_if_cold
 from .params import Rig, Tire
 from .stability import growth_rate_packed
 from .system import KERNEL_INDEX, pack, with_value
+
+notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+
 
 # Default speed range [m/s] searched for crossings, and its grid. The floor avoids v = 0,
 # where the equilibrium (and so sigma) is undefined.

@@ -16,6 +16,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .jit_cache import notice_if_cold
+
+notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+
+
 # --- layout of the parameter vector ----------------------------------------------------------
 R, JR, JW, CT, KT, KST, CST, S0, S1, S2, MUS, MUC, VS, ALPHA, KAPPA, FZ, M, SUSP, DRUM = range(19)
 # brake on a free-rolling hub (SUSP_FREE only): ramp start [s], rate [Nm/s], maximum [Nm],

@@ -18,8 +18,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .jit_cache import notice_if_cold
 from .kernel import jacobian as jac
 from .kernel import rhs
+
+notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+
 
 GAM = 0.5
 A21, A31, A32 = 2.0, 48.0 / 25.0, 6.0 / 25.0

@@ -52,6 +52,19 @@ class Parser(argparse.ArgumentParser):
         self.exit(1, f"error: {message} (see '{self.prog} --help')\n")
 
 
+def version_text() -> str:
+    """rigreplay's version and the rerun-sdk it writes .rrd files for (they are version-bound)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def of(dist: str) -> str:
+        try:
+            return version(dist)
+        except PackageNotFoundError:
+            return "not installed"
+
+    return f"rigreplay {of('rigreplay')} (rerun-sdk {of('rerun-sdk')}, .rrd files for that viewer version)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="rigreplay",
@@ -60,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         "de-stabilizing speed v*, in the Rerun viewer or .rrd files.",
     )
     parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
+    parser.add_argument("--version", action="version", version=version_text())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=Parser)
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(f"rigreplay.replay.commands.{module_name}")

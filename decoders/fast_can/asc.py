@@ -7,7 +7,11 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
+from ...models.jit_cache import notice_if_cold
 from .common import _DLC2LEN, _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _int_channels, _lower_eq, _tokens, _ws
+
+notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+
 
 _RX = np.frombuffer(b"rx", np.uint8)
 _TX = np.frombuffer(b"tx", np.uint8)

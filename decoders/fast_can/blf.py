@@ -9,7 +9,11 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
+from ...models.jit_cache import notice_if_cold
 from .common import _DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels
+
+notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+
 
 @nb.njit(cache=True)
 def _u16(b, i):

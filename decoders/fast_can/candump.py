@@ -6,7 +6,11 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
+from ...models.jit_cache import notice_if_cold
 from .common import _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _hexval, _tokens
+
+notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+
 
 @nb.njit(cache=True)
 def _parse_candump(b, pow10):

@@ -9,6 +9,11 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ...models.jit_cache import notice_if_cold
+
+notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+
+
 OK, FALLBACK, BROKEN = 0, 1, 2
 
 _DLC2LEN = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64], np.int64)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import warnings
 
+import numpy as np
 import pytest
 
 from rigreplay.decoders.can_frames import TruncatedLogWarning, read_frames
@@ -196,10 +197,35 @@ def test_recording_decodes_only_the_mapped_topics(tmp_path, monkeypatch):
                          for r, t, f, u in roles))
     full = read_mcap(SAMPLES / "tire2_v10.mcap")
     mapped = sum(full.topics[f"/rig/{t}"].height for t in ("drum", "wheel", "ring", "load", "brake"))
-    decoded = []
-    real = ml._flatten
-    monkeypatch.setattr(ml, "_flatten", lambda obj, prefix, out: (decoded.append(prefix) if prefix == "" else None,
-                                                                  real(obj, prefix, out))[1])
+    decoded = []  # JSON topics are parsed a channel at a time (_json_frame): count the documents it gets
+    real = ml._json_frame
+    monkeypatch.setattr(ml, "_json_frame", lambda t_ns, docs, topic, bad: (decoded.extend(docs),
+                                                                           real(t_ns, docs, topic, bad))[1])
     rec = open_recording(SAMPLES / "tire2_v10.mcap", channels=m)
     assert len(decoded) == mapped < mapped + full.topics["/rig/status"].height
     assert rec.frame.height > 6000
+
+
+def test_json_a_channel_at_a_time_equals_per_message_json_loads(monkeypatch):
+    """polars' one-call NDJSON parse gives the frames json.loads per message gives (the fallback)."""
+    import polars as pl
+
+    import rigreplay.decoders.mcap_log as ml
+
+    fast = read_mcap(SAMPLES / "tire2_v10.mcap")
+
+    def refuse(*_a, **_k):
+        raise pl.exceptions.ComputeError("forced")
+
+    monkeypatch.setattr(ml.pl, "read_ndjson", refuse)
+    slow = read_mcap(SAMPLES / "tire2_v10.mcap")
+    assert set(fast.topics) == set(slow.topics)
+    for t in fast.topics:
+        a, b = fast.topics[t], slow.topics[t]
+        assert sorted(a.columns) == sorted(b.columns), t
+        for c in a.columns:
+            x, y = a[c], b[c]
+            if x.dtype.is_numeric():
+                np.testing.assert_allclose(x.cast(pl.Float64).to_numpy(), y.cast(pl.Float64).to_numpy(), rtol=0, atol=0)
+            else:
+                assert x.to_list() == y.to_list(), (t, c)

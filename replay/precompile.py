@@ -1,0 +1,59 @@
+"""Compile every numba kernel once, ahead of the first real run (``make setup`` runs this).
+
+It runs the whole pipeline on a tiny simulated test: the rig simulator writes a short log in
+each text/binary CAN format with a compiled reader (BLF, ASC, candump), each is decoded and
+analysed (events, the model alongside, the v* estimator), a small bifurcation sweep and a
+friction fit run; numba caches what they compile (``cache=True``) beside the modules, so later
+processes load it instead of compiling. Prints what it did and how long it took.
+
+    python -m rigreplay.replay.precompile
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+
+def main() -> int:
+    os.environ.setdefault("RIGREPLAY_QUIET_COMPILE", "1")  # this is the compile step: no notice
+    t0 = time.perf_counter()
+    print("rigreplay: compiling the numerical kernels (once per install) ...", flush=True)
+    import numpy as np
+
+    from ..decoders.recording import open_recording
+    from ..models import load_rig, load_tire, sweep
+    from ..models.identify import DrumEvent, fit_friction
+    from .analysis.analyze import analyze
+    from .cli import main as cli
+
+    root = Path(__file__).resolve().parents[1] / "sample_logs"
+    tire_f, rig_f = root / "tires" / "tire2.toml", root / "rig.toml"
+    if not tire_f.exists():  # an installed package without the repository's sample logs
+        print("  (no sample_logs/ beside the package: compiling on first use instead)")
+        return 0
+    tire, rig = load_tire(tire_f), load_rig(rig_f)
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for suffix in (".blf", ".asc", ".log"):
+            log = Path(tmp) / f"warm{suffix}"
+            rc = cli(["simulate", "--tire", str(tire_f), "--rig", str(rig_f), "-o", str(log), "--v0-mps", "6"])
+            if rc != 0:
+                return rc
+            rec = open_recording(log)
+            a = analyze(rec, tire, rig)
+        ev = a.events[0].event
+        f = rec.frame
+        sl = slice(ev.i_lock, ev.i_end)
+        fit_friction([DrumEvent(f["t_s"].to_numpy()[sl], f["dyno_speed_mps"].to_numpy()[sl],
+                                f["normal_load_n"].to_numpy()[sl], f["ring_speed_radps"].to_numpy()[sl])], tire, rig)
+        sweep(tire, rig, {"kt_nm_per_rad": np.geomspace(4000, 40000, 4), "kst_nm_per_rad": np.geomspace(2000, 60000, 3)})
+    print(f"rigreplay: kernels compiled and cached in {time.perf_counter() - t0:.0f} s", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
