@@ -19,12 +19,12 @@ from scipy.optimize import brentq
 
 from . import kernel as k
 from .errors import ArgumentError
-from .jit_cache import notice_if_cold
+from .jit_cache import announce_compiling
 from .params import Rig, Tire
 from .stability import growth_rate_packed
 from .system import KERNEL_INDEX, pack, with_value
 
-notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
 
 # Default speed range [m/s] searched for crossings, and its grid. The floor avoids v = 0,

@@ -21,10 +21,10 @@ from scipy import optimize
 
 from . import kernel as k
 from .errors import IdentificationError
-from .jit_cache import notice_if_cold
+from .jit_cache import announce_compiling
 from .params import Rig, Tire
 
-notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
 
 @dataclass(frozen=True)

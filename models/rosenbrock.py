@@ -18,11 +18,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .jit_cache import notice_if_cold
+from .jit_cache import announce_compiling
 from .kernel import jacobian as jac
 from .kernel import rhs
 
-notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
 
 GAM = 0.5

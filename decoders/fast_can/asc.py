@@ -7,10 +7,10 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from ...models.jit_cache import notice_if_cold
+from ...models.jit_cache import announce_compiling
 from .common import _DLC2LEN, _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _int_channels, _lower_eq, _tokens, _ws
 
-notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
 
 _RX = np.frombuffer(b"rx", np.uint8)

@@ -9,10 +9,10 @@ from pathlib import Path
 import numba as nb
 import numpy as np
 
-from ...models.jit_cache import notice_if_cold
+from ...models.jit_cache import announce_compiling
 from .common import _DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels
 
-notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
 
 @nb.njit(cache=True)

@@ -9,9 +9,9 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ...models.jit_cache import notice_if_cold
+from ...models.jit_cache import announce_compiling
 
-notice_if_cold(__file__)  # one line on stderr if these kernels are about to be compiled
+announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
 
 OK, FALLBACK, BROKEN = 0, 1, 2
