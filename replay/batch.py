@@ -40,6 +40,7 @@ class BatchOptions:
 class JobResult:
     rows: list[dict]
     inputs: tuple[str, ...]  # the files the job read; empty when it failed (not cached)
+    rrd: bytes | None = None  # the log's .rrd when asked for: the client writes it (workers write nothing)
 
 
 def expand(inputs: list[str]) -> list[Path]:
@@ -104,10 +105,10 @@ def rrd_names(paths: list[Path]) -> dict[str, str]:
     return {str(p): "_".join(a.relative_to(root).parts).replace(".", "_") + ".rrd" for p, a in zip(paths, absolute, strict=True)}
 
 
-def analyse_log(path: str, opt: BatchOptions, rrd_name: str | None = None):
+def analyse_log(path: str, opt: BatchOptions):
     """(the Analysis or None, the JobResult) for one log: rows (one per event; one row when it
-    has none or cannot be read) and the files it read; with ``opt.rrd_dir``, also its .rrd as
-    ``rrd_name`` there."""
+    has none or cannot be read), the files it read, and with ``opt.rrd_dir`` its .rrd's bytes
+    (``run_batch`` writes them there)."""
     from ..decoders.formats import manifest_path
     from ..decoders.recording import open_recording
     from .analysis.analyze import analyze, resolve_parameters
@@ -121,10 +122,7 @@ def analyse_log(path: str, opt: BatchOptions, rrd_name: str | None = None):
             tire, rig = resolve_parameters(rec, opt.tire, opt.rig, metadata_first=True)
             analysis = analyze(rec, tire, rig)
         warned = "; ".join(dict.fromkeys(str(w.message) for w in caught))
-        if opt.rrd_dir:
-            from .rerun_out.rrd_file import write_rrd
-
-            write_rrd(analysis, Path(opt.rrd_dir) / (rrd_name or p.name.replace(".", "_") + ".rrd"))
+        rrd = _rrd_bytes(analysis) if opt.rrd_dir else None
     except user_errors() as exc:
         return None, JobResult([error_row(p, "error", describe(exc))], ())
     except Exception as exc:  # a bug must not end the batch either; the row says what happened
@@ -132,12 +130,25 @@ def analyse_log(path: str, opt: BatchOptions, rrd_name: str | None = None):
     # a manifest that appears later changes what the log means: its absence is an input too
     inputs = (*rec.inputs, str(manifest_path(p)), tire.source, rig.source)
     return analysis, JobResult(event_rows(str(p), analysis, warned or None),
-                               tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)))
+                               tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)), rrd)
 
 
-def analyse_one(path: str, opt: BatchOptions, rrd_name: str | None = None) -> JobResult:
+def _rrd_bytes(analysis) -> bytes:
+    """The log's .rrd, made in a private temporary file and returned: a worker (maybe on another
+    machine) never writes into the batch's outputs."""
+    import tempfile
+
+    from .rerun_out.rrd_file import write_rrd
+
+    with tempfile.TemporaryDirectory(prefix="rigreplay-rrd-") as tmp:
+        path = Path(tmp) / "log.rrd"
+        write_rrd(analysis, path)
+        return path.read_bytes()
+
+
+def analyse_one(path: str, opt: BatchOptions) -> JobResult:
     """``analyse_log`` without the Analysis (what a worker sends back)."""
-    return analyse_log(path, opt, rrd_name)[1]
+    return analyse_log(path, opt)[1]
 
 
 # ---------------------------------------------------------------- running the jobs
@@ -159,19 +170,19 @@ def _die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
-def _run_local(paths: list[Path], opt: BatchOptions, names: dict[str, str], workers: int, on_done) -> dict[str, JobResult]:
+def _run_local(paths: list[Path], opt: BatchOptions, workers: int, on_done) -> dict[str, JobResult]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     out: dict[str, JobResult] = {}
     if workers <= 1:
         for p in paths:
-            out[str(p)] = analyse_one(str(p), opt, names.get(str(p)))
+            out[str(p)] = analyse_one(str(p), opt)
             on_done(p)
         return out
     import multiprocessing as mp
 
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
-        futs = {pool.submit(analyse_one, str(p), opt, names.get(str(p))): p for p in paths}
+        futs = {pool.submit(analyse_one, str(p), opt): p for p in paths}
         for f in as_completed(futs):
             p = futs[f]
             try:
@@ -182,7 +193,7 @@ def _run_local(paths: list[Path], opt: BatchOptions, names: dict[str, str], work
     return out
 
 
-def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], address, on_done) -> dict[str, JobResult]:
+def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[str, JobResult]:
     from distributed import Client, as_completed
 
     client = address if isinstance(address, Client) else Client(address)
@@ -190,15 +201,14 @@ def _run_dask(paths: list[Path], opt: BatchOptions, names: dict[str, str], addre
     # get is absolute; the rows keep the paths as the user wrote them
     opt = _absolute(opt)
     try:
-        futs = client.map(analyse_one, [str(p.resolve()) for p in paths], [opt] * len(paths),
-                          [names.get(str(p)) for p in paths], pure=False)
+        futs = client.map(analyse_one, [str(p.resolve()) for p in paths], [opt] * len(paths), pure=False)
         back = {f.key: p for f, p in zip(futs, paths, strict=True)}
         out: dict[str, JobResult] = {}
         for f in as_completed(futs):
             p = back[f.key]
             try:
                 job = f.result()
-                out[str(p)] = JobResult([r | {"file": str(p)} for r in job.rows], job.inputs)
+                out[str(p)] = JobResult([r | {"file": str(p)} for r in job.rows], job.inputs, job.rrd)
             except Exception as exc:
                 out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
             on_done(p)
@@ -249,10 +259,13 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
 
     try:
         if todo:
-            fresh = (_run_dask(todo, opt, names, scheduler, done) if scheduler is not None
-                     else _run_local(todo, opt, names, workers, done))
+            fresh = (_run_dask(todo, opt, scheduler, done) if scheduler is not None
+                     else _run_local(todo, opt, workers, done))
             for path, job in fresh.items():
                 results[path] = job.rows
+                if job.rrd is not None:  # every output is written here, by the client
+                    with atomic_path(Path(opt.rrd_dir) / names[path]) as tmp:
+                        tmp.write_bytes(job.rrd)
                 store(entries[path], job)
     finally:
         bar.close()
