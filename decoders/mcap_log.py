@@ -13,18 +13,16 @@ the same frame table as a CAN log's, so the DBC layer decodes them unchanged.
 from __future__ import annotations
 
 import json
-import struct
 import warnings
 from dataclasses import dataclass, field
-from typing import NamedTuple
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 import polars as pl
 
 from .can_frames import FRAME_SCHEMA, TruncatedLogWarning, log_time_text
 from .errors import CorruptLogError, DecodeError, not_content_hint
+from .mcap_records import MessageBatch, read_records
 
 
 class McapTopicError(DecodeError, KeyError):
@@ -69,39 +67,6 @@ class McapLog:
     schema_of: dict[str, str] = field(default_factory=dict)  # topic -> schema name
 
 
-class MessageRecord(NamedTuple):
-    """An MCAP Message record (mcap.records.Message's fields), parsed without mcap's stream."""
-    channel_id: int
-    sequence: int
-    log_time: int
-    publish_time: int
-    data: bytes
-
-
-_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time (MCAP spec)
-
-
-@dataclass(frozen=True)
-class MessageBatch:
-    """Consecutive Message records of a chunk, as arrays; payload i is raw[start[i]:end[i]]."""
-    channel_id: np.ndarray
-    sequence: np.ndarray
-    log_time: np.ndarray  # uint64 ns
-    publish_time: np.ndarray
-    start: np.ndarray
-    end: np.ndarray
-    raw: bytes
-
-    def take(self, mask) -> MessageBatch:
-        return MessageBatch(self.channel_id[mask], self.sequence[mask], self.log_time[mask], self.publish_time[mask],
-                            self.start[mask], self.end[mask], self.raw)
-
-    def records(self):
-        for c, q, t, pt, a, b in zip(self.channel_id.tolist(), self.sequence.tolist(), self.log_time.tolist(),
-                                     self.publish_time.tolist(), self.start.tolist(), self.end.tolist(), strict=True):
-            yield MessageRecord(c, q, t, pt, self.raw[a:b])
-
-
 @dataclass(frozen=True)
 class ChannelBatch:
     """The messages of one channel from one MessageBatch."""
@@ -116,178 +81,10 @@ class ChannelBatch:
     publish_time_ns: np.ndarray | None = None
 
 
-def _records(f, path: Path, damage: list):
-    """Every record of an MCAP file in file order, chunks opened. Salvages what a damaged file
-    still holds: a chunk whose CRC fails or that does not decompress is skipped (and said so in
-    ``damage``), a chunk cut by the end of the file gives the records in its readable part, an
-    unknown or broken record outside chunks ends the pass there."""
-    import io
-    import struct
-
-    from mcap.data_stream import ReadDataStream
-    from mcap.opcode import Opcode
-    from mcap.records import Channel, Message, Metadata, Schema
-    from mcap.stream_reader import read_magic
-
-    readers = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.METADATA: Metadata.read}
-    read_magic(ReadDataStream(f))
-    while True:
-        head = f.read(9)
-        if len(head) < 9:
-            damage.append(f"a record header cut at byte {f.tell() - len(head)}" if head
-                          else f"the file ends at byte {f.tell()} without its footer (cut)")
-            return
-        opcode, length = head[0], struct.unpack("<Q", head[1:])[0]
-        at = f.tell() - 9
-        body = f.read(length)
-        if opcode == Opcode.FOOTER:
-            return
-        if opcode == Opcode.CHUNK:
-            yield from _chunk_records(body, at, len(body) < length, damage)
-        elif opcode in readers or opcode == Opcode.MESSAGE:
-            if len(body) < length:
-                damage.append(f"a record cut at byte {at} (the file ends)")
-                return
-            stream = ReadDataStream(io.BytesIO(body))
-            yield Message.read(stream, length) if opcode == Opcode.MESSAGE else readers[opcode](stream)
-        elif len(body) < length:
-            damage.append(f"a record cut at byte {at} (the file ends)")
-            return
-
-
-def _chunk_records(body: bytes, at: int, cut: bool, damage: list):
-    import io
-    import struct
-    import zlib
-
-    from mcap.data_stream import ReadDataStream
-    from mcap.opcode import Opcode
-    from mcap.records import Channel, Schema
-
-    try:
-        start_ns, end_ns, size, crc, n = struct.unpack_from("<QQQII", body)
-        compression = body[32:32 + n].decode()
-        (data_len,) = struct.unpack_from("<Q", body, 32 + n)
-        data = body[40 + n: 40 + n + data_len]
-    except (struct.error, UnicodeDecodeError):
-        damage.append(f"an unreadable chunk at byte {at} (skipped)")
-        return
-    when = f"chunk at byte {at} ({(end_ns - start_ns) / 1e9:.3f} s of messages)"
-    raw, broken = _inflate_chunk(compression, data, size, cut)
-    damaged = broken or cut
-    if broken:
-        damage.append(f"{when} does not decompress ({broken}); its readable part kept")
-    elif cut:
-        damage.append(f"{when} cut by the end of the file; its readable records kept")
-    elif crc and zlib.crc32(raw) != crc:
-        damaged = True
-        damage.append(f"{when} fails its CRC; its messages kept where they decode and lie in its time span")
-    readers = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read}
-    buf = np.frombuffer(raw, np.uint8)
-    ops, pos, lens, head = _scan_chunk(buf)
-    msg_op, other = int(Opcode.MESSAGE), {int(k): v for k, v in readers.items()}
-    is_msg = ops == msg_op
-    # runs of consecutive message records, and the other records between them, in file order
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], is_msg.astype(np.int8), [0]])))
-    runs = dict(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
-    for i in sorted([*runs, *np.flatnonzero(~is_msg).tolist()]):
-        if i in runs:  # a run of messages: one batch
-            a, b = i, runs[i]
-            if np.any(lens[a:b] < 22):
-                damage.append(f"a broken record inside the {when}; the rest of the chunk skipped")
-                return
-            batch = MessageBatch(head[a:b, 0].astype(np.int64), head[a:b, 1].astype(np.int64), head[a:b, 2],
-                                 head[a:b, 3], pos[a:b] + 9 + 22, pos[a:b] + 9 + lens[a:b], raw)
-            if damaged:  # a damaged chunk: only messages in its own time span
-                batch = batch.take((batch.log_time >= start_ns) & (batch.log_time <= end_ns))
-            yield batch
-            continue
-        read = other.get(int(ops[i]))
-        if read is not None:
-            content = raw[pos[i] + 9: pos[i] + 9 + lens[i]]
-            try:
-                yield read(ReadDataStream(io.BytesIO(content)))
-            except (struct.error, UnicodeDecodeError, EOFError, ValueError):
-                damage.append(f"a broken record inside the {when}; the rest of the chunk skipped")
-                return
-
-
-@nb.njit(cache=True)
-def _scan_chunk(buf):
-    """(opcode, offset, length, message header) of every record wholly inside a decompressed
-    chunk; the header (channel id, sequence, log time, publish time) is filled for messages."""
-    n = 0
-    p = 0
-    size = buf.size
-    cap = max(16, size // 20)
-    ops = np.empty(cap, np.int64)
-    pos = np.empty(cap, np.int64)
-    lens = np.empty(cap, np.int64)
-    head = np.zeros((cap, 4), np.uint64)
-    while p + 9 <= size:
-        length = np.uint64(0)
-        for k in range(8):
-            length |= np.uint64(buf[p + 1 + k]) << np.uint64(8 * k)
-        if np.int64(length) < 0 or p + 9 + np.int64(length) > size:
-            break
-        if n == cap:
-            cap *= 2
-            ops2, pos2, lens2, head2 = np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64), np.zeros((cap, 4), np.uint64)
-            ops2[:n], pos2[:n], lens2[:n], head2[:n] = ops[:n], pos[:n], lens[:n], head[:n]
-            ops, pos, lens, head = ops2, pos2, lens2, head2
-        ops[n] = buf[p]
-        pos[n] = p
-        lens[n] = np.int64(length)
-        if buf[p] == 0x05 and length >= 22:
-            q = p + 9
-            head[n, 0] = np.uint64(buf[q]) | (np.uint64(buf[q + 1]) << np.uint64(8))
-            s = np.uint64(0)
-            for k in range(4):
-                s |= np.uint64(buf[q + 2 + k]) << np.uint64(8 * k)
-            head[n, 1] = s
-            for f in range(2):
-                v = np.uint64(0)
-                for k in range(8):
-                    v |= np.uint64(buf[q + 6 + 8 * f + k]) << np.uint64(8 * k)
-                head[n, 2 + f] = v
-        n += 1
-        p += 9 + np.int64(length)
-    return ops[:n], pos[:n], lens[:n], head[:n]
-
-
-def _inflate_chunk(compression: str, data: bytes, size: int, cut: bool) -> tuple[bytes, str | None]:
-    """A chunk's records, and why it did not decompress whole (None: it did). A damaged or cut
-    compressed chunk gives what decompresses before the damage, fed in small pieces."""
-    if compression not in ("zstd", "lz4"):
-        return data, None
-    if compression == "lz4":
-        import lz4.frame
-
-        try:
-            return lz4.frame.decompress(data), None
-        except Exception as exc:  # lz4 raises RuntimeError on damaged data
-            return b"", type(exc).__name__
-    import zstandard
-
-    if not cut:
-        try:
-            return zstandard.decompress(data, size), None
-        except zstandard.ZstdError:
-            pass
-    d, out, why = zstandard.ZstdDecompressor().decompressobj(), [], None
-    for i in range(0, len(data), 4096):
-        try:
-            out.append(d.decompress(data[i:i + 4096]))
-        except zstandard.ZstdError as exc:
-            why = type(exc).__name__
-            break
-    return b"".join(out), why
-
-
 def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: set[str] = frozenset()):
     """("metadata", (name, {key: value})) and ("message", RawMessage) records of an MCAP file
     in file order; with ``topics``, only messages on those topics or whose schema is in
-    ``schemas``. Damage is salvaged (``_records``) and ends the iteration with a warning that
+    ``schemas``. Damage is salvaged (``mcap_records.read_records``) and ends the iteration with a warning that
     says what was skipped and where."""
     for kind, item in iter_batches(path, topics=topics, schemas=schemas):
         if kind == "metadata":
@@ -311,7 +108,7 @@ def iter_batches(path: str | Path, *, topics: set[str] | None = None, schemas: s
     damage: list[str] = []
     with open(path, "rb") as f:
         try:
-            for record in _records(f, path, damage):
+            for record in read_records(f, path, damage):
                 if isinstance(record, Schema):
                     known[record.id] = record
                 elif isinstance(record, Channel):
@@ -485,6 +282,10 @@ def _unnest(frame: pl.DataFrame, prefix: str = "") -> pl.DataFrame:
     return pl.DataFrame(cols)
 
 
+class _NotOneDocumentEach(Exception):
+    """Internal: polars read a different number of documents than there are messages."""
+
+
 def _json_frame(t_ns: list, docs: list, topic: str, bad: dict) -> pl.DataFrame | None:
     """One topic's JSON messages parsed by polars in one call (newline-delimited: a raw newline
     can only be whitespace in valid JSON, so it is replaced by a space); if any document does
@@ -495,7 +296,7 @@ def _json_frame(t_ns: list, docs: list, topic: str, bad: dict) -> pl.DataFrame |
         body = b"\n".join(d.replace(b"\n", b" ").replace(b"\r", b" ") for d in docs)
         frame = pl.read_ndjson(io.BytesIO(body), infer_schema_length=None)
         if frame.height != len(docs):
-            raise ValueError("a message is not one JSON object")
+            raise _NotOneDocumentEach
         frame = _unnest(frame)
         return frame.select(pl.Series("t_s", np.asarray(t_ns, np.int64) / 1e9), pl.exclude("t_s"))
     except Exception:  # polars refuses the batch as a whole: find and skip the bad documents

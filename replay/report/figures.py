@@ -203,7 +203,9 @@ def sweep_figure(s, *, title: str):
             ax.legend(loc="upper right")
         return fig
     if len(s.names) != 2:
-        raise ValueError("a picture of a sweep needs one or two swept axes")
+        from ...models.errors import ArgumentError
+
+        raise ArgumentError("sweep", "a picture of a sweep needs one or two swept axes")
     with plt.rc_context(RC):
         fig, ax = _figure(PLANE_SIZE_IN)
         ax.grid(False)
