@@ -1,4 +1,5 @@
-"""Compiled frame readers for the three formats rig logs come in most: BLF, ASC, candump.
+"""Compiled frame readers for the three formats rig logs come in most: BLF, ASC, candump; and
+MF4 bus logging read as arrays through asammdf (``mf4.py``).
 
 python-can's readers build one ``can.Message`` per frame in Python (≈0.2–0.3 M frames/s);
 these parse the whole file with numba into column arrays and give *the same frames*
@@ -27,16 +28,21 @@ from .asc import _asc
 from .blf import _blf
 from .candump import _candump
 from .common import RawFrames
+from .mf4 import read_mf4
 
-__all__ = ["FAST_READERS", "RawFrames", "read_fast"]
+__all__ = ["FAST_READERS", "PATH_READERS", "RawFrames", "read_fast"]
 
 # suffix (without .gz) -> parser of the file's bytes; None from a parser means "use python-can"
 FAST_READERS = {".blf": _blf, ".asc": _asc, ".log": _candump}
+# suffix -> reader of the file by path (MF4: asammdf reads it, as arrays)
+PATH_READERS = {".mf4": read_mf4}
 
 
 def read_fast(path: Path, suffix: str) -> RawFrames | None:
     """Frames through a compiled parser, or ``None`` when this file needs python-can's reader."""
     base = suffix.removesuffix(".gz")
+    if suffix in PATH_READERS:
+        return PATH_READERS[suffix](path)
     parser = FAST_READERS.get(base)
     if parser is None or (suffix.endswith(".gz") and base == ".blf"):
         return None

@@ -1,0 +1,116 @@
+"""MF4 (ASAM MDF 4) bus logging read as arrays: the CAN_DataFrame / CAN_RemoteFrame /
+CAN_ErrorFrame channel groups taken from asammdf as numpy arrays (one read per group) instead
+of python-can's MF4Reader building one Message per frame.
+
+The same frames as python-can's reader (its semantics, copied from python-can 4.6
+``can/io/mf4.py``): every bus-event channel group of a CAN source with records; timestamp =
+the header's start time + the group's time; identifier & 0x1FFFFFFF; payload the first
+DataLength bytes of DataBytes (its length is the DLC, as python-can's Message gives it); a
+remote frame's DLC from its DLC channel; groups merged in time order, ties in group order.
+Anything else (no bus-logging group, a missing field, an asammdf that cannot open the file)
+returns None: python-can's reader then takes the file.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .common import RawFrames, _int_channels
+
+KINDS = ("CAN_DataFrame", "CAN_RemoteFrame", "CAN_ErrorFrame")
+
+
+def _field(sig, name: str, default=None):
+    names = sig.samples.dtype.names or ()
+    return np.asarray(sig.samples[name]) if name in names else default
+
+
+def _group_frames(mdf, index: int, kind: str, start: float) -> dict | None:
+    sig = mdf.get(kind, index, raw=False)
+    n = len(sig.timestamps)
+    if not (sig.samples.dtype.names or ()):
+        return None
+    ident = _field(sig, f"{kind}.ID")
+    if ident is None and kind != "CAN_ErrorFrame":
+        return None
+    zeros = np.zeros(n, bool)
+    out = {"t_s": np.asarray(sig.timestamps, np.float64) + start,
+           "arbitration_id": (ident.astype(np.uint64) & 0x1FFFFFFF).astype(np.uint32) if ident is not None
+           else np.zeros(n, np.uint32),
+           "channel": _field(sig, f"{kind}.BusChannel", np.full(n, -1)).astype(np.int64),
+           "is_extended_id": _field(sig, f"{kind}.IDE", zeros).astype(bool),
+           "is_fd": _field(sig, f"{kind}.EDL", zeros).astype(bool),
+           "is_remote_frame": np.full(n, kind == "CAN_RemoteFrame") | (_field(sig, f"{kind}.RTR", zeros).astype(bool)
+                                                                        if kind == "CAN_ErrorFrame" else zeros),
+           "is_error_frame": np.full(n, kind == "CAN_ErrorFrame")}
+    length = _field(sig, f"{kind}.DataLength")
+    data = _field(sig, f"{kind}.DataBytes")
+    if kind == "CAN_RemoteFrame":
+        out["dlc"] = _field(sig, f"{kind}.DLC", np.zeros(n)).astype(np.uint8)
+        out["length"] = np.zeros(n, np.int64)
+        out["data"] = np.zeros((n, 0), np.uint8)
+    elif length is not None and data is not None:
+        data = np.asarray(data, np.uint8).reshape(n, -1)
+        out["length"] = np.minimum(length.astype(np.int64), data.shape[1])
+        out["dlc"] = out["length"].astype(np.uint8)
+        out["data"] = data
+    elif kind == "CAN_ErrorFrame":
+        out["length"] = np.zeros(n, np.int64)
+        out["dlc"] = np.zeros(n, np.uint8)
+        out["data"] = np.zeros((n, 0), np.uint8)
+    else:
+        return None
+    return out
+
+
+def read_mf4(path: Path) -> RawFrames | None:
+    """The file's CAN frames as arrays, or None when python-can's reader must take it."""
+    try:
+        from asammdf import MDF
+        from asammdf.blocks.v4_constants import BUS_TYPE_CAN, FLAG_CG_BUS_EVENT, SOURCE_BUS
+    except ImportError:
+        return None
+    try:
+        mdf = MDF(str(path))
+    except Exception:  # asammdf raises many kinds on a file it cannot open: python-can's path reports it
+        return None
+    try:
+        start = mdf.header.start_time.timestamp()
+        parts = []
+        for index, group in enumerate(mdf.groups):
+            cg = group.channel_group
+            src = cg.acq_source
+            if not cg.flags & FLAG_CG_BUS_EVENT or cg.cycles_nr == 0 or src is None:
+                continue
+            if not (src.source_type & SOURCE_BUS) or src.bus_type != BUS_TYPE_CAN:
+                continue
+            names = [c.name for c in group.channels]
+            kind = next((k for k in KINDS if k in names), None)
+            if kind is None:
+                continue
+            got = _group_frames(mdf, index, kind, start)
+            if got is None:
+                return None
+            parts.append(got)
+    except Exception:  # an unexpected layout: python-can's reader decides
+        return None
+    finally:
+        mdf.close()
+    if not parts:
+        return None
+    return _merge(parts)
+
+
+def _merge(parts: list[dict]) -> RawFrames:
+    cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "data"}
+    order = np.argsort(cat["t_s"], kind="stable")  # heapq.merge of time-sorted groups: ties in group order
+    length = cat["length"][order]
+    width = max(p["data"].shape[1] for p in parts)
+    data = np.concatenate([np.pad(p["data"], ((0, 0), (0, width - p["data"].shape[1]))) for p in parts])[order]
+    payload = data[np.arange(width)[None, :] < length[:, None]]
+    offsets = np.concatenate([[0], np.cumsum(length)]).astype(np.int64)
+    codes, names = _int_channels(cat["channel"][order])
+    return RawFrames(cat["t_s"][order], codes, names, cat["arbitration_id"][order], cat["is_extended_id"][order],
+                     cat["is_fd"][order], cat["is_remote_frame"][order], cat["is_error_frame"][order],
+                     cat["dlc"][order], np.ascontiguousarray(payload, np.uint8), offsets)
