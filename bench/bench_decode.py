@@ -5,8 +5,10 @@ The logs are written once by python-can's own writers into bench/.cache/ (rig DB
 the sample rig's rates, payloads from the simulator's encoder). Our peak memory is read from
 a child process's max RSS (numba's arrays are not seen by tracemalloc).
 Also MCAP with JSON messages (a 60 s simulated recording): rigreplay's reader, which parses a
-channel's JSON payloads in one polars call, against mcap's reader + json.loads per message.
-Usage: python bench/bench_decode.py [--frames N] [--only can|mcap]
+channel's JSON payloads in one polars call, against mcap's reader + json.loads per message;
+and MF4 (written by python-can's MF4Writer): rigreplay's array read of the bus-logging group
++ vectorised DBC against asammdf's own extract_bus_logging with the same DBC.
+Usage: python bench/bench_decode.py [--frames N] [--only can|mcap|mf4]
 """
 from __future__ import annotations
 
@@ -142,6 +144,46 @@ def bench_mcap_json(cache: Path) -> None:
           f"({'meets' if ratio >= 5 else 'MISSES'} the 5x target)")
 
 
+def bench_mf4(cache: Path, n_frames: int) -> None:
+    """MF4: rigreplay (asammdf's arrays of the bus-logging group + the vectorised DBC) against
+    asammdf's own ``extract_bus_logging`` with the same DBC, both from the file to decoded signals."""
+    import warnings
+
+    from asammdf import MDF
+
+    from rigreplay.decoders.can_frames import read_frames
+    from rigreplay.decoders.can_signals import decode_can, load_dbc
+
+    path = cache / f"rig_{n_frames}.mf4"
+    if not path.exists():
+        t0 = time.perf_counter()
+        make_log(path, n_frames)
+        print(f"wrote {path.name} ({path.stat().st_size / 1e6:.0f} MB) in {time.perf_counter() - t0:.0f} s")
+    db = load_dbc(DBC)
+
+    def ours():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            frames = read_frames(path)
+            log = decode_can(frames, db, source=str(path))
+        return frames.height, sum(f.height for f in log.messages.values())
+
+    def theirs():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with MDF(str(path)) as mdf:
+                out = mdf.extract_bus_logging({"CAN": [(str(DBC), 0)]})
+                n = sum(len(g.channels) for g in out.groups)
+                out.close()
+        return n
+
+    t_ours, (n_frames_read, _rows) = _best(ours)
+    t_theirs, _ = _best(theirs)
+    ratio = t_theirs / t_ours
+    print(f".mf4  {n_frames_read} frames: ours {t_ours:.2f} s, asammdf extract_bus_logging {t_theirs:.2f} s: "
+          f"ratio {ratio:.1f}x ({'meets' if ratio >= 1 else 'MISSES'} the 1x target: at least as fast)")
+
+
 def _best(fn, repeat: int = 3):
     best, out = float("inf"), None
     for _ in range(repeat):
@@ -154,13 +196,16 @@ def _best(fn, repeat: int = 3):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=1_000_000)
-    ap.add_argument("--only", choices=("can", "mcap"), default=None, help="only the CAN logs, or only MCAP/JSON")
+    ap.add_argument("--only", choices=("can", "mcap", "mf4"), default=None,
+                    help="only the CAN logs (BLF, ASC, candump), only MCAP/JSON, or only MF4")
     args = ap.parse_args()
     cache = HERE / ".cache"
     cache.mkdir(exist_ok=True)
-    if args.only != "can":
+    if args.only in (None, "mcap"):
         bench_mcap_json(cache)
-    if args.only == "mcap":
+    if args.only in (None, "mf4"):
+        bench_mf4(cache, args.frames)
+    if args.only in ("mcap", "mf4"):
         return
     for suffix in FORMATS:
         path = cache / f"rig_{args.frames}{suffix}"

@@ -71,10 +71,18 @@ def read_mf4(path: Path) -> RawFrames | None:
         from asammdf.blocks.v4_constants import BUS_TYPE_CAN, FLAG_CG_BUS_EVENT, SOURCE_BUS
     except ImportError:
         return None
+    import gc
+    import sys
+
+    hook, sys.unraisablehook = sys.unraisablehook, (lambda _: None)
     try:
-        mdf = MDF(str(path))
+        # (process_bus_logging: asammdf would scan every frame's id at open, for its own bus views)
+        mdf = MDF(str(path), process_bus_logging=False)
     except Exception:  # asammdf raises many kinds on a file it cannot open: python-can's path reports it
         return None
+    finally:  # a half-built MDF complains again from its __del__: not for the user
+        gc.collect()
+        sys.unraisablehook = hook
     try:
         start = mdf.header.start_time.timestamp()
         parts = []
@@ -103,11 +111,16 @@ def read_mf4(path: Path) -> RawFrames | None:
 
 
 def _merge(parts: list[dict]) -> RawFrames:
-    cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "data"}
-    order = np.argsort(cat["t_s"], kind="stable")  # heapq.merge of time-sorted groups: ties in group order
+    if len(parts) == 1:  # one group (the usual data-frames-only log): already in time order
+        cat, data = parts[0], parts[0]["data"]
+        order = slice(None)
+    else:
+        cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if k != "data"}
+        order = np.argsort(cat["t_s"], kind="stable")  # heapq.merge of time-sorted groups: ties in group order
+        width = max(p["data"].shape[1] for p in parts)
+        data = np.concatenate([np.pad(p["data"], ((0, 0), (0, width - p["data"].shape[1]))) for p in parts])[order]
     length = cat["length"][order]
-    width = max(p["data"].shape[1] for p in parts)
-    data = np.concatenate([np.pad(p["data"], ((0, 0), (0, width - p["data"].shape[1]))) for p in parts])[order]
+    width = data.shape[1]
     payload = data[np.arange(width)[None, :] < length[:, None]]
     offsets = np.concatenate([[0], np.cumsum(length)]).astype(np.int64)
     codes, names = _int_channels(cat["channel"][order])
