@@ -43,13 +43,22 @@ class JobResult:
     rrd: bytes | None = None  # the log's .rrd when asked for: the client writes it (workers write nothing)
 
 
-def expand(inputs: list[str]) -> list[Path]:
+def expand(inputs: list[str], *, remote_cache: Path | None = None, urls: dict | None = None) -> list[Path]:
     """Files, folders (recursively: every file rigreplay can read, hidden ones — such as
-    half-written outputs — left out) and globs -> sorted, unique logs."""
+    half-written outputs — left out), globs and URLs (fsspec; fetched into ``remote_cache``,
+    ``urls`` then maps each local copy back to its URL) -> sorted, unique logs."""
     from ..decoders.formats import is_log
+    from .remote import is_url, list_logs, localize
 
     found: set[Path] = set()
     for item in inputs:
+        if is_url(item):
+            for url in list_logs(item):
+                local = localize(url, remote_cache)
+                found.add(local)
+                if urls is not None:
+                    urls[str(local)] = url
+            continue
         matches = [Path(m) for m in glob.glob(item, recursive=True)] if glob.has_magic(item) else [Path(item)]
         if not matches:
             raise FileNotFoundError(2, "No such file or directory (nor a matching glob)", item)
@@ -239,7 +248,9 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     out_dir = Path(out_dir)
     out_abs = out_dir.resolve()
     # the batch's own outputs (summary.csv is a python-can format) are never inputs
-    paths = [p for p in expand(inputs) if not p.resolve().is_relative_to(out_abs)]
+    urls: dict[str, str] = {}  # local copy -> the URL a log was named by
+    paths = [p for p in expand(inputs, remote_cache=out_dir / "remote", urls=urls)
+             if not p.resolve().is_relative_to(out_abs) or str(p) in urls]
     cache_dir = out_dir / "cache"
     cache_dir.mkdir(parents=True, exist_ok=True)
     entries = {str(p): cache_entry(cache_dir, p, opt) for p in paths}
@@ -269,7 +280,7 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
                 store(entries[path], job)
     finally:
         bar.close()
-    rows = [r for p in paths for r in results[str(p)]]
+    rows = [r | ({"file": urls[str(p)]} if str(p) in urls else {}) for p in paths for r in results[str(p)]]
     rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
     outputs = write_outputs(rows, out_dir)
     return BatchResult(rows, len(todo), len(paths) - len(todo), outputs)

@@ -74,15 +74,18 @@ def read_mf4(path: Path) -> RawFrames | None:
     import gc
     import sys
 
+    mdf = None
     hook, sys.unraisablehook = sys.unraisablehook, (lambda _: None)
     try:
         # (process_bus_logging: asammdf would scan every frame's id at open, for its own bus views)
         mdf = MDF(str(path), process_bus_logging=False)
-    except Exception:  # asammdf raises many kinds on a file it cannot open: python-can's path reports it
-        return None
-    finally:  # a half-built MDF complains again from its __del__: not for the user
-        gc.collect()
+    except Exception as exc:  # asammdf raises many kinds on a file it cannot open: python-can's path reports it
+        exc.__traceback__ = None  # its frames hold the half-built MDF: let it go now, while muted
+    if mdf is None:
+        gc.collect()  # a half-built MDF complains from its __del__: not for the user
         sys.unraisablehook = hook
+        return None
+    sys.unraisablehook = hook
     try:
         start = mdf.header.start_time.timestamp()
         parts = []
@@ -120,8 +123,11 @@ def _merge(parts: list[dict]) -> RawFrames:
         width = max(p["data"].shape[1] for p in parts)
         data = np.concatenate([np.pad(p["data"], ((0, 0), (0, width - p["data"].shape[1]))) for p in parts])[order]
     length = cat["length"][order]
-    width = data.shape[1]
-    payload = data[np.arange(width)[None, :] < length[:, None]]
+    longest = int(length.max()) if length.size else 0
+    if length.size and int(length.min()) == longest:  # every frame the same length (8 on classic CAN)
+        payload = data[:, :longest].reshape(-1)
+    else:  # the mask only as wide as the longest frame (not the 64-byte record)
+        payload = data[:, :longest][np.arange(longest)[None, :] < length[:, None]]
     offsets = np.concatenate([[0], np.cumsum(length)]).astype(np.int64)
     codes, names = _int_channels(cat["channel"][order])
     return RawFrames(cat["t_s"][order], codes, names, cat["arbitration_id"][order], cat["is_extended_id"][order],

@@ -4,9 +4,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from . import _types as T
+
 
 def add_log_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("log", type=Path, metavar="LOG", help="rig log: CAN (.blf .asc .log .trc .csv .mf4 .db, .gz) or .mcap")
+    p.add_argument("log", type=T.log_path, metavar="LOG",
+                   help="rig log: CAN (.blf .asc .log .trc .csv .mf4 .db, .gz) or .mcap; a path or a URL fsspec reads "
+                        "(file://, s3://, https://, ...)")
     p.add_argument("--tire", type=Path, metavar="TIRE.toml",
                    help="tire parameters (default: the tire_file in the log's manifest / MCAP metadata)")
     p.add_argument("--rig", type=Path, metavar="RIG.toml",

@@ -66,3 +66,17 @@ def viewer_url(text: str) -> str:
         raise argparse.ArgumentTypeError(f"a viewer address starts with one of {', '.join(RERUN_SCHEMES)} "
                                          f"(e.g. rerun+http://127.0.0.1:9876/proxy), got {text!r}")
     return text
+
+
+def log_path(text: str):
+    """A log on this machine, or a URL fsspec reads (fetched once into ~/.cache/rigreplay/remote)."""
+    from pathlib import Path
+
+    from ..remote import is_url, localize
+
+    if not is_url(text):
+        return Path(text)
+    try:
+        return localize(text)
+    except (OSError, ValueError, ImportError) as exc:  # fsspec: no such file, unknown protocol, missing extra
+        raise argparse.ArgumentTypeError(f"{text}: cannot be fetched ({type(exc).__name__}: {exc})") from None

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from . import _types as T
+
 HELP = "decode a rig log (CAN or MCAP) into a Parquet or CSV table"
 DESCRIPTION = """\
 Decode a rig log into one table. By default the aligned recording: t_s (seconds from the
@@ -26,7 +28,8 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("log", type=Path, metavar="LOG", help="rig log: CAN (any python-can format) or .mcap")
+    p.add_argument("log", type=T.log_path, metavar="LOG",
+                   help="rig log: CAN (any python-can format) or .mcap; a path or a URL fsspec reads")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="table to write: .parquet or .csv")
     p.add_argument("--dbc", type=Path, metavar="DBC", help="CAN database for CAN logs / raw CAN in MCAP")
     p.add_argument("--channels", type=Path, metavar="MAP.toml", help="channel mapping (roles -> signals/topics)")

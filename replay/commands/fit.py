@@ -5,6 +5,8 @@ import argparse
 import json
 from pathlib import Path
 
+from . import _types as T
+
 HELP = "identify friction, damping and stiffness from braking tests and write a fitted tire file"
 DESCRIPTION = """\
 Identify what the mapped channels allow from one or more braking tests (the paper's section 4):
@@ -28,7 +30,7 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("logs", nargs="+", type=Path, metavar="LOG")
+    p.add_argument("logs", nargs="+", type=T.log_path, metavar="LOG", help="rig logs: paths or URLs fsspec reads")
     p.add_argument("--tire", required=True, type=Path, metavar="TIRE.toml",
                    help="starting tire file: stiffness, inertia, bristle and Stribeck shape are taken from it")
     p.add_argument("--rig", required=True, type=Path, metavar="RIG.toml")
