@@ -3,10 +3,15 @@
 bench_export.py (10 braking tests each; made once into bench/.cache/), in a temporary
 folder; --force so every run analyses everything. Worker start-up (imports, numba caches,
 ~2 s per process) is included: it is what a user waits for.
-Usage: python bench/bench_batch.py
+Then 500 small logs (copies of sample_logs/tire2_v10.blf, 6.6 s, one braking test, with its
+manifest, DBC and parameter files) with 2 workers: throughput in logs/s, the peak memory of a
+worker process (RUSAGE_CHILDREN: the largest) and of the client.
+Usage: python bench/bench_batch.py [--small N] [--skip-large]
 """
 from __future__ import annotations
 
+import argparse
+import resource
 import shutil
 import tempfile
 import time
@@ -16,7 +21,40 @@ HERE = Path(__file__).resolve().parent
 SAMPLES = HERE.parent / "sample_logs"
 
 
+def many_small(n: int) -> None:
+    from rigreplay.replay.batch import run_batch
+
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        logs = d / "logs"
+        (logs / "tires").mkdir(parents=True)
+        for f in ("rig.dbc", "rig.toml", "tires/tire2.toml"):
+            shutil.copy(SAMPLES / f, logs / f)
+        for i in range(n):
+            for suffix in ("", ".manifest.json"):
+                shutil.copy(SAMPLES / f"tire2_v10.blf{suffix}", logs / f"t{i:04d}.blf{suffix}")
+        t0 = time.perf_counter()
+        res = run_batch([str(logs)], d / "out", workers=2, force=True, progress=False)
+        dt = time.perf_counter() - t0
+        assert res.analysed == n and len(res.rows) == n, (res.analysed, len(res.rows))
+        worker_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        client_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(f"{n} small logs, 2 workers: {dt:.1f} s, {n / dt:.1f} logs/s; peak RSS of a worker {worker_mb:.0f} MB, "
+              f"of the client {client_mb:.0f} MB")
+
+
 def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--small", type=int, default=500, help="how many small logs (0: none)")
+    ap.add_argument("--skip-large", action="store_true", help="only the small logs")
+    args = ap.parse_args()
+    if not args.skip_large:
+        large()
+    if args.small:
+        many_small(args.small)
+
+
+def large() -> None:
     from bench_export import make_log
 
     from rigreplay.replay.batch import BatchOptions, run_batch
