@@ -66,8 +66,12 @@ def large() -> None:
     opt = BatchOptions(tire=str(SAMPLES / "tires/tire2.toml"), rig=str(SAMPLES / "rig.toml"))
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
-        logs = d / "logs"
-        logs.mkdir()
+        # the recording's metadata names its tire and rig files relative to bench/.cache/
+        # (../../sample_logs/...): the copies keep that layout
+        logs = d / "x" / "logs"
+        logs.mkdir(parents=True)
+        shutil.copytree(SAMPLES / "tires", d / "sample_logs" / "tires")
+        shutil.copy(SAMPLES / "rig.toml", d / "sample_logs" / "rig.toml")
         for i in range(20):
             shutil.copy(src, logs / f"test{i:02d}.mcap")
         times = {}

@@ -71,11 +71,12 @@ def _output_row(channel: str, n: int) -> np.ndarray:
 
 def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[str, np.ndarray],
                         t_lock_s: float, v_lock_mps: float, window_s: float = 0.25,
-                        simulate_window=None) -> LockState:
+                        simulate_window=None, refine_above_noise: float = 2.0) -> LockState:
     """The state at ``t_lock_s`` from ``measured`` channels (name -> samples at ``t_s``);
     ``p``/``tab`` packed for the locked model (3 or 5 states) at the event's load.
     ``simulate_window(y0, tau_s) -> (len(tau_s), 6)``, when given, refines the linear estimate
-    with the nonlinear model over the same window."""
+    with the nonlinear model over the same window — where the linear fit's residual exceeds
+    ``refine_above_noise`` x a channel's noise (the linearisation is then visibly off)."""
     n = k.n_states(p)
     y_eq = equilibrium_state(float(v_lock_mps), p, tab)
     jac = frozen_jacobian(float(v_lock_mps), p, tab)
@@ -127,7 +128,10 @@ def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[s
         r = (a[start:start + m] @ sol - b[start:start + m]) / w
         resid[c] = float(np.sqrt(np.mean(r ** 2)))
         start += m
-    if simulate_window is not None:
+    # the linear fit is enough where it already leaves only noise; otherwise (large first cycles)
+    # refine with the nonlinear model
+    needs_refining = any(resid[c] > refine_above_noise * noise[c] for c in resid if np.isfinite(noise[c]))
+    if simulate_window is not None and needs_refining:
         fit = _Refinement(n, state, simulate_window, tau, sel, usable, names)
         # continuation over growing windows (a quarter, a half, all of it): a long window from a
         # poor start ends in a local minimum once the phase error passes half a cycle. Two starts:
