@@ -137,6 +137,8 @@ def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[s
         # poor start ends in a local minimum once the phase error passes half a cycle. Two starts:
         # the linear fit over the whole window and over the first quarter (better when the first
         # cycles are large, where the linearisation is poor); the lower final cost wins.
+        # The second start is tried only when the first leaves more than the noise.
+        floor = sum(int(ok.sum()) for _, ok, _ in names) * refine_above_noise ** 2  # weighted: noise = 1
         best = None
         for u0 in (sol, linear(window_s / 4)):
             u = u0
@@ -145,6 +147,8 @@ def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[s
             cost = fit.cost(u, window_s)
             if best is None or cost < best[0]:
                 best = (cost, u)
+            if best[0] <= floor:
+                break
         if best[0] < fit.cost(sol, window_s):
             sol = best[1]
     return LockState(state(sol), tuple(c for c, _, _ in names), int(tau.size), resid, noise)
@@ -177,7 +181,7 @@ class _Refinement:
     def solve(self, u0, upto_s):
         try:
             res = optimize.least_squares(self.residuals, u0, args=(upto_s,), method="trf", x_scale=1.0,
-                                         max_nfev=20 * u0.size, ftol=1e-4, xtol=1e-4)
+                                         max_nfev=10 * u0.size, ftol=1e-3, xtol=1e-3)
         except (ValueError, FloatingPointError):
             return u0
         return res.x if np.all(np.isfinite(res.x)) else u0

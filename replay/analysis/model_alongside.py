@@ -33,6 +33,7 @@ SEED_CHANNELS = ("ring_speed_radps", "wheel_speed_radps", "ring_twist_rad")  # u
 class ModelOptions:
     seed_window_s: float = 0.25  # the state at lock is fitted to the speeds over this long after lock
     seed_refine: bool = True  # refine the linear estimate with the nonlinear model over that window
+    seed_rtol: float = 1e-4  # the integrator's relative tolerance in that refinement
     drive_cutoff_fraction: float = 0.25  # measured drum speed and load low-passed at this x the lowest mode
     sigma_rate_hz: float = 100.0  # sigma_model sampled at this rate
     model: int | None = None  # None: the rig's suspension decides (rigid -> 3, compliant -> 5)
@@ -114,9 +115,12 @@ def seed_state(tire: Tire, rig: Rig, frame, i_lock: int, v_lock_mps: float, fz_n
     t = frame["t_s"].to_numpy()
     measured = {c: frame[c].to_numpy() for c in SEED_CHANNELS if c in frame.columns}
 
-    def window(y0, tau):  # the alongside model itself (same drive) over the seed window
+    def window(y0, tau):  # the alongside model itself (same drive) over the seed window; a looser
+        # tolerance than the prediction's (1e-6): the fit's residuals are noise-sized, the
+        # integrator's error at 1e-4 is far below them
         return simulate(tire, rig, y0=y0, t_end_s=float(tau[-1]), t_eval_s=tau, model=opt.model,
-                        drum="driven" if drive is not None else "frozen", drive=drive, normal_load_n=fz_n).y
+                        drum="driven" if drive is not None else "frozen", drive=drive, normal_load_n=fz_n,
+                        rtol=opt.seed_rtol).y
 
     return estimate_lock_state(p, tab, t_s=t, measured=measured, t_lock_s=float(t[i_lock]),
                                v_lock_mps=v_lock_mps, window_s=opt.seed_window_s,
