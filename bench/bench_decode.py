@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from common import best_of  # noqa: E402
 DBC = HERE.parent / "sample_logs" / "rig.dbc"
 FORMATS = (".blf", ".asc", ".log")
 
@@ -135,8 +137,8 @@ def bench_mcap_json(cache: Path) -> None:
             warnings.simplefilter("ignore")
             return sum(f.height for f in read_mcap(path).topics.values())
 
-    t_base, n_base = _best(baseline)
-    t_ours, n_ours = _best(ours)
+    t_base, n_base = best_of(baseline)
+    t_ours, n_ours = best_of(ours)
     assert n_ours == n_base, (n_ours, n_base)
     ratio = t_base / t_ours
     print(f"mcap/json {n_base} messages: ours {t_ours:.2f} s ({n_ours / t_ours / 1e3:.0f} k msg/s), mcap reader + "
@@ -177,20 +179,11 @@ def bench_mf4(cache: Path, n_frames: int) -> None:
                 out.close()
         return n
 
-    t_ours, (n_frames_read, _rows) = _best(ours)
-    t_theirs, _ = _best(theirs)
+    t_ours, (n_frames_read, _rows) = best_of(ours)
+    t_theirs, _ = best_of(theirs)
     ratio = t_theirs / t_ours
     print(f".mf4  {n_frames_read} frames: ours {t_ours:.2f} s, asammdf extract_bus_logging {t_theirs:.2f} s: "
           f"ratio {ratio:.1f}x ({'meets' if ratio >= 1 else 'MISSES'} the 1x target: at least as fast)")
-
-
-def _best(fn, repeat: int = 3):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main() -> None:

@@ -137,12 +137,15 @@ class EventDrive:
     seed: LockState
 
 
-def event_drive(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> EventDrive:
-    t = frame["t_s"].to_numpy()
+def _event_arrays(frame, i_lock: int, i_end: int):
+    """(log time, drum speed, load) of the event, lock to end."""
     ev = slice(i_lock, i_end)
-    te = t[ev]
-    v = frame["dyno_speed_mps"].to_numpy()[ev]
-    fz = frame["normal_load_n"].to_numpy()[ev]
+    return (frame["t_s"].to_numpy()[ev], frame["dyno_speed_mps"].to_numpy()[ev],
+            frame["normal_load_n"].to_numpy()[ev])
+
+
+def event_drive(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> EventDrive:
+    te, v, fz = _event_arrays(frame, i_lock, i_end)
     ok = np.isfinite(v) & np.isfinite(fz)
     fz_mean = float(np.nanmean(fz))
     # the drive: measured speed and load from the lock on (clamped >= 0: the drum does not reverse),
@@ -158,11 +161,7 @@ def event_drive(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: Model
 
 
 def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> ModelRun:
-    t = frame["t_s"].to_numpy()
-    ev = slice(i_lock, i_end)
-    te = t[ev]
-    v = frame["dyno_speed_mps"].to_numpy()[ev]
-    fz = frame["normal_load_n"].to_numpy()[ev]
+    te, v, fz = _event_arrays(frame, i_lock, i_end)
     ed = event_drive(tire, rig, frame, i_lock, i_end, opt)
     drive, fz_mean, y0 = ed.drive, ed.normal_load_n, ed.seed.y0
     dur = float(te[-1] - te[0])
