@@ -133,24 +133,8 @@ def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[s
     needs_refining = any(resid[c] > refine_above_noise * noise[c] for c in resid if np.isfinite(noise[c]))
     if simulate_window is not None and needs_refining:
         fit = _Refinement(n, state, simulate_window, tau, sel, usable, names)
-        # continuation over growing windows (a quarter, a half, all of it): a long window from a
-        # poor start ends in a local minimum once the phase error passes half a cycle. Two starts:
-        # the linear fit over the whole window and over the first quarter (better when the first
-        # cycles are large, where the linearisation is poor); the lower final cost wins.
-        # The second start is tried only when the first leaves more than the noise.
         floor = sum(int(ok.sum()) for _, ok, _ in names) * refine_above_noise ** 2  # weighted: noise = 1
-        best = None
-        for u0 in (sol, linear(window_s / 4)):
-            u = u0
-            for frac in (0.25, 0.5, 1.0):
-                u = fit.solve(u, frac * window_s)
-            cost = fit.cost(u, window_s)
-            if best is None or cost < best[0]:
-                best = (cost, u)
-            if best[0] <= floor:
-                break
-        if best[0] < fit.cost(sol, window_s):
-            sol = best[1]
+        sol = fit.continued(sol, linear(window_s / 4), window_s, floor)
     return LockState(state(sol), tuple(c for c, _, _ in names), int(tau.size), resid, noise)
 
 
@@ -173,6 +157,24 @@ class _Refinement:
             pred = CHANNELS[c](y)[keep] + u[self.n + j]
             parts.append(np.where(np.isfinite(pred), w * (pred - xs[m][keep]), 1e6))
         return np.concatenate(parts)
+
+    def continued(self, u_whole, u_quarter, window_s: float, floor: float) -> np.ndarray:
+        """Continuation over growing windows (a quarter, a half, all of it): a long window from a
+        poor start ends in a local minimum once the phase error passes half a cycle. Two starts:
+        the linear fit over the whole window and over its first quarter (better when the first
+        cycles are large, where the linearisation is poor); the second is tried only when the
+        first leaves a cost above ``floor``. The lowest cost wins, the linear fit included."""
+        best = (self.cost(u_whole, window_s), u_whole)
+        for u0 in (u_whole, u_quarter):
+            u = u0
+            for frac in (0.25, 0.5, 1.0):
+                u = self.solve(u, frac * window_s)
+            cost = self.cost(u, window_s)
+            if cost < best[0]:
+                best = (cost, u)
+            if best[0] <= floor:
+                break
+        return best[1]
 
     def cost(self, u, upto_s) -> float:
         r = self.residuals(u, upto_s)
