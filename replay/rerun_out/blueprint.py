@@ -16,6 +16,7 @@ class EventSpan:
     index: int
     t_from_s: float  # log time the event's views start at (just before the lock)
     t_to_s: float  # and end at (the drum stop, or the log's end)
+    sigma_range_per_s: tuple[float, float] | None = None  # the growth-rate view's y range
 
 
 def _series(**kw) -> rrb.TimeSeriesView:
@@ -37,7 +38,8 @@ def _event_views(span: EventSpan) -> rrb.Vertical:
                 contents=[f"{root}/ring_speed_radps/**"], **_ranged(span)),
         rrb.Horizontal(
             _series(name=f"event {span.index}: growth rate sigma [1/s], measured vs model", origin="/",
-                    contents=[f"{root}/sigma_per_s/**"], **_ranged(span)),
+                    contents=[f"{root}/sigma_per_s/**"], **_ranged(span),
+                    axis_y=rrb.ScalarAxis(range=span.sigma_range_per_s) if span.sigma_range_per_s else None),
             rrb.Spatial2DView(name=f"event {span.index}: sigma [1/s] against drum speed [m/s]",
                               origin=f"{root}/sigma_vs_speed"),
         ),
@@ -77,8 +79,23 @@ def event_spans(analysis) -> list[EventSpan]:
     for e in analysis.events:
         ev = e.event
         stop = ev.t_stop_s if ev.t_stop_s is not None else end
-        out.append(EventSpan(ev.index, max(0.0, ev.t_lock_s - 0.1), min(end, stop + 0.1)))
+        out.append(EventSpan(ev.index, max(0.0, ev.t_lock_s - 0.1), min(end, stop + 0.1),
+                             sigma_range(e.model.sigma_per_s, e.growth.sigma_per_s)))
     return out
+
+
+def sigma_range(*series, margin: float = 0.15) -> tuple[float, float] | None:
+    """The growth-rate view's y range: over the model's and the measured sigma (not their 2-se
+    band, which early in a live replay reaches -10 and would squash the curves), sigma = 0 inside."""
+    import numpy as np
+
+    vals = np.concatenate([np.asarray(x, float).ravel() for x in series])
+    vals = vals[np.isfinite(vals)]
+    if not vals.size:
+        return None
+    lo, hi = min(float(vals.min()), 0.0), max(float(vals.max()), 0.0)
+    pad = margin * max(hi - lo, 0.5)
+    return (lo - pad, hi + pad)
 
 
 def for_analysis(analysis) -> rrb.Blueprint:

@@ -182,3 +182,15 @@ def test_sigma_against_speed_view_draws_both_v_stars_where_the_analysis_puts_the
     assert np.all(np.abs(xy[:, 0] / PX_PER_MPS - truth) < 0.25)  # model and measured v*, both near the truth
     labels = static["/event_0/sigma_vs_speed/v_star_label:Points2D:labels"]
     assert any("v* model" in x for x in labels) and any("v* measured" in x for x in labels)
+
+
+def test_the_growth_rate_view_is_ranged_to_the_curves_not_their_band():
+    import numpy as np
+
+    from rigreplay.replay.rerun_out.blueprint import sigma_range
+
+    lo, hi = sigma_range(np.array([-1.5, 0.5, 6.3]), np.array([np.nan, -1.4, 5.1]))
+    assert -1.5 - 1.5 < lo < -1.5 and 6.3 < hi < 6.3 + 1.5  # a 15 % margin around the curves
+    lo, hi = sigma_range(np.array([2.0, 3.0]))
+    assert lo < 0.0 < hi  # sigma = 0 always in view
+    assert sigma_range(np.array([np.nan])) is None
