@@ -38,7 +38,9 @@ def _is_lobj(b, i):
 @nb.njit(cache=True)
 def _parse_blf(b, start_timestamp, dlc2len):
     """Objects of the concatenated, decompressed container stream ``b``."""
-    n_max = b.size // 32 + 1
+    # every object that is a frame (CAN_MESSAGE 1, CAN_MESSAGE2 86, CAN_ERROR_EXT 73, CAN_FD 100/101)
+    # is at least 48 bytes (32 of headers + 16 of CAN_MESSAGE): at most this many frames
+    n_max = b.size // 48 + 1
     t, ch, aid, ext, fd, rtr, err, dlc, pay, off = _alloc(n_max, b.size + 512)  # margin: one frame
     ticks = np.empty(n_max, np.uint64)
     big_at = np.empty(n_max, np.int64)
@@ -265,8 +267,11 @@ def _blf(raw: bytes, path: Path):
         elif data:
             run.append(data)
     stretches += [b"".join(run)] * bool(run) or [b""]
+    del parts, run  # the joined stretches are all that is needed now (the stream is not held twice)
     runs, resync, at, status = [], [], 0, OK
-    for chunk in stretches:
+    stretches.reverse()
+    while stretches:  # each stretch let go once parsed
+        chunk = stretches.pop()
         status = _parse_stream(np.frombuffer(chunk, np.uint8), start, runs, resync, at)
         if status == FALLBACK:
             return None
