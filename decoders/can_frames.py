@@ -236,7 +236,10 @@ def payload_matrix(frames: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     out = np.zeros((n, width), np.uint8)
     if width:
         flat = np.frombuffer(val_buf, np.uint8)[offsets[0]:offsets[-1]]
-        rows = np.repeat(np.arange(n), length)
-        cols = np.arange(flat.size) - np.repeat(offsets[:-1] - offsets[0], length)
-        out[rows, cols] = flat
+        if int(length.min()) == width:  # every frame the same length: the bytes are the matrix
+            out = flat.reshape(n, width).copy()
+        else:
+            from .fast_can.common import fill_payload_matrix
+
+            fill_payload_matrix(flat, offsets, out)
     return out, length

@@ -51,6 +51,11 @@ def main() -> int:
         fit_friction([DrumEvent(f["t_s"].to_numpy()[sl], f["dyno_speed_mps"].to_numpy()[sl],
                                 f["normal_load_n"].to_numpy()[sl], f["ring_speed_radps"].to_numpy()[sl])], tire, rig)
         sweep(tire, rig, {"kt_nm_per_rad": np.geomspace(4000, 40000, 4), "kst_nm_per_rad": np.geomspace(2000, 60000, 3)})
+        import polars as pl
+
+        from ..decoders.can_frames import payload_matrix
+
+        payload_matrix(pl.DataFrame({"payload": pl.Series([b"\x01", b"\x01\x02"], dtype=pl.Binary)}))  # mixed DLCs
     print(f"rigreplay: kernels compiled and cached in {time.perf_counter() - t0:.0f} s", flush=True)
     return 0
 

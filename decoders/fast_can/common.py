@@ -153,3 +153,14 @@ def _lower_eq(b, i, j, word):
         if c != word[k]:
             return False
     return True
+
+
+@nb.njit(cache=True)
+def fill_payload_matrix(flat, offsets, out):
+    """out[i, :len_i] = frame i's payload (flat[offsets[i] - offsets[0]: offsets[i + 1] - offsets[0]]),
+    in one pass (numpy's fancy indexing needs two index arrays as long as all the payload bytes)."""
+    base = offsets[0]
+    for i in range(out.shape[0]):
+        a = offsets[i] - base
+        for j in range(offsets[i + 1] - offsets[i]):
+            out[i, j] = flat[a + j]

@@ -60,3 +60,17 @@ def test_fast_path_covers_the_rig_formats_and_real_blf_objects():
 def test_truncated_blf_reports_why():
     raw = read_fast(SAMPLES / "tire2_truncated.blf", ".blf")
     assert raw.incomplete and "header declares" in raw.incomplete
+
+
+@pytest.mark.parametrize("lengths", [[8] * 50, [0, 1, 8, 3, 64, 12, 0, 8], [5]])
+def test_payload_matrix_is_each_frames_bytes_zero_padded(lengths):
+    import polars as pl
+
+    from rigreplay.decoders.can_frames import payload_matrix
+
+    rng = np.random.default_rng(len(lengths))
+    payloads = [rng.integers(0, 256, n).astype(np.uint8).tobytes() for n in lengths]
+    m, length = payload_matrix(pl.DataFrame({"payload": pl.Series(payloads, dtype=pl.Binary)}))
+    assert m.shape == (len(lengths), max(lengths)) and length.tolist() == lengths
+    for row, p in zip(m, payloads, strict=True):  # a plain Python route
+        assert bytes(row[: len(p)]) == p and not row[len(p):].any()
