@@ -41,10 +41,12 @@ def _parse_blf(b, start_timestamp, dlc2len):
     # every object that is a frame (CAN_MESSAGE 1, CAN_MESSAGE2 86, CAN_ERROR_EXT 73, CAN_FD 100/101)
     # is at least 48 bytes (32 of headers + 16 of CAN_MESSAGE): at most this many frames
     n_max = b.size // 48 + 1
-    t, ch, aid, ext, fd, rtr, err, dlc, pay, off = _alloc(n_max, b.size + 512)  # margin: one frame
-    ticks = np.empty(n_max, np.uint64)
-    big_at = np.empty(n_max, np.int64)
-    big_ten_us = np.empty(n_max, np.bool_)
+    # payload: 8 bytes a frame to start with (classic CAN), doubled when CAN FD frames need more;
+    # the rare ticks beyond a double's mantissa likewise
+    t, ch, aid, ext, fd, rtr, err, dlc, pay, off = _alloc(n_max, 8 * n_max + 512)
+    ticks = np.empty(16, np.uint64)
+    big_at = np.empty(16, np.int64)
+    big_ten_us = np.empty(16, np.bool_)
     n_big = 0
     n = 0
     pos = 0
@@ -94,6 +96,10 @@ def _parse_blf(b, start_timestamp, dlc2len):
         stamp = (tsf / 1e5 if flags == 1 else tsf / 1e9) + start_timestamp
         big = ts > np.uint64(9007199254740992)
         o = off[n]
+        if o + 64 > pay.size:  # room for one more frame's payload (at most 64 bytes)
+            grown = np.empty(2 * pay.size, np.uint8)
+            grown[:o] = pay[:o]
+            pay = grown
         if obj_type == 1 or obj_type == 86 or obj_type == 73:
             # CAN_MESSAGE(2) and CAN_ERROR_EXT: the same fields at other offsets
             is_err = obj_type == 73
@@ -144,10 +150,14 @@ def _parse_blf(b, start_timestamp, dlc2len):
         else:
             pos = next_pos
             continue
-        if o + nd > b.size:  # more payload than stream: corrupt sizes (the write above fit the margin)
+        if o + nd > b.size:  # more payload than stream: corrupt sizes
             status = FALLBACK
             break
         t[n] = stamp
+        if big and n_big == ticks.size:
+            ticks2, at2, ten2 = np.empty(2 * n_big, np.uint64), np.empty(2 * n_big, np.int64), np.empty(2 * n_big, np.bool_)
+            ticks2[:n_big], at2[:n_big], ten2[:n_big] = ticks, big_at, big_ten_us
+            ticks, big_at, big_ten_us = ticks2, at2, ten2
         if big:
             ticks[n_big] = ts
             big_at[n_big] = n
@@ -175,6 +185,7 @@ def _containers(raw: bytes, pos: int):
     there; a rig engineer wants the intact containers after it). Returns None for a file only
     python-can's reader handles."""
     bodies, skipped, broken_at = [], [], None
+    view = memoryview(raw)
     while pos < len(raw):
         base = raw[pos:pos + _OBJ_BASE.size]
         if len(base) < _OBJ_BASE.size:
@@ -196,7 +207,7 @@ def _containers(raw: bytes, pos: int):
             # a size beyond the file, yet more objects after it: the object ends where the next begins
             skipped.append(pos)
             obj_size = nxt - pos
-        body = raw[pos + _OBJ_BASE.size:pos + obj_size]
+        body = view[pos + _OBJ_BASE.size:pos + obj_size]  # a view: the compressed data is not copied
         pos += obj_size + obj_size % 4
         if obj_type != 10:
             continue
@@ -205,6 +216,18 @@ def _containers(raw: bytes, pos: int):
             return None  # python-can logs and skips: leave odd files to it
         bodies.append((method, body[16:], pos))
     return bodies, skipped, broken_at
+
+
+def _concat(pieces: list) -> np.ndarray:
+    """The containers' data as one array, each piece let go once copied (``b"".join`` would hold
+    the stream twice at its peak: ~0.5 GB more for 10 M frames)."""
+    out = np.empty(sum(len(x) for x in pieces), np.uint8)  # pages become resident as they are written
+    at = 0
+    for i, x in enumerate(pieces):
+        out[at:at + len(x)] = np.frombuffer(x, np.uint8)
+        at += len(x)
+        pieces[i] = None
+    return out
 
 
 def _parse_stream(stream: np.ndarray, start: float, parts: list, resync: list, at: int) -> int:
@@ -260,19 +283,20 @@ def _blf(raw: bytes, path: Path):
     # stretches of the stream: runs of intact containers, each damaged container on its own
     # (its garbage must not swallow the intact containers after it)
     stretches, run = [], []
-    for data, damaged in parts:
+    for i, (data, damaged) in enumerate(parts):
+        parts[i] = None  # each container's data lives on only in its stretch
         if damaged:
-            stretches += [b"".join(run)] * bool(run) + [data or b""]
+            stretches += [_concat(run)] * bool(run) + [np.frombuffer(data or b"", np.uint8)]
             run = []
         elif data:
             run.append(data)
-    stretches += [b"".join(run)] * bool(run) or [b""]
-    del parts, run  # the joined stretches are all that is needed now (the stream is not held twice)
+    stretches += [_concat(run)] * bool(run) or [np.zeros(0, np.uint8)]
+    del parts, run
     runs, resync, at, status = [], [], 0, OK
     stretches.reverse()
     while stretches:  # each stretch let go once parsed
         chunk = stretches.pop()
-        status = _parse_stream(np.frombuffer(chunk, np.uint8), start, runs, resync, at)
+        status = _parse_stream(chunk, start, runs, resync, at)
         if status == FALLBACK:
             return None
         at += len(chunk)

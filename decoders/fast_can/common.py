@@ -58,10 +58,17 @@ def _int_channels(ch: np.ndarray):
 
 
 def _finish(n, cols, codes, names, *, incomplete=None) -> RawFrames:
+    """The parsers' columns cut to the ``n`` frames read, as copies: a view would keep the whole
+    upper-bound allocation alive (for BLF the payload buffer is as large as the decompressed stream,
+    ~6x the payload bytes)."""
     c = Columns._make(cols)
-    return RawFrames(c.t_s[:n], codes, names, c.arbitration_id[:n], c.is_extended_id[:n], c.is_fd[:n],
-                     c.is_remote_frame[:n], c.is_error_frame[:n], c.dlc[:n], c.payload[:c.offsets[n]],
-                     c.offsets[:n + 1], incomplete)
+
+    def cut(x, m):  # copy only what is well over size (a near-fit view wastes little and copies nothing)
+        return x[:m].copy() if x.size > 1.25 * m + 64 else x[:m]
+
+    return RawFrames(cut(c.t_s, n), codes, names, cut(c.arbitration_id, n), cut(c.is_extended_id, n),
+                     cut(c.is_fd, n), cut(c.is_remote_frame, n), cut(c.is_error_frame, n), cut(c.dlc, n),
+                     cut(c.payload, int(c.offsets[n])), cut(c.offsets, n + 1), incomplete)
 
 
 # ----------------------------------------------------------------------------- text helpers

@@ -74,3 +74,23 @@ def test_payload_matrix_is_each_frames_bytes_zero_padded(lengths):
     assert m.shape == (len(lengths), max(lengths)) and length.tolist() == lengths
     for row, p in zip(m, payloads, strict=True):  # a plain Python route
         assert bytes(row[: len(p)]) == p and not row[len(p):].any()
+
+
+def test_blf_of_64_byte_fd_frames_grows_its_payload_buffer_and_matches_python_can(tmp_path):
+    """A BLF of CAN FD frames with 64 data bytes each: more payload than the parser's first
+    buffer (8 bytes a frame) holds, so it must grow; the frames equal python-can's."""
+    import can
+
+    from rigreplay.decoders.can_frames import _read_with_python_can, read_frames
+
+    path = tmp_path / "fd.blf"
+    rng = np.random.default_rng(9)
+    with can.BLFWriter(str(path)) as w:
+        for i in range(300):
+            w.on_message_received(can.Message(timestamp=1_793_700_000 + i * 1e-3, arbitration_id=int(rng.integers(0, 0x7FF)),
+                                              is_fd=True, is_extended_id=False, channel=1,
+                                              data=rng.integers(0, 256, 64).astype(np.uint8).tobytes()))
+    ours, theirs = read_frames(path), _read_with_python_can(path, ".blf")
+    assert ours.height == theirs.height == 300
+    for c in ours.columns:
+        assert ours[c].to_list() == theirs[c].to_list(), c
