@@ -300,6 +300,7 @@ def _blf(raw: bytes, path: Path):
         if status == FALLBACK:
             return None
         at += len(chunk)
+        del chunk  # the stream is not needed past its parse
     n, cols, (ticks, big_at, ten_us) = runs[0] if len(runs) == 1 else _join(runs)
     if outer_broken is not None and n == 0:
         return None

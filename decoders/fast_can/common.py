@@ -53,6 +53,13 @@ Columns = namedtuple("Columns", "t_s channel arbitration_id is_extended_id is_fd
 
 
 def _int_channels(ch: np.ndarray):
+    """(code per frame, channel names): the distinct channel numbers, sorted. Channel numbers span
+    a small range: a table lookup (linear, no sort and its temporaries of 10 M-frame logs)."""
+    if ch.size and int(ch.min()) >= 0 and int(ch.max()) < 1 << 16:
+        present = np.flatnonzero(np.bincount(ch))
+        lookup = np.zeros(int(present[-1]) + 1, np.int64)
+        lookup[present] = np.arange(present.size)
+        return lookup[ch], tuple(str(int(v)) for v in present)
     values, codes = np.unique(ch, return_inverse=True)
     return codes, tuple(str(int(v)) for v in values)
 
