@@ -21,18 +21,25 @@ from rigreplay.replay.batch import BatchOptions, run_batch
 
 from ..conftest import SAMPLES
 
-LOGS = ("tire2_v10.blf", "tire1_v10.log", "tire2_two_events.blf", "tire_stiff_v10.blf", "tire_soft_v10.blf",
-        "tire2_v10.mcap")
+LOGS = ("tire2_v10.blf", "tire1_v10.log", "tire2_two_events.blf", "tire_stiff_v10.blf", "tire_soft_v10.blf")
+
+
+COPIES = 2  # each log twice (a/ and b/): a batch long enough to kill a worker in the middle of
 
 
 @pytest.fixture()
 def folder(tmp_path):
     d = tmp_path / "logs"
     (d / "tires").mkdir(parents=True)
-    for name in LOGS:
-        for suffix in ("", ".manifest.json"):
-            if (SAMPLES / f"{name}{suffix}").exists():
-                shutil.copy(SAMPLES / f"{name}{suffix}", d / f"{name}{suffix}")
+    for copy in "ab"[:COPIES]:
+        for name in LOGS:
+            for suffix in ("", ".manifest.json"):
+                if (SAMPLES / f"{name}{suffix}").exists():
+                    (d / copy).mkdir(exist_ok=True)
+                    text = (SAMPLES / f"{name}{suffix}").read_bytes()
+                    if suffix:  # the manifest's files are one folder up from the copy
+                        text = text.replace(b'"tires/', b'"../tires/').replace(b'"rig.', b'"../rig.')
+                    (d / copy / f"{name}{suffix}").write_bytes(text)
     for f in ("rig.dbc", "rig.toml", *(f"tires/{p.name}" for p in (SAMPLES / "tires").glob("*.toml"))):
         shutil.copy(SAMPLES / f, d / f)
     return d
@@ -78,10 +85,14 @@ def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folde
             client.wait_for_workers(2, timeout=120)
             first = procs[1]
 
+            killed_while = {}
+
             def kill_one_worker_mid_batch():
-                while not any(client.processing().values()):  # wait until tasks are running
-                    time.sleep(0.05)
+                deadline = time.monotonic() + 120
+                while not any(client.processing().values()) and time.monotonic() < deadline:
+                    time.sleep(0.05)  # until tasks are running
                 time.sleep(1.0)
+                killed_while["tasks_left"] = sum(len(v) for v in client.processing().values())
                 os.killpg(first.pid, signal.SIGKILL)
 
             killer = threading.Thread(target=kill_one_worker_mid_batch, daemon=True)
@@ -90,11 +101,16 @@ def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folde
             remote = run_batch([str(folder)], tmp_path / "dask", opt=BatchOptions(rrd_dir=str(tmp_path / "dask" / "rrd")),
                                progress=False, scheduler=client)
             killer.join(timeout=30)
-        assert first.poll() is not None, "the worker was not killed during the batch"
-        assert remote.analysed == len(LOGS)  # no log lost to the dead worker
+        assert first.poll() is not None and killed_while.get("tasks_left", 0) > 0, \
+            f"the worker was not killed during the batch ({killed_while})"
+        assert remote.analysed == COPIES * len(LOGS)  # no log lost to the dead worker
         assert (tmp_path / "dask" / "summary.csv").read_text() == (tmp_path / "local" / "summary.csv").read_text()
+        import polars as pl
+
+        statuses = pl.read_csv(tmp_path / "local" / "summary.csv")["status"].to_list()
+        assert "error" not in statuses and "internal error" not in statuses, statuses  # a table worth comparing
         rrds = sorted(p.name for p in (tmp_path / "dask" / "rrd").glob("*.rrd"))
-        assert len(rrds) == len(LOGS)
+        assert len(rrds) == COPIES * len(LOGS)
         # the workers wrote nothing where they ran, nor beside the logs
         after = set(os.listdir(workdir)) - before - {"scratch"}
         assert not after, after
