@@ -7,7 +7,6 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
 
 import numba as nb
 import numpy as np
@@ -15,18 +14,6 @@ import numpy as np
 from ..models.jit_cache import announce_compiling
 
 announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
-
-
-class MessageRecord(NamedTuple):
-    """An MCAP Message record (mcap.records.Message's fields), parsed without mcap's stream."""
-    channel_id: int
-    sequence: int
-    log_time: int
-    publish_time: int
-    data: bytes
-
-
-_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time (MCAP spec)
 
 
 @dataclass(frozen=True)
@@ -44,11 +31,6 @@ class MessageBatch:
         return MessageBatch(self.channel_id[mask], self.sequence[mask], self.log_time[mask], self.publish_time[mask],
                             self.start[mask], self.end[mask], self.raw)
 
-    def records(self):
-        for c, q, t, pt, a, b in zip(self.channel_id.tolist(), self.sequence.tolist(), self.log_time.tolist(),
-                                     self.publish_time.tolist(), self.start.tolist(), self.end.tolist(), strict=True):
-            yield MessageRecord(c, q, t, pt, self.raw[a:b])
-
 
 def read_records(f, path: Path, damage: list):
     """Every record of an MCAP file in file order, chunks opened. Salvages what a damaged file
@@ -56,7 +38,6 @@ def read_records(f, path: Path, damage: list):
     ``damage``), a chunk cut by the end of the file gives the records in its readable part, an
     unknown or broken record outside chunks ends the pass there."""
     import io
-    import struct
 
     from mcap.data_stream import ReadDataStream
     from mcap.opcode import Opcode
@@ -91,7 +72,6 @@ def read_records(f, path: Path, damage: list):
 
 def _chunk_records(body: bytes, at: int, cut: bool, damage: list):
     import io
-    import struct
     import zlib
 
     from mcap.data_stream import ReadDataStream
