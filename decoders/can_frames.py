@@ -15,7 +15,7 @@ import numpy as np
 import polars as pl
 
 from .errors import CorruptLogError, UnsupportedFormatError, not_content_hint
-from .fast_can import RawFrames, read_fast
+from .fast_can import RawFrames, iter_fast
 from .formats import format_of
 
 MAX_PAYLOAD_BYTES = 64  # CAN FD
@@ -51,25 +51,69 @@ COMPLETENESS_CHECKS = {"BLFReader": _blf_short, "ASCReader": _asc_cut}
 
 
 def read_frames(path: str | Path) -> pl.DataFrame:
-    """All frames of a CAN log (``t_s`` as the log gives it, seconds).
+    """All frames of a CAN log (``t_s`` as the log gives it, seconds), as one polars frame.
 
     BLF, ASC and candump go through the compiled parsers of ``fast_can`` (same frames,
     ~10× faster); anything they do not handle, and every other format, through python-can.
     """
+    from .fast_can.common import concat_frames
+
+    return frames_table(concat_frames(list(iter_frames(path))))
+
+
+def iter_frames(path: str | Path):
+    """The frames of a CAN log as ``RawFrames`` batches, in log order: a BLF a group of containers
+    at a time (bounded memory whatever its length), other formats in one batch. A log that breaks
+    off warns (``TruncatedLogWarning``) once its last batch is read."""
     path = Path(path)
     fmt = format_of(path)
     if fmt.family != "can":
         raise UnsupportedFormatError(str(path), f"is not a CAN log ({fmt.suffix}): read it with open_recording")
-    suffix, base = fmt.suffix, fmt.base
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
-    fast = read_fast(path, suffix)
-    if fast is not None:
-        frames = _from_raw(fast)
-        if fast.incomplete:
-            _warn_incomplete(path, frames, fast.incomplete)
-        return frames
-    return _read_with_python_can(path, base)
+    fast = iter_fast(path, fmt.suffix)
+    if fast is None:
+        return iter([raw_from_frame(_read_with_python_can(path, fmt.base))])
+    return _checked(path, fast)
+
+
+def _checked(path: Path, batches):
+    n, first, last = 0, None, None
+    for b in batches:
+        if b.t_s.size:
+            first = b.t_s[0] if first is None else first
+            n, last = n + b.t_s.size, b.t_s[-1]
+        if b.incomplete:
+            _warn_incomplete(path, n, first, last, b.incomplete)
+        yield b
+
+
+def _payload_buffers(series: pl.Series) -> tuple[np.ndarray, np.ndarray]:
+    """A Binary column's bytes and offsets (arrow's buffers, not copied)."""
+    import pyarrow as pa
+
+    arr = series.to_arrow().cast(pa.large_binary())
+    if isinstance(arr, pa.ChunkedArray):
+        arr = arr.combine_chunks()
+    n = len(arr)
+    _, off_buf, val_buf = arr.buffers()
+    offsets = np.frombuffer(off_buf, np.int64, n + 1, offset=arr.offset * 8) if n else np.zeros(1, np.int64)
+    payload = np.frombuffer(val_buf, np.uint8) if val_buf is not None else np.zeros(0, np.uint8)
+    return payload, offsets
+
+
+def raw_from_frame(frames: pl.DataFrame) -> RawFrames:
+    """A polars frame table (``FRAME_SCHEMA``) as ``RawFrames`` (what python-can's readers and MCAP
+    give, into the same layer as the compiled parsers' output)."""
+    payload, offsets = _payload_buffers(frames["payload"])
+    n = frames.height
+    where: dict = {}  # channel name (or None) -> code, in order of appearance
+    codes = np.fromiter((where.setdefault(c, len(where)) for c in frames["channel"].to_list()), np.int64, n)
+    names = tuple(where)
+    return RawFrames(frames["t_s"].to_numpy(), codes, names, frames["arbitration_id"].to_numpy(),
+                     frames["is_extended_id"].to_numpy(), frames["is_fd"].to_numpy(),
+                     frames["is_remote_frame"].to_numpy(), frames["is_error_frame"].to_numpy(),
+                     frames["dlc"].to_numpy(), payload, offsets)
 
 
 def log_time_text(t_s: float, t0_s: float) -> str:
@@ -83,16 +127,14 @@ def log_time_text(t_s: float, t0_s: float) -> str:
     return text
 
 
-def _warn_incomplete(path: Path, frames: pl.DataFrame, why: str) -> None:
-    n = frames.height
+def _warn_incomplete(path: Path, n: int, t_first: float | None, t_last: float | None, why: str) -> None:
     if n == 0:
         raise CorruptLogError(str(path), f"no frame could be read ({why})")
-    t = frames["t_s"]
-    warnings.warn(f"{path}: {why}; keeping the {n} frames read (the last at {log_time_text(t[-1], t[0])})",
+    warnings.warn(f"{path}: {why}; keeping the {n} frames read (the last at {log_time_text(t_last, t_first)})",
                   TruncatedLogWarning, stacklevel=3)
 
 
-def _from_raw(raw: RawFrames) -> pl.DataFrame:
+def frames_table(raw: RawFrames) -> pl.DataFrame:
     import pyarrow as pa
 
     n = raw.t_s.size
@@ -170,7 +212,8 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
         check = COMPLETENESS_CHECKS.get(type(reader).__name__)
         why = check(reader, path) if check else None
         if why:
-            _warn_incomplete(path, pl.DataFrame(cols, schema=FRAME_SCHEMA), why)
+            t = cols["t_s"]
+            _warn_incomplete(path, len(t), t[0] if t else None, t[-1] if t else None, why)
     finally:
         stop = getattr(reader, "stop", None)
         if stop is not None:
@@ -223,23 +266,26 @@ def _append(cols: dict, m) -> None:
 
 def payload_matrix(frames: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """(frames, max bytes) uint8 matrix, zero-padded, and each frame's real length."""
-    import pyarrow as pa
+    return matrix_of(*_payload_buffers(frames["payload"]))
 
-    arr = frames["payload"].to_arrow().cast(pa.large_binary())
-    if isinstance(arr, pa.ChunkedArray):
-        arr = arr.combine_chunks()
-    n = len(arr)
-    _, off_buf, val_buf = arr.buffers()
-    offsets = np.frombuffer(off_buf, np.int64, n + 1, offset=arr.offset * 8) if n else np.zeros(1, np.int64)
-    length = np.diff(offsets)
+
+def matrix_of(payload: np.ndarray, offsets: np.ndarray, rows: np.ndarray | None = None, *, view: bool = False
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Frame i's bytes ``payload[offsets[i]:offsets[i+1]]`` as row i of a zero-padded uint8
+    matrix (frames, max bytes), and each frame's real length; only frames ``rows`` (increasing
+    indices) if given. With ``view``, a log whose frames all have the same length gets a view of ``payload``."""
+    starts, length = offsets[:-1], np.diff(offsets)
+    n_all = length.size
+    if rows is not None and rows.size != n_all:
+        starts, length = starts[rows], length[rows]
+    n = length.size
     width = int(length.max()) if n else 0
+    if width and n == n_all and int(length.min()) == width:  # all the same length: the bytes are the matrix
+        flat = payload[offsets[0]:offsets[-1]].reshape(n, width)
+        return (flat if view else flat.copy()), length
     out = np.zeros((n, width), np.uint8)
     if width:
-        flat = np.frombuffer(val_buf, np.uint8)[offsets[0]:offsets[-1]]
-        if int(length.min()) == width:  # every frame the same length: the bytes are the matrix
-            out = flat.reshape(n, width).copy()
-        else:
-            from .fast_can.common import fill_payload_matrix
+        from .fast_can.common import fill_payload_matrix
 
-            fill_payload_matrix(flat, offsets, out)
+        fill_payload_matrix(payload, starts, length, out)
     return out, length

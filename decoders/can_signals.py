@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .can_frames import payload_matrix
+from .fast_can.common import RawFrames
 from .dbc import decode_frames
 from .errors import DecodeError
 
@@ -85,50 +85,141 @@ def _is_j1939(message) -> bool:
 class DecodedLog:
     """Per message: a frame with ``t_s`` and one Float64 column per signal (NaN = absent)."""
 
-    messages: dict[str, pl.DataFrame]
+    messages: dict[str, pl.DataFrame]  # (or dicts of numpy columns: ``decode_can(as_arrays=True)``)
     units: dict[str, dict[str, str]]  # message -> signal -> unit as the DBC gives it
     unknown_ids: dict[int, int] = field(default_factory=dict)  # arbitration id -> frames
     short_frames: dict[str, int] = field(default_factory=dict)  # message -> frames too short
+    present: dict[str, int] = field(default_factory=dict)  # message -> frames in the log (decoded or not)
 
 
-def decode_can(frames: pl.DataFrame, db, *, source: str = "", only: set[str] | None = None) -> DecodedLog:
-    """Decode all data frames of a CAN frame table (``can_frames.read_frames``) with ``db``."""
-    data = frames.filter(~pl.col("is_error_frame") & ~pl.col("is_remote_frame"))
-    fid = data["arbitration_id"].to_numpy().astype(np.int64)
-    ext = data["is_extended_id"].to_numpy()
-    which = np.full(fid.size, -1, np.int64)
-    messages = [m for m in db.messages if only is None or m.name in only]
-    for k, m in enumerate(messages):
-        if _is_j1939(m):
-            hit = ext & (pgn_of(fid) == int(pgn_of(np.array([m.frame_id]))[0]))
-        else:
-            hit = (fid == m.frame_id) & (ext == bool(m.is_extended_frame))
-        which[hit & (which < 0)] = k
-    out: dict[str, pl.DataFrame] = {}
-    units: dict[str, dict[str, str]] = {}
-    short: dict[str, int] = {}
-    t_all = data["t_s"].to_numpy()
-    payload_all, length_all = payload_matrix(data)  # once; each message takes its rows
-    for k, m in enumerate(messages):
-        rows = np.flatnonzero(which == k)
-        if rows.size == 0:
-            continue
-        dec = decode_frames(m, payload_all[rows], length_all[rows])
-        if dec.short_frames:
-            short[m.name] = dec.short_frames
-        cols = {"t_s": t_all[rows]}
-        cols.update(dec.signals)
-        out[m.name] = pl.DataFrame(cols)
-        units[m.name] = {s.name: s.unit or "" for s in m.signals}
-    unknown: dict[int, int] = {}
-    if only is None and (which < 0).any():
-        ids, counts = np.unique(fid[which < 0], return_counts=True)
-        unknown = dict(zip(ids.tolist(), counts.tolist(), strict=True))
-    if unknown:
-        shown = ", ".join(f"0x{i:X} ({c})" for i, c in list(unknown.items())[:8])
-        warnings.warn(f"{source}: {sum(unknown.values())} frames with ids not in the DBC: {shown}"
-                      f"{' ...' if len(unknown) > 8 else ''}", DecodeWarning, stacklevel=2)
-    if short:
-        warnings.warn(f"{source}: frames shorter than the DBC says, signals left NaN: "
-                      + ", ".join(f"{k} ({v})" for k, v in short.items()), DecodeWarning, stacklevel=2)
-    return DecodedLog(out, units, unknown, short)
+class _Columns:
+    """One message's decoded columns, batch after batch, in arrays sized once from the log's
+    expected frame count (when its reader knows it) and grown by half when short: no list of
+    pieces to join at the end, and the heap is not strewn with them."""
+
+    def __init__(self):
+        self.cols: dict[str, np.ndarray] = {}
+        self.n = 0
+
+    def append(self, cols: dict[str, np.ndarray], *, expected: int = 0) -> None:
+        m = next(iter(cols.values())).size
+        if not self.cols:
+            cap = max(int(expected * 1.02) + 1024, m)
+            self.cols = {k: np.empty(cap, v.dtype) for k, v in cols.items()}
+        cap = next(iter(self.cols.values())).size
+        if self.n + m > cap:
+            cap = max(int(cap * 1.5), self.n + m)
+            self.cols = {k: np.concatenate([v[:self.n], np.empty(cap - self.n, v.dtype)]) for k, v in self.cols.items()}
+        for k, v in cols.items():
+            self.cols[k][self.n:self.n + m] = v
+        self.n += m
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The columns cut to length (copied only when well over size)."""
+        out = {}
+        for k in list(self.cols):
+            v = self.cols.pop(k)
+            out[k] = v[:self.n].copy() if v.size > 1.25 * self.n + 1024 else v[:self.n]
+        return out
+
+
+class SignalDecoder:
+    """Decodes CAN frames with a DBC a batch of ``RawFrames`` at a time (``add``), so a log of any
+    length streams through; ``result`` joins the batches. ``wanted`` (message -> signal names, or
+    None for all of them) keeps only what the caller uses; unknown ids are counted against the
+    whole DBC either way."""
+
+    def __init__(self, db, *, source: str = "", wanted: dict[str, set[str] | None] | None = None):
+        self.source, self.messages = source, list(db.messages)
+        self.wanted = wanted
+        self.pgn = [int(pgn_of(np.array([m.frame_id]))[0]) if _is_j1939(m) else -1 for m in self.messages]
+        self.j1939 = [k for k, p in enumerate(self.pgn) if p >= 0]
+        # (id | extended << 32) of the plain messages, sorted, and the message each key is; the
+        # first message of a duplicated key wins (as the DBC order had it)
+        plain = [(m.frame_id | (int(bool(m.is_extended_frame)) << 32), k) for k, m in enumerate(self.messages)
+                 if self.pgn[k] < 0]
+        first = dict(reversed(plain))
+        self.keys = np.array(sorted(first), np.int64)
+        self.key_message = np.array([first[k] for k in sorted(first)], np.int64)
+        self.pieces: dict[str, _Columns] = {}
+        self.unknown: dict[int, int] = {}
+        self.short: dict[str, int] = {}
+        self.present: dict[str, int] = {}
+
+    def _match(self, fid: np.ndarray, ext: np.ndarray) -> np.ndarray:
+        """Index of each frame's message in ``self.messages`` (-1: not in the DBC): plain ids by one
+        sorted lookup of (id, extended) keys, J1939 messages by parameter group number."""
+        which = np.full(fid.size, -1, np.int64)
+        if self.keys.size:
+            key = fid | (ext.astype(np.int64) << 32)
+            at = np.minimum(np.searchsorted(self.keys, key), self.keys.size - 1)
+            hit = self.keys[at] == key
+            which[hit] = self.key_message[at[hit]]
+        if self.j1939:
+            pgn = pgn_of(fid)
+            for k in self.j1939:
+                which[(which < 0) & ext & (pgn == self.pgn[k])] = k
+        return which
+
+    def add(self, raw: RawFrames) -> None:
+        from .can_frames import matrix_of
+
+        data = np.flatnonzero(~raw.is_error_frame & ~raw.is_remote_frame)
+        fid = raw.arbitration_id[data].astype(np.int64)
+        which = self._match(fid, raw.is_extended_id[data])
+        payload_all, length_all = matrix_of(raw.payload, raw.offsets, data, view=True)  # once; messages take rows
+        for k, m in enumerate(self.messages):
+            rows = np.flatnonzero(which == k)
+            if rows.size == 0:
+                continue
+            self.present[m.name] = self.present.get(m.name, 0) + rows.size
+            keep = None if self.wanted is None else self.wanted.get(m.name, ())
+            if keep is not None and not keep:
+                continue
+            dec = decode_frames(m, payload_all[rows], length_all[rows])
+            if dec.short_frames:
+                self.short[m.name] = self.short.get(m.name, 0) + dec.short_frames
+            cols = {"t_s": raw.t_s[data[rows]]}
+            cols.update((name, v) for name, v in dec.signals.items() if keep is None or name in keep)
+            share = rows.size / max(raw.t_s.size, 1) * (raw.expected_frames or 0)  # this message's frames, about
+            self.pieces.setdefault(m.name, _Columns()).append(cols, expected=int(share))
+        if (which < 0).any():
+            ids, counts = np.unique(fid[which < 0], return_counts=True)
+            for i, c in zip(ids.tolist(), counts.tolist(), strict=True):
+                self.unknown[i] = self.unknown.get(i, 0) + c
+
+    def columns(self) -> dict[str, dict[str, np.ndarray]]:
+        """message -> t_s and its (kept) signals as numpy arrays, the batches joined (and let go)."""
+        return {name: self.pieces.pop(name).arrays() for name in list(self.pieces)}
+
+    def result(self, *, as_arrays: bool = False) -> DecodedLog:
+        """The decoded log; with ``as_arrays`` its messages are dicts of numpy columns (no polars copy)."""
+        cols = self.columns()
+        out = cols if as_arrays else {name: pl.DataFrame(c) for name, c in cols.items()}
+        by_name = {m.name: m for m in self.messages}
+        units = {n: {s.name: s.unit or "" for s in by_name[n].signals} for n in self.present}
+        if self.unknown:
+            shown = ", ".join(f"0x{i:X} ({c})" for i, c in list(self.unknown.items())[:8])
+            warnings.warn(f"{self.source}: {sum(self.unknown.values())} frames with ids not in the DBC: {shown}"
+                          f"{' ...' if len(self.unknown) > 8 else ''}", DecodeWarning, stacklevel=3)
+        if self.short:
+            warnings.warn(f"{self.source}: frames shorter than the DBC says, signals left NaN: "
+                          + ", ".join(f"{k} ({v})" for k, v in self.short.items()), DecodeWarning, stacklevel=3)
+        return DecodedLog(out, units, dict(self.unknown), dict(self.short), dict(self.present))
+
+
+def decode_can(frames, db, *, source: str = "", wanted: dict[str, set[str] | None] | None = None,
+               as_arrays: bool = False) -> DecodedLog:
+    """Decode all data frames of a CAN frame table (a polars frame from ``can_frames.read_frames``,
+    one ``RawFrames`` or an iterable of ``RawFrames`` batches) with ``db``; ``wanted`` and
+    ``as_arrays`` as for ``SignalDecoder``."""
+    from .can_frames import raw_from_frame
+
+    dec = SignalDecoder(db, source=source, wanted=wanted)
+    if isinstance(frames, pl.DataFrame):
+        frames = [raw_from_frame(frames)]
+    elif isinstance(frames, RawFrames):
+        frames = [frames]
+    for batch in frames:
+        dec.add(batch)
+    return dec.result(as_arrays=as_arrays)

@@ -10,6 +10,7 @@ is listed in ``Recording.gaps`` — never silently bridged.
 from __future__ import annotations
 
 import json
+from collections import Counter
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,19 +18,15 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .can_frames import read_frames
+from .align import GAP_FACTOR, TimestampWarning, align, clean, gaps  # noqa: F401  (TimestampWarning: API)
+from .can_frames import iter_frames, read_frames
 from .can_signals import decode_can, load_dbc
-from .channels import PLAUSIBLE, ROLES, ChannelMap, MappingError, Source, load_map, si_factor
+from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
 from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .mcap_log import read_mcap
 
 BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
-GAP_FACTOR = 3.0  # a step longer than this many median sample periods is a gap
-
-
-class TimestampWarning(UserWarning):
-    """Timestamps went backwards or repeated; the series was sorted and duplicates dropped."""
 
 
 @dataclass(frozen=True)
@@ -56,7 +53,7 @@ class Recording:
 class _Signals:
     """What a log offers: named series with units, and how to list them for an error."""
 
-    can: dict[str, pl.DataFrame] = field(default_factory=dict)  # message -> t_s + signals
+    can: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # message -> t_s + signals
     can_units: dict[str, dict[str, str]] = field(default_factory=dict)
     mcap: dict[str, pl.DataFrame] = field(default_factory=dict)  # topic -> t_s + fields
     metadata: dict[str, str] = field(default_factory=dict)
@@ -66,16 +63,16 @@ class _Signals:
         if src.signal:
             msg, sig = src.signal.split(".", 1)
             table = self.can.get(msg)
-            if table is None or sig not in table.columns:
+            if table is None or sig not in table:
                 return None
-            return table["t_s"].to_numpy(), table[sig].to_numpy(), self.can_units[msg].get(sig, "")
+            return table["t_s"], table[sig], self.can_units[msg].get(sig, "")
         table = self.mcap.get(src.topic)
         if table is None or src.field not in table.columns:
             return None
         return table["t_s"].to_numpy(), table[src.field].cast(pl.Float64).to_numpy(), None
 
     def available(self) -> list[str]:
-        out = [f"{m}.{s}" for m, t in self.can.items() for s in t.columns if s != "t_s"]
+        out = [f"{m}.{s}" for m, units in self.can_units.items() for s in units]  # every message the log has
         out += [f"{tp} {f}" for tp, t in self.mcap.items() for f in t.columns if f != "t_s"]
         return out
 
@@ -103,11 +100,22 @@ def _find_dbc(path: Path, dbc: str | Path | None, meta: dict) -> Path:
                                  "or name it in <log>.manifest.json)")
 
 
-def _from_can(path: Path, dbc, _map: ChannelMap) -> _Signals:
+def _wanted(cmap: ChannelMap) -> dict[str, set[str]]:
+    """message -> the signals the channel map can use (only those are decoded and kept)."""
+    out: dict[str, set[str]] = {}
+    for cands in cmap.roles.values():
+        for src in cands:
+            if src.signal:
+                msg, sig = src.signal.split(".", 1)
+                out.setdefault(msg, set()).add(sig)
+    return out
+
+
+def _from_can(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     meta = read_manifest(path)
     db = load_dbc(_find_dbc(path, dbc, meta))
-    frames = read_frames(path)
-    dec = decode_can(frames, db, source=str(path))
+    # a batch of frames at a time, keeping only the mapped signals: memory stays bounded
+    dec = decode_can(iter_frames(path), db, source=str(path), wanted=_wanted(cmap), as_arrays=True)
     side = manifest_path(path)
     return _Signals(can=dec.messages, can_units=dec.units, metadata=meta,
                     inputs=[str(side)] * side.exists() + [str(_find_dbc(path, dbc, meta))])
@@ -121,7 +129,8 @@ def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     out = _Signals(mcap=dict(log.topics), metadata=meta)
     if log.can_frames is not None and log.can_frames.height:
         dbc_path = _find_dbc(path, dbc, meta)
-        dec = decode_can(log.can_frames, load_dbc(dbc_path), source=str(path))
+        dec = decode_can(log.can_frames, load_dbc(dbc_path), source=str(path), wanted=_wanted(cmap),
+                         as_arrays=True)
         out.can, out.can_units, out.inputs = dec.messages, dec.units, [str(dbc_path)]
     return out
 
@@ -142,51 +151,20 @@ def raw_frames(path: str | Path):
     return read_frames(path)
 
 
-# ---------------------------------------------------------------- alignment
+# ---------------------------------------------------------------- roles and alignment
 
 
-def _clean(t: np.ndarray, v: np.ndarray, role: str, path: Path) -> tuple[np.ndarray, np.ndarray]:
-    back = int(np.sum(np.diff(t) < 0))
-    order = np.argsort(t, kind="stable")
-    t, v = t[order], v[order]
-    dup = np.concatenate([[False], np.diff(t) == 0])
-    if back or dup.any():
-        warnings.warn(f"{path}: {role}: {back} timestamps went backwards, {int(dup.sum())} repeated; "
-                      f"sorted and kept the first of each repeat", TimestampWarning, stacklevel=3)
-    keep = ~dup & np.isfinite(t) & ~np.isnan(v)  # NaN = absent (e.g. another multiplexer value)
-    lo, hi = PLAUSIBLE.get(role, (-np.inf, np.inf))
-    odd = keep & ~((v >= lo) & (v <= hi))  # inf, 1e300, a saturated or garbage signal
-    if odd.any():
-        warnings.warn(f"{path}: {role}: {int(odd.sum())} of {int(keep.sum())} values outside the plausible "
-                      f"{lo:g}..{hi:g} (e.g. {v[odd][0]:g}) left empty", UserWarning, stacklevel=3)
-        keep &= ~odd
-    return t[keep], v[keep]
+@dataclass(frozen=True)
+class _Roles:
+    """The mapped roles of one log, before alignment (log time, SI values)."""
+
+    series: dict[str, tuple[np.ndarray, np.ndarray]]  # role -> (t [s, log time], value [SI])
+    sources: dict[str, str]
+    metadata: dict[str, str]
+    inputs: tuple[str, ...]
 
 
-def _gaps(t: np.ndarray) -> tuple[np.ndarray, float]:
-    """Indices i where t[i] -> t[i+1] is a gap, and the median sample period."""
-    if t.size < 3:
-        return np.zeros(0, np.int64), np.inf
-    dt = np.diff(t)
-    period = float(np.median(dt))
-    return np.flatnonzero(dt > GAP_FACTOR * period), period
-
-
-def _align(t_base: np.ndarray, t: np.ndarray, v: np.ndarray, gap_idx: np.ndarray) -> np.ndarray:
-    """v at t_base: linear between neighbouring samples, NaN across the gaps (after samples
-    ``gap_idx``, from ``_gaps``) and outside the range."""
-    out = np.interp(t_base, t, v, left=np.nan, right=np.nan)
-    if gap_idx.size:
-        k = np.searchsorted(t, t_base, side="right") - 1  # sample at or before
-        inside = np.isin(k, gap_idx) & (t_base > t[np.clip(k, 0, t.size - 1)])
-        out[inside] = np.nan
-    return out
-
-
-def open_recording(path: str | Path, *, dbc: str | Path | None = None,
-                   channels: str | Path | ChannelMap | None = None) -> Recording:
-    """Read a rig log of any supported format into a ``Recording`` (see module doc)."""
-    path = Path(path)
+def _read_roles(path: Path, dbc, channels) -> _Roles:
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
     if path.is_dir():
@@ -196,6 +174,8 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
     sig = reader(path, dbc, cmap)
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     sources: dict[str, str] = {}
+    # a decoded CAN column only one source of the map names is ours alone: scaled in place, not copied
+    refs = Counter(src.signal for cands in cmap.roles.values() for src in cands if src.signal)
     for role, cands in cmap.roles.items():
         for src in cands:
             got = sig.get(src)
@@ -203,17 +183,27 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
                 continue
             t, v, dbc_unit = got
             unit = src.unit if src.unit is not None else dbc_unit
-            factor = si_factor(unit or "", role, f"{cmap.source}: {src.describe()}")
-            t, v = _clean(t, v * (factor * src.sign), role, path)
+            factor = si_factor(unit or "", role, f"{cmap.source}: {src.describe()}") * src.sign
+            if src.signal and refs[src.signal] == 1 and v.dtype == np.float64:
+                v = np.multiply(v, factor, out=v)
+            else:
+                v = v * factor
+            t, v = clean(t, v, role, path)
             if t.size == 0:
                 continue  # the signal exists but holds no value: try the next candidate
             series[role] = (t, v)
             sources[role] = f"{src.describe()} [{unit}]" if unit else src.describe()
             break
+    _check_roles(path, cmap, series, sig)
+    inputs = tuple(dict.fromkeys([str(path), *sig.inputs] + ([str(cmap.source)] if channels is not None else [])))
+    return _Roles(series, sources, sig.metadata, inputs)
+
+
+def _check_roles(path: Path, cmap: ChannelMap, series: dict, sig: _Signals) -> None:
     missing = sorted((r for r in cmap.required if r not in series), key=lambda r: r not in cmap.own_roles)
     for role in cmap.own_roles - set(series) - set(cmap.required) - {r for r, c in cmap.roles.items() if not c}:
         warnings.warn(f"{path}: {role} is mapped in {cmap.source} but the log has none of: "
-                      + "; ".join(s.describe() for s in cmap.roles[role]), UserWarning, stacklevel=2)
+                      + "; ".join(s.describe() for s in cmap.roles[role]), UserWarning, stacklevel=4)
     if missing:
         role = missing[0]
         tried = "; ".join(s.describe() for s in cmap.roles.get(role, ())) or "nothing (the map has no entry)"
@@ -226,25 +216,92 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
                                       f"{', '.join(avail[:40])}{' ...' if len(avail) > 40 else ''}")
     if series[BASE_ROLE][0].size < 3:
         raise CorruptLogError(str(path), f"only {series[BASE_ROLE][0].size} {BASE_ROLE} samples: too few to analyse")
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where the gaps are: per role the sample indices a gap follows, as times, and the lost samples."""
+
+    t0: float
+    gap_idx: dict[str, np.ndarray]
+    gaps: dict[str, list[tuple[float, float]]]
+    dropped: dict[str, int]
+
+
+def _layout(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> _Layout:
     t0 = min(float(t[0]) for t, _ in series.values() if t.size)
-    t_base = series[BASE_ROLE][0]
-    cols = {"t_s": t_base - t0}
-    gaps: dict[str, list[tuple[float, float]]] = {}
-    dropped: dict[str, int] = {}
-    for role, (t, v) in series.items():
-        gi, period = _gaps(t)
-        cols[role] = v if role == BASE_ROLE else _align(t_base, t, v, gi)
+    gap_idx, gap_list, dropped = {}, {}, {}
+    for role, (t, _) in series.items():
+        dt = np.diff(t)
+        gi, period = gaps(t, dt)
+        gap_idx[role] = gi
         if gi.size:
-            gaps[role] = [(float(t[i] - t0), float(t[i + 1] - t0)) for i in gi]
+            gap_list[role] = list(zip((t[gi] - t0).tolist(), (t[gi + 1] - t0).tolist(), strict=True))
         if t.size > 2:
-            dt = np.diff(t)
-            dropped[role] = int(np.sum((dt > 1.5 * period) & (dt <= GAP_FACTOR * period)))
+            dropped[role] = int(np.count_nonzero((dt > 1.5 * period) & (dt <= GAP_FACTOR * period)))
+    return _Layout(t0, gap_idx, gap_list, dropped)
+
+
+def _aligned(roles: _Roles, layout: _Layout, lo: int = 0, hi: int | None = None) -> dict[str, np.ndarray]:
+    """The aligned frame's rows lo..hi (ring-speed samples) as columns: t_s, every role, ring_gap_after."""
+    t_all, v_all = roles.series[BASE_ROLE]
+    t_base = t_all[lo:hi]
+    cols = {"t_s": t_base - layout.t0}
+    for role, (t, v) in roles.series.items():
         if role == BASE_ROLE:
-            base_gaps = gi
-    cols["ring_gap_after"] = np.isin(np.arange(t_base.size), base_gaps)
-    frame = pl.DataFrame(cols)
+            cols[role] = v_all[lo:hi]
+            continue
+        # the samples around this slice only (searchsorted on sorted times), then one merge pass
+        a = max(int(np.searchsorted(t, t_base[0], "right")) - 1, 0) if t_base.size else 0
+        b = min(int(np.searchsorted(t, t_base[-1], "left")) + 1, t.size) if t_base.size else 0
+        gi = layout.gap_idx[role]
+        gi = gi[(gi >= a) & (gi < b)] - a
+        cols[role] = align(t_base, t[a:b], v[a:b], gi)
+    after = np.zeros(t_base.size, bool)
+    gi = layout.gap_idx[BASE_ROLE]
+    stop = t_all.size if hi is None else hi
+    after[gi[(gi >= lo) & (gi < stop)] - lo] = True
+    cols["ring_gap_after"] = after
+    return cols
+
+
+def open_recording(path: str | Path, *, dbc: str | Path | None = None,
+                   channels: str | Path | ChannelMap | None = None) -> Recording:
+    """Read a rig log of any supported format into a ``Recording`` (see module doc)."""
+    path = Path(path)
+    roles = _read_roles(path, dbc, channels)
+    layout = _layout(roles.series)
+    t0 = layout.t0
     return Recording(
-        path=str(path), frame=frame,
-        series={r: pl.DataFrame({"t_s": t - t0, "value": v}) for r, (t, v) in series.items()},
-        sources=sources, metadata=sig.metadata, start_epoch_s=t0, gaps=gaps, dropped=dropped,
-        inputs=tuple(dict.fromkeys([str(path), *sig.inputs] + ([str(cmap.source)] if channels is not None else []))))
+        path=str(path), frame=pl.DataFrame(_aligned(roles, layout)),
+        series={r: pl.DataFrame({"t_s": t - t0, "value": v}) for r, (t, v) in roles.series.items()},
+        sources=roles.sources, metadata=roles.metadata, start_epoch_s=t0, gaps=layout.gaps, dropped=layout.dropped,
+        inputs=roles.inputs)
+
+
+@dataclass(frozen=True)
+class AlignedSlices:
+    """The aligned frame of ``open_recording`` as consecutive slices of ``rows`` samples (a long
+    log is written without ever holding the whole table), each a ``pyarrow.Table`` over numpy's
+    arrays (not copied)."""
+
+    n_rows: int
+    n_columns: int
+    duration_s: float
+    slices: object  # iterator of pl.DataFrame
+
+
+def aligned_slices(path: str | Path, *, dbc: str | Path | None = None,
+                   channels: str | Path | ChannelMap | None = None, rows: int = 1 << 18) -> AlignedSlices:
+    import pyarrow as pa
+
+    path = Path(path)
+    roles = _read_roles(path, dbc, channels)
+    layout = _layout(roles.series)
+    t_base = roles.series[BASE_ROLE][0]
+
+    def slices():
+        for lo in range(0, t_base.size, rows):
+            yield pa.table(_aligned(roles, layout, lo, min(lo + rows, t_base.size)))
+
+    return AlignedSlices(t_base.size, len(roles.series) + 1, float(t_base[-1] - layout.t0), slices())

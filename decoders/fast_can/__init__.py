@@ -25,17 +25,41 @@ import zlib
 from pathlib import Path
 
 from .asc import _asc
-from .blf import _blf
+from .blf import _blf, blf_batches
 from .candump import _candump
 from .common import RawFrames
 from .mf4 import read_mf4
 
-__all__ = ["FAST_READERS", "PATH_READERS", "RawFrames", "read_fast"]
+__all__ = ["FAST_READERS", "PATH_READERS", "RawFrames", "iter_fast", "read_fast"]
 
 # suffix (without .gz) -> parser of the file's bytes; None from a parser means "use python-can"
 FAST_READERS = {".blf": _blf, ".asc": _asc, ".log": _candump}
 # suffix -> reader of the file by path (MF4: asammdf reads it, as arrays)
 PATH_READERS = {".mf4": read_mf4}
+
+
+# suffix -> reader of the file's bytes in batches (bounded memory); the others give one batch
+BATCH_READERS = {".blf": blf_batches}
+
+
+def iter_fast(path: Path, suffix: str):
+    """Frames through a compiled parser as an iterator of ``RawFrames`` batches (the last one's
+    ``incomplete`` says why the log breaks off), or ``None`` when this file needs python-can."""
+    batched = BATCH_READERS.get(suffix)
+    if batched is None:
+        whole = read_fast(path, suffix)
+        return None if whole is None else iter([whole])
+    return batched(_mapped(path), path)
+
+
+def _mapped(path: Path):
+    """The file's bytes, memory-mapped (read as the parser gets to them, not all up front)."""
+    import mmap
+
+    with open(path, "rb") as f:
+        if f.seek(0, 2) == 0:
+            return b""
+        return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
 
 
 def read_fast(path: Path, suffix: str) -> RawFrames | None:

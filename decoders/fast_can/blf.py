@@ -1,8 +1,11 @@
-"""Vector BLF: the container stream decompressed (in threads), objects parsed by a compiled kernel."""
+"""Vector BLF: the container stream decompressed (in threads) and parsed by a compiled kernel, a
+group of containers at a time (``blf_containers.GROUP_BYTES``): the frames come in batches, so
+memory stays bounded whatever the log's length. An object cut by a group's end is carried over
+to the next group."""
 from __future__ import annotations
 
-import struct
-import zlib
+import dataclasses
+import mmap
 from decimal import Decimal
 from pathlib import Path
 
@@ -10,7 +13,9 @@ import numba as nb
 import numpy as np
 
 from ...models.jit_cache import announce_compiling
-from .common import _DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels
+from .blf_containers import FILE_HEADER, concat, containers, groups, inflate
+from .common import (_DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels, concat_frames,
+                     plausible_frames)
 
 announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
@@ -35,7 +40,7 @@ def _is_lobj(b, i):
     return b[i] == 76 and b[i + 1] == 79 and b[i + 2] == 66 and b[i + 3] == 74  # "LOBJ"
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)  # runs while the next containers inflate in threads
 def _parse_blf(b, start_timestamp, dlc2len):
     """Objects of the concatenated, decompressed container stream ``b``."""
     # every object that is a frame (CAN_MESSAGE 1, CAN_MESSAGE2 86, CAN_ERROR_EXT 73, CAN_FD 100/101)
@@ -171,79 +176,30 @@ def _parse_blf(b, start_timestamp, dlc2len):
             status = FALLBACK
             break
         pos = next_pos
-    return status, broke, n, (t, ch, aid, ext, fd, rtr, err, dlc, pay, off), (ticks[:n_big], big_at[:n_big],
-                                                                         big_ten_us[:n_big])
+    # pos: where parsing stopped (the first byte not consumed: an object the stream cuts, or its end)
+    return status, broke, n, pos, (t, ch, aid, ext, fd, rtr, err, dlc, pay, off), (ticks[:n_big], big_at[:n_big],
+                                                                              big_ten_us[:n_big])
 
 
-_FILE_HEADER = struct.Struct("<4sLBBBBBBBBQQLL8H8H")
-_OBJ_BASE = struct.Struct("<4sHHLL")
+
+CARRY_LIMIT = 1 << 20  # no frame object is this long: a carried "object" this size has a corrupt size
 
 
-def _containers(raw: bytes, pos: int):
-    """(method, body, end) of each log container, and the damage found: outer objects with a bad
-    signature or a size beyond the file are skipped to the next ``LOBJ`` (python-can would stop
-    there; a rig engineer wants the intact containers after it). Returns None for a file only
-    python-can's reader handles."""
-    bodies, skipped, broken_at = [], [], None
-    view = memoryview(raw)
-    while pos < len(raw):
-        base = raw[pos:pos + _OBJ_BASE.size]
-        if len(base) < _OBJ_BASE.size:
-            broken_at = pos  # a partial object header at the end: the file was cut
-            break
-        sig, _, _, obj_size, obj_type = _OBJ_BASE.unpack(base)
-        end = pos + obj_size + obj_size % 4
-        nxt = raw.find(b"LOBJ", pos + 1)
-        if sig != b"LOBJ":
-            skipped.append(pos)
-            if not (obj_size >= _OBJ_BASE.size and raw[end:end + 4] == b"LOBJ"):
-                # a damaged header whose size does not lead to the next object: skip to that object
-                if nxt < 0:
-                    broken_at = pos
-                    break
-                pos = nxt
-                continue
-        if (obj_size < _OBJ_BASE.size or end > len(raw)) and nxt >= 0:
-            # a size beyond the file, yet more objects after it: the object ends where the next begins
-            skipped.append(pos)
-            obj_size = nxt - pos
-        body = view[pos + _OBJ_BASE.size:pos + obj_size]  # a view: the compressed data is not copied
-        pos += obj_size + obj_size % 4
-        if obj_type != 10:
-            continue
-        method = struct.unpack_from("<H", body)[0] if len(body) >= 2 else -1
-        if method not in (0, 2):
-            return None  # python-can logs and skips: leave odd files to it
-        bodies.append((method, body[16:], pos))
-    return bodies, skipped, broken_at
-
-
-def _concat(pieces: list) -> np.ndarray:
-    """The containers' data as one array, each piece let go once copied (``b"".join`` would hold
-    the stream twice at its peak: ~0.5 GB more for 10 M frames)."""
-    out = np.empty(sum(len(x) for x in pieces), np.uint8)  # pages become resident as they are written
-    at = 0
-    for i, x in enumerate(pieces):
-        out[at:at + len(x)] = np.frombuffer(x, np.uint8)
-        at += len(x)
-        pieces[i] = None
-    return out
-
-
-def _parse_stream(stream: np.ndarray, start: float, parts: list, resync: list, at: int) -> int:
+def _parse_stream(stream: np.ndarray, start: float, parts: list, resync: list, at: int) -> tuple[int, int]:
     """The compiled parser over one stretch of the decompressed stream; where the stretch breaks
     (objects cut in two by a lost container, garbage from a damaged one) it resumes at the next
     ``LOBJ``. Appends each run's (n, columns, big ticks) to ``parts`` and the byte offsets (from
-    ``at``) where it resynchronised to ``resync``; returns the last run's status."""
+    ``at``) where it resynchronised to ``resync``; returns the last run's status and the offset in
+    ``stream`` where parsing stopped (an object the stretch's end cuts begins there)."""
     off = 0
     while True:
-        status, broke, n, cols, bigs = _parse_blf(stream[off:], start, _DLC2LEN)
+        status, broke, n, stop, cols, bigs = _parse_blf(stream[off:], start, _DLC2LEN)
         parts.append((n, cols, bigs))
         if status != BROKEN:
-            return status
+            return status, off + stop
         nxt = bytes(stream[off + broke + 1:]).find(b"LOBJ")
         if nxt < 0:
-            return OK
+            return OK, stream.size
         resync.append(at + off + broke)
         off += broke + 1 + nxt
 
@@ -265,110 +221,175 @@ def _join(parts):
     return n_all, joined, (np.concatenate(ticks), np.concatenate(big_at), np.concatenate(ten))
 
 
-def _blf(raw: bytes, path: Path):
-    from can.io.blf import systemtime_to_timestamp
 
-    if len(raw) < _FILE_HEADER.size:
+class _BlfStream:
+    """The frames of one BLF file, a group of containers at a time (see the module doc)."""
+
+    def __init__(self, raw, head, bodies: list, skipped: list, outer_broken, group_bytes: int):
+        from can.io.blf import systemtime_to_timestamp
+
+        self.raw_size, self.head = len(raw), head
+        self.mapped, self.released = (raw, 0) if isinstance(raw, mmap.mmap) else (None, 0)
+        if self.mapped is not None and len(raw):  # the scan for containers read every page
+            raw.madvise(mmap.MADV_DONTNEED)
+        self.start, self.stop = systemtime_to_timestamp(head[14:22]), systemtime_to_timestamp(head[22:30])
+        self.groups = list(groups(bodies, group_bytes))
+        self.skipped, self.outer_broken = skipped, outer_broken
+        self.bad_zlib, self.resync, self.bad_sizes, self.implausible = [], [], [], 0
+        self.carry, self.carry_at, self.at = np.zeros(0, np.uint8), 0, 0  # stream offsets
+        self.buffer = np.zeros(0, np.uint8)
+
+    def _stretches(self, parts, group):
+        """(stream offset, array, is the group's trailing intact run) of each stretch of a group,
+        in order: runs of intact containers joined (the first after the object carried over), each
+        damaged container on its own (its garbage must not swallow the intact containers after it).
+        A generator: each stretch is parsed before the next is built, so runs share one buffer."""
+        run, run_at = [self.carry] if self.carry.size else [], self.carry_at
+        self.carry = np.zeros(0, np.uint8)
+        fresh = True  # the run holds only the carried bytes so far
+        for i, (data, damaged) in enumerate(parts):
+            parts[i] = None  # each container's data lives on only in its stretch
+            if damaged:
+                self.bad_zlib.append(group[i][2])
+                if run and not fresh:
+                    yield run_at, self._joined(run), False
+                yield self.at, np.frombuffer(data or b"", np.uint8), False
+                self.at += len(data or b"")
+                run, run_at, fresh = [], self.at, True
+            elif data:
+                run.append(data)
+                self.at += len(data)
+                fresh = False
+        if run and not fresh:
+            yield run_at, self._joined(run), True
+
+    def _joined(self, run: list) -> np.ndarray:
+        """A run's containers in one array, in a buffer kept from group to group (fresh memory is
+        what costs: a 10 M-frame log would otherwise page in half a gigabyte, 32 MB at a time)."""
+        size = sum(len(x) for x in run)
+        if self.buffer.size < size:
+            self.buffer = np.empty(int(size * 1.25), np.uint8)
+        return concat(run, out=self.buffer[:size])
+
+    def _group(self, group, parts):
+        """Parse one group (its inflated ``parts``): (status, n, columns, big ticks); keeps the cut
+        tail for the next group."""
+        runs, status = [], OK
+        for at, chunk, trailing in self._stretches(parts, group):
+            status, stop = _parse_stream(chunk, self.start, runs, self.resync, at)
+            if status == FALLBACK:
+                return status, 0, None, None
+            if trailing and stop < chunk.size:
+                self._carry_over(chunk[stop:].copy(), at + stop)
+        if not runs:
+            runs.append((0, _alloc(0, 0), (np.zeros(0, np.uint64), np.zeros(0, np.int64), np.zeros(0, bool))))
+        n, cols, bigs = runs[0] if len(runs) == 1 else _join(runs)
+        return status, n, cols, bigs
+
+    def _carry_over(self, tail: np.ndarray, at: int) -> None:
+        if tail.size > CARRY_LIMIT:  # a corrupt size, not an object: resume at the next one
+            nxt = bytes(tail[1:]).find(b"LOBJ")
+            self.bad_sizes.append(at)
+            tail, at = (tail[1 + nxt:], at + 1 + nxt) if nxt >= 0 else (tail[:0], at + tail.size)
+        self.carry, self.carry_at = tail, at
+
+    def _frames(self, n, cols, bigs, *, last: bool) -> RawFrames:
+        ticks, big_at, ten_us = bigs
+        for tick, i, ten in zip(ticks.tolist(), big_at.tolist(), ten_us.tolist(), strict=True):
+            cols[0][i] = float(Decimal(tick) * (Decimal("1e-5") if ten else Decimal("1e-9"))) + self.start
+        codes, names = _int_channels(cols[1][:n])
+        frames = _finish(n, cols, codes, names)
+        if self.skipped or self.bad_zlib or self.resync or self.bad_sizes:
+            frames, dropped = plausible_frames(frames, self.start, self.stop)
+            self.implausible += dropped
+        return dataclasses.replace(frames, incomplete=self._damage() if last else None,
+                                   expected_frames=self.head[12] or None)  # the header's object count
+
+    def _release(self, group) -> None:
+        """Let the pages of a memory-mapped file's inflated containers go (they are read again
+        from the page cache should anything touch them): the file is not held in memory."""
+        if self.mapped is None or not group:
+            return
+        end = group[-1][2] // mmap.PAGESIZE * mmap.PAGESIZE
+        if end > self.released:
+            self.mapped.madvise(mmap.MADV_DONTNEED, self.released, end - self.released)
+            self.released = end
+
+    def _damage(self) -> str | None:
+        damage = [f"damaged object header at byte {b} of the file (read up to the next object)" for b in self.skipped]
+        damage += [f"corrupt container ending at byte {b} of the file (skipped)" for b in self.bad_zlib]
+        damage += [f"broken object at byte {b} of the decompressed stream (skipped to the next object)"
+                   for b in self.resync]
+        damage += [f"object with an impossible size at byte {b} of the decompressed stream (skipped to the next "
+                   "object)" for b in self.bad_sizes]
+        if self.outer_broken is not None:
+            damage.append(f"unreadable object at byte {self.outer_broken} of the file")
+        elif self.head[10] > self.raw_size:
+            damage.append(f"the header declares {self.head[10]} bytes but the file has {self.raw_size}")
+        if self.implausible:
+            damage.append(f"{self.implausible} frames with timestamps outside the file's start and stop dropped")
+        return "; ".join(damage) or None
+
+    def batches(self):
+        """None when python-can must read this file (decided on the first group), else an iterator
+        of RawFrames; the last batch's ``incomplete`` says why the log breaks off, if it does."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = ThreadPoolExecutor()
+        todo = self.groups or [[]]
+        pending = inflate(todo[0], pool)
+
+        def parse(k):  # group k, the next one inflating meanwhile
+            nonlocal pending
+            parts = list(pending)
+            self._release(todo[k])
+            pending = inflate(todo[k + 1], pool) if k + 1 < len(todo) else []
+            return self._group(todo[k], parts)
+
+        status, n, cols, bigs = parse(0)
+        if status == FALLBACK or (len(todo) == 1 and n == 0 and self.outer_broken is not None):
+            pool.shutdown()
+            return None
+
+        def rest():
+            nonlocal status, n, cols, bigs
+            try:
+                for k in range(len(todo)):
+                    if k:
+                        todo[k - 1] = None
+                        status, n, cols, bigs = parse(k)
+                        if status == FALLBACK:  # impossible sizes past the first group: the rest is unreadable
+                            self.bad_sizes.append(self.at)
+                            n, cols, bigs = 0, _alloc(0, 0), (np.zeros(0, np.uint64),) + (np.zeros(0, np.int64),) * 2
+                            yield self._frames(n, cols, bigs, last=True)
+                            return
+                    yield self._frames(n, cols, bigs, last=k == len(todo) - 1)
+                    cols = bigs = None
+            finally:
+                pool.shutdown()
+        return rest()
+
+
+def blf_batches(raw, path: Path, *, group_bytes: int | None = None):
+    """The frames of a BLF file's bytes in batches (``_BlfStream.batches``) of containers of
+    ``group_bytes`` stored bytes (default ``blf_containers.GROUP_BYTES``), None for a file only
+    python-can's reader handles."""
+    from . import blf_containers
+
+    group_bytes = blf_containers.GROUP_BYTES if group_bytes is None else group_bytes
+    if len(raw) < FILE_HEADER.size:
         return None
-    head = _FILE_HEADER.unpack_from(raw)
+    head = FILE_HEADER.unpack_from(raw)
     if head[0] != b"LOGG":
         return None
-    start = systemtime_to_timestamp(head[14:22])
-    found = _containers(raw, head[1])
+    found = containers(raw, head[1])
     if found is None:
         return None
     bodies, skipped, outer_broken = found
-    parts = _inflate(bodies)
-    bad_zlib = [b[2] for b, (_, damaged) in zip(bodies, parts, strict=True) if damaged]
-    # stretches of the stream: runs of intact containers, each damaged container on its own
-    # (its garbage must not swallow the intact containers after it)
-    stretches, run = [], []
-    for i, (data, damaged) in enumerate(parts):
-        parts[i] = None  # each container's data lives on only in its stretch
-        if damaged:
-            stretches += [_concat(run)] * bool(run) + [np.frombuffer(data or b"", np.uint8)]
-            run = []
-        elif data:
-            run.append(data)
-    stretches += [_concat(run)] * bool(run) or [np.zeros(0, np.uint8)]
-    del parts, run
-    runs, resync, at, status = [], [], 0, OK
-    stretches.reverse()
-    while stretches:  # each stretch let go once parsed
-        chunk = stretches.pop()
-        status = _parse_stream(chunk, start, runs, resync, at)
-        if status == FALLBACK:
-            return None
-        at += len(chunk)
-        del chunk  # the stream is not needed past its parse
-    n, cols, (ticks, big_at, ten_us) = runs[0] if len(runs) == 1 else _join(runs)
-    if outer_broken is not None and n == 0:
-        return None
-    for tick, i, ten in zip(ticks.tolist(), big_at.tolist(), ten_us.tolist(), strict=True):
-        cols[0][i] = float(Decimal(tick) * (Decimal("1e-5") if ten else Decimal("1e-9"))) + start
-    damage_found = bool(skipped or bad_zlib or resync)
-    codes, names = _int_channels(cols[1][:n])
-    damage = [f"damaged object header at byte {b} of the file (read up to the next object)" for b in skipped]
-    damage += [f"corrupt container ending at byte {b} of the file (skipped)" for b in bad_zlib]
-    damage += [f"broken object at byte {b} of the decompressed stream (skipped to the next object)" for b in resync]
-    if outer_broken is not None:
-        damage.append(f"unreadable object at byte {outer_broken} of the file")
-    elif head[10] > len(raw):
-        damage.append(f"the header declares {head[10]} bytes but the file has {len(raw)}")
-    frames = _finish(n, cols, codes, names, incomplete="; ".join(damage) or None)
-    if damage_found:
-        frames = _plausible(frames, start, systemtime_to_timestamp(head[22:30]))
-    return frames
+    return _BlfStream(raw, head, bodies, skipped, outer_broken, group_bytes).batches()
 
 
-def _plausible(frames, start_s: float, stop_s: float):
-    """After damage, frames whose timestamp lies outside the file's own start..stop (from its
-    header, 1 s margin) are garbage inflated from a corrupt container: dropped, and said so."""
-    if not stop_s > start_s:
-        return frames
-    keep = (frames.t_s >= start_s - 1.0) & (frames.t_s <= stop_s + 1.0)
-    if keep.all():
-        return frames
-    idx = np.flatnonzero(keep)
-    lo, hi = frames.offsets[idx], frames.offsets[idx + 1]
-    pay = np.concatenate([frames.payload[a:b] for a, b in zip(lo, hi, strict=True)]) if idx.size else frames.payload[:0]
-    off = np.concatenate([[0], np.cumsum(hi - lo)]).astype(np.int64)
-    why = f"{frames.incomplete}; {int((~keep).sum())} frames with timestamps outside the file's start and stop dropped"
-    return RawFrames(frames.t_s[idx], frames.channel_code[idx], frames.channel_names, frames.arbitration_id[idx],
-                     frames.is_extended_id[idx], frames.is_fd[idx], frames.is_remote_frame[idx],
-                     frames.is_error_frame[idx], frames.dlc[idx], pay, off, why)
-
-
-def _inflate(bodies) -> list[tuple[bytes | None, bool]]:
-    """Decompressed containers in order, each with whether it was damaged. zlib releases the
-    GIL, so a thread pool inflates containers on all cores."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    def one(item):
-        method, data, _ = item
-        if method == 0:
-            return data, False
-        try:
-            return zlib.decompressobj().decompress(data), False  # a cut container yields its readable part
-        except zlib.error:
-            return _salvage(data), True
-
-    if len(bodies) < 8:
-        out = [one(b) for b in bodies]
-    else:
-        with ThreadPoolExecutor() as pool:
-            out = list(pool.map(one, bodies, chunksize=16))
-    return out  # (data, damaged): the readable prefix of a container that is not valid zlib (None: nothing)
-
-
-def _salvage(data: bytes, piece: int = 1024) -> bytes | None:
-    """What a damaged zlib container gives before the damage: fed in small pieces, the output
-    up to the piece that fails is kept (the parser resumes at the next object after it)."""
-    d, out = zlib.decompressobj(), []
-    for i in range(0, len(data), piece):
-        try:
-            out.append(d.decompress(data[i:i + piece]))
-        except zlib.error:
-            break
-    got = b"".join(out)
-    return got or None
+def _blf(raw, path: Path) -> RawFrames | None:
+    """All frames of a BLF file's bytes at once."""
+    it = blf_batches(raw, path)
+    return None if it is None else concat_frames(list(it))

@@ -36,6 +36,7 @@ class RawFrames:
     payload: np.ndarray
     offsets: np.ndarray
     incomplete: str | None = None  # why the log is known to break off, if it does
+    expected_frames: int | None = None  # frames the whole log holds about (a batch's hint: its file header)
 
 
 @nb.njit(cache=True)
@@ -170,11 +171,49 @@ def _lower_eq(b, i, j, word):
 
 
 @nb.njit(cache=True)
-def fill_payload_matrix(flat, offsets, out):
-    """out[i, :len_i] = frame i's payload (flat[offsets[i] - offsets[0]: offsets[i + 1] - offsets[0]]),
-    in one pass (numpy's fancy indexing needs two index arrays as long as all the payload bytes)."""
-    base = offsets[0]
+def fill_payload_matrix(payload, starts, lengths, out):
+    """out[i, :lengths[i]] = payload[starts[i]:starts[i] + lengths[i]], in one pass (numpy's fancy
+    indexing needs two index arrays as long as all the payload bytes)."""
     for i in range(out.shape[0]):
-        a = offsets[i] - base
-        for j in range(offsets[i + 1] - offsets[i]):
-            out[i, j] = flat[a + j]
+        a = starts[i]
+        for j in range(lengths[i]):
+            out[i, j] = payload[a + j]
+
+
+def concat_frames(batches: list[RawFrames]) -> RawFrames:
+    """Batches of one log as one ``RawFrames`` (channel codes mapped onto the union of the names;
+    payload offsets shifted); ``incomplete`` is the last batch's."""
+    if len(batches) == 1:
+        return batches[0]
+    names = tuple(dict.fromkeys(n for b in batches for n in b.channel_names))
+    where = {n: i for i, n in enumerate(names)}
+    codes = [np.array([where[n] for n in b.channel_names], np.int64)[b.channel_code] if b.t_s.size
+             else np.zeros(0, np.int64) for b in batches]
+    base = np.cumsum([0] + [int(b.offsets[-1] - b.offsets[0]) for b in batches[:-1]])
+    offsets = np.concatenate([np.zeros(1, np.int64)] + [b.offsets[1:] - b.offsets[0] + s
+                                                        for b, s in zip(batches, base, strict=True)])
+    pay = np.concatenate([b.payload[b.offsets[0]:b.offsets[-1]] for b in batches])
+
+    def cat(name):
+        return np.concatenate([getattr(b, name) for b in batches])
+
+    return RawFrames(cat("t_s"), np.concatenate(codes), names, cat("arbitration_id"), cat("is_extended_id"),
+                     cat("is_fd"), cat("is_remote_frame"), cat("is_error_frame"), cat("dlc"), pay, offsets,
+                     batches[-1].incomplete)
+
+
+def plausible_frames(frames: RawFrames, start_s: float, stop_s: float) -> tuple[RawFrames, int]:
+    """After damage, frames whose timestamp lies outside the file's own start..stop (from its
+    header, 1 s margin) are garbage inflated from a corrupt (BLF) container: dropped (and counted)."""
+    if not stop_s > start_s:
+        return frames, 0
+    keep = (frames.t_s >= start_s - 1.0) & (frames.t_s <= stop_s + 1.0)
+    if keep.all():
+        return frames, 0
+    idx = np.flatnonzero(keep)
+    lo, hi = frames.offsets[idx], frames.offsets[idx + 1]
+    pay = np.concatenate([frames.payload[a:b] for a, b in zip(lo, hi, strict=True)]) if idx.size else frames.payload[:0]
+    off = np.concatenate([[0], np.cumsum(hi - lo)]).astype(np.int64)
+    return RawFrames(frames.t_s[idx], frames.channel_code[idx], frames.channel_names, frames.arbitration_id[idx],
+                     frames.is_extended_id[idx], frames.is_fd[idx], frames.is_remote_frame[idx],
+                     frames.is_error_frame[idx], frames.dlc[idx], pay, off, frames.incomplete), int((~keep).sum())

@@ -37,40 +37,86 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="recording: aligned SI roles (default); frames: raw CAN frames")
 
 
-def _write_parquet(frame, path: Path) -> None:
-    frame.write_parquet(path)
+class _ParquetTable:
+    """A Parquet file written a slice at a time (one row group per slice)."""
+
+    def __init__(self, path: Path):
+        self.path, self.writer = path, None
+
+    def append(self, frame) -> None:  # a polars frame or a pyarrow table
+        import pyarrow.parquet as pq
+
+        table = frame.to_arrow() if hasattr(frame, "to_arrow") else frame
+        if self.writer is None:
+            # zstd without dictionary pages: a third faster to write than with them, ~25 % larger
+            self.writer = pq.ParquetWriter(self.path, table.schema, compression="zstd", use_dictionary=False)
+        self.writer.write_table(table)
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
 
 
-def _write_csv(frame, path: Path) -> None:
-    import polars as pl
+class _CsvTable:
+    """A CSV file written a slice at a time (the header once)."""
 
-    if "payload" in frame.columns:  # CSV has no bytes: hex, as candump writes them
-        frame = frame.with_columns(pl.col("payload").bin.encode("hex"))
-    frame.write_csv(path)
+    def __init__(self, path: Path):
+        self.file, self.header = open(path, "wb"), True  # noqa: SIM115  (closed by close())
+
+    def append(self, frame) -> None:  # a polars frame or a pyarrow table
+        import polars as pl
+
+        frame = frame if isinstance(frame, pl.DataFrame) else pl.from_arrow(frame)
+        if "payload" in frame.columns:  # CSV has no bytes: hex, as candump writes them
+            frame = frame.with_columns(pl.col("payload").bin.encode("hex"))
+        frame.write_csv(self.file, include_header=self.header)
+        self.header = False
+
+    def close(self) -> None:
+        self.file.close()
 
 
-WRITERS = {".parquet": _write_parquet, ".csv": _write_csv}
+WRITERS = {".parquet": _ParquetTable, ".csv": _CsvTable}
+
+
+def _frame_slices(log: Path):
+    """(what, slices): the raw CAN frames of a log a batch at a time."""
+    from ...decoders.can_frames import frames_table, iter_frames
+    from ...decoders.formats import format_of
+    from ...decoders.recording import raw_frames
+    from ..errors import ReplayError
+
+    if format_of(log).family == "can":
+        return "CAN frames", (frames_table(b) for b in iter_frames(log))
+    frame = raw_frames(log)
+    if frame is None:
+        raise ReplayError(str(log), "has no raw CAN frames (use --table recording)")
+    return "CAN frames", iter([frame])
 
 
 def run(args: argparse.Namespace) -> int:
-    from ...decoders.recording import open_recording, raw_frames
+    from ...decoders.recording import aligned_slices
     from ..atomic import atomic_path
-    from ..errors import OutputError, ReplayError
+    from ..errors import OutputError
 
     writer = WRITERS.get(args.output.suffix.lower())
     if writer is None:
         raise OutputError(str(args.output), f"cannot write {args.output.suffix or 'files without a suffix'} "
                                             f"(known: {', '.join(WRITERS)})")
     if args.table == "frames":
-        frame = raw_frames(args.log)
-        if frame is None:
-            raise ReplayError(str(args.log), "has no raw CAN frames (use --table recording)")
-        what = "CAN frames"
+        what, slices = _frame_slices(args.log)
     else:
-        rec = open_recording(args.log, dbc=args.dbc, channels=args.channels)
-        frame = rec.frame
-        what = f"samples x {frame.width - 1} columns ({rec.duration_s:.2f} s)"
+        table = aligned_slices(args.log, dbc=args.dbc, channels=args.channels)
+        what = f"samples x {table.n_columns} columns ({table.duration_s:.2f} s)"
+        slices = table.slices
+    rows = 0
     with atomic_path(args.output) as tmp:
-        writer(frame, tmp)
-    print(f"wrote {args.output}: {frame.height} {what}")
+        out = writer(tmp)
+        try:
+            for frame in slices:  # decoded and written a slice at a time: memory stays bounded
+                out.append(frame)
+                rows += frame.height if hasattr(frame, "height") else frame.num_rows
+        finally:
+            out.close()
+    print(f"wrote {args.output}: {rows} {what}")
     return 0

@@ -42,6 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--brake-rate-nm-per-s", type=T.positive, default=6000.0,
                    help="slope of the brake-torque ramp on the hub, or the exponential's initial slope [N m/s] "
                         "(default 6000)")
+    p.add_argument("--rest-s", type=T.positive, default=1.0,
+                   help="time at rest after each test, before the next spin-up [s] (default 1): e.g. 354 for "
+                        "ten tests in an hour-long log")
     p.add_argument("--brake-shape", choices=("ramp", "step", "exponential"), default="ramp",
                    help="how the brake torque rises to its 1500 N m maximum: a ramp, a step, or a first-order "
                         "(exponential) build-up (default ramp)")
@@ -55,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
 
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     plans = [RigTestPlan(v0_mps=v, brake=not args.coast_down, brake_rate_nm_per_s=args.brake_rate_nm_per_s,
-                         brake_shape=args.brake_shape)
+                         brake_shape=args.brake_shape, tail_s=args.rest_s)
              for v in (args.v0_mps or [10.0])]
     truth = write_recording(args.output, tire, rig, tire_file=args.tire, rig_file=args.rig, plans=plans,
                             seed=args.seed, test_id=args.test_id, mcap_encoding=args.mcap_encoding,

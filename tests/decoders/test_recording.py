@@ -9,7 +9,9 @@ import polars as pl
 import pytest
 
 from rigreplay.decoders.channels import MappingError, load_map
-from rigreplay.decoders.recording import TimestampWarning, _align, _gaps, open_recording
+from rigreplay.decoders.align import align as _align
+from rigreplay.decoders.align import gaps as _gaps
+from rigreplay.decoders.recording import TimestampWarning, open_recording
 
 from ..conftest import SAMPLES
 

@@ -1,0 +1,86 @@
+"""Role series onto one timeline: cleaning (sort, repeats, implausible values), gap finding, and
+linear interpolation that leaves gaps empty — the alignment step of ``recording``."""
+from __future__ import annotations
+
+import warnings
+
+import numba as nb
+import numpy as np
+
+from ..models.jit_cache import announce_compiling
+from .channels import PLAUSIBLE
+
+announce_compiling()
+
+GAP_FACTOR = 3.0  # a step longer than this many median sample periods is a gap
+
+
+class TimestampWarning(UserWarning):
+    """Timestamps went backwards or repeated; the series was sorted and duplicates dropped."""
+
+
+def clean(t: np.ndarray, v: np.ndarray, role: str, path) -> tuple[np.ndarray, np.ndarray]:
+    """A role's samples sorted by time, repeats and NaN (absent) dropped, values outside the
+    role's plausible range left out — each with a warning that counts them."""
+    back = int(np.sum(t[1:] < t[:-1]))
+    if back:
+        order = np.argsort(t, kind="stable")
+        t, v = t[order], v[order]
+    dup = np.zeros(t.size, bool)
+    dup[1:] = t[1:] == t[:-1]
+    if back or dup.any():
+        warnings.warn(f"{path}: {role}: {back} timestamps went backwards, {int(dup.sum())} repeated; "
+                      f"sorted and kept the first of each repeat", TimestampWarning, stacklevel=3)
+    keep = ~dup & np.isfinite(t) & ~np.isnan(v)  # NaN = absent (e.g. another multiplexer value)
+    lo, hi = PLAUSIBLE.get(role, (-np.inf, np.inf))
+    odd = keep & ~((v >= lo) & (v <= hi))  # inf, 1e300, a saturated or garbage signal
+    if odd.any():
+        warnings.warn(f"{path}: {role}: {int(odd.sum())} of {int(keep.sum())} values outside the plausible "
+                      f"{lo:g}..{hi:g} (e.g. {v[odd][0]:g}) left empty", UserWarning, stacklevel=3)
+        keep &= ~odd
+    if keep.all():
+        return t, v
+    return t[keep], v[keep]
+
+
+def gaps(t: np.ndarray, dt: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+    """Indices i where t[i] -> t[i+1] is a gap, and the median sample period (``dt``: np.diff(t)
+    if the caller has it)."""
+    if t.size < 3:
+        return np.zeros(0, np.int64), np.inf
+    dt = np.diff(t) if dt is None else dt
+    period = float(np.median(dt))
+    return np.flatnonzero(dt > GAP_FACTOR * period), period
+
+
+@nb.njit(cache=True)
+def _interp_gapped(t_base, t, v, gap_after, out):
+    """np.interp(t_base, t, v, left=nan, right=nan), NaN where the enclosing step of t is a gap;
+    one merge pass (both sorted)."""
+    n = t.size
+    j = 0
+    for i in range(t_base.size):
+        x = t_base[i]
+        if n == 0 or not (t[0] <= x <= t[n - 1]):
+            out[i] = np.nan
+            continue
+        while j + 1 < n and t[j + 1] <= x:
+            j += 1
+        if x == t[j]:
+            out[i] = v[j]
+        elif gap_after[j]:
+            out[i] = np.nan
+        else:  # numpy's formula, so the values are np.interp's
+            slope = (v[j + 1] - v[j]) / (t[j + 1] - t[j])
+            out[i] = slope * (x - t[j]) + v[j]
+
+
+def align(t_base: np.ndarray, t: np.ndarray, v: np.ndarray, gap_idx: np.ndarray) -> np.ndarray:
+    """v at t_base (sorted): linear between neighbouring samples, NaN across the gaps (after
+    samples ``gap_idx``, from ``gaps``) and outside the range."""
+    gap_after = np.zeros(t.size, np.bool_)
+    gap_after[gap_idx] = True
+    out = np.empty(t_base.size, np.float64)
+    _interp_gapped(np.ascontiguousarray(t_base, np.float64), np.ascontiguousarray(t, np.float64),
+                   np.ascontiguousarray(v, np.float64), gap_after, out)
+    return out

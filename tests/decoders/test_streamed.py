@@ -1,0 +1,190 @@
+"""Streamed decoding: a BLF read a group of containers at a time, decoded a batch at a time and
+written a slice at a time gives what python-can, cantools and the whole-log path give."""
+from __future__ import annotations
+
+import warnings
+import zlib
+
+import can
+import cantools
+import numpy as np
+import polars as pl
+import pytest
+
+from rigreplay.decoders import recording
+from rigreplay.decoders.can_frames import iter_frames, read_frames
+from rigreplay.decoders.can_signals import decode_can, load_dbc
+from rigreplay.decoders.fast_can import blf_containers
+from rigreplay.decoders.fast_can.blf import blf_batches
+from rigreplay.decoders.fast_can.common import concat_frames
+
+from ..conftest import SAMPLES
+
+
+def _messages(n: int, seed: int = 3) -> list[can.Message]:
+    """Classic, extended, remote, error and CAN FD frames (up to 64 bytes) in one log."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        kind = rng.integers(0, 10)
+        t = 1_700_000_000.0 + i * 1e-4
+        if kind == 0:
+            out.append(can.Message(timestamp=t, arbitration_id=0x123, is_remote_frame=True, dlc=4, channel=1))
+        elif kind == 1:
+            out.append(can.Message(timestamp=t, is_error_frame=True, channel=1))
+        elif kind == 2:
+            size = int(rng.choice([12, 24, 48, 64]))
+            out.append(can.Message(timestamp=t, arbitration_id=0x18FF0001, is_extended_id=True, is_fd=True,
+                                   bitrate_switch=True, data=rng.integers(0, 256, size).astype(np.uint8).tobytes(),
+                                   channel=2))
+        else:
+            out.append(can.Message(timestamp=t, arbitration_id=int(rng.integers(0, 0x7FF)), channel=1,
+                                   data=rng.integers(0, 256, int(rng.integers(0, 9))).astype(np.uint8).tobytes()))
+    return out
+
+
+@pytest.fixture(scope="module")
+def many_containers(tmp_path_factory):
+    """A BLF of 20 000 frames in ~4 kB containers (python-can's writer cuts objects across them)."""
+    path = tmp_path_factory.mktemp("blf") / "many.blf"
+    with can.BLFWriter(str(path), max_container_size=4096) as w:
+        for m in _messages(20_000):
+            w.on_message_received(m)
+    return path
+
+
+def _python_can(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return list(can.LogReader(str(path)))
+
+
+def _assert_same_frames(raw, ref):
+    assert raw.t_s.size == len(ref)
+    np.testing.assert_array_equal(raw.t_s, [m.timestamp for m in ref])
+    assert raw.arbitration_id.tolist() == [m.arbitration_id for m in ref]
+    assert raw.is_fd.tolist() == [m.is_fd for m in ref]
+    assert raw.is_remote_frame.tolist() == [m.is_remote_frame for m in ref]
+    assert raw.is_error_frame.tolist() == [m.is_error_frame for m in ref]
+    assert raw.dlc.tolist() == [m.dlc for m in ref]
+    assert [raw.channel_names[c] for c in raw.channel_code] == [str(m.channel) for m in ref]
+    got = [bytes(raw.payload[a:b]) for a, b in zip(raw.offsets[:-1], raw.offsets[1:], strict=True)]
+    assert got == [bytes(m.data) for m in ref]
+
+
+@pytest.mark.parametrize("group_bytes", [1, 3000, 50_000, 1 << 30])
+def test_blf_in_groups_gives_python_cans_frames(many_containers, group_bytes):
+    raw = many_containers.read_bytes()
+    batches = list(blf_batches(raw, many_containers, group_bytes=group_bytes))
+    n_containers = len(blf_containers.containers(raw, 144)[0])
+    assert n_containers > 100
+    if group_bytes == 1:
+        assert len(batches) == n_containers  # a batch per container
+    else:
+        assert 1 <= len(batches) <= max(1, -(-len(raw) // group_bytes))
+    _assert_same_frames(concat_frames(batches), _python_can(many_containers))
+
+
+def test_read_frames_streams_a_log_of_many_groups(many_containers, monkeypatch):
+    monkeypatch.setattr(blf_containers, "GROUP_BYTES", 8192)
+    batches = list(iter_frames(many_containers))
+    assert len(batches) > 5
+    assert all(b.expected_frames == 20_000 for b in batches)  # the header's object count
+    frames = read_frames(many_containers)
+    ref = _python_can(many_containers)
+    assert frames.height == len(ref)
+    assert frames["payload"].to_list() == [bytes(m.data) for m in ref]
+
+
+def test_damaged_container_mid_stream_loses_only_its_own_frames(many_containers, tmp_path):
+    """One container's zlib data garbled in the middle of a log read a container per group:
+    the frames of every other container are kept, and the warning says where."""
+    raw = bytearray(many_containers.read_bytes())
+    bodies, _, _ = blf_containers.containers(bytes(raw), 144)
+    method, body, end = bodies[len(bodies) // 2]
+    start = end - len(body)
+    raw[start + 40:start + 60] = b"\xff" * 20  # inside the deflate stream
+    cut = tmp_path / "damaged.blf"
+    cut.write_bytes(bytes(raw))
+    with pytest.raises(zlib.error):
+        zlib.decompress(bytes(raw[start:end]))
+    ref = _python_can(many_containers)
+    whole = concat_frames(list(blf_batches(bytes(raw), cut, group_bytes=1 << 30)))
+    streamed = concat_frames(list(blf_batches(bytes(raw), cut, group_bytes=1)))
+    assert streamed.incomplete and "corrupt container" in streamed.incomplete
+    np.testing.assert_array_equal(streamed.t_s, whole.t_s)  # grouping does not change what is read
+    per_container = len(ref) / len(bodies)
+    assert len(ref) - 3 * per_container < streamed.t_s.size < len(ref)
+    assert set(streamed.t_s.tolist()) <= {m.timestamp for m in ref}
+
+
+def test_truncated_log_in_groups_keeps_its_part_and_warns(many_containers, tmp_path, monkeypatch):
+    monkeypatch.setattr(blf_containers, "GROUP_BYTES", 8192)
+    raw = many_containers.read_bytes()
+    cut = tmp_path / "cut.blf"
+    cut.write_bytes(raw[: len(raw) * 2 // 3])
+    with pytest.warns(UserWarning, match="header declares .* keeping the"):
+        frames = read_frames(cut)
+    ref = _python_can(many_containers)
+    assert 0.5 * len(ref) < frames.height < 0.7 * len(ref)
+    np.testing.assert_array_equal(frames["t_s"].to_numpy(), [m.timestamp for m in ref[: frames.height]])
+
+
+def test_signals_decoded_batch_by_batch_equal_cantools(monkeypatch):
+    monkeypatch.setattr(blf_containers, "GROUP_BYTES", 1)  # a batch per container
+    path = SAMPLES / "tire2_v10.blf"
+    db = load_dbc(SAMPLES / "rig.dbc")
+    assert len(list(iter_frames(path))) > 1
+    log = decode_can(iter_frames(path), db, source=str(path))
+    ref = cantools.database.load_file(str(SAMPLES / "rig.dbc"))
+    want: dict[str, list] = {}
+    for m in _python_can(path):
+        msg = ref.get_message_by_frame_id(m.arbitration_id)
+        want.setdefault(msg.name, []).append(ref.decode_message(m.arbitration_id, m.data, decode_choices=False))
+    assert set(log.messages) == set(want)
+    for name, rows in want.items():
+        table = log.messages[name]
+        assert table.height == len(rows)
+        for sig in {s for r in rows for s in r}:  # a multiplexed signal is absent (NaN) in the other frames
+            np.testing.assert_allclose(table[sig].to_numpy(), [r.get(sig, np.nan) for r in rows], rtol=0, atol=1e-12)
+
+
+def test_wanted_signals_only_and_unknown_ids_still_counted():
+    path = SAMPLES / "tire2_v10.blf"
+    db = load_dbc(SAMPLES / "rig.dbc")
+    full = decode_can(read_frames(path), db)
+    part = decode_can(iter_frames(path), db, wanted={"RingSensor": {"RingSpeed"}}, as_arrays=True)
+    assert set(part.messages) == {"RingSensor"} and set(part.messages["RingSensor"]) == {"t_s", "RingSpeed"}
+    np.testing.assert_array_equal(part.messages["RingSensor"]["RingSpeed"], full.messages["RingSensor"]["RingSpeed"])
+    assert part.present == {k: v.height for k, v in full.messages.items()}
+
+
+def test_aligned_slices_join_to_the_recordings_frame():
+    path = SAMPLES / "tire2_two_events.blf"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        whole = recording.open_recording(path).frame
+        table = recording.aligned_slices(path, rows=997)
+        joined = pl.concat([pl.from_arrow(s) for s in table.slices])
+    assert table.n_rows == whole.height and joined.shape == whole.shape
+    assert joined.equals(whole)
+
+
+def test_decode_command_writes_row_groups_that_read_back_as_the_recording(tmp_path):
+    import pyarrow.parquet as pq
+
+    from rigreplay.replay.cli import main
+
+    out = tmp_path / "rec.parquet"
+    assert main(["decode", str(SAMPLES / "tire2_two_events.blf"), "-o", str(out)]) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        whole = recording.open_recording(SAMPLES / "tire2_two_events.blf").frame
+    assert pl.read_parquet(out).equals(whole)
+    assert pq.ParquetFile(out).metadata.num_row_groups == -(-whole.height // (1 << 18))
+    frames_csv = tmp_path / "frames.csv"
+    assert main(["decode", str(SAMPLES / "tire2_v10.blf"), "--table", "frames", "-o", str(frames_csv)]) == 0
+    back = pl.read_csv(frames_csv)
+    ref = _python_can(SAMPLES / "tire2_v10.blf")
+    assert back.height == len(ref)
+    assert back["payload"].cast(pl.Utf8).str.zfill(16).to_list()[:50] == [bytes(m.data).hex() for m in ref[:50]]
