@@ -8,7 +8,11 @@ Also MCAP with JSON messages (a 60 s simulated recording): rigreplay's reader, w
 channel's JSON payloads in one polars call, against mcap's reader + json.loads per message;
 and MF4 (written by python-can's MF4Writer): rigreplay's array read of the bus-logging group
 + vectorised DBC against asammdf's own extract_bus_logging with the same DBC.
-Usage: python bench/bench_decode.py [--frames N] [--only can|mcap|mf4]
+End to end (--only e2e): ``rigreplay decode`` of a 1 M- and a 10 M-frame BLF as a child process
+(process start, decoding, alignment and the Parquet write included; its own peak RSS from
+wait4), against a child running python-can's reader + cantools per frame; and ``rigreplay
+analyze`` of a simulated 1-hour, 10-event log (peak RSS; target < 1 GB).
+Usage: python bench/bench_decode.py [--frames N] [--only can|mcap|mf4|e2e]
 """
 from __future__ import annotations
 
@@ -186,19 +190,81 @@ def bench_mf4(cache: Path, n_frames: int) -> None:
           f"ratio {ratio:.1f}x ({'meets' if ratio >= 1 else 'MISSES'} the 1x target: at least as fast)")
 
 
+BASELINE_E2E = """
+import contextlib, sys
+import can, cantools
+db = cantools.database.load_file(sys.argv[2])
+n = 0
+for m in can.LogReader(sys.argv[1]):
+    with contextlib.suppress(KeyError):
+        db.decode_message(m.arbitration_id, m.data)
+    n += 1
+print(n)
+"""
+
+
+def child(cmd: list[str]) -> tuple[float, float, str]:
+    """(wall s, the child's own peak RSS MB, its stdout) of one command."""
+    import os
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    out = proc.stdout.read()
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    assert os.waitstatus_to_exitcode(status) == 0, cmd
+    return wall, usage.ru_maxrss / 1024, out
+
+
+def long_log(cache: Path) -> Path:
+    """A simulated hour of rig logging: ten braking tests, 354 s at rest after each (~7 M frames)."""
+    path = cache / "tire2_1h_10events.blf"
+    if not path.exists():
+        samples = HERE.parent / "sample_logs"
+        speeds = sum((["--v0-mps", str(v)] for v in (10, 9.5, 9, 8.5, 8) * 2), [])
+        subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "simulate", "--tire",
+                        str(samples / "tires/tire2.toml"), "--rig", str(samples / "rig.toml"), "-o", str(path),
+                        "--rest-s", "354", *speeds], check=True)
+    return path
+
+
+def bench_end_to_end(cache: Path) -> None:
+    rigreplay = [sys.executable, "-m", "rigreplay.replay.cli"]
+    out = cache / "e2e.parquet"
+    for n in (1_000_000, 10_000_000):
+        path = cache / f"rig_{n}.blf"
+        if not path.exists():
+            make_log(path, n)
+        ours = min(child([*rigreplay, "decode", str(path), "--dbc", str(DBC), "-o", str(out)])[:2] for _ in range(2))
+        base, _, got = child([sys.executable, "-c", BASELINE_E2E, str(path), str(DBC)])
+        assert int(got) == n
+        ratio = base / ours[0]
+        print(f"decode {n / 1e6:.0f} M-frame BLF end to end: rigreplay decode {ours[0]:.1f} s (peak RSS {ours[1]:.0f} MB,"
+              f" {'meets' if ours[1] < 1024 else 'MISSES'} the 1 GB target), python-can+cantools per frame {base:.1f} s:"
+              f" ratio {ratio:.1f}x ({'meets' if ratio >= 10 else 'MISSES'} the 10x target)")
+    path = long_log(cache)
+    wall, rss, _ = child([*rigreplay, "analyze", str(path)])
+    print(f"analyze of a 1-hour, 10-event log ({path.stat().st_size / 1e6:.0f} MB BLF): {wall:.1f} s, peak RSS "
+          f"{rss:.0f} MB ({'meets' if rss < 1024 else 'MISSES'} the 1 GB target)")
+    out.unlink(missing_ok=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=1_000_000)
-    ap.add_argument("--only", choices=("can", "mcap", "mf4"), default=None,
-                    help="only the CAN logs (BLF, ASC, candump), only MCAP/JSON, or only MF4")
+    ap.add_argument("--only", choices=("can", "mcap", "mf4", "e2e"), default=None,
+                    help="only the CAN logs (BLF, ASC, candump), only MCAP/JSON, only MF4, or only the end-to-end "
+                         "decode/analyze runs (peak RSS)")
     args = ap.parse_args()
     cache = HERE / ".cache"
     cache.mkdir(exist_ok=True)
+    if args.only in (None, "e2e"):
+        bench_end_to_end(cache)
     if args.only in (None, "mcap"):
         bench_mcap_json(cache)
     if args.only in (None, "mf4"):
         bench_mf4(cache, args.frames)
-    if args.only in ("mcap", "mf4"):
+    if args.only in ("mcap", "mf4", "e2e"):
         return
     for suffix in FORMATS:
         path = cache / f"rig_{args.frames}{suffix}"

@@ -9,6 +9,7 @@ is listed in ``Recording.gaps`` — never silently bridged.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections import Counter
 import warnings
@@ -228,25 +229,34 @@ class _Layout:
     dropped: dict[str, int]
 
 
-def _layout(series: dict[str, tuple[np.ndarray, np.ndarray]]) -> _Layout:
-    t0 = min(float(t[0]) for t, _ in series.values() if t.size)
+def _layout(roles: _Roles) -> tuple[_Roles, _Layout]:
+    """The roles with times from the first sample (t0), and where their gaps are. Times are
+    shifted in place where the array is the decoder's own (each shared array once): the
+    recording's series and frame columns are then views of the decoded arrays, not copies."""
+    t0 = min(float(t[0]) for t, _ in roles.series.values() if t.size)
+    shifted: dict[int, np.ndarray] = {}
+    series = {}
+    for role, (t, v) in roles.series.items():
+        if id(t) not in shifted:
+            shifted[id(t)] = np.subtract(t, t0, out=t) if t.flags.writeable else t - t0
+        series[role] = (shifted[id(t)], v)
     gap_idx, gap_list, dropped = {}, {}, {}
     for role, (t, _) in series.items():
         dt = np.diff(t)
         gi, period = gaps(t, dt)
         gap_idx[role] = gi
         if gi.size:
-            gap_list[role] = list(zip((t[gi] - t0).tolist(), (t[gi + 1] - t0).tolist(), strict=True))
+            gap_list[role] = list(zip(t[gi].tolist(), t[gi + 1].tolist(), strict=True))
         if t.size > 2:
             dropped[role] = int(np.count_nonzero((dt > 1.5 * period) & (dt <= GAP_FACTOR * period)))
-    return _Layout(t0, gap_idx, gap_list, dropped)
+    return dataclasses.replace(roles, series=series), _Layout(t0, gap_idx, gap_list, dropped)
 
 
 def _aligned(roles: _Roles, layout: _Layout, lo: int = 0, hi: int | None = None) -> dict[str, np.ndarray]:
     """The aligned frame's rows lo..hi (ring-speed samples) as columns: t_s, every role, ring_gap_after."""
     t_all, v_all = roles.series[BASE_ROLE]
     t_base = t_all[lo:hi]
-    cols = {"t_s": t_base - layout.t0}
+    cols = {"t_s": t_base}  # times are from t0 already (``_layout``)
     for role, (t, v) in roles.series.items():
         if role == BASE_ROLE:
             cols[role] = v_all[lo:hi]
@@ -269,12 +279,11 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
                    channels: str | Path | ChannelMap | None = None) -> Recording:
     """Read a rig log of any supported format into a ``Recording`` (see module doc)."""
     path = Path(path)
-    roles = _read_roles(path, dbc, channels)
-    layout = _layout(roles.series)
+    roles, layout = _layout(_read_roles(path, dbc, channels))
     t0 = layout.t0
     return Recording(
-        path=str(path), frame=pl.DataFrame(_aligned(roles, layout)),
-        series={r: pl.DataFrame({"t_s": t - t0, "value": v}) for r, (t, v) in roles.series.items()},
+        path=str(path), frame=pl.DataFrame(_aligned(roles, layout)),  # polars takes numpy's arrays without a copy
+        series={r: pl.DataFrame({"t_s": t, "value": v}) for r, (t, v) in roles.series.items()},
         sources=roles.sources, metadata=roles.metadata, start_epoch_s=t0, gaps=layout.gaps, dropped=layout.dropped,
         inputs=roles.inputs)
 
@@ -296,12 +305,11 @@ def aligned_slices(path: str | Path, *, dbc: str | Path | None = None,
     import pyarrow as pa
 
     path = Path(path)
-    roles = _read_roles(path, dbc, channels)
-    layout = _layout(roles.series)
+    roles, layout = _layout(_read_roles(path, dbc, channels))
     t_base = roles.series[BASE_ROLE][0]
 
     def slices():
         for lo in range(0, t_base.size, rows):
             yield pa.table(_aligned(roles, layout, lo, min(lo + rows, t_base.size)))
 
-    return AlignedSlices(t_base.size, len(roles.series) + 1, float(t_base[-1] - layout.t0), slices())
+    return AlignedSlices(t_base.size, len(roles.series) + 1, float(t_base[-1]), slices())

@@ -63,33 +63,55 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
     csum = np.concatenate([[0.0], np.cumsum(w0)])
     ahead = np.full(t.size, np.inf)
     ahead[: t.size - n_c] = np.abs(csum[n_c + 1:] - csum[1: t.size - n_c + 1]) / n_c  # mean of the next n_c
+    del csum, w0  # whole-log temporaries: let each go once used
     candidate = (np.abs(w_s) < opt.lock_speed_radps) & (np.nan_to_num(v) > opt.moving_drum_mps)
+    del w_s
     if brake is not None:
         candidate &= brake
     locked = candidate & (ahead < opt.locked_mean_radps)
     events: list[BrakingEvent] = []
+    # whole-log arrays made once (a 1-hour log has millions of rows: no copies per event)
+    v_stop = np.nan_to_num(v, nan=np.inf) < opt.stop_speed_mps
+    fin = np.isfinite(v)
+    t_fin, v_fin = t[fin], v[fin]
+    spun_up = np.isfinite(ahead) & (ahead > 5 * opt.locked_mean_radps)
     i = 0
     n = t.size
     while i < n:
-        cand = np.flatnonzero(locked[i:])
-        if cand.size == 0:
+        j = _first(locked, i)
+        if j is None:
             break
-        j = i + int(cand[0])
-        after = np.flatnonzero(np.nan_to_num(v[j:], nan=np.inf) < opt.stop_speed_mps)
-        end = j + int(after[0]) if after.size else n
-        t_stop = float(t[end]) if after.size else None
+        stop = _first(v_stop, j)
+        end = n if stop is None else stop
+        t_stop = None if stop is None else float(t[stop])
         t_brake = None
         if brake is not None:
-            off = np.flatnonzero(~brake[:j])
-            t_brake = float(t[off[-1] + 1]) if off.size else float(t[0])
+            on_from = _last(~brake[:j])
+            t_brake = float(t[on_from + 1]) if on_from is not None else float(t[0])
         else:
-            free = np.flatnonzero(np.abs(w[:j]) > 2 * opt.lock_speed_radps)
-            t_brake = float(t[free[-1]]) if free.size else None
-        v_brake = float(np.interp(t_brake, t[np.isfinite(v)], v[np.isfinite(v)])) if t_brake is not None else None
+            free = _last(np.abs(w[:j]) > 2 * opt.lock_speed_radps)
+            t_brake = float(t[free]) if free is not None else None
+        v_brake = float(np.interp(t_brake, t_fin, v_fin)) if t_brake is not None else None
         events.append(BrakingEvent(len(events), t_brake, float(t[j]), t_stop, float(v[j]), v_brake, j, end))
         # next event: the drum must spin up again (hub free) before another lock counts
-        rest = np.flatnonzero(np.isfinite(ahead[end:]) & (ahead[end:] > 5 * opt.locked_mean_radps))
-        if rest.size == 0:
+        nxt = _first(spun_up, end)
+        if nxt is None:
             break
-        i = end + int(rest[0])
+        i = nxt
     return events
+
+
+def _first(mask: np.ndarray, start: int = 0) -> int | None:
+    """Index of the first True of ``mask`` at or after ``start`` (None: none), without an index array."""
+    if start >= mask.size:
+        return None
+    k = int(np.argmax(mask[start:]))
+    return start + k if mask[start + k] else None
+
+
+def _last(mask: np.ndarray) -> int | None:
+    """Index of the last True of ``mask`` (None: none)."""
+    if mask.size == 0:
+        return None
+    k = int(np.argmax(mask[::-1]))
+    return mask.size - 1 - k if mask[mask.size - 1 - k] else None

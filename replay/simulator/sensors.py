@@ -80,6 +80,17 @@ class SensorOptions:
 DEFAULT_SENSORS = SensorOptions()
 
 
+def _since_tare(truth: RigTestTruth, t_s: np.ndarray) -> np.ndarray:
+    """Time since the current test's spin-up began (the rig tares the load cell then), so a long
+    recording of many tests drifts no more than one test does."""
+    from ...models.rigtest import PHASES
+
+    spin = truth.phase == PHASES["spin_up"]
+    starts = truth.t_s[spin & ~np.concatenate([[False], spin[:-1]])]
+    starts = starts if starts.size and starts[0] <= 0.0 else np.concatenate([[0.0], starts])
+    return t_s - starts[np.searchsorted(starts, t_s, side="right") - 1]
+
+
 def sample(truth: RigTestTruth, *, seed: int, options: SensorOptions = DEFAULT_SENSORS) -> dict[str, dict[str, np.ndarray]]:
     """{sensor name: {"t_s": ..., signal name: ...}} for one recording."""
     rng = np.random.default_rng(seed)
@@ -94,8 +105,8 @@ def sample(truth: RigTestTruth, *, seed: int, options: SensorOptions = DEFAULT_S
         table = {"t_s": t_log}
         for sig in sensor.signals:
             x = _truth_of(sig.name, truth, t_true) + sig.bias + rng.normal(0.0, 1.0, t_true.size) * sig.noise_sd
-            if sig.name == "normal_load_n":
-                x = x + LOAD_DRIFT_N_PER_S * t_true
+            if sig.name == "normal_load_n":  # tared at each test's spin-up, drifting from there
+                x = x + LOAD_DRIFT_N_PER_S * _since_tare(truth, t_true)
             table[sig.name] = np.round(np.maximum(x, sig.minimum) / sig.resolution) * sig.resolution
         out[sensor.name] = table
     return out
