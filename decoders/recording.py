@@ -26,6 +26,8 @@ from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_fact
 from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .mcap_log import read_mcap
+from .heap import release_free_heap
+from .prefetch import prefetch
 
 BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
 
@@ -116,7 +118,8 @@ def _from_can(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     meta = read_manifest(path)
     db = load_dbc(_find_dbc(path, dbc, meta))
     # a batch of frames at a time, keeping only the mapped signals: memory stays bounded
-    dec = decode_can(iter_frames(path), db, source=str(path), wanted=_wanted(cmap), as_arrays=True)
+    dec = decode_can(prefetch(iter_frames(path)), db, source=str(path), wanted=_wanted(cmap), as_arrays=True)
+    release_free_heap()  # the batches are gone: their pages go back to the system
     side = manifest_path(path)
     return _Signals(can=dec.messages, can_units=dec.units, metadata=meta,
                     inputs=[str(side)] * side.exists() + [str(_find_dbc(path, dbc, meta))])
@@ -291,25 +294,25 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
 @dataclass(frozen=True)
 class AlignedSlices:
     """The aligned frame of ``open_recording`` as consecutive slices of ``rows`` samples (a long
-    log is written without ever holding the whole table), each a ``pyarrow.Table`` over numpy's
+    log is written without ever holding the whole table), each a polars frame over numpy's
     arrays (not copied)."""
 
     n_rows: int
     n_columns: int
     duration_s: float
+    schema: dict  # column -> polars dtype, as every slice has it
     slices: object  # iterator of pl.DataFrame
 
 
 def aligned_slices(path: str | Path, *, dbc: str | Path | None = None,
                    channels: str | Path | ChannelMap | None = None, rows: int = 1 << 18) -> AlignedSlices:
-    import pyarrow as pa
-
     path = Path(path)
     roles, layout = _layout(_read_roles(path, dbc, channels))
     t_base = roles.series[BASE_ROLE][0]
 
     def slices():
         for lo in range(0, t_base.size, rows):
-            yield pa.table(_aligned(roles, layout, lo, min(lo + rows, t_base.size)))
+            yield pl.DataFrame(_aligned(roles, layout, lo, min(lo + rows, t_base.size)))
 
-    return AlignedSlices(t_base.size, len(roles.series) + 1, float(t_base[-1]), slices())
+    schema = {"t_s": pl.Float64, **{r: pl.Float64 for r in roles.series}, "ring_gap_after": pl.Boolean}
+    return AlignedSlices(t_base.size, len(roles.series) + 1, float(t_base[-1]), schema, slices())

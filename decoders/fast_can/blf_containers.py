@@ -46,10 +46,10 @@ def containers(raw, pos: int):
         pos += obj_size + obj_size % 4
         if obj_type != 10:
             continue
-        method = struct.unpack_from("<H", body)[0] if len(body) >= 2 else -1
+        method, size = struct.unpack_from("<H6xL", body) if len(body) >= 12 else (-1, 0)
         if method not in (0, 2):
             return None  # python-can logs and skips: leave odd files to it
-        bodies.append((method, body[16:], pos))
+        bodies.append((method, body[16:], pos, size))  # size: as the container's header declares it
     return bodies, skipped, broken_at
 
 
@@ -85,9 +85,13 @@ def inflate(bodies, pool=None):
     the containers inflate on all cores, and in the background: the result is an iterator whose
     work has been started (``list`` it to wait)."""
     def one(item):
-        method, data, _ = item
+        method, data, _, size = item
         if method == 0:
             return data, False
+        try:  # the declared size as the first buffer: one allocation, and most of the work without the GIL
+            return zlib.decompress(data, bufsize=min(max(size, 1024), 64 << 20)), False
+        except zlib.error:
+            pass
         try:
             return zlib.decompressobj().decompress(data), False  # a cut container yields its readable part
         except zlib.error:

@@ -37,86 +37,37 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="recording: aligned SI roles (default); frames: raw CAN frames")
 
 
-class _ParquetTable:
-    """A Parquet file written a slice at a time (one row group per slice)."""
-
-    def __init__(self, path: Path):
-        self.path, self.writer = path, None
-
-    def append(self, frame) -> None:  # a polars frame or a pyarrow table
-        import pyarrow.parquet as pq
-
-        table = frame.to_arrow() if hasattr(frame, "to_arrow") else frame
-        if self.writer is None:
-            # zstd without dictionary pages: a third faster to write than with them, ~25 % larger
-            self.writer = pq.ParquetWriter(self.path, table.schema, compression="zstd", use_dictionary=False)
-        self.writer.write_table(table)
-
-    def close(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
-
-
-class _CsvTable:
-    """A CSV file written a slice at a time (the header once)."""
-
-    def __init__(self, path: Path):
-        self.file, self.header = open(path, "wb"), True  # noqa: SIM115  (closed by close())
-
-    def append(self, frame) -> None:  # a polars frame or a pyarrow table
-        import polars as pl
-
-        frame = frame if isinstance(frame, pl.DataFrame) else pl.from_arrow(frame)
-        if "payload" in frame.columns:  # CSV has no bytes: hex, as candump writes them
-            frame = frame.with_columns(pl.col("payload").bin.encode("hex"))
-        frame.write_csv(self.file, include_header=self.header)
-        self.header = False
-
-    def close(self) -> None:
-        self.file.close()
-
-
-WRITERS = {".parquet": _ParquetTable, ".csv": _CsvTable}
-
-
 def _frame_slices(log: Path):
-    """(what, slices): the raw CAN frames of a log a batch at a time."""
-    from ...decoders.can_frames import frames_table, iter_frames
+    """(what, schema, slices): the raw CAN frames of a log a batch at a time."""
+    from ...decoders.can_frames import FRAME_SCHEMA, frames_table, iter_frames
     from ...decoders.formats import format_of
     from ...decoders.recording import raw_frames
     from ..errors import ReplayError
 
     if format_of(log).family == "can":
-        return "CAN frames", (frames_table(b) for b in iter_frames(log))
+        return "CAN frames", FRAME_SCHEMA, (frames_table(b) for b in iter_frames(log))
     frame = raw_frames(log)
     if frame is None:
         raise ReplayError(str(log), "has no raw CAN frames (use --table recording)")
-    return "CAN frames", iter([frame])
+    return "CAN frames", FRAME_SCHEMA, iter([frame])
 
 
 def run(args: argparse.Namespace) -> int:
     from ...decoders.recording import aligned_slices
     from ..atomic import atomic_path
     from ..errors import OutputError
+    from ..table_sink import SINKS, write_slices
 
-    writer = WRITERS.get(args.output.suffix.lower())
-    if writer is None:
+    if args.output.suffix.lower() not in SINKS:
         raise OutputError(str(args.output), f"cannot write {args.output.suffix or 'files without a suffix'} "
-                                            f"(known: {', '.join(WRITERS)})")
+                                            f"(known: {', '.join(SINKS)})")
     if args.table == "frames":
-        what, slices = _frame_slices(args.log)
+        what, schema, slices = _frame_slices(args.log)
     else:
         table = aligned_slices(args.log, dbc=args.dbc, channels=args.channels)
         what = f"samples x {table.n_columns} columns ({table.duration_s:.2f} s)"
-        slices = table.slices
-    rows = 0
-    with atomic_path(args.output) as tmp:
-        out = writer(tmp)
-        try:
-            for frame in slices:  # decoded and written a slice at a time: memory stays bounded
-                out.append(frame)
-                rows += frame.height if hasattr(frame, "height") else frame.num_rows
-        finally:
-            out.close()
+        schema, slices = table.schema, table.slices
+    with atomic_path(args.output) as tmp:  # decoded and written a slice at a time: memory stays bounded
+        rows = write_slices(tmp, slices, schema)
     print(f"wrote {args.output}: {rows} {what}")
     return 0

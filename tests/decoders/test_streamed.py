@@ -101,7 +101,7 @@ def test_damaged_container_mid_stream_loses_only_its_own_frames(many_containers,
     the frames of every other container are kept, and the warning says where."""
     raw = bytearray(many_containers.read_bytes())
     bodies, _, _ = blf_containers.containers(bytes(raw), 144)
-    method, body, end = bodies[len(bodies) // 2]
+    method, body, end, _ = bodies[len(bodies) // 2]
     start = end - len(body)
     raw[start + 40:start + 60] = b"\xff" * 20  # inside the deflate stream
     cut = tmp_path / "damaged.blf"
@@ -165,14 +165,14 @@ def test_aligned_slices_join_to_the_recordings_frame():
         warnings.simplefilter("ignore")
         whole = recording.open_recording(path).frame
         table = recording.aligned_slices(path, rows=997)
-        joined = pl.concat([pl.from_arrow(s) for s in table.slices])
+        parts = list(table.slices)
+        joined = pl.concat(parts)
+    assert len(parts) == -(-whole.height // 997) and all(p.schema == pl.Schema(table.schema) for p in parts)
     assert table.n_rows == whole.height and joined.shape == whole.shape
     assert joined.equals(whole)
 
 
-def test_decode_command_writes_row_groups_that_read_back_as_the_recording(tmp_path):
-    import pyarrow.parquet as pq
-
+def test_decode_command_writes_tables_that_read_back_as_the_recording_and_the_frames(tmp_path):
     from rigreplay.replay.cli import main
 
     out = tmp_path / "rec.parquet"
@@ -181,10 +181,59 @@ def test_decode_command_writes_row_groups_that_read_back_as_the_recording(tmp_pa
         warnings.simplefilter("ignore")
         whole = recording.open_recording(SAMPLES / "tire2_two_events.blf").frame
     assert pl.read_parquet(out).equals(whole)
-    assert pq.ParquetFile(out).metadata.num_row_groups == -(-whole.height // (1 << 18))
     frames_csv = tmp_path / "frames.csv"
     assert main(["decode", str(SAMPLES / "tire2_v10.blf"), "--table", "frames", "-o", str(frames_csv)]) == 0
     back = pl.read_csv(frames_csv)
     ref = _python_can(SAMPLES / "tire2_v10.blf")
     assert back.height == len(ref)
     assert back["payload"].cast(pl.Utf8).str.zfill(16).to_list()[:50] == [bytes(m.data).hex() for m in ref[:50]]
+
+
+def test_prefetch_keeps_order_raises_the_producers_error_and_stops_early():
+    import threading
+
+    from rigreplay.decoders.prefetch import prefetch
+
+    assert list(prefetch(iter(range(1000)), depth=3)) == list(range(1000))
+
+    def broken():
+        yield 1
+        yield 2
+        raise ValueError("cut at byte 42")
+
+    got = []
+    with pytest.raises(ValueError, match="cut at byte 42"):
+        for x in prefetch(broken()):
+            got.append(x)
+    assert got == [1, 2]
+    made = []
+
+    def endless():
+        i = 0
+        while True:
+            made.append(i)
+            yield i
+            i += 1
+
+    for x in prefetch(endless(), depth=2):
+        if x == 5:
+            break
+    assert len(made) <= 5 + 1 + 2 + 1  # the producer stopped a few items ahead, not run on
+    assert not any(t.name == "rigreplay-prefetch" for t in threading.enumerate())
+
+
+def test_table_sink_raises_what_the_slices_raise_and_leaves_no_file(tmp_path):
+    from rigreplay.decoders.errors import CorruptLogError
+    from rigreplay.replay.atomic import atomic_path
+    from rigreplay.replay.table_sink import write_slices
+
+    def slices():
+        yield pl.DataFrame({"t_s": [0.0, 1.0]})
+        raise CorruptLogError("x.blf", "breaks off at byte 7")
+
+    out = tmp_path / "t.parquet"
+    with pytest.raises(CorruptLogError, match="byte 7"), atomic_path(out) as tmp:
+        write_slices(tmp, slices(), {"t_s": pl.Float64})
+    assert list(tmp_path.iterdir()) == []
+    assert write_slices(out, iter([pl.DataFrame({"t_s": [0.5]})] * 3), {"t_s": pl.Float64}) == 3
+    assert pl.read_parquet(out)["t_s"].to_list() == [0.5] * 3
