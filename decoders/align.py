@@ -43,14 +43,35 @@ def clean(t: np.ndarray, v: np.ndarray, role: str, path) -> tuple[np.ndarray, np
     return t[keep], v[keep]
 
 
-def gaps(t: np.ndarray, dt: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-    """Indices i where t[i] -> t[i+1] is a gap, and the median sample period (``dt``: np.diff(t)
-    if the caller has it)."""
+@nb.njit(cache=True)
+def _steps(t, period, gap_factor, gap_idx):
+    """One pass over sorted times: the indices a gap (a step > gap_factor periods) follows, into
+    ``gap_idx``, their count, and the steps of 1.5..gap_factor periods (a lost sample)."""
+    n_gap = 0
+    n_drop = 0
+    for i in range(t.size - 1):
+        dt = t[i + 1] - t[i]
+        if dt > gap_factor * period:
+            gap_idx[n_gap] = i
+            n_gap += 1
+        elif dt > 1.5 * period:
+            n_drop += 1
+    return n_gap, n_drop
+
+
+def steps(t: np.ndarray) -> tuple[np.ndarray, float, int]:
+    """(indices i where t[i] -> t[i+1] is a gap, the median sample period, the lost single
+    samples: steps of 1.5..GAP_FACTOR periods) of a sorted series; one array of steps made."""
     if t.size < 3:
-        return np.zeros(0, np.int64), np.inf
-    dt = np.diff(t) if dt is None else dt
-    period = float(np.median(dt))
-    return np.flatnonzero(dt > GAP_FACTOR * period), period
+        return np.zeros(0, np.int64), np.inf, 0
+    dt = np.diff(t)
+    k = dt.size // 2
+    dt.partition([k - 1, k] if dt.size % 2 == 0 else k)  # in place: the steps are not needed in order
+    period = float(0.5 * (dt[k - 1] + dt[k])) if dt.size % 2 == 0 else float(dt[k])  # np.median's value
+    del dt
+    gap_idx = np.empty(t.size, np.int64)
+    n_gap, n_drop = _steps(t, period, GAP_FACTOR, gap_idx)
+    return gap_idx[:n_gap].copy(), period, int(n_drop)
 
 
 @nb.njit(cache=True)

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .align import GAP_FACTOR, TimestampWarning, align, clean, gaps  # noqa: F401  (TimestampWarning: API)
+from .align import TimestampWarning, align, clean, steps  # noqa: F401  (TimestampWarning: API)
 from .can_frames import iter_frames, read_frames
 from .can_signals import decode_can, load_dbc
 from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
@@ -40,7 +40,7 @@ class Recording:
     sources: dict[str, str]  # role -> where it came from (for labels and errors)
     metadata: dict[str, str]  # tire, rig, test_id, tire_file, rig_file ... (from manifest / MCAP metadata)
     start_epoch_s: float  # log time of t_s = 0 (Unix seconds when the log is absolute)
-    gaps: dict[str, list[tuple[float, float]]] = field(default_factory=dict)  # role -> [(t0, t1)] s
+    gaps: dict[str, np.ndarray] = field(default_factory=dict)  # role -> (n, 2) rows (t from, t to) s
     dropped: dict[str, int] = field(default_factory=dict)  # role -> steps of 1.5..3 periods (a lost sample)
     inputs: tuple[str, ...] = ()  # every file this recording was read from: log, manifest, DBC, channel map
 
@@ -228,7 +228,7 @@ class _Layout:
 
     t0: float
     gap_idx: dict[str, np.ndarray]
-    gaps: dict[str, list[tuple[float, float]]]
+    gaps: dict[str, np.ndarray]
     dropped: dict[str, int]
 
 
@@ -245,13 +245,12 @@ def _layout(roles: _Roles) -> tuple[_Roles, _Layout]:
         series[role] = (shifted[id(t)], v)
     gap_idx, gap_list, dropped = {}, {}, {}
     for role, (t, _) in series.items():
-        dt = np.diff(t)
-        gi, period = gaps(t, dt)
+        gi, _, lost = steps(t)
         gap_idx[role] = gi
         if gi.size:
-            gap_list[role] = list(zip(t[gi].tolist(), t[gi + 1].tolist(), strict=True))
+            gap_list[role] = np.column_stack([t[gi], t[gi + 1]])  # rows (from, to) s
         if t.size > 2:
-            dropped[role] = int(np.count_nonzero((dt > 1.5 * period) & (dt <= GAP_FACTOR * period)))
+            dropped[role] = lost
     return dataclasses.replace(roles, series=series), _Layout(t0, gap_idx, gap_list, dropped)
 
 

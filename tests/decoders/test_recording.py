@@ -10,7 +10,7 @@ import pytest
 
 from rigreplay.decoders.channels import MappingError, load_map
 from rigreplay.decoders.align import align as _align
-from rigreplay.decoders.align import gaps as _gaps
+from rigreplay.decoders.align import GAP_FACTOR, steps
 from rigreplay.decoders.recording import TimestampWarning, open_recording
 
 from ..conftest import SAMPLES
@@ -83,11 +83,21 @@ def test_malformed_mapping_says_what(tmp_path, text, match):
         load_map(m)
 
 
+@pytest.mark.parametrize("n", [3, 4, 5, 1000, 1001, 100_000])
+def test_steps_finds_the_gaps_period_and_lost_samples_numpy_finds(n):
+    t = np.cumsum(np.random.default_rng(n).exponential(1.0, n))  # irregular: many gaps and lost samples
+    gap_idx, period, lost = steps(t)
+    dt = np.diff(t)
+    assert period == np.median(dt)
+    np.testing.assert_array_equal(gap_idx, np.flatnonzero(dt > GAP_FACTOR * np.median(dt)))
+    assert lost == int(np.sum((dt > 1.5 * period) & (dt <= GAP_FACTOR * period)))
+
+
 def test_alignment_leaves_gaps_empty_and_reports_them():
     t = np.concatenate([np.arange(0, 1, 0.01), np.arange(1.5, 2, 0.01)])
     v = np.ones_like(t)
     tb = np.arange(0, 2, 0.001)
-    out = _align(tb, t, v, _gaps(t)[0])
+    out = _align(tb, t, v, steps(t)[0])
     assert np.all(np.isnan(out[(tb > 0.995) & (tb < 1.5)]))
     assert np.all(out[(tb < 0.98) | ((tb > 1.5) & (tb < 1.98))] == 1.0)
 
