@@ -8,7 +8,7 @@ Also MCAP with JSON messages (a 60 s simulated recording): rigreplay's reader, w
 channel's JSON payloads in one polars call, against mcap's reader + json.loads per message;
 and MF4 (written by python-can's MF4Writer): rigreplay's array read of the bus-logging group
 + vectorised DBC against asammdf's own extract_bus_logging with the same DBC.
-End to end (--only e2e): ``rigreplay decode`` of a 1 M- and a 10 M-frame BLF as a child process
+End to end (--only e2e): ``rigreplay decode`` of 1 M- and 10 M-frame logs (BLF, ASC, candump) as a child process
 (process start, decoding, alignment and the Parquet write included; its own peak RSS from
 wait4), against a child running python-can's reader + cantools per frame; and ``rigreplay
 analyze`` of a simulated 1-hour, 10-event log (peak RSS; target < 1 GB).
@@ -232,16 +232,18 @@ def bench_end_to_end(cache: Path) -> None:
     rigreplay = [sys.executable, "-m", "rigreplay.replay.cli"]
     out = cache / "e2e.parquet"
     for n in (1_000_000, 10_000_000):
-        path = cache / f"rig_{n}.blf"
-        if not path.exists():
-            make_log(path, n)
-        ours = min(child([*rigreplay, "decode", str(path), "--dbc", str(DBC), "-o", str(out)])[:2] for _ in range(2))
-        base, _, got = child([sys.executable, "-c", BASELINE_E2E, str(path), str(DBC)])
-        assert int(got) == n
-        ratio = base / ours[0]
-        print(f"decode {n / 1e6:.0f} M-frame BLF end to end: rigreplay decode {ours[0]:.1f} s (peak RSS {ours[1]:.0f} MB,"
-              f" {'meets' if ours[1] < 1024 else 'MISSES'} the 1 GB target), python-can+cantools per frame {base:.1f} s:"
-              f" ratio {ratio:.1f}x ({'meets' if ratio >= 10 else 'MISSES'} the 10x target)")
+        for suffix in FORMATS:
+            path = cache / f"rig_{n}{suffix}"
+            if not path.exists():
+                make_log(path, n)
+            ours = min(child([*rigreplay, "decode", str(path), "--dbc", str(DBC), "-o", str(out)])[:2]
+                       for _ in range(2))
+            base, _, got = child([sys.executable, "-c", BASELINE_E2E, str(path), str(DBC)])
+            assert int(got) == n
+            ratio = base / ours[0]
+            print(f"decode {n / 1e6:.0f} M-frame {suffix:4s} end to end: rigreplay decode {ours[0]:.1f} s (peak RSS "
+                  f"{ours[1]:.0f} MB, {'meets' if ours[1] < 1024 else 'MISSES'} the 1 GB target), python-can+cantools "
+                  f"per frame {base:.1f} s: ratio {ratio:.1f}x ({'meets' if ratio >= 10 else 'MISSES'} the 10x target)")
     path = long_log(cache)
     wall, rss, _ = child([*rigreplay, "analyze", str(path)])
     print(f"analyze of a 1-hour, 10-event log ({path.stat().st_size / 1e6:.0f} MB BLF): {wall:.1f} s, peak RSS "

@@ -8,6 +8,7 @@ frame count and time where it stopped.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import warnings
 from pathlib import Path
 
@@ -78,8 +79,12 @@ def iter_frames(path: str | Path):
 
 
 def _checked(path: Path, batches):
+    from .fast_can import Unparsed
+
     n, first, last = 0, None, None
     for b in batches:
+        if isinstance(b, Unparsed):  # lines the compiled parser declined: python-can reads them
+            b = dataclasses.replace(_text_with_python_can(path, b), incomplete=b.incomplete)
         if b.t_s.size:
             first = b.t_s[0] if first is None else first
             n, last = n + b.t_s.size, b.t_s[-1]
@@ -226,19 +231,45 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
 LINE_FORMATS = {".log": "CanutilsLogReader"}
 
 
-def _salvage_lines(path: Path, base: str):
-    """The frames of a line-per-frame text log read line by line, skipping the lines that do not
-    parse; (columns, (number of bad lines, first bad line number)), or None for other formats."""
+def _text_with_python_can(path: Path, part) -> RawFrames:
+    """The frames of a stretch of a text log (``fast_can.Unparsed``) through python-can's reader,
+    lines it cannot parse skipped (as for a whole log) and counted in a warning."""
+    import io
+
+    import can
+
+    reader = {".log": can.CanutilsLogReader, ".asc": can.ASCReader}[part.base]
+    text = part.text.decode("utf-8", "replace")
+    cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
+    try:
+        for m in reader(io.StringIO(text)):
+            _append(cols, m)
+    except Exception as exc:  # python-can raises many kinds on a garbage line
+        salvaged = _salvage_lines(path, part.base, text=text)
+        if salvaged is None:
+            warnings.warn(f"{path}: a stretch of the log breaks off ({type(exc).__name__}: {exc}); keeping the "
+                          f"{len(cols['t_s'])} frames read from it", TruncatedLogWarning, stacklevel=4)
+        else:
+            cols, (bad, line) = salvaged
+            warnings.warn(f"{path}: {bad} line(s) that are not {part.base} frames skipped (the first: line {line} "
+                          f"of a stretch)", TruncatedLogWarning, stacklevel=4)
+    return raw_from_frame(pl.DataFrame(cols, schema=FRAME_SCHEMA))
+
+
+def _salvage_lines(path: Path, base: str, *, text: str | None = None):
+    """The frames of a line-per-frame text log (or of ``text``, a stretch of it) read line by
+    line, skipping the lines that do not parse; (columns, (number of bad lines, first bad line
+    number)), or None for other formats."""
     import io
 
     import can
 
     reader_name = LINE_FORMATS.get(base)
-    if reader_name is None or path.suffix.lower() == ".gz":
+    if reader_name is None or (text is None and path.suffix.lower() == ".gz"):
         return None
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
     bad, first = 0, None
-    with open(path, encoding="utf-8", errors="replace") as f:
+    with (open(path, encoding="utf-8", errors="replace") if text is None else io.StringIO(text)) as f:
         for no, line in enumerate(f, start=1):
             if not line.strip():
                 continue

@@ -24,13 +24,14 @@ import gzip
 import zlib
 from pathlib import Path
 
-from .asc import _asc
+from .asc import _asc, asc_batches
 from .blf import _blf, blf_batches
-from .candump import _candump
+from .candump import _candump, candump_batches
 from .common import RawFrames
 from .mf4 import read_mf4
+from .text_stream import Unparsed
 
-__all__ = ["FAST_READERS", "PATH_READERS", "RawFrames", "iter_fast", "read_fast"]
+__all__ = ["FAST_READERS", "PATH_READERS", "RawFrames", "Unparsed", "iter_fast", "read_fast"]
 
 # suffix (without .gz) -> parser of the file's bytes; None from a parser means "use python-can"
 FAST_READERS = {".blf": _blf, ".asc": _asc, ".log": _candump}
@@ -39,12 +40,13 @@ PATH_READERS = {".mf4": read_mf4}
 
 
 # suffix -> reader of the file's bytes in batches (bounded memory); the others give one batch
-BATCH_READERS = {".blf": blf_batches}
+BATCH_READERS = {".blf": blf_batches, ".asc": asc_batches, ".log": candump_batches}
 
 
 def iter_fast(path: Path, suffix: str):
     """Frames through a compiled parser as an iterator of ``RawFrames`` batches (the last one's
-    ``incomplete`` says why the log breaks off), or ``None`` when this file needs python-can."""
+    ``incomplete`` says why the log breaks off) and ``Unparsed`` stretches of a text log for
+    python-can, or ``None`` when the whole file needs python-can."""
     batched = BATCH_READERS.get(suffix)
     if batched is None:
         whole = read_fast(path, suffix)

@@ -9,6 +9,7 @@ import numpy as np
 
 from ...models.jit_cache import announce_compiling
 from .common import _DLC2LEN, _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _int_channels, _lower_eq, _tokens, _ws
+from .text_stream import text_batches
 
 announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
@@ -131,20 +132,34 @@ def asc_cut(raw: bytes) -> str | None:
     return None if b"end triggerblock" in raw[-256:].lower() else "no 'End TriggerBlock' line at its end (the log was cut)"
 
 
-def _asc(raw: bytes, path: Path):
+def _asc_lines(lines: bytes, path: Path):
+    """Frames of ASC frame lines (after the header, base hex), None when python-can must read them."""
     from can.io.asc import ASC_MESSAGE_REGEX
 
-    begin, hexbase = _asc_header_end(raw)
-    if not hexbase:
-        return None
-    b = np.frombuffer(raw, np.uint8)
-    status, n, *rest = _parse_asc(b, begin, _POW10, _DLC2LEN, _RX, _TX)
+    b = np.frombuffer(lines, np.uint8)
+    status, n, *rest = _parse_asc(b, 0, _POW10, _DLC2LEN, _RX, _TX)
     cols, other, n_other = rest[:-2], rest[-2], rest[-1]
     if status != OK:
         return None
     for s, e in other[:n_other]:
-        line = raw[s:e].decode("utf-8", "replace").strip()
+        line = lines[s:e].decode("utf-8", "replace").strip()
         if ASC_MESSAGE_REGEX.match(line) and not re.match(r"^\d+\.\d+\s+Start of measurement", line):
             return None  # a frame kind parsed only by python-can (error, remote, CAN FD)
     codes, names = _int_channels(cols[1][:n])
-    return _finish(n, cols, codes, names, incomplete=asc_cut(raw))
+    return _finish(n, cols, codes, names)
+
+
+def asc_batches(raw, path: Path, *, chunk_bytes: int | None = None):
+    """The frames of an ASC log a stretch of lines at a time (``text_stream``), None when
+    python-can must read it (a decimal base, or its first stretch declined)."""
+    begin, hexbase = _asc_header_end(raw)
+    if not hexbase:
+        return None
+    return text_batches(raw, path, base=".asc", start=begin, header=raw[:begin], parse=_asc_lines,
+                        incomplete=lambda r: asc_cut(r[-256:]), chunk_bytes=chunk_bytes)
+
+
+def _asc(raw: bytes, path: Path):
+    """All frames of an ASC log's bytes at once (None: python-can reads it)."""
+    it = asc_batches(raw, path, chunk_bytes=max(len(raw), 1))
+    return None if it is None else next(it)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ...models.jit_cache import announce_compiling
 from .common import _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _hexval, _tokens
+from .text_stream import text_batches
 
 announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
@@ -119,14 +120,28 @@ def _parse_candump(b, pow10):
     return status, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
 
 
-def _candump(raw: bytes, path: Path):
-    b = np.frombuffer(raw, np.uint8)
+def _candump_lines(lines: bytes, path: Path):
+    """Frames of candump lines, None when python-can must read them."""
+    b = np.frombuffer(lines, np.uint8)
     status, n, *rest = _parse_candump(b, _POW10)
     cols, names, n_names = rest[:-2], rest[-2], rest[-1]
     if status != OK:
         return None
     labels = []
     for s, e in names[:n_names]:
-        tok = raw[s:e].decode("utf-8", "replace")
+        tok = lines[s:e].decode("utf-8", "replace")
         labels.append(str(int(tok)) if tok.isdigit() else tok)
     return _finish(n, cols, cols[1][:n], tuple(labels))
+
+
+def candump_batches(raw, path: Path, *, chunk_bytes: int | None = None):
+    """The frames of a candump log a stretch of lines at a time (``text_stream``), None when
+    python-can must read it (its first stretch declined)."""
+    return text_batches(raw, path, base=".log", start=0, header=b"", parse=_candump_lines,
+                        incomplete=lambda r: None, chunk_bytes=chunk_bytes)
+
+
+def _candump(raw: bytes, path: Path):
+    """All frames of a candump log's bytes at once (None: python-can reads it)."""
+    it = candump_batches(raw, path, chunk_bytes=max(len(raw), 1))
+    return None if it is None else next(it)

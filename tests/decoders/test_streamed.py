@@ -237,3 +237,34 @@ def test_table_sink_raises_what_the_slices_raise_and_leaves_no_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
     assert write_slices(out, iter([pl.DataFrame({"t_s": [0.5]})] * 3), {"t_s": pl.Float64}) == 3
     assert pl.read_parquet(out)["t_s"].to_list() == [0.5] * 3
+
+
+@pytest.mark.parametrize("suffix", [".log", ".asc"])
+def test_text_log_in_stretches_gives_python_cans_frames_even_where_a_stretch_is_declined(tmp_path, monkeypatch,
+                                                                                        suffix):
+    """A candump / ASC log read a stretch of lines at a time: plain data frames first (compiled),
+    then stretches with remote, error and FD frames only python-can reads there; together
+    they are python-can's frames of the whole file."""
+    from can.io.logger import MESSAGE_WRITERS
+
+    from rigreplay.decoders.fast_can import Unparsed, iter_fast, text_stream
+
+    plain = [m for m in _messages(6000, seed=5) if not (m.is_remote_frame or m.is_error_frame or m.is_fd)]
+    msgs = plain + _messages(3000, seed=6)
+    path = tmp_path / f"mixed{suffix}"
+    with MESSAGE_WRITERS[suffix](str(path)) as w:
+        for m in msgs:
+            w.on_message_received(m)
+    monkeypatch.setattr(text_stream, "CHUNK_BYTES", 20_000)
+    parts = list(iter_fast(path, suffix))
+    assert len(parts) > 5
+    assert not isinstance(parts[0], Unparsed) and any(isinstance(p, Unparsed) for p in parts)
+    frames = read_frames(path)
+    ref = _python_can(path)
+    assert frames.height == len(ref)
+    np.testing.assert_array_equal(frames["t_s"].to_numpy(), [m.timestamp for m in ref])
+    assert frames["arbitration_id"].to_list() == [m.arbitration_id for m in ref]
+    assert frames["is_remote_frame"].to_list() == [m.is_remote_frame for m in ref]
+    assert frames["is_error_frame"].to_list() == [m.is_error_frame for m in ref]
+    assert frames["payload"].to_list() == [bytes(m.data) for m in ref]
+    assert frames["channel"].to_list() == [None if m.channel is None else str(m.channel) for m in ref]
