@@ -19,9 +19,24 @@ class TimestampWarning(UserWarning):
     """Timestamps went backwards or repeated; the series was sorted and duplicates dropped."""
 
 
+@nb.njit(cache=True)
+def _all_clean(t, v, lo, hi):
+    """True when the series needs no cleaning: times increasing and finite, values present and
+    within lo..hi (one pass; the common case of a healthy log)."""
+    for i in range(t.size):
+        if not np.isfinite(t[i]) or np.isnan(v[i]) or not (lo <= v[i] <= hi):
+            return False
+        if i and not t[i] > t[i - 1]:
+            return False
+    return True
+
+
 def clean(t: np.ndarray, v: np.ndarray, role: str, path) -> tuple[np.ndarray, np.ndarray]:
     """A role's samples sorted by time, repeats and NaN (absent) dropped, values outside the
     role's plausible range left out — each with a warning that counts them."""
+    lo, hi = PLAUSIBLE.get(role, (-np.inf, np.inf))
+    if t.dtype == np.float64 and v.dtype == np.float64 and _all_clean(t, v, float(lo), float(hi)):
+        return t, v  # nothing to clean (and nothing copied)
     back = int(np.sum(t[1:] < t[:-1]))
     if back:
         order = np.argsort(t, kind="stable")
@@ -32,7 +47,6 @@ def clean(t: np.ndarray, v: np.ndarray, role: str, path) -> tuple[np.ndarray, np
         warnings.warn(f"{path}: {role}: {back} timestamps went backwards, {int(dup.sum())} repeated; "
                       f"sorted and kept the first of each repeat", TimestampWarning, stacklevel=3)
     keep = ~dup & np.isfinite(t) & ~np.isnan(v)  # NaN = absent (e.g. another multiplexer value)
-    lo, hi = PLAUSIBLE.get(role, (-np.inf, np.inf))
     odd = keep & ~((v >= lo) & (v <= hi))  # inf, 1e300, a saturated or garbage signal
     if odd.any():
         warnings.warn(f"{path}: {role}: {int(odd.sum())} of {int(keep.sum())} values outside the plausible "

@@ -243,9 +243,11 @@ def _layout(roles: _Roles) -> tuple[_Roles, _Layout]:
         if id(t) not in shifted:
             shifted[id(t)] = np.subtract(t, t0, out=t) if t.flags.writeable else t - t0
         series[role] = (shifted[id(t)], v)
-    gap_idx, gap_list, dropped = {}, {}, {}
+    gap_idx, gap_list, dropped, found = {}, {}, {}, {}
     for role, (t, _) in series.items():
-        gi, _, lost = steps(t)
+        if id(t) not in found:  # roles of one message share their times: once per array
+            found[id(t)] = steps(t)
+        gi, _, lost = found[id(t)]
         gap_idx[role] = gi
         if gi.size:
             gap_list[role] = np.column_stack([t[gi], t[gi + 1]])  # rows (from, to) s

@@ -86,7 +86,7 @@ def test_7_flipped_bytes_in_one_blf_container_keep_the_containers_after_it(tmp_p
     (tmp_path / "x.blf").write_bytes(bytes(b))
     f, said = frames_of(tmp_path / "x.blf")
     later = good.filter(good["t_s"] > good["t_s"][int(good.height * 0.8)])  # frames of the last container
-    assert f["t_s"].is_in(later["t_s"]).sum() == later.height  # every frame after the damage is back
+    assert f["t_s"].is_in(later["t_s"].implode()).sum() == later.height  # every frame after the damage is back
     assert f["t_s"].min() >= good["t_s"].min() and f["t_s"].max() <= good["t_s"].max()  # nothing invented
     assert any("corrupt container" in w or "broken object" in w for w in said)
 
