@@ -11,9 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from ...decoders.recording import Recording
+from ...models.jit_cache import announce_compiling
+
+announce_compiling()
 
 
 @dataclass(frozen=True)
@@ -40,13 +44,68 @@ class BrakingEvent:
     i_end: int  # row after the last of the event (stop, or end of log)
 
 
+def _above(x: np.ndarray, threshold: float) -> np.ndarray:
+    """``np.nan_to_num(x) > threshold`` without the copy (NaN counts as 0)."""
+    out = x > threshold
+    if threshold < 0:
+        out |= np.isnan(x)
+    return out
+
+
 def _brake_on(frame, opt: EventOptions) -> np.ndarray | None:
     cols = []
     if "brake_torque_nm" in frame.columns:
-        cols.append(np.nan_to_num(frame["brake_torque_nm"].to_numpy()) > opt.brake_on_nm)
+        cols.append(_above(frame["brake_torque_nm"].to_numpy(), opt.brake_on_nm))
     if "brake_pressure_pa" in frame.columns:
-        cols.append(np.nan_to_num(frame["brake_pressure_pa"].to_numpy()) > opt.brake_on_pa)
+        cols.append(_above(frame["brake_pressure_pa"].to_numpy(), opt.brake_on_pa))
     return np.logical_or.reduce(cols) if cols else None
+
+
+@nb.njit(cache=True)
+def _finite(x):
+    if np.isnan(x):
+        return 0.0
+    if np.isinf(x):
+        return 1.7976931348623157e308 if x > 0 else -1.7976931348623157e308
+    return x
+
+
+@nb.njit(cache=True)
+def lock_masks(w, v, brake, use_brake, n_s, n_c, lock_speed, moving_drum, locked_mean):
+    """(locked, spun_up) per row, in one pass and one whole-log temporary (the running sum):
+    locked = the hub, smoothed over n_s rows (np.convolve 'same'), slower than lock_speed while
+    the drum turns (and the brake is on), its mean over the next n_c rows below locked_mean;
+    spun_up = that mean above 5 locked_mean (the hub turns freely again). NaN counts as 0."""
+    n = w.size
+    csum = np.empty(n + 1)
+    csum[0] = 0.0
+    for i in range(n):
+        csum[i + 1] = csum[i] + _finite(w[i])
+    locked = np.zeros(n, np.bool_)
+    spun = np.zeros(n, np.bool_)
+    inv = 1.0 / n_s
+    half = (n_s - 1) // 2
+    for i in range(n - n_c):
+        ahead = abs(csum[i + n_c + 1] - csum[i + 1]) / n_c  # mean of the next n_c
+        spun[i] = ahead > 5 * locked_mean
+        if not ahead < locked_mean:
+            continue
+        acc = 0.0
+        for j in range(n_s):
+            k = i + half - j
+            if 0 <= k < n:
+                acc += _finite(w[k]) * inv
+        locked[i] = abs(acc) < lock_speed and _finite(v[i]) > moving_drum and (brake[i] or not use_brake)
+    return locked, spun
+
+
+def _median_step(t: np.ndarray) -> float:
+    d = np.diff(t)
+    if d.size == 0:
+        return float("nan")
+    k = d.size // 2
+    d.partition([k - 1, k] if d.size % 2 == 0 else k)  # in place: np.median without its copy
+    return float(0.5 * (d[k - 1] + d[k])) if d.size % 2 == 0 else float(d[k])
 
 
 def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[BrakingEvent]:
@@ -55,26 +114,17 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
     v = f["dyno_speed_mps"].to_numpy()
     w = f["wheel_speed_radps"].to_numpy()
     brake = _brake_on(f, opt)
-    dt = max(float(np.median(np.diff(t))), 1e-9)
-    w0 = np.nan_to_num(w)
+    dt = max(_median_step(t), 1e-9)
     n_s = max(1, int(round(opt.smooth_s / dt)))
-    w_s = np.convolve(w0, np.ones(n_s) / n_s, mode="same")
     n_c = max(1, int(round(opt.confirm_s / dt)))
-    csum = np.concatenate([[0.0], np.cumsum(w0)])
-    ahead = np.full(t.size, np.inf)
-    ahead[: t.size - n_c] = np.abs(csum[n_c + 1:] - csum[1: t.size - n_c + 1]) / n_c  # mean of the next n_c
-    del csum, w0  # whole-log temporaries: let each go once used
-    candidate = (np.abs(w_s) < opt.lock_speed_radps) & (np.nan_to_num(v) > opt.moving_drum_mps)
-    del w_s
-    if brake is not None:
-        candidate &= brake
-    locked = candidate & (ahead < opt.locked_mean_radps)
+    locked, spun_up = lock_masks(np.ascontiguousarray(w, np.float64), np.ascontiguousarray(v, np.float64),
+                                 brake if brake is not None else np.zeros(1, np.bool_), brake is not None,
+                                 n_s, n_c, opt.lock_speed_radps, opt.moving_drum_mps, opt.locked_mean_radps)
     events: list[BrakingEvent] = []
     # whole-log arrays made once (a 1-hour log has millions of rows: no copies per event)
     v_stop = np.nan_to_num(v, nan=np.inf) < opt.stop_speed_mps
     fin = np.isfinite(v)
     t_fin, v_fin = t[fin], v[fin]
-    spun_up = np.isfinite(ahead) & (ahead > 5 * opt.locked_mean_radps)
     i = 0
     n = t.size
     while i < n:
