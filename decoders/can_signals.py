@@ -123,6 +123,16 @@ class _Columns:
         return out
 
 
+@dataclass(frozen=True)
+class _Prepared:
+    """One batch, matched and gathered: frames per message present, per decoded message
+    (index, t_s, payload matrix, lengths, expected frames of the whole log), unknown ids."""
+
+    present: dict[str, int]
+    parts: list
+    unknown: tuple | None
+
+
 class SignalDecoder:
     """Decodes CAN frames with a DBC a batch of ``RawFrames`` at a time (``add``), so a log of any
     length streams through; ``result`` joins the batches. ``wanted`` (message -> signal names, or
@@ -161,31 +171,45 @@ class SignalDecoder:
                 which[(which < 0) & ext & (pgn == self.pgn[k])] = k
         return which
 
-    def add(self, raw: RawFrames) -> None:
+    def prepare(self, raw: RawFrames) -> _Prepared:
+        """A batch matched to the DBC and gathered per message (no state touched: a prefetching
+        thread may run it while ``add_prepared`` decodes the batch before)."""
         from .can_frames import matrix_of
 
         data = np.flatnonzero(~raw.is_error_frame & ~raw.is_remote_frame)
         fid = raw.arbitration_id[data].astype(np.int64)
         which = self._match(fid, raw.is_extended_id[data])
         payload_all, length_all = matrix_of(raw.payload, raw.offsets, data, view=True)  # once; messages take rows
+        present, parts = {}, []
         for k, m in enumerate(self.messages):
             rows = np.flatnonzero(which == k)
             if rows.size == 0:
                 continue
-            self.present[m.name] = self.present.get(m.name, 0) + rows.size
+            present[m.name] = rows.size
             keep = None if self.wanted is None else self.wanted.get(m.name, ())
-            if keep is not None and not keep:
-                continue
-            dec = decode_frames(m, payload_all[rows], length_all[rows])
+            if keep is None or keep:
+                share = rows.size / max(raw.t_s.size, 1) * (raw.expected_frames or 0)  # this message's frames, about
+                parts.append((k, raw.t_s[data[rows]], payload_all[rows], length_all[rows], int(share)))
+        unknown = np.unique(fid[which < 0], return_counts=True) if (which < 0).any() else None
+        return _Prepared(present, parts, unknown)
+
+    def add(self, raw: RawFrames) -> None:
+        self.add_prepared(self.prepare(raw))
+
+    def add_prepared(self, batch: _Prepared) -> None:
+        for name, n in batch.present.items():
+            self.present[name] = self.present.get(name, 0) + n
+        for k, t_s, payload, length, expected in batch.parts:
+            m = self.messages[k]
+            keep = None if self.wanted is None else self.wanted.get(m.name, ())
+            dec = decode_frames(m, payload, length)
             if dec.short_frames:
                 self.short[m.name] = self.short.get(m.name, 0) + dec.short_frames
-            cols = {"t_s": raw.t_s[data[rows]]}
+            cols = {"t_s": t_s}
             cols.update((name, v) for name, v in dec.signals.items() if keep is None or name in keep)
-            share = rows.size / max(raw.t_s.size, 1) * (raw.expected_frames or 0)  # this message's frames, about
-            self.pieces.setdefault(m.name, _Columns()).append(cols, expected=int(share))
-        if (which < 0).any():
-            ids, counts = np.unique(fid[which < 0], return_counts=True)
-            for i, c in zip(ids.tolist(), counts.tolist(), strict=True):
+            self.pieces.setdefault(m.name, _Columns()).append(cols, expected=expected)
+        if batch.unknown is not None:
+            for i, c in zip(batch.unknown[0].tolist(), batch.unknown[1].tolist(), strict=True):
                 self.unknown[i] = self.unknown.get(i, 0) + c
 
     def columns(self) -> dict[str, dict[str, np.ndarray]]:
@@ -209,10 +233,11 @@ class SignalDecoder:
 
 
 def decode_can(frames, db, *, source: str = "", wanted: dict[str, set[str] | None] | None = None,
-               as_arrays: bool = False) -> DecodedLog:
+               as_arrays: bool = False, ahead: bool = False) -> DecodedLog:
     """Decode all data frames of a CAN frame table (a polars frame from ``can_frames.read_frames``,
     one ``RawFrames`` or an iterable of ``RawFrames`` batches) with ``db``; ``wanted`` and
-    ``as_arrays`` as for ``SignalDecoder``."""
+    ``as_arrays`` as for ``SignalDecoder``; ``ahead``: the next batches are read, matched and
+    gathered in a thread while this one decodes (``prefetch``)."""
     from .can_frames import raw_from_frame
 
     dec = SignalDecoder(db, source=source, wanted=wanted)
@@ -220,6 +245,12 @@ def decode_can(frames, db, *, source: str = "", wanted: dict[str, set[str] | Non
         frames = [raw_from_frame(frames)]
     elif isinstance(frames, RawFrames):
         frames = [frames]
-    for batch in frames:
-        dec.add(batch)
+    if ahead:
+        from .prefetch import prefetch
+
+        for batch in prefetch(map(dec.prepare, frames)):
+            dec.add_prepared(batch)
+    else:
+        for batch in frames:
+            dec.add(batch)
     return dec.result(as_arrays=as_arrays)

@@ -27,7 +27,6 @@ from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .mcap_log import read_mcap
 from .heap import release_free_heap
-from .prefetch import prefetch
 
 BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
 
@@ -118,7 +117,7 @@ def _from_can(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     meta = read_manifest(path)
     db = load_dbc(_find_dbc(path, dbc, meta))
     # a batch of frames at a time, keeping only the mapped signals: memory stays bounded
-    dec = decode_can(prefetch(iter_frames(path)), db, source=str(path), wanted=_wanted(cmap), as_arrays=True)
+    dec = decode_can(iter_frames(path), db, source=str(path), wanted=_wanted(cmap), as_arrays=True, ahead=True)
     release_free_heap()  # the batches are gone: their pages go back to the system
     side = manifest_path(path)
     return _Signals(can=dec.messages, can_units=dec.units, metadata=meta,
