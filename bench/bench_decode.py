@@ -241,9 +241,12 @@ def bench_end_to_end(cache: Path) -> None:
             base, _, got = child([sys.executable, "-c", BASELINE_E2E, str(path), str(DBC)])
             assert int(got) == n
             ratio = base / ours[0]
+            # the 10x target is set at 10 M frames; at 1 M the ~1.3 s of process start (imports, numba) dominates
+            verdict = (f"{'meets' if ratio >= 10 else 'MISSES'} the 10x target" if n >= 10_000_000
+                       else "the 10x target is set at 10 M frames")
             print(f"decode {n / 1e6:.0f} M-frame {suffix:4s} end to end: rigreplay decode {ours[0]:.1f} s (peak RSS "
                   f"{ours[1]:.0f} MB, {'meets' if ours[1] < 1024 else 'MISSES'} the 1 GB target), python-can+cantools "
-                  f"per frame {base:.1f} s: ratio {ratio:.1f}x ({'meets' if ratio >= 10 else 'MISSES'} the 10x target)")
+                  f"per frame {base:.1f} s: ratio {ratio:.1f}x ({verdict})")
     path = long_log(cache)
     wall, rss, _ = child([*rigreplay, "analyze", str(path)])
     print(f"analyze of a 1-hour, 10-event log ({path.stat().st_size / 1e6:.0f} MB BLF): {wall:.1f} s, peak RSS "

@@ -268,3 +268,15 @@ def test_text_log_in_stretches_gives_python_cans_frames_even_where_a_stretch_is_
     assert frames["is_error_frame"].to_list() == [m.is_error_frame for m in ref]
     assert frames["payload"].to_list() == [bytes(m.data) for m in ref]
     assert frames["channel"].to_list() == [None if m.channel is None else str(m.channel) for m in ref]
+
+
+def test_decoding_ahead_in_a_thread_gives_the_same_signals(monkeypatch):
+    monkeypatch.setattr(blf_containers, "GROUP_BYTES", 1)
+    path = SAMPLES / "tire2_v10.blf"
+    db = load_dbc(SAMPLES / "rig.dbc")
+    plain = decode_can(iter_frames(path), db, as_arrays=True)
+    ahead = decode_can(iter_frames(path), db, as_arrays=True, ahead=True)
+    assert plain.present == ahead.present and set(plain.messages) == set(ahead.messages)
+    for name, cols in plain.messages.items():
+        for col, v in cols.items():
+            np.testing.assert_array_equal(ahead.messages[name][col], v)
