@@ -222,6 +222,11 @@ def _join(parts):
 
 
 
+def _no_big_ticks():
+    """The parser's big-tick arrays (ticks, rows, 10 µs flags) of a run with no frames."""
+    return np.zeros(0, np.uint64), np.zeros(0, np.int64), np.zeros(0, np.bool_)
+
+
 class _BlfStream:
     """The frames of one BLF file, a group of containers at a time (see the module doc)."""
 
@@ -282,7 +287,7 @@ class _BlfStream:
             if trailing and stop < chunk.size:
                 self._carry_over(chunk[stop:].copy(), at + stop)
         if not runs:
-            runs.append((0, _alloc(0, 0), (np.zeros(0, np.uint64), np.zeros(0, np.int64), np.zeros(0, bool))))
+            runs.append((0, _alloc(0, 0), _no_big_ticks()))
         n, cols, bigs = runs[0] if len(runs) == 1 else _join(runs)
         return status, n, cols, bigs
 
@@ -360,8 +365,7 @@ class _BlfStream:
                         status, n, cols, bigs = parse(k)
                         if status == FALLBACK:  # impossible sizes past the first group: the rest is unreadable
                             self.bad_sizes.append(self.at)
-                            n, cols, bigs = 0, _alloc(0, 0), (np.zeros(0, np.uint64),) + (np.zeros(0, np.int64),) * 2
-                            yield self._frames(n, cols, bigs, last=True)
+                            yield self._frames(0, _alloc(0, 0), _no_big_ticks(), last=True)
                             return
                     yield self._frames(n, cols, bigs, last=k == len(todo) - 1)
                     cols = bigs = None
