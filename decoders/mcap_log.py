@@ -79,6 +79,9 @@ class ChannelBatch:
     schema: object = None
     sequence: np.ndarray | None = None
     publish_time_ns: np.ndarray | None = None
+    raw: bytes | None = None  # the chunk's records: message i is raw[start[i]:end[i]] (as data[i])
+    start: np.ndarray | None = None
+    end: np.ndarray | None = None
 
 
 def iter_records(path: str | Path, *, topics: set[str] | None = None, schemas: set[str] = frozenset()):
@@ -137,7 +140,8 @@ def iter_batches(path: str | Path, *, topics: set[str] | None = None, schemas: s
                         first_ns = int(times[0]) if first_ns is None else first_ns
                         last_ns = int(times[-1])
                         yield "batch", ChannelBatch(ch.topic, sc.name if sc else "", ch.message_encoding, ch.id,
-                                                    times, data, sc, record.sequence[sel], record.publish_time[sel])
+                                                    times, data, sc, record.sequence[sel], record.publish_time[sel],
+                                                    raw, record.start[sel], record.end[sel])
         except Exception as exc:  # mcap raises its own errors and struct/EOF ones on a damaged file
             damage.append(f"an unreadable record ({type(exc).__name__}: {exc})")
     if damage:
@@ -196,6 +200,7 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
     rows: dict[str, list[dict]] = {}
     schema_of: dict[str, str] = {}
     can_rows: list[dict] = []
+    can_tables: list[pl.DataFrame] = []  # raw CAN channels parsed as arrays (``mcap_can``)
     metadata: dict[str, dict[str, str]] = {}
     undecodable: dict[str, str] = {}
     bad: dict[str, list] = {}  # topic -> [count, first error, its log time]
@@ -211,6 +216,8 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
             t_ns.append(item.log_time_ns)
             docs.extend(item.data)
             continue
+        if _can_arrays(item, can_tables):
+            continue
         if item.channel_id not in decoders:
             decoders[item.channel_id] = _decoder(factories, item, path)
         dec = decoders[item.channel_id]
@@ -223,12 +230,28 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
         frame = _json_frame(np.concatenate(t_ns), docs, topic, bad)
         if frame is not None:
             rows[topic] = frame
-    _report(path, bad, undecodable, wanted if not with_can else None, rows, can_rows, schema_of)
+    _report(path, bad, undecodable, wanted if not with_can else None, rows, can_rows or can_tables, schema_of)
     frames = {t: _numbers((r if isinstance(r, pl.DataFrame) else pl.DataFrame(r, infer_schema_length=None))
                           .sort("t_s", maintain_order=True), t, path)
               for t, r in rows.items()}
-    can = pl.DataFrame(can_rows, schema=FRAME_SCHEMA).sort("t_s", maintain_order=True) if can_rows else None
+    if can_rows:
+        can_tables.insert(0, pl.DataFrame(can_rows, schema=FRAME_SCHEMA))
+    can = pl.concat(can_tables).sort("t_s", maintain_order=True) if can_tables else None
     return McapLog(frames, metadata, can, schema_of)
+
+
+def _can_arrays(item: ChannelBatch, out: list) -> bool:
+    """ROS 2 CAN frames of one batch parsed as arrays into ``out``; False: decode them one by one."""
+    if item.schema_name != "can_msgs/msg/Frame" or item.message_encoding != "cdr" or item.raw is None:
+        return False
+    from .can_frames import frames_table
+    from .mcap_can import can_frame_table
+
+    raw = can_frame_table(item.raw, item.start, item.end, item.log_time_ns)
+    if raw is None:
+        return False
+    out.append(frames_table(raw))
+    return True
 
 
 def _decode_each(item: ChannelBatch, dec, rows: dict, can_rows: list, bad: dict) -> None:
