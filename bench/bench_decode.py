@@ -150,22 +150,22 @@ def bench_mcap_json(cache: Path) -> None:
           f"({'meets' if ratio >= 5 else 'MISSES'} the 5x target)")
 
 
-def bench_mcap_can(cache: Path) -> None:
-    """Raw CAN frames in MCAP (ROS 2 can_msgs/Frame, a 60 s recording): rigreplay's array parse of
-    the CDR layout against mcap's reader with mcap-ros2's decoder factory, both to CAN frames."""
+def bench_mcap_arrays(cache: Path, encoding: str) -> None:
+    """MCAP parsed as arrays (a 60 s recording): raw CAN frames (ROS 2 can_msgs/Frame, ``encoding``
+    "can") or flat protobuf messages ("protobuf"), against mcap's reader with its decoder factory."""
     import warnings
 
     from mcap.reader import make_reader
 
     from rigreplay.decoders.mcap_log import decoder_factories, read_mcap
 
-    path = cache / "rig_60s_can.mcap"
+    path = cache / f"rig_60s_{encoding}.mcap"
     if not path.exists():
         from rigreplay.replay.cli import main as cli
 
         samples = HERE.parent / "sample_logs"
         assert cli(["simulate", "--tire", str(samples / "tires/tire2.toml"), "--rig", str(samples / "rig.toml"),
-                    "-o", str(path), "--mcap-encoding", "can", *sum((["--v0-mps", "10"] for _ in range(9)), [])]) == 0
+                    "-o", str(path), "--mcap-encoding", encoding, *sum((["--v0-mps", "10"] for _ in range(9)), [])]) == 0
 
     def baseline():
         n = 0
@@ -177,13 +177,15 @@ def bench_mcap_can(cache: Path) -> None:
     def ours():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return read_mcap(path, with_can=True).can_frames.height
+            log = read_mcap(path, with_can=True)
+            return log.can_frames.height if encoding == "can" else sum(f.height for f in log.topics.values())
 
     t_base, n_base = best_of(baseline)
     t_ours, n_ours = best_of(ours)
     assert n_ours == n_base, (n_ours, n_base)
     ratio = t_base / t_ours
-    print(f"mcap/ros2 CAN {n_base} frames: ours {t_ours:.3f} s, mcap reader + ros2 decoder {t_base:.2f} s: ratio "
+    what = "ros2 CAN frames" if encoding == "can" else "protobuf messages"
+    print(f"mcap/{what} {n_base}: ours {t_ours:.3f} s, mcap reader + its decoder {t_base:.2f} s: ratio "
           f"{ratio:.1f}x ({'meets' if ratio >= 5 else 'MISSES'} the 5x target)")
 
 
@@ -304,7 +306,8 @@ def main() -> None:
         bench_end_to_end(cache)
     if args.only in (None, "mcap"):
         bench_mcap_json(cache)
-        bench_mcap_can(cache)
+        bench_mcap_arrays(cache, "can")
+        bench_mcap_arrays(cache, "protobuf")
     if args.only in (None, "mf4"):
         bench_mf4(cache, args.frames)
     if args.only in ("mcap", "mf4", "e2e"):

@@ -12,14 +12,10 @@ import numba as nb
 import numpy as np
 
 from ..models.jit_cache import announce_compiling
+from .fast_can.blf import _u32  # a little-endian uint32 at a byte offset
 from .fast_can.common import RawFrames
 
 announce_compiling()
-
-
-@nb.njit(cache=True)
-def _u32(b, i):
-    return np.int64(b[i]) | (np.int64(b[i + 1]) << 8) | (np.int64(b[i + 2]) << 16) | (np.int64(b[i + 3]) << 24)
 
 
 @nb.njit(cache=True)

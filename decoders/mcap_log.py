@@ -201,6 +201,8 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
     schema_of: dict[str, str] = {}
     can_rows: list[dict] = []
     can_tables: list[pl.DataFrame] = []  # raw CAN channels parsed as arrays (``mcap_can``)
+    layouts: dict[int, object] = {}  # channel id -> flat protobuf layout (``mcap_protobuf_flat``) or None
+    flat_tables: dict[str, list[pl.DataFrame]] = {}  # topic -> its batches parsed as arrays
     metadata: dict[str, dict[str, str]] = {}
     undecodable: dict[str, str] = {}
     bad: dict[str, list] = {}  # topic -> [count, first error, its log time]
@@ -216,7 +218,7 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
             t_ns.append(item.log_time_ns)
             docs.extend(item.data)
             continue
-        if _can_arrays(item, can_tables):
+        if _can_arrays(item, can_tables) or _flat_arrays(item, layouts, flat_tables):
             continue
         if item.channel_id not in decoders:
             decoders[item.channel_id] = _decoder(factories, item, path)
@@ -226,6 +228,10 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
             schema_of.pop(item.topic, None)
             continue
         _decode_each(item, dec, rows, can_rows, bad)
+    for topic, tables in flat_tables.items():
+        if topic in rows:  # some batches decoded one by one as well
+            tables = [pl.DataFrame(rows[topic], infer_schema_length=None), *tables]
+        rows[topic] = pl.concat(tables, how="diagonal_relaxed")
     for topic, (t_ns, docs) in json_batches.items():
         frame = _json_frame(np.concatenate(t_ns), docs, topic, bad)
         if frame is not None:
@@ -251,6 +257,22 @@ def _can_arrays(item: ChannelBatch, out: list) -> bool:
     if raw is None:
         return False
     out.append(frames_table(raw))
+    return True
+
+
+def _flat_arrays(item: ChannelBatch, layouts: dict, out: dict) -> bool:
+    """A flat protobuf channel's batch parsed as arrays into ``out[topic]``; False: one by one."""
+    if item.message_encoding != "protobuf" or item.raw is None:
+        return False
+    from .mcap_protobuf_flat import flat_layout, flat_table
+
+    if item.channel_id not in layouts:
+        layouts[item.channel_id] = flat_layout(item.schema)
+    layout = layouts[item.channel_id]
+    table = None if layout is None else flat_table(layout, item.raw, item.start, item.end, item.log_time_ns)
+    if table is None:
+        return False
+    out.setdefault(item.topic, []).append(table)
     return True
 
 

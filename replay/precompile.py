@@ -1,7 +1,7 @@
 """Compile every numba kernel once, ahead of the first real run (``make setup`` runs this).
 
 It runs the whole pipeline on a tiny simulated test: the rig simulator writes a short log in
-format with a compiled reader (BLF, ASC, candump, MCAP with JSON and with ROS 2 CAN frames), each is decoded and
+format with a compiled reader (BLF, ASC, candump, MCAP with JSON, protobuf and ROS 2 CAN frames), each is decoded and
 analysed (events, the model alongside, the v* estimator), a small bifurcation sweep and a
 friction fit run; numba caches what they compile (``cache=True``) beside the modules, so later
 processes load it instead of compiling. Prints what it did and how long it took.
@@ -39,7 +39,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for suffix, extra in ((".blf", []), (".asc", []), (".log", []), (".mcap", []),
-                              ("_can.mcap", ["--mcap-encoding", "can"])):  # ROS 2 CAN frames: their CDR parser
+                              ("_can.mcap", ["--mcap-encoding", "can"]),  # ROS 2 CAN frames: their CDR parser
+                              ("_pb.mcap", ["--mcap-encoding", "protobuf"])):  # flat protobuf: the wire parser
             log = Path(tmp) / f"warm{suffix}"
             rc = cli(["simulate", "--tire", str(tire_f), "--rig", str(rig_f), "-o", str(log), "--v0-mps", "6", *extra])
             if rc != 0:
