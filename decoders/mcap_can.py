@@ -13,7 +13,7 @@ import numpy as np
 
 from ..models.jit_cache import announce_compiling
 from .fast_can.blf import _u32  # a little-endian uint32 at a byte offset
-from .fast_can.common import RawFrames
+from .fast_can.common import RawFrames, intern
 
 announce_compiling()
 
@@ -44,24 +44,9 @@ def _parse_frames(b, start, end):
         q = (12 + k + 3) // 4 * 4  # the id, aligned to 4 from the CDR origin
         if base + q + 16 > e:
             return False, aid, rtr, ext, err, dlc, pay, length, code, names[:0]
-        c = -1
-        for j in range(n_names):
-            a0, a1 = names[j, 0], names[j, 1]
-            if a1 - a0 == ne - ns:
-                same = True
-                for r in range(ne - ns):
-                    if b[a0 + r] != b[ns + r]:
-                        same = False
-                        break
-                if same:
-                    c = j
-                    break
+        c, n_names = intern(b, ns, ne, names, n_names)
         if c < 0:
-            if n_names == names.shape[0]:
-                return False, aid, rtr, ext, err, dlc, pay, length, code, names[:0]
-            names[n_names, 0], names[n_names, 1] = ns, ne
-            c = n_names
-            n_names += 1
+            return False, aid, rtr, ext, err, dlc, pay, length, code, names[:0]
         code[i] = c
         p = base + q
         aid[i] = np.uint32(_u32(b, p))

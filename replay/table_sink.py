@@ -28,6 +28,15 @@ def _sink_csv(lf, path: Path) -> None:
 SINKS = {".parquet": _sink_parquet, ".csv": _sink_csv}
 
 
+def sink_for(path: Path):
+    """How a table goes to ``path`` (by its suffix); OutputError for a suffix no sink writes."""
+    sink = SINKS.get(path.suffix.lower())
+    if sink is None:
+        raise OutputError(str(path), f"cannot write {path.suffix or 'files without a suffix'} "
+                                     f"(known: {', '.join(SINKS)})")
+    return sink
+
+
 def write_slices(path: Path, slices: Iterable, schema: dict) -> int:
     """Write polars frames ``slices`` (all of ``schema``) to ``path`` by its suffix; returns the
     rows written. An exception raised while making the slices is raised here, after polars
@@ -35,11 +44,8 @@ def write_slices(path: Path, slices: Iterable, schema: dict) -> int:
     import polars as pl
     from polars.io.plugins import register_io_source
 
-    suffix = path.suffix.lower()
-    sink = SINKS.get(suffix)
-    if sink is None:
-        raise OutputError(str(path), f"cannot write {suffix or 'files without a suffix'} (known: {', '.join(SINKS)})")
-    hex_csv = suffix == ".csv" and schema.get("payload") == pl.Binary
+    sink = sink_for(path)
+    hex_csv = path.suffix.lower() == ".csv" and schema.get("payload") == pl.Binary
     if hex_csv:
         schema = {**schema, "payload": pl.Utf8}
     state = {"rows": 0, "error": None}

@@ -7,7 +7,7 @@ import numba as nb
 import numpy as np
 
 from ...models.jit_cache import announce_compiling
-from .common import _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _hexval, _tokens
+from .common import _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _hexval, _tokens, intern
 from .text_stream import text_batches
 
 announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
@@ -50,28 +50,10 @@ def _parse_candump(b, pow10):
         if not ok:
             status = FALLBACK
             break
-        # channel token, interned
-        cs, ce = starts[1], ends[1]
-        code = -1
-        for q in range(n_names):
-            a0, a1 = names[q, 0], names[q, 1]
-            if a1 - a0 == ce - cs:
-                same = True
-                for r in range(ce - cs):
-                    if b[a0 + r] != b[cs + r]:
-                        same = False
-                        break
-                if same:
-                    code = q
-                    break
+        code, n_names = intern(b, starts[1], ends[1], names, n_names)  # the channel token
         if code < 0:
-            if n_names == names.shape[0]:
-                status = FALLBACK
-                break
-            names[n_names, 0] = cs
-            names[n_names, 1] = ce
-            code = n_names
-            n_names += 1
+            status = FALLBACK
+            break
         fs, fe = starts[2], ends[2]
         h = fs
         while h < fe and b[h] != 35:

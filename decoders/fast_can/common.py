@@ -171,6 +171,26 @@ def _lower_eq(b, i, j, word):
 
 
 @nb.njit(cache=True)
+def intern(b, s, e, names, n_names):
+    """(code, n_names) of the token b[s:e] in the table ``names`` of (start, end) rows holding
+    ``n_names`` distinct tokens, added when new; code -1 when the table is full."""
+    for q in range(n_names):
+        a0, a1 = names[q, 0], names[q, 1]
+        if a1 - a0 == e - s:
+            same = True
+            for r in range(e - s):
+                if b[a0 + r] != b[s + r]:
+                    same = False
+                    break
+            if same:
+                return q, n_names
+    if n_names == names.shape[0]:
+        return -1, n_names
+    names[n_names, 0], names[n_names, 1] = s, e
+    return n_names, n_names + 1
+
+
+@nb.njit(cache=True)
 def fill_payload_matrix(payload, starts, lengths, out):
     """out[i, :lengths[i]] = payload[starts[i]:starts[i] + lengths[i]], in one pass (numpy's fancy
     indexing needs two index arrays as long as all the payload bytes)."""

@@ -55,12 +55,9 @@ def _frame_slices(log: Path):
 def run(args: argparse.Namespace) -> int:
     from ...decoders.recording import aligned_slices
     from ..atomic import atomic_path
-    from ..errors import OutputError
-    from ..table_sink import SINKS, write_slices
+    from ..table_sink import sink_for, write_slices
 
-    if args.output.suffix.lower() not in SINKS:
-        raise OutputError(str(args.output), f"cannot write {args.output.suffix or 'files without a suffix'} "
-                                            f"(known: {', '.join(SINKS)})")
+    sink_for(args.output)  # an output no sink writes fails before the log is read
     if args.table == "frames":
         what, schema, slices = _frame_slices(args.log)
     else:
