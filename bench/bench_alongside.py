@@ -25,8 +25,8 @@ TARGET = 0.30
 
 
 def ratio(run, frame, ev) -> tuple[float, float]:
-    t = frame["t_s"].to_numpy()[ev.i_lock:ev.i_end]
-    ring = frame["ring_speed_radps"].to_numpy()[ev.i_lock:ev.i_end]
+    t = frame["t_s"].to_numpy()[ev.i_rest:ev.i_end]
+    ring = frame["ring_speed_radps"].to_numpy()[ev.i_rest:ev.i_end]
     m = (t - t[0] <= 1.0) & np.isfinite(ring)
     pred = np.where(np.isfinite(run.ring_speed_radps[m]), run.ring_speed_radps[m], 0.0)
     err = float(np.sqrt(np.mean((pred - ring[m]) ** 2)))
@@ -57,12 +57,12 @@ def main(argv=None) -> int:
             assert "ring_twist_rad" not in rec.frame.columns
             for ev in find_events(rec):
                 t0 = time.perf_counter()
-                run = run_alongside(tire, rig, rec.frame, ev.i_lock, ev.i_end, ours)
+                run = run_alongside(tire, rig, rec.frame, ev.i_rest, ev.i_end, ours)
                 t_ours += time.perf_counter() - t0
                 err, sig = ratio(run, rec.frame, ev)
-                lin = ratio(run_alongside(tire, rig, rec.frame, ev.i_lock, ev.i_end,
+                lin = ratio(run_alongside(tire, rig, rec.frame, ev.i_rest, ev.i_end,
                                           replace(ours, seed_refine=False)), rec.frame, ev)
-                eq = ratio(run_alongside(tire, rig, rec.frame, ev.i_lock, ev.i_end, base), rec.frame, ev)
+                eq = ratio(run_alongside(tire, rig, rec.frame, ev.i_rest, ev.i_end, base), rec.frame, ev)
                 ratios.append(err / sig)
                 print(f"{c.name:44s} {sig:7.3f} {err:6.3f} {err / sig:6.2f}   {lin[0] / lin[1]:11.2f} "
                       f"{eq[0] / eq[1]:16.2f}")

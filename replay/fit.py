@@ -55,7 +55,7 @@ class EventData:
     log: str
     index: int
     recording: Recording
-    i_lock: int
+    i_rest: int  # the hub at rest: the locked phase starts (events.py)
     i_end: int
 
 
@@ -113,7 +113,7 @@ def collect_events(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels
             if ev.t_stop_s is None:
                 empty.append(f"{log} (event {ev.index}: the log ends before the drum stops)")
                 continue
-            out.append(EventData(str(log), ev.index, rec, ev.i_lock, ev.i_end))
+            out.append(EventData(str(log), ev.index, rec, ev.i_rest, ev.i_end))
     if not out:
         raise ReplayError(", ".join(map(str, logs)), "no complete braking event (lock to drum stop) to fit ("
                           + "; ".join(empty) + ")")
@@ -122,7 +122,7 @@ def collect_events(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels
 
 def _column(ev: EventData, name: str) -> np.ndarray | None:
     f = ev.recording.frame
-    return f[name].to_numpy()[ev.i_lock:ev.i_end] if name in f.columns else None
+    return f[name].to_numpy()[ev.i_rest:ev.i_end] if name in f.columns else None
 
 
 def drum_event(ev: EventData) -> DrumEvent:
@@ -190,11 +190,11 @@ def _fit_torsion(events, tire, rig, free, notes):
     for ev in events:
         f = ev.recording.frame
         try:
-            ed = event_drive(tire, rig, f, ev.i_lock, ev.i_end, opt)
+            ed = event_drive(tire, rig, f, ev.i_rest, ev.i_end, opt)
             measured = {c: f[c].to_numpy() for c in ("ring_speed_radps", "wheel_speed_radps", "ring_twist_rad")
                         if c in f.columns}
             fits.append((ev, fit_torsion(tire, rig, t_s=f["t_s"].to_numpy(), measured=measured,
-                                         t_lock_s=float(f["t_s"][ev.i_lock]), v_lock_mps=ed.v_lock_mps,
+                                         t_lock_s=float(f["t_s"][ev.i_rest]), v_lock_mps=ed.v_lock_mps,
                                          normal_load_n=ed.normal_load_n, drive=ed.drive, y0_guess=ed.seed.y0,
                                          free=want, window_s=TORSION_WINDOW_S, model=opt.model)))
         except IdentificationError as exc:

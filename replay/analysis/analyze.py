@@ -45,6 +45,7 @@ class EventAnalysis:
             "event": self.event.index,
             "t_brake_s": self.event.t_brake_s,
             "t_lock_s": self.event.t_lock_s,
+            "t_rest_s": self.event.t_rest_s,
             "t_stop_s": self.event.t_stop_s,
             "v_lock_mps": self.event.v_lock_mps,
             "v0_mps": self.event.v_brake_mps,
@@ -121,12 +122,12 @@ def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path 
 
 
 def event_slice(frame, ev: BrakingEvent, opt: OscillationOptions) -> slice:
-    """From the lock to where the drum falls below half the lowest analysed speed (the stop's own
-    transient is not the tire's oscillation)."""
-    v_ev = frame["dyno_speed_mps"].to_numpy()[ev.i_lock: ev.i_end]
+    """From the hub at rest (the locked phase, events.py) to where the drum falls below half the
+    lowest analysed speed (the stop's own transient is not the tire's oscillation)."""
+    v_ev = frame["dyno_speed_mps"].to_numpy()[ev.i_rest: ev.i_end]
     below = np.flatnonzero(np.nan_to_num(v_ev, nan=np.inf) < 0.5 * opt.v_min_mps)
-    i_cut = ev.i_lock + (int(below[0]) if below.size else v_ev.size)
-    return slice(ev.i_lock, i_cut if i_cut - ev.i_lock >= 50 else ev.i_end)
+    i_cut = ev.i_rest + (int(below[0]) if below.size else v_ev.size)
+    return slice(ev.i_rest, i_cut if i_cut - ev.i_rest >= 50 else ev.i_end)
 
 
 def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt: AnalysisOptions) -> EventAnalysis:
@@ -156,10 +157,10 @@ def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = DEFAULT
     f = rec.frame
     out = []
     for ev in events:
-        if ev.i_end - ev.i_lock < 50:
+        if ev.i_end - ev.i_rest < 50:
             notes.append(f"event {ev.index} at t = {ev.t_lock_s:.3f} s is too short to analyse")
             continue
-        run = run_alongside(tire, rig, f, ev.i_lock, ev.i_end, opt.model)
+        run = run_alongside(tire, rig, f, ev.i_rest, ev.i_end, opt.model)
         out.append(analyse_event(tire, rig, f, ev, run, opt))
     lost = {r: n for r, n in rec.dropped.items() if n}
     if lost:

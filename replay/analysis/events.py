@@ -1,10 +1,35 @@
-"""Braking events in a recording: brake apply -> wheel lock -> drum stop.
+"""Braking events in a recording: brake apply -> wheel lock -> hub at rest -> drum stop.
 
-Lock is the first moment after a brake apply at which the hub speed (smoothed over a few ms)
-falls to ~0 while the drum still turns, confirmed by the hub's mean speed staying ~0 over the
-next ``confirm_s`` (a locked hub on a compliant suspension keeps oscillating about zero, so
-the instantaneous speed is not a test); the drum stop is when the drum speed falls below ``stop_speed_mps``. Without
-a brake channel the apply is taken as the last time the hub turned freely before the lock.
+An event is found where the hub speed (smoothed over a few ms) is ~0 while the drum still
+turns and the brake is on, confirmed by the hub's mean speed staying ~0 over the next
+``confirm_s`` (a locked hub on a compliant suspension keeps oscillating about zero, so the
+instantaneous speed is not a test); the drum stop is when the drum speed falls below
+``stop_speed_mps``. Without a brake channel the apply is taken as the last time the hub turned
+freely before the lock.
+
+The lock is a transition, not an instant: a brake may stop the hub abruptly or let it creep to
+rest along an exponential approach (tens to hundreds of ms) while the ring swings about it.
+Two times are reported:
+
+- ``t_lock_s``: the first time after the apply that the smoothed hub speed falls below
+  ``lock_speed_radps`` (the wheel is as good as locked);
+- ``t_rest_s``: when the hub has come to rest, i.e. the approach has ended: the first sample,
+  from the lock on, at which the hub speed is within ``rest_band`` of zero, or the last one
+  before it leaves its approach (it rises above its running minimum or below zero by that band:
+  the hub, released onto the suspension, is kicked by the sidewall torque). The band is
+  ``max(rest_band_fraction x lock_speed_radps, rest_noise_factor x the hub's noise)``. A hub
+  that swings back above ``rebound_fraction`` x its speed at the apply afterwards was not at
+  rest (the brake slipped: the sidewall's torque drove it back up): the approach is sought again
+  after that rebound (assumption, a parameter: a hub carried by the suspension swings well below
+  the speed it rolled at).
+
+From ``t_rest_s`` on the wheel is held by the brake and carried by the suspension: the locked
+model describes that phase, so the model alongside, the v* estimate and ``fit`` all start there
+(``i_rest``, the first row ``settle_s`` after ``t_rest_s``: the rest is located on a sampled,
+perhaps filtered hub channel to within a few ms, and the approach's last samples are not the
+locked model's; assumption, a parameter). The rule needs no knowledge of the approach's shape: an abrupt stop, an
+exponential creep and a toothed-wheel sensor that reads 0 once the hub's swing is under a tooth
+all end the approach at the moment the hub stops approaching zero.
 Thresholds are parameters (``EventOptions``): rigs differ in encoder resolution.
 """
 from __future__ import annotations
@@ -30,18 +55,26 @@ class EventOptions:
     stop_speed_mps: float = 0.05  # the drum has stopped
     brake_on_nm: float = 20.0  # brake torque above this = applied
     brake_on_pa: float = 2e4  # or brake pressure above this (0.2 bar)
+    rest_band_fraction: float = 0.1  # the hub at rest: within this x lock_speed_radps of zero ...
+    rest_noise_factor: float = 6.0  # ... or this x its noise, whichever is larger
+    approach_fraction: float = 0.1  # the approach to rest is sought from the hub below this x its speed at the apply
+    max_approach_s: float = 1.0  # ... for at most this long
+    rebound_fraction: float = 0.6  # a hub that swings back above this x its speed at the apply was not at rest
+    settle_s: float = 0.01  # the analyses start this long after the hub came to rest (see the module doc)
 
 
 @dataclass(frozen=True)
 class BrakingEvent:
     index: int
     t_brake_s: float | None
-    t_lock_s: float
+    t_lock_s: float  # the smoothed hub speed falls below lock_speed_radps
     t_stop_s: float | None  # None: the log ends while the drum still turns
     v_lock_mps: float
     v_brake_mps: float | None  # drum speed when the brake was applied: the test's v0
     i_lock: int  # row of the lock in the recording frame
     i_end: int  # row after the last of the event (stop, or end of log)
+    t_rest_s: float  # the hub has come to rest (the approach has ended): the locked phase starts
+    i_rest: int  # the row settle_s after it: where the model alongside, the estimate and the fit start
 
 
 def _above(x: np.ndarray, threshold: float) -> np.ndarray:
@@ -142,13 +175,86 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
             free = _last(np.abs(w[:j]) > 2 * opt.lock_speed_radps)
             t_brake = float(t[free]) if free is not None else None
         v_brake = float(np.interp(t_brake, t_fin, v_fin)) if t_brake is not None else None
-        events.append(BrakingEvent(len(events), t_brake, float(t[j]), t_stop, float(v[j]), v_brake, j, end))
+        lo = max(0, min(j, int(np.searchsorted(t, t_brake)) if t_brake is not None else j))
+        i_rest = _rest_after(w, lo, j, end, int(round(opt.max_approach_s / dt)), opt)
+        i_lock = min(_lock_onset(w, lo, j, n_s, opt), i_rest)
+        i_start = min(max(i_rest, int(np.searchsorted(t, t[i_rest] + opt.settle_s))), max(i_rest, end - 1))
+        events.append(BrakingEvent(len(events), t_brake, float(t[i_lock]), t_stop, float(v[i_lock]), v_brake,
+                                   i_lock, end, float(t[i_rest]), i_start))
         # next event: the drum must spin up again (hub free) before another lock counts
         nxt = _first(spun_up, end)
         if nxt is None:
             break
         i = nxt
     return events
+
+
+def _smoothed(w: np.ndarray, lo: int, hi: int, n_s: int) -> np.ndarray:
+    """The hub speed over rows [lo, hi) smoothed over n_s rows (NaN as 0, as lock_masks)."""
+    x = np.nan_to_num(w[lo:hi])
+    return np.convolve(x, np.ones(n_s) / n_s, mode="same") if n_s > 1 and x.size >= n_s else x
+
+
+def _lock_onset(w, lo: int, j: int, n_s: int, opt: EventOptions) -> int:
+    """The first row from ``lo`` (the apply) to the confirmed lock ``j`` from which the smoothed
+    hub speed stays below lock_speed_radps (a hard lock is confirmed late when the hub's own swing
+    on the suspension keeps its mean up: the lock is when it first got there)."""
+    below = np.abs(_smoothed(w, lo, j + 1, n_s)) < opt.lock_speed_radps
+    free = np.flatnonzero(~below)
+    return lo + min(int(free[-1]) + 1 if free.size else 0, j - lo)
+
+
+def _approach_start(w, lo: int, j: int, w0: float, opt: EventOptions) -> int:
+    """The first row from ``lo`` at which the hub is below approach_fraction x ``w0`` (its speed at the apply)."""
+    x = np.abs(np.nan_to_num(w[lo: j + 1], nan=np.inf))
+    below = x < max(opt.approach_fraction * w0, opt.lock_speed_radps)
+    return lo + (int(np.argmax(below)) if below.any() else j - lo)
+
+
+def _rest_after(w, lo: int, j: int, end: int, n_max: int, opt: EventOptions) -> int:
+    """The hub at rest (module doc): the approach's end, sought again after each rebound."""
+    x0 = np.abs(w[lo: lo + 8])
+    w0 = float(np.median(x0[np.isfinite(x0)])) if np.isfinite(x0).any() else 0.0
+    i_rest = lo
+    for _ in range(5):
+        i_start = _approach_start(w, lo, max(j, lo), w0, opt)
+        i_rest = _rest(w, i_start, min(end, i_start + n_max), opt)
+        after = np.nan_to_num(w[i_rest: min(end, i_rest + n_max)]) > opt.rebound_fraction * w0
+        if w0 <= 0 or not after.any():
+            break
+        lo = i_rest + int(np.argmax(after))
+        j = max(j, lo)
+    return i_rest
+
+
+def _approach_end(xs: np.ndarray, band: float) -> int | None:
+    """Index into ``xs`` (the hub's finite samples from the lock on) where the approach ends."""
+    run_min = np.minimum.accumulate(xs)
+    left = (xs > run_min + band) | (xs < -band)
+    at_rest = np.abs(xs) <= band
+    cands = ([int(np.argmax(at_rest))] if at_rest.any() else []) + \
+        ([max(0, int(np.argmax(left)) - 1)] if left.any() else [])
+    return min(cands) if cands else None
+
+
+def _rest(w, i_from: int, i_hi: int, opt: EventOptions) -> int:
+    """The row the approach to rest ends (module doc): from the lock, the first sample within the
+    band of zero, or the last before the hub leaves [-band, running minimum + band]. The hub's
+    noise is measured on the approach itself (found first with the band's floor): after it the
+    hub swings on the suspension, which is no noise."""
+    from .lock_state import noise_rms
+
+    x = w[i_from:max(i_hi, i_from + 2)]
+    ok = np.flatnonzero(np.isfinite(x))
+    if ok.size < 3:
+        return i_from
+    xs = x[ok]
+    floor = opt.rest_band_fraction * opt.lock_speed_radps
+    k = _approach_end(xs, floor)
+    noise = noise_rms(xs[: k + 1]) if k is not None and k >= 8 else float("nan")
+    if np.isfinite(noise) and opt.rest_noise_factor * noise > floor:
+        k = _approach_end(xs, opt.rest_noise_factor * noise)
+    return i_from + int(ok[k]) if k is not None else i_from
 
 
 def _first(mask: np.ndarray, start: int = 0) -> int | None:

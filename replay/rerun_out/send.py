@@ -133,6 +133,9 @@ def send_event_log(stream, rec: Recording, ea: EventAnalysis) -> None:
     if e.t_brake_s is not None:
         items.append((e.t_brake_s, f"event {e.index}: brake applied", "INFO"))
     items.append((e.t_lock_s, f"event {e.index}: wheel locked at {e.v_lock_mps:.2f} m/s", "INFO"))
+    if e.t_rest_s > e.t_lock_s:
+        items.append((e.t_rest_s, f"event {e.index}: hub at rest ({1e3 * (e.t_rest_s - e.t_lock_s):.0f} ms after the lock)",
+                      "INFO"))
     if e.t_stop_s is not None:
         items.append((e.t_stop_s, f"event {e.index}: drum stopped", "INFO"))
     items.append((e.t_stop_s or e.t_lock_s,

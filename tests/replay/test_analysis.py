@@ -72,7 +72,7 @@ def test_model_alongside_follows_the_measured_ring_and_sigma_model_is_the_growth
     a, truth = tire2
     ea = a.events[0]
     f = a.recording.frame
-    sl = slice(ea.event.i_lock, ea.event.i_end)
+    sl = slice(ea.event.i_rest, ea.event.i_end)
     meas = f["ring_speed_radps"].to_numpy()[sl]
     model = ea.model.ring_speed_radps
     ok = np.isfinite(model)

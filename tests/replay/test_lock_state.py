@@ -118,9 +118,9 @@ def test_model_alongside_without_a_twist_channel_after_a_step_brake(tmp_path):
             rec = open_recording(log, channels=cmap)
         assert "ring_twist_rad" not in rec.frame.columns
         ev = find_events(rec)[0]
-        run = run_alongside(TIRE, RIG, rec.frame, ev.i_lock, ev.i_end)
-        t = rec.frame["t_s"].to_numpy()[ev.i_lock:ev.i_end]
-        ring = rec.frame["ring_speed_radps"].to_numpy()[ev.i_lock:ev.i_end]
+        run = run_alongside(TIRE, RIG, rec.frame, ev.i_rest, ev.i_end)
+        t = rec.frame["t_s"].to_numpy()[ev.i_rest:ev.i_end]
+        ring = rec.frame["ring_speed_radps"].to_numpy()[ev.i_rest:ev.i_end]
         m = (t - t[0] <= 1.0) & np.isfinite(ring)
         err = np.sqrt(np.mean((run.ring_speed_radps[m] - ring[m]) ** 2))
         assert err <= 0.3 * np.sqrt(np.mean(ring[m] ** 2)), shape

@@ -1,0 +1,94 @@
+"""What users install: build the wheel, install it (no editable tree) into a clean venv, and
+run analyze, export, report, batch and fit on a sample log from another working directory,
+checking that each exits 0 and writes its outputs.
+
+    python .ci/wheel_check.py [--deps-from SITE_PACKAGES]
+
+The clean venv takes its third-party dependencies from the project's .venv (a .pth line naming
+its site-packages: that directory's own .pth files, the editable install's among them, are
+not processed), so the check costs seconds, not a second download of every dependency; it
+still runs `pip check`, which fails when the wheel declares a requirement that is not met.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "sample_logs"
+
+
+def run(cmd: list[str], cwd: Path) -> None:
+    t0 = time.perf_counter()
+    res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    if res.returncode != 0:
+        sys.exit(f"wheel check: {' '.join(map(str, cmd))} exited {res.returncode}\n{res.stdout[-2000:]}"
+                 f"\n{res.stderr[-4000:]}")
+    print(f"  ok {time.perf_counter() - t0:5.1f} s  {' '.join(Path(c).name if '/' in c else c for c in map(str, cmd))}")
+
+
+def build_wheel(out_dir: Path) -> Path:
+    """The wheel as a fresh clone builds it: from a copy of the files git tracks (or would: new
+    files not ignored), never from the work tree, whose egg-info (an editable install writes one)
+    lists files that setuptools would then ship even if the package configuration lost them."""
+    src = out_dir / "src"
+    files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                           check=True, capture_output=True).stdout.decode().split("\0")
+    for rel in filter(None, files):
+        if (ROOT / rel).is_file():
+            (src / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, src / rel)
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out_dir), str(src)], check=True,
+                   capture_output=True)
+    (whl,) = out_dir.glob("rigreplay-*.whl")
+    return whl
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--deps-from", type=Path, default=Path(sysconfig.get_paths()["purelib"]),
+                    help="site-packages holding the dependencies (default: this interpreter's)")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix="rigreplay-wheel-") as tmp:
+        tmp = Path(tmp)
+        wheels, venv, work = tmp / "dist", tmp / "venv", tmp / "work"
+        work.mkdir()
+        t0 = time.perf_counter()
+        whl = str(build_wheel(wheels))
+        print(f"  ok {time.perf_counter() - t0:5.1f} s  built {Path(whl).name} from a clean copy of the tree")
+        run([sys.executable, "-m", "venv", "--without-pip", str(venv)], tmp)
+        py = venv / "bin" / "python"
+        site = Path(subprocess.check_output([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                            text=True).strip())
+        (site / "_rigreplay_deps.pth").write_text(str(args.deps_from) + "\n")
+        run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q", whl], tmp)
+        run([sys.executable, "-m", "pip", "--python", str(py), "check"], tmp)
+        where = subprocess.check_output([py, "-c", "import rigreplay.replay as r; print(r.__file__)"], cwd=work,
+                                        text=True).strip()
+        if not where.startswith(str(site)):
+            sys.exit(f"wheel check: rigreplay was imported from {where}, not from the installed wheel")
+        exe = str(venv / "bin" / "rigreplay")
+        log = str(SAMPLES / "tire2_v10.blf")
+        run([exe, "analyze", log, "--json"], work)
+        run([exe, "export", log, "-o", "out/t.rrd"], work)
+        run([exe, "report", log, "-o", "out/r.html"], work)
+        run([exe, "batch", log, str(SAMPLES / "tire1_v10.asc"), "-o", "out/batch", "--workers", "1"], work)
+        run([exe, "fit", log, "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
+             "-o", "out/fitted.toml"], work)
+        expected = ["out/t.rrd", "out/r.html", "out/fitted.toml", "out/batch/summary.parquet", "out/batch/summary.csv",
+                    "out/batch/report.md", "out/batch/report.html", "out/batch/comparison.rrd"]
+        missing = [p for p in expected if not (work / p).is_file() or (work / p).stat().st_size == 0]
+        if missing:
+            sys.exit(f"wheel check: missing or empty outputs: {', '.join(missing)}")
+        print(f"wheel check: {Path(whl).name} installed and ran every command; {len(expected)} outputs written")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
