@@ -55,8 +55,9 @@ class EventData:
     log: str
     index: int
     recording: Recording
-    i_rest: int  # the hub at rest: the locked phase starts (events.py)
+    i_rest: int  # the hub at rest: the locked phase starts (events.py): the torsion fit's start
     i_end: int
+    i_lock: int  # the hub below the lock speed: the drum's deceleration is the sliding tire's from here
 
 
 @dataclass(frozen=True)
@@ -113,21 +114,23 @@ def collect_events(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels
             if ev.t_stop_s is None:
                 empty.append(f"{log} (event {ev.index}: the log ends before the drum stops)")
                 continue
-            out.append(EventData(str(log), ev.index, rec, ev.i_rest, ev.i_end))
+            out.append(EventData(str(log), ev.index, rec, ev.i_rest, ev.i_end, ev.i_lock))
     if not out:
         raise ReplayError(", ".join(map(str, logs)), "no complete braking event (lock to drum stop) to fit ("
                           + "; ".join(empty) + ")")
     return out
 
 
-def _column(ev: EventData, name: str) -> np.ndarray | None:
+def _column(ev: EventData, name: str, start: int) -> np.ndarray | None:
     f = ev.recording.frame
-    return f[name].to_numpy()[ev.i_rest:ev.i_end] if name in f.columns else None
+    return f[name].to_numpy()[start:ev.i_end] if name in f.columns else None
 
 
 def drum_event(ev: EventData) -> DrumEvent:
-    return DrumEvent(_column(ev, "t_s"), _column(ev, "dyno_speed_mps"), _column(ev, "normal_load_n"),
-                     _column(ev, "ring_speed_radps"))
+    """The drum's deceleration from the lock on (the tire slides from there, the measured ring
+    speed giving its slip), not only from the hub's rest: the approach's speeds are data too."""
+    return DrumEvent(*(_column(ev, c, ev.i_lock) for c in ("t_s", "dyno_speed_mps", "normal_load_n",
+                                                             "ring_speed_radps")))
 
 
 def combine(name: str, values: np.ndarray, ses: np.ndarray) -> tuple[float, float]:
@@ -249,6 +252,9 @@ def fit_logs(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None,
             r = _mean_correlation(group, names, source)
             i, j = idx
             cov[i, j] = cov[j, i] = r * status[names[i]].sd * status[names[j]].sd
+    if torsion and "ct" in names:
+        cov = _with_friction_in_ct(cov, names, fitted, rig, torsion)
+        status["ct"] = dataclasses.replace(status["ct"], sd=float(np.sqrt(cov[names.index("ct"), names.index("ct")])))
     kt_lock = kt_sd = None
     if torsion:
         tf = torsion[0][1]
@@ -256,6 +262,54 @@ def fit_logs(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None,
         kt_sd = kt_lock * status["kt"].sd / status["kt"].value if status["kt"].state == "fitted" else None
     rms = float(np.sqrt(np.mean([f.residual_rms_mps ** 2 for _, f in friction]))) if friction else float("nan")
     return FitResult(status, fitted, names, cov, friction, torsion, kt_lock, kt_sd, rms, notes, events)
+
+
+def ct_friction_gradient(tire: Tire, rig: Rig, v_mps: float, normal_load_n: float,
+                         names: tuple[str, ...]) -> np.ndarray:
+    """dC_T/d(friction parameter) at a fixed growth rate, per name: the torsion fit sees the
+    oscillation's decay, which fixes C_T together with the damping of the friction's slope
+    (F_z R^2 dmu/dv: negative on the Stribeck curve, larger than C_T itself on the paper's tires),
+    so an error in mu_s - mu_c moves the fitted C_T by this much. By finite differences of the
+    model's growth rate sigma(v) at the lock speed (the implicit function theorem)."""
+    from ..models.stability import growth_rate
+
+    def sigma(t: Tire) -> float:
+        return float(growth_rate(t, rig, [v_mps], normal_load_n=normal_load_n).sigma_per_s[0])
+
+    s0 = sigma(tire)
+    h_ct = 0.01 * tire.ct_nms_per_rad
+    ds_dct = (sigma(dataclasses.replace(tire, ct_nms_per_rad=tire.ct_nms_per_rad + h_ct)) - s0) / h_ct
+    out = []
+    for x in names:
+        key = TIRE_KEYS[x][0]
+        h = 1e-3 * max(abs(getattr(tire, key)), 1e-3)
+        ds = (sigma(dataclasses.replace(tire, **{key: getattr(tire, key) + h})) - s0) / h
+        out.append(-ds / ds_dct if ds_dct != 0 else 0.0)
+    return np.array(out)
+
+
+def _with_friction_in_ct(cov: np.ndarray, names: tuple[str, ...], tire: Tire, rig: Rig, torsion) -> np.ndarray:
+    """The fitted C_T's covariance with the friction parameters it was fitted under: var(C_T) +=
+    g' S g and cov(C_T, friction) = S g, with g = ct_friction_gradient and S the friction block."""
+    fr = [x for x in FRICTION_PARAMETERS if x in names]
+    if not fr:
+        return cov
+    ev, tf = torsion[0]
+    f = ev.recording.frame
+    v_lock = float(f["dyno_speed_mps"][ev.i_rest])
+    fz = float(np.nanmean(f["normal_load_n"].to_numpy()[ev.i_rest:ev.i_end]))
+    g = ct_friction_gradient(tire, rig, v_lock, fz, tuple(fr))
+    if not np.all(np.isfinite(g)):
+        return cov
+    idx = [names.index(x) for x in fr]
+    c = names.index("ct")
+    s = cov[np.ix_(idx, idx)]
+    out = cov.copy()
+    out[c, c] += float(g @ s @ g)
+    sg = s @ g
+    for i, j in enumerate(idx):
+        out[c, j] = out[j, c] = out[c, j] + sg[i]
+    return out
 
 
 def _mean_correlation(group, names, fits) -> float:
