@@ -57,3 +57,25 @@ def v_star_sd_from_parameters(tire: Tire, rig: Rig, v_star_mps: float | None, *,
     g = np.array(grad)
     var = float(g @ unc.matrix() @ g)
     return math.sqrt(max(var, 0.0))
+
+
+def ct_friction_gradient(tire: Tire, rig: Rig, v_mps: float, normal_load_n: float, keys: tuple[str, ...]) -> np.ndarray:
+    """dC_T/d(parameter) at a fixed growth rate, per tire key (``mu_s``, ``mu_c``, ...): a fit of
+    C_T to an oscillation's decay fixes C_T together with the damping of the friction's slope
+    (F_z R^2 dmu/dv: negative on the Stribeck curve, larger than C_T itself on the paper's tires),
+    so an error in mu_s - mu_c moves the fitted C_T by this much. By finite differences of the
+    model's growth rate sigma(v) at ``v_mps`` (the implicit function theorem)."""
+    from .stability import growth_rate
+
+    def sigma(t: Tire) -> float:
+        return float(growth_rate(t, rig, [v_mps], normal_load_n=normal_load_n).sigma_per_s[0])
+
+    s0 = sigma(tire)
+    h_ct = 0.01 * tire.ct_nms_per_rad
+    ds_dct = (sigma(dataclasses.replace(tire, ct_nms_per_rad=tire.ct_nms_per_rad + h_ct)) - s0) / h_ct
+    out = []
+    for key in keys:
+        h = 1e-3 * max(abs(float(getattr(tire, key))), 1e-3)
+        ds = (sigma(perturbed(tire, key, h)) - s0) / h
+        out.append(-ds / ds_dct if ds_dct != 0 else 0.0)
+    return np.array(out)

@@ -28,6 +28,7 @@ from ..decoders.recording import Recording, open_recording
 from ..models import Rig, Tire
 from ..models.errors import IdentificationError
 from ..models.identify import FRICTION_PARAMETERS, DrumEvent, FrictionEventFit, drum_speed_model, fit_friction_event
+from ..models.uncertainty import ct_friction_gradient
 from .analysis.events import find_events
 from .analysis.model_alongside import ModelOptions, event_drive
 from .analysis.torsion_fit import TORSION_PARAMETERS, TorsionFit, fit_torsion, with_torsion
@@ -264,30 +265,6 @@ def fit_logs(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None,
     return FitResult(status, fitted, names, cov, friction, torsion, kt_lock, kt_sd, rms, notes, events)
 
 
-def ct_friction_gradient(tire: Tire, rig: Rig, v_mps: float, normal_load_n: float,
-                         names: tuple[str, ...]) -> np.ndarray:
-    """dC_T/d(friction parameter) at a fixed growth rate, per name: the torsion fit sees the
-    oscillation's decay, which fixes C_T together with the damping of the friction's slope
-    (F_z R^2 dmu/dv: negative on the Stribeck curve, larger than C_T itself on the paper's tires),
-    so an error in mu_s - mu_c moves the fitted C_T by this much. By finite differences of the
-    model's growth rate sigma(v) at the lock speed (the implicit function theorem)."""
-    from ..models.stability import growth_rate
-
-    def sigma(t: Tire) -> float:
-        return float(growth_rate(t, rig, [v_mps], normal_load_n=normal_load_n).sigma_per_s[0])
-
-    s0 = sigma(tire)
-    h_ct = 0.01 * tire.ct_nms_per_rad
-    ds_dct = (sigma(dataclasses.replace(tire, ct_nms_per_rad=tire.ct_nms_per_rad + h_ct)) - s0) / h_ct
-    out = []
-    for x in names:
-        key = TIRE_KEYS[x][0]
-        h = 1e-3 * max(abs(getattr(tire, key)), 1e-3)
-        ds = (sigma(dataclasses.replace(tire, **{key: getattr(tire, key) + h})) - s0) / h
-        out.append(-ds / ds_dct if ds_dct != 0 else 0.0)
-    return np.array(out)
-
-
 def _with_friction_in_ct(cov: np.ndarray, names: tuple[str, ...], tire: Tire, rig: Rig, torsion) -> np.ndarray:
     """The fitted C_T's covariance with the friction parameters it was fitted under: var(C_T) +=
     g' S g and cov(C_T, friction) = S g, with g = ct_friction_gradient and S the friction block."""
@@ -298,7 +275,7 @@ def _with_friction_in_ct(cov: np.ndarray, names: tuple[str, ...], tire: Tire, ri
     f = ev.recording.frame
     v_lock = float(f["dyno_speed_mps"][ev.i_rest])
     fz = float(np.nanmean(f["normal_load_n"].to_numpy()[ev.i_rest:ev.i_end]))
-    g = ct_friction_gradient(tire, rig, v_lock, fz, tuple(fr))
+    g = ct_friction_gradient(tire, rig, v_lock, fz, tuple(TIRE_KEYS[x][0] for x in fr))
     if not np.all(np.isfinite(g)):
         return cov
     idx = [names.index(x) for x in fr]

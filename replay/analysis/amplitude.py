@@ -126,3 +126,24 @@ def local_amplitude(t_s: np.ndarray, ring_radps: np.ndarray, v_t_s: np.ndarray, 
         return EMPTY_AMPLITUDE
     v, amp = rows[:, 1], rows[:, 3]
     return AmplitudeSeries(rows[:, 0], v, amp, rows[:, 4], rows[:, 2], _linear_regime(v, amp, mm.radius_m, opt))
+
+
+def amplitude_at(t_s: np.ndarray, x: np.ndarray, a: AmplitudeSeries, mm: ModeModel,
+                 opt: OscillationOptions) -> np.ndarray:
+    """Another signal's growth-mode amplitude (the model's prediction) on the windows of ``a``:
+    the same centres, frequencies and widths, truncated at the data's ends the same way (NaN
+    where a window cannot be fitted), so that measured and predicted amplitudes compare window
+    by window."""
+    t, y = uniform(t_s, x)
+    out = np.full(a.t_s.size, np.nan)
+    if t.size < 20:
+        return out
+    nyq = 0.5 / float(t[1] - t[0])
+    for i, (c, f, v) in enumerate(zip(a.t_s, a.frequency_hz, a.v_mps, strict=True)):
+        width = opt.periods / f
+        lo, hi = max(float(t[0]), c - width / 2), min(float(t[-1]), c + width / 2)
+        m = (t >= lo) & (t <= hi)
+        res = _window_fit(t[m] - c, y[m], f, _resolvable(mm.frequencies(max(float(v), 0.0))[1:], f, hi - lo, nyq))
+        if res is not None:
+            out[i] = abs(res[0])
+    return out

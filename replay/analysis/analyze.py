@@ -3,6 +3,7 @@ v* from the data and the model. ``analyze`` is what ``rigreplay analyze`` prints
 Rerun layer draws."""
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,12 +12,14 @@ import numpy as np
 
 from ...decoders.recording import Recording
 from ...models import Rig, Tire, load_rig, load_tire
+from ...models.stability import growth_rate
 from ..errors import ReplayError
 
 from .events import BrakingEvent, EventOptions, find_events
 from .model_alongside import ModelOptions, ModelRun, run_alongside
 from .estimator import Estimate, estimate
 from .mode_model import ModeModel, mode_model
+from .nonlinear import fit_nonlinear
 from .oscillation import GrowthSeries, Oscillation, OscillationOptions, VStar, band_pass
 
 
@@ -138,7 +141,8 @@ def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt:
     v = f["dyno_speed_mps"].to_numpy()[sl]
     mm = mode_model(tire, rig, model=opt.model.model, normal_load_n=run.normal_load_n,
                     v_max_mps=float(np.nanmax(v)) if np.isfinite(v).any() else 1.0)
-    est = estimate(t, ring, t, v, mm, opt.oscillation, log_ends_mid_event=ev.t_stop_s is None)
+    est = estimate(t, ring, t, v, mm, opt.oscillation, log_ends_mid_event=ev.t_stop_s is None,
+                   nonlinear=lambda a: _nonlinear(tire, rig, run, t, a, mm, opt.oscillation))
     freq = float(np.median(est.amplitude.frequency_hz)) if est.amplitude.t_s.size else (
         run.frequency_at_lock_hz if math.isfinite(run.frequency_at_lock_hz) else 15.0)
     tb, band = band_pass(t, ring, freq, opt.oscillation)
@@ -146,6 +150,24 @@ def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt:
     env = (np.interp(tb, a.t_s, a.amplitude_radps, left=np.nan, right=np.nan) if a.t_s.size
            else np.full(tb.size, np.nan))
     return EventAnalysis(ev, run, Oscillation(tb, band, env, freq), est.growth, est.v_star, est, mm)
+
+
+def _nonlinear(tire: Tire, rig: Rig, run: ModelRun, t_s, a, mm: ModeModel, opt: OscillationOptions):
+    """The nonlinear model fitted to a large oscillation, and its sigma(v) on the windows (the
+    growth rate the fitted model has there; se from the fitted factor's)."""
+    nl = fit_nonlinear(tire, rig, run, t_s, a, mm, opt)
+    if nl is None:
+        return None
+    keep = np.isfinite(a.v_mps) & (a.v_mps >= opt.v_min_mps)
+    v = a.v_mps[keep]
+
+    def sigma(factor: float) -> np.ndarray:
+        t = dataclasses.replace(tire, ct_nms_per_rad=tire.ct_nms_per_rad * factor)
+        return growth_rate(t, rig, v, model=run.model, normal_load_n=run.normal_load_n).sigma_per_s
+
+    s = sigma(nl.ct_factor)
+    se = np.abs(sigma(nl.ct_factor + nl.ct_factor_se) - s) if np.isfinite(nl.ct_factor_se) else np.full(v.size, np.nan)
+    return nl, GrowthSeries(a.t_s[keep], v, s, se)
 
 
 DEFAULT_OPTIONS = AnalysisOptions()

@@ -52,6 +52,17 @@ class ModelRun:
     normal_load_n: float
     frequency_at_lock_hz: float
     v_star_sd_from_parameters_mps: float | None = None  # from the tire file's fitted covariance
+    y0: np.ndarray | None = None  # the state at the run's start (lock_state's estimate)
+    drive: Drive | None = None  # the measured drum speed and load that drove it (time 0 = the run's start)
+    model: int | None = None  # the model it ran (None: the rig's suspension decided)
+
+
+def rerun(tire: Tire, rig: Rig, run: ModelRun) -> np.ndarray:
+    """The same run (state at its start, drive, load, model) with another tire: its ring speed
+    on ``run.t_s``. The nonlinear estimate (nonlinear.py) fits a tire this way."""
+    res = simulate(tire, rig, y0=run.y0, t_end_s=float(run.t_s[-1] - run.t_s[0]), t_eval_s=run.t_s - run.t_s[0],
+                   model=run.model, drum="driven", drive=run.drive, normal_load_n=run.normal_load_n)
+    return res.ring_speed_radps
 
 
 def sigma_model(tire: Tire, rig: Rig, v_mps: np.ndarray, fz_n: np.ndarray, *, model=None):
@@ -173,4 +184,4 @@ def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: Mod
     vs, ci, load, vs_sd = v_star_model(tire, rig, fz, model=opt.model)
     f_lock = float(freq[np.isfinite(freq)][0]) if np.isfinite(freq).any() else float("nan")
     return ModelRun(te, res.ring_speed_radps,
-                    res.message, ts, sig, freq, vs, ci, load, f_lock, vs_sd)
+                    res.message, ts, sig, freq, vs, ci, load, f_lock, vs_sd, y0, drive, opt.model)

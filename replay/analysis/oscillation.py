@@ -6,7 +6,9 @@ Statuses (``VStar.status``): ``measured`` (v* with a 95 % interval), ``above`` (
 the first usable speed: a lower bound), ``below`` (sigma < 0 down to the last usable speed,
 which is above the floor: an upper bound), ``not_observable`` (the mode went into the sensor
 noise before it could turn, or never stood out of it), ``stable_above_floor`` (sigma < 0,
-observed down to the floor speed).
+observed down to the floor speed), ``inconclusive`` (a turn inside the data, but its 95 %
+interval is wider than the speeds the event covers), ``nonlinear`` (the oscillation is too large
+for the linear growth rate and the nonlinear model could not be fitted to it either).
 """
 from __future__ import annotations
 
@@ -15,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-STATUSES = ("measured", "above", "below", "not_observable", "stable_above_floor")
+STATUSES = ("measured", "above", "below", "not_observable", "stable_above_floor", "inconclusive", "nonlinear")
+METHODS = ("linear growth rate", "nonlinear model")  # VStar.method: which estimate gave it
 
 
 @dataclass(frozen=True)
@@ -35,6 +38,11 @@ class OscillationOptions:
     floor_mps: float = 1.0  # a v* below this is not claimed ("stable above the floor")
     snr_observable: float = 3.0  # fitted A / se at least this: the mode is observable there
     model_error_mps: float = 0.06  # added in quadrature to the interval's sd (calibrated on bench_vstar.py)
+    # large oscillations: the nonlinear model itself (nonlinear.py)
+    large_share: float = 0.5  # the nonlinear estimate when this share of the observable windows is beyond max_slip_ratio
+    clear_anr: float = 10.0  # ... or when the linear one finds nothing although the mode stands this far out of the noise
+    nonlinear_misfit: float = 0.05  # sd of ln A the nonlinear model's prediction leaves besides the noise
+    nonlinear_ct_range: float = 4.0  # C_T fitted within [1/x, x] of the tire file's
     # display only: the band-pass drawn in the viewer
     rel_band: float = 0.35
     order: int = 4
@@ -85,6 +93,7 @@ class VStar:
     status: str = "not_observable"
     bound_mps: float | None = None  # above: v* >= bound; below: v* <= bound
     amplitude_to_noise: float | None = None  # not_observable: the mode's amplitude / noise where it was lost
+    method: str = "linear growth rate"  # one of METHODS
 
 
 def uniform(t_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

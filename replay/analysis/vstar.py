@@ -14,10 +14,13 @@ lowest speed where sigma is significantly negative).
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from scipy import optimize
 
 from .growth_fit import GrowthFit
+from .nonlinear import NonlinearFit
 from .oscillation import AmplitudeSeries, OscillationOptions, VStar
 
 
@@ -67,9 +70,10 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: OscillationOptions, *
         if not slope < 0:
             continue
         sd = float(np.hypot(se_r / abs(slope), opt.model_error_mps))
-        return VStar(r, (r - 1.96 * sd, r + 1.96 * sd),
-                     f"sigma(v), {fit.basis.name} fitted to the log-amplitude over {v.max():.2f}-{v.min():.2f} m/s, "
-                     f"crosses zero at {r:.2f} m/s (decaying above, growing below)", "measured")
+        return checked_interval(VStar(r, (r - 1.96 * sd, r + 1.96 * sd),
+                                      f"sigma(v), {fit.basis.name} fitted to the log-amplitude over "
+                                      f"{v.max():.2f}-{v.min():.2f} m/s, crosses zero at {r:.2f} m/s (decaying above, "
+                                      "growing below)", "measured"), float(v.max() - v.min()))
     grid = np.linspace(v_lo, v_hi, 400)[::-1]
     s, sse = fit.sigma(grid)
     if _sigma1(fit, v_hi)[0] > 0:
@@ -89,3 +93,40 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: OscillationOptions, *
     bound = float(grid[sig][-1]) if sig.any() else v_hi
     return VStar(None, None, f"sigma < 0 down to the last usable speed, {v_lo:.2f} m/s: v* <= {bound:.2f} m/s",
                  "below", bound_mps=bound)
+
+
+def checked_interval(vs: VStar, span_mps: float) -> VStar:
+    """A measured v*'s interval clipped to what is physical (a speed is >= 0); an interval wider
+    than the speeds the event covers says the data do not place v*: ``inconclusive``."""
+    if vs.status != "measured" or vs.ci_mps is None:
+        return vs
+    lo, hi = max(0.0, vs.ci_mps[0]), vs.ci_mps[1]
+    if hi - lo > span_mps:
+        return dataclasses.replace(vs, v_star_mps=None, ci_mps=None, status="inconclusive", bound_mps=None,
+                                   reason=f"{vs.reason}; but its 95 % interval, {lo:.2f} to {hi:.2f} m/s, is wider "
+                                          f"than the {span_mps:.2f} m/s the event covers: the data do not place v*")
+    return dataclasses.replace(vs, ci_mps=(lo, hi))
+
+
+def v_star_nonlinear(nl: NonlinearFit, opt: OscillationOptions, *, log_ends_mid_event: bool = False) -> VStar:
+    """v* and its status from the nonlinear model fitted to a large oscillation (nonlinear.py):
+    the fitted model's Hopf speed where the data cover it; a bound where it lies beyond them."""
+    v_hi, v_lo = float(nl.v_mps.max()), float(nl.v_mps.min())
+    how = (f"the nonlinear model alongside, C_T x {nl.ct_factor:.3f} (+- {nl.ct_factor_se:.3f}) fitted to the "
+           f"log-amplitude over {v_hi:.2f}-{v_lo:.2f} m/s (R A beyond {opt.max_slip_ratio:g} x the drum speed: too "
+           "large for the linear growth rate)")
+    method = "nonlinear model"
+    vs = nl.v_star_mps
+    if vs is not None and vs > v_hi:
+        return VStar(None, None, f"{how}: its v* is {vs:.2f} m/s, above the first usable speed: the oscillation grows "
+                                 f"from the lock on, v* >= {v_hi:.2f} m/s", "above", bound_mps=v_hi, method=method)
+    if vs is None or vs < v_lo:
+        where = "stable at every speed" if vs is None else f"its v* is {vs:.2f} m/s"
+        if v_lo <= opt.floor_mps + 0.25 and not log_ends_mid_event:
+            return VStar(None, None, f"{how}: {where}, stable above the {opt.floor_mps:g} m/s floor",
+                         "stable_above_floor", method=method)
+        return VStar(None, None, f"{how}: {where}, below the last usable speed: v* <= {v_lo:.2f} m/s", "below",
+                     bound_mps=v_lo, method=method)
+    sd = float(np.hypot(nl.v_star_sd_mps if nl.v_star_sd_mps is not None else np.inf, opt.model_error_mps))
+    return checked_interval(VStar(vs, (vs - 1.96 * sd, vs + 1.96 * sd), f"{how}: its Hopf speed is {vs:.2f} m/s",
+                                  "measured", method=method), v_hi - v_lo)
