@@ -297,9 +297,12 @@ def report_markdown(frame) -> str:
     lines += [f"{frame['file'].n_unique()} logs, {ok.height} braking events, "
               f"{frame.filter(pl.col('status') == 'error').height} unreadable logs.", ""]
     if ok.height:
-        lines += ["| tire | events | v* measured | v* above the test | v* below the data | not observable | "
-                  "stable above floor | v* measured [m/s] | v* model [m/s] | measured - model [m/s] |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+        heads = {"measured": "v* measured", "above": "v* above the test", "below": "v* below the data",
+                 "not_observable": "not observable", "stable_above_floor": "stable above floor",
+                 "inconclusive": "inconclusive", "nonlinear": "too large to estimate"}
+        cols = ["tire", "events", *(heads.get(st, st) for st in STATUSES), "v* measured [m/s]", "v* model [m/s]",
+                "measured - model [m/s]"]
+        lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for tire in sorted(ok["tire"].unique().to_list()):
             t = ok.filter(pl.col("tire") == tire)
             unst = t.filter(pl.col("v_star_measured_mps").is_not_null())

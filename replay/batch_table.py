@@ -10,14 +10,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
+
+from .analysis.result import EventResult, LogResult
+from .analysis.oscillation import STATUSES
 
 
 @dataclass(frozen=True)
 class EventRow:
     file: str
-    log: dict  # Analysis.summary()
-    event: dict  # EventAnalysis.summary()
+    log: LogResult  # Analysis.summary()
+    event: EventResult  # EventAnalysis.summary()
     analysis: Any  # Analysis
     warnings: str | None
 
@@ -32,33 +36,39 @@ class Column:
 
 
 def _ci(i: int, key: str = "v_star_measured_ci_mps") -> Callable[[EventRow], Any]:
-    return lambda r: (r.event[key] or [None, None])[i]
+    return lambda r: (getattr(r.event, key) or (None, None))[i]
 
 
 def _kt_effective(r: EventRow):
     from ..models.stability import tangent_kt_at
 
-    v_ref = r.event["v_star_model_mps"] or r.event["v_lock_mps"]
-    return tangent_kt_at(r.analysis.tire, r.analysis.rig, v_ref, normal_load_n=r.event["normal_load_n"])
+    v_ref = r.event.v_star_model_mps or r.event.v_lock_mps
+    return tangent_kt_at(r.analysis.tire, r.analysis.rig, v_ref, normal_load_n=r.event.normal_load_n)
 
 
 def _warnings(r: EventRow):
-    ends = None if r.event["t_stop_s"] is not None else "the log ends before the drum stops"
+    ends = None if r.event.t_stop_s is not None else "the log ends before the drum stops"
     return "; ".join(w for w in (r.warnings, ends) if w) or None
 
 
 def _event(key: str) -> Callable[[EventRow], Any]:
-    return lambda r: r.event[key]
+    """A field of the event's result (enums as their values: the table holds plain strings)."""
+    def value(r: EventRow):
+        x = getattr(r.event, key)
+        return str(x) if isinstance(x, StrEnum) else x
+    return value
 
 
 TABLE = (
     Column("file", "str", "", lambda r: r.file, "the log"),
-    Column("tire", "str", "", lambda r: r.log["tire"]),
-    Column("test_id", "str", "", lambda r: r.log["test_id"]),
+    Column("tire", "str", "", lambda r: r.log.tire),
+    Column("test_id", "str", "", lambda r: r.log.test_id),
     Column("event", "int", "", _event("event"), "index of the braking event in the log"),
     Column("normal_load_n", "float", "N", _event("normal_load_n"), "mean measured F_z after lock"),
     Column("v0_mps", "float", "m/s", _event("v0_mps"), "drum speed at brake apply"),
     Column("v_lock_mps", "float", "m/s", _event("v_lock_mps")),
+    Column("hub_rest_after_lock_s", "float", "s", lambda r: r.event.t_rest_s - r.event.t_lock_s,
+           "the lock's approach: from the hub below the lock speed to the hub at rest"),
     Column("v_star_measured_mps", "float", "m/s", _event("v_star_measured_mps"), "when the status is measured"),
     Column("v_star_measured_ci_low_mps", "float", "m/s", _ci(0), "95 % interval"),
     Column("v_star_measured_ci_high_mps", "float", "m/s", _ci(1)),
@@ -75,7 +85,10 @@ TABLE = (
     Column("kt_effective_nm_per_rad", "float", "N m/rad", _kt_effective,
            "tangent sidewall stiffness at the locked equilibrium at v* (Figure 4's axis)"),
     Column("status", "str", "", _event("v_star_measured_status"),
-           "measured, above, below, not_observable, stable_above_floor; no event, error, internal error"),
+           ", ".join(STATUSES) + "; no event, error, internal error"),
+    Column("method", "str", "", _event("v_star_measured_method"), "the estimate v* measured came from"),
+    Column("model_rms_error_ratio", "float", "", _event("model_rms_error_ratio"),
+           "RMS(measured - model) / RMS(measured) of the ring speed over the first second after rest"),
     Column("error", "str", "", lambda r: None),
     Column("warnings", "str", "", _warnings, "what reading the log warned about"),
     Column("tire_file", "str", "", lambda r: r.analysis.tire.source),
@@ -87,12 +100,12 @@ COLUMNS = [c.name for c in TABLE]
 def event_rows(file: str, analysis, warnings: str | None) -> list[dict]:
     """The rows of an analysed log: one per event, or one "no event" row."""
     log = analysis.summary()
-    if not log["events"]:
+    if not log.events:
         row = error_row(file, "no event", None)
-        row.update(tire=log["tire"], test_id=log["test_id"], warnings=warnings or None,
+        row.update(tire=log.tire, test_id=log.test_id, warnings=warnings or None,
                    tire_file=analysis.tire.source, rig_file=analysis.rig.source)
         return [row]
-    return [{c.name: c.value(EventRow(file, log, e, analysis, warnings)) for c in TABLE} for e in log["events"]]
+    return [{c.name: c.value(EventRow(file, log, e, analysis, warnings)) for c in TABLE} for e in log.events]
 
 
 def error_row(file: str, status: str, what: str | None) -> dict:

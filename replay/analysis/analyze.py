@@ -21,6 +21,7 @@ from .estimator import Estimate, estimate
 from .mode_model import ModeModel, mode_model
 from .nonlinear import fit_nonlinear
 from .oscillation import GrowthSeries, Oscillation, OscillationOptions, VStar, band_pass
+from .result import EventResult, LogResult
 
 
 @dataclass(frozen=True)
@@ -40,36 +41,25 @@ class EventAnalysis:
     estimate: Estimate
     modes: ModeModel  # the model's view of the growth mode the estimate used
 
-    def summary(self) -> dict:
-        g, m = self.growth, self.model
+    model_rms_error_ratio: float | None = None  # RMS(measured - model) / RMS(measured), first second after rest
+
+    def summary(self) -> EventResult:
+        g, m, vs = self.growth, self.model, self.v_star_measured
         # the model's peak over the speeds the measurement covers (down to the floor), for comparison
         fin = np.isfinite(m.sigma_per_s) & (m.sigma_t_s <= self.oscillation.t_s[-1])
-        return {
-            "event": self.event.index,
-            "t_brake_s": self.event.t_brake_s,
-            "t_lock_s": self.event.t_lock_s,
-            "t_rest_s": self.event.t_rest_s,
-            "t_stop_s": self.event.t_stop_s,
-            "v_lock_mps": self.event.v_lock_mps,
-            "v0_mps": self.event.v_brake_mps,
-            "normal_load_n": m.normal_load_n,
-            "v_star_measured_mps": self.v_star_measured.v_star_mps,
-            "v_star_measured_ci_mps": list(self.v_star_measured.ci_mps) if self.v_star_measured.ci_mps else None,
-            "v_star_measured_note": self.v_star_measured.reason,
-            "v_star_measured_status": self.v_star_measured.status,
-            "v_star_measured_bound_mps": self.v_star_measured.bound_mps,
-            "amplitude_to_noise": self.v_star_measured.amplitude_to_noise,
-            "v_star_model_mps": m.v_star_mps,
-            "v_star_model_ci_mps": list(m.v_star_ci_mps) if m.v_star_ci_mps else None,
-            "v_star_model_sd_from_parameters_mps": m.v_star_sd_from_parameters_mps,
-            "v_star_difference_mps": (self.v_star_measured.v_star_mps - m.v_star_mps
-                                      if self.v_star_measured.v_star_mps is not None and m.v_star_mps is not None
-                                      else None),
-            "peak_sigma_measured_per_s": float(np.max(g.sigma_per_s)) if g.sigma_per_s.size else None,
-            "peak_sigma_model_per_s": float(np.max(m.sigma_per_s[fin])) if fin.any() else None,
-            "mode_frequency_hz": self.oscillation.frequency_hz,
-            "model_status": m.status,
-        }
+        return EventResult(
+            event=self.event.index, t_brake_s=self.event.t_brake_s, t_lock_s=self.event.t_lock_s,
+            t_rest_s=self.event.t_rest_s, t_stop_s=self.event.t_stop_s, v_lock_mps=self.event.v_lock_mps,
+            v0_mps=self.event.v_brake_mps, normal_load_n=m.normal_load_n, v_star_measured_status=vs.status,
+            v_star_measured_note=vs.reason, v_star_measured_method=vs.method, v_star_measured_mps=vs.v_star_mps,
+            v_star_measured_ci_mps=tuple(vs.ci_mps) if vs.ci_mps else None, v_star_measured_bound_mps=vs.bound_mps,
+            amplitude_to_noise=vs.amplitude_to_noise, v_star_model_mps=m.v_star_mps,
+            v_star_model_ci_mps=tuple(m.v_star_ci_mps) if m.v_star_ci_mps else None,
+            v_star_model_sd_from_parameters_mps=m.v_star_sd_from_parameters_mps,
+            peak_sigma_measured_per_s=float(np.max(g.sigma_per_s)) if g.sigma_per_s.size else None,
+            peak_sigma_model_per_s=float(np.max(m.sigma_per_s[fin])) if fin.any() else None,
+            mode_frequency_hz=self.oscillation.frequency_hz, model_status=m.status,
+            model_rms_error_ratio=self.model_rms_error_ratio)
 
 
 @dataclass(frozen=True)
@@ -81,29 +71,11 @@ class Analysis:
     notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)  # what reading the log warned about
 
-    def summary(self) -> dict:
-        return {
-            "file": self.recording.path,
-            "tire": self.tire.name,
-            "rig": self.rig.name,
-            "test_id": self.recording.metadata.get("test_id"),
-            "duration_s": self.recording.duration_s,
-            "events": [e.summary() for e in self.events],
-            "notes": self.notes,
-            "warnings": self.warnings,
-        }
-
-
-def measured_text(e: dict) -> str:
-    """v* measured in words: the value and its 95 % interval, or what the data show instead."""
-    vm, ci, st, b = e["v_star_measured_mps"], e["v_star_measured_ci_mps"], e["v_star_measured_status"], \
-        e["v_star_measured_bound_mps"]
-    if vm is not None:
-        return f"{vm:.2f} m/s" + (f" (95 %: {ci[0]:.2f} to {ci[1]:.2f})" if ci else "")
-    return {"above": f">= {b:.2f} m/s (above the test's speeds)" if b is not None else "above the test's speeds",
-            "below": f"<= {b:.2f} m/s (below the data)" if b is not None else "below the data",
-            "stable_above_floor": "none: stable above the floor",
-            "not_observable": "not observable"}.get(st, st)
+    def summary(self) -> LogResult:
+        test_id = self.recording.metadata.get("test_id")
+        return LogResult(str(self.recording.path), self.tire.name, self.rig.name,
+                         None if test_id is None else str(test_id), float(self.recording.duration_s),
+                         tuple(e.summary() for e in self.events), tuple(self.notes), tuple(self.warnings))
 
 
 def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path | None, *,
@@ -149,7 +121,19 @@ def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt:
     a = est.amplitude
     env = (np.interp(tb, a.t_s, a.amplitude_radps, left=np.nan, right=np.nan) if a.t_s.size
            else np.full(tb.size, np.nan))
-    return EventAnalysis(ev, run, Oscillation(tb, band, env, freq), est.growth, est.v_star, est, mm)
+    return EventAnalysis(ev, run, Oscillation(tb, band, env, freq), est.growth, est.v_star, est, mm,
+                         rms_error_ratio(f, ev, run))
+
+
+def rms_error_ratio(frame, ev: BrakingEvent, run: ModelRun, *, span_s: float = 1.0) -> float | None:
+    """RMS(measured - model) / RMS(measured) of the ring speed over ``span_s`` from the run's start."""
+    t = frame["t_s"].to_numpy()[ev.i_rest:ev.i_end]
+    ring = frame["ring_speed_radps"].to_numpy()[ev.i_rest:ev.i_end]
+    m = (t - t[0] <= span_s) & np.isfinite(ring) & np.isfinite(run.ring_speed_radps)
+    if m.sum() < 10:
+        return None
+    sig = float(np.sqrt(np.mean(ring[m] ** 2)))
+    return float(np.sqrt(np.mean((run.ring_speed_radps[m] - ring[m]) ** 2)) / sig) if sig > 0 else None
 
 
 def _nonlinear(tire: Tire, rig: Rig, run: ModelRun, t_s, a, mm: ModeModel, opt: OscillationOptions):

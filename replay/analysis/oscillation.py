@@ -17,8 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-STATUSES = ("measured", "above", "below", "not_observable", "stable_above_floor", "inconclusive", "nonlinear")
-METHODS = ("linear growth rate", "nonlinear model")  # VStar.method: which estimate gave it
+from .result import Method, Status
+
+STATUSES = tuple(str(s) for s in Status)
 
 
 @dataclass(frozen=True)
@@ -90,10 +91,14 @@ class VStar:
     v_star_mps: float | None
     ci_mps: tuple[float, float] | None
     reason: str  # what the data show, in words
-    status: str = "not_observable"
+    status: Status = Status.NOT_OBSERVABLE
     bound_mps: float | None = None  # above: v* >= bound; below: v* <= bound
     amplitude_to_noise: float | None = None  # not_observable: the mode's amplitude / noise where it was lost
-    method: str = "linear growth rate"  # one of METHODS
+    method: Method = Method.LINEAR
+
+    def __post_init__(self):  # the estimators name statuses and methods by their values
+        object.__setattr__(self, "status", Status(self.status))
+        object.__setattr__(self, "method", Method(self.method))
 
 
 def uniform(t_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

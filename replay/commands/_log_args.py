@@ -48,19 +48,14 @@ def analyse(args):
 
 
 def print_summary(analysis) -> None:
-    from ..analysis.analyze import measured_text
+    from ..analysis.result import measured_text, model_text
 
     s = analysis.summary()
-    print(f"{s['file']}: {s['tire']} on {s['rig']}, {s['duration_s']:.2f} s, {len(s['events'])} braking event(s)")
-    for e in s["events"]:
-        mm, ci = e["v_star_model_mps"], e["v_star_model_ci_mps"]
-        meas = measured_text(e)
-        model = "none" if mm is None else f"{mm:.2f} m/s"
-        if mm is not None and ci:
-            why = "load and fitted parameters" if e.get("v_star_model_sd_from_parameters_mps") else "load"
-            model += f" ({why}: {ci[0]:.2f} to {ci[1]:.2f})"
-        print(f"  event {e['event']}: lock t = {e['t_lock_s']:.3f} s at {e['v_lock_mps']:.2f} m/s, "
-              f"F_z {e['normal_load_n']:.0f} N; v* measured {meas}, model {model}")
-        print(f"    ({e['v_star_measured_status']}: {e['v_star_measured_note']})")
-    for n in s["notes"]:
+    print(f"{s.file}: {s.tire} on {s.rig}, {s.duration_s:.2f} s, {len(s.events)} braking event(s)")
+    for e in s.events:
+        rest = f", hub at rest {1e3 * (e.t_rest_s - e.t_lock_s):.0f} ms later" if e.t_rest_s > e.t_lock_s else ""
+        print(f"  event {e.event}: lock t = {e.t_lock_s:.3f} s at {e.v_lock_mps:.2f} m/s{rest}, "
+              f"F_z {e.normal_load_n:.0f} N; v* measured {measured_text(e)}, model {model_text(e)}")
+        print(f"    ({e.v_star_measured_status}, {e.v_star_measured_method}: {e.v_star_measured_note})")
+    for n in s.notes:
         print(f"  note: {n}")

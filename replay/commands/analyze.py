@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from ..analysis.result import to_json
 from ._log_args import add_log_arguments, analyse, print_summary
 
 HELP = "find the braking events in a log and estimate v* from the data and from the model"
@@ -18,9 +19,13 @@ it, the model's Hopf speed at the event's load. What the data show is a status:
   below               sigma < 0 down to where the data end, above the floor: v* <= a bound
   not_observable      the mode went into the sensor noise before it could turn
   stable_above_floor  sigma < 0 down to the 1 m/s floor
+  inconclusive        sigma turns, but its 95 % interval is wider than the event's speeds
+  nonlinear           too large for the linear growth rate, and the nonlinear model did not fit
+Large oscillations (the ring's swing R A beyond 0.4 x the drum speed) are estimated with the
+nonlinear model itself (C_T fitted to the amplitude over the event; method in the output).
 (docs/estimation.md explains the method.)
 
---json prints per event: t_lock_s, v_lock_mps, normal_load_n, v_star_measured_status,
+--json prints per event: t_lock_s, t_rest_s (the hub at rest: the analyses start there), v_lock_mps, normal_load_n, v_star_measured_status,
 v_star_measured_mps (null unless measured), v_star_measured_ci_mps, v_star_measured_bound_mps,
 amplitude_to_noise, v_star_model_mps, v_star_model_ci_mps, peak growth rates, the mode
 frequency, and a note on what the data show.
@@ -40,7 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     analysis, _ = analyse(args)
     if args.json:
-        print(json.dumps(analysis.summary(), indent=2))
+        print(json.dumps(to_json(analysis.summary()), indent=2))
     else:
         print_summary(analysis)
     return 0

@@ -10,6 +10,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..analysis.result import measured_text, model_text
 from ..atomic import atomic_path
 from . import figures as F
 
@@ -126,19 +127,12 @@ def document(*, title: str, frame, logs=(), batch_figures=()) -> str:
         parts.extend(f"<p class='note'>{html.escape(note)}</p>" for note in a.notes)
         for ea in a.events:
             s = ea.summary()
-            model = "none" if s["v_star_model_mps"] is None else f"{s['v_star_model_mps']:.2f} m/s"
-            parts.append(f"<h3>event {ea.event.index}: lock at {s['v_lock_mps']:.2f} m/s — v* measured "
-                         f"{html.escape(_vstar_text(s))}, model {model}</h3>")
+            parts.append(f"<h3>event {ea.event.index}: lock at {s.v_lock_mps:.2f} m/s — v* measured "
+                         f"{html.escape(measured_text(s))}, model {html.escape(model_text(s))}</h3>")
             parts.extend(_img_tag(im) for im in images.get(ea.event.index, []))
     parts.append("<p class='note'>rigreplay report; images drawn with matplotlib (Agg), embedded as PNG.</p>"
                  "</body></html>")
     return "\n".join(parts)
-
-
-def _vstar_text(s: dict) -> str:
-    from ..analysis.analyze import measured_text
-
-    return measured_text(s)
 
 
 def write_report(path: Path, html_text: str, images: list[Image], *, png_dir: Path | None = None,

@@ -9,7 +9,8 @@ import rerun as rr
 
 from ...decoders.recording import Recording
 
-from ..analysis.analyze import Analysis, EventAnalysis, measured_text
+from ..analysis.analyze import Analysis, EventAnalysis
+from ..analysis.result import measured_text, model_text, number
 from ..analysis.picture import sigma_of_speed
 from .plot2d import send_sigma_of_speed
 from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, SIGNAL_STYLE, SIGNALS, SUMMARY, TIMELINE,
@@ -138,9 +139,9 @@ def send_event_log(stream, rec: Recording, ea: EventAnalysis) -> None:
                       "INFO"))
     if e.t_stop_s is not None:
         items.append((e.t_stop_s, f"event {e.index}: drum stopped", "INFO"))
-    items.append((e.t_stop_s or e.t_lock_s,
-                  f"event {e.index}: v* measured {measured_text(ea.summary())}, model "
-                  f"{'none' if ea.model.v_star_mps is None else f'{ea.model.v_star_mps:.2f} m/s'}", "INFO"))
+    s = ea.summary()
+    items.append((e.t_stop_s or e.t_lock_s, f"event {e.index}: v* measured {measured_text(s)}, model {model_text(s)}",
+                  "INFO"))
     send_text_log(stream, rec, items)
 
 
@@ -161,23 +162,23 @@ def send_gaps(stream, rec: Recording) -> None:
 
 def summary_markdown(analysis: Analysis) -> str:
     s = analysis.summary()
-    lines = [f"# {s['tire']} on {s['rig']}", "", f"`{s['file']}` — {s['duration_s']:.2f} s"
-             + (f", test {s['test_id']}" if s.get("test_id") else ""), ""]
-    if not s["events"]:
+    lines = [f"# {s.tire} on {s.rig}", "", f"`{s.file}` — {s.duration_s:.2f} s"
+             + (f", test {s.test_id}" if s.test_id else ""), ""]
+    if not s.events:
         lines.append("**No braking event** in this log.")
-    for e in s["events"]:
-        mm = e["v_star_model_mps"]
-        lines += [f"## Event {e['event']}: lock at t = {e['t_lock_s']:.3f} s, {e['v_lock_mps']:.2f} m/s, "
-                  f"F_z = {e['normal_load_n']:.0f} N", "",
+    for e in s.events:
+        lines += [f"## Event {e.event}: lock at t = {e.t_lock_s:.3f} s, {e.v_lock_mps:.2f} m/s, "
+                  f"F_z = {e.normal_load_n:.0f} N", "",
                   "| | measured | model |", "|---|---|---|",
-                  f"| v* | {measured_text(e)} | {'none' if mm is None else f'{mm:.2f} m/s'} |",
-                  f"| status | {e['v_star_measured_status']} | |",
-                  f"| peak sigma [1/s] | {e['peak_sigma_measured_per_s']:.2f} | "
-                  f"{e['peak_sigma_model_per_s'] if e['peak_sigma_model_per_s'] is None else round(e['peak_sigma_model_per_s'], 2)} |",
-                  f"| mode frequency [Hz] | | {e['mode_frequency_hz']:.1f} |", "", f"_{e['v_star_measured_note']}_", ""]
-    if s["notes"]:
-        lines += ["## Notes", *[f"- {n}" for n in s["notes"]]]
-    lines += ["", "Growth rate against drum speed, with both v*: the view beside the growth rate."]
+                  f"| v* | {measured_text(e)} | {model_text(e)} |",
+                  f"| status | {e.v_star_measured_status} ({e.v_star_measured_method}) | {e.model_status} |",
+                  f"| peak sigma [1/s] | {number(e.peak_sigma_measured_per_s)} | {number(e.peak_sigma_model_per_s)} |",
+                  f"| mode frequency [Hz] | | {number(e.mode_frequency_hz, '.1f')} |",
+                  f"| ring speed, RMS(measured - model) / RMS(measured), 1 s | | "
+                  f"{number(None if e.model_rms_error_ratio is None else 100 * e.model_rms_error_ratio, '.1f')} % |",
+                  "", f"_{e.v_star_measured_note}_", ""]
+    if s.notes:
+        lines += ["## Notes", *[f"- {n}" for n in s.notes]]
     return "\n".join(lines)
 
 

@@ -44,20 +44,20 @@ def test_tire2_events_match_the_simulators_truth(tire2):
 def test_tire2_v_star_measured_and_model_agree_with_truth(tire2):
     a, truth = tire2
     s = a.events[0].summary()
-    assert s["v_star_model_mps"] == pytest.approx(truth["v_star_mps"], abs=0.05)  # load measured, not nominal
-    assert s["v_star_measured_mps"] == pytest.approx(truth["v_star_mps"], abs=0.25)
-    lo, hi = s["v_star_measured_ci_mps"]
-    assert lo < s["v_star_measured_mps"] < hi and hi - lo < 0.5
-    assert abs(s["v_star_difference_mps"]) < 0.25
-    assert s["mode_frequency_hz"] == pytest.approx(truth["frequency_at_v_star_hz"], rel=0.03)
+    assert s.v_star_model_mps == pytest.approx(truth["v_star_mps"], abs=0.05)  # load measured, not nominal
+    assert s.v_star_measured_mps == pytest.approx(truth["v_star_mps"], abs=0.25)
+    lo, hi = s.v_star_measured_ci_mps
+    assert lo < s.v_star_measured_mps < hi and hi - lo < 0.5
+    assert abs(s.v_star_difference_mps) < 0.25
+    assert s.mode_frequency_hz == pytest.approx(truth["frequency_at_v_star_hz"], rel=0.03)
 
 
 def test_tire1_is_stable_above_the_floor():
     a, truth = _analyse("tire1_v10.asc")
     s = a.events[0].summary()
-    assert s["v_star_measured_mps"] is None and s["v_star_measured_ci_mps"] is None
-    assert s["v_star_measured_status"] == "stable_above_floor"
-    assert s["v_star_model_mps"] == pytest.approx(truth["v_star_mps"], abs=0.05) and s["v_star_model_mps"] < 1.0
+    assert s.v_star_measured_mps is None and s.v_star_measured_ci_mps is None
+    assert s.v_star_measured_status == "stable_above_floor"
+    assert s.v_star_model_mps == pytest.approx(truth["v_star_mps"], abs=0.05) and s.v_star_model_mps < 1.0
 
 
 def test_two_events_and_no_event():
@@ -101,8 +101,8 @@ def test_rigid_rig_uses_the_3_state_model_and_reports_growth_from_lock(tmp_path)
     rec = open_recording(log)
     tire, rig = load_tire(SAMPLES / "tires/tire2.toml"), load_rig(rig_file)
     s = analyze(rec, tire, rig).events[0].summary()
-    assert s["v_star_model_mps"] == pytest.approx(crossings(tire, rig, model=3, normal_load_n=s["normal_load_n"]).v_star_mps)
-    assert s["v_star_model_mps"] > s["v_lock_mps"]
-    assert s["v_star_measured_mps"] is None and "grows from the lock on" in s["v_star_measured_note"]
-    assert s["v_star_measured_status"] == "above" and s["v_star_measured_bound_mps"] <= s["v_lock_mps"]
-    assert s["peak_sigma_measured_per_s"] > 0.5
+    assert s.v_star_model_mps == pytest.approx(crossings(tire, rig, model=3, normal_load_n=s.normal_load_n).v_star_mps)
+    assert s.v_star_model_mps > s.v_lock_mps
+    assert s.v_star_measured_mps is None and "grows from the lock on" in s.v_star_measured_note
+    assert s.v_star_measured_status == "above" and s.v_star_measured_bound_mps <= s.v_lock_mps
+    assert s.peak_sigma_measured_per_s > 0.5

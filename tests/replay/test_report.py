@@ -16,17 +16,8 @@ from ..conftest import SAMPLES
 
 
 @pytest.fixture(scope="module")
-def analysis():
-    import warnings
-
-    from rigreplay.decoders.recording import open_recording
-    from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rec = open_recording(SAMPLES / "tire2_v10.blf")
-    tire, rig = resolve_parameters(rec, None, None)
-    return analyze(rec, tire, rig)
+def analysis(tire2_analysis):
+    return tire2_analysis
 
 
 def _line(fig, label):

@@ -89,7 +89,7 @@ def test_properties_hold_the_tire_and_rig_files(exported):
 def test_summary_text_names_both_v_stars(exported):
     _, rrd = exported
     text = rrd.static()["/summary:TextDocument:text"][0]
-    assert "tire2" in text and "| v* | 4.7" in text and "| status | measured |" in text
+    assert "tire2" in text and "| v* | 4.7" in text and "| status | measured (linear growth rate)" in text
 
 
 def test_interrupted_export_leaves_no_file(tmp_path, monkeypatch):

@@ -1,0 +1,129 @@
+"""What an analysis reports, as typed objects: one ``EventResult`` per braking event, one
+``LogResult`` per log, the v* status an ``Enum``. Every output is made from these by one
+function each: ``to_json`` (``analyze --json``), ``batch_table`` (the batch's rows),
+``measured_text`` (every text that says v* in words: the CLI, the .rrd's summary, the report).
+A new field is one line here (and, when it is a batch column, one line in batch_table.TABLE).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+
+class Status(StrEnum):
+    """What the data show of v* (docs/estimation.md)."""
+    MEASURED = "measured"  # v* with a 95 % interval
+    ABOVE = "above"  # sigma > 0 from the lock on: v* >= bound
+    BELOW = "below"  # sigma < 0 down to where the data end, above the floor: v* <= bound
+    NOT_OBSERVABLE = "not_observable"  # the mode went into the sensor noise before it could turn
+    STABLE_ABOVE_FLOOR = "stable_above_floor"  # sigma < 0 down to the floor
+    INCONCLUSIVE = "inconclusive"  # a turn, but its interval is wider than the event's speeds
+    NONLINEAR = "nonlinear"  # too large for the linear growth rate, and the nonlinear model did not fit
+
+
+class Method(StrEnum):
+    """Which estimate gave v* measured."""
+    LINEAR = "linear growth rate"
+    NONLINEAR = "nonlinear model"
+
+
+@dataclass(frozen=True)
+class EventResult:
+    event: int
+    t_brake_s: float | None
+    t_lock_s: float  # the smoothed hub speed below the lock speed
+    t_rest_s: float  # the hub at rest: the locked phase the model describes starts
+    t_stop_s: float | None  # None: the log ends while the drum still turns
+    v_lock_mps: float
+    v0_mps: float | None  # the drum speed at the brake apply
+    normal_load_n: float
+    v_star_measured_status: Status
+    v_star_measured_note: str
+    v_star_measured_method: Method
+    v_star_measured_mps: float | None = None  # when measured
+    v_star_measured_ci_mps: tuple[float, float] | None = None
+    v_star_measured_bound_mps: float | None = None  # above: v* >= bound; below: v* <= bound
+    amplitude_to_noise: float | None = None  # not_observable: where the mode was lost
+    v_star_model_mps: float | None = None
+    v_star_model_ci_mps: tuple[float, float] | None = None
+    v_star_model_sd_from_parameters_mps: float | None = None
+    peak_sigma_measured_per_s: float | None = None
+    peak_sigma_model_per_s: float | None = None
+    mode_frequency_hz: float | None = None
+    model_status: str = ""
+    model_rms_error_ratio: float | None = None  # RMS(measured - model) / RMS(measured), first second after rest
+
+    @property
+    def v_star_difference_mps(self) -> float | None:
+        if self.v_star_measured_mps is None or self.v_star_model_mps is None:
+            return None
+        return self.v_star_measured_mps - self.v_star_model_mps
+
+
+@dataclass(frozen=True)
+class LogResult:
+    file: str
+    tire: str
+    rig: str
+    test_id: str | None
+    duration_s: float
+    events: tuple[EventResult, ...]
+    notes: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+
+def _plain(x):
+    if isinstance(x, StrEnum):
+        return str(x)
+    if isinstance(x, float) and not math.isfinite(x):
+        return None  # JSON has no NaN
+    if isinstance(x, tuple | list):
+        return [_plain(v) for v in x]
+    return x
+
+
+def to_json(result: LogResult | EventResult) -> dict:
+    """The result as JSON-ready plain data (enums as their values, tuples as lists, NaN as null),
+    with the derived fields (v_star_difference_mps) included."""
+    if isinstance(result, LogResult):
+        out = {f.name: _plain(getattr(result, f.name)) for f in dataclasses.fields(result) if f.name != "events"}
+        out["events"] = [to_json(e) for e in result.events]
+        return out
+    out = {f.name: _plain(getattr(result, f.name)) for f in dataclasses.fields(result)}
+    out["v_star_difference_mps"] = result.v_star_difference_mps
+    return out
+
+
+def _num(x: float | None, fmt: str = ".2f", none: str = "-") -> str:
+    return none if x is None or not math.isfinite(x) else format(x, fmt)
+
+
+def measured_text(e: EventResult) -> str:
+    """v* measured in words: the value and its 95 % interval, or what the data show instead."""
+    b = e.v_star_measured_bound_mps
+    if e.v_star_measured_mps is not None:
+        ci = e.v_star_measured_ci_mps
+        return f"{e.v_star_measured_mps:.2f} m/s" + (f" (95 %: {ci[0]:.2f} to {ci[1]:.2f})" if ci else "")
+    texts = {Status.ABOVE: f">= {b:.2f} m/s (above the test's speeds)" if b is not None else "above the test's speeds",
+             Status.BELOW: f"<= {b:.2f} m/s (below the data)" if b is not None else "below the data",
+             Status.STABLE_ABOVE_FLOOR: "none: stable above the floor",
+             Status.NOT_OBSERVABLE: "not observable",
+             Status.INCONCLUSIVE: "inconclusive (interval wider than the event's speeds)",
+             Status.NONLINEAR: "not estimated: the oscillation is too large for the linear growth rate"}
+    return texts.get(e.v_star_measured_status, str(e.v_star_measured_status))
+
+
+def model_text(e: EventResult) -> str:
+    """v* of the model in words, with its interval and what it comes from."""
+    if e.v_star_model_mps is None:
+        return "none"
+    out = f"{e.v_star_model_mps:.2f} m/s"
+    if e.v_star_model_ci_mps:
+        why = "load and fitted parameters" if e.v_star_model_sd_from_parameters_mps else "load"
+        out += f" ({why}: {e.v_star_model_ci_mps[0]:.2f} to {e.v_star_model_ci_mps[1]:.2f})"
+    return out
+
+
+number = _num  # formatting a value that may be None or NaN, for the text outputs
