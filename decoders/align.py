@@ -2,13 +2,13 @@
 linear interpolation that leaves gaps empty — the alignment step of ``recording``."""
 from __future__ import annotations
 
-import warnings
 
 import numba as nb
 import numpy as np
 
 from ..models.jit_cache import announce_compiling
 from .channels import PLAUSIBLE
+from .notes import note
 
 announce_compiling()
 
@@ -44,12 +44,12 @@ def clean(t: np.ndarray, v: np.ndarray, role: str, path) -> tuple[np.ndarray, np
     dup = np.zeros(t.size, bool)
     dup[1:] = t[1:] == t[:-1]
     if back or dup.any():
-        warnings.warn(f"{path}: {role}: {back} timestamps went backwards, {int(dup.sum())} repeated; "
+        note(f"{path}: {role}: {back} timestamps went backwards, {int(dup.sum())} repeated; "
                       f"sorted and kept the first of each repeat", TimestampWarning, stacklevel=3)
     keep = ~dup & np.isfinite(t) & ~np.isnan(v)  # NaN = absent (e.g. another multiplexer value)
     odd = keep & ~((v >= lo) & (v <= hi))  # inf, 1e300, a saturated or garbage signal
     if odd.any():
-        warnings.warn(f"{path}: {role}: {int(odd.sum())} of {int(keep.sum())} values outside the plausible "
+        note(f"{path}: {role}: {int(odd.sum())} of {int(keep.sum())} values outside the plausible "
                       f"{lo:g}..{hi:g} (e.g. {v[odd][0]:g}) left empty", UserWarning, stacklevel=3)
         keep &= ~odd
     if keep.all():

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ import polars as pl
 from .errors import CorruptLogError, UnsupportedFormatError, not_content_hint
 from .fast_can import RawFrames, iter_fast
 from .formats import format_of
+from .notes import note
 
 MAX_PAYLOAD_BYTES = 64  # CAN FD
 
@@ -135,7 +135,7 @@ def log_time_text(t_s: float, t0_s: float) -> str:
 def _warn_incomplete(path: Path, n: int, t_first: float | None, t_last: float | None, why: str) -> None:
     if n == 0:
         raise CorruptLogError(str(path), f"no frame could be read ({why})")
-    warnings.warn(f"{path}: {why}; keeping the {n} frames read (the last at {log_time_text(t_last, t_first)})",
+    note(f"{path}: {why}; keeping the {n} frames read (the last at {log_time_text(t_last, t_first)})",
                   TruncatedLogWarning, stacklevel=3)
 
 
@@ -202,7 +202,7 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
         salvaged = _salvage_lines(path, base)
         if salvaged is not None:
             cols, bad = salvaged
-            warnings.warn(f"{path}: {bad[0]} line(s) that are not {base} frames skipped (the first: line {bad[1]}, "
+            note(f"{path}: {bad[0]} line(s) that are not {base} frames skipped (the first: line {bad[1]}, "
                           f"{type(exc).__name__}: {exc}); keeping the {len(cols['t_s'])} frames read",
                           TruncatedLogWarning, stacklevel=2)
             return pl.DataFrame(cols, schema=FRAME_SCHEMA)
@@ -210,7 +210,7 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
         if n == 0:
             raise CorruptLogError(str(path), not_content_hint(path)
                                   or f"no frame could be read: {type(exc).__name__}: {exc}") from None
-        warnings.warn(f"{path}: log breaks off after frame {n} ({type(exc).__name__}: {exc}); keeping the {n} frames "
+        note(f"{path}: log breaks off after frame {n} ({type(exc).__name__}: {exc}); keeping the {n} frames "
                       f"read (the last at {log_time_text(cols['t_s'][-1], cols['t_s'][0])})", TruncatedLogWarning,
                       stacklevel=2)
     else:
@@ -247,11 +247,11 @@ def _text_with_python_can(path: Path, part) -> RawFrames:
     except Exception as exc:  # python-can raises many kinds on a garbage line
         salvaged = _salvage_lines(path, part.base, text=text)
         if salvaged is None:
-            warnings.warn(f"{path}: a stretch of the log breaks off ({type(exc).__name__}: {exc}); keeping the "
+            note(f"{path}: a stretch of the log breaks off ({type(exc).__name__}: {exc}); keeping the "
                           f"{len(cols['t_s'])} frames read from it", TruncatedLogWarning, stacklevel=4)
         else:
             cols, (bad, line) = salvaged
-            warnings.warn(f"{path}: {bad} line(s) that are not {part.base} frames skipped (the first: line {line} "
+            note(f"{path}: {bad} line(s) that are not {part.base} frames skipped (the first: line {line} "
                           f"of a stretch)", TruncatedLogWarning, stacklevel=4)
     return raw_from_frame(pl.DataFrame(cols, schema=FRAME_SCHEMA))
 

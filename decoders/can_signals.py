@@ -9,7 +9,6 @@ DBC says are counted and reported, never decoded silently.
 """
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import polars as pl
 from .fast_can.common import RawFrames
 from .dbc import decode_frames
 from .errors import DecodeError
+from .notes import note
 
 
 class DbcError(DecodeError, ValueError):
@@ -47,8 +47,6 @@ def load_dbc(path: str | Path):
 def _check_dbc(path: Path, db) -> None:
     """What loads but is suspect: signals that overlap (cantools' strict check) and a file that
     looks cut (a message count below the BO_ lines, no final line break)."""
-    import warnings
-
     import cantools
 
     if path.suffix.lower() != ".dbc":
@@ -58,12 +56,12 @@ def _check_dbc(path: Path, db) -> None:
         cantools.database.load_file(str(path), strict=True)
     except Exception as exc:  # overlapping or out-of-frame signals
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        warnings.warn(f"{path}: {first} (decoded as written, check the DBC)", DecodeWarning, stacklevel=3)
+        note(f"{path}: {first} (decoded as written, check the DBC)", DecodeWarning, stacklevel=3)
     declared = sum(1 for line in text.splitlines() if line.lstrip().startswith(b"BO_ "))
     unended = bool(text) and not text.endswith((b"\n", b"\r"))
     if declared > len(db.messages) or unended:
         tail = ", and no line break at its end" if unended else ""
-        warnings.warn(f"{path}: {len(db.messages)} messages loaded of {declared} BO_ lines{tail}: the file may be cut",
+        note(f"{path}: {len(db.messages)} messages loaded of {declared} BO_ lines{tail}: the file may be cut",
                       DecodeWarning, stacklevel=3)
 
 
@@ -224,10 +222,10 @@ class SignalDecoder:
         units = {n: {s.name: s.unit or "" for s in by_name[n].signals} for n in self.present}
         if self.unknown:
             shown = ", ".join(f"0x{i:X} ({c})" for i, c in list(self.unknown.items())[:8])
-            warnings.warn(f"{self.source}: {sum(self.unknown.values())} frames with ids not in the DBC: {shown}"
+            note(f"{self.source}: {sum(self.unknown.values())} frames with ids not in the DBC: {shown}"
                           f"{' ...' if len(self.unknown) > 8 else ''}", DecodeWarning, stacklevel=3)
         if self.short:
-            warnings.warn(f"{self.source}: frames shorter than the DBC says, signals left NaN: "
+            note(f"{self.source}: frames shorter than the DBC says, signals left NaN: "
                           + ", ".join(f"{k} ({v})" for k, v in self.short.items()), DecodeWarning, stacklevel=3)
         return DecodedLog(out, units, dict(self.unknown), dict(self.short), dict(self.present))
 

@@ -13,7 +13,6 @@ the same frame table as a CAN log's, so the DBC layer decodes them unchanged.
 from __future__ import annotations
 
 import json
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import polars as pl
 from .can_frames import FRAME_SCHEMA, TruncatedLogWarning, log_time_text
 from .errors import CorruptLogError, DecodeError, not_content_hint
 from .mcap_records import MessageBatch, read_records
+from .notes import note
 
 
 class McapTopicError(DecodeError, KeyError):
@@ -150,7 +150,7 @@ def iter_batches(path: str | Path, *, topics: set[str] | None = None, schemas: s
             raise CorruptLogError(str(path), hint or f"not a readable MCAP file: {damage[0]}")
         where = (f"the last at {log_time_text(last_ns / 1e9, first_ns / 1e9)}" if last_ns is not None
                  else "before any message")
-        warnings.warn(f"{path}: MCAP damaged: {'; '.join(damage[:5])}{' ...' if len(damage) > 5 else ''}; keeping the "
+        note(f"{path}: MCAP damaged: {'; '.join(damage[:5])}{' ...' if len(damage) > 5 else ''}; keeping the "
                       f"{count} messages read ({where})", TruncatedLogWarning, stacklevel=4)
 
 
@@ -300,7 +300,7 @@ def _report(path: Path, bad: dict, undecodable: dict, wanted: set | None, rows: 
             schema_of: dict) -> None:
     """Warn of skipped and undecodable messages; fail when nothing decodes or a topic asked for is missing."""
     if bad:
-        warnings.warn(f"{path}: messages that do not decode were skipped: " + "; ".join(
+        note(f"{path}: messages that do not decode were skipped: " + "; ".join(
             f"{n} on {t} (the first at {log_time_text(ns / 1e9, ns / 1e9).split(' (')[-1].rstrip(')')}: {e})"
             for t, (n, e, ns) in bad.items()), UserWarning, stacklevel=3)
         if not rows and not can_rows:
@@ -310,7 +310,7 @@ def _report(path: Path, bad: dict, undecodable: dict, wanted: set | None, rows: 
         if missing:
             raise McapTopicError(str(path), f"no messages on {', '.join(sorted(missing))}")
     if undecodable:
-        warnings.warn(f"{path}: no decoder for " + ", ".join(f"{t} ({e})" for t, e in undecodable.items())
+        note(f"{path}: no decoder for " + ", ".join(f"{t} ({e})" for t, e in undecodable.items())
                       + " (known: json, protobuf, ros2msg)", UserWarning, stacklevel=3)
 
 
@@ -369,7 +369,7 @@ def _numbers(frame: pl.DataFrame, topic: str, path: Path) -> pl.DataFrame:
         if n and bad <= 0.5 * n:
             frame = frame.with_columns(as_num.alias(c))
             if bad:
-                warnings.warn(f"{path}: {bad} of {n} values of {topic} {c} are not numbers (left empty)",
+                note(f"{path}: {bad} of {n} values of {topic} {c} are not numbers (left empty)",
                               UserWarning, stacklevel=3)
     return frame
 

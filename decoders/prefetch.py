@@ -2,6 +2,7 @@
 (compiled code, without the GIL) while the previous batch's signals are decoded."""
 from __future__ import annotations
 
+import contextvars
 import queue
 import threading
 from collections.abc import Iterable, Iterator
@@ -33,7 +34,9 @@ def prefetch(items: Iterable, *, depth: int = 2) -> Iterator:
         except BaseException as exc:  # handed to the consumer, raised there  # noqa: BLE001
             put((False, exc))
 
-    thread = threading.Thread(target=produce, name="rigreplay-prefetch", daemon=True)
+    # the producer runs in this caller's context: the notes it makes go to the caller's collector
+    ctx = contextvars.copy_context()
+    thread = threading.Thread(target=ctx.run, args=(produce,), name="rigreplay-prefetch", daemon=True)
     thread.start()
     try:
         while True:

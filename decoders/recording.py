@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections import Counter
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .mcap_log import read_mcap
 from .heap import release_free_heap
+from .notes import collecting, note, reissue
 
 BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
 
@@ -42,6 +42,7 @@ class Recording:
     gaps: dict[str, np.ndarray] = field(default_factory=dict)  # role -> (n, 2) rows (t from, t to) s
     dropped: dict[str, int] = field(default_factory=dict)  # role -> steps of 1.5..3 periods (a lost sample)
     inputs: tuple[str, ...] = ()  # every file this recording was read from: log, manifest, DBC, channel map
+    notes: tuple[str, ...] = ()  # what reading it noticed (damage, dropped or odd samples): decoders/notes.py
 
     @property
     def duration_s(self) -> float:
@@ -205,7 +206,7 @@ def _read_roles(path: Path, dbc, channels) -> _Roles:
 def _check_roles(path: Path, cmap: ChannelMap, series: dict, sig: _Signals) -> None:
     missing = sorted((r for r in cmap.required if r not in series), key=lambda r: r not in cmap.own_roles)
     for role in cmap.own_roles - set(series) - set(cmap.required) - {r for r, c in cmap.roles.items() if not c}:
-        warnings.warn(f"{path}: {role} is mapped in {cmap.source} but the log has none of: "
+        note(f"{path}: {role} is mapped in {cmap.source} but the log has none of: "
                       + "; ".join(s.describe() for s in cmap.roles[role]), UserWarning, stacklevel=4)
     if missing:
         role = missing[0]
@@ -280,15 +281,25 @@ def _aligned(roles: _Roles, layout: _Layout, lo: int = 0, hi: int | None = None)
 
 def open_recording(path: str | Path, *, dbc: str | Path | None = None,
                    channels: str | Path | ChannelMap | None = None) -> Recording:
-    """Read a rig log of any supported format into a ``Recording`` (see module doc)."""
+    """Read a rig log of any supported format into a ``Recording`` (see module doc). What reading
+    noticed is on ``Recording.notes`` (and issued as warnings once: decoders/notes.py); an error
+    that ends the read carries no recording, its notes go out as warnings before it is raised."""
     path = Path(path)
-    roles, layout = _layout(_read_roles(path, dbc, channels))
+    failure = None
+    with collecting() as notes:
+        try:
+            roles, layout = _layout(_read_roles(path, dbc, channels))
+        except BaseException as exc:  # its notes say why: they go out first
+            failure = exc
+    reissue(notes)
+    if failure is not None:
+        raise failure
     t0 = layout.t0
     return Recording(
         path=str(path), frame=pl.DataFrame(_aligned(roles, layout)),  # polars takes numpy's arrays without a copy
         series={r: pl.DataFrame({"t_s": t, "value": v}) for r, (t, v) in roles.series.items()},
         sources=roles.sources, metadata=roles.metadata, start_epoch_s=t0, gaps=layout.gaps, dropped=layout.dropped,
-        inputs=roles.inputs)
+        inputs=roles.inputs, notes=tuple(m for m, _ in notes))
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,6 @@ import glob
 import hashlib
 import json
 import os
-import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -119,18 +118,16 @@ def analyse_log(path: str, opt: BatchOptions):
     has none or cannot be read), the files it read, and with ``opt.rrd_dir`` its .rrd's bytes
     (``run_batch`` writes them there)."""
     from ..decoders.formats import manifest_path
-    from ..decoders.recording import open_recording
-    from .analysis.analyze import analyze, resolve_parameters
     from .errors import describe, user_errors
+    from .logs import LogOptions, analyze_log
 
     p = Path(path)
     try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            rec = open_recording(p, dbc=opt.dbc, channels=opt.channels)
-            tire, rig = resolve_parameters(rec, opt.tire, opt.rig, metadata_first=True)
-            analysis = analyze(rec, tire, rig)
-        warned = "; ".join(dict.fromkeys(str(w.message) for w in caught))
+        # a batch: each log's own tire and rig win, the flags are for logs that name none (logs.py)
+        analysis = analyze_log(p, LogOptions(tire=opt.tire, rig=opt.rig, dbc=opt.dbc, channels=opt.channels,
+                                             flags_win=False))
+        rec, tire, rig = analysis.recording, analysis.tire, analysis.rig
+        warned = "; ".join(analysis.warnings)
         rrd = _rrd_bytes(analysis) if opt.rrd_dir else None
     except user_errors() as exc:
         return None, JobResult([error_row(p, "error", describe(exc))], ())

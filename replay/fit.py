@@ -18,13 +18,12 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..decoders.recording import Recording, open_recording
+from ..decoders.recording import Recording
 from ..models import Rig, Tire
 from ..models.errors import IdentificationError
 from ..models.identify import FRICTION_PARAMETERS, DrumEvent, FrictionEventFit, drum_speed_model, fit_friction_event
@@ -33,6 +32,7 @@ from .analysis.events import find_events
 from .analysis.model_alongside import ModelOptions, event_drive
 from .analysis.torsion_fit import TORSION_PARAMETERS, TorsionFit, fit_torsion, with_torsion
 from .errors import ReplayError
+from .logs import LogOptions, open_log
 
 V_MIN_MPS = 0.3  # the friction fit stops here (near rest g' is unbounded)
 TORSION_WINDOW_S = 0.4  # the torsion fit's span after lock
@@ -101,13 +101,15 @@ def parse_free(text: str) -> tuple[str, ...]:
     return names
 
 
-def collect_events(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None) -> list[EventData]:
-    """The complete braking events (lock to drum stop) of the logs."""
+def collect_events(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None,
+                   notes: list[str] | None = None) -> list[EventData]:
+    """The complete braking events (lock to drum stop) of the logs; what reading them noticed
+    goes to ``notes``."""
+    notes = [] if notes is None else notes
     out, empty = [], []
     for log in logs:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            rec = open_recording(log, dbc=dbc, channels=channels)
+        rec = open_log(log, LogOptions(dbc=dbc, channels=channels))
+        notes.extend(f"{n}" for n in rec.notes)  # a damaged log is reported here too
         events = find_events(rec)
         if not events:
             empty.append(f"{log}: no braking event")
@@ -223,8 +225,8 @@ def _fit_torsion(events, tire, rig, free, notes):
 
 def fit_logs(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None,
              free: tuple[str, ...] = DEFAULT_FREE) -> FitResult:
-    events = collect_events(logs, tire, rig, dbc=dbc, channels=channels)
     notes: list[str] = []
+    events = collect_events(logs, tire, rig, dbc=dbc, channels=channels, notes=notes)
     friction, status = _fit_friction(events, tire, rig, free, notes)
     fitted = tire
     for x, p in status.items():

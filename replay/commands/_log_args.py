@@ -21,29 +21,22 @@ def add_log_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def analyse(args):
-    """Decode, resolve parameters, analyse: returns (analysis, seconds per stage). The warnings
-    reading and analysing gave are printed on stderr (``warning: ...``) as they come, and kept in
-    ``analysis.notes`` too, so that ``--json`` carries them."""
-    import dataclasses
+    """Decode, resolve parameters, analyse (replay/logs.py: the flags name this log's files):
+    returns (analysis, seconds per stage). What reading noticed is printed on stderr
+    (``warning: ...``) and kept in ``analysis.warnings``, so that ``--json`` carries it."""
     import sys
     import time
-    import warnings
 
-    from ...decoders.recording import open_recording
-    from ..analysis.analyze import analyze, resolve_parameters
+    from ..logs import LogOptions, analyze_log, open_log
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        t0 = time.perf_counter()
-        rec = open_recording(args.log, dbc=args.dbc, channels=args.channels)
-        t1 = time.perf_counter()
-        tire, rig = resolve_parameters(rec, args.tire, args.rig)
-        analysis = analyze(rec, tire, rig)
-        t2 = time.perf_counter()
-    said = list(dict.fromkeys(str(w.message) for w in caught))
-    for text in said:
+    opt = LogOptions(tire=args.tire, rig=args.rig, dbc=args.dbc, channels=args.channels, flags_win=True)
+    t0 = time.perf_counter()
+    rec = open_log(args.log, opt)
+    t1 = time.perf_counter()
+    analysis = analyze_log(rec, opt)
+    t2 = time.perf_counter()
+    for text in analysis.warnings:
         print(f"warning: {text}", file=sys.stderr)
-    analysis = dataclasses.replace(analysis, warnings=said)
     return analysis, {"decode_s": t1 - t0, "model_and_estimation_s": t2 - t1}
 
 

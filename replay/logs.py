@@ -1,0 +1,54 @@
+"""One way to open and analyse a log, used by every command (analyze, export, view, batch,
+report, fit, the live replay).
+
+Which files describe a log: the rule, once
+- The DBC and the channel map: a flag wins; else the log's manifest / MCAP metadata; else the
+  defaults (a DBC beside the log, the sample rig's map).
+- The tire and rig files: a command that names one log's files (``analyze``, ``export``,
+  ``view``: ``flags_win=True``) takes the flags over what the log names; a command over many
+  logs of many tires (``batch``, ``report``: ``flags_win=False``) takes each log's own files and
+  uses the flags for the logs that name none.
+- What reading noticed (damage, dropped or implausible samples) travels on the Recording
+  (``Recording.notes``) into ``Analysis.warnings`` — never through process-global warning
+  filters, so threads analysing logs side by side keep theirs apart.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..decoders.notes import collecting
+from ..decoders.recording import Recording, open_recording
+from .analysis.analyze import DEFAULT_OPTIONS, Analysis, AnalysisOptions, analyze, resolve_parameters
+
+
+@dataclass(frozen=True)
+class LogOptions:
+    tire: str | Path | None = None  # TIRE.toml
+    rig: str | Path | None = None  # RIG.toml
+    dbc: str | Path | None = None
+    channels: str | Path | None = None  # channel map
+    flags_win: bool = True  # the tire/rig flags over the log's own files (see the module doc)
+    analysis: AnalysisOptions = DEFAULT_OPTIONS
+
+
+def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Recording:
+    """The log as a Recording (decoders/recording.py), its notes on it.
+
+    Parameters: ``source``, a local path (URLs are fetched by replay/remote.py before this);
+    ``opt``, the files named by flags. Returns the Recording; raises a ``RigReplayError``
+    subclass on a log that cannot be read. The notes are not issued as Python warnings too
+    (open_recording's own callers hear them that way): they are the caller's to show."""
+    with collecting():  # takes what open_recording re-issues, in this context only
+        return open_recording(source, dbc=opt.dbc, channels=opt.channels)
+
+
+def analyze_log(source: str | Path | Recording, opt: LogOptions = LogOptions()) -> Analysis:
+    """Open (unless given a Recording), resolve tire and rig by the rule above, analyse.
+
+    Returns the Analysis with what reading noticed in ``warnings``; raises a ``RigReplayError``
+    subclass (a log, a parameter file or a model that cannot be used)."""
+    rec = source if isinstance(source, Recording) else open_log(source, opt)
+    tire, rig = resolve_parameters(rec, opt.tire, opt.rig, metadata_first=not opt.flags_win)
+    return dataclasses.replace(analyze(rec, tire, rig, opt.analysis), warnings=list(rec.notes))

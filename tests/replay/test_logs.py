@@ -1,0 +1,41 @@
+"""One way to open and analyse a log (replay/logs.py): notes on the Recording, kept apart
+between threads; the one rule for flags against the log's own files."""
+from __future__ import annotations
+
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+
+from rigreplay.replay.logs import LogOptions, analyze_log, open_log
+
+from ..conftest import SAMPLES
+
+CUT = SAMPLES / "tire2_truncated.blf"
+CLEAN = SAMPLES / "tire1_v10.asc"
+
+
+def test_notes_travel_on_the_recording_not_as_warnings():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rec = open_log(CUT)
+    assert any("breaks off" in n or "cut" in n or "truncat" in n for n in rec.notes), rec.notes
+    assert [str(w.message) for w in caught if str(w.message) in rec.notes] == []  # not issued again
+    a = analyze_log(rec)
+    assert a.warnings == list(rec.notes)
+
+
+def test_threads_keep_their_logs_notes_apart():
+    """A threaded Dask worker analyses logs side by side: each Recording has its own notes only."""
+    want_cut = set(open_log(CUT).notes)
+    want_clean = set(open_log(CLEAN).notes)
+    assert want_cut and want_cut.isdisjoint(want_clean)
+    with ThreadPoolExecutor(4) as pool:
+        recs = list(pool.map(open_log, [CUT, CLEAN] * 4))
+    for r in recs:
+        assert set(r.notes) == (want_cut if r.path == str(CUT) else want_clean)
+
+
+def test_the_flags_win_for_one_log_and_the_logs_own_files_in_a_batch():
+    other = SAMPLES / "tires/tire_stiff.toml"
+    log = SAMPLES / "tire2_v10.blf"  # its manifest names tire2
+    assert analyze_log(log, LogOptions(tire=other, flags_win=True)).tire.name == "tire_stiff"
+    assert analyze_log(log, LogOptions(tire=other, flags_win=False)).tire.name == "tire2"
