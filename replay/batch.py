@@ -324,13 +324,41 @@ def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
     frame = summary_frame(rows)
     outs = {"parquet": out_dir / "summary.parquet", "csv": out_dir / "summary.csv",
             "report": out_dir / "report.md", "rrd": out_dir / "comparison.rrd"}
+    outs["html"] = out_dir / "report.html"
+    csv = frame.write_csv()
+    # the figures, the comparison .rrd and the HTML page depend on the table alone: a re-run
+    # whose table is what the last run drew (every log a cache hit) does not draw them again
+    digest = hashlib.sha256((_outputs_version() + csv).encode()).hexdigest()
+    stamp = out_dir / ".outputs.sha256"
+    if all(p.is_file() for p in outs.values()) and stamp.is_file() and stamp.read_text() == digest:
+        return outs
     with atomic_path(outs["parquet"]) as tmp:
         frame.write_parquet(tmp)
     with atomic_path(outs["csv"]) as tmp:
-        frame.write_csv(tmp)
+        tmp.write_text(csv)
     report = report_markdown(frame)
     with atomic_path(outs["report"]) as tmp:
         tmp.write_text(report)
+    _draw_outputs(frame, outs, report)
+    with atomic_path(stamp) as tmp:
+        tmp.write_text(digest)
+    return outs
+
+
+def _outputs_version() -> str:
+    """What else the drawn outputs depend on: the installed rigreplay and rerun-sdk."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = []
+    for dist in ("rigreplay", "rerun-sdk", "matplotlib"):
+        try:
+            out.append(f"{dist}={version(dist)}")
+        except PackageNotFoundError:
+            out.append(f"{dist}=?")
+    return ";".join(out) + "\n"
+
+
+def _draw_outputs(frame, outs: dict[str, Path], report: str) -> None:
     from .batch_figures import kt_curves, kt_kst_planes
     from .report.html import batch_images, document, write_report
     from .rerun_out.comparison import write_comparison
@@ -339,11 +367,9 @@ def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
     write_comparison(frame, curves, outs["rrd"], report=report, planes=planes)
     # the same summary as a self-contained HTML page with Figure 4 and the Figure 5 planes (the
     # per-event pictures are `rigreplay report`'s: a batch may hold thousands of logs)
-    outs["html"] = out_dir / "report.html"
     images = batch_images(frame, curves, planes)
     write_report(outs["html"], document(title=f"rigreplay batch report: {frame['file'].n_unique()} logs", frame=frame,
                                         batch_figures=images), images)
-    return outs
 
 
 def default_workers() -> int:

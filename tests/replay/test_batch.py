@@ -57,13 +57,17 @@ def test_rerun_skips_up_to_date_logs_and_outputs_are_deterministic(logs, tmp_pat
     out = tmp_path / "out"
     first = run_batch([str(logs)], out, progress=False)
     csv1 = (out / "summary.csv").read_bytes()
+    drawn = {p.name: p.stat().st_mtime_ns for p in out.glob("*.*") if p.suffix in (".html", ".rrd", ".md")}
     again = run_batch([str(logs)], out, progress=False)
     # the two good logs come from the cache; the broken one is tried again (errors are not cached)
     assert (first.analysed, again.analysed, again.skipped) == (3, 1, 2)
     assert (out / "summary.csv").read_bytes() == csv1
+    # the same table: the figures, comparison.rrd and the pages are not drawn again
+    assert {n: (out / n).stat().st_mtime_ns for n in drawn} == drawn
     (logs / "tires/tire1.toml").write_text((logs / "tires/tire1.toml").read_text().replace("1.1", "1.2", 1))
     changed = run_batch([str(logs)], out, progress=False)
     assert (changed.analysed, changed.skipped) == (2, 1)  # tire 1's log (and the broken one) redone, tire 2's not
+    assert (out / "report.html").stat().st_mtime_ns != drawn["report.html"]  # a new table: drawn again
     for entry in (out / "cache").glob("*.json"):  # a broken cache entry is a miss, not the end of the batch
         entry.write_text("{not json")
     assert run_batch([str(logs)], out, progress=False).analysed == 3
