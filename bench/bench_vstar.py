@@ -112,21 +112,21 @@ def own_matrix(args) -> bool:
     return ok
 
 
-def foreign_corpus() -> bool:
+def foreign_corpora() -> bool:
+    """The corpora the project's simulator did not write (bench/foreign.py), true tire files."""
     import foreign
     from rigreplay.decoders.recording import open_recording
     from rigreplay.models import load_rig, load_tire
     from rigreplay.replay.analysis.analyze import analyze
 
-    cases = foreign.cases()
-    if not cases:
-        print("\n== foreign corpus: ../shared/foreign_logs is not on this machine (skipped)")
-        return True
-    rows = []
-    for c in cases:
-        a = analyze(open_recording(c.log, dbc=c.dbc, channels=c.channels), load_tire(c.tire), load_rig(c.rig))
-        rows += [row_of(c.name, ea, c.v_star_mps) for ea in a.events]
-    return table("the foreign corpus (../shared/foreign_logs/, an independent simulator)", rows)
+    ok = True
+    for title, cases in foreign.corpora():
+        rows = []
+        for c in cases:
+            a = analyze(open_recording(c.log, dbc=c.dbc, channels=c.channels), load_tire(c.tire), load_rig(c.rig))
+            rows += [row_of(c.name, ea, c.v_star_mps) for ea in a.events]
+        ok &= table(title, rows)
+    return ok
 
 
 def main(argv=None) -> int:
@@ -139,7 +139,7 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     ok = True
     if args.only in (None, "foreign"):
-        ok &= foreign_corpus()
+        ok &= foreign_corpora()
     if args.only in (None, "own"):
         ok &= own_matrix(args)
         timing(args.folder)

@@ -35,3 +35,19 @@ def cases(folder: Path = FOLDER) -> list[ForeignCase]:
                                folder / f"{name}.tire.toml", folder / f"{name}.rig.toml", t.get("v_star_mps"),
                                float(t["lock_time_s"]), t["params"], float(t["v0_mps"])))
     return out
+
+
+INDEP_FOLDER = Path(__file__).resolve().parents[1] / "out" / "indep_corpus"
+
+
+def corpora() -> list[tuple[str, list[ForeignCase]]]:
+    """Every corpus the project's simulator did not write, titled: ../shared/foreign_logs (when
+    present) and the one bench/indep_sim.py generates (made on first use, then cached)."""
+    import indep_sim
+
+    out = []
+    if cases():
+        out.append(("the foreign corpus (../shared/foreign_logs/, an independent simulator)", cases()))
+    out.append(("the independent generator (bench/indep_sim.py: solve_ivp, its own lock and sensors)",
+                cases(indep_sim.generate(INDEP_FOLDER))))
+    return out

@@ -13,11 +13,13 @@ Two times are reported:
 
 - ``t_lock_s``: the first time after the apply that the smoothed hub speed falls below
   ``lock_speed_radps`` (the wheel is as good as locked);
-- ``t_rest_s``: when the hub has come to rest, i.e. the approach has ended: the first sample,
-  from the lock on, at which the hub speed is within ``rest_band`` of zero, or the last one
-  before it leaves its approach (it rises above its running minimum or below zero by that band:
-  the hub, released onto the suspension, is kicked by the sidewall torque). The band is
-  ``max(rest_band_fraction x lock_speed_radps, rest_noise_factor x the hub's noise)``. A hub
+- ``t_rest_s``: when the hub has come to rest, i.e. the approach has ended: the last sample
+  before the hub leaves its approach (it rises above its running minimum or below zero by a
+  band: the hub, released onto the suspension, is kicked by the sidewall torque), or, where it
+  never does (a rigid suspension holds it), the first sample within the band of zero. The band is
+  ``max(rest_band_fraction x lock_speed_radps, rest_noise_factor x the hub's noise,
+  rest_quantum_factor x its quantum)`` (a toothed wheel reads in steps of a tooth per sample, and
+  0 once the hub turns less: a channel that says nothing of a creeping hub). A hub
   that swings back above ``rebound_fraction`` x its speed at the apply afterwards was not at
   rest (the brake slipped: the sidewall's torque drove it back up): the approach is sought again
   after that rebound (assumption, a parameter: a hub carried by the suspension swings well below
@@ -56,7 +58,9 @@ class EventOptions:
     brake_on_nm: float = 20.0  # brake torque above this = applied
     brake_on_pa: float = 2e4  # or brake pressure above this (0.2 bar)
     rest_band_fraction: float = 0.1  # the hub at rest: within this x lock_speed_radps of zero ...
-    rest_noise_factor: float = 6.0  # ... or this x its noise, whichever is larger
+    rest_noise_factor: float = 6.0  # ... or this x its noise ...
+    rest_smooth_s: float = 0.006  # the approach's end is sought on the hub's trailing mean over this long
+    rest_quantum_factor: float = 1.5  # ... or this x its quantum (a toothed wheel's tooth per sample), the largest
     approach_fraction: float = 0.1  # the approach to rest is sought from the hub below this x its speed at the apply
     max_approach_s: float = 1.0  # ... for at most this long
     rebound_fraction: float = 0.6  # a hub that swings back above this x its speed at the apply was not at rest
@@ -176,7 +180,8 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
             t_brake = float(t[free]) if free is not None else None
         v_brake = float(np.interp(t_brake, t_fin, v_fin)) if t_brake is not None else None
         lo = max(0, min(j, int(np.searchsorted(t, t_brake)) if t_brake is not None else j))
-        i_rest = _rest_after(w, lo, j, end, int(round(opt.max_approach_s / dt)), opt)
+        i_rest = _rest_after(w, lo, j, end, int(round(opt.max_approach_s / dt)), max(1, int(round(opt.rest_smooth_s / dt))),
+                             opt)
         i_lock = min(_lock_onset(w, lo, j, n_s, opt), i_rest)
         i_start = min(max(i_rest, int(np.searchsorted(t, t[i_rest] + opt.settle_s))), max(i_rest, end - 1))
         events.append(BrakingEvent(len(events), t_brake, float(t[i_lock]), t_stop, float(v[i_lock]), v_brake,
@@ -204,57 +209,93 @@ def _lock_onset(w, lo: int, j: int, n_s: int, opt: EventOptions) -> int:
     return lo + min(int(free[-1]) + 1 if free.size else 0, j - lo)
 
 
-def _approach_start(w, lo: int, j: int, w0: float, opt: EventOptions) -> int:
-    """The first row from ``lo`` at which the hub is below approach_fraction x ``w0`` (its speed at the apply)."""
-    x = np.abs(np.nan_to_num(w[lo: j + 1], nan=np.inf))
-    below = x < max(opt.approach_fraction * w0, opt.lock_speed_radps)
-    return lo + (int(np.argmax(below)) if below.any() else j - lo)
-
-
-def _rest_after(w, lo: int, j: int, end: int, n_max: int, opt: EventOptions) -> int:
-    """The hub at rest (module doc): the approach's end, sought again after each rebound."""
-    x0 = np.abs(w[lo: lo + 8])
-    w0 = float(np.median(x0[np.isfinite(x0)])) if np.isfinite(x0).any() else 0.0
-    i_rest = lo
+def _rest_after(w, lo: int, j: int, end: int, n_max: int, n_smooth: int, opt: EventOptions) -> int:
+    """The hub at rest (module doc) from the apply ``lo``: the approach starts where the hub's
+    trailing mean falls below approach_fraction x its speed at the apply (no later than the
+    confirmed lock ``j``) and ends as ``_rest`` finds; sought again after each rebound."""
+    idx = np.flatnonzero(np.isfinite(w[lo:end]))
+    if idx.size < 3:
+        return lo
+    xs = w[lo:end][idx]
+    xm = _trailing_mean(xs, n_smooth)
+    w0 = float(np.median(np.abs(xs[:8])))
+    last_start = int(np.searchsorted(idx, j - lo, side="right"))
+    start, rest = 0, 0
     for _ in range(5):
-        i_start = _approach_start(w, lo, max(j, lo), w0, opt)
-        i_rest = _rest(w, i_start, min(end, i_start + n_max), opt)
-        after = np.nan_to_num(w[i_rest: min(end, i_rest + n_max)]) > opt.rebound_fraction * w0
+        below = np.abs(xm[start:last_start + 1]) < max(opt.approach_fraction * w0, opt.lock_speed_radps)
+        if not below.any():
+            break
+        s0 = start + int(np.argmax(below))
+        rest = s0 + _rest(xs[s0:s0 + n_max], xm[s0:s0 + n_max], n_smooth, opt)
+        after = xm[rest:rest + n_max] > opt.rebound_fraction * w0
         if w0 <= 0 or not after.any():
             break
-        lo = i_rest + int(np.argmax(after))
-        j = max(j, lo)
-    return i_rest
+        start = rest + int(np.argmax(after))
+        last_start = max(last_start, start)
+    return lo + int(idx[rest])
+
+
+def _rest(xs: np.ndarray, xm: np.ndarray, n_lag: int, opt: EventOptions) -> int:
+    """Index into the approach's samples ``xs`` (``xm`` their trailing mean: a toothed wheel
+    flickers between 0 and a tooth) where it ends, in two passes: the band from the whole window
+    (the swing after the release in it: too wide, the end found a little late), then from the
+    approach that found alone (its own noise and quantum: the end where it is)."""
+    if xs.size < 3:
+        return 0
+    band = _band(xs, opt)
+    k = _approach_end(xm, band)
+    if k is not None and k >= 8:
+        band = _band(xs[: k + 1], opt)
+        k = _approach_end(xm, band) or k
+    if not k:
+        return 0
+    # the mean lags the samples: the kick itself is the first raw sample off the approach in the
+    # mean's window before (a flicker there moves it a few samples early at most)
+    lo = max(0, k - n_lag)
+    raw = _approach_end(xs[lo:k + 2], band)
+    return lo + raw if raw is not None else k
 
 
 def _approach_end(xs: np.ndarray, band: float) -> int | None:
-    """Index into ``xs`` (the hub's finite samples from the lock on) where the approach ends."""
+    """Index into ``xs`` (the hub's finite samples from the approach on) where the approach ends:
+    the last sample before the hub leaves it (rises above its running minimum, or below zero, by
+    the band: released onto the suspension, the sidewall's torque kicks it), else the first
+    sample within the band of zero (a hub held at rest without a kick: a rigid suspension), else
+    None. The kick comes first because it marks the release itself: a slow approach creeps
+    within a noise band of zero long before it (and a toothed-wheel hub reads 0 all along it)."""
     run_min = np.minimum.accumulate(xs)
     left = (xs > run_min + band) | (xs < -band)
+    if left.any():
+        return max(0, int(np.argmax(left)) - 1)
     at_rest = np.abs(xs) <= band
-    cands = ([int(np.argmax(at_rest))] if at_rest.any() else []) + \
-        ([max(0, int(np.argmax(left)) - 1)] if left.any() else [])
-    return min(cands) if cands else None
+    return int(np.argmax(at_rest)) if at_rest.any() else None
 
 
-def _rest(w, i_from: int, i_hi: int, opt: EventOptions) -> int:
-    """The row the approach to rest ends (module doc): from the lock, the first sample within the
-    band of zero, or the last before the hub leaves [-band, running minimum + band]. The hub's
-    noise is measured on the approach itself (found first with the band's floor): after it the
-    hub swings on the suspension, which is no noise."""
+
+def _band(xs: np.ndarray, opt: EventOptions) -> float:
+    """How far the hub may stray on its approach without leaving it: its noise (second
+    differences) and its quantum (the typical step between readings: a toothed wheel's is a
+    tooth per sample), over ``xs``, and the floor."""
     from .lock_state import noise_rms
 
-    x = w[i_from:max(i_hi, i_from + 2)]
-    ok = np.flatnonzero(np.isfinite(x))
-    if ok.size < 3:
-        return i_from
-    xs = x[ok]
-    floor = opt.rest_band_fraction * opt.lock_speed_radps
-    k = _approach_end(xs, floor)
-    noise = noise_rms(xs[: k + 1]) if k is not None and k >= 8 else float("nan")
-    if np.isfinite(noise) and opt.rest_noise_factor * noise > floor:
-        k = _approach_end(xs, opt.rest_noise_factor * noise)
-    return i_from + int(ok[k]) if k is not None else i_from
+    noise = noise_rms(xs) if xs.size >= 8 else float("nan")
+    steps = np.abs(np.diff(xs))
+    steps = steps[steps > 0]
+    quantum = float(np.median(steps)) if steps.size else 0.0
+    return max(opt.rest_band_fraction * opt.lock_speed_radps,
+               opt.rest_noise_factor * noise if np.isfinite(noise) else 0.0, opt.rest_quantum_factor * quantum)
+
+
+
+def _trailing_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """The mean of each sample and the n - 1 before it (fewer at the start): causal, so a kick is
+    seen no earlier than it happens."""
+    if n <= 1:
+        return x
+    c = np.concatenate([[0.0], np.cumsum(x)])
+    i = np.arange(1, x.size + 1)
+    lo = np.maximum(i - n, 0)
+    return (c[i] - c[lo]) / (i - lo)
 
 
 def _first(mask: np.ndarray, start: int = 0) -> int | None:
