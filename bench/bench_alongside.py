@@ -33,28 +33,25 @@ def ratio(run, frame, ev) -> tuple[float, float]:
     return err, float(np.sqrt(np.mean(ring[m] ** 2)))
 
 
-def foreign_corpus() -> list[float]:
-    """The ratio on every log of ../shared/foreign_logs (an independent simulator; true tire files)."""
+def foreign_corpora() -> list[float]:
+    """The ratio on every log of the corpora our simulator did not write (bench/foreign.py; true tire files)."""
     import foreign
     from rigreplay.decoders.recording import open_recording
     from rigreplay.models import load_rig, load_tire
     from rigreplay.replay.analysis.events import find_events
     from rigreplay.replay.analysis.model_alongside import run_alongside
 
-    cases = foreign.cases()
-    if not cases:
-        print("foreign corpus: ../shared/foreign_logs is not on this machine (skipped)")
-        return []
-    print(f"\n== the foreign corpus (an independent simulator)\n{'case':44s} {'signal':>7s} {'err':>6s} {'ratio':>6s} "
-          f"{'rest - truth [ms]':>18s}")
     out = []
-    for c in cases:
-        rec = open_recording(c.log, dbc=c.dbc, channels=c.channels)
-        tire, rig = load_tire(c.tire), load_rig(c.rig)
-        for ev in find_events(rec):
-            err, sig = ratio(run_alongside(tire, rig, rec.frame, ev.i_rest, ev.i_end), rec.frame, ev)
-            out.append(err / sig)
-            print(f"{c.name:44s} {sig:7.3f} {err:6.3f} {err / sig:6.2f} {1e3 * (ev.t_rest_s - c.lock_time_s):18.1f}")
+    for title, cases in foreign.corpora():
+        print(f"\n== {title}\n{'case':44s} {'signal':>7s} {'err':>6s} {'ratio':>6s} {'rest - truth [ms]':>18s}")
+        for c in cases:
+            rec = open_recording(c.log, dbc=c.dbc, channels=c.channels)
+            tire, rig = load_tire(c.tire), load_rig(c.rig)
+            for ev in find_events(rec):
+                err, sig = ratio(run_alongside(tire, rig, rec.frame, ev.i_rest, ev.i_end), rec.frame, ev)
+                out.append(err / sig)
+                print(f"{c.name:44s} {sig:7.3f} {err:6.3f} {err / sig:6.2f} "
+                      f"{1e3 * (ev.t_rest_s - c.lock_time_s):18.1f}")
     return out
 
 
@@ -71,7 +68,7 @@ def main(argv=None) -> int:
     from rigreplay.replay.analysis.model_alongside import run_alongside
 
     ours, base = DEFAULT_OPTIONS.model, replace(DEFAULT_OPTIONS.model, seed_window_s=0.004, seed_refine=False)
-    foreign_ratios = foreign_corpus()
+    foreign_ratios = foreign_corpora()
     print(f"\n== the project's simulator (bench/id_matrix.py)\n{'case':44s} {'signal':>7s} {'err':>6s} {'ratio':>6s}   "
           f"{'linear-only':>11s} {'equilibrium seed':>16s}")
     ratios, t_ours = [], 0.0
@@ -99,7 +96,7 @@ def main(argv=None) -> int:
           f"({'meets' if (r <= TARGET).all() else 'MISSES'} the target); model alongside {t_ours / r.size:.2f} s/event")
     fr = np.array(foreign_ratios)
     if fr.size:
-        print(f"foreign corpus: {fr.size} events, ratio median {np.median(fr):.3f}, max {fr.max():.3f}; <= {TARGET:.0%}: "
+        print(f"corpora not ours: {fr.size} events, ratio median {np.median(fr):.3f}, max {fr.max():.3f}; <= {TARGET:.0%}: "
               f"{int((fr <= TARGET).sum())}/{fr.size} ({'meets' if (fr <= TARGET).all() else 'MISSES'} the target)")
     return 0 if (r <= TARGET).all() and (fr <= TARGET).all() else 1
 

@@ -110,8 +110,9 @@ def own_matrix(args) -> bool:
     return table.verdict(10.0)
 
 
-def foreign_corpus(args) -> bool:
-    """Each log of ../shared/foreign_logs alone, from its true tire file put off as above."""
+def foreign_corpora(args) -> bool:
+    """Each log of the corpora our simulator did not write (bench/foreign.py) alone, from its true
+    tire file put off as above."""
     import tomllib
 
     import foreign
@@ -121,26 +122,25 @@ def foreign_corpus(args) -> bool:
     from rigreplay.replay.analysis.events import find_events
     from rigreplay.replay.fit import fit_logs
 
-    cases = foreign.cases()
-    if not cases:
-        print("\n== foreign corpus: ../shared/foreign_logs is not on this machine (skipped)")
-        return True
-    table = Table("the foreign corpus (../shared/foreign_logs/, an independent simulator), one log each")
+    ok = True
     args.folder.mkdir(parents=True, exist_ok=True)
-    for c in cases:
-        rig = load_rig(c.rig)
-        start_f = args.folder / f"{c.name}.start.toml"
-        start_f.write_text(tomli_w.dumps(wrong_start(tomllib.loads(c.tire.read_text()))))
-        ev = find_events(open_recording(c.log, dbc=c.dbc, channels=c.channels))[0]
-        truth = {"mu_s": c.params["mus"], "mu_c": c.params["muc"], "ct": c.params["CT"], "kt": c.params["KT"]}
-        t0 = time.perf_counter()
-        try:
-            res = fit_logs([c.log], load_tire(start_f), rig, dbc=c.dbc, channels=c.channels)
-        except ModelError as exc:
-            table.failed(c.name, str(exc))
-            continue
-        table.add(c.name, res, truth, ev.v_lock_mps, rig, time.perf_counter() - t0)
-    return table.verdict(None)
+    for title, cases in foreign.corpora():
+        table = Table(f"{title}, one log each")
+        for c in cases:
+            rig = load_rig(c.rig)
+            start_f = args.folder / f"{c.name}.start.toml"
+            start_f.write_text(tomli_w.dumps(wrong_start(tomllib.loads(c.tire.read_text()))))
+            ev = find_events(open_recording(c.log, dbc=c.dbc, channels=c.channels))[0]
+            truth = {"mu_s": c.params["mus"], "mu_c": c.params["muc"], "ct": c.params["CT"], "kt": c.params["KT"]}
+            t0 = time.perf_counter()
+            try:
+                res = fit_logs([c.log], load_tire(start_f), rig, dbc=c.dbc, channels=c.channels)
+            except ModelError as exc:
+                table.failed(c.name, str(exc))
+                continue
+            table.add(c.name, res, truth, ev.v_lock_mps, rig, time.perf_counter() - t0)
+        ok &= table.verdict(None)
+    return ok
 
 
 def main(argv=None) -> int:
@@ -153,7 +153,7 @@ def main(argv=None) -> int:
     warnings.simplefilter("ignore")
     ok = True
     if args.only in (None, "foreign"):
-        ok &= foreign_corpus(args)
+        ok &= foreign_corpora(args)
     if args.only in (None, "own"):
         ok &= own_matrix(args)
     print("meets the targets" if ok else "MISSES a target")

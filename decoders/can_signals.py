@@ -16,7 +16,7 @@ import numpy as np
 import polars as pl
 
 from .fast_can.common import RawFrames
-from .dbc import decode_frames
+from .dbc import decode_frames, signal_range
 from .errors import DecodeError
 from .notes import note
 
@@ -88,6 +88,7 @@ class DecodedLog:
     unknown_ids: dict[int, int] = field(default_factory=dict)  # arbitration id -> frames
     short_frames: dict[str, int] = field(default_factory=dict)  # message -> frames too short
     present: dict[str, int] = field(default_factory=dict)  # message -> frames in the log (decoded or not)
+    ranges: dict[str, dict[str, tuple[float, float, float]]] = field(default_factory=dict)  # dbc.signal_range
 
 
 class _Columns:
@@ -220,6 +221,7 @@ class SignalDecoder:
         out = cols if as_arrays else {name: pl.DataFrame(c) for name, c in cols.items()}
         by_name = {m.name: m for m in self.messages}
         units = {n: {s.name: s.unit or "" for s in by_name[n].signals} for n in self.present}
+        ranges = {n: {s.name: signal_range(s) for s in by_name[n].signals} for n in self.present}
         if self.unknown:
             shown = ", ".join(f"0x{i:X} ({c})" for i, c in list(self.unknown.items())[:8])
             note(f"{self.source}: {sum(self.unknown.values())} frames with ids not in the DBC: {shown}"
@@ -227,7 +229,7 @@ class SignalDecoder:
         if self.short:
             note(f"{self.source}: frames shorter than the DBC says, signals left NaN: "
                           + ", ".join(f"{k} ({v})" for k, v in self.short.items()), DecodeWarning, stacklevel=3)
-        return DecodedLog(out, units, dict(self.unknown), dict(self.short), dict(self.present))
+        return DecodedLog(out, units, dict(self.unknown), dict(self.short), dict(self.present), ranges)
 
 
 def decode_can(frames, db, *, source: str = "", wanted: dict[str, set[str] | None] | None = None,

@@ -79,6 +79,25 @@ class DecodedMessage:
     short_frames: int  # frames shorter than the DBC's length that lost a signal
 
 
+def signal_range(signal) -> tuple[float, float, float]:
+    """(lowest, highest, step) a DBC signal can say, in its unit: the DBC's minimum / maximum when
+    it gives them, else what its bits, sign, scale and offset allow; step = |scale|. A sensor
+    beyond that range reads the limit (saturation)."""
+    scale, offset = float(signal.scale or 1.0), float(signal.offset or 0.0)
+    if signal.is_float:
+        bits_lo, bits_hi = -np.inf, np.inf
+    elif signal.is_signed:
+        bits_lo, bits_hi = -(2.0 ** (signal.length - 1)), 2.0 ** (signal.length - 1) - 1
+    else:
+        bits_lo, bits_hi = 0.0, 2.0 ** signal.length - 1
+    lo, hi = sorted((bits_lo * scale + offset, bits_hi * scale + offset))
+    if signal.minimum is not None:
+        lo = float(signal.minimum)
+    if signal.maximum is not None:
+        hi = float(signal.maximum)
+    return lo, hi, abs(scale)
+
+
 def decode_frames(message, payload: np.ndarray, length: np.ndarray | None = None) -> DecodedMessage:
     """Decode every frame of one cantools ``Message`` at once.
 

@@ -32,6 +32,18 @@ BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timel
 
 
 @dataclass(frozen=True)
+class ChannelInfo:
+    """Where one role came from: the source, the unit it was read in (the map's, else the DBC's),
+    both of those as given, and the DBC's range in SI (lowest, highest, step; None for MCAP)."""
+
+    source: str
+    unit: str
+    dbc_unit: str | None
+    map_unit: str | None
+    limits_si: tuple[float, float, float] | None
+
+
+@dataclass(frozen=True)
 class Recording:
     path: str
     frame: pl.DataFrame  # t_s + one Float64 column per role, on the base role's samples
@@ -43,6 +55,7 @@ class Recording:
     dropped: dict[str, int] = field(default_factory=dict)  # role -> steps of 1.5..3 periods (a lost sample)
     inputs: tuple[str, ...] = ()  # every file this recording was read from: log, manifest, DBC, channel map
     notes: tuple[str, ...] = ()  # what reading it noticed (damage, dropped or odd samples): decoders/notes.py
+    channels: dict[str, ChannelInfo] = field(default_factory=dict)  # role -> where it came from, in detail
 
     @property
     def duration_s(self) -> float:
@@ -58,6 +71,7 @@ class _Signals:
 
     can: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # message -> t_s + signals
     can_units: dict[str, dict[str, str]] = field(default_factory=dict)
+    can_ranges: dict[str, dict[str, tuple[float, float, float]]] = field(default_factory=dict)  # dbc.signal_range
     mcap: dict[str, pl.DataFrame] = field(default_factory=dict)  # topic -> t_s + fields
     metadata: dict[str, str] = field(default_factory=dict)
     inputs: list[str] = field(default_factory=list)  # the files read besides the log (manifest, DBC)
@@ -73,6 +87,13 @@ class _Signals:
         if table is None or src.field not in table.columns:
             return None
         return table["t_s"].to_numpy(), table[src.field].cast(pl.Float64).to_numpy(), None
+
+    def range_of(self, src: Source) -> tuple[float, float, float] | None:
+        """(lowest, highest, step) the DBC lets a CAN signal say, in the DBC's unit; None for MCAP."""
+        if not src.signal:
+            return None
+        msg, sig = src.signal.split(".", 1)
+        return self.can_ranges.get(msg, {}).get(sig)
 
     def available(self) -> list[str]:
         out = [f"{m}.{s}" for m, units in self.can_units.items() for s in units]  # every message the log has
@@ -121,7 +142,7 @@ def _from_can(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     dec = decode_can(iter_frames(path), db, source=str(path), wanted=_wanted(cmap), as_arrays=True, ahead=True)
     release_free_heap()  # the batches are gone: their pages go back to the system
     side = manifest_path(path)
-    return _Signals(can=dec.messages, can_units=dec.units, metadata=meta,
+    return _Signals(can=dec.messages, can_units=dec.units, can_ranges=dec.ranges, metadata=meta,
                     inputs=[str(side)] * side.exists() + [str(_find_dbc(path, dbc, meta))])
 
 
@@ -135,7 +156,7 @@ def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
         dbc_path = _find_dbc(path, dbc, meta)
         dec = decode_can(log.can_frames, load_dbc(dbc_path), source=str(path), wanted=_wanted(cmap),
                          as_arrays=True)
-        out.can, out.can_units, out.inputs = dec.messages, dec.units, [str(dbc_path)]
+        out.can, out.can_units, out.can_ranges, out.inputs = dec.messages, dec.units, dec.ranges, [str(dbc_path)]
     return out
 
 
@@ -166,6 +187,7 @@ class _Roles:
     sources: dict[str, str]
     metadata: dict[str, str]
     inputs: tuple[str, ...]
+    channels: dict[str, ChannelInfo]
 
 
 def _read_roles(path: Path, dbc, channels) -> _Roles:
@@ -178,6 +200,7 @@ def _read_roles(path: Path, dbc, channels) -> _Roles:
     sig = reader(path, dbc, cmap)
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     sources: dict[str, str] = {}
+    channels: dict[str, ChannelInfo] = {}
     # a decoded CAN column only one source of the map names is ours alone: scaled in place, not copied
     refs = Counter(src.signal for cands in cmap.roles.values() for src in cands if src.signal)
     for role, cands in cmap.roles.items():
@@ -197,10 +220,19 @@ def _read_roles(path: Path, dbc, channels) -> _Roles:
                 continue  # the signal exists but holds no value: try the next candidate
             series[role] = (t, v)
             sources[role] = f"{src.describe()} [{unit}]" if unit else src.describe()
+            channels[role] = _channel_info(src, unit or "", dbc_unit, sig.range_of(src), factor)
             break
     _check_roles(path, cmap, series, sig)
     inputs = tuple(dict.fromkeys([str(path), *sig.inputs] + ([str(cmap.source)] if channels is not None else [])))
-    return _Roles(series, sources, sig.metadata, inputs)
+    return _Roles(series, sources, sig.metadata, inputs, channels)
+
+
+def _channel_info(src: Source, unit: str, dbc_unit: str | None, rng, factor: float) -> ChannelInfo:
+    limits = None
+    if rng is not None and np.isfinite(rng[0]) and np.isfinite(rng[1]):
+        lo, hi = sorted((rng[0] * factor, rng[1] * factor))
+        limits = (lo, hi, rng[2] * abs(factor))
+    return ChannelInfo(src.describe(), unit, dbc_unit, src.unit, limits)
 
 
 def _check_roles(path: Path, cmap: ChannelMap, series: dict, sig: _Signals) -> None:
@@ -217,7 +249,9 @@ def _check_roles(path: Path, cmap: ChannelMap, series: dict, sig: _Signals) -> N
                                           "could be decoded (no frame matches the DBC, or the log holds none)")
         raise MappingError(str(path), f"the analysis needs {role} ({ROLES[role][2]}) but the log has none of: "
                                       f"{tried}. Map it in a channels file (--channels) to one of: "
-                                      f"{', '.join(avail[:40])}{' ...' if len(avail) > 40 else ''}")
+                                      f"{', '.join(avail[:40])}{' ...' if len(avail) > 40 else ''} "
+                                      f"(`rigreplay inspect {path} --propose-map MAP.toml` shows what the log holds and "
+                                      "proposes a map; docs/channels.md)")
     if series[BASE_ROLE][0].size < 3:
         raise CorruptLogError(str(path), f"only {series[BASE_ROLE][0].size} {BASE_ROLE} samples: too few to analyse")
 
@@ -299,7 +333,7 @@ def open_recording(path: str | Path, *, dbc: str | Path | None = None,
         path=str(path), frame=pl.DataFrame(_aligned(roles, layout)),  # polars takes numpy's arrays without a copy
         series={r: pl.DataFrame({"t_s": t, "value": v}) for r, (t, v) in roles.series.items()},
         sources=roles.sources, metadata=roles.metadata, start_epoch_s=t0, gaps=layout.gaps, dropped=layout.dropped,
-        inputs=roles.inputs, notes=tuple(m for m, _ in notes))
+        inputs=roles.inputs, notes=tuple(m for m, _ in notes), channels=roles.channels)
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,6 @@ Which files describe a log: the rule, once
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,4 +50,4 @@ def analyze_log(source: str | Path | Recording, opt: LogOptions = LogOptions()) 
     subclass (a log, a parameter file or a model that cannot be used)."""
     rec = source if isinstance(source, Recording) else open_log(source, opt)
     tire, rig = resolve_parameters(rec, opt.tire, opt.rig, metadata_first=not opt.flags_win)
-    return dataclasses.replace(analyze(rec, tire, rig, opt.analysis), warnings=list(rec.notes))
+    return analyze(rec, tire, rig, opt.analysis)

@@ -205,7 +205,7 @@ def test_contract_batch_exit_codes_and_fail_on(tmp_path, capsys):
 
 def test_contract_analyze_json_carries_the_warnings(capsys):
     rc, out, _ = run(capsys, "analyze", str(SAMPLES / "tire2_truncated.blf"), "--json")
-    assert rc == 0 and any("keeping the" in w for w in json.loads(out)["warnings"])
+    assert rc == 0 and any("keeping the" in w["message"] and w["code"] == "reading" for w in json.loads(out)["warnings"])
 
 
 def test_14_bifurcation_says_when_sigma_is_positive_at_the_top_of_the_range(tmp_path, capsys):

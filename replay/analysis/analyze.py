@@ -15,6 +15,7 @@ from ...models import Rig, Tire, load_rig, load_tire
 from ...models.stability import growth_rate
 from ..errors import ReplayError
 
+from .checks import Check, run_checks
 from .events import BrakingEvent, EventOptions, find_events
 from .model_alongside import ModelOptions, ModelRun, run_alongside
 from .estimator import Estimate, estimate
@@ -69,13 +70,15 @@ class Analysis:
     rig: Rig
     events: list[EventAnalysis]
     notes: list[str] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)  # what reading the log warned about
+    warnings: list[str] = field(default_factory=list)  # what reading the log noticed (Recording.notes)
+    checks: tuple[Check, ...] = ()  # plausible mistakes in the map, the files or the log (checks.py)
 
     def summary(self) -> LogResult:
         test_id = self.recording.metadata.get("test_id")
+        warned = tuple(Check("reading", w) for w in self.warnings) + tuple(self.checks)
         return LogResult(str(self.recording.path), self.tire.name, self.rig.name,
                          None if test_id is None else str(test_id), float(self.recording.duration_s),
-                         tuple(e.summary() for e in self.events), tuple(self.notes), tuple(self.warnings))
+                         tuple(e.summary() for e in self.events), tuple(self.notes), warned)
 
 
 def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path | None, *,
@@ -174,4 +177,4 @@ def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = DEFAULT
                      + ", ".join(f"{r} {n}" for r, n in lost.items()))
     for role, spans in rec.gaps.items():
         notes.append(f"{role}: {len(spans)} gap(s), first at t = {spans[0][0]:.3f}-{spans[0][1]:.3f} s (left empty)")
-    return Analysis(rec, tire, rig, out, notes)
+    return Analysis(rec, tire, rig, out, notes, list(rec.notes), run_checks(rec, tire, rig, out))

@@ -71,12 +71,14 @@ class LogResult:
     duration_s: float
     events: tuple[EventResult, ...]
     notes: tuple[str, ...] = ()
-    warnings: tuple[str, ...] = ()
+    warnings: tuple = ()  # checks.Check: what reading noticed (code "reading") and the consistency checks
 
 
 def _plain(x):
     if isinstance(x, StrEnum):
         return str(x)
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {f.name: _plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
     if isinstance(x, float) and not math.isfinite(x):
         return None  # JSON has no NaN
     if isinstance(x, tuple | list):

@@ -17,7 +17,9 @@ def add_log_arguments(p: argparse.ArgumentParser) -> None:
                    help="rig parameters (default: the rig_file in the log's manifest / MCAP metadata)")
     p.add_argument("--dbc", type=Path, metavar="DBC", help="CAN database (default: from the manifest or beside the log)")
     p.add_argument("--channels", type=Path, metavar="MAP.toml",
-                   help="channel mapping, roles -> signals/topics (default: the sample rig's)")
+                   help="channel mapping, roles -> signals/topics (default: the sample rig's; docs/channels.md)")
+    p.add_argument("--strict", action="store_true",
+                   help="exit with code 4 when reading or the consistency checks warned (for CI)")
 
 
 def analyse(args):
@@ -35,9 +37,17 @@ def analyse(args):
     t1 = time.perf_counter()
     analysis = analyze_log(rec, opt)
     t2 = time.perf_counter()
-    for text in analysis.warnings:
-        print(f"warning: {text}", file=sys.stderr)
+    for w in analysis.summary().warnings:
+        print(f"warning: {w.message}" if w.code == "reading" else f"warning: [{w.code}] {w.message}", file=sys.stderr)
     return analysis, {"decode_s": t1 - t0, "model_and_estimation_s": t2 - t1}
+
+
+STRICT_EXIT = 4  # --strict: reading or a consistency check warned
+
+
+def strict_code(args, analysis) -> int:
+    """The exit code --strict asks for: 4 when anything warned, else 0."""
+    return STRICT_EXIT if getattr(args, "strict", False) and analysis.summary().warnings else 0
 
 
 def print_summary(analysis) -> None:

@@ -5,7 +5,7 @@ import argparse
 import json
 
 from ..analysis.result import to_json
-from ._log_args import add_log_arguments, analyse, print_summary
+from ._log_args import add_log_arguments, analyse, print_summary, strict_code
 
 HELP = "find the braking events in a log and estimate v* from the data and from the model"
 DESCRIPTION = """\
@@ -48,4 +48,4 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(to_json(analysis.summary()), indent=2))
     else:
         print_summary(analysis)
-    return 0
+    return strict_code(args, analysis)

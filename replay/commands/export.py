@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._log_args import add_log_arguments, analyse, print_summary
+from ._log_args import add_log_arguments, analyse, print_summary, strict_code
 
 HELP = "analyse a log and write it, with the model beside it, to an .rrd file (no viewer needed)"
 DESCRIPTION = """\
@@ -52,6 +52,8 @@ def run(args: argparse.Namespace) -> int:
     timing["rerun_s"] = write_rrd(analysis, args.output)
     print_summary(analysis)
     print(f"wrote {args.output} (open it with: {viewer_command()} {args.output})")
+    if strict_code(args, analysis):
+        return 4
     if args.timings:
         print("timings: " + ", ".join(f"{k.removesuffix('_s')} {v:.3f} s" for k, v in timing.items()))
     return 0

@@ -1,0 +1,214 @@
+"""Consistency checks: plausible mistakes that would otherwise give wrong answers without a word.
+
+Each check reads the recording (its channels' sources, units and DBC ranges: ``ChannelInfo``),
+the tire and rig files and the events found, and says what looks wrong as a ``Check`` (code,
+message, role, evidence with the numbers). They are warnings: the analysis goes on, and every
+command prints them (text and ``--json``); ``--strict`` turns any into exit code 4. One registry,
+``CHECKS``; a new check is one function and one line.
+
+| code | what |
+|---|---|
+| unit_contradicts_dbc | the map's unit for a CAN signal is not the DBC's |
+| saturated | a role sits at its DBC range's limit (share of samples, time span) |
+| rolling_radius | drum speed / wheel speed while rolling freely is not the tire's radius (3 %); a factor of 3.6 or 9.55 names the unit mistake |
+| load_far_from_rig | the measured load is more than 25 % off the rig file's normal_load_n |
+| ring_rate_low | the ring speed is sampled below 8 x the torsional mode's frequency |
+| ring_hub_latency | while rolling, the ring speed lags (or leads) the hub's by more than a sample |
+| one_signal_two_roles | two roles read the same signal |
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...decoders.channels import ROLES, UNITS
+
+
+@dataclass(frozen=True)
+class Check:
+    code: str
+    message: str
+    role: str | None = None
+    evidence: str = ""
+
+
+@dataclass(frozen=True)
+class CheckOptions:
+    saturated_share: float = 0.005  # a role with more of its samples at a DBC limit is saturated
+    radius_tolerance: float = 0.03  # rolling radius from the log vs the tire file's
+    load_tolerance: float = 0.25  # measured load vs the rig file's normal_load_n
+    ring_rate_per_mode: float = 8.0  # the ring's sample rate at least this x the mode's frequency
+    min_correlation: float = 0.6  # the latency check speaks only where ring and hub share this much variation
+
+
+# unit factors a mistaken unit leaves between two speeds, and what each suggests
+UNIT_FACTORS = {3.6: "km/h read as m/s", 1 / 3.6: "m/s read as km/h", 60 / (2 * np.pi): "rpm read as rad/s",
+                2 * np.pi / 60: "rad/s read as rpm"}
+
+
+def _unit_vs_dbc(ctx) -> list[Check]:
+    out = []
+    for role, ch in ctx.rec.channels.items():
+        if ch.map_unit is None or not ch.dbc_unit or ch.map_unit == ch.dbc_unit:
+            continue
+        a, b = UNITS.get(ch.map_unit), UNITS.get(ch.dbc_unit)
+        if a is not None and b is not None and np.isclose(a[1], b[1]) and a[0] == b[0]:
+            continue  # the same unit spelled otherwise (Nm, N.m)
+        out.append(Check("unit_contradicts_dbc", f"{role}: the channel map reads {ch.source} in {ch.map_unit!r}, "
+                                                 f"but the DBC gives its unit as {ch.dbc_unit!r}", role,
+                         f"map unit {ch.map_unit!r}, DBC unit {ch.dbc_unit!r}"))
+    return out
+
+
+def _saturation(ctx) -> list[Check]:
+    out = []
+    for role, ch in ctx.rec.channels.items():
+        if ch.limits_si is None or role not in ctx.rec.series or ROLES[role][0] == "count":
+            continue  # (a count is a state code: its limits are values, not saturation)
+        lo, hi, step = ch.limits_si
+        s = ctx.rec.series[role]
+        t, v = s["t_s"].to_numpy(), s["value"].to_numpy()
+        ok = np.isfinite(v)
+        at = ok & ((v >= hi - 0.5 * step) | (v <= lo + 0.5 * step)) & (np.abs(v) > 0)
+        share = float(at.sum() / max(ok.sum(), 1))
+        if share > ctx.opt.saturated_share:
+            ts = t[at]
+            out.append(Check("saturated", f"{role}: {100 * share:.1f} % of its samples sit at the DBC range's limit "
+                                          f"({lo:.4g} .. {hi:.4g} SI), from t = {ts[0]:.2f} to {ts[-1]:.2f} s: the "
+                                          "sensor is saturated there", role,
+                             f"share {share:.4f}, t {ts[0]:.3f}-{ts[-1]:.3f} s, limits {lo:.6g}..{hi:.6g}"))
+    return out
+
+
+def _rolling_mask(ctx) -> np.ndarray | None:
+    """Rows where the tire rolls freely: before the first brake apply (or lock), drum > 1 m/s,
+    the wheel turning and not at its DBC limit."""
+    f = ctx.rec.frame
+    if not ctx.events or "wheel_speed_radps" not in f.columns:
+        return None
+    ev = ctx.events[0].event
+    t_end = ev.t_brake_s if ev.t_brake_s is not None else ev.t_lock_s - 0.3
+    t, v, w = f["t_s"].to_numpy(), f["dyno_speed_mps"].to_numpy(), f["wheel_speed_radps"].to_numpy()
+    m = (t < t_end - 0.05) & np.isfinite(v) & np.isfinite(w) & (v > 1.0) & (np.abs(w) > 1.0)
+    ch = ctx.rec.channels.get("wheel_speed_radps")
+    if ch is not None and ch.limits_si is not None:
+        m &= (w < ch.limits_si[1] - ch.limits_si[2]) & (w > ch.limits_si[0] + ch.limits_si[2])
+    return m if m.sum() >= 20 else None
+
+
+def _rolling_radius(ctx) -> list[Check]:
+    m = _rolling_mask(ctx)
+    if m is None:
+        return []
+    f = ctx.rec.frame
+    v, w = f["dyno_speed_mps"].to_numpy()[m], f["wheel_speed_radps"].to_numpy()[m]
+    r_log = float(np.median(v / w))
+    r_file = ctx.tire.radius_m
+    ratio = r_log / r_file
+    if abs(ratio - 1) <= ctx.opt.radius_tolerance:
+        return []
+    slip = float(np.median(1 - r_file * w / v))
+    evidence = (f"drum / wheel speed while rolling freely: {r_log:.4g} m over {int(m.sum())} samples; tire file "
+                f"radius_m {r_file:.4g}; slip with it {100 * slip:.1f} %")
+    for factor, what in UNIT_FACTORS.items():
+        if abs(ratio / factor - 1) < 0.05:
+            role = "dyno_speed_mps" if factor in (3.6, 1 / 3.6) else "wheel_speed_radps"
+            return [Check("rolling_radius", f"the drum speed is {ratio:.2f} x the wheel's rim speed while rolling "
+                                            f"freely: {what}? (check the unit of {role})", role, evidence)]
+    return [Check("rolling_radius", f"the log rolls at a radius of {r_log:.3f} m (drum / wheel speed while rolling "
+                                    f"freely), the tire file says {r_file:.3f} m ({100 * (ratio - 1):+.1f} %): "
+                                    "check radius_m (v*_model depends on it)", None, evidence)]
+
+
+def _load(ctx) -> list[Check]:
+    f = ctx.rec.frame
+    if not ctx.events:
+        return []
+    fz = np.concatenate([f["normal_load_n"].to_numpy()[e.event.i_rest:e.event.i_end] for e in ctx.events])
+    fz = fz[np.isfinite(fz)]
+    if not fz.size:
+        return []
+    mean, nominal = float(np.mean(fz)), ctx.rig.normal_load_n
+    if abs(mean / nominal - 1) <= ctx.opt.load_tolerance:
+        return []
+    return [Check("load_far_from_rig", f"normal_load_n: the measured load after lock averages {mean:.0f} N, the rig "
+                                       f"file says {nominal:.0f} N ({100 * (mean / nominal - 1):+.0f} %): a unit (kN "
+                                       "vs N) or the wrong rig file?", "normal_load_n",
+                  f"mean {mean:.1f} N over {fz.size} samples; rig normal_load_n {nominal:.1f} N")]
+
+
+def _ring_rate(ctx) -> list[Check]:
+    s = ctx.rec.series.get("ring_speed_radps")
+    freqs = [e.oscillation.frequency_hz for e in ctx.events if np.isfinite(e.oscillation.frequency_hz)]
+    if s is None or s.height < 3 or not freqs:
+        return []
+    rate = 1.0 / float(np.median(np.diff(s["t_s"].to_numpy())))
+    f_mode = max(freqs)
+    if rate >= ctx.opt.ring_rate_per_mode * f_mode:
+        return []
+    return [Check("ring_rate_low", f"ring_speed_radps is sampled at {rate:.0f} Hz, below "
+                                   f"{ctx.opt.ring_rate_per_mode:g} x the torsional mode's {f_mode:.1f} Hz: the "
+                                   "amplitude windows hold few samples per period", "ring_speed_radps",
+                  f"rate {rate:.1f} Hz, mode {f_mode:.2f} Hz")]
+
+
+def _latency(ctx) -> list[Check]:
+    """Cross-correlation of the ring's and the hub's speed variations while rolling (both detrended)."""
+    m = _rolling_mask(ctx)
+    if m is None or m.sum() < 200:
+        return []
+    f = ctx.rec.frame
+    t = f["t_s"].to_numpy()[m]
+    r, w = f["ring_speed_radps"].to_numpy()[m], f["wheel_speed_radps"].to_numpy()[m]
+    if not np.all(np.isfinite(r)):
+        return []
+    dt = float(np.median(np.diff(t)))
+    r, w = r - np.polyval(np.polyfit(t, r, 2), t), w - np.polyval(np.polyfit(t, w, 2), t)
+    if np.std(r) == 0 or np.std(w) == 0:
+        return []
+    lags = np.arange(-20, 21)
+    n = r.size
+    corr = np.array([np.corrcoef(r[max(0, k):n + min(0, k)], w[max(0, -k):n - max(0, k)])[0, 1] for k in lags])
+    best = int(np.nanargmax(corr))
+    if not corr[best] >= ctx.opt.min_correlation or abs(lags[best]) <= 1:
+        return []
+    lag_s = float(lags[best] * dt)
+    return [Check("ring_hub_latency", f"ring_speed_radps lags wheel_speed_radps by {1e3 * lag_s:.1f} ms while "
+                                      f"rolling (cross-correlation {corr[best]:.2f}): a sensor latency or filter "
+                                      "shifts the ring against the hub", "ring_speed_radps",
+                  f"lag {lags[best]} samples of {1e3 * dt:.2f} ms, correlation {corr[best]:.3f}")]
+
+
+def _shared_source(ctx) -> list[Check]:
+    seen: dict[str, str] = {}
+    out = []
+    for role, ch in ctx.rec.channels.items():
+        if ch.source in seen:
+            out.append(Check("one_signal_two_roles", f"{seen[ch.source]} and {role} are both read from {ch.source}",
+                             role, f"{ch.source}"))
+        seen.setdefault(ch.source, role)
+    return out
+
+
+CHECKS: dict[str, Callable] = {
+    "unit_contradicts_dbc": _unit_vs_dbc, "saturated": _saturation, "rolling_radius": _rolling_radius,
+    "load_far_from_rig": _load, "ring_rate_low": _ring_rate, "ring_hub_latency": _latency,
+    "one_signal_two_roles": _shared_source,
+}
+
+
+@dataclass(frozen=True)
+class _Context:
+    rec: object
+    tire: object
+    rig: object
+    events: list
+    opt: CheckOptions
+
+
+def run_checks(rec, tire, rig, events, opt: CheckOptions = CheckOptions()) -> tuple[Check, ...]:
+    """Every check of ``CHECKS`` on an analysed recording (``events``: its EventAnalysis list)."""
+    ctx = _Context(rec, tire, rig, list(events), opt)
+    return tuple(c for check in CHECKS.values() for c in check(ctx))
