@@ -28,7 +28,7 @@ from ..models import Rig, Tire
 from ..models.errors import IdentificationError
 from ..models.identify import FRICTION_PARAMETERS, DrumEvent, FrictionEventFit, drum_speed_model, fit_friction_event
 from ..models.uncertainty import ct_friction_gradient
-from .analysis.events import find_events
+from .analysis.events import EventOptions, find_events, for_rig
 from .analysis.model_alongside import ModelOptions, event_drive
 from .analysis.torsion_fit import TORSION_PARAMETERS, TorsionFit, fit_torsion, with_torsion
 from .errors import ReplayError
@@ -110,7 +110,7 @@ def collect_events(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels
     for log in logs:
         rec = open_log(log, LogOptions(dbc=dbc, channels=channels))
         notes.extend(f"{n}" for n in rec.notes)  # a damaged log is reported here too
-        events = find_events(rec)
+        events = find_events(rec, for_rig(EventOptions(), rig))
         if not events:
             empty.append(f"{log}: no braking event")
         for ev in events:

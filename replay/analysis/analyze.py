@@ -16,7 +16,7 @@ from ...models.stability import growth_rate
 from ..errors import ReplayError
 
 from .checks import Check, run_checks
-from .events import BrakingEvent, EventOptions, find_events
+from .events import BrakingEvent, EventOptions, find_events, for_rig
 from .model_alongside import ModelOptions, ModelRun, run_alongside
 from .estimator import Estimate, estimate
 from .mode_model import ModeModel, mode_model
@@ -161,7 +161,7 @@ DEFAULT_OPTIONS = AnalysisOptions()
 
 
 def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = DEFAULT_OPTIONS) -> Analysis:
-    events = find_events(rec, opt.events)
+    events = find_events(rec, for_rig(opt.events, rig))
     notes = [] if events else ["no braking event (no wheel lock while the drum turned)"]
     f = rec.frame
     out = []

@@ -16,13 +16,14 @@ Two times are reported:
 - ``t_rest_s``: when the hub has come to rest, i.e. the approach has ended: the last sample
   before the hub leaves its approach (it rises above its running minimum or below zero by a
   band: the hub, released onto the suspension, is kicked by the sidewall torque), or, where it
-  never does (a rigid suspension holds it), the first sample within the band of zero. The band is
+  never does, the first sample within the band of zero (first of all on a rigid suspension, which
+  holds the hub without a kick: ``release_kick``, set from the rig file by ``analyze``). The band is
   ``max(rest_band_fraction x lock_speed_radps, rest_noise_factor x the hub's noise,
   rest_quantum_factor x its quantum)`` (a toothed wheel reads in steps of a tooth per sample, and
   0 once the hub turns less: a channel that says nothing of a creeping hub). A hub
-  that swings back above ``rebound_fraction`` x its speed at the apply afterwards was not at
-  rest (the brake slipped: the sidewall's torque drove it back up): the approach is sought again
-  after that rebound (assumption, a parameter: a hub carried by the suspension swings well below
+  that swings back above ``rebound_fraction`` x its speed at the apply afterwards, and not about
+  zero (the kick of a suspension swings both ways), was not at rest (the brake slipped: the
+  sidewall's torque drove it back up): the approach is sought again after that rebound (assumption, a parameter: a hub carried by the suspension swings well below
   the speed it rolled at).
 
 From ``t_rest_s`` on the wheel is held by the brake and carried by the suspension: the locked
@@ -36,6 +37,7 @@ Thresholds are parameters (``EventOptions``): rigs differ in encoder resolution.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numba as nb
@@ -64,6 +66,7 @@ class EventOptions:
     approach_fraction: float = 0.1  # the approach to rest is sought from the hub below this x its speed at the apply
     max_approach_s: float = 1.0  # ... for at most this long
     rebound_fraction: float = 0.6  # a hub that swings back above this x its speed at the apply was not at rest
+    release_kick: bool = True  # the hub is released onto a compliant suspension (kicked); False: held rigidly
     settle_s: float = 0.01  # the analyses start this long after the hub came to rest (see the module doc)
 
 
@@ -79,6 +82,12 @@ class BrakingEvent:
     i_end: int  # row after the last of the event (stop, or end of log)
     t_rest_s: float  # the hub has come to rest (the approach has ended): the locked phase starts
     i_rest: int  # the row settle_s after it: where the model alongside, the estimate and the fit start
+
+
+def for_rig(opt: EventOptions, rig) -> EventOptions:
+    """The options for a log of this rig: how its hub comes to rest (kicked on a compliant
+    suspension, held on a rigid one)."""
+    return dataclasses.replace(opt, release_kick=rig.suspension != "rigid")
 
 
 def _above(x: np.ndarray, threshold: float) -> np.ndarray:
@@ -227,12 +236,25 @@ def _rest_after(w, lo: int, j: int, end: int, n_max: int, n_smooth: int, opt: Ev
             break
         s0 = start + int(np.argmax(below))
         rest = s0 + _rest(xs[s0:s0 + n_max], xm[s0:s0 + n_max], n_smooth, opt)
-        after = xm[rest:rest + n_max] > opt.rebound_fraction * w0
-        if w0 <= 0 or not after.any():
+        up = _rebound(xs[rest:rest + n_max], xm[rest:rest + n_max], opt.rebound_fraction * w0)
+        if w0 <= 0 or up is None:
             break
-        start = rest + int(np.argmax(after))
+        start = rest + up
         last_start = max(last_start, start)
     return lo + int(idx[rest])
+
+
+def _rebound(xs: np.ndarray, xm: np.ndarray, level: float) -> int | None:
+    """Where the hub swings back above ``level`` after its approach *without* swinging back below
+    zero by a third as much within three rise times: the brake slipped (a rebound), rather than
+    the suspension's kick, which swings about zero. None: no rebound."""
+    above = np.flatnonzero(xm > level)
+    if not above.size:
+        return None
+    i_up = int(above[0])
+    i_peak = i_up + int(np.argmax(xs[i_up: i_up + 4 * max(i_up, 2)]))
+    after = xs[i_peak: i_peak + 3 * max(i_peak, 5)]
+    return None if after.size and after.min() < -xs[i_peak] / 3 else i_up
 
 
 def _rest(xs: np.ndarray, xm: np.ndarray, n_lag: int, opt: EventOptions) -> int:
@@ -243,20 +265,20 @@ def _rest(xs: np.ndarray, xm: np.ndarray, n_lag: int, opt: EventOptions) -> int:
     if xs.size < 3:
         return 0
     band = _band(xs, opt)
-    k = _approach_end(xm, band)
+    k = _approach_end(xm, band, kick=opt.release_kick)
     if k is not None and k >= 8:
         band = _band(xs[: k + 1], opt)
-        k = _approach_end(xm, band) or k
+        k = _approach_end(xm, band, kick=opt.release_kick) or k
     if not k:
         return 0
     # the mean lags the samples: the kick itself is the first raw sample off the approach in the
     # mean's window before (a flicker there moves it a few samples early at most)
     lo = max(0, k - n_lag)
-    raw = _approach_end(xs[lo:k + 2], band)
+    raw = _approach_end(xs[lo:k + 2], band, kick=opt.release_kick)
     return lo + raw if raw is not None else k
 
 
-def _approach_end(xs: np.ndarray, band: float) -> int | None:
+def _approach_end(xs: np.ndarray, band: float, *, kick: bool = True) -> int | None:
     """Index into ``xs`` (the hub's finite samples from the approach on) where the approach ends:
     the last sample before the hub leaves it (rises above its running minimum, or below zero, by
     the band: released onto the suspension, the sidewall's torque kicks it), else the first
@@ -265,9 +287,11 @@ def _approach_end(xs: np.ndarray, band: float) -> int | None:
     within a noise band of zero long before it (and a toothed-wheel hub reads 0 all along it)."""
     run_min = np.minimum.accumulate(xs)
     left = (xs > run_min + band) | (xs < -band)
+    at_rest = np.abs(xs) <= band
+    if not kick and at_rest.any():  # a rigid suspension: the hub, at rest, is not kicked
+        return int(np.argmax(at_rest))
     if left.any():
         return max(0, int(np.argmax(left)) - 1)
-    at_rest = np.abs(xs) <= band
     return int(np.argmax(at_rest)) if at_rest.any() else None
 
 

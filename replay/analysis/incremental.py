@@ -15,7 +15,7 @@ import numpy as np
 
 from .analyze import DEFAULT_OPTIONS, Analysis, AnalysisOptions, EventAnalysis, event_slice
 from .estimator import estimate
-from .events import find_events
+from .events import find_events, for_rig
 from .oscillation import GrowthSeries
 
 
@@ -43,7 +43,7 @@ def updates(analysis: Analysis, *, chunk_s: float = 0.1, opt: AnalysisOptions = 
         growth, finished = {}, []
         if upto > 10:
             seen = dataclasses.replace(rec, frame=f[:upto])
-            for ev in find_events(seen, opt.events):
+            for ev in find_events(seen, for_rig(opt.events, analysis.rig)):
                 ea = final.get(ev.index)
                 if ea is None or ev.index in done:
                     continue

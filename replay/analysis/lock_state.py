@@ -30,6 +30,8 @@ from scipy.linalg import expm
 
 from ...models import kernel as k
 from ...models.stability import equilibrium_state, frozen_jacobian
+from .sensor import FREE as SENSOR_FREE
+from .sensor import SensorResponse
 
 STATES = (k.TH_R, k.W_R, k.Z, k.TH_W, k.W_W)  # the frozen Jacobian's order (first n of these)
 # state scales: how big a deviation of each state typically is, so that "minimum norm" means
@@ -44,6 +46,7 @@ class LockState:
     n_samples: int
     linear_residual_rms: dict[str, float]  # per channel, in its unit
     noise_rms: dict[str, float]  # per channel: the noise level its weight came from
+    ring_sensor: SensorResponse = SensorResponse()  # the ring sensor's latency and low-pass (sensor.py)
 
 
 def noise_rms(x: np.ndarray) -> float:
@@ -131,30 +134,43 @@ def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[s
     # the linear fit is enough where it already leaves only noise; otherwise (large first cycles)
     # refine with the nonlinear model
     needs_refining = any(resid[c] > refine_above_noise * noise[c] for c in resid if np.isfinite(noise[c]))
+    sensor = SensorResponse()
     if simulate_window is not None and needs_refining:
         fit = _Refinement(n, state, simulate_window, tau, sel, usable, names)
         floor = sum(int(ok.sum()) for _, ok, _ in names) * refine_above_noise ** 2  # weighted: noise = 1
-        sol = fit.continued(sol, linear(window_s / 4), window_s, floor)
-    return LockState(state(sol), tuple(c for c, _, _ in names), int(tau.size), resid, noise)
+        none = np.zeros(len(SENSOR_FREE))
+        sol = fit.continued(np.r_[sol, none], np.r_[linear(window_s / 4), none], window_s, floor)
+        sol, sensor = sol[: -len(SENSOR_FREE)], SensorResponse.of(sol[-len(SENSOR_FREE):])
+    return LockState(state(sol), tuple(c for c, _, _ in names), int(tau.size), resid, noise, sensor)
 
 
 class _Refinement:
     """The fit with the nonlinear model: the first cycles after a hard lock are large (hub speed
     ~8 rad/s after a step; the twist starts ~0.08 rad from its equilibrium, across a stiffness
     table), where the linearisation's error would carry into the whole prediction. A small
-    ridge keeps the states the data do not constrain near the equilibrium."""
+    ridge keeps the states the data do not constrain near the equilibrium. The ring sensor's
+    latency and low-pass (sensor.py) are fitted with the state, bounded, pulled weakly to none:
+    against the hub's speed they are seen as a phase lag and a loss the model cannot make; with
+    the ring alone they are what the initial phase absorbs, and stay near none."""
 
-    def __init__(self, n, state, simulate_window, tau, sel, usable, names, *, ridge: float = 1e-2):
+    def __init__(self, n, state, simulate_window, tau, sel, usable, names, *, ridge: float = 1e-2,
+                 sensor_ridge: float = 1e-2):
         self.n, self.state, self.sim, self.tau, self.ridge = n, state, simulate_window, tau, ridge
+        self.sensor_ridge = sensor_ridge
         self.data = [(c, np.asarray(usable[c], float)[sel], ok, w) for c, ok, w in names]
+        self.n_sensor = len(SENSOR_FREE)
 
     def residuals(self, u, upto_s):
         m = self.tau <= upto_s
         y = self.sim(self.state(u), self.tau[m])
-        parts = [self.ridge * u[: self.n]]
+        sensor = SensorResponse.of(u[-self.n_sensor:])
+        parts = [self.ridge * u[: self.n], self.sensor_ridge * u[-self.n_sensor:]]
         for j, (c, xs, ok, w) in enumerate(self.data):
             keep = ok[m]
-            pred = CHANNELS[c](y)[keep] + u[self.n + j]
+            out = CHANNELS[c](y)
+            if c == "ring_speed_radps":
+                out = sensor.apply(self.tau[m], out)
+            pred = out[keep] + u[self.n + j]
             parts.append(np.where(np.isfinite(pred), w * (pred - xs[m][keep]), 1e6))
         return np.concatenate(parts)
 
@@ -182,8 +198,10 @@ class _Refinement:
 
     def solve(self, u0, upto_s):
         try:
-            res = optimize.least_squares(self.residuals, u0, args=(upto_s,), method="trf", x_scale=1.0,
-                                         max_nfev=10 * u0.size, ftol=1e-3, xtol=1e-3)
+            lo = np.r_[np.full(u0.size - self.n_sensor, -np.inf), [b for _, b, _ in SENSOR_FREE]]
+            hi = np.r_[np.full(u0.size - self.n_sensor, np.inf), [b for _, _, b in SENSOR_FREE]]
+            res = optimize.least_squares(self.residuals, np.clip(u0, lo, hi), args=(upto_s,), method="trf",
+                                         x_scale=1.0, bounds=(lo, hi), max_nfev=10 * u0.size, ftol=1e-3, xtol=1e-3)
         except (ValueError, FloatingPointError):
             return u0
         return res.x if np.all(np.isfinite(res.x)) else u0

@@ -25,6 +25,7 @@ from ...models.simulate import simulate
 from ...models.stability import growth_rate_packed, mode_frequencies_packed
 from ...models.uncertainty import v_star_sd_from_parameters
 from .lock_state import LockState, estimate_lock_state
+from .sensor import SensorResponse
 
 SEED_CHANNELS = ("ring_speed_radps", "wheel_speed_radps", "ring_twist_rad")  # used when the frame has them
 
@@ -55,14 +56,16 @@ class ModelRun:
     y0: np.ndarray | None = None  # the state at the run's start (lock_state's estimate)
     drive: Drive | None = None  # the measured drum speed and load that drove it (time 0 = the run's start)
     model: int | None = None  # the model it ran (None: the rig's suspension decided)
+    ring_sensor: SensorResponse = SensorResponse()  # the ring sensor's response the prediction went through
 
 
 def rerun(tire: Tire, rig: Rig, run: ModelRun) -> np.ndarray:
     """The same run (state at its start, drive, load, model) with another tire: its ring speed
-    on ``run.t_s``. The nonlinear estimate (nonlinear.py) fits a tire this way."""
+    on ``run.t_s``, as the ring sensor shows it. The nonlinear estimate (nonlinear.py) fits a tire
+    this way."""
     res = simulate(tire, rig, y0=run.y0, t_end_s=float(run.t_s[-1] - run.t_s[0]), t_eval_s=run.t_s - run.t_s[0],
                    model=run.model, drum="driven", drive=run.drive, normal_load_n=run.normal_load_n)
-    return res.ring_speed_radps
+    return run.ring_sensor.apply(run.t_s - run.t_s[0], res.ring_speed_radps)
 
 
 def sigma_model(tire: Tire, rig: Rig, v_mps: np.ndarray, fz_n: np.ndarray, *, model=None):
@@ -183,5 +186,7 @@ def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: Mod
     sig, freq = sigma_model(tire, rig, v[::step], fz[::step], model=opt.model)
     vs, ci, load, vs_sd = v_star_model(tire, rig, fz, model=opt.model)
     f_lock = float(freq[np.isfinite(freq)][0]) if np.isfinite(freq).any() else float("nan")
-    return ModelRun(te, res.ring_speed_radps,
-                    res.message, ts, sig, freq, vs, ci, load, f_lock, vs_sd, y0, drive, opt.model)
+    # the prediction as the ring sensor shows it (its latency and low-pass, fitted with the seed)
+    ring = ed.seed.ring_sensor.apply(te - te[0], res.ring_speed_radps)
+    return ModelRun(te, ring, res.message, ts, sig, freq, vs, ci, load, f_lock, vs_sd, y0, drive, opt.model,
+                    ed.seed.ring_sensor)

@@ -34,6 +34,8 @@ from ...models.simulate import simulate
 from ...models.stability import equilibrium_state, tangent_kt_at
 from ...models.uncertainty import scaled_stiffness
 from .lock_state import CHANNELS, SCALE, STATES, noise_rms
+from .sensor import FREE as SENSOR_FREE
+from .sensor import SensorResponse
 
 TORSION_PARAMETERS = ("ct", "kt")
 
@@ -87,7 +89,13 @@ class _Problem:
     def u0(self, y0_guess) -> np.ndarray:
         y_eq = self.equilibrium(self.tire)
         dev = [(y0_guess[s] - y_eq[s]) / self.scale[i] for i, s in enumerate(STATES[: self.n])]
-        return np.concatenate([np.zeros(len(self.free)), dev, np.zeros(len(self.data))])
+        return np.concatenate([np.zeros(len(self.free)), dev, np.zeros(len(self.data)), np.zeros(len(SENSOR_FREE))])
+
+    def bounds(self, size: int):
+        """The ring sensor's latency and low-pass (the last parameters) are bounded; the rest free."""
+        ns = len(SENSOR_FREE)
+        return (np.r_[np.full(size - ns, -np.inf), [b for _, b, _ in SENSOR_FREE]],
+                np.r_[np.full(size - ns, np.inf), [b for _, _, b in SENSOR_FREE]])
 
     def predict(self, u, upto_s):
         t = self.tire_of(u)
@@ -98,13 +106,19 @@ class _Problem:
         m = self.tau <= upto_s
         res = simulate(t, self.rig, y0=y0, t_end_s=float(self.tau[m][-1]), t_eval_s=self.tau[m], model=self.model,
                        drum="driven", drive=self.drive, normal_load_n=self.fz)
-        return {c: CHANNELS[c](res.y) + u[nf + self.n + j] for j, (c, *_) in enumerate(self.data)}
+        sensor = SensorResponse.of(u[-len(SENSOR_FREE):])  # the ring sensor's own response (sensor.py)
+        out = {}
+        for j, (c, *_) in enumerate(self.data):
+            y = CHANNELS[c](res.y)
+            out[c] = (sensor.apply(self.tau[m], y) if c == "ring_speed_radps" else y) + u[nf + self.n + j]
+        return out
 
     def residuals(self, u, upto_s):
         pred = self.predict(u, upto_s)
         m = self.tau <= upto_s
         nf = len(self.free)
-        parts = [1e-2 * u[nf: nf + self.n]]  # a weak pull of the state towards the equilibrium
+        # a weak pull of the state towards the equilibrium, and of the sensor's response to none
+        parts = [1e-2 * u[nf: nf + self.n], 1e-2 * u[-len(SENSOR_FREE):]]
         for c, xs, ok, w, _ in self.data:
             r = pred[c][ok[m]] - xs[m][ok[m]]
             parts.append(np.where(np.isfinite(r), w * r, 1e6))
@@ -112,8 +126,9 @@ class _Problem:
 
     def solve(self, u, upto_s, *, max_nfev=40):
         try:
-            return optimize.least_squares(self.residuals, u, args=(upto_s,), method="trf", x_scale="jac",
-                                          max_nfev=max_nfev, diff_step=1e-4)
+            lo, hi = self.bounds(u.size)
+            return optimize.least_squares(self.residuals, np.clip(u, lo, hi), args=(upto_s,), method="trf",
+                                          x_scale="jac", bounds=(lo, hi), max_nfev=max_nfev, diff_step=1e-4)
         except (ValueError, FloatingPointError) as exc:
             raise IdentificationError(f"the torsion fit failed: {exc}") from None
 

@@ -1,0 +1,54 @@
+"""A speed sensor's own dynamics: a latency and a first-order low-pass (a rig's ring-speed
+sensor often has both: a few ms, a corner at 40-80 Hz). The model alongside predicts what the
+sensor shows, so its prediction goes through the sensor's response; the response is fitted
+with the state at lock (lock_state.py) and in the torsion fit, as nuisance parameters
+(``FREE``: bounded, pulled weakly to none).
+
+Assumption: the response is the same over the event (a linear, time-invariant sensor).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# the fitted parameters: (name, lower bound, upper bound) in ms
+FREE = (("delay_ms", 0.0, 20.0), ("lag_ms", 0.0, 8.0))
+
+
+@dataclass(frozen=True)
+class SensorResponse:
+    delay_s: float = 0.0  # latency
+    lag_s: float = 0.0  # first-order low-pass time constant (corner 1 / (2 pi lag))
+
+    @classmethod
+    def of(cls, values_ms) -> "SensorResponse":
+        return cls(float(values_ms[0]) * 1e-3, float(values_ms[1]) * 1e-3)
+
+    @property
+    def is_none(self) -> bool:
+        return self.delay_s <= 0 and self.lag_s <= 0
+
+    def apply(self, t_s: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """What the sensor shows of ``x`` (sampled at ``t_s``, increasing): delayed (the value
+        before the first sample held) and low-passed (exactly, for the samples' spacing; the
+        filter starts settled at the first value)."""
+        if self.is_none or x.size < 2:
+            return x
+        ok = np.isfinite(x)
+        if not ok.any():
+            return x
+        y = np.interp(t_s - self.delay_s, t_s[ok], x[ok]) if self.delay_s > 0 else np.where(ok, x, np.nan)
+        if self.lag_s > 0:
+            y = _first_order(t_s, np.nan_to_num(y, nan=float(x[ok][0])), self.lag_s)
+        return np.where(np.isfinite(x), y, np.nan)
+
+
+def _first_order(t_s: np.ndarray, x: np.ndarray, lag_s: float) -> np.ndarray:
+    a = 1.0 - np.exp(-np.diff(t_s, prepend=t_s[0]) / lag_s)
+    out = np.empty_like(x)
+    acc = x[0]
+    for i in range(x.size):  # a recursive filter: ~1e4 samples per event (numba would not pay here)
+        acc += a[i] * (x[i] - acc)
+        out[i] = acc
+    return out
