@@ -45,10 +45,13 @@ class SensorResponse:
 
 
 def _first_order(t_s: np.ndarray, x: np.ndarray, lag_s: float) -> np.ndarray:
-    a = 1.0 - np.exp(-np.diff(t_s, prepend=t_s[0]) / lag_s)
+    """y' = (x - y) / lag, exactly for an input linear between its samples (first-order hold)."""
+    h = np.diff(t_s)
+    e = np.exp(-h / lag_s)
+    slope = np.divide(np.diff(x), h, out=np.zeros(h.size), where=h > 0)
     out = np.empty_like(x)
-    acc = x[0]
-    for i in range(x.size):  # a recursive filter: ~1e4 samples per event (numba would not pay here)
-        acc += a[i] * (x[i] - acc)
-        out[i] = acc
+    y = out[0] = x[0]
+    for i in range(h.size):  # a recursive filter: ~1e4 samples per event (numba would not pay here)
+        y = x[i + 1] - slope[i] * lag_s + (y - x[i] + slope[i] * lag_s) * e[i]
+        out[i + 1] = y
     return out
