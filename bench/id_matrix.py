@@ -7,7 +7,11 @@ tire 2's other values, and a tire with other friction and damping: mu_s 0.9, mu_
 C_T 2.5), brake shape (ramp, step, exponential), normal load 1800 / 2100 / 2600 N, drum mass
 250 / 400 / 800 kg, compliant and rigid suspension, v0 10 / 14 m/s; seeds all different.
 A *group* is three logs of one tire on one rig (other seeds, v0 and brake shapes): what
-``rigreplay fit`` is given.
+``rigreplay fit`` is given. Two more groups (``VARIANT_GROUPS``, after the replicas) use the
+simulator's opt-in lock transitions and sensor variants (models/rigtest.py, ``rigreplay simulate
+--help``): K_T 10000 locked by the kinematic approach (20 and 60 ms) and by a constant hub
+deceleration; tire 2 with brake-pad stiction, brake-torque overshoot, and a 100 ms kinematic lock
+seen through the foreign corpus's sensors (speed range 31.4 rad/s, load ripple, ring low-pass).
 """
 from __future__ import annotations
 
@@ -36,6 +40,7 @@ class Case:
     suspension: str
     v0_mps: float
     seed: int
+    flags: tuple[str, ...] = ()  # more `rigreplay simulate` flags (lock model, sensor variants)
 
 
 @dataclass(frozen=True)
@@ -44,14 +49,27 @@ class Group:
     cases: tuple[Case, ...]
 
 
-def _case(tire, shape, load, mass, susp, v0, seed) -> Case:
-    return Case(f"{tire}_{shape[:4]}_f{load:g}_m{mass:g}_{susp[:4]}_v{v0:g}_s{seed}", tire, shape, load, mass, susp,
-                v0, seed)
+def _case(tire, shape, load, mass, susp, v0, seed, tag="", flags=()) -> Case:
+    return Case(f"{tire}_{shape[:4]}_f{load:g}_m{mass:g}_{susp[:4]}_v{v0:g}_s{seed}" + (f"_{tag}" if tag else ""),
+                tire, shape, load, mass, susp, v0, seed, tuple(flags))
+
+
+KINEMATIC = ("--lock-model", "kinematic", "--lock-tau-ms")
+# group name -> (tire, [(brake shape, v0, tag, flags)]), on the sample rig (F_z 2100 N, M 400 kg, compliant)
+VARIANT_GROUPS = {
+    "lock": ("kt10000", [("ramp", 10.0, "kin20ms", (*KINEMATIC, "20")), ("ramp", 14.0, "kin60ms", (*KINEMATIC, "60")),
+                         ("ramp", 10.0, "decel300", ("--lock-model", "decel", "--hub-decel-radps2", "300"))]),
+    "sensors": ("tire2", [("step", 10.0, "stiction", ("--lock-model", "stiction", "--brake-max-nm", "700",
+                                                      "--static-brake-torque-nm", "720")),
+                          ("ramp", 14.0, "overshoot", ("--lock-model", "overshoot", "--brake-max-nm", "900")),
+                          ("ramp", 10.0, "kin100ms_foreign", (*KINEMATIC, "100", "--speed-range-radps", "31.4",
+                                                              "--load-ripple-n", "10", "--ring-lowpass-hz", "60"))]),
+}
 
 
 def groups(replicas: int = 1) -> list[Group]:
     """Every tire on every (load, mass, suspension) level in turn; each group's three logs use
-    the three brake shapes and two speeds. 12 groups (36 logs) per replica."""
+    the three brake shapes and two speeds. 12 groups (36 logs) per replica, then the 2 VARIANT_GROUPS."""
     loads, masses, susps = (1800.0, 2100.0, 2600.0), (250.0, 400.0, 800.0), ("compliant", "rigid")
     out = []
     for r in range(replicas):
@@ -61,6 +79,10 @@ def groups(replicas: int = 1) -> list[Group]:
             cases = tuple(_case(tire, shape, load, mass, susp, (10.0, 14.0)[(j + i) % 2], seed0 + j)
                           for j, shape in enumerate(SHAPES))
             out.append(Group(f"{tire}_f{load:g}_m{mass:g}_{susp[:4]}_r{r}", cases))
+    for i, (tag, (tire, variants)) in enumerate(VARIANT_GROUPS.items()):
+        cases = tuple(_case(tire, shape, 2100.0, 400.0, "compliant", v0, 5900 + 10 * i + j, vtag, flags)
+                      for j, (shape, v0, vtag, flags) in enumerate(variants))
+        out.append(Group(f"{tire}_f2100_m400_comp_{tag}", cases))
     return out
 
 
@@ -104,7 +126,7 @@ def make(c: Case, folder: Path, *, suffix: str = ".blf") -> Path:
     if Path(f"{log}.truth.json").exists():
         return log
     rc = main(["simulate", "--tire", str(tire_file), "--rig", str(rig_file), "-o", str(log),
-               "--v0-mps", f"{c.v0_mps:g}", "--seed", str(c.seed), "--brake-shape", c.brake_shape])
+               "--v0-mps", f"{c.v0_mps:g}", "--seed", str(c.seed), "--brake-shape", c.brake_shape, *c.flags])
     if rc != 0:
         raise RuntimeError(f"simulate failed for {c.name}")
     return log

@@ -2,6 +2,7 @@
 python-can writes (chosen by suffix: .blf, .asc, .log, .csv, .trc, ...)."""
 from __future__ import annotations
 
+import re
 from importlib import resources
 from pathlib import Path
 
@@ -18,21 +19,37 @@ CAN_LAYOUT = {
 LOG_START_EPOCH_S = 1_793_700_000.0  # 2026-11-03, when the sample tests were "run"
 
 
-def dbc_text() -> str:
-    return resources.files("rigreplay.replay.simulator").joinpath("rig.dbc").read_text()
+def dbc_text(speed_range_radps: float | None = None) -> str:
+    """The rig's DBC; with ``speed_range_radps`` (SensorOptions), ring and hub speed declare that
+    narrower range (in their DBC units, rounded inwards), as a rig whose sensors saturate there."""
+    text = resources.files("rigreplay.replay.simulator").joinpath("rig.dbc").read_text()
+    if speed_range_radps is None:
+        return text
+    for sensor in ("ring", "wheel"):
+        msg, signals = CAN_LAYOUT[sensor]
+        for sig, (col, factor) in signals.items():
+            if col.endswith("_speed_radps"):
+                top = np.floor(speed_range_radps * factor * 1000.0) / 1000.0
+                text = re.sub(rf"(SG_ {sig} :[^\[]*)\[[^\]]*\]", rf"\g<1>[{-top:g}|{top:g}]", text)
+    return text
 
 
-def load_db():
+def dbc_name(speed_range_radps: float | None = None) -> str:
+    """The file the DBC is written to beside the log (one per speed range, so logs can share a folder)."""
+    return "rig.dbc" if speed_range_radps is None else f"rig_range{speed_range_radps:g}radps.dbc"
+
+
+def load_db(text: str | None = None):
     import cantools
 
-    return cantools.database.load_string(dbc_text(), database_format="dbc")
+    return cantools.database.load_string(dbc_text() if text is None else text, database_format="dbc")
 
 
-def frames(samples: dict, *, test_id: int, tire_id: int) -> list:
-    """All frames of a recording as python-can Messages, in time order."""
+def frames(samples: dict, *, test_id: int, tire_id: int, dbc: str | None = None) -> list:
+    """All frames of a recording as python-can Messages, in time order (``dbc``: its text, else the rig's)."""
     import can
 
-    db = load_db()
+    db = load_db(dbc)
     out = []
     for sensor, (msg_name, signals) in CAN_LAYOUT.items():
         msg = db.get_message_by_name(msg_name)

@@ -24,23 +24,24 @@ TRUTH_SUFFIX = ".truth.json"
 @dataclass(frozen=True)
 class LogWriter:
     """How the simulator writes one (format family, MCAP encoding): ``write(path, samples, meta,
-    test_id, tire_id)``; ``uses_dbc``: the log carries raw CAN frames, decoded with rig.dbc."""
-    write: Callable[[Path, dict, dict, int, int], None]
+    test_id, tire_id, dbc)``; ``uses_dbc``: the log carries raw CAN frames, encoded with ``dbc``
+    (the DBC's text, written beside the log)."""
+    write: Callable[[Path, dict, dict, int, int, str], None]
     uses_dbc: bool
 
 
-def _can_frames(samples, test_id, tire_id):
-    return can_log.frames(samples, test_id=test_id, tire_id=tire_id)
+def _can_frames(samples, test_id, tire_id, dbc):
+    return can_log.frames(samples, test_id=test_id, tire_id=tire_id, dbc=dbc)
 
 
 # (family from decoders.formats, MCAP encoding) -> writer; a new output format is one row
 WRITERS = {
-    ("can", None): LogWriter(lambda f, s, m, i, t: can_log.write(f, _can_frames(s, i, t)), True),
-    ("mcap", "json"): LogWriter(lambda f, s, m, i, t: mcap_log.write_json(f, s, m, epoch_s=can_log.LOG_START_EPOCH_S),
-                                False),
+    ("can", None): LogWriter(lambda f, s, m, i, t, d: can_log.write(f, _can_frames(s, i, t, d)), True),
+    ("mcap", "json"): LogWriter(
+        lambda f, s, m, i, t, d: mcap_log.write_json(f, s, m, epoch_s=can_log.LOG_START_EPOCH_S), False),
     ("mcap", "protobuf"): LogWriter(
-        lambda f, s, m, i, t: mcap_log.write_protobuf(f, s, m, epoch_s=can_log.LOG_START_EPOCH_S), False),
-    ("mcap", "can"): LogWriter(lambda f, s, m, i, t: mcap_log.write_ros2_can(f, _can_frames(s, i, t), m), True),
+        lambda f, s, m, i, t, d: mcap_log.write_protobuf(f, s, m, epoch_s=can_log.LOG_START_EPOCH_S), False),
+    ("mcap", "can"): LogWriter(lambda f, s, m, i, t, d: mcap_log.write_ros2_can(f, _can_frames(s, i, t, d), m), True),
 }
 assert {enc for fam, enc in WRITERS if fam == "mcap"} == set(MCAP_ENCODINGS)
 
@@ -49,15 +50,19 @@ def join_tests(tests: list[RigTestTruth]) -> tuple[RigTestTruth, list[dict]]:
     """Concatenate tests back to back; event times are shifted to the recording's clock."""
     parts, events, offset = [], [], 0.0
     for tr in tests:
-        parts.append(dataclasses.replace(tr, t_s=tr.t_s + offset))
+        parts.append(dataclasses.replace(tr, t_s=tr.t_s + offset,
+                                         slips_s=tuple((a + offset, b + offset) for a, b in tr.slips_s)))
         if tr.t_lock_s is not None:
             events.append({"t_brake_s": tr.t_brake_s + offset, "t_lock_s": tr.t_lock_s + offset,
                            "v_lock_mps": tr.v_lock_mps, "t_rest_s": tr.t_rest_s + offset, "brake_held": tr.brake_held})
+            if tr.slips_s:  # the stiction lock model's slips of the pads: (slip, re-stick) times
+                events[-1]["slips_s"] = [list(s) for s in parts[-1].slips_s]
         offset = parts[-1].t_s[-1] + (tr.t_s[1] - tr.t_s[0])
     first = parts[0]
     joined = dataclasses.replace(
         first, t_s=np.concatenate([p.t_s for p in parts]), y=np.concatenate([p.y for p in parts]),
-        phase=np.concatenate([p.phase for p in parts]), brake_torque_nm=np.concatenate([p.brake_torque_nm for p in parts]))
+        phase=np.concatenate([p.phase for p in parts]), brake_torque_nm=np.concatenate([p.brake_torque_nm for p in parts]),
+        slips_s=tuple(s for p in parts for s in p.slips_s))
     return joined, events
 
 
@@ -79,15 +84,16 @@ def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_fil
     tire_id = int("".join(ch for ch in tire.name if ch.isdigit()) or 0) % 256
     meta = {"tire": tire.name, "rig": rig.name, "test_id": f"T{test_id:04d}",
             "tire_file": _rel(tire_file, out.parent), "rig_file": _rel(rig_file, out.parent)}
+    dbc_text = can_log.dbc_text(sensor_options.speed_range_radps)  # a narrower speed range is the DBC's too
     if writer.uses_dbc:
-        meta["dbc"] = "rig.dbc"
+        meta["dbc"] = can_log.dbc_name(sensor_options.speed_range_radps)
     with atomic_path(out) as tmp:
-        writer.write(tmp, samples, meta, test_id, tire_id)
+        writer.write(tmp, samples, meta, test_id, tire_id, dbc_text)
     if writer.uses_dbc:
-        dbc = out.parent / "rig.dbc"
+        dbc = out.parent / meta["dbc"]
         if not dbc.exists():
             with atomic_path(dbc) as tmp:
-                tmp.write_text(can_log.dbc_text())
+                tmp.write_text(dbc_text)
     if fmt.metadata_in_sidecar:
         _write_json(manifest_path(out), meta)
     model = crossings(tire, rig, normal_load_n=truth.normal_load_n)
@@ -101,6 +107,7 @@ def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_fil
         "tire": _plain(dataclasses.asdict(tire)), "rig": _plain(dataclasses.asdict(rig)),
         "plans": [dataclasses.asdict(p) for p in plans],
         "sensors": {s.name: {"rate_hz": s.rate_hz, "signals": [dataclasses.asdict(x) for x in s.signals]} for s in sensor_options.sensors()},
+        "sensor_options": dataclasses.asdict(sensor_options),
     }
     _write_json(Path(f"{out}{TRUTH_SUFFIX}"), truth_doc)
     return truth_doc

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import can
 import cantools
@@ -176,3 +177,110 @@ def test_atomic_path_leaves_nothing_on_failure(tmp_path):
         tmp.write_bytes(b"half")
         raise RuntimeError("writer died")
     assert not final.exists() and list(tmp_path.iterdir()) == []
+
+
+# --- sensor variants (SensorOptions): each changes only its own channel ---------------------------
+
+def _synthetic(duration_s, *, ring=None, hub=None, rate_hz=2000.0):
+    """A truth whose ring and hub speeds are the functions given (of t), everything else at rest."""
+    from rigreplay.models import kernel as k
+    from rigreplay.models.rigtest import RigTestTruth
+
+    t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+    y = np.zeros((t.size, 6))
+    y[:, k.W_R] = 0.0 if ring is None else ring(t)
+    y[:, k.W_W] = 0.0 if hub is None else hub(t)
+    y[:, k.V] = 5.0
+    return RigTestTruth(t, y, np.zeros(t.size, np.int8), np.zeros(t.size), 2100.0, 0.0, None, None, None, None, True)
+
+
+@pytest.fixture(scope="module")
+def truth6(tire2, rig):
+    return join_tests([run_test(tire2, rig, PLAN)])[0]
+
+
+@pytest.mark.parametrize("opts,changed", [
+    (dict(speed_range_radps=15.0), {"ring", "wheel"}), (dict(load_ripple_n=10.0), {"load"}),
+    (dict(hub_teeth_per_rev=100), {"wheel"}), (dict(ring_lowpass_hz=60.0, ring_latency_s=0.002), {"ring"}),
+])
+def test_each_sensor_variant_changes_only_its_own_channel(truth6, expected, opts, changed):
+    got = sensors.sample(truth6, seed=11, options=sensors.SensorOptions(**opts))
+    same = {s for s in got if all(np.array_equal(got[s][c], expected[s][c]) for c in got[s])}
+    assert set(got) - same == changed
+
+
+def test_a_saturated_speed_channel_never_exceeds_the_range_even_through_the_dbc(tmp_path, tire2, rig, truth6):
+    opts = sensors.SensorOptions(speed_range_radps=15.0)  # the tire rolls at 22 rad/s from 6 m/s
+    got = sensors.sample(truth6, seed=11, options=opts)
+    for sensor, col in (("ring", "ring_speed_radps"), ("wheel", "wheel_speed_radps")):
+        x = got[sensor][col]
+        assert np.abs(x).max() <= 15.0 * (1 + 1e-12) and np.abs(x).max() > 14.99  # saturated, at the top step
+        assert np.mean(x == x.max()) > 0.2  # for the whole roll
+    out = write(tmp_path, tire2, rig, "sat.blf", sensor_options=opts)
+    dbc = json.loads((tmp_path / "sat.blf.manifest.json").read_text())["dbc"]
+    assert dbc != "rig.dbc" and not (tmp_path / "rig.dbc").exists()  # the log's own DBC declares the range
+    db = cantools.database.load_file(str(tmp_path / dbc))
+    assert db.get_message_by_name("RingSensor").get_signal_by_name("RingSpeed").maximum == 15.0
+    dec = decode_can(out, db)
+    assert np.abs(dec["RingSensor"][1]["RingSpeed"]).max() == pytest.approx(15.0, rel=1e-12)  # its top, not past it
+    assert 14.99 < np.abs(dec["WheelEncoder"][1]["WheelSpeed"] * 2 * np.pi / 60).max() <= 15.0
+    assert json.loads((tmp_path / "sat.blf.truth.json").read_text())["sensor_options"]["speed_range_radps"] == 15.0
+
+
+@pytest.mark.parametrize("corner_hz,latency_s", [(50.0, 0.0), (50.0, 0.004), (None, 0.003)])
+def test_ring_low_pass_and_latency_lag_a_sine_by_the_analytic_phase(corner_hz, latency_s):
+    f, amp = 20.0, 5.0
+    truth = _synthetic(2.0, ring=lambda t: amp * np.sin(2 * np.pi * f * t))
+    opts = sensors.SensorOptions(ring_lowpass_hz=corner_hz, ring_latency_s=latency_s, ring_noise_scale=0.0)
+    ring = sensors.sample(truth, seed=3, options=opts)["ring"]
+    s = ring["t_s"] > 0.2  # the filter's start-up has died away
+    t, x = ring["t_s"][s], ring["ring_speed_radps"][s] - 0.01  # less the sensor's bias
+    (a, b), *_ = np.linalg.lstsq(np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t)]), x, rcond=None)
+    ratio = f / corner_hz if corner_hz else 0.0
+    assert np.hypot(a, b) == pytest.approx(amp / np.sqrt(1 + ratio ** 2), rel=2e-3)
+    lag = -np.arctan2(b, a)
+    assert np.degrees(lag) == pytest.approx(np.degrees(np.arctan(ratio) + 2 * np.pi * f * latency_s), abs=0.05)
+
+
+def test_load_ripple_has_the_set_amplitude_and_frequency():
+    truth = _synthetic(20.0)
+    load = sensors.sample(truth, seed=5, options=sensors.SensorOptions(load_ripple_n=10.0, load_ripple_hz=0.7))["load"]
+    t, x = load["t_s"], load["normal_load_n"]
+    x = x - np.polyval(np.polyfit(t, x, 1), t)  # less the tare drift
+    n = x.size
+    spec = 2 * np.abs(np.fft.rfft(x * np.hanning(n))) / np.hanning(n).sum()
+    freq = np.fft.rfftfreq(n, d=np.median(np.diff(t)))
+    i = np.argmax(spec[1:]) + 1
+    assert freq[i] == pytest.approx(0.7, abs=0.03)
+    assert spec[i] == pytest.approx(10.0, rel=0.1)
+
+
+def test_toothed_wheel_hub_reads_zero_once_the_swing_is_under_a_tooth():
+    teeth, rate = 120, 500.0
+    pitch = 2 * np.pi / teeth
+    omega = 2 * np.pi * 15.0  # a 15 Hz swing of 0.45 pitch peak to peak after 1 s of rolling at 10 rad/s
+    truth = _synthetic(3.0, hub=lambda t: np.where(t < 1.0, 10.0, 0.225 * pitch * omega * np.cos(omega * (t - 1.0))))
+    wheel = sensors.sample(truth, seed=7, options=sensors.SensorOptions(hub_teeth_per_rev=teeth))["wheel"]
+    t, w = wheel["t_s"], wheel["wheel_speed_radps"]
+    assert np.all(w[t > 1.05] == 0.0)  # the swing never moves the hub a whole tooth from the last count
+    rolling = (t > 0.1) & (t < 0.99)
+    step = pitch * rate
+    assert np.allclose(w[rolling] / step, np.round(w[rolling] / step), atol=0.01)  # whole teeth per sample
+    assert w[rolling].mean() == pytest.approx(10.0, rel=0.02)
+    counts = sensors.tooth_counts(np.array([0.0, 0.9, 1.1, 0.2, -0.05, 0.3, 2.5, 0.9]) * pitch, pitch)
+    np.testing.assert_array_equal(counts, [0, 0, 1, 1, 0, 0, 2, 1])  # one pitch of hysteresis, either way
+
+
+def test_simulate_cli_passes_the_lock_and_sensor_flags(tmp_path):
+    from rigreplay.replay.cli import main
+
+    out = tmp_path / "kin.blf"
+    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
+                 "-o", str(out), "--v0-mps", "6", "--rest-s", "0.2", "--lock-model", "kinematic", "--lock-tau-ms", "30",
+                 "--speed-range-radps", "31.4", "--load-ripple-n", "10", "--hub-teeth", "500",
+                 "--ring-lowpass-hz", "60", "--ring-latency-ms", "2"]) == 0
+    truth = json.loads(Path(f"{out}.truth.json").read_text())
+    assert truth["plans"][0]["lock_model"] == "kinematic" and truth["plans"][0]["lock_tau_s"] == pytest.approx(0.03)
+    assert truth["sensor_options"] == dict(ring_rate_hz=1000.0, ring_noise_scale=1.0, speed_range_radps=31.4,
+                                           load_ripple_n=10.0, load_ripple_hz=0.7, hub_teeth_per_rev=500,
+                                           ring_lowpass_hz=60.0, ring_latency_s=0.002)
