@@ -36,7 +36,7 @@ def many_small(n: int) -> None:
         t0 = time.perf_counter()
         res = run_batch([str(logs)], d / "out", workers=2, force=True, progress=False)
         dt = time.perf_counter() - t0
-        assert res.analysed == n and len(res.rows) == n, (res.analysed, len(res.rows))
+        assert res.analyzed == n and len(res.rows) == n, (res.analyzed, len(res.rows))
         worker_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
         client_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(f"{n} small logs, 2 workers: {dt:.1f} s, {n / dt:.1f} logs/s; peak RSS of a worker {worker_mb:.0f} MB, "
@@ -79,7 +79,7 @@ def large() -> None:
             t0 = time.perf_counter()
             res = run_batch([str(logs)], d / f"out{workers}", opt=opt, workers=workers, force=True, progress=False)
             times[workers] = time.perf_counter() - t0
-            assert res.analysed == 20 and len(res.rows) == 200, (res.analysed, len(res.rows))
+            assert res.analyzed == 20 and len(res.rows) == 200, (res.analyzed, len(res.rows))
         same = (d / "out1" / "summary.csv").read_bytes() == (d / "out2" / "summary.csv").read_bytes()
         print(f"20 logs x 64 s (200 events): 1 worker {times[1]:.1f} s, 2 workers {times[2]:.1f} s: "
               f"speed-up {times[1] / times[2]:.2f}x (identical tables: {same})")

@@ -46,7 +46,8 @@ def row_of(name: str, ea, truth: float | None) -> dict:
     if truth is not None and amp.t_s.size:
         i = int(np.argmin(np.abs(amp.v_mps - truth)))
         anr = float(amp.amplitude_radps[i] / amp.amplitude_se_radps[i])
-    return dict(case=name, truth=truth, v_lock=ea.event.v_lock_mps, status=vs.status, measured=vs.v_star_mps,
+    # the speed the locked phase starts at (the hub's rest): the highest speed the estimate sees
+    return dict(case=name, truth=truth, v_lock=ea.event.v_rest_mps, status=vs.status, measured=vs.v_star_mps,
                 ci=vs.ci_mps, bound=vs.bound_mps, anr=anr, reason=vs.reason, method=vs.method)
 
 

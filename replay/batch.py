@@ -1,7 +1,7 @@
-"""Many logs, one answer: analyse every log (in parallel: local processes or a Dask cluster),
+"""Many logs, one answer: analyze every log (in parallel: local processes or a Dask cluster),
 one summary row per event, a Markdown report, and a comparison .rrd.
 
-- A job is ``analyse_one(path, options)``: a plain, picklable function, so the same work runs
+- A job is ``batch_job(path, options)``: a plain, picklable function, so the same work runs
   in a ``ProcessPoolExecutor`` or on ``dask.distributed`` workers with identical results.
 - A log that cannot be read is a row with its error, never the end of the batch.
 - Re-running skips logs whose results are up to date. Each job returns the files it actually
@@ -113,7 +113,7 @@ def rrd_names(paths: list[Path]) -> dict[str, str]:
     return {str(p): "_".join(a.relative_to(root).parts).replace(".", "_") + ".rrd" for p, a in zip(paths, absolute, strict=True)}
 
 
-def analyse_log(path: str, opt: BatchOptions):
+def analyze_for_batch(path: str, opt: BatchOptions):
     """(the Analysis or None, the JobResult) for one log: rows (one per event; one row when it
     has none or cannot be read), the files it read, and with ``opt.rrd_dir`` its .rrd's bytes
     (``run_batch`` writes them there)."""
@@ -152,9 +152,9 @@ def _rrd_bytes(analysis) -> bytes:
         return path.read_bytes()
 
 
-def analyse_one(path: str, opt: BatchOptions) -> JobResult:
-    """``analyse_log`` without the Analysis (what a worker sends back)."""
-    return analyse_log(path, opt)[1]
+def batch_job(path: str, opt: BatchOptions) -> JobResult:
+    """``analyze_for_batch`` without the Analysis (what a worker sends back)."""
+    return analyze_for_batch(path, opt)[1]
 
 
 # ---------------------------------------------------------------- running the jobs
@@ -182,13 +182,13 @@ def _run_local(paths: list[Path], opt: BatchOptions, workers: int, on_done) -> d
     out: dict[str, JobResult] = {}
     if workers <= 1:
         for p in paths:
-            out[str(p)] = analyse_one(str(p), opt)
+            out[str(p)] = batch_job(str(p), opt)
             on_done(p)
         return out
     import multiprocessing as mp
 
     with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
-        futs = {pool.submit(analyse_one, str(p), opt): p for p in paths}
+        futs = {pool.submit(batch_job, str(p), opt): p for p in paths}
         for f in as_completed(futs):
             p = futs[f]
             try:
@@ -207,7 +207,7 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
     # get is absolute; the rows keep the paths as the user wrote them
     opt = _absolute(opt)
     try:
-        futs = client.map(analyse_one, [str(p.resolve()) for p in paths], [opt] * len(paths), pure=False)
+        futs = client.map(batch_job, [str(p.resolve()) for p in paths], [opt] * len(paths), pure=False)
         back = {f.key: p for f, p in zip(futs, paths, strict=True)}
         out: dict[str, JobResult] = {}
         for f in as_completed(futs):
@@ -233,7 +233,7 @@ def _absolute(opt: BatchOptions) -> BatchOptions:
 @dataclass(frozen=True)
 class BatchResult:
     rows: list[dict]
-    analysed: int
+    analyzed: int
     skipped: int  # up to date in the cache
     outputs: dict[str, Path]
 
@@ -260,7 +260,7 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
             results[str(p)] = rows
         else:
             todo.append(p)
-    bar = tqdm(total=len(todo), unit="log", desc="analysing", disable=not progress or not todo)
+    bar = tqdm(total=len(todo), unit="log", desc="analyzing", disable=not progress or not todo)
 
     def done(_p):
         bar.update(1)

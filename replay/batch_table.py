@@ -1,5 +1,5 @@
 """The batch's summary table, defined once: each column's name, dtype, unit and how it is read
-from an analysed event. The rows and the parquet/CSV schema both come from ``TABLE``; a new
+from an analyzed event. The rows and the parquet/CSV schema both come from ``TABLE``; a new
 column is one line.
 
 A row is made from an ``EventRow``: the log's summary, one event's summary, the analysis and the
@@ -67,6 +67,7 @@ TABLE = (
     Column("normal_load_n", "float", "N", _event("normal_load_n"), "mean measured F_z after lock"),
     Column("v0_mps", "float", "m/s", _event("v0_mps"), "drum speed at brake apply"),
     Column("v_lock_mps", "float", "m/s", _event("v_lock_mps")),
+    Column("v_rest_mps", "float", "m/s", _event("v_rest_mps"), "drum speed when the hub came to rest"),
     Column("hub_rest_after_lock_s", "float", "s", lambda r: r.event.t_rest_s - r.event.t_lock_s,
            "the lock's approach: from the hub below the lock speed to the hub at rest"),
     Column("v_star_measured_mps", "float", "m/s", _event("v_star_measured_mps"), "when the status is measured"),
@@ -98,7 +99,7 @@ COLUMNS = [c.name for c in TABLE]
 
 
 def event_rows(file: str, analysis, warnings: str | None) -> list[dict]:
-    """The rows of an analysed log: one per event, or one "no event" row."""
+    """The rows of an analyzed log: one per event, or one "no event" row."""
     log = analysis.summary()
     if not log.events:
         row = error_row(file, "no event", None)

@@ -30,6 +30,7 @@ from ..models.identify import FRICTION_PARAMETERS, DrumEvent, FrictionEventFit, 
 from ..models.uncertainty import ct_friction_gradient
 from .analysis.events import EventOptions, find_events, for_rig
 from .analysis.model_alongside import ModelOptions, event_drive
+from .analysis.sensor import SensorResponse
 from .analysis.torsion_fit import TORSION_PARAMETERS, TorsionFit, fit_torsion, with_torsion
 from .errors import ReplayError
 from .logs import LogOptions, open_log
@@ -59,6 +60,7 @@ class EventData:
     i_rest: int  # the hub at rest: the locked phase starts (events.py): the torsion fit's start
     i_end: int
     i_lock: int  # the hub below the lock speed: the drum's deceleration is the sliding tire's from here
+    ring_sensor: SensorResponse = SensorResponse()  # the ring sensor's lag, undone for the friction's slip
 
 
 @dataclass(frozen=True)
@@ -132,8 +134,8 @@ def _column(ev: EventData, name: str, start: int) -> np.ndarray | None:
 def drum_event(ev: EventData) -> DrumEvent:
     """The drum's deceleration from the lock on (the tire slides from there, the measured ring
     speed giving its slip), not only from the hub's rest: the approach's speeds are data too."""
-    return DrumEvent(*(_column(ev, c, ev.i_lock) for c in ("t_s", "dyno_speed_mps", "normal_load_n",
-                                                             "ring_speed_radps")))
+    t, v, fz, ring = (_column(ev, c, ev.i_lock) for c in ("t_s", "dyno_speed_mps", "normal_load_n", "ring_speed_radps"))
+    return DrumEvent(t, v, fz, None if ring is None else ev.ring_sensor.undo(t, ring))
 
 
 def combine(name: str, values: np.ndarray, ses: np.ndarray) -> tuple[float, float]:
@@ -225,15 +227,16 @@ def _fit_torsion(events, tire, rig, free, notes):
 
 def fit_logs(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None,
              free: tuple[str, ...] = DEFAULT_FREE) -> FitResult:
-    notes: list[str] = []
-    events = collect_events(logs, tire, rig, dbc=dbc, channels=channels, notes=notes)
-    friction, status = _fit_friction(events, tire, rig, free, notes)
-    fitted = tire
-    for x, p in status.items():
-        if p.state == "fitted":
-            fitted = dataclasses.replace(fitted, **{TIRE_KEYS[x][0]: p.value})
-    # the torsion with the fitted friction (the oscillation's decay depends on the friction slope too)
-    torsion, st = _fit_torsion(events, fitted, rig, free, notes)
+    read: list[str] = []
+    events = collect_events(logs, tire, rig, dbc=dbc, channels=channels, notes=read)
+    notes, friction, status, fitted, torsion, st = _friction_then_torsion(events, tire, rig, free)
+    # the friction's slip comes from the measured ring speed: when the torsion fit finds that the
+    # ring sensor lags (latency, low-pass), both are fitted again with the ring's lag undone
+    lagging = {id(ev): tf.ring_sensor for ev, tf in torsion if tf.ring_sensor.delay_s + tf.ring_sensor.lag_s > 5e-4}
+    if lagging:
+        events = [dataclasses.replace(ev, ring_sensor=lagging.get(id(ev), SensorResponse())) for ev in events]
+        notes, friction, status, fitted, torsion, st = _friction_then_torsion(events, tire, rig, free)
+    notes = read + notes
     status.update(st)
     if "ct" in st and st["ct"].state == "fitted":
         fitted = with_torsion(fitted, ct=st["ct"].value)
@@ -289,6 +292,20 @@ def _with_friction_in_ct(cov: np.ndarray, names: tuple[str, ...], tire: Tire, ri
     for i, j in enumerate(idx):
         out[c, j] = out[j, c] = out[c, j] + sg[i]
     return out
+
+
+def _friction_then_torsion(events, tire: Tire, rig: Rig, free):
+    """The friction from the drums, then the torsion with the fitted friction (the oscillation's
+    decay depends on the friction's slope too): (notes, friction fits, their status, the tire
+    with the fitted friction, torsion fits, their status)."""
+    notes: list[str] = []
+    friction, status = _fit_friction(events, tire, rig, free, notes)
+    fitted = tire
+    for x, p in status.items():
+        if p.state == "fitted":
+            fitted = dataclasses.replace(fitted, **{TIRE_KEYS[x][0]: p.value})
+    torsion, st = _fit_torsion(events, fitted, rig, free, notes)
+    return notes, friction, status, fitted, torsion, st
 
 
 def _mean_correlation(group, names, fits) -> float:

@@ -1,4 +1,4 @@
-"""One way to open and analyse a log, used by every command (analyze, export, view, batch,
+"""One way to open and analyze a log, used by every command (analyze, export, view, batch,
 report, fit, the live replay).
 
 Which files describe a log: the rule, once
@@ -10,7 +10,7 @@ Which files describe a log: the rule, once
   uses the flags for the logs that name none.
 - What reading noticed (damage, dropped or implausible samples) travels on the Recording
   (``Recording.notes``) into ``Analysis.warnings`` — never through process-global warning
-  filters, so threads analysing logs side by side keep theirs apart.
+  filters, so threads analyzing logs side by side keep theirs apart.
 """
 from __future__ import annotations
 
@@ -44,7 +44,7 @@ def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Recording:
 
 
 def analyze_log(source: str | Path | Recording, opt: LogOptions = LogOptions()) -> Analysis:
-    """Open (unless given a Recording), resolve tire and rig by the rule above, analyse.
+    """Open (unless given a Recording), resolve tire and rig by the rule above, analyze.
 
     Returns the Analysis with what reading noticed in ``warnings``; raises a ``RigReplayError``
     subclass (a log, a parameter file or a model that cannot be used)."""

@@ -2,7 +2,7 @@
 
 It runs the whole pipeline on a tiny simulated test: the rig simulator writes a short log in
 format with a compiled reader (BLF, ASC, candump, MCAP with JSON, protobuf and ROS 2 CAN frames), each is decoded and
-analysed (events, the model alongside, the v* estimator), a small bifurcation sweep and a
+analyzed (events, the model alongside, the v* estimator), a small bifurcation sweep and a
 friction fit run; numba caches what they compile (``cache=True``) beside the modules, so later
 processes load it instead of compiling. Prints what it did and how long it took.
 

@@ -46,7 +46,7 @@ def external(sub: str) -> Path:
 
 @pytest.fixture(scope="session")
 def tire2_analysis():
-    """The sample log tire2_v10.blf analysed once for the whole session (shared by the tests
+    """The sample log tire2_v10.blf analyzed once for the whole session (shared by the tests
     that only read an analysis)."""
     import warnings
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .mode_model import ModeModel
-from .oscillation import EMPTY_AMPLITUDE, AmplitudeSeries, OscillationOptions, uniform
+from .oscillation import EMPTY_AMPLITUDE, AmplitudeSeries, EstimatorOptions, uniform
 
 
 def _window_fit(tt: np.ndarray, x: np.ndarray, f_hz: float, others_hz) -> tuple | None:
@@ -49,7 +49,7 @@ def _resolvable(freqs: np.ndarray, f_main: float, span_s: float, nyquist_hz: flo
     return [float(f) for f in freqs if np.isfinite(f) and f < 0.9 * nyquist_hz and abs(f - f_main) > 1.5 / span_s]
 
 
-def _windows(t, x, v_on_t, mm: ModeModel, opt: OscillationOptions, ratio: float) -> np.ndarray:
+def _windows(t, x, v_on_t, mm: ModeModel, opt: EstimatorOptions, ratio: float) -> np.ndarray:
     """Rows (t_c, v_c, f, |c0|, se, phase drift [rad/s]) of every window that could be fitted."""
     t0, t1 = float(t[0]), float(t[-1])
     nyq = 0.5 / float(t[1] - t[0])
@@ -96,7 +96,7 @@ def _frequency_ratio(rows: np.ndarray) -> float:
     return float(np.clip(rel[o][np.searchsorted(cw, 0.5 * cw[-1])], 0.7, 1.3))
 
 
-def _linear_regime(v: np.ndarray, amp: np.ndarray, radius_m: float, opt: OscillationOptions) -> np.ndarray:
+def _linear_regime(v: np.ndarray, amp: np.ndarray, radius_m: float, opt: EstimatorOptions) -> np.ndarray:
     used = (v >= opt.v_min_mps) & np.isfinite(v)
     big = radius_m * amp > opt.max_slip_ratio * np.maximum(v, 1e-6)
     small_seen = np.cumsum(~big) > 0
@@ -108,7 +108,7 @@ def _linear_regime(v: np.ndarray, amp: np.ndarray, radius_m: float, opt: Oscilla
 
 
 def local_amplitude(t_s: np.ndarray, ring_radps: np.ndarray, v_t_s: np.ndarray, v_mps: np.ndarray,
-                    mm: ModeModel, opt: OscillationOptions, *, t_to_s: float | None = None) -> AmplitudeSeries:
+                    mm: ModeModel, opt: EstimatorOptions, *, t_to_s: float | None = None) -> AmplitudeSeries:
     """The growth mode's amplitude on windows over [t_s[0], t_to_s] (default: the end)."""
     t, x = uniform(t_s, ring_radps)
     if t_to_s is not None:
@@ -129,7 +129,7 @@ def local_amplitude(t_s: np.ndarray, ring_radps: np.ndarray, v_t_s: np.ndarray, 
 
 
 def amplitude_at(t_s: np.ndarray, x: np.ndarray, a: AmplitudeSeries, mm: ModeModel,
-                 opt: OscillationOptions) -> np.ndarray:
+                 opt: EstimatorOptions) -> np.ndarray:
     """Another signal's growth-mode amplitude (the model's prediction) on the windows of ``a``:
     the same centres, frequencies and widths, truncated at the data's ends the same way (NaN
     where a window cannot be fitted), so that measured and predicted amplitudes compare window

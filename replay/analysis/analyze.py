@@ -1,4 +1,4 @@
-"""One recording, analysed: every braking event with the model beside it, sigma_meas, and
+"""One recording, analyzed: every braking event with the model beside it, sigma_meas, and
 v* from the data and the model. ``analyze`` is what ``rigreplay analyze`` prints and what the
 Rerun layer draws."""
 from __future__ import annotations
@@ -21,14 +21,14 @@ from .model_alongside import ModelOptions, ModelRun, run_alongside
 from .estimator import Estimate, estimate
 from .mode_model import ModeModel, mode_model
 from .nonlinear import fit_nonlinear
-from .oscillation import GrowthSeries, Oscillation, OscillationOptions, VStar, band_pass
+from .oscillation import GrowthSeries, Oscillation, EstimatorOptions, VStar, band_pass
 from .result import EventResult, LogResult
 
 
 @dataclass(frozen=True)
 class AnalysisOptions:
     events: EventOptions = EventOptions()
-    oscillation: OscillationOptions = OscillationOptions()
+    oscillation: EstimatorOptions = EstimatorOptions()
     model: ModelOptions = ModelOptions()
 
 
@@ -51,6 +51,7 @@ class EventAnalysis:
         return EventResult(
             event=self.event.index, t_brake_s=self.event.t_brake_s, t_lock_s=self.event.t_lock_s,
             t_rest_s=self.event.t_rest_s, t_stop_s=self.event.t_stop_s, v_lock_mps=self.event.v_lock_mps,
+            v_rest_mps=self.event.v_rest_mps,
             v0_mps=self.event.v_brake_mps, normal_load_n=m.normal_load_n, v_star_measured_status=vs.status,
             v_star_measured_note=vs.reason, v_star_measured_method=vs.method, v_star_measured_mps=vs.v_star_mps,
             v_star_measured_ci_mps=tuple(vs.ci_mps) if vs.ci_mps else None, v_star_measured_bound_mps=vs.bound_mps,
@@ -99,16 +100,16 @@ def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path 
     return out[0], out[1]
 
 
-def event_slice(frame, ev: BrakingEvent, opt: OscillationOptions) -> slice:
+def event_slice(frame, ev: BrakingEvent, opt: EstimatorOptions) -> slice:
     """From the hub at rest (the locked phase, events.py) to where the drum falls below half the
-    lowest analysed speed (the stop's own transient is not the tire's oscillation)."""
+    lowest analyzed speed (the stop's own transient is not the tire's oscillation)."""
     v_ev = frame["dyno_speed_mps"].to_numpy()[ev.i_rest: ev.i_end]
     below = np.flatnonzero(np.nan_to_num(v_ev, nan=np.inf) < 0.5 * opt.v_min_mps)
     i_cut = ev.i_rest + (int(below[0]) if below.size else v_ev.size)
     return slice(ev.i_rest, i_cut if i_cut - ev.i_rest >= 50 else ev.i_end)
 
 
-def analyse_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt: AnalysisOptions) -> EventAnalysis:
+def analyze_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt: AnalysisOptions) -> EventAnalysis:
     """The measured oscillation of one event beside its model run."""
     sl = event_slice(f, ev, opt.oscillation)
     t = f["t_s"].to_numpy()[sl]
@@ -139,7 +140,7 @@ def rms_error_ratio(frame, ev: BrakingEvent, run: ModelRun, *, span_s: float = 1
     return float(np.sqrt(np.mean((run.ring_speed_radps[m] - ring[m]) ** 2)) / sig) if sig > 0 else None
 
 
-def _nonlinear(tire: Tire, rig: Rig, run: ModelRun, t_s, a, mm: ModeModel, opt: OscillationOptions):
+def _nonlinear(tire: Tire, rig: Rig, run: ModelRun, t_s, a, mm: ModeModel, opt: EstimatorOptions):
     """The nonlinear model fitted to a large oscillation, and its sigma(v) on the windows (the
     growth rate the fitted model has there; se from the fitted factor's)."""
     nl = fit_nonlinear(tire, rig, run, t_s, a, mm, opt)
@@ -167,10 +168,10 @@ def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = DEFAULT
     out = []
     for ev in events:
         if ev.i_end - ev.i_rest < 50:
-            notes.append(f"event {ev.index} at t = {ev.t_lock_s:.3f} s is too short to analyse")
+            notes.append(f"event {ev.index} at t = {ev.t_lock_s:.3f} s is too short to analyze")
             continue
         run = run_alongside(tire, rig, f, ev.i_rest, ev.i_end, opt.model)
-        out.append(analyse_event(tire, rig, f, ev, run, opt))
+        out.append(analyze_event(tire, rig, f, ev, run, opt))
     lost = {r: n for r, n in rec.dropped.items() if n}
     if lost:
         notes.append("dropped samples (single lost frames): "

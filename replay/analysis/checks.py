@@ -65,13 +65,20 @@ def _unit_vs_dbc(ctx) -> list[Check]:
 def _saturation(ctx) -> list[Check]:
     out = []
     for role, ch in ctx.rec.channels.items():
-        if ch.limits_si is None or role not in ctx.rec.series or ROLES[role][0] == "count":
+        if role not in ctx.rec.series or ROLES[role][0] == "count":
             continue  # (a count is a state code: its limits are values, not saturation)
-        lo, hi, step = ch.limits_si
         s = ctx.rec.series[role]
         t, v = s["t_s"].to_numpy(), s["value"].to_numpy()
         ok = np.isfinite(v)
+        if not ok.any():
+            continue
+        if ch.limits_si is not None:
+            lo, hi, step = ch.limits_si
+        else:  # no DBC range (MCAP): a signal flat at its own extreme is clipped somewhere upstream
+            lo, hi, step = float(np.min(v[ok])), float(np.max(v[ok])), 0.0
         at = ok & ((v >= hi - 0.5 * step) | (v <= lo + 0.5 * step)) & (np.abs(v) > 0)
+        if ch.limits_si is None and (np.unique(v[at]).size > 2 or at.sum() < 20):
+            continue  # a few samples at the extremes of a free signal: no plateau
         share = float(at.sum() / max(ok.sum(), 1))
         if share > ctx.opt.saturated_share:
             ts = t[at]
@@ -209,6 +216,6 @@ class _Context:
 
 
 def run_checks(rec, tire, rig, events, opt: CheckOptions = CheckOptions()) -> tuple[Check, ...]:
-    """Every check of ``CHECKS`` on an analysed recording (``events``: its EventAnalysis list)."""
+    """Every check of ``CHECKS`` on an analyzed recording (``events``: its EventAnalysis list)."""
     ctx = _Context(rec, tire, rig, list(events), opt)
     return tuple(c for check in CHECKS.values() for c in check(ctx))

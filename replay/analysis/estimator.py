@@ -12,7 +12,7 @@ from .amplitude import local_amplitude
 from .growth_fit import GrowthFit, fit_growth, growth_series
 from .mode_model import ModeModel
 from .nonlinear import NonlinearFit, large_share
-from .oscillation import EMPTY_GROWTH, AmplitudeSeries, GrowthSeries, OscillationOptions, VStar
+from .oscillation import EMPTY_GROWTH, AmplitudeSeries, GrowthSeries, EstimatorOptions, VStar
 from .vstar import v_star, v_star_nonlinear
 
 # (amplitude series) -> the nonlinear model fitted to it, with its sigma(v) on the windows' speeds
@@ -29,7 +29,7 @@ class Estimate:
 
 
 def estimate(t_s: np.ndarray, ring_radps: np.ndarray, v_t_s: np.ndarray, v_mps: np.ndarray, mm: ModeModel,
-             opt: OscillationOptions, *, t_to_s: float | None = None, log_ends_mid_event: bool = False,
+             opt: EstimatorOptions, *, t_to_s: float | None = None, log_ends_mid_event: bool = False,
              nonlinear: NonlinearRefit | None = None) -> Estimate:
     """The linear estimate; where the oscillation is too large for it (``large_share`` of the
     observable windows beyond ``max_slip_ratio``) or it finds nothing in a mode that stands
@@ -58,7 +58,7 @@ def _anr(a: AmplitudeSeries) -> float:
     return float(np.max(a.amplitude_radps[ok] / a.amplitude_se_radps[ok])) if ok.any() else 0.0
 
 
-def _too_large_for_linear(e: Estimate, mm: ModeModel, opt: OscillationOptions) -> bool:
+def _too_large_for_linear(e: Estimate, mm: ModeModel, opt: EstimatorOptions) -> bool:
     if not e.amplitude.t_s.size:
         return False
     if large_share(e.amplitude, mm.radius_m, opt) >= opt.large_share:

@@ -82,6 +82,7 @@ class BrakingEvent:
     i_end: int  # row after the last of the event (stop, or end of log)
     t_rest_s: float  # the hub has come to rest (the approach has ended): the locked phase starts
     i_rest: int  # the row settle_s after it: where the model alongside, the estimate and the fit start
+    v_rest_mps: float  # the drum speed when the hub came to rest: the highest speed the locked phase sees
 
 
 def for_rig(opt: EventOptions, rig) -> EventOptions:
@@ -187,6 +188,8 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
         else:
             free = _last(np.abs(w[:j]) > 2 * opt.lock_speed_radps)
             t_brake = float(t[free]) if free is not None else None
+        if brake is not None:
+            t_brake = _apply_time(rec, float(t[j]), opt) or t_brake
         v_brake = float(np.interp(t_brake, t_fin, v_fin)) if t_brake is not None else None
         lo = max(0, min(j, int(np.searchsorted(t, t_brake)) if t_brake is not None else j))
         i_rest = _rest_after(w, lo, j, end, int(round(opt.max_approach_s / dt)), max(1, int(round(opt.rest_smooth_s / dt))),
@@ -194,13 +197,35 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
         i_lock = min(_lock_onset(w, lo, j, n_s, opt), i_rest)
         i_start = min(max(i_rest, int(np.searchsorted(t, t[i_rest] + opt.settle_s))), max(i_rest, end - 1))
         events.append(BrakingEvent(len(events), t_brake, float(t[i_lock]), t_stop, float(v[i_lock]), v_brake,
-                                   i_lock, end, float(t[i_rest]), i_start))
+                                   i_lock, end, float(t[i_rest]), i_start, float(v[i_rest])))
         # next event: the drum must spin up again (hub free) before another lock counts
         nxt = _first(spun_up, end)
         if nxt is None:
             break
         i = nxt
     return events
+
+
+# brake role -> the threshold above which it is applied
+_BRAKE_ON = {"brake_torque_nm": lambda o: o.brake_on_nm, "brake_pressure_pa": lambda o: o.brake_on_pa}
+
+
+def _apply_time(rec: Recording, t_lock_s: float, opt: EventOptions) -> float | None:
+    """The apply from the brake channel's own samples (not the aligned frame, where a slow
+    channel is interpolated onto the ring's rows and crosses the threshold early): the first
+    sample above the threshold after the last one at or below it before the lock; the earliest
+    over the brake roles."""
+    found = []
+    for role, on in _BRAKE_ON.items():
+        s = rec.series.get(role)
+        if s is None or s.height < 2:
+            continue
+        t, x = s["t_s"].to_numpy(), s["value"].to_numpy()
+        before = t <= t_lock_s
+        off = np.flatnonzero(before & ~(np.nan_to_num(x, nan=-np.inf) > on(opt)))
+        if off.size and off[-1] + 1 < t.size:
+            found.append(float(t[off[-1] + 1]))
+    return min(found) if found else None
 
 
 def _smoothed(w: np.ndarray, lo: int, hi: int, n_s: int) -> np.ndarray:

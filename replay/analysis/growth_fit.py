@@ -32,7 +32,7 @@ from scipy import optimize, signal
 from ...models.stability import abs_describing_function
 
 from .mode_model import ModeModel
-from .oscillation import AmplitudeSeries, GrowthSeries, OscillationOptions
+from .oscillation import AmplitudeSeries, GrowthSeries, EstimatorOptions
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,7 @@ def _drift_offset(g: _Grid, t_k: np.ndarray, ln_a_k: np.ndarray) -> np.ndarray:
     return _cumulative(g, abs_describing_function(g.drift_radps / np.maximum(a, 1e-12)) * g.dsigma_dslope_per_s, t_k)
 
 
-def _fit_floor(X, y, s2, offset, opt: OscillationOptions):
+def _fit_floor(X, y, s2, offset, opt: EstimatorOptions):
     """Weighted least squares of ln A_hat = 0.5 ln(exp(2 (X b + offset)) + 2 se^2), weights from
     the fit (var ln A_hat ~ se^2 / (A^2 + se^2) + misfit^2), soft-L1 against stray windows.
     Returns coef, covariance, chi2, ln A, standardised residuals; None when it does not converge."""
@@ -150,7 +150,7 @@ def _bases(mu: float, scale: float, max_deg: int, shape) -> list[Basis]:
     return out
 
 
-def _fit_mask(a: AmplitudeSeries, u_: np.ndarray, t_s, v_mps, opt: OscillationOptions,
+def _fit_mask(a: AmplitudeSeries, u_: np.ndarray, t_s, v_mps, opt: EstimatorOptions,
               mm: ModeModel | None) -> GrowthFit | None:
     # the mode must stand clearly out of the noise somewhere (pure noise reaches 4 se in about
     # 1 window of 3000: exp(-8) for the amplitude of two Gaussian components)
@@ -191,7 +191,7 @@ def _fit_mask(a: AmplitudeSeries, u_: np.ndarray, t_s, v_mps, opt: OscillationOp
     return None if best is None else best[1]
 
 
-def fit_growth(a: AmplitudeSeries, t_s, v_mps, opt: OscillationOptions, *, mm: ModeModel | None = None) -> GrowthFit | None:
+def fit_growth(a: AmplitudeSeries, t_s, v_mps, opt: EstimatorOptions, *, mm: ModeModel | None = None) -> GrowthFit | None:
     """The fit over the used windows. Windows the best fit leaves more than ``outlier_sd``
     standard deviations off (the lock's own shock in the first window, a sensor drop-out) are
     set aside, at most 10 % of them, and the fit is made again without them."""
@@ -207,7 +207,7 @@ def fit_growth(a: AmplitudeSeries, t_s, v_mps, opt: OscillationOptions, *, mm: M
     return fit
 
 
-def growth_series(a: AmplitudeSeries, fit: GrowthFit, opt: OscillationOptions) -> GrowthSeries:
+def growth_series(a: AmplitudeSeries, fit: GrowthFit, opt: EstimatorOptions) -> GrowthSeries:
     """The fitted sigma(v) at every window's speed with its standard error."""
     keep = np.isfinite(a.v_mps) & (a.v_mps >= opt.v_min_mps)
     s, se = fit.sigma(a.v_mps[keep])

@@ -31,6 +31,7 @@ from scipy.linalg import expm
 from ...models import kernel as k
 from ...models.stability import equilibrium_state, frozen_jacobian
 from .sensor import FREE as SENSOR_FREE
+from .sensor import bounds as sensor_bounds
 from .sensor import SensorResponse
 
 STATES = (k.TH_R, k.W_R, k.Z, k.TH_W, k.W_W)  # the frozen Jacobian's order (first n of these)
@@ -198,8 +199,9 @@ class _Refinement:
 
     def solve(self, u0, upto_s):
         try:
-            lo = np.r_[np.full(u0.size - self.n_sensor, -np.inf), [b for _, b, _ in SENSOR_FREE]]
-            hi = np.r_[np.full(u0.size - self.n_sensor, np.inf), [b for _, _, b in SENSOR_FREE]]
+            s_lo, s_hi = sensor_bounds([c for c, *_ in self.data])
+            lo = np.r_[np.full(u0.size - self.n_sensor, -np.inf), s_lo]
+            hi = np.r_[np.full(u0.size - self.n_sensor, np.inf), s_hi]
             res = optimize.least_squares(self.residuals, np.clip(u0, lo, hi), args=(upto_s,), method="trf",
                                          x_scale=1.0, bounds=(lo, hi), max_nfev=10 * u0.size, ftol=1e-3, xtol=1e-3)
         except (ValueError, FloatingPointError):

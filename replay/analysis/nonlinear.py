@@ -27,7 +27,7 @@ from ...models import Rig, Tire, crossings
 from .amplitude import amplitude_at
 from .mode_model import ModeModel
 from .model_alongside import ModelRun, rerun
-from .oscillation import AmplitudeSeries, OscillationOptions
+from .oscillation import AmplitudeSeries, EstimatorOptions
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class NonlinearFit:
     v_star_sd_mps: float | None  # statistical, from the factor's se
 
 
-def large_share(a: AmplitudeSeries, radius_m: float, opt: OscillationOptions) -> float:
+def large_share(a: AmplitudeSeries, radius_m: float, opt: EstimatorOptions) -> float:
     """The share of the observable windows (v >= v_min, A >= snr_observable se) whose swing R·A
     exceeds max_slip_ratio x the drum speed."""
     obs = (a.v_mps >= opt.v_min_mps) & (a.amplitude_radps >= opt.snr_observable * a.amplitude_se_radps)
@@ -55,7 +55,7 @@ def large_share(a: AmplitudeSeries, radius_m: float, opt: OscillationOptions) ->
 
 
 def fit_nonlinear(tire: Tire, rig: Rig, run: ModelRun, t_s: np.ndarray, a: AmplitudeSeries, mm: ModeModel,
-                  opt: OscillationOptions) -> NonlinearFit | None:
+                  opt: EstimatorOptions) -> NonlinearFit | None:
     """The C_T factor that makes the model alongside's amplitude follow the measured one (module
     doc). ``t_s``: the estimate's time base (the windows of ``a`` lie on it). None when fewer than
     five windows stand out of the noise or the model cannot be run."""

@@ -23,11 +23,11 @@ STATUSES = tuple(str(s) for s in Status)
 
 
 @dataclass(frozen=True)
-class OscillationOptions:
+class EstimatorOptions:
     # local amplitude (amplitude.py)
     periods: float = 2.5  # window length in periods of the growth mode
     step_fraction: float = 0.25  # window step as a fraction of the window
-    v_min_mps: float = 0.6  # the lowest drum speed analysed (below it, the stop's own transient)
+    v_min_mps: float = 0.6  # the lowest drum speed analyzed (below it, the stop's own transient)
     max_slip_ratio: float = 0.4  # R*A / v above this: not a small oscillation any more (assumption)
     # the fit of sigma(v) (growth_fit.py)
     max_degree: int = 3
@@ -111,7 +111,7 @@ def uniform(t_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return grid, np.interp(grid, t_s[ok], np.asarray(x, float)[ok])
 
 
-def band_pass(t_s: np.ndarray, x: np.ndarray, frequency_hz: float, opt: OscillationOptions) -> tuple[np.ndarray, np.ndarray]:
+def band_pass(t_s: np.ndarray, x: np.ndarray, frequency_hz: float, opt: EstimatorOptions) -> tuple[np.ndarray, np.ndarray]:
     """The ring speed band-passed around the mode, for display (the estimate does not use it)."""
     t, x = uniform(t_s, x)
     fs = 1.0 / float(t[1] - t[0]) if t.size > 1 else 1.0

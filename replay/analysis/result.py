@@ -37,6 +37,7 @@ class EventResult:
     t_rest_s: float  # the hub at rest: the locked phase the model describes starts
     t_stop_s: float | None  # None: the log ends while the drum still turns
     v_lock_mps: float
+    v_rest_mps: float  # the drum speed when the hub came to rest
     v0_mps: float | None  # the drum speed at the brake apply
     normal_load_n: float
     v_star_measured_status: Status

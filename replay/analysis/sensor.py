@@ -16,6 +16,14 @@ import numpy as np
 FREE = (("delay_ms", 0.0, 20.0), ("lag_ms", 0.0, 8.0))
 
 
+def bounds(channels) -> tuple[list[float], list[float]]:
+    """The sensor parameters' bounds for a fit of these channels: free only beside a reference
+    that does not go through the ring's sensor (hub speed, twist); with the ring alone a latency
+    is a phase the initial state absorbs, so it is held at none (an upper bound of ~0)."""
+    reference = any(c != "ring_speed_radps" for c in channels)
+    return [lo for _, lo, _ in FREE], [hi if reference else 1e-9 for _, _, hi in FREE]
+
+
 @dataclass(frozen=True)
 class SensorResponse:
     delay_s: float = 0.0  # latency
@@ -28,6 +36,13 @@ class SensorResponse:
     @property
     def is_none(self) -> bool:
         return self.delay_s <= 0 and self.lag_s <= 0
+
+    def undo(self, t_s: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The signal before the sensor, from what it showed: advanced by the latency, the
+        low-pass inverted (``apply``'s inverse; the value after the last sample held)."""
+        if self.is_none or y.size < 3:
+            return y
+        return _undone(t_s, y, self)
 
     def apply(self, t_s: np.ndarray, x: np.ndarray) -> np.ndarray:
         """What the sensor shows of ``x`` (sampled at ``t_s``, increasing): delayed (the value
@@ -42,6 +57,14 @@ class SensorResponse:
         if self.lag_s > 0:
             y = _first_order(t_s, np.nan_to_num(y, nan=float(x[ok][0])), self.lag_s)
         return np.where(np.isfinite(x), y, np.nan)
+
+
+def _undone(t_s: np.ndarray, y: np.ndarray, r: "SensorResponse") -> np.ndarray:
+    ok = np.isfinite(y)
+    x = np.interp(t_s + r.delay_s, t_s[ok], y[ok]) if r.delay_s > 0 else np.where(ok, y, np.nan)
+    if r.lag_s > 0:  # x = y + lag y' inverts the first-order low-pass (the derivative amplifies the noise by lag/dt)
+        x = x + r.lag_s * np.gradient(x, t_s)
+    return np.where(ok, x, np.nan)
 
 
 def _first_order(t_s: np.ndarray, x: np.ndarray, lag_s: float) -> np.ndarray:

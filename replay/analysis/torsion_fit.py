@@ -35,6 +35,7 @@ from ...models.stability import equilibrium_state, tangent_kt_at
 from ...models.uncertainty import scaled_stiffness
 from .lock_state import CHANNELS, SCALE, STATES, noise_rms
 from .sensor import FREE as SENSOR_FREE
+from .sensor import bounds as sensor_bounds
 from .sensor import SensorResponse
 
 TORSION_PARAMETERS = ("ct", "kt")
@@ -61,6 +62,7 @@ class TorsionFit:
     residual_rms: dict  # channel -> rms residual
     noise_rms: dict  # channel -> the noise level its weight came from
     correlation: float  # between ln C_T and ln K_T factor (NaN unless both free)
+    ring_sensor: SensorResponse = SensorResponse()  # the ring sensor's latency and low-pass, fitted too
 
 
 class _Problem:
@@ -94,8 +96,8 @@ class _Problem:
     def bounds(self, size: int):
         """The ring sensor's latency and low-pass (the last parameters) are bounded; the rest free."""
         ns = len(SENSOR_FREE)
-        return (np.r_[np.full(size - ns, -np.inf), [b for _, b, _ in SENSOR_FREE]],
-                np.r_[np.full(size - ns, np.inf), [b for _, _, b in SENSOR_FREE]])
+        s_lo, s_hi = sensor_bounds([c for c, *_ in self.data])
+        return np.r_[np.full(size - ns, -np.inf), s_lo], np.r_[np.full(size - ns, np.inf), s_hi]
 
     def predict(self, u, upto_s):
         t = self.tire_of(u)
@@ -206,4 +208,5 @@ def _result(pb: _Problem, res, t_window, max_residual_to_noise, max_residual_to_
     corr = float(cov[0, 1] / (se[0] * se[1])) if len(free) == 2 and se[0] > 0 and se[1] > 0 else float("nan")
     return TorsionFit(float(ct), float(ct_se), fk, float(fk_se), float(kt_lock),
                       float(kt_lock * fk_se / fk) if "kt" in free else float("nan"), free, t_window,
-                      {c: xs for c, xs, *_ in pb.data}, pred, rms, noise, corr)
+                      {c: xs for c, xs, *_ in pb.data}, pred, rms, noise, corr,
+                      SensorResponse.of(u[-len(SENSOR_FREE):]))

@@ -21,7 +21,7 @@ from scipy import optimize
 
 from .growth_fit import GrowthFit
 from .nonlinear import NonlinearFit
-from .oscillation import AmplitudeSeries, OscillationOptions, VStar
+from .oscillation import AmplitudeSeries, EstimatorOptions, VStar
 
 
 def _sigma1(fit: GrowthFit, v: float) -> tuple[float, float]:
@@ -37,14 +37,14 @@ def _turns(fit: GrowthFit, v_lo: float, v_hi: float) -> list[float]:
             for i in np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))]
 
 
-def _no_fit(a: AmplitudeSeries, opt: OscillationOptions) -> VStar:
+def _no_fit(a: AmplitudeSeries, opt: EstimatorOptions) -> VStar:
     snr = a.amplitude_radps[a.used] / a.amplitude_se_radps[a.used] if a.used.any() else np.zeros(1)
     return VStar(None, None, f"{int(a.used.sum())} usable amplitude window(s) after lock, the mode out of the sensor "
                              f"noise in {int(np.sum(snr >= opt.snr_observable))}: too little to estimate a growth rate "
                              "from", "not_observable", amplitude_to_noise=float(np.max(snr)))
 
 
-def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: OscillationOptions, *,
+def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
            log_ends_mid_event: bool = False) -> VStar:
     if fit is None:
         return _no_fit(a, opt)
@@ -108,7 +108,7 @@ def checked_interval(vs: VStar, span_mps: float) -> VStar:
     return dataclasses.replace(vs, ci_mps=(lo, hi))
 
 
-def v_star_nonlinear(nl: NonlinearFit, opt: OscillationOptions, *, log_ends_mid_event: bool = False) -> VStar:
+def v_star_nonlinear(nl: NonlinearFit, opt: EstimatorOptions, *, log_ends_mid_event: bool = False) -> VStar:
     """v* and its status from the nonlinear model fitted to a large oscillation (nonlinear.py):
     the fitted model's Hopf speed where the data cover it; a bound where it lies beyond them."""
     v_hi, v_lo = float(nl.v_mps.max()), float(nl.v_mps.min())

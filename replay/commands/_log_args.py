@@ -1,4 +1,4 @@
-"""Arguments and steps shared by the commands that analyse one log (analyze, export, view)."""
+"""Arguments and steps shared by the commands that analyze one log (analyze, export, view)."""
 from __future__ import annotations
 
 import argparse
@@ -22,8 +22,8 @@ def add_log_arguments(p: argparse.ArgumentParser) -> None:
                    help="exit with code 4 when reading or the consistency checks warned (for CI)")
 
 
-def analyse(args):
-    """Decode, resolve parameters, analyse (replay/logs.py: the flags name this log's files):
+def analyze_args(args):
+    """Decode, resolve parameters, analyze (replay/logs.py: the flags name this log's files):
     returns (analysis, seconds per stage). What reading noticed is printed on stderr
     (``warning: ...``) and kept in ``analysis.warnings``, so that ``--json`` carries it."""
     import sys

@@ -5,7 +5,7 @@ import argparse
 import json
 
 from ..analysis.result import to_json
-from ._log_args import add_log_arguments, analyse, print_summary, strict_code
+from ._log_args import add_log_arguments, analyze_args, print_summary, strict_code
 
 HELP = "find the braking events in a log and estimate v* from the data and from the model"
 DESCRIPTION = """\
@@ -43,7 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    analysis, _ = analyse(args)
+    analysis, _ = analyze_args(args)
     if args.json:
         print(json.dumps(to_json(analysis.summary()), indent=2))
     else:

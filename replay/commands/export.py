@@ -4,9 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._log_args import add_log_arguments, analyse, print_summary, strict_code
+from ._log_args import add_log_arguments, analyze_args, print_summary, strict_code
 
-HELP = "analyse a log and write it, with the model beside it, to an .rrd file (no viewer needed)"
+HELP = "analyze a log and write it, with the model beside it, to an .rrd file (no viewer needed)"
 DESCRIPTION = """\
 Write the measured signals, the model's prediction, the growth rates, v* and a summary to an
 .rrd file with a default layout; open it later with `rerun OUT.rrd` (rerun-sdk 0.41). Nothing
@@ -22,7 +22,7 @@ examples:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_log_arguments(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.rrd", help=".rrd file to write")
-    p.add_argument("--timings", action="store_true", help="print the time spent decoding, analysing and in Rerun")
+    p.add_argument("--timings", action="store_true", help="print the time spent decoding, analyzing and in Rerun")
 
 
 def viewer_command() -> str:
@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         raise OutputError(str(args.output), "the output must be an .rrd file")
     from ..rerun_out.rrd_file import write_rrd
 
-    analysis, timing = analyse(args)
+    analysis, timing = analyze_args(args)
     timing["rerun_s"] = write_rrd(analysis, args.output)
     print_summary(analysis)
     print(f"wrote {args.output} (open it with: {viewer_command()} {args.output})")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 HELP = "write a self-contained HTML report (figures embedded) of one or more logs"
 DESCRIPTION = """\
-Analyse the logs (files, folders, globs — as batch) and write one HTML file with every image
+Analyze the logs (files, folders, globs — as batch) and write one HTML file with every image
 embedded: per braking event, the ring speed measured against the model alongside, the growth
 rate over time and against drum speed with both v*; across the logs, the summary table, v*
 against K_T over each tire's model curve (the paper's Figure 4) and the model's v* over
@@ -36,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..batch import BatchOptions, analyse_log, expand
+    from ..batch import BatchOptions, analyze_for_batch, expand
     from ..batch_figures import kt_curves, kt_kst_planes
     from ..batch_table import summary_frame
     from ..errors import OutputError
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     svg = args.svg is not None
     rows, logs, images = [], [], []
     for p in tqdm(paths, unit="log", desc="report", disable=args.no_progress):
-        analysis, job = analyse_log(str(p), opt)
+        analysis, job = analyze_for_batch(str(p), opt)
         rows.extend(job.rows)
         if analysis is not None:
             ev = event_images(analysis, svg=svg)

@@ -5,9 +5,9 @@ import argparse
 
 from . import _types as T
 
-from ._log_args import add_log_arguments, analyse, print_summary
+from ._log_args import add_log_arguments, analyze_args, print_summary
 
-HELP = "analyse a log and show it in the Rerun viewer (spawned, running, or in a browser)"
+HELP = "analyze a log and show it in the Rerun viewer (spawned, running, or in a browser)"
 DESCRIPTION = """\
 Show the measured signals beside the model, the growth rates and v* in a Rerun viewer:
 by default a viewer is spawned (the `rerun` program from rerun-sdk 0.41); --connect URL
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.pace < 0:
         raise ArgumentError("--pace", f"must be >= 0, got {args.pace}")
-    analysis, _ = analyse(args)
+    analysis, _ = analyze_args(args)
     print_summary(analysis)
     stream = new_stream(analysis.recording.path)
     bp = for_analysis(analysis)

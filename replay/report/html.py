@@ -113,7 +113,7 @@ def summary_table(frame) -> str:
 
 
 def document(*, title: str, frame, logs=(), batch_figures=()) -> str:
-    """``logs``: (Analysis, its event_images) per analysed log, in order."""
+    """``logs``: (Analysis, its event_images) per analyzed log, in order."""
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
              f"<style>{CSS}</style></head><body><h1>{html.escape(title)}</h1>"]
     parts.append(f"<h2>Summary</h2><p>{frame['file'].n_unique()} log(s), {frame.height} row(s).</p>"

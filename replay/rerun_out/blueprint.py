@@ -99,5 +99,5 @@ def sigma_range(*series, margin: float = 0.15) -> tuple[float, float] | None:
 
 
 def for_analysis(analysis) -> rrb.Blueprint:
-    """The layout for one analysed recording."""
+    """The layout for one analyzed recording."""
     return build_blueprint(event_spans(analysis))

@@ -60,18 +60,18 @@ def test_rerun_skips_up_to_date_logs_and_outputs_are_deterministic(logs, tmp_pat
     drawn = {p.name: p.stat().st_mtime_ns for p in out.glob("*.*") if p.suffix in (".html", ".rrd", ".md")}
     again = run_batch([str(logs)], out, progress=False)
     # the two good logs come from the cache; the broken one is tried again (errors are not cached)
-    assert (first.analysed, again.analysed, again.skipped) == (3, 1, 2)
+    assert (first.analyzed, again.analyzed, again.skipped) == (3, 1, 2)
     assert (out / "summary.csv").read_bytes() == csv1
     # the same table: the figures, comparison.rrd and the pages are not drawn again
     assert {n: (out / n).stat().st_mtime_ns for n in drawn} == drawn
     (logs / "tires/tire1.toml").write_text((logs / "tires/tire1.toml").read_text().replace("1.1", "1.2", 1))
     changed = run_batch([str(logs)], out, progress=False)
-    assert (changed.analysed, changed.skipped) == (2, 1)  # tire 1's log (and the broken one) redone, tire 2's not
+    assert (changed.analyzed, changed.skipped) == (2, 1)  # tire 1's log (and the broken one) redone, tire 2's not
     assert (out / "report.html").stat().st_mtime_ns != drawn["report.html"]  # a new table: drawn again
     for entry in (out / "cache").glob("*.json"):  # a broken cache entry is a miss, not the end of the batch
         entry.write_text("{not json")
-    assert run_batch([str(logs)], out, progress=False).analysed == 3
-    assert run_batch([str(logs)], out, progress=False, force=True).analysed == 3
+    assert run_batch([str(logs)], out, progress=False).analyzed == 3
+    assert run_batch([str(logs)], out, progress=False, force=True).analyzed == 3
 
 
 def test_comparison_rrd_has_figure4_with_the_data(logs, tmp_path):
@@ -109,7 +109,7 @@ def test_dask_cluster_gives_the_local_result(logs, tmp_path):
     run_batch([str(logs)], tmp_path / "local", progress=False, workers=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         remote = run_batch([str(logs)], tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
-    assert remote.analysed == 3
+    assert remote.analyzed == 3
     assert (tmp_path / "dask" / "summary.csv").read_bytes() == (tmp_path / "local" / "summary.csv").read_bytes()
 
 

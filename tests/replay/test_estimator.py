@@ -13,7 +13,7 @@ from rigreplay.models.simulate import simulate
 from rigreplay.models.stability import abs_describing_function, equilibrium_state
 from rigreplay.replay.analysis.estimator import estimate
 from rigreplay.replay.analysis.mode_model import ModeModel, mode_model
-from rigreplay.replay.analysis.oscillation import OscillationOptions
+from rigreplay.replay.analysis.oscillation import EstimatorOptions
 
 
 def flat_model(f_hz: float = 16.0) -> ModeModel:
@@ -33,7 +33,7 @@ def synthetic(sigma_of_v, *, v0=9.0, decel=4.0, v_end=0.0, f_hz=16.0, noise=0.0,
 
 
 def run(t, v, x, mm=None, **opt):
-    return estimate(t, x, t, v, mm or flat_model(), OscillationOptions(model_shape=False, **opt))
+    return estimate(t, x, t, v, mm or flat_model(), EstimatorOptions(model_shape=False, **opt))
 
 
 def test_constant_growth_rate_is_recovered_from_the_amplitude_up_to_both_ends():
@@ -73,7 +73,7 @@ def test_decay_into_the_noise_is_not_observable_and_a_log_that_stops_early_is_an
     vs = run(t, v, x).v_star
     assert vs.status == "not_observable" and vs.amplitude_to_noise < 3
     t, v, x = synthetic(lambda v: np.full_like(v, -0.5), noise=0.001, v0=9.0, v_end=5.0)
-    vs = estimate(t, x, t, v, flat_model(), OscillationOptions(model_shape=False), log_ends_mid_event=True).v_star
+    vs = estimate(t, x, t, v, flat_model(), EstimatorOptions(model_shape=False), log_ends_mid_event=True).v_star
     assert vs.status == "below" and 5.0 <= vs.bound_mps <= 9.0
 
 
@@ -125,7 +125,7 @@ def test_drift_term_recovers_the_frozen_v_star_of_a_small_oscillation(tire2, rig
     ring = simulate(tire, rig, y0=y0, t_end_s=float(t[-1]), t_eval_s=t, drum="driven", drive=drive,
                     rtol=1e-9, atol=np.full(6, 1e-12)).ring_speed_radps
     mm = mode_model(tire, rig, model=None, normal_load_n=rig.normal_load_n, v_max_mps=v0)
-    with_term = estimate(t, ring, t, drive.dyno_speed_mps, mm, OscillationOptions()).v_star.v_star_mps
-    without = estimate(t, ring, t, drive.dyno_speed_mps, mm, OscillationOptions(drift_correction=False)).v_star.v_star_mps
+    with_term = estimate(t, ring, t, drive.dyno_speed_mps, mm, EstimatorOptions()).v_star.v_star_mps
+    without = estimate(t, ring, t, drive.dyno_speed_mps, mm, EstimatorOptions(drift_correction=False)).v_star.v_star_mps
     assert with_term == pytest.approx(v_true, abs=0.15)
     assert v_true - without > 0.25

@@ -55,12 +55,12 @@ def test_the_hub_at_rest_the_model_alongside_and_v_star(analyses, name, tmp_path
     # v*: within max(0.25 m/s, 5 %) with the interval holding the truth where the test covers
     # it, else the status the truth calls for
     truth = c.v_star_mps
-    if truth is not None and 1.2 <= truth <= 0.95 * s.v_lock_mps:
+    if truth is not None and 1.2 <= truth <= 0.95 * s.v_rest_mps:
         assert s.v_star_measured_status == "measured", s.v_star_measured_note
         assert abs(s.v_star_measured_mps - truth) <= max(0.25, 0.05 * truth)
         lo, hi = s.v_star_measured_ci_mps
         assert lo <= truth <= hi
-    elif truth is not None and truth > s.v_lock_mps:
+    elif truth is not None and truth > s.v_rest_mps:
         assert s.v_star_measured_status == "above" and s.v_star_measured_bound_mps <= truth
     else:
         ok = s.v_star_measured_mps is not None and abs(s.v_star_measured_mps - (truth or 0)) <= 0.25

@@ -1,4 +1,4 @@
-"""One way to open and analyse a log (replay/logs.py): notes on the Recording, kept apart
+"""One way to open and analyze a log (replay/logs.py): notes on the Recording, kept apart
 between threads; the one rule for flags against the log's own files."""
 from __future__ import annotations
 

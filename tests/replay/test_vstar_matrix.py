@@ -1,5 +1,5 @@
 """A representative handful of the v* test matrix (bench/bench_vstar.py runs all of it): logs
-written by ``rigreplay simulate`` (tire, rig and sensor variants), analysed as a user would, and
+written by ``rigreplay simulate`` (tire, rig and sensor variants), analyzed as a user would, and
 checked against the simulator's truth sidecar (the model's frozen-speed v* at the log's load)."""
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def folder(tmp_path_factory):
     return tmp_path_factory.mktemp("vstar_matrix")
 
 
-def _analyse(log):
+def _analyze(log):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rec = open_recording(log)
@@ -45,7 +45,7 @@ def _within(measured, truth):
 def test_measured_v_star_within_target_and_interval(c, folder):
     log = vm.make(c, folder)
     truth = vm.truth(log)["v_star_mps"]
-    vs, _ = _analyse(log)
+    vs, _ = _analyze(log)
     assert vs.status == "measured", vs.reason
     assert _within(vs.v_star_mps, truth), (vs.v_star_mps, truth)
     assert vs.ci_mps[0] <= truth <= vs.ci_mps[1]
@@ -53,26 +53,26 @@ def test_measured_v_star_within_target_and_interval(c, folder):
 
 def test_growth_from_the_lock_is_a_lower_bound(folder):
     log = vm.make(vm.case("kt5000", 10.0, 400.0, 1.0, 2000.0, "rigid", 300), folder)  # v* 11.3 m/s > v_lock
-    vs, ev = _analyse(log)
+    vs, ev = _analyze(log)
     assert vs.status == "above" and vs.v_star_mps is None
     assert vs.bound_mps <= ev.v_lock_mps <= vm.truth(log)["v_star_mps"]
 
 
 def test_a_mode_lost_in_the_noise_is_not_observable(folder):
     log = vm.make(vm.case("kt17000", 10.0, 800.0, 4.0, 500.0, "compliant", 121), folder)  # decays for 3 s
-    vs, _ = _analyse(log)
+    vs, _ = _analyze(log)
     assert vs.status == "not_observable" and vs.v_star_mps is None and vs.amplitude_to_noise < 3
 
 
 def test_tire1_is_stable_above_the_floor(folder):
     log = vm.make(vm.case("tire1", 10.0, 400.0, 1.0, 2000.0, "compliant", 201), folder)  # v* 0.61 m/s
-    vs, _ = _analyse(log)
+    vs, _ = _analyze(log)
     assert vs.status == "stable_above_floor" and vs.v_star_mps is None
 
 
 @pytest.mark.parametrize("name", ["tire_stiff_v10.blf", "tire_soft_v10.blf"])
 def test_sample_logs_of_the_new_cases(name):
-    vs, _ = _analyse(SAMPLES / name)
+    vs, _ = _analyze(SAMPLES / name)
     truth = vm.truth(SAMPLES / name)["v_star_mps"]
     assert vs.status == "measured" and _within(vs.v_star_mps, truth)
     assert vs.ci_mps[0] <= truth <= vs.ci_mps[1]
