@@ -227,6 +227,12 @@ def _fit_torsion(events, tire, rig, free, notes):
 
 def fit_logs(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels=None,
              free: tuple[str, ...] = DEFAULT_FREE) -> FitResult:
+    """Friction and torsion parameters from the complete braking events of ``logs``
+    (docs/identification.md), starting from ``tire`` on ``rig``; ``free`` names what to fit
+    (``PARAMETERS``), the rest is held at the tire file's values.
+
+    Returns the ``FitResult`` (each parameter fitted, fixed or not identifiable with the reason;
+    the fitted tire; the covariance); raises ``ReplayError`` when no event can be fitted."""
     read: list[str] = []
     events = collect_events(logs, tire, rig, dbc=dbc, channels=channels, notes=read)
     notes, friction, status, fitted, torsion, st = _friction_then_torsion(events, tire, rig, free)

@@ -58,3 +58,49 @@ def tire2_analysis():
         rec = open_recording(SAMPLES / "tire2_v10.blf")
     tire, rig = resolve_parameters(rec, None, None)
     return analyze(rec, tire, rig)
+
+
+# Tests that take seconds each (a real cluster, a browser, whole batches in worker processes,
+# corpora): the `slow` tier. `pytest -m "not slow"` is the inner loop; `make test` runs all.
+# One list rather than a mark in every file, so the tiering is seen (and changed) in one place.
+SLOW = (
+    "tests/replay/test_dask_cluster.py::",
+    "tests/web/",
+    "tests/replay/test_batch.py::",
+    "tests/replay/test_remote.py::test_batch",
+    "tests/replay/test_report.py::test_batch",
+    "tests/replay/test_report.py::test_report_command",
+    "tests/replay/test_foreign_logs.py::",
+    "tests/replay/test_cli_inspect.py::test_every_independent",
+    "tests/replay/test_cli_inspect.py::test_the_independent",
+    "tests/replay/test_cli_inspect.py::test_two_commands",
+    "tests/test_faults.py::test_4_",
+    "tests/test_faults.py::test_16_",
+    "tests/test_faults.py::test_contract_batch",
+    "tests/test_faults.py::test_15_a_missing_path_in_a_batch",
+    "tests/decoders/test_bad_input.py::test_mutated_logs",
+    "tests/replay/test_vstar_matrix.py::",
+    "tests/replay/test_fit.py::",
+    "tests/replay/test_view_connect.py::",
+    "tests/replay/test_rerun_export.py::test_live_replay",
+    "tests/test_architecture.py::test_the_built_wheel",
+    "tests/test_startup.py::",
+    "tests/replay/test_checks.py::test_strict",
+    "tests/replay/test_checks.py::test_a_ring_sampled",
+    "tests/replay/test_lock_state.py::test_model_alongside",
+    "tests/replay/test_analysis.py::test_rigid",
+    "tests/replay/test_simulator.py::test_truth_sidecar",
+    "tests/replay/test_cli_bifurcation.py::test_png_and_rrd",
+    "tests/replay/test_rerun_export.py::test_interrupted_export",
+    "tests/replay/test_rerun_export.py::test_a_gap",
+    "tests/test_faults.py::test_8_a_cut_mf4",
+    "tests/test_faults.py::test_1_export",
+    "tests/replay/test_analysis.py::test_two_events_and_no_event",
+    "tests/replay/test_logs.py::test_the_flags_win",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.nodeid.startswith(SLOW):
+            item.add_marker(pytest.mark.slow)

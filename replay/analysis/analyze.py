@@ -162,6 +162,13 @@ DEFAULT_OPTIONS = AnalysisOptions()
 
 
 def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = DEFAULT_OPTIONS) -> Analysis:
+    """Every braking event of a recording with the model beside it, the measured growth rate and
+    v* from the data and from the model, and the consistency checks.
+
+    Parameters: ``rec``, the aligned recording (``decoders.recording.open_recording``);
+    ``tire``, ``rig``, the parameters (``models.load_tire``, ``load_rig``); ``opt``, the events',
+    the estimator's and the model's options. Returns the ``Analysis`` (``.summary()`` is the typed
+    result); raises a ``ModelError`` when the model cannot be run."""
     events = find_events(rec, for_rig(opt.events, rig))
     notes = [] if events else ["no braking event (no wheel lock while the drum turned)"]
     f = rec.frame
