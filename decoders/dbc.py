@@ -79,10 +79,15 @@ class DecodedMessage:
     short_frames: int  # frames shorter than the DBC's length that lost a signal
 
 
+def range_given(signal) -> bool:
+    """Whether the DBC gives the signal a range ([0|0] is what DBC editors write for none)."""
+    return signal.minimum is not None and signal.maximum is not None and not (signal.minimum == signal.maximum == 0)
+
+
 def signal_range(signal) -> tuple[float, float, float]:
     """(lowest, highest, step) a DBC signal can say, in its unit: the DBC's minimum / maximum when
-    it gives them, else what its bits, sign, scale and offset allow; step = |scale|. A sensor
-    beyond that range reads the limit (saturation)."""
+    it gives them (``range_given``), else what its bits, sign, scale and offset allow; step =
+    |scale|. A sensor beyond that range reads the limit (saturation)."""
     scale, offset = float(signal.scale or 1.0), float(signal.offset or 0.0)
     if signal.is_float:
         bits_lo, bits_hi = -np.inf, np.inf
@@ -91,10 +96,8 @@ def signal_range(signal) -> tuple[float, float, float]:
     else:
         bits_lo, bits_hi = 0.0, 2.0 ** signal.length - 1
     lo, hi = sorted((bits_lo * scale + offset, bits_hi * scale + offset))
-    if signal.minimum is not None:
-        lo = float(signal.minimum)
-    if signal.maximum is not None:
-        hi = float(signal.maximum)
+    if range_given(signal):
+        lo, hi = float(signal.minimum), float(signal.maximum)
     return lo, hi, abs(scale)
 
 

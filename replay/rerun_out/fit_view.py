@@ -1,4 +1,4 @@
-"""The fit's .rrd: each ``fit.FitCurve`` as a measured and a fitted series; a tab per braking
+"""The fit's .rrd: each ``fit_output.FitCurve`` as a measured and a fitted series; a tab per braking
 event (logs may share log times), one view per quantity, each ranged to what was fitted."""
 from __future__ import annotations
 
