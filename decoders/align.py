@@ -14,6 +14,17 @@ announce_compiling()
 
 GAP_FACTOR = 3.0  # a step longer than this many median sample periods is a gap
 
+# Implausible timestamps, one rule for every format (CAN frames of any reader, MCAP messages):
+# a time that is not finite; a run of times a day or more away from the log's main run (a jump by
+# years, a wrapped or overflowed clock); a small run (under 1 % of the stamps) sitting, in the
+# file's order, inside the main run's stretch yet more than a minute away from it in time; a short
+# stretch (in the file's order) that steps more than a second away and back (a clock glitch). A
+# pause of the log followed by more data is none of these.
+RUN_GAP_S = 60.0  # sorted times further apart than this start a new run
+FAR_S = 86400.0  # a run this far from the main one is not the log's time
+SMALL_RUN_SHARE = 0.01
+STEP_S = 1.0  # a stretch stepping this far out of the log's time and back is a glitch
+
 
 class TimestampWarning(UserWarning):
     """Timestamps went backwards or repeated; the series was sorted and duplicates dropped."""
@@ -29,6 +40,90 @@ def _all_clean(t, v, lo, hi):
         if i and not t[i] > t[i - 1]:
             return False
     return True
+
+
+@nb.njit(cache=True)
+def _plain(t, span, step):
+    """One pass: every time finite, all within ``span``, none stepping back more than ``step``."""
+    lo = hi = t[0]
+    for i in range(t.size):
+        x = t[i]
+        if not np.isfinite(x) or (i and x < t[i - 1] - step):
+            return False
+        lo, hi = min(lo, x), max(hi, x)
+    return hi - lo <= span
+
+
+def implausible_times(t: np.ndarray) -> np.ndarray | None:
+    """Which of ``t`` (seconds, in the file's order) are not plausible times of the log (see the
+    rule above); None when every one is (the common case: one compiled pass, nothing allocated)."""
+    t = np.ascontiguousarray(t, np.float64)
+    if t.size == 0 or _plain(t, RUN_GAP_S, STEP_S):
+        return None
+    compact = bool(np.isfinite(t).all() and float(t.max()) - float(t.min()) <= RUN_GAP_S)
+    bad = ~np.isfinite(t)
+    if not compact:
+        _far_runs(t, bad)
+    _excursions(t, bad)
+    return bad if bad.any() else None
+
+
+def _far_runs(t: np.ndarray, bad: np.ndarray) -> None:
+    """Mark (in ``bad``) the runs of sorted times far from the main run, or small and inside it."""
+    where = np.flatnonzero(~bad)
+    if not where.size:
+        return
+    order = np.argsort(t[where], kind="stable")
+    ts = t[where][order]
+    bounds = np.concatenate([[0], np.flatnonzero(np.diff(ts) > RUN_GAP_S) + 1, [ts.size]])
+    sizes = np.diff(bounds)
+    main = int(np.argmax(sizes))
+    pos = where[order]  # file positions of the sorted times
+    first, last = np.minimum.reduceat(pos, bounds[:-1]), np.maximum.reduceat(pos, bounds[:-1])
+    start, stop = ts[bounds[:-1]], ts[bounds[1:] - 1]
+    far = (start - stop[main] > FAR_S) | (start[main] - stop > FAR_S)
+    inside = (first > first[main]) & (last < last[main]) & (sizes < SMALL_RUN_SHARE * ts.size)
+    out = far | inside
+    out[main] = False
+    for k in np.flatnonzero(out):
+        bad[pos[bounds[k]:bounds[k + 1]]] = True
+
+
+def _excursions(t: np.ndarray, bad: np.ndarray) -> None:
+    """Mark the short stretches (in the file's order) that step more than ``STEP_S`` away and then
+    back to about where they left: a clock glitch, not the log's time."""
+    where = np.flatnonzero(~bad)
+    tg = t[where]
+    d = np.diff(tg)
+    steps = np.flatnonzero(np.abs(d) > STEP_S)
+    longest = max(1, int(SMALL_RUN_SHARE * tg.size))
+    skip_to = -1
+    for a, b in zip(steps[:-1].tolist(), steps[1:].tolist(), strict=True):
+        if a <= skip_to:
+            continue
+        if (d[a] > 0) != (d[b] > 0) and b - a <= longest and abs(tg[b + 1] - tg[a]) < 0.5 * abs(d[a]):
+            bad[where[a + 1:b + 1]] = True
+            skip_to = b
+
+
+def drop_implausible(frame, what: str, path):
+    """A polars frame of messages (``t_s``, in the file's order) without those of implausible
+    times (``implausible_times``), counted in a note that says where the first was (MCAP topics)."""
+    import polars as pl
+
+    from .can_frames import log_time_text
+
+    t = frame["t_s"].cast(pl.Float64).to_numpy()
+    bad = implausible_times(t)
+    if bad is None:
+        return frame
+    i = int(np.argmax(bad))
+    before, good = t[:i][~bad[:i]], t[~bad]
+    where = f", after {log_time_text(float(before[-1]), float(good.min()))}" if before.size else ""
+    note(f"{path}: {int(bad.sum())} message(s) on {what} with implausible log times dropped (not finite, a day or "
+         f"more away from the log, or a stretch stepping out of it and back): the first is message {i + 1}{where}",
+         TimestampWarning, stacklevel=3)
+    return frame.filter(pl.Series(~bad))
 
 
 def clean(t: np.ndarray, v: np.ndarray, role: str, path) -> tuple[np.ndarray, np.ndarray]:

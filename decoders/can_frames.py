@@ -16,8 +16,10 @@ import polars as pl
 
 from .errors import CorruptLogError, UnsupportedFormatError, not_content_hint
 from .fast_can import RawFrames, iter_fast
+from .align import TimestampWarning
 from .formats import format_of
 from .notes import note
+from .safe_io import check_log
 
 MAX_PAYLOAD_BYTES = 64  # CAN FD
 
@@ -72,25 +74,56 @@ def iter_frames(path: str | Path):
         raise UnsupportedFormatError(str(path), f"is not a CAN log ({fmt.suffix}): read it with open_recording")
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
+    check_log(path)  # a FIFO or a device is refused: reading one would block or never end
     fast = iter_fast(path, fmt.suffix)
     if fast is None:
-        return iter([raw_from_frame(_read_with_python_can(path, fmt.base))])
+        fast = iter([raw_from_frame(_read_with_python_can(path, fmt.base))])
     return _checked(path, fast)
 
 
 def _checked(path: Path, batches):
+    """The batches with python-can's frames for the stretches the compiled parser declined, the
+    frames of implausible timestamps dropped (``align.implausible_times``: one rule for every
+    format) and counted in one note saying where, and the log's end checked."""
     from .fast_can import Unparsed
 
     n, first, last = 0, None, None
+    odd = [0, None, None]  # dropped frames, the first one's frame number, the time of the frame before it
     for b in batches:
         if isinstance(b, Unparsed):  # lines the compiled parser declined: python-can reads them
             b = dataclasses.replace(_text_with_python_can(path, b), incomplete=b.incomplete)
+        b = _plausible_times(b, n, last, odd)
         if b.t_s.size:
             first = b.t_s[0] if first is None else first
             n, last = n + b.t_s.size, b.t_s[-1]
+        if odd[0] and b.incomplete is not None and not b.t_s.size and not n:
+            b = dataclasses.replace(b, incomplete=f"{b.incomplete}; every timestamp is implausible")
         if b.incomplete:
             _warn_incomplete(path, n, first, last, b.incomplete)
         yield b
+    if odd[0]:
+        where = "" if odd[2] is None or first is None else f", after {log_time_text(odd[2], first)}"
+        note(f"{path}: {odd[0]} frame(s) with implausible timestamps dropped (not finite, a day or more away from "
+             f"the log, or a stretch stepping out of it and back): the first is frame {odd[1] + 1} of the log{where}",
+             TimestampWarning, stacklevel=3)
+
+
+def _plausible_times(b: RawFrames, n_before: int, t_before, odd: list) -> RawFrames:
+    """``b`` without its frames of implausible timestamps; ``odd`` counts them (and keeps where the
+    first was: its frame number in the log, the time of the plausible frame before it)."""
+    from .align import implausible_times
+    from .fast_can.common import select_frames
+
+    bad = implausible_times(b.t_s)
+    if bad is None:
+        return b
+    i = int(np.argmax(bad))
+    if odd[0] == 0:
+        good_before = np.flatnonzero(~bad[:i])
+        odd[1] = n_before + i
+        odd[2] = float(b.t_s[good_before[-1]]) if good_before.size else t_before
+    odd[0] += int(bad.sum())
+    return select_frames(b, ~bad)
 
 
 def _payload_buffers(series: pl.Series) -> tuple[np.ndarray, np.ndarray]:
@@ -202,9 +235,10 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
         salvaged = _salvage_lines(path, base)
         if salvaged is not None:
             cols, bad = salvaged
+            _nothing_salvaged(path, base, cols)
             note(f"{path}: {bad[0]} line(s) that are not {base} frames skipped (the first: line {bad[1]}, "
-                          f"{type(exc).__name__}: {exc}); keeping the {len(cols['t_s'])} frames read",
-                          TruncatedLogWarning, stacklevel=2)
+                 f"{type(exc).__name__}: {exc}); keeping the {len(cols['t_s'])} frames read", TruncatedLogWarning,
+                 stacklevel=2)
             return pl.DataFrame(cols, schema=FRAME_SCHEMA)
         n = len(cols["t_s"])
         if n == 0:
@@ -227,8 +261,30 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
     return pl.DataFrame(cols, schema=FRAME_SCHEMA)
 
 
-# text formats whose every frame is one line: a line python-can cannot parse is skipped, not the end
-LINE_FORMATS = {".log": "CanutilsLogReader"}
+def _asc_preamble(text: str) -> str:
+    from .fast_can.asc import _asc_header_end
+
+    return text[:_asc_header_end(text.encode())[0]]
+
+
+# text formats whose every frame is one line: a line python-can cannot parse is skipped, not the end;
+# base -> (python-can's reader, the text each line is read after: none, the CSV header, the ASC header)
+LINE_FORMATS = {".log": ("CanutilsLogReader", lambda text: ""),
+                ".csv": ("CSVReader", lambda text: text[:text.find("\n") + 1]),
+                ".asc": ("ASCReader", _asc_preamble)}
+# what a log of the format must look like, for the error on a file none of whose lines is a frame
+LINE_HINTS = {".csv": "python-can's CSV of frames has the columns timestamp,arbitration_id,extended,remote,error,"
+                      "dlc,data (a table of signals, such as `rigreplay decode` writes, is not a log)"}
+
+
+def _nothing_salvaged(path: Path, base: str, cols: dict) -> None:
+    """A text log none of whose lines is a frame: a one-line error saying what the file is instead."""
+    if cols["t_s"]:
+        return
+    with open(path, "rb") as f:
+        head = f.readline(120).decode("utf-8", "replace").strip()
+    raise CorruptLogError(str(path), not_content_hint(path) or f"no line of it is a {base} frame (its first line: "
+                                                               f"{head!r}){'; ' + LINE_HINTS[base] if base in LINE_HINTS else ''}")
 
 
 def _text_with_python_can(path: Path, part) -> RawFrames:
@@ -258,28 +314,31 @@ def _text_with_python_can(path: Path, part) -> RawFrames:
 
 def _salvage_lines(path: Path, base: str, *, text: str | None = None):
     """The frames of a line-per-frame text log (or of ``text``, a stretch of it) read line by
-    line, skipping the lines that do not parse; (columns, (number of bad lines, first bad line
-    number)), or None for other formats."""
+    line after the lines each needs (``LINE_FORMATS``), skipping the lines that do not parse;
+    (columns, (number of bad lines, first bad line number)), or None for other formats."""
     import io
 
     import can
 
-    reader_name = LINE_FORMATS.get(base)
-    if reader_name is None or (text is None and path.suffix.lower() == ".gz"):
+    spec = LINE_FORMATS.get(base)
+    if spec is None or (text is None and path.suffix.lower() == ".gz"):
         return None
+    if text is None:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            text = f.read()
+    reader, pre = getattr(can, spec[0]), spec[1](text)
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
     bad, first = 0, None
-    with (open(path, encoding="utf-8", errors="replace") if text is None else io.StringIO(text)) as f:
-        for no, line in enumerate(f, start=1):
-            if not line.strip():
-                continue
-            try:
-                msgs = list(getattr(can, reader_name)(io.StringIO(line)))
-            except Exception:  # python-can raises many kinds on a garbage line
-                bad, first = bad + 1, first or no
-                continue
-            for m in msgs:
-                _append(cols, m)
+    for no, line in enumerate(text[len(pre):].splitlines(True), start=pre.count("\n") + 1):
+        if not line.strip():
+            continue
+        try:
+            msgs = list(reader(io.StringIO(pre + line)))
+        except Exception:  # python-can raises many kinds on a garbage line
+            bad, first = bad + 1, first or no
+            continue
+        for m in msgs:
+            _append(cols, m)
     return (cols, (bad, first)) if bad else None
 
 

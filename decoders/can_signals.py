@@ -29,40 +29,68 @@ class DecodeWarning(UserWarning):
     """Frames were left undecoded (unknown id, too short); the counts are in the message."""
 
 
-def load_dbc(path: str | Path):
+DBC_FORMATS = {".dbc": ("dbc", "cp1252"), ".kcd": ("kcd", "utf-8"), ".sym": ("sym", "utf-8"),
+               ".arxml": ("arxml", "utf-8"), ".cdd": ("cdd", "utf-8")}  # suffix -> (cantools format, encoding)
+
+
+def _load_text(text: str, fmt: str | None, *, strict: bool):
     import cantools
 
+    return cantools.database.load_string(text, database_format=fmt, strict=strict)
+
+
+def load_dbc(path: str | Path):
+    """A CAN database (DBC, or any format cantools reads by suffix), read through ``safe_io`` (a
+    FIFO, a device or a huge file is refused, never read) and checked (``_check_dbc``)."""
+    from .safe_io import read_bytes_checked
+
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(2, "No such file or directory", str(path))
+    raw = read_bytes_checked(path, what="DBC")
+    fmt, encoding = DBC_FORMATS.get(path.suffix.lower(), (None, "utf-8"))
+    text = raw.decode(encoding, errors="replace")  # as cantools' load_file reads it
     try:
-        db = cantools.database.load_file(str(path), strict=False)
+        db = _load_text(text, fmt, strict=False)
     except Exception as exc:  # cantools raises its own ParseError and several builtins
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DbcError(str(path), f"not a loadable DBC: {first}") from None
-    _check_dbc(path, db)
+    _check_dbc(path, db, raw, text, fmt)
     return db
 
 
-def _check_dbc(path: Path, db) -> None:
-    """What loads but is suspect: signals that overlap (cantools' strict check) and a file that
-    looks cut (a message count below the BO_ lines, no final line break)."""
-    import cantools
-
+def _check_dbc(path: Path, db, raw: bytes, text: str, fmt: str | None) -> None:
+    """What loads but is suspect: signals that overlap (cantools' strict check), a file that looks
+    cut (a message count below the BO_ lines, no final line break), and signals whose scale is 0
+    or not finite (every value would be the offset: they are left empty, never decoded to a
+    constant)."""
+    _check_scales(path, db)
     if path.suffix.lower() != ".dbc":
         return
-    text = path.read_bytes()
     try:
-        cantools.database.load_file(str(path), strict=True)
+        _load_text(text, fmt, strict=True)
     except Exception as exc:  # overlapping or out-of-frame signals
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         note(f"{path}: {first} (decoded as written, check the DBC)", DecodeWarning, stacklevel=3)
-    declared = sum(1 for line in text.splitlines() if line.lstrip().startswith(b"BO_ "))
-    unended = bool(text) and not text.endswith((b"\n", b"\r"))
+    declared = sum(1 for line in raw.splitlines() if line.lstrip().startswith(b"BO_ "))
+    unended = bool(raw) and not raw.endswith((b"\n", b"\r"))
     if declared > len(db.messages) or unended:
         tail = ", and no line break at its end" if unended else ""
         note(f"{path}: {len(db.messages)} messages loaded of {declared} BO_ lines{tail}: the file may be cut",
                       DecodeWarning, stacklevel=3)
+
+
+def _check_scales(path: Path, db) -> None:
+    import math
+
+    bad = []
+    for m in db.messages:
+        for s in m.signals:
+            scale = s.scale
+            if isinstance(scale, (int, float)) and not (math.isfinite(scale) and scale != 0):
+                bad.append(f"{m.name}.{s.name} (scale {scale!r})")
+                s.scale = math.nan  # decoded as NaN: absent, so a role mapped to it looks elsewhere or fails
+    if bad:
+        note(f"{path}: {len(bad)} signal(s) with a scale of 0 or not finite, left empty (every value would be "
+             f"the offset): {', '.join(bad[:8])}{' ...' if len(bad) > 8 else ''}", DecodeWarning, stacklevel=4)
 
 
 def pgn_of(frame_id: np.ndarray) -> np.ndarray:

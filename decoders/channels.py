@@ -142,11 +142,14 @@ def _source(path: Path, role: str, where: str, s) -> Source:
 
 
 def _load(path: Path) -> ChannelMap:
+    from .safe_io import read_text_checked
+
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
+    text = read_text_checked(path, what="channel map")  # never a FIFO, a device or a huge file
     try:
-        doc = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise MappingError(str(path), f"not valid TOML: {exc}") from None
     roles_doc = doc.get("roles")
     if not isinstance(roles_doc, dict):

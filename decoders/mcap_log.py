@@ -1,11 +1,10 @@
 """MCAP files into polars frames through mcap's decoder factories.
 
-Records are read with mcap's ``StreamReader`` — a linear pass (CRCs checked), which
-works the same on files with or without a summary, index or statistics, and on a file that
-breaks off (whatever was read before the break is kept and a ``TruncatedLogWarning`` says
-where). Only the topics asked for are decoded. Decoding goes through the
-``mcap.decoder.DecoderFactory`` mechanism: JSON (a small factory here: mcap ships none),
-protobuf (mcap-protobuf-support) and ROS 2 (mcap-ros2-support).
+Records are read in one linear pass (CRCs checked; ``mcap_records``), the same on files with or
+without a summary, index or statistics, and on a file that breaks off (what was read before is
+kept, a ``TruncatedLogWarning`` says where); messages of implausible log times are dropped and
+counted (``align.implausible_times``). Only the topics asked for are decoded, through mcap's
+``DecoderFactory`` mechanism: JSON (a factory here), protobuf and ROS 2 (mcap's support packages).
 
 Raw CAN frames carried in MCAP (``CAN_FRAME_SCHEMAS``: ROS 2 ``can_msgs/msg/Frame``) become
 the same frame table as a CAN log's, so the DBC layer decodes them unchanged.
@@ -19,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from .align import drop_implausible
 from .can_frames import FRAME_SCHEMA, TruncatedLogWarning, log_time_text
 from .errors import CorruptLogError, DecodeError, not_content_hint
 from .mcap_records import MessageBatch, read_records
@@ -191,9 +191,12 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
     from the message log time (seconds since the Unix epoch), sorted by it. ``with_can`` adds
     every topic carrying raw CAN frames (``CAN_FRAME_SCHEMAS``) to the topics asked for."""
 
+    from .safe_io import check_log
+
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
+    check_log(path)  # a FIFO or a device is refused: reading one would block or never end
     wanted = set(topics) if topics else None
     factories = decoder_factories()
     decoders: dict[int, object] = {}
@@ -237,12 +240,11 @@ def read_mcap(path: str | Path, *, topics: list[str] | None = None, with_can: bo
         if frame is not None:
             rows[topic] = frame
     _report(path, bad, undecodable, wanted if not with_can else None, rows, can_rows or can_tables, schema_of)
-    frames = {t: _numbers((r if isinstance(r, pl.DataFrame) else pl.DataFrame(r, infer_schema_length=None))
-                          .sort("t_s", maintain_order=True), t, path)
-              for t, r in rows.items()}
+    frames = {t: _numbers(drop_implausible(r if isinstance(r, pl.DataFrame) else pl.DataFrame(r, infer_schema_length=None),
+                                     t, path).sort("t_s", maintain_order=True), t, path) for t, r in rows.items()}
     if can_rows:
         can_tables.insert(0, pl.DataFrame(can_rows, schema=FRAME_SCHEMA))
-    can = pl.concat(can_tables).sort("t_s", maintain_order=True) if can_tables else None
+    can = drop_implausible(pl.concat(can_tables), "its CAN frames", path).sort("t_s", maintain_order=True) if can_tables else None
     return McapLog(frames, metadata, can, schema_of)
 
 
@@ -311,7 +313,7 @@ def _report(path: Path, bad: dict, undecodable: dict, wanted: set | None, rows: 
             raise McapTopicError(str(path), f"no messages on {', '.join(sorted(missing))}")
     if undecodable:
         note(f"{path}: no decoder for " + ", ".join(f"{t} ({e})" for t, e in undecodable.items())
-                      + " (known: json, protobuf, ros2msg)", UserWarning, stacklevel=3)
+             + " (known: json, protobuf, ros2msg)", UserWarning, stacklevel=3)
 
 
 def _unnest(frame: pl.DataFrame, prefix: str = "") -> pl.DataFrame:

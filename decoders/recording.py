@@ -103,23 +103,35 @@ class _Signals:
 
 def read_manifest(path: Path) -> dict[str, str]:
     """The log's ``<log>.manifest.json`` (tire, rig, test id, tire/rig file, DBC), {} when absent."""
+    from .safe_io import read_text_checked
+
     side = manifest_path(path)
     if not side.exists():
         return {}
+    text = read_text_checked(side, what="manifest")  # never a FIFO, a device or a huge file
     try:
-        return {k: str(v) for k, v in json.loads(side.read_text()).items()}
-    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as exc:
+        return {k: str(v) for k, v in json.loads(text).items()}
+    except (json.JSONDecodeError, AttributeError) as exc:
         raise DecodeError(str(side), f"manifest is not a JSON object: {exc}") from None
 
 
 def _find_dbc(path: Path, dbc: str | Path | None, meta: dict) -> Path:
+    """The DBC a CAN log is decoded with (the flag, the manifest's, the one beside the log),
+    checked to be a regular file of a DBC's size before anything opens it (``safe_io``)."""
+    from .safe_io import MAX_SIDE_FILE_BYTES, check_regular_file
+
+    found = None
     if dbc is not None:
-        return Path(dbc)
-    if meta.get("dbc"):
-        return path.parent / meta["dbc"]
-    beside = sorted(path.parent.glob("*.dbc"))
-    if len(beside) == 1:
-        return beside[0]
+        found = Path(dbc)
+    elif meta.get("dbc"):
+        found = path.parent / meta["dbc"]
+    else:
+        beside = sorted(path.parent.glob("*.dbc"))
+        found = beside[0] if len(beside) == 1 else None
+    if found is not None:
+        if found.exists():
+            check_regular_file(found, what="DBC", max_bytes=MAX_SIDE_FILE_BYTES)
+        return found
     raise DecodeError(str(path), "a CAN log needs a DBC: pass --dbc FILE (or put one .dbc beside the log, "
                                  "or name it in <log>.manifest.json)")
 
@@ -253,7 +265,7 @@ def _check_roles(path: Path, cmap: ChannelMap, series: dict, sig: _Signals) -> N
                                       f"(`rigreplay inspect {path} --propose-map MAP.toml` shows what the log holds and "
                                       "proposes a map; docs/channels.md)")
     if series[BASE_ROLE][0].size < 3:
-        raise CorruptLogError(str(path), f"only {series[BASE_ROLE][0].size} {BASE_ROLE} samples: too few to analyse")
+        raise CorruptLogError(str(path), f"only {series[BASE_ROLE][0].size} {BASE_ROLE} samples: too few to analyze")
 
 
 @dataclass(frozen=True)

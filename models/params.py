@@ -123,8 +123,36 @@ _RIG_NUMBERS = {
 }
 _RIG_OTHER = {"name", "suspension"}
 
+# key -> (lowest, highest) value a real tire or rig has, in the key's unit (docs/model.md's table).
+# Outside it a value is a typo or a unit slip, and the model goes numerically wild long before
+# (1e300 stiffness: eigenvalues that do not converge; 1e-300 inertia: a 0 Hz mode): an error
+# naming the key, not an answer.
+PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
+    "ct_nms_per_rad": (1e-3, 1e4),
+    "jr_kgm2": (1e-3, 1e3),
+    "radius_m": (0.05, 5.0),
+    "patch_length_m": (1e-3, 2.0),
+    "sigma0_per_m": (1.0, 1e9),
+    "sigma1_s_per_m": (0.0, 1e4),
+    "sigma2_s_per_m": (0.0, 1e3),
+    "mu_s": (1e-3, 10.0),
+    "mu_c": (1e-3, 10.0),
+    "vs_mps": (1e-4, 1e3),
+    "alpha": (1e-2, 1e2),
+    "kappa_per_m": (1e-3, 1e5),
+    "kt_nm_per_rad": (1e2, 1e7),
+    "kt_table.tangent_nm_per_rad": (1e2, 1e7),
+    "kt_table.deflection_rad": (0.0, 10.0),
+    "drum_mass_kg": (1.0, 1e6),
+    "normal_load_n": (1.0, 1e6),
+    "kst_nm_per_rad": (1e2, 1e8),
+    "cst_nms_per_rad": (0.0, 1e5),
+    "jw_kgm2": (1e-3, 1e3),
+}
+MAX_PARAMETER_FILE_BYTES = 16 << 20  # a tire or rig file is a few hundred bytes
 
-def _number(source: str, key: str, value: Any, *, may_be_zero: bool) -> float:
+
+def _number(source: str, key: str, value: Any, *, may_be_zero: bool, plausible: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ParameterError(source, key, f"must be a number, got {value!r}")
     x = float(value)
@@ -132,6 +160,10 @@ def _number(source: str, key: str, value: Any, *, may_be_zero: bool) -> float:
         raise ParameterError(source, key, f"must be finite, got {value!r}")
     if x < 0 or (x == 0 and not may_be_zero):
         raise ParameterError(source, key, f"must be {'>= 0' if may_be_zero else '> 0'}, got {value!r}")
+    lo, hi = PLAUSIBLE_RANGES.get(key, (-math.inf, math.inf)) if plausible else (-math.inf, math.inf)
+    if not lo <= x <= hi:
+        raise ParameterError(source, key, f"{value!r} is outside the plausible range {lo:g} .. {hi:g} "
+                                          "(docs/model.md, 'Plausible parameter values')")
     return x
 
 
@@ -153,12 +185,16 @@ def _table(source: str, data: Any) -> SidewallTable:
     k = data["tangent_nm_per_rad"]
     if not isinstance(x, list) or not isinstance(k, list) or len(x) != len(k) or len(x) < 2:
         raise ParameterError(source, key, "deflection_rad and tangent_nm_per_rad must be lists of equal length >= 2")
-    xs = [_number(source, f"{key}.deflection_rad", v, may_be_zero=True) for v in x]
-    ks = [_number(source, f"{key}.tangent_nm_per_rad", v, may_be_zero=False) for v in k]
+    # the table's shape first (numbers, signs, order), then each value against its plausible range
+    xs = [_number(source, f"{key}.deflection_rad", v, may_be_zero=True, plausible=False) for v in x]
+    ks = [_number(source, f"{key}.tangent_nm_per_rad", v, may_be_zero=False, plausible=False) for v in k]
     if xs[0] != 0.0:
         raise ParameterError(source, f"{key}.deflection_rad", "must start at 0 rad")
     if any(b <= a for a, b in zip(xs, xs[1:], strict=False)):
         raise ParameterError(source, f"{key}.deflection_rad", "must be strictly increasing")
+    for name, vals in (("deflection_rad", xs), ("tangent_nm_per_rad", ks)):
+        for v in vals:
+            _number(source, f"{key}.{name}", v, may_be_zero=True)
     return SidewallTable(tuple(xs), tuple(ks))
 
 
@@ -220,12 +256,17 @@ def rig_from_dict(data: dict, *, source: str = "<memory>") -> Rig:
 
 
 def _read_toml(path: str | Path) -> dict:
+    from .errors import read_regular_file
+
     path = Path(path)
-    try:
-        with path.open("rb") as f:
-            return tomllib.load(f)
+    try:  # never a FIFO, a device (/dev/zero) or a huge file: refused before anything is read
+        raw = read_regular_file(path, what="parameter file", max_bytes=MAX_PARAMETER_FILE_BYTES)
     except FileNotFoundError:
         raise ParameterError(str(path), None, "no such file") from None
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ParameterError(str(path), None, f"not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(str(path), None, f"not valid TOML: {exc}") from None
 
@@ -238,8 +279,9 @@ def load_rig(path: str | Path) -> Rig:
     return rig_from_dict(_read_toml(path), source=str(path))
 
 
-def check_value(source: str, key: str, value: float) -> float:
-    """A parameter value by the same rules as in a file (finite; > 0, or >= 0 where zero is allowed)."""
+def check_value(source: str, key: str, value: float, *, plausible: bool = False) -> float:
+    """A parameter value by the same rules as in a file (finite; > 0, or >= 0 where zero is allowed;
+    with ``plausible``, inside its ``PLAUSIBLE_RANGES`` too, as a file's values are: a sweep's)."""
     rules = {**_TIRE_NUMBERS, **_RIG_NUMBERS}
     may_be_zero = rules[key][1] if key in rules else False
-    return _number(source, key, value, may_be_zero=may_be_zero)
+    return _number(source, key, value, may_be_zero=may_be_zero, plausible=plausible)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernel as k
+from .errors import UnsolvableModelError
 from .params import Rig, Tire
 from .system import pack
 
@@ -38,10 +39,28 @@ class GrowthRate:
     frequency_hz: np.ndarray  # |Im(lambda)| / 2 pi of that eigenvalue
 
 
+def eigenvalues(jacs: np.ndarray, v_mps: np.ndarray) -> np.ndarray:
+    """The eigenvalues of each Jacobian (stacked); ``UnsolvableModelError`` where one is not finite
+    or numpy's iteration does not converge (parameters far outside a tire's: docs/model.md)."""
+    finite = np.isfinite(jacs).all(axis=(-2, -1))
+    if not finite.all():
+        at = float(np.atleast_1d(v_mps)[np.flatnonzero(~np.atleast_1d(finite))[0]])
+        raise UnsolvableModelError(f"the model's Jacobian is not finite at v = {at:g} m/s: check the tire and rig "
+                                   "parameters (docs/model.md, 'Plausible parameter values')")
+    try:
+        lam = np.linalg.eigvals(jacs)
+    except np.linalg.LinAlgError as exc:
+        raise UnsolvableModelError(f"the model's eigenvalues do not converge ({exc}): check the tire and rig "
+                                   "parameters (docs/model.md, 'Plausible parameter values')") from None
+    if not np.isfinite(lam).all():
+        raise UnsolvableModelError("the model's eigenvalues are not finite: check the tire and rig parameters")
+    return lam
+
+
 def growth_rate_packed(v_mps, p: np.ndarray, tab) -> GrowthRate:
     v = np.atleast_1d(np.asarray(v_mps, float))
     jacs = np.stack([frozen_jacobian(x, p, tab) for x in v])
-    lam = np.linalg.eigvals(jacs)
+    lam = eigenvalues(jacs, v)
     i = np.argmax(lam.real, axis=1)
     top = lam[np.arange(v.size), i]
     return GrowthRate(v, top.real, np.abs(top.imag) / (2 * np.pi))
@@ -80,7 +99,7 @@ def mode_frequencies_packed(v_mps, p: np.ndarray, tab) -> np.ndarray:
     n = k.n_states(p)
     out = np.full((v.size, n // 2), np.nan)
     for i, x in enumerate(v):
-        lam = np.linalg.eigvals(frozen_jacobian(float(x), p, tab))
+        lam = eigenvalues(frozen_jacobian(float(x), p, tab), x)
         top = lam[np.argmax(lam.real)]
         osc = lam[lam.imag > 1e-9]
         osc = osc[np.argsort(-osc.real)]
@@ -119,7 +138,7 @@ def abs_slope_sensitivity_packed(v_mps, p: np.ndarray, tab, *, ds: float = 1e-3)
     out = np.full(v.size, np.nan)
     for i, x in enumerate(v):
         jac = frozen_jacobian(float(x), p, tab)
-        lam = np.linalg.eigvals(jac)
+        lam = eigenvalues(jac, x)
         top = lam[np.argmax(lam.real)]
         dj = abs_term_matrix(float(x), p, tab)
         lp = np.linalg.eigvals(jac + ds * dj)

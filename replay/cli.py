@@ -38,6 +38,7 @@ COMMANDS = {
     "report": "report",
     "fit": "fit",
     "decode": "decode",
+    "inspect": "inspect",
     "bifurcation": "bifurcation",
     "design": "design",
     "simulate": "simulate",
@@ -50,6 +51,40 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(1, f"error: {message} (see '{self.prog} --help')\n")
+
+
+# options every command takes, before or after the command's name: (flags, add_argument keywords)
+COMMON_OPTIONS = (
+    (("--debug",), {"action": "store_true", "help": "show the full traceback on errors"}),
+    (("--timeout",), {"type": float, "metavar": "S",
+                      "help": "connect and read timeout of every network read, seconds (default 30)"}),
+)
+
+
+class MainParser(Parser):
+    """The program's parser: the common options (``COMMON_OPTIONS``) are accepted after the command's
+    name too (a subparser's copy leaves the value alone unless given). ``--timeout`` is applied
+    before any argument is converted, since a log's URL is fetched as it is parsed; warnings said
+    while parsing (a fetched log's) print as the CLI's one-line warnings."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        import math
+
+        from .remote import set_timeout
+
+        argv = list(sys.argv[1:] if args is None else args)
+        warnings.showwarning = _show_warning
+        for i, a in enumerate(argv):
+            text = argv[i + 1] if a == "--timeout" and i + 1 < len(argv) else a.partition("=")[2]
+            if a == "--timeout" or a.startswith("--timeout="):
+                try:
+                    seconds = float(text)
+                except ValueError:
+                    seconds = math.nan
+                if not (math.isfinite(seconds) and seconds > 0):
+                    self.error(f"argument --timeout: must be a number of seconds > 0, got {text!r}")
+                set_timeout(seconds)
+        return super().parse_known_args(argv, namespace)
 
 
 def version_text() -> str:
@@ -66,13 +101,14 @@ def version_text() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = Parser(
+    parser = MainParser(
         prog="rigreplay",
         description="Replay locked-wheel braking tests from tire-rig logs beside the torsional-oscillation "
         "model (Wang, Ayalew et al. 2014): growth rate of the ring-vs-hub oscillation and the "
         "de-stabilizing speed v*, in the Rerun viewer or .rrd files.",
     )
-    parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
+    for flags, kw in COMMON_OPTIONS:
+        parser.add_argument(*flags, **kw)
     parser.add_argument("--version", action="version", version=version_text())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=Parser)
     for name, module_name in COMMANDS.items():
@@ -80,6 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=module.HELP, description=module.DESCRIPTION,
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         module.add_arguments(p)
+        for flags, kw in COMMON_OPTIONS:  # after the command's name as well (SUPPRESS: never resets the value)
+            p.add_argument(*flags, **kw, default=argparse.SUPPRESS)
         p.set_defaults(_run=module.run)
     return parser
 

@@ -1,11 +1,19 @@
 """Logs named by URL, read with fsspec (``file://``, ``s3://``, ``gcs://``, ``http(s)://``, ... —
-whatever protocol fsspec has, with the matching extra such as ``s3fs`` installed).
+whatever protocol fsspec has, with the matching extra installed: ``rigreplay[http]`` for http(s),
+``s3fs`` for s3).
 
 A remote log is fetched once into a local cache (the readers — python-can, asammdf, numba —
 need a file), with what travels beside it: its ``<log>.manifest.json`` and the tire, rig and
-DBC files the manifest names (relative to the log, as on a local disk), in the same layout.
-``file://`` URLs are used in place. Re-fetched only when the remote file's size or modification
-time changes (fsspec's ``info``).
+DBC files the manifest (or an MCAP's metadata) names, in the same layout. A remote log reads
+only files beside it: a name that is absolute, climbs out (``..``) or is another URL is not
+fetched, and is struck from the local copy of the manifest (so nothing on this machine is read
+in its place), with a warning. ``file://`` URLs are used in place. Re-fetched only when the
+remote log's or its manifest's size or modification time changes (fsspec's ``info``).
+
+Every network read has a timeout (``TIMEOUT_S``, 30 s; the CLI's ``--timeout``): a server that
+accepts and never answers is an error after it, never a hang. What went wrong is said in words
+(no such host, connection refused, no answer, HTTP status), not as fsspec's bare
+``FileNotFoundError``.
 """
 from __future__ import annotations
 
@@ -15,30 +23,120 @@ import re
 from pathlib import Path, PurePosixPath
 
 from ..decoders.formats import MANIFEST_SUFFIX, is_log
+from .errors import ReplayError
 
 URL = re.compile(r"^[a-zA-Z][a-zA-Z0-9+.-]*://")
 MANIFEST_FILES = ("tire_file", "rig_file", "dbc")  # manifest keys that name files beside the log
 DEFAULT_CACHE = Path.home() / ".cache" / "rigreplay" / "remote"
+TIMEOUT_S = 30.0  # connect and read timeout of every network read (``set_timeout``, --timeout)
+MAX_SIDECAR_BYTES = 16 << 20  # a manifest, tire, rig or DBC file beside a log (decoders/safe_io.py's limit)
+# protocol -> the pip install that brings fsspec's implementation of it
+EXTRAS = {"http": "'rigreplay[http]'", "https": "'rigreplay[http]'", "s3": "s3fs", "gcs": "gcsfs", "gs": "gcsfs"}
+
+
+class RemoteError(ReplayError):
+    """A URL that cannot be fetched; the message says why (host, refusal, timeout, status)."""
+
+
+def set_timeout(seconds: float) -> None:
+    """The connect and read timeout of every network read from now on."""
+    global TIMEOUT_S
+    TIMEOUT_S = float(seconds)
 
 
 def is_url(text: str) -> bool:
     return bool(URL.match(str(text)))
 
 
+def _timeout_options(protocol: str) -> dict:
+    """fsspec storage options that bound each network read by ``TIMEOUT_S`` (per protocol)."""
+    if protocol in ("http", "https"):
+        import aiohttp
+
+        return {"client_kwargs": {"timeout": aiohttp.ClientTimeout(total=None, sock_connect=TIMEOUT_S,
+                                                                   sock_read=TIMEOUT_S)}}
+    if protocol in ("s3", "s3a"):
+        return {"config_kwargs": {"connect_timeout": TIMEOUT_S, "read_timeout": TIMEOUT_S}}
+    if protocol in ("gcs", "gs"):
+        return {"timeout": TIMEOUT_S}
+    return {}
+
+
 def _fs(url: str):
     import fsspec
 
-    return fsspec.core.url_to_fs(url)
+    protocol = url.split("://", 1)[0].lower()
+    try:
+        return fsspec.core.url_to_fs(url, **_timeout_options(protocol))
+    except ImportError as exc:  # fsspec knows the protocol but its implementation is not installed
+        extra = EXTRAS.get(protocol)
+        how = f": pip install {extra}" if extra else ""
+        raise RemoteError(url, f"{protocol}:// URLs need packages that are not installed{how} ({exc})") from None
+
+
+def explain(url: str, exc: BaseException) -> str:
+    """What went wrong fetching ``url``, in words: the network failure behind fsspec's error."""
+    import asyncio
+    import errno
+    import socket
+
+    seen, e = [], exc
+    while e is not None and e not in seen:
+        seen.append(e)
+        e = e.__cause__ or e.__context__
+    names = {type(x).__name__ for x in seen}
+    for x in seen:
+        status = getattr(x, "status", None)
+        if isinstance(status, int) and status >= 400:
+            return f"the server answered HTTP {status} ({getattr(x, 'message', '') or 'error'})"
+    if names & {"ClientConnectorDNSError"} or any(isinstance(x, socket.gaierror) for x in seen):
+        return "no such host (its name does not resolve)"
+    if any(isinstance(x, ConnectionRefusedError) for x in seen):
+        return "connection refused (nothing listens at that host and port)"
+    if any(isinstance(x, OSError) and x.errno in (errno.ENETUNREACH, errno.EHOSTUNREACH) for x in seen):
+        return "the address is unreachable from this machine"
+    if names & {"ServerTimeoutError", "ConnectionTimeoutError", "SocketTimeoutError", "ConnectTimeoutError",
+                "ReadTimeoutError"} or any(isinstance(x, (TimeoutError, asyncio.TimeoutError)) for x in seen):
+        return f"no answer within {TIMEOUT_S:g} s (the timeout; --timeout sets it)"
+    if isinstance(exc, FileNotFoundError) and len(seen) == 1:
+        return "no such file there"
+    last = seen[-1]
+    return f"{type(last).__name__}: {last}" if str(last) else type(last).__name__
+
+
+def _call(url: str, what, *args):
+    """``what(*args)``, any failure of the network or the store a ``RemoteError`` saying why."""
+    try:
+        return what(*args)
+    except RemoteError:
+        raise
+    except Exception as exc:  # fsspec and its clients raise many kinds (aiohttp, botocore, OSError)
+        raise RemoteError(url, f"cannot be fetched: {explain(url, exc)}") from None
 
 
 def list_logs(url: str) -> list[str]:
     """The log URLs under ``url`` (a folder, recursively) or ``url`` itself."""
     fs, path = _fs(url)
     protocol = url.split("://", 1)[0]
-    if not fs.isdir(path):
+    if is_log(Path(path.split("?", 1)[0])) or not _call(url, fs.isdir, path):
         return [url]
-    return sorted(f"{protocol}://{p.lstrip('/')}" if protocol != "file" else f"file://{p}"
-                  for p in fs.find(path) if is_log(Path(p)) and not PurePosixPath(p).name.startswith("."))
+
+    def as_url(p: str) -> str:
+        return p if is_url(p) else (f"file://{p}" if protocol == "file" else f"{protocol}://{p.lstrip('/')}")
+
+    return sorted(as_url(p) for p in _call(url, fs.find, path)
+                  if is_log(Path(p)) and not PurePosixPath(p).name.startswith("."))
+
+
+def _parent(path: str) -> str:
+    """The folder of a path in the store (a URL's too: ``PurePosixPath`` would fold ``http://``)."""
+    return path.rsplit("/", 1)[0] if "/" in path else ""
+
+
+def beside(rel) -> bool:
+    """Whether a name in a manifest is a file beside the log: relative, not climbing out, not a URL."""
+    return (isinstance(rel, str) and bool(rel) and not is_url(rel) and not PurePosixPath(rel).is_absolute()
+            and ".." not in PurePosixPath(rel).parts and not rel.startswith("\\"))
 
 
 def localize(url: str, cache_dir: Path | None = None) -> Path:
@@ -48,30 +146,94 @@ def localize(url: str, cache_dir: Path | None = None) -> Path:
     if url.startswith("file://"):
         return Path(url[len("file://"):])
     fs, path = _fs(url)
-    info = fs.info(path)
-    key = hashlib.sha1(f"{url}|{info.get('size')}|{info.get('mtime', info.get('LastModified'))}".encode()).hexdigest()
+    stamps = [_call(url, fs.info, path)]
+    if not path.lower().endswith(".mcap") and _call(url, fs.exists, path + MANIFEST_SUFFIX):
+        stamps.append(_call(url, fs.info, path + MANIFEST_SUFFIX))  # a changed manifest is fetched again too
+    key = hashlib.sha1("|".join([url] + [f"{i.get('size')}|{i.get('mtime', i.get('LastModified'))}"
+                                         for i in stamps]).encode()).hexdigest()
     folder = Path(cache_dir) / key[:16]
-    local = folder / PurePosixPath(path).name
+    local = folder / PurePosixPath(path.split("?", 1)[0]).name
     if not local.exists():
         folder.mkdir(parents=True, exist_ok=True)
-        _get(fs, path, local)
-        manifest = path + MANIFEST_SUFFIX
-        if fs.exists(manifest):
-            _get(fs, manifest, Path(str(local) + MANIFEST_SUFFIX))
-            doc = json.loads(Path(str(local) + MANIFEST_SUFFIX).read_text())
-            parent = PurePosixPath(path).parent
-            for k in MANIFEST_FILES:
-                rel = doc.get(k)
-                if isinstance(rel, str) and not PurePosixPath(rel).is_absolute() and ".." not in PurePosixPath(rel).parts:
-                    src = str(parent / rel)
-                    if fs.exists(src):
-                        _get(fs, src, folder / rel)
+        names = _fetch_manifest(url, fs, path, local) if not path.lower().endswith(".mcap") else {}
+        for rel in names.values():
+            _fetch_sidecar(url, fs, f"{_parent(path)}/{rel}", folder / rel)
+        _get(url, fs, path, local)  # the log last: its presence says the fetch is complete
+        if local.suffix.lower() == ".mcap":
+            for rel in _mcap_names(url, local).values():
+                _fetch_sidecar(url, fs, f"{_parent(path)}/{rel}", folder / rel)
     return local
 
 
-def _get(fs, remote: str, local: Path) -> None:
+def _fetch_manifest(url: str, fs, path: str, local: Path) -> dict[str, str]:
+    """Fetch the log's manifest (when it has one) beside ``local``, the names it gives that are not
+    beside the log struck from the copy; returns the files to fetch (key -> relative name)."""
+    from ..decoders.notes import note
+    from ..decoders.safe_io import read_text_checked
+
+    remote = path + MANIFEST_SUFFIX
+    if not _call(url, fs.exists, remote):
+        return {}
+    side = Path(str(local) + MANIFEST_SUFFIX)
+    _get(url, fs, remote, side)
+    try:
+        doc = json.loads(read_text_checked(side, what="manifest"))
+    except ValueError:
+        return {}  # the reader says what is wrong with it
+    if not isinstance(doc, dict):
+        return {}
+    refused = {k: doc[k] for k in MANIFEST_FILES if k in doc and not beside(doc[k])}
+    for k, v in refused.items():
+        note(f"{url}: its manifest names {k} = {v!r}, not a file beside the log: not read (a remote log reads only "
+             "files beside it)", UserWarning)
+        del doc[k]
+    if refused:
+        side.write_text(json.dumps(doc, indent=2))
+    return {k: doc[k] for k in MANIFEST_FILES if k in doc}
+
+
+def _mcap_names(url: str, local: Path) -> dict[str, str]:
+    """The files an MCAP's metadata names beside it (tire_file, rig_file, dbc)."""
+    from ..decoders.mcap_log import iter_batches
+    from ..decoders.notes import collecting, note
+
+    meta: dict[str, str] = {}
+    with collecting():  # damage is the reader's to report when the log is read
+        try:
+            for kind, item in iter_batches(local, topics=set()):
+                if kind == "metadata":
+                    meta.update(item[1])
+        except Exception:  # a log that cannot be read says so when it is read, not here
+            return {}
+    out = {}
+    for k in MANIFEST_FILES:
+        if k in meta and beside(meta[k]):
+            out[k] = meta[k]
+        elif k in meta:
+            note(f"{url}: its metadata names {k} = {meta[k]!r}, not a file beside the log: not fetched (a remote log "
+                 "reads only files beside it)", UserWarning)
+    return out
+
+
+def _fetch_sidecar(url: str, fs, remote: str, local: Path) -> None:
+    """A file named beside a remote log, when it is there and of a sidecar's size."""
+    from ..decoders.notes import note
+
+    if not _call(url, fs.exists, remote):
+        return
+    size = _call(url, fs.info, remote).get("size")
+    if size is not None and size > MAX_SIDECAR_BYTES:
+        note(f"{remote}: {size} bytes, more than a file beside a log may have: not fetched", UserWarning)
+        return
+    _get(url, fs, remote, local)
+
+
+def _get(url: str, fs, remote: str, local: Path) -> None:
     """Fetch to a temporary name, then rename: never a half-fetched file under the final name."""
     local.parent.mkdir(parents=True, exist_ok=True)
     tmp = local.with_name(f".{local.name}.part")
-    fs.get(remote, str(tmp))
-    tmp.replace(local)
+    try:
+        _call(url, fs.get, remote, str(tmp))
+        tmp.replace(local)
+    finally:
+        tmp.unlink(missing_ok=True)

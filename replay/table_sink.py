@@ -25,22 +25,44 @@ def _sink_csv(lf, path: Path) -> None:
 
 
 # output suffix -> how a LazyFrame is written (CSV slices carry hex payloads: see ``write_slices``)
-SINKS = {".parquet": _sink_parquet, ".csv": _sink_csv}
+TABLE_SINKS = {".parquet": _sink_parquet, ".csv": _sink_csv}
+
+
+def _rows_parquet(path: Path) -> int:
+    import pyarrow.parquet as pq
+
+    return pq.read_metadata(path).num_rows
+
+
+def _rows_csv(path: Path) -> int:
+    """Data lines of a CSV polars wrote (a header, then one line per row: numbers, hex, no quotes)."""
+    lines, last = 0, b"\n"
+    with open(path, "rb") as f:
+        while block := f.read(16 << 20):
+            lines += block.count(b"\n")
+            last = block[-1:]
+    return max(lines + (last != b"\n") - 1, 0)
+
+
+# output suffix -> the rows the written file holds, read back from it (what the disk took)
+ROWS_HELD = {".parquet": _rows_parquet, ".csv": _rows_csv}
 
 
 def sink_for(path: Path):
     """How a table goes to ``path`` (by its suffix); OutputError for a suffix no sink writes."""
-    sink = SINKS.get(path.suffix.lower())
+    sink = TABLE_SINKS.get(path.suffix.lower())
     if sink is None:
         raise OutputError(str(path), f"cannot write {path.suffix or 'files without a suffix'} "
-                                     f"(known: {', '.join(SINKS)})")
+                                     f"(known: {', '.join(TABLE_SINKS)})")
     return sink
 
 
-def write_slices(path: Path, slices: Iterable, schema: dict) -> int:
+def write_slices(path: Path, slices: Iterable, schema: dict, *, name: str | Path | None = None) -> int:
     """Write polars frames ``slices`` (all of ``schema``) to ``path`` by its suffix; returns the
     rows written. An exception raised while making the slices is raised here, after polars
-    stops (the caller writes to a temporary name and discards it)."""
+    stops (the caller writes to a temporary name and discards it). What was written is read back
+    (``ROWS_HELD``): a file holding fewer rows than were written (a full disk) is an
+    ``OutputError``, as is a write that fails; ``name`` is the output's name for the messages."""
     import polars as pl
     from polars.io.plugins import register_io_source
 
@@ -64,7 +86,34 @@ def write_slices(path: Path, slices: Iterable, schema: dict) -> int:
         except Exception as exc:  # kept for the caller: polars would wrap it in its own error
             state["error"] = exc
 
-    sink(register_io_source(source, schema=pl.Schema(schema)), path)
+    name = path if name is None else name
+    try:
+        sink(register_io_source(source, schema=pl.Schema(schema)), path)
+    except Exception as exc:  # polars wraps an IO error (a full disk) in its own kinds
+        if state["error"] is not None:
+            raise state["error"] from None
+        raise OutputError(str(name), f"could not be written: {_first_line(exc)}") from None
     if state["error"] is not None:
         raise state["error"]
+    held = _held(path, name)
+    if held != state["rows"]:
+        raise OutputError(str(name), f"holds {held} of the {state['rows']} rows written (the disk may be full)")
     return state["rows"]
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _held(path: Path, name) -> int:
+    from .atomic import check_written
+
+    try:
+        check_written(path)  # flushed to the disk, not empty (a header at least)
+    except OutputError as exc:
+        raise OutputError(str(name), exc.what) from None
+    try:
+        return ROWS_HELD[path.suffix.lower()](path)
+    except Exception as exc:  # a file cut by a full disk does not parse
+        raise OutputError(str(name), f"does not read back ({_first_line(exc)}): the disk may be full") from None

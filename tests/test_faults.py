@@ -314,3 +314,450 @@ def test_8_mf4_layout_reasons_follow_the_block_links(tmp_path):
     damaged[hd_first_dg: hd_first_dg + 4] = b"XXXX"
     (tmp_path / "d.mf4").write_bytes(bytes(damaged))
     assert "holds no block" in unreadable_reason(tmp_path / "d.mf4")
+
+
+# ---------------------------------------------------------------- round two: never hang, never
+# overwrite an input, never succeed on nothing (test_r2_<item>_...: the item of the second faults issue)
+
+import contextlib  # noqa: E402
+import os  # noqa: E402
+import re  # noqa: E402
+import signal  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+
+@contextlib.contextmanager
+def bounded(seconds: float = 60.0):
+    """The block fails (instead of hanging the suite) when it runs longer than ``seconds``."""
+    def hang(*_):
+        raise TimeoutError(f"still running after {seconds} s: a hang")
+
+    old = signal.signal(signal.SIGALRM, hang)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def rrd_verify(path) -> None:
+    """Every .rrd a test writes is checked by the SDK's own verifier."""
+    from rigreplay.replay.rerun_out.sinks import viewer_executable
+
+    done = subprocess.run([viewer_executable(), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+
+
+def one_line_error(rc, err, *what):
+    lines = [x for x in err.splitlines() if x.startswith("error: ")]
+    assert rc != 0 and len(lines) == 1 and "internal error" not in err and "Traceback" not in err, err
+    for w in what:
+        assert w in lines[0], (w, lines[0])
+
+
+def sample_copy(tmp_path, name: str):
+    """A sample log with its manifest, DBC, tire and rig files in ``tmp_path``."""
+    for f in (name, name + ".manifest.json", "rig.dbc", "rig.toml", "tires/tire1.toml", "tires/tire2.toml"):
+        if (SAMPLES / f).exists():
+            (tmp_path / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(SAMPLES / f, tmp_path / f)
+    return tmp_path / name
+
+
+def with_manifest(log, **changes):
+    doc = json.loads((SAMPLES / (log.name + ".manifest.json")).read_text()) if (
+        SAMPLES / (log.name + ".manifest.json")).exists() else {}
+    doc.update(changes)
+    log.with_name(log.name + ".manifest.json").write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize("command", ["analyze", "decode"])
+def test_r2_1_a_dbc_that_is_a_fifo_nobody_writes_is_refused_not_waited_on(tmp_path, capsys, command):
+    log = sample_copy(tmp_path, "tire2_v10.blf")
+    os.mkfifo(tmp_path / "pipe.dbc")
+    with_manifest(log, dbc="pipe.dbc")
+    argv = [command, str(log)] + (["-o", str(tmp_path / "x.parquet")] if command == "decode" else [])
+    with bounded(60):
+        rc, _, err = run(capsys, *argv)
+    one_line_error(rc, err, "pipe.dbc", "FIFO")
+    assert not (tmp_path / "x.parquet").exists()
+
+
+@pytest.mark.parametrize("what, flag", [("tire file", "--tire"), ("channel map", "--channels"), ("DBC", "--dbc")])
+def test_r2_1_16_fifos_and_devices_given_for_side_files_are_one_line_errors(tmp_path, capsys, what, flag):
+    log = sample_copy(tmp_path, "tire2_v10.blf")
+    os.mkfifo(tmp_path / "pipe")
+    for bad, kind in ((tmp_path / "pipe", "FIFO"), ("/dev/zero", "character device")):
+        with bounded(60):
+            rc, _, err = run(capsys, "analyze", str(log), flag, str(bad))
+        one_line_error(rc, err, str(bad), kind)
+
+
+def test_r2_16_a_manifest_naming_dev_zero_and_huge_files_are_refused(tmp_path, capsys):
+    log = sample_copy(tmp_path, "tire2_v10.blf")
+    with_manifest(log, tire_file="/dev/zero")
+    with bounded(60):
+        rc, _, err = run(capsys, "analyze", str(log))
+    one_line_error(rc, err, "/dev/zero", "not a regular file")
+    big = tmp_path / "big.toml"
+    with open(big, "wb") as f:
+        f.truncate(17 << 20)  # sparse: 17 MB of nothing
+    for flag in ("--tire", "--channels", "--dbc"):
+        rc, _, err = run(capsys, "analyze", str(log), flag, str(big))
+        one_line_error(rc, err, str(big), "more than the 16.0 MB")
+
+
+def test_r2_2_a_symlink_loop_under_a_recursive_glob_ends_and_counts_each_log_once(tmp_path, capsys):
+    from rigreplay.replay.batch import expand
+
+    d = tmp_path / "logs"
+    sample_copy(d, "tire2_v10.blf")
+    (d / "loop").symlink_to(".")
+    (d / "again.blf").symlink_to("tire2_v10.blf")  # the same file by a second name: once
+    with bounded(60):
+        found = expand([f"{d}/**/*.blf"])
+        assert found == [d / "tire2_v10.blf"] or found == [d / "again.blf"]
+        rc, out, _ = run(capsys, "batch", f"{d}/**/*.blf", "-o", str(tmp_path / "out"), "--no-progress", "--json",
+                         "--workers", "1")
+    assert rc == 0 and len({r["file"] for r in json.loads(out)}) == 1
+
+
+def test_r2_4_outputs_that_are_inputs_are_refused_and_the_inputs_kept(tmp_path, capsys):
+    log = sample_copy(tmp_path, "tire1_v10.log")
+    assert main(["decode", str(log), "-o", str(tmp_path / "t.csv"), "--table", "frames"]) == 0
+    csv = tmp_path / "t.csv"
+    shutil.copy(tmp_path / "tire1_v10.log.manifest.json", tmp_path / "t.csv.manifest.json")
+    before = csv.read_bytes()
+    capsys.readouterr()
+    rc, _, err = run(capsys, "decode", str(csv), "-o", str(csv))
+    one_line_error(rc, err, "is the input")
+    (tmp_path / "link.csv").symlink_to(csv)
+    rc, _, err = run(capsys, "decode", str(csv), "-o", str(tmp_path / "link.csv"))  # the same file by a link
+    one_line_error(rc, err, "is the input")
+    assert csv.read_bytes() == before
+    rc, _, err = run(capsys, "decode", str(log), "-o", str(tmp_path / "rig.dbc.csv"), "--dbc", str(tmp_path / "rig.dbc"))
+    assert rc == 0  # a new file beside the inputs is fine
+    tire = tmp_path / "tires/tire1.toml"
+    text = tire.read_text()
+    rc, _, err = run(capsys, "fit", str(log), "--tire", str(tire), "--rig", str(tmp_path / "rig.toml"), "-o", str(tire))
+    one_line_error(rc, err, "is the input", "--force")
+    assert tire.read_text() == text
+
+
+def test_r2_4_14_a_batch_whose_output_folder_is_its_input_folder_is_an_error(tmp_path, capsys):
+    d = tmp_path / "logs"
+    log = sample_copy(d, "tire1_v10.asc")
+    listing = sorted(p.name for p in d.rglob("*"))
+    for out in (d, d / "."):
+        rc, out_text, err = run(capsys, "batch", str(d), "-o", str(out), "--json", "--no-progress")
+        one_line_error(rc, err, "input folder")
+        assert out_text.strip() == ""
+    rc, _, err = run(capsys, "batch", str(d / "tires"), "-o", str(d), "--json", "--no-progress")
+    one_line_error(rc, err)
+    rc, _, err = run(capsys, "batch", str(log), "-o", str(log), "--no-progress")  # a log as the output folder
+    one_line_error(rc, err, "is a file")
+    assert sorted(p.name for p in d.rglob("*")) == listing  # nothing written into the logs' folder
+
+
+def test_r2_other_a_batch_of_nothing_exits_2_and_writes_nothing(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    for what in (str(tmp_path / "empty"), str(tmp_path / "empty" / "*.blf"), str(tmp_path / "nowhere" / "**" / "*.blf")):
+        rc, _, err = run(capsys, "batch", what, "-o", str(tmp_path / "out"), "--no-progress")
+        assert rc == 2 and err.startswith("error: ") and "no " in err
+        assert not (tmp_path / "out").exists()
+
+
+def test_r2_5_a_device_as_the_output_is_refused_and_left_alone(tmp_path, capsys):
+    rc, _, err = run(capsys, "decode", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "d.parquet"))
+    assert rc == 0
+    from rigreplay.replay.atomic import atomic_path
+    from rigreplay.replay.errors import OutputError
+
+    with pytest.raises(OutputError, match="not a file to write"), atomic_path("/dev/full") as tmp:
+        tmp.write_bytes(b"x")
+    assert os.path.exists("/dev/full") and not os.path.isfile("/dev/full")  # the device node is still there
+
+
+def test_r2_5_a_table_the_disk_did_not_take_is_an_error(tmp_path, capsys, monkeypatch):
+    """The writer produces less than it was given (as on a full disk, where the cut shows after
+    close): the rows read back from the file are checked, and nothing takes the final name."""
+    import rigreplay.replay.table_sink as sink
+
+    real = sink.TABLE_SINKS[".parquet"]
+
+    def short(lf, path):  # the file ends up holding 100 rows of thousands
+        import polars as pl
+
+        real(lf, path)
+        pl.read_parquet(path).head(100).write_parquet(path)
+
+    monkeypatch.setitem(sink.TABLE_SINKS, ".parquet", short)
+    rc, _, err = run(capsys, "decode", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "x.parquet"))
+    one_line_error(rc, err, "x.parquet", "holds 100 of the")
+    assert not list(tmp_path.iterdir())
+
+    def cut(lf, path):
+        real(lf, path)
+        with open(path, "r+b") as f:
+            f.truncate(os.path.getsize(path) // 2)
+
+    monkeypatch.setitem(sink.TABLE_SINKS, ".parquet", cut)
+    rc, _, err = run(capsys, "decode", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "x.parquet"))
+    one_line_error(rc, err, "x.parquet", "does not read back")
+    assert not list(tmp_path.iterdir())
+
+
+def test_r2_5_an_rrd_the_disk_did_not_take_is_an_error(tmp_path, capsys, monkeypatch):
+    import rerun as rr
+
+    real = rr.RecordingStream.disconnect
+    cut_paths = []
+
+    def save(self, path, default_blueprint=None, **kw):
+        cut_paths.append(path)
+        return real_save(self, path, default_blueprint=default_blueprint, **kw)
+
+    def disconnect(self):
+        real(self)
+        for p in cut_paths:  # what a full disk leaves: the start of the stream, no footer
+            with open(p, "r+b") as f:
+                f.truncate(os.path.getsize(p) * 2 // 3)
+
+    real_save = rr.RecordingStream.save
+    monkeypatch.setattr(rr.RecordingStream, "save", save)
+    monkeypatch.setattr(rr.RecordingStream, "disconnect", disconnect)
+    rc, _, err = run(capsys, "export", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "x.rrd"))
+    one_line_error(rc, err, "x.rrd", "incomplete")
+    assert not list(tmp_path.iterdir())
+
+
+def _tmpfs(path, size: str):
+    """A small tmpfs at ``path`` when this runs as root and may mount (else the test is skipped)."""
+    path.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                                           capture_output=True).returncode != 0:
+        pytest.skip("needs root and mount for a small tmpfs")
+    return path
+
+
+@pytest.mark.parametrize("argv", [["decode", "-o", "full.parquet"], ["decode", "-o", "full.csv"],
+                                  ["export", "-o", "full.rrd"]])
+def test_r2_5_writing_to_a_full_filesystem_is_an_error(tmp_path, capsys, argv):
+    disk = _tmpfs(tmp_path / "disk", "128k")
+    try:
+        rc, _, err = run(capsys, argv[0], str(SAMPLES / "tire2_two_events.blf"), argv[1], str(disk / argv[2]))
+        one_line_error(rc, err, argv[2])
+        assert not os.listdir(disk)  # no partial file left, under any name
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
+
+
+@pytest.mark.parametrize("share", [0.01, 0.10, 0.25])
+def test_r2_6_a_candump_log_cut_mid_line_warns(tmp_path, share):
+    raw = (SAMPLES / "tire1_v10.log").read_bytes()
+    cut = raw[: int(len(raw) * share)]
+    assert not cut.endswith(b"\n")
+    (tmp_path / "c.log").write_bytes(cut)
+    f, said = frames_of(tmp_path / "c.log")
+    assert f.height == cut.count(b"\n") and any("last line is cut" in w for w in said)
+
+
+def test_r2_6_13_damaged_lines_in_an_asc_are_skipped_counted_and_the_rest_kept(tmp_path):
+    raw = (SAMPLES / "tire1_v10.asc").read_bytes()
+    good = read_frames(SAMPLES / "tire1_v10.asc")
+    zeroed = bytearray(raw)
+    zeroed[300000:300000 + 4096] = bytes(4096)
+    flipped = bytearray(raw)
+    flipped[20063] ^= 0xFF  # the byte of the issue: a data byte of frame 262
+    for name, data in (("z.asc", zeroed), ("f.asc", flipped)):
+        (tmp_path / name).write_bytes(bytes(data))
+        f, said = frames_of(tmp_path / name)
+        assert good.height - 100 <= f.height < good.height, name
+        assert any(re.search(r"1 damaged line\(s\) .* \(\d+ bytes: the frames in them are lost; the first at byte", w)
+                   for w in said), said
+
+
+def _mutate_lines(src, dst, edit) -> int:
+    lines = src.read_text().splitlines(True)
+    i = len(lines) // 2
+    edit(lines, i)
+    dst.write_text("".join(lines))
+    return i
+
+
+def _csv_of(tmp_path):
+    import can
+
+    path = tmp_path / "t.csv"
+    with can.Logger(str(path)) as w:
+        for m in can.LogReader(str(SAMPLES / "tire1_v10.log")):
+            w.on_message_received(m)
+    return path
+
+
+def _stamp(line: str, new: str) -> str:
+    if "," in line:
+        return new + line[line.index(","):]
+    if line.startswith("("):
+        return f"({new})" + line[line.index(")") + 1:]
+    return re.sub(r"^(\s*)\S+", lambda m: m.group(1) + new, line, count=1)
+
+
+@pytest.mark.parametrize("fmt", ["asc", "csv", "log"])
+@pytest.mark.parametrize("kind", ["nan", "inf", "back", "years"])
+def test_r2_7_implausible_timestamps_are_dropped_and_said_in_decode_as_in_analyze(tmp_path, capsys, fmt, kind):
+    src = _csv_of(tmp_path) if fmt == "csv" else SAMPLES / f"tire1_v10.{fmt}"
+    epoch = fmt != "asc"
+    new = {"nan": "nan", "inf": "inf", "back": "1793699000.0" if epoch else "1.0",
+           "years": "2793700000.0" if epoch else "99999999.0"}[kind]
+    n = {"nan": 1, "inf": 1, "back": 40, "years": 3}[kind]
+    log = tmp_path / f"m.{fmt}"
+    _mutate_lines(src, log, lambda lines, i: lines.__setitem__(slice(i, i + n),
+                                                                 [_stamp(x, new) for x in lines[i:i + n]]))
+    sample_copy(tmp_path, "tire1_v10.asc")
+    with_manifest(log, tire_file="tires/tire1.toml", rig_file="rig.toml", dbc="rig.dbc")
+    said = {}
+    for command in ("decode", "analyze"):
+        argv = [command, str(log)] + (["-o", str(tmp_path / "o.parquet")] if command == "decode" else ["--json"])
+        rc, out, err = run(capsys, *argv)
+        assert rc == 0, err
+        said[command] = [x for x in err.splitlines() if "implausible timestamps" in x or "damaged line" in x]
+        assert said[command], err
+    assert said["decode"] == said["analyze"]  # one rule, one warning, whichever command reads the log
+    duration = json.loads(out)["duration_s"]
+    assert 6.0 < duration < 7.0  # nothing a year away, nothing stretched
+
+
+def test_r2_7_12_an_mcap_message_at_log_time_2_63_is_dropped_and_the_rrd_verifies(tmp_path, capsys):
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    src, log = SAMPLES / "tire2_v10.mcap", tmp_path / "huge.mcap"
+    with open(src, "rb") as f, open(log, "wb") as g:
+        r, w = make_reader(f), Writer(g)
+        w.start()
+        s = r.get_summary()
+        schemas = {sid: w.register_schema(sc.name, sc.encoding, sc.data) for sid, sc in s.schemas.items()}
+        chans = {cid: w.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
+                 for cid, c in s.channels.items()}
+        for m in r.iter_metadata():
+            w.add_metadata(m.name, m.metadata)
+        for i, (_, c, m) in enumerate(r.iter_messages(log_time_order=False)):
+            w.add_message(chans[c.id], 2**63 if i == 5 else m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+    sample_copy(tmp_path, "tire2_v10.blf")
+    rc, out, err = run(capsys, "analyze", str(log), "--json")
+    doc = json.loads(out)
+    assert rc == 0 and doc["duration_s"] < 10 and doc["events"][0]["t_lock_s"] < 10
+    assert any("implausible log times" in w["message"] for w in doc["warnings"])
+    rc, _, err = run(capsys, "export", str(log), "-o", str(tmp_path / "h.rrd"))
+    assert rc == 0 and "implausible log times" in err
+    rrd_verify(tmp_path / "h.rrd")
+
+
+def test_r2_8_a_dbc_signal_with_scale_0_is_named_at_load_and_never_decoded_to_garbage(tmp_path, capsys):
+    log = sample_copy(tmp_path, "tire2_v10.blf")
+    dbc = tmp_path / "rig.dbc"
+    dbc.write_text(dbc.read_text().replace("DrumSpeed : 0|16@1+ (0.01,0)", "DrumSpeed : 0|16@1+ (0,0)"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no numpy "invalid value" leaks
+        rc, _, err = run(capsys, "decode", str(log), "-o", str(tmp_path / "x.parquet"))
+    assert "DrumEncoder.DrumSpeed (scale 0)" in err and "RuntimeWarning" not in err
+    one_line_error(rc, err, "dyno_speed_mps")  # the drum speed has no value left: a clear error, no garbage
+    assert not (tmp_path / "x.parquet").exists()
+
+
+def test_r2_13_bad_rows_in_a_csv_log_are_skipped_and_the_rest_kept(tmp_path):
+    src = _csv_of(tmp_path)
+    n_all = read_frames(src).height
+    for kind, col, value in (("data", -1, "nan\n"), ("dlc", 5, "inf")):
+        def edit(lines, i, col=col, value=value):
+            parts = lines[i].split(",")
+            parts[col] = value
+            lines[i] = ",".join(parts)
+        out = tmp_path / f"bad_{kind}.csv"
+        _mutate_lines(src, out, edit)
+        f, said = frames_of(out)
+        assert f.height == n_all - 1 and any("1 line(s) that are not .csv frames skipped" in w for w in said), kind
+
+
+def test_r2_other_a_csv_signal_table_given_as_a_log_is_a_one_line_error(tmp_path, capsys):
+    rc, _, _ = run(capsys, "decode", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "sig.csv"))
+    assert rc == 0
+    rc, _, err = run(capsys, "decode", str(tmp_path / "sig.csv"), "-o", str(tmp_path / "x.parquet"), "--dbc",
+                     str(SAMPLES / "rig.dbc"))
+    one_line_error(rc, err, "no line of it is a .csv frame", "timestamp,arbitration_id")
+    assert "unpack" not in err
+
+
+@pytest.mark.parametrize("key, value", [("jr_kgm2", "1e-300"), ("jr_kgm2", "1e300"), ("kt_nm_per_rad", "1e300"),
+                                        ("ct_nms_per_rad", "1e300")])
+def test_r2_15_parameters_outside_the_plausible_range_name_the_key(tmp_path, capsys, key, value):
+    text = (SAMPLES / "tires/tire1.toml").read_text()
+    text = re.sub(rf"^{key} = .*$", f"{key} = {value}", text, flags=re.M)
+    (tmp_path / "t.toml").write_text(text)
+    for argv in (["analyze", str(SAMPLES / "tire1_v10.asc")], ["bifurcation", "--rig", str(SAMPLES / "rig.toml")]):
+        rc, _, err = run(capsys, *argv, "--tire", str(tmp_path / "t.toml"))
+        one_line_error(rc, err, key, "plausible range")
+
+
+def test_r2_15_a_rig_stiffness_of_1e300_and_an_unsolvable_model(tmp_path, capsys, tire2, rig):
+    import numpy as np
+
+    from rigreplay.models.errors import ModelError
+    from rigreplay.models.stability import eigenvalues
+
+    (tmp_path / "r.toml").write_text((SAMPLES / "rig.toml").read_text().replace("kst_nm_per_rad = 9400.0",
+                                                                                "kst_nm_per_rad = 1e300"))
+    rc, _, err = run(capsys, "bifurcation", "--tire", TIRE, "--rig", str(tmp_path / "r.toml"))
+    one_line_error(rc, err, "kst_nm_per_rad", "plausible range")
+    with pytest.raises(ModelError, match="not finite"):
+        eigenvalues(np.full((5, 5), np.inf), np.array([1.0]))
+
+
+def test_r2_17_long_series_go_to_rerun_a_piece_at_a_time(monkeypatch, tire2_analysis, tmp_path):
+    """The .rrd of an hour-long log is written in bounded memory: each long series is sent in
+    pieces, the stream flushed between them (bench_faults.py --memory measures the peak)."""
+    import rigreplay.replay.rerun_out.send as send
+    from rigreplay.replay.rerun_out.rrd_file import write_rrd
+
+    monkeypatch.setattr(send, "SEND_CHUNK_SAMPLES", 1000)
+    sent = []
+    real = send.rr.send_columns
+    monkeypatch.setattr(send.rr, "send_columns", lambda path, indexes, columns, recording: (
+        sent.append((path, len(indexes[0].as_arrow_array()))), real(path, indexes, columns, recording=recording))[1])
+    write_rrd(tire2_analysis, tmp_path / "x.rrd")
+    assert sent and max(n for _, n in sent) <= 1000
+    assert sum(n for p, n in sent if p.endswith("/ring_speed_radps")) >= tire2_analysis.recording.frame.height
+    rrd_verify(tmp_path / "x.rrd")
+
+
+def test_r2_other_debug_after_the_command_and_workers_0_and_minus_3(tmp_path, capsys):
+    rc, _, err = run(capsys, "export", str(tmp_path / "nope.blf"), "-o", str(tmp_path / "x.rrd"), "--debug")
+    assert rc == 1 and "Traceback" in err and "unrecognized" not in err
+    said = set()
+    for n in ("0", "-3"):
+        rc, _, err = run(capsys, "batch", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "b"), "--workers", n)
+        assert rc == 1
+        said.add(err.replace(repr(n), "N"))
+    assert len(said) == 1 and "must be a whole number >= 1" in said.pop()
+    assert not (tmp_path / "b").exists()
+
+
+def test_r2_1_a_log_that_is_a_fifo_is_refused(tmp_path, capsys):
+    os.mkfifo(tmp_path / "pipe.blf")
+    shutil.copy(SAMPLES / "rig.dbc", tmp_path / "rig.dbc")
+    with bounded(60):
+        rc, _, err = run(capsys, "decode", str(tmp_path / "pipe.blf"), "-o", str(tmp_path / "x.parquet"))
+    one_line_error(rc, err, "FIFO")
+
+
+def test_r2_bench_faults_prints_its_table_quickly(tmp_path):
+    """The battery's table (bench/bench_faults.py --battery --quick) runs in the suite: 0 wrong
+    successes, hangs, internal errors and inputs destroyed."""
+    done = subprocess.run([sys.executable, str(SAMPLES.parent / "bench/bench_faults.py"), "--battery", "--quick",
+                           "--workdir", str(tmp_path)], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert "target (no wrong success, hang, internal error or destroyed input): met" in done.stdout, done.stdout

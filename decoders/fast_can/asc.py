@@ -8,7 +8,8 @@ import numba as nb
 import numpy as np
 
 from ...models.jit_cache import announce_compiling
-from .common import _DLC2LEN, _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _int_channels, _lower_eq, _tokens, _ws
+from .common import (_DLC2LEN, _POW10, FALLBACK, OK, _alloc, _finish, _float, _hex, _hexval, _int_channels, _lower_eq,
+                     _tokens, _ws)
 from .text_stream import text_batches
 
 announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
@@ -16,6 +17,17 @@ announce_compiling()  # one line on stderr when kernels start compiling (a cold 
 
 _RX = np.frombuffer(b"rx", np.uint8)
 _TX = np.frombuffer(b"tx", np.uint8)
+
+
+@nb.njit(cache=True)
+def _all_hex(b, i, j):
+    """b[i:j] is one or more hex digits."""
+    if j <= i:
+        return False
+    for k in range(i, j):  # noqa: SIM110  (a loop: numba compiles it, not all() of a generator)
+        if _hexval(b[k]) < 0:
+            return False
+    return True
 
 
 @nb.njit(cache=True)
@@ -28,7 +40,7 @@ def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
         if b[k] == 10:
             n_lines += 1
     t, ch, aid, ext, fd, rtr, err, dlc, pay, off = _alloc(n_lines, n_lines * 8)
-    other = np.empty((n_lines, 2), np.int64)
+    other = np.empty((n_lines, 3), np.int64)  # (start, end, frames before it) of each line not parsed here
     n_other = 0
     starts = np.empty(16, np.int64)
     ends = np.empty(16, np.int64)
@@ -58,25 +70,29 @@ def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
                                                  or _lower_eq(b, starts[3], ends[3], tx)):
             other[n_other, 0] = line_start
             other[n_other, 1] = line_end
+            other[n_other, 2] = n
             n_other += 1
             continue
         s, e = starts[2], ends[2]
         extended = e - s > 1 and (b[e - 1] == 120 or b[e - 1] == 88)
         cid = _hex(b, s, e - 1 if extended else e)
         c5 = b[starts[4]]
-        if cid < 0 or c5 == 114 or c5 == 82:  # remote frames and odd ids: python-can's reader
+        if c5 == 114 or c5 == 82:  # remote frames: python-can's reader
             status = FALLBACK
             break
         d = _hex(b, starts[5], ends[5])
-        if d < 0 or d > 15:
+        # an id or a length that is not hex at all is damage (Python says where); a hex one the
+        # compiled parser does not take (a long id, a length over 15) is python-can's to read
+        garbled = not _all_hex(b, s, e - 1 if extended else e) or not _all_hex(b, starts[5], ends[5])
+        if not garbled and (cid < 0 or d < 0 or d > 15):
             status = FALLBACK
             break
-        length = dlc2len[d]
+        length = dlc2len[d] if 0 <= d <= 15 else 0
         want = min(length, 8)
         o = off[n]
         got = 0
         k = ends[5]
-        while got < want:
+        while got < want and not garbled:
             while k < line_end and _ws(b[k]):
                 k += 1
             if k >= line_end:
@@ -85,6 +101,9 @@ def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
             while q < line_end and not _ws(b[q]):
                 q += 1
             v = _hex(b, k, q)
+            if not _all_hex(b, k, q):
+                garbled = True
+                break
             if v < 0 or v > 255:
                 status = FALLBACK
                 break
@@ -93,6 +112,12 @@ def _parse_asc(b, begin, pow10, dlc2len, rx, tx):
             k = q
         if status != OK:
             break
+        if garbled:
+            other[n_other, 0] = line_start
+            other[n_other, 1] = line_end
+            other[n_other, 2] = n
+            n_other += 1
+            continue
         t[n] = stamp
         ch[n] = chn - 1
         aid[n] = cid
@@ -132,8 +157,16 @@ def asc_cut(raw: bytes) -> str | None:
     return None if b"end triggerblock" in raw[-256:].lower() else "no 'End TriggerBlock' line at its end (the log was cut)"
 
 
-def _asc_lines(lines: bytes, path: Path):
-    """Frames of ASC frame lines (after the header, base hex), None when python-can must read them."""
+# a line that is damage, not one of the many kinds of ASC line python-can skips (comments,
+# statistics, trigger blocks, events): bytes no text log has, or a frame line the parser refused
+# (a timestamp, id, length or byte that is not a number)
+_NOT_TEXT = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f-\xff]")
+_FRAME_LIKE = re.compile(rb"^\s*\S+\s+\d+\s+\S+\s+(rx|tx)(\s|$)", re.IGNORECASE)
+
+
+def _asc_lines(lines: bytes, path: Path, offset: int = 0):
+    """Frames of ASC frame lines (after the header, base hex), None when python-can must read them;
+    damaged lines are skipped and counted in a note that says where (``text_stream``)."""
     from can.io.asc import ASC_MESSAGE_REGEX
 
     b = np.frombuffer(lines, np.uint8)
@@ -141,11 +174,20 @@ def _asc_lines(lines: bytes, path: Path):
     cols, other, n_other = rest[:-2], rest[-2], rest[-1]
     if status != OK:
         return None
-    for s, e in other[:n_other]:
-        line = lines[s:e].decode("utf-8", "replace").strip()
+    damaged = []
+    for s, e, before in other[:n_other].tolist():
+        raw = lines[s:e]
+        if _NOT_TEXT.search(raw) or _FRAME_LIKE.match(raw):
+            damaged.append((s, e - s, before))
+            continue
+        line = raw.decode("utf-8", "replace").strip()
         if ASC_MESSAGE_REGEX.match(line) and not re.match(r"^\d+\.\d+\s+Start of measurement", line):
             return None  # a frame kind parsed only by python-can (error, remote, CAN FD)
     codes, names = _int_channels(cols[1][:n])
+    if damaged:
+        from .text_stream import note_damaged_lines
+
+        note_damaged_lines(path, ".asc", offset, damaged, cols[0][:n])
     return _finish(n, cols, codes, names)
 
 

@@ -102,7 +102,7 @@ def _parse_candump(b, pow10):
     return status, n, t, ch, aid, ext, fd, rtr, err, dlc, pay, off, names, n_names
 
 
-def _candump_lines(lines: bytes, path: Path):
+def _candump_lines(lines: bytes, path: Path, offset: int = 0):
     """Frames of candump lines, None when python-can must read them."""
     b = np.frombuffer(lines, np.uint8)
     status, n, *rest = _parse_candump(b, _POW10)

@@ -222,6 +222,18 @@ def concat_frames(batches: list[RawFrames]) -> RawFrames:
                      batches[-1].incomplete)
 
 
+def select_frames(frames: RawFrames, keep: np.ndarray) -> RawFrames:
+    """The frames where ``keep`` (bool, one per frame) is True, payloads packed anew."""
+    idx = np.flatnonzero(keep)
+    lo, hi = frames.offsets[idx], frames.offsets[idx + 1]
+    length = hi - lo
+    off = np.concatenate([[0], np.cumsum(length)]).astype(np.int64)
+    pay = frames.payload[np.repeat(lo - off[:-1], length) + np.arange(off[-1])]  # each kept frame's bytes, packed
+    return RawFrames(frames.t_s[idx], frames.channel_code[idx], frames.channel_names, frames.arbitration_id[idx],
+                     frames.is_extended_id[idx], frames.is_fd[idx], frames.is_remote_frame[idx],
+                     frames.is_error_frame[idx], frames.dlc[idx], pay, off, frames.incomplete, frames.expected_frames)
+
+
 def plausible_frames(frames: RawFrames, start_s: float, stop_s: float) -> tuple[RawFrames, int]:
     """After damage, frames whose timestamp lies outside the file's own start..stop (from its
     header, 1 s margin) are garbage inflated from a corrupt (BLF) container: dropped (and counted)."""
@@ -230,10 +242,4 @@ def plausible_frames(frames: RawFrames, start_s: float, stop_s: float) -> tuple[
     keep = (frames.t_s >= start_s - 1.0) & (frames.t_s <= stop_s + 1.0)
     if keep.all():
         return frames, 0
-    idx = np.flatnonzero(keep)
-    lo, hi = frames.offsets[idx], frames.offsets[idx + 1]
-    pay = np.concatenate([frames.payload[a:b] for a, b in zip(lo, hi, strict=True)]) if idx.size else frames.payload[:0]
-    off = np.concatenate([[0], np.cumsum(hi - lo)]).astype(np.int64)
-    return RawFrames(frames.t_s[idx], frames.channel_code[idx], frames.channel_names, frames.arbitration_id[idx],
-                     frames.is_extended_id[idx], frames.is_fd[idx], frames.is_remote_frame[idx],
-                     frames.is_error_frame[idx], frames.dlc[idx], pay, off, frames.incomplete), int((~keep).sum())
+    return select_frames(frames, keep), int((~keep).sum())

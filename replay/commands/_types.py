@@ -51,6 +51,17 @@ def natural(text: str) -> int:
     return n
 
 
+def whole_positive(text: str) -> int:
+    """A whole number >= 1 (worker counts): 0 and -3 get the same one-line error."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return n
+
+
 def port(text: str) -> int:
     n = natural(text)
     if not 0 < n < 65536:
@@ -72,11 +83,15 @@ def log_path(text: str):
     """A log on this machine, or a URL fsspec reads (fetched once into ~/.cache/rigreplay/remote)."""
     from pathlib import Path
 
-    from ..remote import is_url, localize
+    from ...models.errors import RigreplayError
+    from ..remote import explain, is_url, localize
 
     if not is_url(text):
         return Path(text)
     try:
         return localize(text)
-    except (OSError, ValueError, ImportError) as exc:  # fsspec: no such file, unknown protocol, missing extra
-        raise argparse.ArgumentTypeError(f"{text}: cannot be fetched ({type(exc).__name__}: {exc})") from None
+    except RigreplayError as exc:  # remote.RemoteError: says why (no host, refused, no answer, HTTP status)
+        what = getattr(exc, "what", str(exc))
+        raise argparse.ArgumentTypeError(f"{text}: {what}") from None
+    except (OSError, ValueError, ImportError) as exc:  # fsspec: unknown protocol, a bad URL
+        raise argparse.ArgumentTypeError(f"{text}: cannot be fetched ({explain(text, exc)})") from None

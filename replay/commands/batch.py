@@ -7,9 +7,9 @@ from pathlib import Path
 
 from . import _types as T
 
-HELP = "analyse many logs in parallel (local processes or a Dask cluster): summary table, report, comparison .rrd"
+HELP = "analyze many logs in parallel (local processes or a Dask cluster): summary table, report, comparison .rrd"
 DESCRIPTION = """\
-Analyse every log given (files, folders searched recursively, globs) and write to OUT_DIR:
+Analyze every log given (files, folders searched recursively, globs) and write to OUT_DIR:
   summary.parquet, summary.csv  one row per braking event: file, tire, test id, F_z, v0 (drum
                                 speed at brake apply), v at lock,
                                 v* measured with its interval or bound, v* model, their
@@ -25,8 +25,9 @@ Analyse every log given (files, folders searched recursively, globs) and write t
   comparison.rrd                v* per tire side by side; measured v* against K_T over the
                                 model's v*(K_T) curve (the paper's Figure 4 with the data on it)
   rrd/                          one .rrd per log, with --per-log-rrd
-Exit status: 0; 2 when any log could not be read (its row says why); 3 with --fail-on
-unstable / mismatch when an event is; 1 for an error of the command itself.
+Exit status: 0; 2 when any log could not be read (its row says why) or the inputs hold no log
+(an empty folder, a glob matching nothing: nothing is written); 3 with --fail-on unstable /
+mismatch when an event is; 1 for an error of the command itself (OUT_DIR one of the inputs).
 Results are cached in OUT_DIR/cache by content hash (log, its manifest, parameter files,
 options): a re-run only analyses what changed, unless --force.
 
@@ -40,10 +41,11 @@ examples:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("inputs", nargs="+", metavar="PATH_OR_GLOB", help="log files, folders (recursive) or globs")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR")
-    p.add_argument("--workers", type=T.natural, default=None, metavar="N", help="local worker processes (default: cores, max 8)")
+    p.add_argument("--workers", type=T.whole_positive, default=None, metavar="N",
+                   help="local worker processes (default: cores, max 8)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask distributed cluster instead")
     p.add_argument("--per-log-rrd", action="store_true", help="also write one .rrd per log into OUT_DIR/rrd/")
-    p.add_argument("--force", action="store_true", help="re-analyse every log, ignoring cached results")
+    p.add_argument("--force", action="store_true", help="re-analyze every log, ignoring cached results")
     p.add_argument("--tire", type=Path, help="tire file for logs whose metadata names none")
     p.add_argument("--rig", type=Path, help="rig file for logs whose metadata names none")
     p.add_argument("--dbc", type=Path, help="DBC for CAN logs whose manifest names none")
@@ -57,17 +59,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..batch import BatchOptions, default_workers, run_batch
+    from ..batch import BatchOptions, NoLogsError, default_workers, run_batch
     from ..batch_table import FAIL_ON
-    from ...models.errors import ArgumentError
-
-    if args.workers is not None and args.workers < 1:
-        raise ArgumentError("--workers", f"must be >= 1, got {args.workers}")
     opt = BatchOptions(tire=str(args.tire) if args.tire else None, rig=str(args.rig) if args.rig else None,
                        dbc=str(args.dbc) if args.dbc else None, channels=str(args.channels) if args.channels else None,
                        rrd_dir=str(args.output / "rrd") if args.per_log_rrd else None)
-    res = run_batch(args.inputs, args.output, opt=opt, workers=args.workers or default_workers(),
-                    scheduler=args.scheduler, force=args.force, progress=not args.no_progress)
+    try:
+        res = run_batch(args.inputs, args.output, opt=opt, workers=args.workers or default_workers(),
+                        scheduler=args.scheduler, force=args.force, progress=not args.no_progress)
+    except NoLogsError as exc:  # nothing to analyse: an error of the inputs (exit 2), nothing written
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     n_files = len({r["file"] for r in res.rows})
     bad = sum(FAIL_ON["error"](r) for r in res.rows)
     if args.json:
@@ -75,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
 
         print(json.dumps(res.rows, indent=2))
     else:
-        print(f"{n_files} logs ({res.analysed} analysed, {res.skipped} up to date), {len(res.rows)} rows, "
+        print(f"{n_files} logs ({res.analyzed} analyzed, {res.skipped} up to date), {len(res.rows)} rows, "
               f"{bad} unreadable")
         for path in res.outputs.values():
             print(f"wrote {path}")

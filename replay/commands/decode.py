@@ -52,12 +52,23 @@ def _frame_slices(log: Path):
     return "CAN frames", FRAME_SCHEMA, iter([frame])
 
 
+def _inputs(args: argparse.Namespace) -> list[Path]:
+    """The files decoding reads: the log, its manifest, the DBC and channel map (given or the
+    manifest's, or the one .dbc beside the log)."""
+    from ...decoders.formats import manifest_path
+
+    log = Path(args.log)
+    found = [log, manifest_path(log), args.dbc, args.channels, *sorted(log.parent.glob("*.dbc"))]
+    return [p for p in found if p is not None]
+
+
 def run(args: argparse.Namespace) -> int:
     from ...decoders.recording import aligned_slices
-    from ..atomic import atomic_path
+    from ..atomic import atomic_path, refuse_inputs
     from ..table_sink import sink_for, write_slices
 
     sink_for(args.output)  # an output no sink writes fails before the log is read
+    refuse_inputs(args.output, _inputs(args))  # never written over what is read
     if args.table == "frames":
         what, schema, slices = _frame_slices(args.log)
     else:
@@ -65,6 +76,6 @@ def run(args: argparse.Namespace) -> int:
         what = f"samples x {table.n_columns} columns ({table.duration_s:.2f} s)"
         schema, slices = table.schema, table.slices
     with atomic_path(args.output) as tmp:  # decoded and written a slice at a time: memory stays bounded
-        rows = write_slices(tmp, slices, schema)
+        rows = write_slices(tmp, slices, schema, name=args.output)
     print(f"wrote {args.output}: {rows} {what}")
     return 0

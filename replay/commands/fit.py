@@ -42,17 +42,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "mu_s,mu_c,ct,kt); the others keep the --tire file's values")
     p.add_argument("--rrd", type=Path, metavar="OUT.rrd", help="also write the fits over the data to an .rrd")
     p.add_argument("--json", action="store_true", help="print the fit as JSON")
+    p.add_argument("--force", action="store_true",
+                   help="write FITTED.toml even when it is one of the inputs (e.g. the --tire file itself)")
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """No output is one of the inputs (the same file after resolving links): FITTED.toml may be
+    the --tire file only with --force; the .fit.json and the --rrd never are."""
+    from ...decoders.formats import manifest_path
+    from ..atomic import refuse_inputs
+
+    inputs = [args.tire, args.rig, args.dbc, args.channels, *args.logs, *(manifest_path(x) for x in args.logs)]
+    if not args.force:
+        refuse_inputs(args.output, inputs, what="fitted tire file", hint=" (--force writes it all the same)")
+    refuse_inputs(args.output.with_suffix(".fit.json"), inputs, what="fit's companion .fit.json")
+    if args.rrd:
+        refuse_inputs(args.rrd, [*inputs, args.output], what="--rrd output")
 
 
 def run(args: argparse.Namespace) -> int:
     from ...models import load_rig, load_tire
     from ..atomic import atomic_path
-    from ..fit import PARAMETERS, fit_curves, fit_json, fit_logs, fitted_tire_toml, parse_free
+    from ..fit import PARAMETERS, fit_logs, parse_free
+    from ..fit_output import fit_curves, fit_json, fitted_tire_toml
 
     if args.output.suffix.lower() != ".toml":
         from ..errors import OutputError
 
         raise OutputError(str(args.output), "the fitted tire is a tire file: name it .toml")
+    _check_outputs(args)
     free = parse_free(args.free)
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     res = fit_logs(args.logs, tire, rig, dbc=args.dbc, channels=args.channels, free=free)

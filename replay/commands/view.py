@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from ..rerun_out.blueprint import for_analysis
     from ..rerun_out.live import replay_live
     from ..rerun_out.send import send_analysis
-    from ..rerun_out.sinks import SINKS, new_stream, stop_server
+    from ..rerun_out.sinks import VIEWER_SINKS, new_stream, stop_server
 
     if args.pace < 0:
         raise ArgumentError("--pace", f"must be >= 0, got {args.pace}")
@@ -67,15 +67,15 @@ def run(args: argparse.Namespace) -> int:
             def announce(page, url):
                 print(f"serving the web viewer: open {page}\n(data at {url}; Ctrl-C to stop)", flush=True)
 
-            _, _, server = SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,
+            _, _, server = VIEWER_SINKS["serve-web"](stream, bp, open_browser=not args.no_browser, web_port=args.web_port,
                                               grpc_port=args.grpc_port, bind=args.bind, announce=announce)
         elif args.connect is not None:
-            SINKS["connect"](stream, bp, url=args.connect or None)
+            VIEWER_SINKS["connect"](stream, bp, url=args.connect or None)
         else:
             if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
                 print("warning: no display (DISPLAY / WAYLAND_DISPLAY unset): a spawned viewer cannot open a window "
                       "here; use --serve-web, --connect URL, or `rigreplay export LOG -o OUT.rrd`", file=sys.stderr)
-            SINKS["spawn"](stream, bp)
+            VIEWER_SINKS["spawn"](stream, bp)
         if args.pace > 0:
             with tqdm(total=round(analysis.recording.duration_s, 2), unit="s log", desc="live replay") as bar:
                 def progress(now, _end):

@@ -1,0 +1,42 @@
+"""The one way to read a file a user or a log names beside the log itself (a DBC, a channel map,
+a manifest, a tire or rig file): never a FIFO nobody writes (the read would block for ever), a
+device (``/dev/zero`` never ends) or a file far larger than such a file is — each refused with a
+one-line error naming the file and what it is. Logs themselves may be large: ``check_log`` only
+asks that they are regular files.
+
+The primitive sits beside its error in ``models/errors.py`` (the one module every package may
+import: ``models/params.py`` reads tire and rig files through it too); this is its interface.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..models.errors import InputFileError, check_regular_file, read_regular_file
+
+__all__ = ["MAX_SIDE_FILE_BYTES", "InputFileError", "check_log", "check_regular_file", "read_bytes_checked",
+           "read_text_checked"]
+
+MAX_SIDE_FILE_BYTES = 16 << 20  # a DBC, a channel map, a manifest, a parameter file: far below this
+
+
+def read_bytes_checked(path: str | Path, *, max_bytes: int = MAX_SIDE_FILE_BYTES, what: str = "file") -> bytes:
+    """The bytes of a regular file of at most ``max_bytes`` (``InputFileError`` otherwise;
+    ``FileNotFoundError`` when there is none)."""
+    return read_regular_file(path, what=what, max_bytes=max_bytes)
+
+
+def read_text_checked(path: str | Path, *, max_bytes: int = MAX_SIDE_FILE_BYTES, what: str = "file",
+                      encoding: str = "utf-8") -> str:
+    """As ``read_bytes_checked``, decoded; text that is not ``encoding`` is an ``InputFileError``
+    saying where (a binary file given for a text one)."""
+    raw = read_regular_file(path, what=what, max_bytes=max_bytes)
+    try:
+        return raw.decode(encoding)
+    except UnicodeDecodeError as exc:
+        raise InputFileError(str(path), f"the {what} is not {encoding} text (byte {exc.start}: "
+                                        f"{raw[exc.start:exc.start + 1]!r})") from None
+
+
+def check_log(path: str | Path) -> int:
+    """The size of a log when it is a regular file; a FIFO, a device or a folder is refused."""
+    return check_regular_file(path, what="log")
