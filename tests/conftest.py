@@ -97,6 +97,10 @@ SLOW = (
     "tests/test_faults.py::test_1_export",
     "tests/replay/test_analysis.py::test_two_events_and_no_event",
     "tests/replay/test_logs.py::test_the_flags_win",
+    "tests/test_faults.py::test_r2_bench_faults",
+    "tests/test_faults.py::test_r2_2_",
+    "tests/test_http.py::test_10_",
+    "tests/test_http.py::test_3_",
 )
 
 
