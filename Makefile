@@ -10,7 +10,7 @@ OUT    := out
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test,cluster]"
+	$(PY) -m pip install --quiet -e ".[test,cluster,http]"
 	$(PY) -m rigreplay.replay.precompile
 	touch $(STAMP)
 
@@ -19,10 +19,32 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/rigreplay export sample_logs/tire2_v10.blf -o $(OUT)/tire2_v10.rrd
 
-test: $(STAMP)
+test: $(STAMP) test-deps
 	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -n 2 -q --durations=15
 	$(PY) .ci/wheel_check.py
+
+# The screenshot tests' tools, installed once where missing (as root, with apt-get; npm for
+# puppeteer-core): Xvfb and Mesa's software Vulkan driver for the native viewer (tests/web/native.py),
+# chromium for the web viewer. Where they cannot be had, the tests that need them skip, saying why.
+.PHONY: test-deps
+WEBTEST := $(HOME)/.cache/rigreplay-webtest
+test-deps:
+	@if ! command -v xvfb-run >/dev/null || ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 \
+	    || ! command -v chromium >/dev/null; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+	      xvfb mesa-vulkan-drivers chromium fonts-dejavu-core >/dev/null; } \
+	    || echo "test-deps: apt-get could not install xvfb / chromium (those tests will skip)"; \
+	  else echo "test-deps: not root or no apt-get: xvfb / chromium not installed (those tests will skip)"; fi; \
+	fi
+	@if [ ! -d "$(WEBTEST)/node_modules/puppeteer-core" ] || ! cmp -s tests/web/package.json "$(WEBTEST)/package.json"; then \
+	  if command -v npm >/dev/null; then \
+	    { mkdir -p "$(WEBTEST)" && cp tests/web/package.json "$(WEBTEST)/" \
+	      && cd "$(WEBTEST)" && npm install --no-audit --no-fund --loglevel=error; } \
+	    || echo "test-deps: npm could not install puppeteer-core (the web viewer test will skip)"; \
+	  else echo "test-deps: no npm: puppeteer-core not installed (the web viewer test will skip)"; fi; \
+	fi
 
 # What users install: the wheel built from a clean copy, in a clean venv, every command run from elsewhere
 wheel-check: $(STAMP)

@@ -21,8 +21,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from .analysis.oscillation import STATUSES
-from .atomic import atomic_path
+from .atomic import atomic_path, refuse_input_folder
 from .batch_table import error_row, event_rows, summary_frame
+from .errors import ReplayError
 
 VERSION = "3"  # bump when results change meaning: invalidates every cached result
 
@@ -42,31 +43,44 @@ class JobResult:
     rrd: bytes | None = None  # the log's .rrd when asked for: the client writes it (workers write nothing)
 
 
+class NoLogsError(ReplayError):
+    """No log to analyse (an empty folder, a glob matching nothing, every log in the output folder): exit 2."""
+
+
+def _glob(pattern: str) -> list[Path]:
+    """The files a glob names; ``**`` by pathlib, which never follows a folder's link (glob.glob walks a loop for ever)."""
+    if "**" not in pattern:
+        return [Path(m) for m in glob.glob(pattern)]
+    parts = Path(pattern).parts
+    k = next(i for i, x in enumerate(parts) if glob.has_magic(x))
+    root = Path(*parts[:k]) if k else Path(".")
+    return [p for p in root.glob(str(Path(*parts[k:]))) if not any(x.startswith(".") for x in p.relative_to(root).parts)]
+
+
 def expand(inputs: list[str], *, remote_cache: Path | None = None, urls: dict | None = None) -> list[Path]:
     """Files, folders (recursively: every file rigreplay can read, hidden ones — such as
     half-written outputs — left out), globs and URLs (fsspec; fetched into ``remote_cache``,
-    ``urls`` then maps each local copy back to its URL) -> sorted, unique logs."""
+    ``urls`` then maps each local copy back to its URL) -> sorted logs, each file once (by its shortest path)."""
     from ..decoders.formats import is_log
     from .remote import is_url, list_logs, localize
 
-    found: set[Path] = set()
+    found: list[Path] = []
     for item in inputs:
         if is_url(item):
             for url in list_logs(item):
-                local = localize(url, remote_cache)
-                found.add(local)
-                if urls is not None:
-                    urls[str(local)] = url
+                found.append(localize(url, remote_cache))
+                (urls if urls is not None else {})[str(found[-1])] = url
             continue
-        matches = [Path(m) for m in glob.glob(item, recursive=True)] if glob.has_magic(item) else [Path(item)]
+        matches = _glob(item) if glob.has_magic(item) else [Path(item)]
         if not matches:
-            raise FileNotFoundError(2, "No such file or directory (nor a matching glob)", item)
+            raise NoLogsError(item, "no file matches this glob")
         for m in matches:
             if m.is_dir():
-                found |= {p for p in m.rglob("*") if p.is_file() and is_log(p) and not p.name.startswith(".")}
-            else:
-                found.add(m)  # named explicitly (a missing one becomes an error row)
-    return sorted(found, key=lambda p: str(p))
+                found += [p for p in m.rglob("*") if p.is_file() and is_log(p) and not p.name.startswith(".")]
+            elif not glob.has_magic(item) or is_log(m):
+                found.append(m)  # named explicitly (a missing one becomes an error row)
+    worst_first = sorted(found, key=lambda p: (p.is_symlink(), len(p.parts), str(p)), reverse=True)
+    return sorted({os.path.realpath(p): p for p in worst_first}.values(), key=str)  # a file once: not a link, short
 
 
 def _file_digest(path: str) -> str | None:
@@ -240,14 +254,24 @@ class BatchResult:
 
 def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = BatchOptions(), workers: int = 1,
               scheduler=None, force: bool = False, progress: bool = True) -> BatchResult:
+    """Every log of ``inputs`` (files, folders searched recursively, globs, URLs) analysed, in
+    ``workers`` local processes or on a Dask ``scheduler`` (an address or a Client), with cached
+    results reused unless ``force``; the outputs written to ``out_dir``.
+
+    Returns the ``BatchResult`` (rows, counts, output paths); a log that cannot be read is a row
+    with its error, never the end of the batch."""
     from tqdm import tqdm
 
     out_dir = Path(out_dir)
     out_abs = out_dir.resolve()
     # the batch's own outputs (summary.csv is a python-can format) are never inputs
     urls: dict[str, str] = {}  # local copy -> the URL a log was named by
-    paths = [p for p in expand(inputs, remote_cache=out_dir / "remote", urls=urls)
-             if not p.resolve().is_relative_to(out_abs) or str(p) in urls]
+    refuse_input_folder(out_dir, inputs)
+    found = expand(inputs, remote_cache=out_dir / "remote", urls=urls)
+    paths = [p for p in found if not p.resolve().is_relative_to(out_abs) or str(p) in urls]
+    if not paths:  # nothing to do: an error, and nothing written
+        raise NoLogsError(", ".join(inputs), f"every log found ({len(found)}) is inside the output folder (never an "
+                                             "input): name another" if found else "no log found (an empty folder?)")
     cache_dir = out_dir / "cache"
     cache_dir.mkdir(parents=True, exist_ok=True)
     entries = {str(p): cache_entry(cache_dir, p, opt) for p in paths}
@@ -279,7 +303,7 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
         bar.close()
     rows = [r | ({"file": urls[str(p)]} if str(p) in urls else {}) for p in paths for r in results[str(p)]]
     rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
-    outputs = write_outputs(rows, out_dir)
+    outputs = write_outputs(rows, out_dir, progress=progress)
     return BatchResult(rows, len(todo), len(paths) - len(todo), outputs)
 
 
@@ -288,6 +312,7 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
 
 def report_markdown(frame) -> str:
     import polars as pl
+    from .report.html import summary_value  # v* to three significant figures, n and the 95 % intervals' span
 
     lines = ["# rigreplay batch report", ""]
     ok = frame.filter(pl.col("status").is_in(STATUSES))
@@ -302,15 +327,9 @@ def report_markdown(frame) -> str:
         lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for tire in sorted(ok["tire"].unique().to_list()):
             t = ok.filter(pl.col("tire") == tire)
-            unst = t.filter(pl.col("v_star_measured_mps").is_not_null())
-
-            def fmt(col, frame=unst):
-                s = frame[col].drop_nulls()
-                return "-" if s.is_empty() else f"{s.mean():.2f}" + (f" ± {s.std():.2f}" if s.len() > 1 else "")
-
             counts = " | ".join(str(t.filter(pl.col("status") == st).height) for st in STATUSES)
-            lines.append(f"| {tire} | {t.height} | {counts} | {fmt('v_star_measured_mps')} | "
-                         f"{fmt('v_star_model_mps', t)} | {fmt('v_star_difference_mps')} |")
+            lines.append(f"| {tire} | {t.height} | {counts} | "
+                         + " | ".join(summary_value(t, k) for k in ("measured", "model", "difference")) + " |")
         lines.append("")
     bad = frame.filter(~pl.col("status").is_in(STATUSES))
     if bad.height:
@@ -320,11 +339,12 @@ def report_markdown(frame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
+def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False) -> dict[str, Path]:
+    from tqdm import tqdm  # (the outputs' own progress line: drawing them takes a while)
+
     frame = summary_frame(rows)
-    outs = {"parquet": out_dir / "summary.parquet", "csv": out_dir / "summary.csv",
-            "report": out_dir / "report.md", "rrd": out_dir / "comparison.rrd"}
-    outs["html"] = out_dir / "report.html"
+    outs = {"parquet": out_dir / "summary.parquet", "csv": out_dir / "summary.csv", "report": out_dir / "report.md",
+            "rrd": out_dir / "comparison.rrd", "html": out_dir / "report.html"}
     csv = frame.write_csv()
     # the figures, the comparison .rrd and the HTML page depend on the table alone: a re-run
     # whose table is what the last run drew (every log a cache hit) does not draw them again
@@ -332,14 +352,15 @@ def write_outputs(rows: list[dict], out_dir: Path) -> dict[str, Path]:
     stamp = out_dir / ".outputs.sha256"
     if all(p.is_file() for p in outs.values()) and stamp.is_file() and stamp.read_text() == digest:
         return outs
-    with atomic_path(outs["parquet"]) as tmp:
-        frame.write_parquet(tmp)
-    with atomic_path(outs["csv"]) as tmp:
-        tmp.write_text(csv)
-    report = report_markdown(frame)
-    with atomic_path(outs["report"]) as tmp:
-        tmp.write_text(report)
-    _draw_outputs(frame, outs, report)
+    with tqdm(total=4, unit="output", desc="writing outputs", disable=not progress) as bar:
+        with atomic_path(outs["parquet"]) as tmp:
+            frame.write_parquet(tmp)
+        with atomic_path(outs["csv"]) as tmp:
+            tmp.write_text(csv)
+        report = report_markdown(frame)
+        with atomic_path(outs["report"]) as tmp:
+            tmp.write_text(report)
+        _draw_outputs(frame, outs, report, lambda name: (bar.set_postfix_str(name, refresh=False), bar.update(1)))
     with atomic_path(stamp) as tmp:
         tmp.write_text(digest)
     return outs
@@ -358,18 +379,21 @@ def _outputs_version() -> str:
     return ";".join(out) + "\n"
 
 
-def _draw_outputs(frame, outs: dict[str, Path], report: str) -> None:
+def _draw_outputs(frame, outs: dict[str, Path], report: str, step) -> None:
+    """``step(name)``: the previous output is done, ``name`` is next (the progress line)."""
     from .batch_figures import kt_curves, kt_kst_planes
     from .report.html import batch_images, document, write_report
     from .rerun_out.comparison import write_comparison
 
+    step("the model's v*(K_T) and K_T x K_ST planes")
     curves, planes = kt_curves(frame), kt_kst_planes(frame)
+    step("comparison.rrd")
     write_comparison(frame, curves, outs["rrd"], report=report, planes=planes)
-    # the same summary as a self-contained HTML page with Figure 4 and the Figure 5 planes (the
-    # per-event pictures are `rigreplay report`'s: a batch may hold thousands of logs)
+    step("report.html")  # Figure 4 and the planes (per-event pictures are `rigreplay report`'s: batches are large)
     images = batch_images(frame, curves, planes)
     write_report(outs["html"], document(title=f"rigreplay batch report: {frame['file'].n_unique()} logs", frame=frame,
                                         batch_figures=images), images)
+    step("done")
 
 
 def default_workers() -> int:

@@ -36,3 +36,65 @@ def sigma_of_speed(ea) -> SigmaOfSpeed:
         vf = sf = se = np.zeros(0)
     vs = ea.v_star_measured
     return SigmaOfSpeed(v, ea.modes.sigma(v), vf, sf, se, ea.model.v_star_mps, vs.v_star_mps, vs.ci_mps, vs.status, v_max)
+
+
+@dataclass(frozen=True)
+class Residual:
+    """Measured minus model ring speed over the model's run (what a comparison of two runs shows
+    first), with its RMS over the span the summary's ratio uses."""
+    t_s: np.ndarray
+    residual_radps: np.ndarray  # NaN where the model's solver stopped
+    rms_radps: float | None  # RMS(measured - model) over the first ``span_s`` of the run
+    rms_ratio: float | None  # that over RMS(measured): ``EventAnalysis.model_rms_error_ratio``
+    span_s: float
+
+
+def ring_residual(ea, frame, *, span_s: float = 1.0) -> Residual:
+    """``ea``: an ``analyze.EventAnalysis``; ``frame``: its recording's aligned frame."""
+    m = ea.model
+    t = frame["t_s"].to_numpy()[ea.event.i_rest:ea.event.i_end]
+    ring = frame["ring_speed_radps"].to_numpy()[ea.event.i_rest:ea.event.i_end].astype(float)
+    if t.size != m.t_s.size or not np.allclose(t, m.t_s):
+        ring = np.interp(m.t_s, t, ring, left=np.nan, right=np.nan) if t.size else np.full(m.t_s.size, np.nan)
+    r = ring - np.asarray(m.ring_speed_radps, float)
+    first = (m.t_s - m.t_s[0] <= span_s) & np.isfinite(r) if m.t_s.size else np.zeros(0, bool)
+    rms = float(np.sqrt(np.mean(r[first] ** 2))) if first.sum() >= 10 else None
+    return Residual(np.asarray(m.t_s, float), r, rms, ea.model_rms_error_ratio, span_s)
+
+
+@dataclass(frozen=True)
+class TimeMark:
+    kind: str  # "brake", "lock", "rest" or "stop"
+    t_s: float  # log time
+    label: str
+
+
+def event_marks(ev) -> tuple[TimeMark, ...]:
+    """The instants of one ``events.BrakingEvent`` that every time plot marks."""
+    out = []
+    if ev.t_brake_s is not None:
+        out.append(TimeMark("brake", float(ev.t_brake_s), f"event {ev.index}: brake applied"))
+    out.append(TimeMark("lock", float(ev.t_lock_s), f"event {ev.index}: wheel locked"))
+    if ev.t_rest_s > ev.t_lock_s:
+        out.append(TimeMark("rest", float(ev.t_rest_s), f"event {ev.index}: hub at rest"))
+    if ev.t_stop_s is not None:
+        out.append(TimeMark("stop", float(ev.t_stop_s), f"event {ev.index}: drum stopped"))
+    return tuple(out)
+
+
+def value_span(*series, margin: float = 0.08) -> tuple[float, float] | None:
+    """The finite values' range with ``margin`` of it on each side (a marker line spans it, and a
+    plot ranged to it never clips its trace); None when there is none."""
+    vals = [np.asarray(s, float).ravel() for s in series]
+    vals = np.concatenate(vals) if vals else np.zeros(0)
+    vals = vals[np.isfinite(vals)]
+    if not vals.size:
+        return None
+    lo, hi = float(vals.min()), float(vals.max())
+    pad = margin * (hi - lo) if hi > lo else max(abs(hi), 1.0) * margin
+    return (lo - pad, hi + pad)
+
+
+def difference(measured, fitted) -> np.ndarray:
+    """measured - fitted, sample by sample (NaN where either is): a fit's residual to draw."""
+    return np.asarray(measured, float) - np.asarray(fitted, float)

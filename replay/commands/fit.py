@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     if args.rrd:
         from ..rerun_out.fit_view import write_fit_rrd
 
-        write_fit_rrd(fit_curves(res, rig), args.rrd)
+        write_fit_rrd(fit_curves(res, rig), args.rrd, result=res)
     if args.json:
         print(json.dumps(info, indent=2))
         return 0

@@ -1,7 +1,8 @@
-"""One self-contained HTML report (every image embedded as a base64 PNG): per event, the ring
-speed measured vs model, σ(t) and σ(v) with v*; per batch, the summary table, Figure 4 with the
-measured v* on it and the Figure 5 plane per tire. Optionally every figure also as a PNG or SVG
-file in a folder. Maps data objects to markup only."""
+"""One self-contained HTML report (every image embedded as a base64 PNG at twice the density it
+is shown at): per event, the drum and ring speed against time, the ring speed measured vs model,
+σ(t) and σ(v) with v*; per batch, the summary table (three significant figures), Figure 4 with the
+measured v* on it and the Figure 5 plane once per distinct plane. Optionally every figure also as
+a PNG or SVG file in a folder. Maps data objects to markup only."""
 from __future__ import annotations
 
 import base64
@@ -16,7 +17,8 @@ from . import figures as F
 
 # the summary table's columns in the report, with their headers (units in the headers)
 TABLE_COLUMNS = (
-    ("file", "log"), ("tire", "tire"), ("event", "event"), ("normal_load_n", "F_z [N]"), ("v_lock_mps", "v lock [m/s]"),
+    ("file", "log"), ("tire", "tire"), ("event", "event"), ("normal_load_n", "F<sub>z</sub> [N]"),
+    ("v_lock_mps", "v lock [m/s]"),
     ("status", "status"), ("v_star_measured_mps", "v* measured [m/s]"), ("v_star_measured_ci_low_mps", "95 % low [m/s]"),
     ("v_star_measured_ci_high_mps", "95 % high [m/s]"), ("v_star_model_mps", "v* model [m/s]"),
     ("v_star_difference_mps", "measured − model [m/s]"), ("mode_frequency_hz", "mode [Hz]"),
@@ -25,7 +27,9 @@ CSS = """body{font-family:'DejaVu Sans',Arial,sans-serif;margin:24px;max-width:1
 h1{font-size:22px}h2{font-size:18px;border-bottom:1px solid #ccc;padding-bottom:4px;margin-top:32px}
 h3{font-size:15px;margin-bottom:4px}table{border-collapse:collapse;font-size:12px;margin:8px 0}
 td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}th{background:#f2f2f2}td.l,th.l{text-align:left}
-figure{margin:8px 0 18px 0}figcaption{font-size:12px;color:#555}.note{color:#8a6d3b;font-size:12px}"""
+figure{margin:8px 0 18px 0}figcaption{font-size:12px;color:#555}.note{color:#8a6d3b;font-size:12px}
+img{width:100%;max-width:1000px;height:auto}"""
+HEADER_HTML = ("F<sub>z</sub>",)  # headers written as markup (the rest are escaped)
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,7 @@ def _copy_for_svg(fig):
 
 
 def event_images(analysis, *, svg: bool = False) -> dict[int, list[Image]]:
-    """Per event index: its ring-speed, σ(t) and σ(v) figures."""
+    """Per event index: its drum-and-ring-speed, ring-speed, σ(t) and σ(v) figures."""
     from ..analysis.picture import sigma_of_speed
 
     out = {}
@@ -63,6 +67,8 @@ def event_images(analysis, *, svg: bool = False) -> dict[int, list[Image]]:
         stem = _stem(f"{name}_event{i}")
         label = f"{name}, event {i}"
         out[i] = [
+            _image(f"{stem}_drum_ring", f"{label}: drum speed and ring speed against time, the event's instants marked",
+                   F.drum_ring_figure(ea, analysis.recording.frame, title=f"{label}: drum and ring speed"), svg=svg),
             _image(f"{stem}_ring", f"{label}: ring speed measured and the model alongside",
                    F.ring_figure(ea, analysis.recording.frame, title=f"{label}: ring speed"), svg=svg),
             _image(f"{stem}_sigma_t", f"{label}: growth rate over time, measured and model",
@@ -74,15 +80,32 @@ def event_images(analysis, *, svg: bool = False) -> dict[int, list[Image]]:
 
 
 def batch_images(frame, curves, planes, *, svg: bool = False) -> list[Image]:
+    from ..batch_figures import distinct_planes
+
     out = [_image("v_star_per_test", "v* per test, labelled by file: measured with its 95 % interval, and model",
                   F.v_star_per_test_figure(frame), svg=svg)]
     if curves:
-        out.append(_image("figure4_v_star_against_kt", "v* against K_T: each tire's model curve and its measured v*",
-                          F.figure4(frame, curves), svg=svg))
-    for p in planes:
-        out.append(_image(_stem(f"figure5_{p.tire}"), f"{p.tire}: the model's v* over K_T × K_ST, events marked",
-                          F.figure5(p), svg=svg))
+        out.append(_image("figure4_v_star_against_kt", "v* against K_T: each distinct model curve once, the measured "
+                          "v* with their 95 % intervals, bounds on v* as arrows", F.figure4(frame, curves), svg=svg))
+    for p in distinct_planes(planes):
+        names = ", ".join(p.names)
+        out.append(_image(_stem(f"figure5_{'_'.join(p.names)}"), f"{names}: the model's v* over K_T × K_ST, every "
+                          "event marked with its measured v*; white: no v* (stable at every speed)", F.figure5(p),
+                          svg=svg))
     return out
+
+
+def sig3(v: float) -> str:
+    """Three significant figures, trailing zeros kept (4.70, -0.00886, 2110)."""
+    import math
+
+    if not math.isfinite(v):
+        return "–"
+    if v == 0:
+        return "0.00"
+    if abs(v) >= 1000:
+        return f"{round(v, 2 - int(math.floor(math.log10(abs(v))))):.0f}"
+    return f"{v:#.3g}".rstrip(".")
 
 
 def _img_tag(im: Image) -> str:
@@ -95,13 +118,13 @@ def _cell(v) -> str:
     if v is None:
         return "–"
     if isinstance(v, float):
-        return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+        return sig3(v)
     return html.escape(str(v))
 
 
 def summary_table(frame) -> str:
-    head = "".join(f'<th class="{"l" if c in ("file", "tire", "status") else ""}">{html.escape(h)}</th>'
-                   for c, h in TABLE_COLUMNS)
+    head = "".join(f'<th class="{"l" if c in ("file", "tire", "status") else ""}">'
+                   f'{h if h.startswith(HEADER_HTML) else html.escape(h)}</th>' for c, h in TABLE_COLUMNS)
     rows = []
     for r in frame.iter_rows(named=True):
         cells = []
@@ -149,3 +172,29 @@ def write_report(path: Path, html_text: str, images: list[Image], *, png_dir: Pa
                     tmp.write_bytes(im.png)
                 else:
                     tmp.write_text(im.svg or "", encoding="utf-8")
+
+
+# a v* column of the batch's per-tire summary: (value, 95 % low, 95 % high) columns
+SUMMARY_COLUMNS = {"measured": ("v_star_measured_mps", "v_star_measured_ci_low_mps", "v_star_measured_ci_high_mps"),
+                   "model": ("v_star_model_mps", "v_star_model_ci_low_mps", "v_star_model_ci_high_mps")}
+
+
+def summary_value(frame, kind: str) -> str:
+    """One tire's v* over its events (``kind``: "measured", "model" or "difference", measured -
+    model), three significant figures: the mean and, with n, the span of the events' 95 % intervals
+    (near-identical logs have a spread near 0, which is no uncertainty); "-" when none has one."""
+    import polars as pl
+
+    col, low, high = SUMMARY_COLUMNS["measured" if kind == "difference" else kind]
+    t = frame.filter(pl.col(col).is_not_null() & (pl.col("v_star_model_mps").is_not_null() if kind == "difference"
+                                                   else pl.lit(True)))
+    if t.is_empty():
+        return "-"
+    value, lo, hi = t[col], t[low].fill_null(t[col]), t[high].fill_null(t[col])
+    if kind == "difference":  # the measured interval less the model's v*
+        value, lo, hi = t["v_star_difference_mps"].fill_null(t[col] - t["v_star_model_mps"]), \
+            lo - t["v_star_model_mps"], hi - t["v_star_model_mps"]
+    span = f"{sig3(float(lo.min()))} to {sig3(float(hi.max()))}"
+    if t.height == 1:
+        return f"{sig3(float(value[0]))} (95 %: {span})"
+    return f"{sig3(float(value.mean()))} (n = {t.height}, 95 % intervals within {span})"

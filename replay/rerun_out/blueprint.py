@@ -1,14 +1,19 @@
-"""The default layout: per braking event (a tab each when there are several) the ring speed
-after lock (measured vs model, band, envelope) above the growth rates and sigma against drum
-speed, every time axis ranged to that event; drum speed, wheel and ring speed, load and brake
-below over the whole log (one unit per plot); the summary and the event log on the right."""
+"""The default layout, made to read in a small window (the native viewer's screenshot at
+1600 x 1000 px is 800 x 500 points): a tab per braking event and one for the summary, above a
+tab per whole-log plot (drum speed, brake torque, hub and ring speed, load: one unit per plot,
+the full width for its time ticks, ranged to its data, every event's brake / lock / stop
+marked). An event's tab: its time plots stacked on one time axis (ring speed measured vs model,
+the residual, the growth rates), beside sigma against drum speed and the ring speed's
+spectrogram. Legends are off: each title says what is drawn and in which colour, short enough
+to fit."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import rerun.blueprint as rrb
 
-from .layout import EVENTS, SIGNALS, SUMMARY, TIMELINE, event_root
+from .layout import (EVENTS, RESIDUAL, RING, SIGMA, SIGMA_OF_SPEED, SIGNAL_VIEWS, SIGNALS, SPECTROGRAM,
+                     SUMMARY, TIMELINE, event_root)
 
 
 @dataclass(frozen=True)
@@ -17,11 +22,20 @@ class EventSpan:
     t_from_s: float  # log time the event's views start at (just before the lock)
     t_to_s: float  # and end at (the drum stop, or the log's end)
     sigma_range_per_s: tuple[float, float] | None = None  # the growth-rate view's y range
+    rms_ratio: float | None = None  # RMS(measured - model) / RMS(measured), the residual's title says it
+    v_max_mps: float = 10.0  # the sigma(v) picture's speed axis ends here (picture.SigmaOfSpeed)
 
 
-def _series(**kw) -> rrb.TimeSeriesView:
-    """A time-series view with its legend in the top-right corner, out of the data's way."""
-    return rrb.TimeSeriesView(plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.RightTop), **kw)
+@dataclass(frozen=True)
+class Layout:
+    spans: list[EventSpan]
+    signal_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)  # whole-log view key -> y range
+
+
+def _series(name: str, *, contents, axis_y=None, **kw) -> rrb.TimeSeriesView:
+    """A time-series view without a legend (its title says what is drawn)."""
+    return rrb.TimeSeriesView(name=name, origin="/", contents=contents, plot_legend=rrb.PlotLegend(visible=False),
+                              axis_y=axis_y, **kw)
 
 
 def _ranged(span: EventSpan) -> dict:
@@ -31,56 +45,76 @@ def _ranged(span: EventSpan) -> dict:
             "time_ranges": rrb.VisibleTimeRange(TIMELINE, start=lo, end=hi)}
 
 
-def _event_views(span: EventSpan) -> rrb.Vertical:
-    root = event_root(span.index)
-    return rrb.Vertical(
-        _series(name=f"event {span.index}: ring speed after lock, measured vs model [rad/s]", origin="/",
-                contents=[f"{root}/ring_speed_radps/**"], **_ranged(span)),
-        rrb.Horizontal(
-            _series(name=f"event {span.index}: growth rate sigma [1/s], measured vs model", origin="/",
-                    contents=[f"{root}/sigma_per_s/**"], **_ranged(span),
-                    axis_y=rrb.ScalarAxis(range=span.sigma_range_per_s) if span.sigma_range_per_s else None),
-            rrb.Spatial2DView(name=f"event {span.index}: sigma [1/s] against drum speed [m/s]",
-                              origin=f"{root}/sigma_vs_speed"),
-        ),
-        row_shares=[3, 2],
-        name=f"event {span.index}",
+def _event_views(span: EventSpan) -> rrb.Horizontal:
+    root, rng = event_root(span.index), _ranged(span)
+    rms = "" if span.rms_ratio is None else f", RMS {100 * span.rms_ratio:.1f} % over 1 s"
+    times = rrb.Vertical(
+        _series("ring speed [rad/s]: measured blue (samples), model red",
+                contents=[f"{root}/{RING}/**"], **rng),
+        _series(f"residual: measured − model [rad/s]{rms}", contents=[f"{root}/{RESIDUAL}/**"], **rng),
+        _series("growth rate σ [1/s]: measured blue (windows), model red", contents=[f"{root}/{SIGMA}/**"],
+                axis_y=rrb.ScalarAxis(range=span.sigma_range_per_s) if span.sigma_range_per_s else None, **rng),
+        row_shares=[2.4, 1.1, 1.5],
     )
+    from .plot2d import scene_bounds
+    from .views import SPECTRUM_BOUNDS
+
+    (x0, x1), (y0, y1) = scene_bounds(span.v_max_mps)
+    pictures = rrb.Vertical(
+        rrb.Spatial2DView(name="σ(v): model red, measured blue", origin=f"{root}/{SIGMA_OF_SPEED}",
+                          visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1])),
+        rrb.Spatial2DView(name="spectrogram, model modes", origin=f"{root}/{SPECTROGRAM}",
+                          visual_bounds=rrb.VisualBounds2D(x_range=list(SPECTRUM_BOUNDS[0]),
+                                                           y_range=list(SPECTRUM_BOUNDS[1]))),
+    )
+    return rrb.Horizontal(times, pictures, column_shares=[3, 2], name=f"event {span.index}")
 
 
-def build_blueprint(spans: list[EventSpan]) -> rrb.Blueprint:
-    if spans:
-        events = [_event_views(s) for s in spans]
-        top = events[0] if len(events) == 1 else rrb.Tabs(*events)
-    else:
-        top = _series(name="Ring speed [rad/s] (no braking event)", origin=f"{SIGNALS}/ring_speed_radps")
-    signals = rrb.Horizontal(
-        _series(name="Drum speed [m/s]", origin=f"{SIGNALS}/dyno_speed_mps"),
-        _series(name="Wheel and ring speed [rad/s]", origin="/",
-                contents=[f"{SIGNALS}/wheel_speed_radps", f"{SIGNALS}/ring_speed_radps"]),
-        _series(name="Normal load [N]", origin=f"{SIGNALS}/normal_load_n"),
-        _series(name="Brake torque [N m]", origin=f"{SIGNALS}/brake_torque_nm"),
-    )
+def _signal_view(key: str, ranges: dict) -> rrb.TimeSeriesView:
+    from .views import signal_view_contents
+
+    return _series(SIGNAL_VIEWS[key][0], contents=signal_view_contents(key),
+                   axis_y=rrb.ScalarAxis(range=ranges[key]) if key in ranges else None)
+
+
+def build_blueprint(spans: list[EventSpan] | Layout) -> rrb.Blueprint:
+    layout = spans if isinstance(spans, Layout) else Layout(list(spans))
+    tabs = [_event_views(s) for s in layout.spans]
+    if not tabs:
+        tabs = [_series("ring speed [rad/s] (no braking event)", contents=[f"{SIGNALS}/ring_speed_radps"])]
+    tabs.append(rrb.Horizontal(rrb.TextDocumentView(name="Summary", origin=SUMMARY),
+                               rrb.TextLogView(name="Events", origin=EVENTS), column_shares=[3, 2], name="summary"))
+    bottom = rrb.Tabs(*(_signal_view(k, layout.signal_ranges) for k in SIGNAL_VIEWS), active_tab=0)
     return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(top, signals, row_shares=[5, 2]),
-            rrb.Vertical(rrb.TextDocumentView(name="Summary", origin=SUMMARY),
-                         rrb.TextLogView(name="Events", origin=EVENTS), row_shares=[2, 1]),
-            column_shares=[3, 1],
-        ),
+        rrb.Vertical(rrb.Tabs(*tabs, active_tab=0), bottom, row_shares=[4, 1]),
         rrb.TimePanel(timeline=TIMELINE, play_state="paused", state="collapsed"),
         collapse_panels=True,
     )
 
 
 def event_spans(analysis) -> list[EventSpan]:
+    from ..analysis.picture import sigma_of_speed
+
     end = analysis.recording.duration_s
     out = []
     for e in analysis.events:
         ev = e.event
         stop = ev.t_stop_s if ev.t_stop_s is not None else end
         out.append(EventSpan(ev.index, max(0.0, ev.t_lock_s - 0.1), min(end, stop + 0.1),
-                             sigma_range(e.model.sigma_per_s, e.growth.sigma_per_s)))
+                             sigma_range(e.model.sigma_per_s, e.growth.sigma_per_s), e.model_rms_error_ratio,
+                             sigma_of_speed(e).v_max_mps))
+    return out
+
+
+def signal_ranges(recording) -> dict[str, tuple[float, float]]:
+    """Each whole-log view's y range: its signals' values with a margin (the marks span the same)."""
+    from ..analysis.picture import value_span
+
+    out = {}
+    for key, (_, roles) in SIGNAL_VIEWS.items():
+        span = value_span(*(recording.series[r]["value"].to_numpy() for r in roles if r in recording.series))
+        if span is not None:
+            out[key] = span
     return out
 
 
@@ -100,4 +134,4 @@ def sigma_range(*series, margin: float = 0.15) -> tuple[float, float] | None:
 
 def for_analysis(analysis) -> rrb.Blueprint:
     """The layout for one analyzed recording."""
-    return build_blueprint(event_spans(analysis))
+    return build_blueprint(Layout(event_spans(analysis), signal_ranges(analysis.recording)))

@@ -1,7 +1,9 @@
 """The batch's comparison .rrd: measured v* against K_T over the model's v*(K_T) curve for each
-tire on its rig (the paper's Figure 4 with the data on it, as 2-D geometry), v* per test
-labelled by file, and the model's v* over K_T x K_ST per tire with its events marked (Figure
-5) — the last two the same figures as the HTML report's. No timeline to switch.
+tire on its rig (the paper's Figure 4 with the data on it, as 2-D geometry: one curve per
+distinct curve, the measured points with their 95 % intervals, the statuses that bound v* as
+arrows), v* per test labelled by file, and the model's v* over K_T x K_ST once per distinct plane
+with every tire's events marked (Figure 5) — the last two the same figures as the HTML report's.
+No timeline to switch.
 
 A tire with a stiffness table is placed at its tangent stiffness at the locked equilibrium at
 v* (``kt_effective_nm_per_rad``); its curve is the linear-K_T tire with all other parameters
@@ -20,43 +22,40 @@ PALETTE = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 
 def write_comparison(frame, curves, path: Path, *, report: str, planes=()) -> None:
     """The comparison recording of a batch's summary table, its tires' v*(K_T) curves
     (``batch_figures.KtCurve``), their K_T x K_ST planes (``KtKstPlane``) and its Markdown report,
-    to ``path``: Figure 4 as 2-D geometry (hover for values), and v* per test (labelled by file)
-    and Figure 5 per tire as the report's figures."""
+    to ``path``: Figure 4 as 2-D geometry (hover for values) beside v* per test (labelled by file),
+    Figure 5 per distinct plane and the report in tabs."""
     import polars as pl
 
+    from ..batch_figures import distinct_curves, distinct_planes, figure4_points
     from ..report import figures as F
-    from .plot2d import send_figure4
+    from .plot2d import figure4_bounds, send_figure4
     from .rrd_file import rrd_file
     from .sinks import APPLICATION_ID
 
     ok = frame.filter(pl.col("v_star_model_mps").is_not_null() | pl.col("v0_mps").is_not_null())
     tires = sorted(ok["tire"].drop_nulls().unique().to_list())
+    colors = {tire: PALETTE[i % len(PALETTE)] for i, tire in enumerate(tires)}
+    shown = distinct_curves([c for c in curves if c.tire in colors])
+    points = [p for p in figure4_points(ok) if p.tire in colors]
     with rrd_file(path, rr.RecordingStream(APPLICATION_ID, recording_id="rigreplay-batch-comparison")) as stream:
-        colors = {tire: PALETTE[i % len(PALETTE)] for i, tire in enumerate(tires)}
-        measured = ok.filter(pl.col("v_star_measured_mps").is_not_null() & pl.col("kt_effective_nm_per_rad").is_not_null())
-        points = {tire: (measured.filter(pl.col("tire") == tire)["kt_effective_nm_per_rad"].to_numpy(),
-                         measured.filter(pl.col("tire") == tire)["v_star_measured_mps"].to_numpy()) for tire in tires}
-        send_figure4(stream, "/figure4_plot", {c.tire: (c.kt_nm_per_rad, c.v_star_mps) for c in curves if c.tire in colors},
-                     points, colors)
-        images = {"/v_star_per_test": ("v* per test [m/s], labelled by file: measured (95 %) and model",
-                                       F.v_star_per_test_figure(frame))}
-        for p in planes:
-            images[f"/figure5/{p.tire}"] = (f"Figure 5, {p.tire}: model v* [m/s] over K_T x K_ST, events marked",
-                                            F.figure5(p))
+        send_figure4(stream, "/figure4_plot", shown, points, colors)
+        images = {"/v_star_per_test": ("v* per test [m/s], by file", F.v_star_per_test_figure(frame))}
+        for p in distinct_planes(planes):
+            images[f"/figure5/{p.tire}"] = (f"Figure 5: {', '.join(p.names)}", F.figure5(p))
         for entity, (_, fig) in images.items():
             rr.log(entity, rr.EncodedImage(contents=F.png_bytes(fig), media_type="image/png"), static=True,
                    recording=stream)
         rr.log("/report", rr.TextDocument(report, media_type=rr.MediaType.MARKDOWN), static=True,
                recording=stream)
+        (x0, x1), (y0, y1) = figure4_bounds(shown, points)
+        fig4 = rrb.Spatial2DView(name="Figure 4: v* [m/s] against K_T [N m/rad]", origin="/figure4_plot",
+                                 visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]))
+        views = {entity: rrb.Spatial2DView(name=name, origin=entity) for entity, (name, _) in images.items()}
         bp = rrb.Blueprint(
             rrb.Horizontal(
-                rrb.Tabs(
-                    rrb.Spatial2DView(name="Figure 4: v* [m/s] against K_T [N m/rad], model curves and measured points",
-                                      origin="/figure4_plot"),
-                    *(rrb.Spatial2DView(name=name, origin=entity) for entity, (name, _) in images.items()),
-                ),
-                rrb.TextDocumentView(name="Report", origin="/report"),
-                column_shares=[3, 2],
+                rrb.Tabs(fig4, *(v for e, v in views.items() if e.startswith("/figure5/"))),
+                rrb.Tabs(views["/v_star_per_test"], rrb.TextDocumentView(name="Report", origin="/report")),
+                column_shares=[1, 1],
             ),
             rrb.TimePanel(state="collapsed"),
             collapse_panels=True,

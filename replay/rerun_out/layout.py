@@ -12,6 +12,16 @@ Entities
   /event_<i>/ring_speed_radps/model    the model's prediction (driven by measured drum speed & load)
   /event_<i>/ring_speed_radps/band     the torsional mode isolated (band-pass)
   /event_<i>/ring_speed_radps/envelope its envelope (and /envelope_neg mirrored)
+  /event_<i>/ring_residual_radps/residual  measured - model ring speed; /rms_upper, /rms_lower: +-its RMS
+                                       over the span the summary's ratio uses; /zero
+  /event_<i>/ring_spectrogram/...      the ring speed's spectrogram (frequency against time after lock,
+                                       dB below the peak) as a 2-D image with the model's mode
+                                       frequencies over it (/modes/<j>), axes and the drum speed at
+                                       the time ticks
+  /event_<i>/<view>/marks/<kind>       vertical lines at the event's brake / lock / rest / stop in each
+                                       time plot of the event (ring_speed_radps, ring_residual_radps,
+                                       sigma_per_s)
+  /marks/<view>/<kind>                 the same in the whole-log plots (drum, speeds, load, brake)
   /event_<i>/sigma_per_s/measured      sigma_meas(t) and /upper, /lower (2 standard errors)
   /event_<i>/sigma_per_s/live          (live replay only) the causal estimate as it was computed
   /event_<i>/sigma_per_s/model         sigma_model(t) = sigma(v_drum(t), F_z(t))
@@ -31,10 +41,37 @@ WALL_TIMELINE = "log_time"
 SIGNALS = "/signals"
 EVENTS = "/events"
 SUMMARY = "/summary"
+MARKS = "/marks"
 
 
 def event_root(i: int) -> str:
     return f"/event_{i}"
+
+
+RING = "ring_speed_radps"  # below an event's root: its time plots, each a folder of series
+RESIDUAL = "ring_residual_radps"
+SIGMA = "sigma_per_s"
+SPECTROGRAM = "ring_spectrogram"
+SIGMA_OF_SPEED = "sigma_vs_speed"
+
+# the whole log's time plots, tabs of their own below the event's (a plot needs 60-80 points per
+# time tick and room for its title: side by side, a small window's has neither): key -> (title,
+# the signal roles it shows)
+SIGNAL_VIEWS = {
+    "drum": ("drum speed [m/s]", ("dyno_speed_mps",)),
+    "brake": ("brake torque [N m]", ("brake_torque_nm",)),
+    "speeds": ("hub, ring [rad/s]", ("wheel_speed_radps", "ring_speed_radps")),
+    "load": ("normal load F_z [N]", ("normal_load_n",)),
+}
+
+# the event instants every time plot marks: kind -> colour (the Events log says when)
+MARK_COLORS = {"brake": (255, 105, 180), "lock": (240, 200, 60), "rest": (170, 170, 170), "stop": (150, 150, 255)}
+
+
+def marks_path(view_root: str, kind: str) -> str:
+    """A view's marker line of one kind: ``view_root`` is an event's time plot
+    (``/event_0/ring_speed_radps``) or a whole-log plot (``/marks/drum``)."""
+    return f"{view_root}/marks/{kind}" if view_root.startswith("/event_") else f"{view_root}/{kind}"
 
 
 # role -> (label with unit, colour) for the signal plots
@@ -50,5 +87,6 @@ SIGNAL_STYLE = {
 }
 MEASURED = (31, 119, 180)
 MODEL = (214, 39, 40)
+MODEL_UNDER = (240, 90, 90, 150)  # the model, wide and pale under the measured points (series ignore alpha)
 ENVELOPE = (255, 127, 14)
 ZERO = (128, 128, 128)

@@ -13,10 +13,14 @@ from ..analysis.analyze import Analysis, EventAnalysis
 from ..analysis.result import measured_text, model_text, number
 from ..analysis.picture import sigma_of_speed
 from .plot2d import send_sigma_of_speed
-from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, SIGNAL_STYLE, SIGNALS, SUMMARY, TIMELINE,
+from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, MODEL_UNDER, SIGNAL_STYLE, SIGNALS, SUMMARY, TIMELINE,
                      WALL_TIMELINE, ZERO, event_root)
 
 ABSOLUTE_AFTER_S = 1e8  # log times beyond this are Unix seconds (1973 on): also give a wall-clock timeline
+# A long series goes out this many samples at a time, the stream flushed after each: Rerun encodes
+# and writes a piece before the next is handed over, so an hour-long log's .rrd is written in
+# bounded memory (an hour of 1 kHz channels in one call held ~1 GB more than the analysis).
+SEND_CHUNK_SAMPLES = 1 << 16
 
 
 def _indexes(rec: Recording, t_s: np.ndarray) -> list:
@@ -40,8 +44,13 @@ def scalars(stream, rec: Recording, path: str, t_s, values) -> None:
     t_s = np.asarray(t_s, float)
     if t_s.size == 0:
         return
-    rr.send_columns(path, indexes=_indexes(rec, t_s),
-                    columns=rr.Scalars.columns(scalars=np.asarray(values, float)), recording=stream)
+    values = np.asarray(values, float)
+    for lo in range(0, t_s.size, SEND_CHUNK_SAMPLES):  # a piece at a time (SEND_CHUNK_SAMPLES)
+        hi = lo + SEND_CHUNK_SAMPLES
+        rr.send_columns(path, indexes=_indexes(rec, t_s[lo:hi]),
+                        columns=rr.Scalars.columns(scalars=values[lo:hi]), recording=stream)
+        if t_s.size > SEND_CHUNK_SAMPLES:
+            stream.flush()
 
 
 def _with_gap_breaks(t: np.ndarray, v: np.ndarray, spans) -> tuple[np.ndarray, np.ndarray]:
@@ -83,10 +92,12 @@ def send_signal_styles(stream, rec: Recording) -> None:
 def send_signals(stream, rec: Recording, *, t_from_s: float = -np.inf, t_to_s: float = np.inf) -> None:
     """Each role's own samples in [t_from_s, t_to_s) (the whole log by default)."""
     for role, table in rec.series.items():
-        t = table["t_s"].to_numpy()
-        m = (t >= t_from_s) & (t < t_to_s)
+        t, v = table["t_s"].to_numpy(), table["value"].to_numpy()
+        if t.size and not (t[0] >= t_from_s and t[-1] < t_to_s):  # a part of it: copies of that part only
+            m = (t >= t_from_s) & (t < t_to_s)
+            t, v = t[m], v[m]
         spans = [s for s in rec.gaps.get(role, []) if t_from_s <= s[0] < t_to_s]
-        tt, vv = _with_gap_breaks(t[m], table["value"].to_numpy()[m], spans)
+        tt, vv = _with_gap_breaks(t, v, spans)
         scalars(stream, rec, f"{SIGNALS}/{role}", tt, vv)
 
 
@@ -95,9 +106,12 @@ def send_event(stream, rec: Recording, ea: EventAnalysis) -> None:
     m, osc, g = ea.model, ea.oscillation, ea.growth
     f = rec.frame
     sl = slice(ea.event.i_lock, ea.event.i_end)
-    style(stream, f"{root}/ring_speed_radps/measured", f"event {ea.event.index}: ring speed measured [rad/s]", MEASURED)
+    # the measured samples as points: a plot draws points over lines, so the measurement is on top
+    style(stream, f"{root}/ring_speed_radps/measured", f"event {ea.event.index}: ring speed measured [rad/s]", MEASURED,
+          points=True, marker_size=1.2)
     scalars(stream, rec, f"{root}/ring_speed_radps/measured", f["t_s"].to_numpy()[sl], f["ring_speed_radps"].to_numpy()[sl])
-    style(stream, f"{root}/ring_speed_radps/model", f"event {ea.event.index}: ring speed model [rad/s]", MODEL)
+    style(stream, f"{root}/ring_speed_radps/model", f"event {ea.event.index}: ring speed model [rad/s]", MODEL_UNDER,
+          width=4.0)
     scalars(stream, rec, f"{root}/ring_speed_radps/model", m.t_s, m.ring_speed_radps)
     style(stream, f"{root}/ring_speed_radps/band", f"event {ea.event.index}: torsional mode (band-pass) [rad/s]",
           (23, 190, 207), width=1.0)
@@ -106,13 +120,16 @@ def send_event(stream, rec: Recording, ea: EventAnalysis) -> None:
         style(stream, f"{root}/ring_speed_radps/{name}", f"event {ea.event.index}: envelope [rad/s]", ENVELOPE)
         scalars(stream, rec, f"{root}/ring_speed_radps/{name}", osc.t_s, sign * osc.envelope_radps)
     send_growth(stream, rec, ea.event.index, g)
-    style(stream, f"{root}/sigma_per_s/model", f"event {ea.event.index}: sigma model [1/s]", MODEL)
+    style(stream, f"{root}/sigma_per_s/model", f"event {ea.event.index}: sigma model [1/s]", MODEL_UNDER, width=4.0)
     scalars(stream, rec, f"{root}/sigma_per_s/model", m.sigma_t_s, m.sigma_per_s)
     style(stream, f"{root}/sigma_per_s/zero", "sigma = 0", ZERO, width=1.0)
     scalars(stream, rec, f"{root}/sigma_per_s/zero", [m.t_s[0], m.t_s[-1]], [0.0, 0.0])
     style(stream, f"{root}/frequency_hz/model", f"event {ea.event.index}: mode frequency model [Hz]", MODEL)
     scalars(stream, rec, f"{root}/frequency_hz/model", m.sigma_t_s, m.frequency_hz)
     send_sigma_of_speed(stream, f"{root}/sigma_vs_speed", sigma_of_speed(ea))
+    from .views import send_event_views  # (views sends through this module's scalars and style)
+
+    send_event_views(stream, rec, ea)
     send_event_log(stream, rec, ea)
 
 
@@ -120,7 +137,9 @@ def send_growth(stream, rec: Recording, index: int, g, *, first: bool = True, na
     """sigma_meas and its 2-se band; ``name="live"`` for the causal estimate sent during a live replay."""
     path = f"{event_root(index)}/sigma_per_s/{name}"
     if first:
-        style(stream, path, f"event {index}: sigma {name} [1/s]", MEASURED if name == "measured" else (140, 86, 75))
+        # the windows' estimates as points: distinct from the model's line, and drawn over it
+        style(stream, path, f"event {index}: sigma {name} [1/s]", MEASURED if name == "measured" else (140, 86, 75),
+              points=True, marker_size=2.5)
         for side in ("upper", "lower"):
             style(stream, f"{path}/{side}", f"event {index}: sigma {name} +-2 se [1/s]", (158, 202, 225), width=1.0)
     scalars(stream, rec, path, g.t_s, g.sigma_per_s)

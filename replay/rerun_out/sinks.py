@@ -107,4 +107,4 @@ def stop_server(server) -> None:
 
 
 # (files: rrd_file.py, which also makes the write atomic)
-SINKS = {"spawn": to_spawned_viewer, "connect": to_running_viewer, "serve-web": to_web_viewer}
+VIEWER_SINKS = {"spawn": to_spawned_viewer, "connect": to_running_viewer, "serve-web": to_web_viewer}

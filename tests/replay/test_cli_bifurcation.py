@@ -89,7 +89,7 @@ def test_png_and_rrd_draw_the_plane(tmp_path, capsys):
     png, rrd = tmp_path / "p.png", tmp_path / "p.rrd"
     assert main(["bifurcation", "--tire", TIRE2, "--rig", RIG, "--sweep", "kt_nm_per_rad=4000:40000:6",
                  "--sweep", "kst_nm_per_rad=2000:60000:7", "--png", str(png), "--rrd", str(rrd)]) == 0
-    assert Image.open(io.BytesIO(png.read_bytes())).size == (800, 480)
+    assert Image.open(io.BytesIO(png.read_bytes())).size[0] >= 1200  # readable on a laptop (issue: >= 1200 px)
     assert rrd_verify(rrd).returncode == 0
     want = sweep(load_tire(TIRE2), load_rig(RIG), {"kt_nm_per_rad": np.linspace(4000, 40000, 6),
                                                    "kst_nm_per_rad": np.linspace(2000, 60000, 7)}).v_star_mps

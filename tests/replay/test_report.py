@@ -43,10 +43,17 @@ def test_event_figures_draw_the_analysis_data(analysis):
     np.testing.assert_array_equal(_line(fig, "σ model")[:, 1], pic.sigma_model_per_s)
     np.testing.assert_array_equal(_line(fig, "σ measured")[:, 1], pic.sigma_fit_per_s)
     marker = _line(fig, f"v* model {pic.v_star_model_mps:.2f} m/s")
-    assert marker[0, 0] == pic.v_star_model_mps and marker[0, 1] == 0.0
+    assert marker[0, 0] == pic.v_star_model_mps and marker[0, 1] > 0.0  # a pin's head above sigma = 0
+    meas = [c for c in fig.axes[0].containers if str(c.get_label()).startswith("v* measured")][0]
+    assert meas.lines[0].get_xydata()[0, 1] < 0.0  # and the measured one's below: 0.03 m/s apart, never on each other
     assert fig.axes[0].get_xlabel() == "drum speed [m/s]" and "[1/s]" in fig.axes[0].get_ylabel()
     fig = F.sigma_t_figure(ea, title="x")
     np.testing.assert_array_equal(_line(fig, "measured")[:, 1], ea.growth.sigma_per_s)
+    fig = F.drum_ring_figure(ea, analysis.recording.frame, title="x")
+    (drum,) = [ln for ln in fig.axes[0].lines if ln.get_label() == "drum speed"]
+    (ring,) = [ln for ln in fig.axes[1].lines if ln.get_label() == "ring speed"]
+    assert drum.get_xdata()[0] < ea.event.t_brake_s < ea.event.t_stop_s < ring.get_xdata()[-1]
+    assert {ln.get_label() for ln in fig.axes[0].lines} >= {"brake", "lock", "drum stop"}  # the instants marked
 
 
 def test_figures_are_reproducible_and_of_the_fixed_size(analysis):
@@ -56,7 +63,7 @@ def test_figures_are_reproducible_and_of_the_fixed_size(analysis):
     a = F.png_bytes(F.sigma_t_figure(ea, title="x"))
     b = F.png_bytes(F.sigma_t_figure(ea, title="x"))
     assert a == b
-    assert Image.open(io.BytesIO(a)).size == (800, 320)
+    assert Image.open(io.BytesIO(a)).size == (2000, 800)  # 1000 px shown, at twice the density
 
 
 def test_figure5_is_the_sweep_with_the_events_marked(analysis):
@@ -79,6 +86,9 @@ def test_figure5_is_the_sweep_with_the_events_marked(analysis):
                                plane.v_star_mps)
     stars = _line(fig, f"{plane.tire}: events")
     assert stars[0, 0] == plane.marks[0].kst_nm_per_rad
+    assert "white" in fig.axes[0].get_title()  # what white means, in words
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert any(f"{plane.marks[0].v_star_measured_mps:.2f} m/s" in t for t in texts)  # the measured v* on the plane
 
 
 def test_report_command_writes_one_html_with_every_figure(tmp_path):
@@ -89,14 +99,15 @@ def test_report_command_writes_one_html_with_every_figure(tmp_path):
                  "-o", str(out), "--png", str(figs), "--no-progress"]) == 0
     text = out.read_text()
     pngs = sorted(figs.glob("*.png"))
-    # 3 per event (2 events) + v* per test + Figure 4 + a Figure 5 plane per tire (both on the compliant rig)
-    assert len(pngs) == 3 * 2 + 1 + 1 + 2
+    # 4 per event (2 events) + v* per test + Figure 4 + a Figure 5 plane per distinct plane (tire1's and tire2's)
+    assert len(pngs) == 4 * 2 + 1 + 1 + 2
     ids = re.findall(r'<figure id="([^"]+)"><img src="data:image/png;base64,([^"]+)"', text)
     assert sorted(i for i, _ in ids) == sorted(p.stem for p in pngs)
     for name, b64 in ids:
         im = Image.open(io.BytesIO(base64.b64decode(b64)))
+        assert im.size[0] >= 1200, name  # readable on a laptop at twice the density
         if name != "v_star_per_test":  # (its height grows with the number of tests)
-            assert im.size == ((800, 480) if name.startswith("figure") else (800, 320)), name
+            assert im.size == ((2000, 1200) if name.startswith("figure") else (2000, 800)), name
         assert base64.b64decode(b64) == (figs / f"{name}.png").read_bytes()
     assert "bad.blf" in text and "error" in text  # the unreadable log is a row, not a crash
     assert "<script" not in text and "http" not in text.split("<body>")[1]  # self-contained
@@ -114,8 +125,11 @@ def test_batch_writes_report_html_beside_report_md(tmp_path):
     text = (out / "report.html").read_text()
     assert (out / "report.md").exists()
     ids = re.findall(r'<figure id="([^"]+)">', text)
-    assert ids == ["v_star_per_test", "figure4_v_star_against_kt", "figure5_tire2", "figure5_tire_stiff"]
-    assert "tire_stiff_v10.blf" in text and "v* measured [m/s]" in text
+    # tire_stiff is tire2 with another K_T: one plane, both tires' events on it
+    assert ids == ["v_star_per_test", "figure4_v_star_against_kt", "figure5_tire2_tire_stiff"]
+    assert "tire_stiff_v10.blf" in text and "v* measured [m/s]" in text and "F<sub>z</sub> [N]" in text
+    report = (out / "report.md").read_text()
+    assert "±" not in report and "4.70 (95 %: 4.58 to 4.82)" in report  # three significant figures, the interval
 
 
 def test_v_star_per_test_labels_rows_by_file_and_draws_nothing_without_v_star():
@@ -134,3 +148,62 @@ def test_v_star_per_test_labels_rows_by_file_and_draws_nothing_without_v_star():
     assert [t.get_text() for t in ax.get_yticklabels()] == ["log0.blf #0 (t)", "log1.blf #0 (t)", "log2.blf #0 (t)"]
     model = _line(fig, "t: model")
     assert sorted(model[:, 0].tolist()) == [2.1, 4.73]  # the third test has no v*: no marker
+
+
+def _rows(**kw):
+    from rigreplay.replay.batch_table import COLUMNS
+
+    r = {c: None for c in COLUMNS}
+    r.update(kw)
+    return r
+
+
+def test_figure4_draws_each_distinct_curve_once_and_bounds_as_arrows():
+    from rigreplay.replay.batch_figures import KtCurve
+    from rigreplay.replay.batch_table import summary_frame
+    from rigreplay.replay.report import figures as F
+
+    kt = np.geomspace(2000.0, 80000.0, 20)
+    v = 13.0 / (1 + kt / 5000.0)
+    curves = [KtCurve("a", kt, v, 2100.0), KtCurve("b", kt, v + 0.001, 2101.0), KtCurve("c", kt, 0.8 * v, 2100.0)]
+    frame = summary_frame([
+        _rows(file="x/a.blf", tire="a", event=0, status="measured", v_star_measured_mps=4.7,
+              v_star_measured_ci_low_mps=4.58, v_star_measured_ci_high_mps=4.82, kt_effective_nm_per_rad=9500.0),
+        _rows(file="x/b.blf", tire="b", event=0, status="above", v_star_measured_bound_mps=9.3,
+              kt_effective_nm_per_rad=4000.0),
+        _rows(file="x/c.blf", tire="c", event=0, status="stable_above_floor", kt_effective_nm_per_rad=50000.0)])
+    fig = F.figure4(frame, curves)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert [x for x in labels if x.startswith("model")] == ["model: a, b", "model: c"]  # a and b coincide
+    assert any("b: v* >= 9.30" in x for x in labels) and any("c: v* <= 1.00" in x for x in labels)
+    arrows = [a for a in ax.texts if hasattr(a, "arrow_patch") and a.arrow_patch is not None]
+    ups = sorted(a.xy[1] - a.xyann[1] for a in arrows)
+    assert len(arrows) == 2 and ups[0] < 0 < ups[1]  # below the floor: down; above the test: up
+    (bars,) = [c for c in ax.containers if c.get_label() == "a: measured, 95 %"]
+    seg = bars.lines[2][0].get_segments()[0]
+    assert np.allclose(sorted(seg[:, 1]), [4.58, 4.82])
+
+
+def test_report_numbers_have_three_significant_figures_and_n():
+    from rigreplay.replay.batch import report_markdown
+    from rigreplay.replay.batch_table import summary_frame
+    from rigreplay.replay.report.html import sig3, summary_table
+
+    assert [sig3(x) for x in (4.7, 4.70123, -0.0088612, 2106.4, 0.0)] == ["4.70", "4.70", "-0.00886", "2110", "0.00"]
+    rows = [_rows(file=f"x/{i}.blf", tire="t", event=0, status="measured", v_star_measured_mps=4.70 + 0.001 * i,
+                  v_star_measured_ci_low_mps=4.58, v_star_measured_ci_high_mps=4.82 + 0.01 * i, v_star_model_mps=4.73,
+                  v_star_difference_mps=-0.03 + 0.001 * i, normal_load_n=2106.4) for i in range(3)]
+    md = report_markdown(summary_frame(rows))
+    assert "4.70 (n = 3, 95 % intervals within 4.58 to 4.84)" in md and "± 0.00" not in md
+    html = summary_table(summary_frame(rows))
+    assert "<td class=\"\">2110</td>" in html and "<td class=\"\">4.70</td>" in html and "F<sub>z</sub> [N]" in html
+
+
+def test_batch_outputs_have_a_progress_line(tire2_analysis, tmp_path, capsys):
+    from rigreplay.replay.batch import write_outputs
+    from rigreplay.replay.batch_table import event_rows
+
+    write_outputs(event_rows(str(SAMPLES / "tire2_v10.blf"), tire2_analysis, None), tmp_path, progress=True)
+    err = capsys.readouterr().err
+    assert "writing outputs" in err and "4/4" in err

@@ -68,7 +68,8 @@ def test_drum_speed_in_si_and_the_model_v_star_marker(exported):
     marks = t.column("/event_0/sigma_vs_speed/v_star:Points2D:positions").to_pylist()[0]
     xs = sorted(p[0] / PX_PER_MPS for p in marks)
     assert any(abs(x - truth["v_star_mps"]) < 0.05 for x in xs)  # the model's v* (at the event's load)
-    assert all(abs(p[1]) < 1e-6 for p in marks)  # on sigma = 0
+    stems = t.column("/event_0/sigma_vs_speed/v_star_stem:LineStrips2D:strips").to_pylist()[0]
+    assert all(abs(s[0][1]) < 1e-6 for s in stems)  # each pin stands on sigma = 0
     assert "/event_0/bifurcation" not in {e.rsplit("/", 1)[0] for e in rrd.entities()}  # the old speed index is gone
 
 
@@ -178,8 +179,13 @@ def test_sigma_against_speed_view_draws_both_v_stars_where_the_analysis_puts_the
     static = rrd.static()
     xy = np.asarray(static["/event_0/sigma_vs_speed/v_star:Points2D:positions"], float).reshape(-1, 2)
     truth = json.loads((SAMPLES / "tire2_v10.blf.truth.json").read_text())["v_star_mps"]
-    assert xy.shape == (2, 2) and np.allclose(xy[:, 1], 0.0)
+    assert xy.shape == (2, 2)
     assert np.all(np.abs(xy[:, 0] / PX_PER_MPS - truth) < 0.25)  # model and measured v*, both near the truth
+    # 0.03 m/s apart, the two heads would sit on each other on sigma = 0: one above it (y-down), one below
+    assert xy[0, 1] < 0 < xy[1, 1] and xy[1, 1] - xy[0, 1] > 20
+    bar = np.asarray(static["/event_0/sigma_vs_speed/v_star_interval:LineStrips2D:strips"][0], float)
+    lo, hi = sorted(bar[:, 0] / PX_PER_MPS)
+    assert lo < xy[1, 0] / PX_PER_MPS < hi  # the 95 % interval around the measured v*
     labels = static["/event_0/sigma_vs_speed/v_star_label:Points2D:labels"]
     assert any("v* model" in x for x in labels) and any("v* measured" in x for x in labels)
 
@@ -194,3 +200,98 @@ def test_the_growth_rate_view_is_ranged_to_the_curves_not_their_band():
     lo, hi = sigma_range(np.array([2.0, 3.0]))
     assert lo < 0.0 < hi  # sigma = 0 always in view
     assert sigma_range(np.array([np.nan])) is None
+
+
+def test_residual_and_spectrogram_views_are_there(exported, tire2_analysis):
+    """The residual is measured - model on the model's samples, with +-its RMS; the spectrogram an
+    image whose brightest row is the mode the model predicts, the model's modes drawn over it."""
+    from rigreplay.replay.analysis.spectrum import ring_spectrogram
+
+    _, rrd = exported
+    ents = rrd.entities()
+    for e in ["/event_0/ring_residual_radps/residual", "/event_0/ring_residual_radps/rms_upper",
+              "/event_0/ring_residual_radps/zero", "/event_0/ring_speed_radps/marks/lock",
+              "/event_0/ring_speed_radps/marks/stop", "/marks/drum/brake", "/marks/brake/lock", "/marks/speeds/stop"]:
+        assert e in ents, e
+    ea = tire2_analysis.events[0]
+    frame = tire2_analysis.recording.frame
+    t, r = rrd.series("/event_0/ring_residual_radps/residual")
+    ring = frame["ring_speed_radps"].to_numpy()[ea.event.i_rest:ea.event.i_end]
+    np.testing.assert_allclose(r, ring - ea.model.ring_speed_radps, atol=1e-9, equal_nan=True)
+    _, rms = rrd.series("/event_0/ring_residual_radps/rms_upper")
+    assert 0 < rms[0] < 0.1 * np.sqrt(np.mean(ring ** 2)) * 2
+    static = rrd.static()
+    assert "/event_0/ring_spectrogram/image:Image:buffer" in static
+    modes = np.asarray(static["/event_0/ring_spectrogram/modes/0:LineStrips2D:strips"][0], float)
+    assert modes.shape[1] == 2 and modes.shape[0] > 10
+    s = ring_spectrogram(ea, frame)
+    peak_hz = s.frequency_hz[np.argmax(s.power_db.mean(axis=1))]
+    assert abs(peak_hz - np.nanmedian(s.mode_frequency_hz[:, 0])) < 1.5  # the mode, where the model puts it
+    assert s.power_db.max() == 0.0 and s.power_db.min() >= s.floor_db
+
+
+def test_every_time_plot_marks_the_event_across_its_data(exported, tire2_analysis):
+    """A mark is a vertical line (two samples at the lock, NaN after) spanning its plot's data."""
+    _, rrd = exported
+    ev = tire2_analysis.events[0].event
+    t, v = rrd.series("/marks/brake/lock")
+    assert abs(t[0] - ev.t_lock_s) < 1e-5 and np.isnan(v[2])
+    brake = tire2_analysis.recording.series["brake_torque_nm"]["value"].to_numpy()
+    assert v[0] < np.nanmin(brake) and v[1] > np.nanmax(brake)  # the plot is ranged beyond the trace: never clipped
+
+
+def test_the_default_layout_fits_a_small_window():
+    """An event's tab and the summary's above the whole log's plots as tabs (full width for their
+    time ticks); every time plot without a legend (its title says it) and with a short title; the
+    2-D views bounded to their scenes."""
+    import rerun.blueprint as rrb
+
+    from rigreplay.replay.rerun_out.blueprint import EventSpan, Layout, build_blueprint
+
+    bp = build_blueprint(Layout([EventSpan(0, 3.3, 5.7, (-2.0, 7.0), 0.03, 10.5)], {"drum": (0.0, 10.5)}))
+    top, bottom = bp.root_container.contents
+    assert [c.name for c in top.contents] == ["event 0", "summary"] and isinstance(bottom, rrb.Tabs)
+
+    def views(c):
+        return [v for x in c.contents for v in (views(x) if hasattr(x, "kind") else [x])]
+
+    series = [v for v in views(bp.root_container) if isinstance(v, rrb.TimeSeriesView)]
+    assert len(series) == 3 + 4
+    for v in series:
+        assert str(v.properties["PlotLegend"]).count("False") == 1, v.name
+        assert len(str(v.name)) <= 62, v.name
+    pictures = [v for v in views(top.contents[0]) if isinstance(v, rrb.Spatial2DView)]
+    assert len(pictures) == 2 and all("VisualBounds2D" in v.properties for v in pictures)
+
+
+def test_fit_rrd_has_the_parameters_and_each_fit_with_its_residual(tmp_path):
+    """Synthetic fit curves: the fit over the measurement (drawn as points, over the line), the
+    residual measured - fitted, and the fitted parameters to three significant figures."""
+    from types import SimpleNamespace
+
+    from rigreplay.replay.fit import Parameter
+    from rigreplay.replay.fit_output import FitCurve
+    from rigreplay.replay.rerun_out.fit_view import write_fit_rrd
+
+    t = np.linspace(3.5, 5.5, 400)
+    rec = SimpleNamespace(start_epoch_s=0.0)
+    curve = FitCurve("/fit/event_0/drum_speed_mps", "a.blf #0: drum speed [m/s]", "drum_speed_mps", rec, t,
+                     10 - 4 * (t - 3.5) + 0.01 * np.sin(40 * t), 10 - 4 * (t - 3.5))
+    result = SimpleNamespace(parameters={"mu_s": Parameter("mu_s", "fitted", 0.99549, 0.005973),
+                                         "vs": Parameter("vs", "fixed", 10.0, None, "not in --free")},
+                             kt_at_lock_nm_per_rad=9315.2, kt_at_lock_sd_nm_per_rad=93.1, drum_residual_rms_mps=0.00283,
+                             events=[0], skipped=[])
+    out = tmp_path / "fit.rrd"
+    write_fit_rrd([curve], out, result=result)
+    assert rrd_verify(out).returncode == 0
+    rrd = Rrd(out)
+    try:
+        _, r = rrd.series("/fit/event_0/drum_speed_mps/residual/value")
+        np.testing.assert_allclose(r, 0.01 * np.sin(40 * t), atol=1e-9)
+        static = rrd.static()
+        text = static["/fit/parameters:TextDocument:text"][0]
+        assert "| mu_s | 0.995 ± 0.00597 | 0.984 to 1.01 |" in text and "9320 ± 93.1 N m/rad" in text
+        assert "vs: fixed, not in --free" in text
+        assert "/fit/event_0/drum_speed_mps/fitted:SeriesPoints:colors" in static  # the fit over the measurement
+    finally:
+        rrd.close()
