@@ -133,6 +133,14 @@ def _parent(path: str) -> str:
     return path.rsplit("/", 1)[0] if "/" in path else ""
 
 
+REMOTE_MARK = ".fetched-from"  # in a cache folder: the URL its log came from
+
+
+def fetched(path: str | Path) -> bool:
+    """Whether a local log is the copy of a remote one (``localize`` marks its folder)."""
+    return (Path(path).parent / REMOTE_MARK).exists()
+
+
 def beside(rel) -> bool:
     """Whether a name in a manifest is a file beside the log: relative, not climbing out, not a URL."""
     return (isinstance(rel, str) and bool(rel) and not is_url(rel) and not PurePosixPath(rel).is_absolute()
@@ -155,6 +163,7 @@ def localize(url: str, cache_dir: Path | None = None) -> Path:
     local = folder / PurePosixPath(path.split("?", 1)[0]).name
     if not local.exists():
         folder.mkdir(parents=True, exist_ok=True)
+        (folder / REMOTE_MARK).write_text(url)  # the folder holds a fetched log: its metadata names only files beside it
         names = _fetch_manifest(url, fs, path, local) if not path.lower().endswith(".mcap") else {}
         for rel in names.values():
             _fetch_sidecar(url, fs, f"{_parent(path)}/{rel}", folder / rel)

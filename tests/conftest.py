@@ -87,6 +87,7 @@ SLOW = (
     "tests/test_startup.py::",
     "tests/replay/test_checks.py::test_strict",
     "tests/replay/test_checks.py::test_a_ring_sampled",
+    "tests/replay/test_checks.py::test_a_ring_sensor_lagging",
     "tests/replay/test_lock_state.py::test_model_alongside",
     "tests/replay/test_analysis.py::test_rigid",
     "tests/replay/test_simulator.py::test_truth_sidecar",

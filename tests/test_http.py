@@ -95,7 +95,7 @@ def run(capsys, *argv):
 
 def fetched(tmp_path):
     return sorted(str(p.relative_to(next((tmp_path / "cache").iterdir()))) for p in (tmp_path / "cache").rglob("*")
-                  if p.is_file())
+                  if p.is_file() and p.name != ".fetched-from")  # (the folder's own mark: remote.REMOTE_MARK)
 
 
 def test_10_an_http_log_is_fetched_with_its_manifest_dbc_tire_and_rig(site, tmp_path, capsys):

@@ -14,6 +14,7 @@ from ...decoders.recording import Recording
 from ...models import Rig, Tire, load_rig, load_tire
 from ...models.stability import growth_rate
 from ..errors import ReplayError
+from ..remote import beside, fetched
 
 from .checks import Check, run_checks
 from .events import BrakingEvent, EventOptions, find_events, for_rig
@@ -93,7 +94,11 @@ def resolve_parameters(rec: Recording, tire: str | Path | None, rig: str | Path 
         if flag is not None and not (metadata_first and rec.metadata.get(key)):
             out.append(loader(flag))
         elif rec.metadata.get(key):
-            out.append(loader(base / rec.metadata[key]))
+            name = rec.metadata[key]
+            if fetched(rec.path) and not beside(name):  # a remote log reads only files beside it
+                raise ReplayError(rec.path, f"its metadata names {key} = {name!r}, not a file beside the log: a "
+                                            f"remote log reads only files beside it (pass --{what} FILE.toml)")
+            out.append(loader(base / name))
         else:
             raise ReplayError(rec.path, f"no {what} parameters: pass --{what} FILE.toml (the log's metadata names "
                                         f"no {key})")

@@ -107,3 +107,19 @@ def test_strict_turns_a_warning_into_exit_code_4_and_json_carries_it(tmp_path, c
     assert main(["analyze", log, "--tire", str(tire), "--strict"]) == 4
     assert "warning: [rolling_radius]" in capsys.readouterr().err
     assert main(["analyze", log, "--strict"]) == 0
+
+
+def test_a_ring_sensor_lagging_the_hub(tmp_path):
+    """The simulator's ring sensor with 4 ms of latency: the cross-correlation while rolling finds it."""
+    from rigreplay.replay.cli import main
+    from rigreplay.replay.logs import analyze_log
+
+    log = tmp_path / "late.blf"
+    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
+                 "-o", str(log), "--ring-latency-ms", "4", "--seed", "4", "--v0-mps", "7"]) == 0
+    import re
+
+    (c,) = codes(analyze_log(log).checks)["ring_hub_latency"]
+    lag_ms = float(re.search(r"by ([0-9.]+) ms", c.message).group(1))
+    # 4 ms set on the ring, less the ~1 ms the hub's encoder speed (a mean over its 2 ms sample) lags itself
+    assert c.role == "ring_speed_radps" and 2.5 <= lag_ms <= 4.5

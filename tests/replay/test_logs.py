@@ -39,3 +39,24 @@ def test_the_flags_win_for_one_log_and_the_logs_own_files_in_a_batch():
     log = SAMPLES / "tire2_v10.blf"  # its manifest names tire2
     assert analyze_log(log, LogOptions(tire=other, flags_win=True)).tire.name == "tire_stiff"
     assert analyze_log(log, LogOptions(tire=other, flags_win=False)).tire.name == "tire2"
+
+
+def test_a_fetched_log_reads_only_files_beside_it(tmp_path):
+    """A log copied from a URL (its cache folder marked by replay/remote.py) whose metadata names
+    an absolute path: refused, where a local log may name one."""
+    import json
+    import shutil
+
+    import pytest
+
+    from rigreplay.models.errors import RigreplayError
+    from rigreplay.replay.remote import REMOTE_MARK
+
+    for name in ("tire2_v10.blf", "rig.dbc", "rig.toml"):
+        shutil.copy(SAMPLES / name, tmp_path / name)
+    meta = {"tire_file": str((SAMPLES / "tires/tire2.toml").resolve()), "rig_file": "rig.toml", "dbc": "rig.dbc"}
+    (tmp_path / "tire2_v10.blf.manifest.json").write_text(json.dumps(meta))
+    assert analyze_log(tmp_path / "tire2_v10.blf", LogOptions(flags_win=False)).tire.name == "tire2"
+    (tmp_path / REMOTE_MARK).write_text("https://example.invalid/tire2_v10.blf")
+    with pytest.raises(RigreplayError, match="not a file beside the log"):
+        analyze_log(tmp_path / "tire2_v10.blf", LogOptions(flags_win=False))

@@ -32,7 +32,8 @@ def test_analyze_a_log_by_url_with_its_manifest(store, tmp_path, capsys, monkeyp
     out = json.loads(capsys.readouterr().out)
     truth = json.loads((SAMPLES / "tire2_v10.blf.truth.json").read_text())
     assert out["tire"] == "tire2" and out["events"][0]["v_star_model_mps"] == pytest.approx(truth["v_star_mps"], abs=0.1)
-    fetched = sorted(p.name for p in (tmp_path / "cache").rglob("*") if p.is_file())
+    # (the folder's own mark, remote.REMOTE_MARK, aside)
+    fetched = sorted(p.name for p in (tmp_path / "cache").rglob("*") if p.is_file() and p.name != ".fetched-from")
     assert fetched == ["rig.dbc", "rig.toml", "tire2.toml", "tire2_v10.blf", "tire2_v10.blf.manifest.json"]
 
 
