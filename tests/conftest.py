@@ -102,6 +102,11 @@ SLOW = (
     "tests/test_faults.py::test_r2_2_",
     "tests/test_http.py::test_10_",
     "tests/test_http.py::test_3_",
+    "tests/test_faults.py::test_r2_7_",
+    "tests/test_faults.py::test_r2_5_writing_to_a_full_filesystem",
+    "tests/test_faults.py::test_8_mf4_layout",
+    "tests/test_faults.py::test_r2_13_",
+    "tests/replay/test_rerun_export.py::test_documented_entities",
 )
 
 
