@@ -382,15 +382,12 @@ def _traceback_shown(res):
     return None if "Traceback" in res.stderr else "no traceback with --debug after the command"
 
 
-def _mcap_cases(root: Path) -> list[Case]:
-    """Item 12 (and 7 for MCAP): one message at log time 2^63 ns."""
+def mcap_with_a_huge_time(src: Path, dst: Path, *, index: int = 5) -> None:
+    """``src`` rewritten to ``dst`` with message ``index`` at log time 2^63 ns (an int64's edge)."""
     from mcap.reader import make_reader
     from mcap.writer import Writer
 
-    d = root / "mcap"
-    _copy(d, "tire2_v10.blf")
-    log = d / "huge_time.mcap"
-    with open(SAMPLES / "tire2_v10.mcap", "rb") as f, open(log, "wb") as g:
+    with open(src, "rb") as f, open(dst, "wb") as g:
         r, w = make_reader(f), Writer(g)
         w.start()
         s = r.get_summary()
@@ -400,8 +397,16 @@ def _mcap_cases(root: Path) -> list[Case]:
         for m in r.iter_metadata():
             w.add_metadata(m.name, m.metadata)
         for i, (_, c, m) in enumerate(r.iter_messages(log_time_order=False)):
-            w.add_message(chans[c.id], 2**63 if i == 5 else m.log_time, m.data, m.publish_time, m.sequence)
+            w.add_message(chans[c.id], 2**63 if i == index else m.log_time, m.data, m.publish_time, m.sequence)
         w.finish()
+
+
+def _mcap_cases(root: Path) -> list[Case]:
+    """Item 12 (and 7 for MCAP): one message at log time 2^63 ns."""
+    d = root / "mcap"
+    _copy(d, "tire2_v10.blf")
+    log = d / "huge_time.mcap"
+    mcap_with_a_huge_time(SAMPLES / "tire2_v10.mcap", log)
     rrd = d / "huge.rrd"
     return [Case("12 mcap 2^63", "analyze", ["analyze", str(log), "--json"], "warn", check=_duration_ok("analyze")),
             Case("12 mcap 2^63", "decode", ["decode", str(log), "-o", str(d / "h.parquet")], "warn",

@@ -15,7 +15,7 @@ from rigreplay.decoders.mcap_log import read_mcap
 from rigreplay.decoders.recording import open_recording
 from rigreplay.replay.cli import main
 
-from .conftest import SAMPLES
+from .conftest import ROOT, SAMPLES
 
 TIRE, RIG = str(SAMPLES / "tires/tire2.toml"), str(SAMPLES / "rig.toml")
 
@@ -631,22 +631,11 @@ def test_r2_7_implausible_timestamps_are_dropped_and_said_in_decode_as_in_analyz
 
 
 def test_r2_7_12_an_mcap_message_at_log_time_2_63_is_dropped_and_the_rrd_verifies(tmp_path, capsys):
-    from mcap.reader import make_reader
-    from mcap.writer import Writer
+    sys.path.insert(0, str(ROOT / "bench"))
+    from bench_faults import mcap_with_a_huge_time
 
-    src, log = SAMPLES / "tire2_v10.mcap", tmp_path / "huge.mcap"
-    with open(src, "rb") as f, open(log, "wb") as g:
-        r, w = make_reader(f), Writer(g)
-        w.start()
-        s = r.get_summary()
-        schemas = {sid: w.register_schema(sc.name, sc.encoding, sc.data) for sid, sc in s.schemas.items()}
-        chans = {cid: w.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
-                 for cid, c in s.channels.items()}
-        for m in r.iter_metadata():
-            w.add_metadata(m.name, m.metadata)
-        for i, (_, c, m) in enumerate(r.iter_messages(log_time_order=False)):
-            w.add_message(chans[c.id], 2**63 if i == 5 else m.log_time, m.data, m.publish_time, m.sequence)
-        w.finish()
+    log = tmp_path / "huge.mcap"
+    mcap_with_a_huge_time(SAMPLES / "tire2_v10.mcap", log)
     sample_copy(tmp_path, "tire2_v10.blf")
     rc, out, err = run(capsys, "analyze", str(log), "--json")
     doc = json.loads(out)

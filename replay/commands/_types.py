@@ -41,25 +41,24 @@ def in_range(lo: float, hi: float, unit: str):
     return check
 
 
-def natural(text: str) -> int:
+def _whole(text: str, minimum: int) -> int:
     try:
         n = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    if n < minimum:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got {text!r}")
     return n
+
+
+def natural(text: str) -> int:
+    """A whole number >= 0."""
+    return _whole(text, 0)
 
 
 def whole_positive(text: str) -> int:
     """A whole number >= 1 (worker counts): 0 and -3 get the same one-line error."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
-    return n
+    return _whole(text, 1)
 
 
 def port(text: str) -> int:

@@ -19,6 +19,7 @@ import pytest
 from PIL import Image
 
 from ..conftest import SAMPLES
+from .native import content
 
 HERE = Path(__file__).resolve().parent
 NODE_HOME = Path.home() / ".cache" / "rigreplay-webtest"  # node_modules live here, not in the repo
@@ -64,16 +65,6 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _content(png: Path, box) -> float:
-    """The fraction of pixels in ``box`` that differ clearly from the box's most common colour."""
-    im = np.asarray(Image.open(png).convert("RGB"), dtype=int)
-    x0, y0, x1, y1 = box
-    a = im[y0:y1, x0:x1].reshape(-1, 3)
-    values, counts = np.unique(a, axis=0, return_counts=True)
-    background = values[np.argmax(counts)]
-    return float(np.mean(np.abs(a - background).sum(axis=1) > 60))
-
-
 def test_web_viewer_shows_both_event_tabs(tmp_path):
     chromium = _chromium()
     script = _puppeteer()
@@ -99,7 +90,7 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
         for shot in shots:
             assert Image.open(shot).size == (W, H)
             for name, box in AREAS.items():
-                assert _content(shot, box) > 0.02, f"{shot.name}: the {name} plot is blank"
+                assert content(shot, box) > 0.02, f"{shot.name}: the {name} plot is blank"
         a, b = (np.asarray(Image.open(s).convert("RGB"), dtype=int) for s in shots)
         x0, y0, x1, y1 = AREAS["ring"]
         changed = float(np.mean(np.abs(a[y0:y1, x0:x1] - b[y0:y1, x0:x1]).sum(axis=2) > 60))
