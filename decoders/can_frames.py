@@ -17,7 +17,7 @@ import polars as pl
 from .errors import CorruptLogError, UnsupportedFormatError, not_content_hint
 from .fast_can import RawFrames, iter_fast
 from .align import TimestampWarning
-from .formats import format_of
+from .formats import CAN_FORMATS, CanFormat, LogFormat, format_of
 from .notes import note
 from .safe_io import check_log
 
@@ -34,14 +34,16 @@ class TruncatedLogWarning(UserWarning):
     """The log ended early or broke off; what was read before is kept."""
 
 
-def _blf_short(reader, path: Path) -> str | None:
+# The functions a format's record (formats.CAN_FORMATS) names: completeness checks, line preambles
+
+def blf_short(reader, path: Path) -> str | None:
     """BLF's header states the file's size: a shorter file was cut."""
     size = path.stat().st_size
     declared = getattr(reader, "file_size", None)
     return f"the header declares {declared} bytes but the file has {size}" if declared and size < declared else None
 
 
-def _asc_cut(reader, path: Path) -> str | None:
+def asc_cut(reader, path: Path) -> str | None:
     from .fast_can.asc import asc_cut
 
     with open(path, "rb") as f:
@@ -49,8 +51,20 @@ def _asc_cut(reader, path: Path) -> str | None:
         return asc_cut(f.read())
 
 
-# reader class name -> check that says why a log that read without an error is incomplete
-COMPLETENESS_CHECKS = {"BLFReader": _blf_short, "ASCReader": _asc_cut}
+def asc_preamble(text: str) -> str:
+    """An ASC log's header: what python-can's reader needs before any line."""
+    from .fast_can.asc import _asc_header_end
+
+    return text[:_asc_header_end(text.encode())[0]]
+
+
+def first_line(text: str) -> str:
+    """A CSV log's header line."""
+    return text[:text.find("\n") + 1]
+
+
+def no_preamble(text: str) -> str:
+    return ""
 
 
 def read_frames(path: str | Path) -> pl.DataFrame:
@@ -77,7 +91,7 @@ def iter_frames(path: str | Path):
     check_log(path)  # a FIFO or a device is refused: reading one would block or never end
     fast = iter_fast(path, fmt.suffix)
     if fast is None:
-        fast = iter([raw_from_frame(_read_with_python_can(path, fmt.base))])
+        fast = iter([raw_from_frame(_read_with_python_can(path, fmt))])
     return _checked(path, fast)
 
 
@@ -203,17 +217,13 @@ def _quiet_destructors():
         sys.unraisablehook = hook
 
 
-def _layout_reason(path: Path) -> str | None:
-    """What is missing from a file whose reader could not even open it (MF4: see mf4_layout)."""
-    if path.suffix.lower() in (".mf4", ".mdf"):
-        from .mf4_layout import unreadable_reason
-
-        return unreadable_reason(path)
-    return None
-
-
-def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
+def _read_with_python_can(path: Path, fmt: LogFormat | None = None) -> pl.DataFrame:
+    """Every frame python-can's reader gives (the route for formats without a compiled reader,
+    and the reference the compiled readers are tested against)."""
     import can
+
+    fmt = fmt or format_of(path)
+    spec, base = fmt.can, fmt.base
 
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
     failed = None
@@ -224,7 +234,8 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
             failed = str(exc)
             exc.__traceback__ = None  # let the half-built reader go now, while its complaints are muted
     if failed is not None:
-        why = _layout_reason(path) or ("the file is cut or damaged where its block pointers lead"
+        unreadable = spec.function("unreadable")
+        why = (unreadable(path) if unreadable else None) or ("the file is cut or damaged where its block pointers lead"
                                        if "seek" in failed else failed)
         raise CorruptLogError(str(path), not_content_hint(path) or f"cannot open as {base}: {why}; "
                                                                    "nothing could be read")
@@ -232,10 +243,10 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
         for m in reader:
             _append(cols, m)
     except Exception as exc:
-        salvaged = _salvage_lines(path, base)
+        salvaged = None if fmt.gz else _salvage_lines(path, spec)
         if salvaged is not None:
             cols, bad = salvaged
-            _nothing_salvaged(path, base, cols)
+            _nothing_salvaged(path, fmt, cols)
             note(f"{path}: {bad[0]} line(s) that are not {base} frames skipped (the first: line {bad[1]}, "
                  f"{type(exc).__name__}: {exc}); keeping the {len(cols['t_s'])} frames read", TruncatedLogWarning,
                  stacklevel=2)
@@ -248,7 +259,7 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
                       f"read (the last at {log_time_text(cols['t_s'][-1], cols['t_s'][0])})", TruncatedLogWarning,
                       stacklevel=2)
     else:
-        check = COMPLETENESS_CHECKS.get(type(reader).__name__)
+        check = None if fmt.gz else spec.function("completeness")  # a .gz ends where gzip says
         why = check(reader, path) if check else None
         if why:
             t = cols["t_s"]
@@ -261,30 +272,15 @@ def _read_with_python_can(path: Path, base: str) -> pl.DataFrame:
     return pl.DataFrame(cols, schema=FRAME_SCHEMA)
 
 
-def _asc_preamble(text: str) -> str:
-    from .fast_can.asc import _asc_header_end
-
-    return text[:_asc_header_end(text.encode())[0]]
-
-
-# text formats whose every frame is one line: a line python-can cannot parse is skipped, not the end;
-# base -> (python-can's reader, the text each line is read after: none, the CSV header, the ASC header)
-LINE_FORMATS = {".log": ("CanutilsLogReader", lambda text: ""),
-                ".csv": ("CSVReader", lambda text: text[:text.find("\n") + 1]),
-                ".asc": ("ASCReader", _asc_preamble)}
-# what a log of the format must look like, for the error on a file none of whose lines is a frame
-LINE_HINTS = {".csv": "python-can's CSV of frames has the columns timestamp,arbitration_id,extended,remote,error,"
-                      "dlc,data (a table of signals, such as `rigreplay decode` writes, is not a log)"}
-
-
-def _nothing_salvaged(path: Path, base: str, cols: dict) -> None:
+def _nothing_salvaged(path: Path, fmt: LogFormat, cols: dict) -> None:
     """A text log none of whose lines is a frame: a one-line error saying what the file is instead."""
     if cols["t_s"]:
         return
     with open(path, "rb") as f:
         head = f.readline(120).decode("utf-8", "replace").strip()
-    raise CorruptLogError(str(path), not_content_hint(path) or f"no line of it is a {base} frame (its first line: "
-                                                               f"{head!r}){'; ' + LINE_HINTS[base] if base in LINE_HINTS else ''}")
+    hint = f"; {fmt.can.hint}" if fmt.can.hint else ""
+    raise CorruptLogError(str(path), not_content_hint(path) or f"no line of it is a {fmt.base} frame (its first line: "
+                                                               f"{head!r}){hint}")
 
 
 def _text_with_python_can(path: Path, part) -> RawFrames:
@@ -294,14 +290,15 @@ def _text_with_python_can(path: Path, part) -> RawFrames:
 
     import can
 
-    reader = {".log": can.CanutilsLogReader, ".asc": can.ASCReader}[part.base]
+    spec = CAN_FORMATS[part.base]
+    reader = getattr(can, spec.python_can_reader)
     text = part.text.decode("utf-8", "replace")
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
     try:
         for m in reader(io.StringIO(text)):
             _append(cols, m)
     except Exception as exc:  # python-can raises many kinds on a garbage line
-        salvaged = _salvage_lines(path, part.base, text=text)
+        salvaged = _salvage_lines(path, spec, text=text)
         if salvaged is None:
             note(f"{path}: a stretch of the log breaks off ({type(exc).__name__}: {exc}); keeping the "
                           f"{len(cols['t_s'])} frames read from it", TruncatedLogWarning, stacklevel=4)
@@ -312,21 +309,22 @@ def _text_with_python_can(path: Path, part) -> RawFrames:
     return raw_from_frame(pl.DataFrame(cols, schema=FRAME_SCHEMA))
 
 
-def _salvage_lines(path: Path, base: str, *, text: str | None = None):
+def _salvage_lines(path: Path, spec: CanFormat, *, text: str | None = None):
     """The frames of a line-per-frame text log (or of ``text``, a stretch of it) read line by
-    line after the lines each needs (``LINE_FORMATS``), skipping the lines that do not parse;
-    (columns, (number of bad lines, first bad line number)), or None for other formats."""
+    line after the text each needs (the format's ``line_preamble``), skipping the lines that do
+    not parse; (columns, (number of bad lines, first bad line number)), or None for formats
+    that are not a frame a line."""
     import io
 
     import can
 
-    spec = LINE_FORMATS.get(base)
-    if spec is None or (text is None and path.suffix.lower() == ".gz"):
+    preamble = spec.function("line_preamble")
+    if preamble is None or spec.python_can_reader is None:
         return None
     if text is None:
         with open(path, encoding="utf-8", errors="replace") as f:
             text = f.read()
-    reader, pre = getattr(can, spec[0]), spec[1](text)
+    reader, pre = getattr(can, spec.python_can_reader), preamble(text)
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
     bad, first = 0, None
     for no, line in enumerate(text[len(pre):].splitlines(True), start=pre.count("\n") + 1):

@@ -1,14 +1,26 @@
-"""The one registry of log formats, for reading and for writing, keyed by suffix.
+"""The one registry of log formats, for reading and for writing: one record per format.
 
 Two families: ``can`` — every suffix python-can reads (``MESSAGE_READERS``) or writes
 (``MESSAGE_WRITERS``), ``.gz`` of the text ones, decoded with a DBC, with the test's metadata in
 a ``<log>.manifest.json`` sidecar — and ``mcap`` — decoded messages (JSON, protobuf, ROS 2) or
-raw CAN frames, the metadata inside the file. The readers (``recording``, ``can_frames``,
+raw CAN frames, the metadata inside the file.
+
+A CAN format's record (``CanFormat`` in ``CAN_FORMATS``) holds every fact the readers need of
+it: python-can's reader, the compiled reader of the whole file or of its batches, the check that
+says why a log read without an error is incomplete, how a line-per-frame text log is salvaged
+line by line, what the file must look like, why a file could not even be opened. A format
+python-can reads and no record names is read by python-can alone. A new compiled format is one
+record here (and its module). The readers (``recording``, ``can_frames``, ``fast_can``,
 ``mcap_log``) and the writers (the project's simulator) look a file's format up here and
-dispatch on its family; nothing else knows a suffix.
+dispatch on it; nothing else knows a suffix.
+
+The record names its functions as ``"module:attribute"`` below ``rigreplay.decoders`` (resolved
+by ``CanFormat.function``, like an entry point): this module is imported by light paths (``is_log``
+when a batch globs a folder, the remote fetch) that must not pull numba and the parsers in.
 """
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,10 +31,54 @@ MCAP_SUFFIX = ".mcap"
 # what an MCAP file of a rig carries: decoded signals as JSON or protobuf messages, or the raw
 # CAN frames (ROS 2 can_msgs/Frame) decoded with a DBC
 MCAP_ENCODINGS = ("json", "protobuf", "can")
-# python-can writes these, but not as logs rigreplay reads back whole: .txt is a printout, and
-# the SqliteWriter (.db) drops the frames still queued for its writer thread when it stops
-# (a 3451-frame test log came back with 261). The simulator does not offer them.
-_NOT_WRITTEN = {".txt", ".db"}
+
+
+@dataclass(frozen=True)
+class CanFormat:
+    """What rigreplay knows of one CAN log format beyond python-can's reader of it. Functions
+    are ``"module:attribute"`` below ``rigreplay.decoders``; None where the format has none."""
+    base: str  # the suffix without ".gz": ".blf"
+    python_can_reader: str | None = None  # python-can's reader class (``can.<name>``), where a line is read alone
+    whole: str | None = None  # (bytes, path) -> RawFrames | None: the compiled reader of the file's bytes
+    batches: str | None = None  # (bytes, path) -> iterator of RawFrames / Unparsed: the same in bounded memory
+    by_path: str | None = None  # (path) -> RawFrames | None: a reader of the file by path (asammdf for MF4)
+    compiled_gz: bool = True  # whether the compiled reader reads this format's .gz (a BLF is compressed already)
+    completeness: str | None = None  # (python-can reader, path) -> why a log that read without error is incomplete
+    line_preamble: str | None = None  # line-per-frame text: (text) -> the text each line is read after
+    hint: str | None = None  # what a log of the format looks like (for a file none of whose lines is a frame)
+    unreadable: str | None = None  # (path) -> what is missing from a file python-can could not open
+    written: bool = True  # the simulator offers it (python-can's writer gives back what was written)
+
+    def function(self, field: str):
+        """The function a field names (imported now), or None."""
+        ref = getattr(self, field)
+        if ref is None:
+            return None
+        module, _, attr = ref.partition(":")
+        return getattr(importlib.import_module(f"{__package__}.{module}"), attr)
+
+    @property
+    def compiled(self) -> bool:
+        return self.whole is not None or self.batches is not None or self.by_path is not None
+
+
+CAN_FORMATS = {f.base: f for f in (
+    CanFormat(".blf", whole="fast_can.blf:_blf", batches="fast_can.blf:blf_batches", compiled_gz=False,
+              completeness="can_frames:blf_short"),
+    CanFormat(".asc", python_can_reader="ASCReader", whole="fast_can.asc:_asc", batches="fast_can.asc:asc_batches",
+              completeness="can_frames:asc_cut", line_preamble="can_frames:asc_preamble"),
+    CanFormat(".log", python_can_reader="CanutilsLogReader", whole="fast_can.candump:_candump",
+              batches="fast_can.candump:candump_batches", line_preamble="can_frames:no_preamble"),
+    CanFormat(".csv", python_can_reader="CSVReader", line_preamble="can_frames:first_line",
+              hint="python-can's CSV of frames has the columns timestamp,arbitration_id,extended,remote,error,"
+                   "dlc,data (a table of signals, such as `rigreplay decode` writes, is not a log)"),
+    CanFormat(".mf4", by_path="fast_can.mf4:read_mf4", unreadable="mf4_layout:unreadable_reason"),
+    # python-can writes these, but not as logs rigreplay reads back whole: .txt is a printout, and
+    # the SqliteWriter (.db) drops the frames still queued for its writer thread when it stops
+    # (a 3451-frame test log came back with 261). The simulator does not offer them.
+    CanFormat(".txt", written=False),
+    CanFormat(".db", written=False),
+)}
 
 
 @dataclass(frozen=True)
@@ -32,6 +88,15 @@ class LogFormat:
     base: str  # without ".gz"
     metadata_in_sidecar: bool  # CAN logs: <log>.manifest.json; MCAP: a metadata record inside
     has_raw_frames: bool  # always for CAN; MCAP only when it carries CAN frames (known after reading)
+
+    @property
+    def can(self) -> CanFormat:
+        """The CAN format's record (python-can alone for a suffix no record names)."""
+        return CAN_FORMATS.get(self.base) or CanFormat(self.base)
+
+    @property
+    def gz(self) -> bool:
+        return self.suffix.endswith(".gz")
 
 
 def log_suffix(path: Path) -> str:
@@ -48,7 +113,7 @@ def can_read_suffixes() -> set[str]:
 def can_write_suffixes() -> set[str]:
     from can.io.logger import MESSAGE_WRITERS
 
-    return set(MESSAGE_WRITERS) - _NOT_WRITTEN
+    return {s for s in MESSAGE_WRITERS if (CAN_FORMATS.get(s) or CanFormat(s)).written}
 
 
 def known_suffixes(*, writing: bool = False) -> list[str]:

@@ -24,30 +24,27 @@ import gzip
 import zlib
 from pathlib import Path
 
-from .asc import _asc, asc_batches
-from .blf import _blf, blf_batches
-from .candump import _candump, candump_batches
 from .common import RawFrames
-from .mf4 import read_mf4
 from .text_stream import Unparsed
 
-__all__ = ["FAST_READERS", "PATH_READERS", "RawFrames", "Unparsed", "iter_fast", "read_fast"]
+__all__ = ["RawFrames", "Unparsed", "iter_fast", "read_fast"]
 
-# suffix (without .gz) -> parser of the file's bytes; None from a parser means "use python-can"
-FAST_READERS = {".blf": _blf, ".asc": _asc, ".log": _candump}
-# suffix -> reader of the file by path (MF4: asammdf reads it, as arrays)
-PATH_READERS = {".mf4": read_mf4}
+# Which format has which compiled reader (of the whole file, in batches, by path): its record in
+# ``decoders/formats.py`` (``CAN_FORMATS``).
 
 
-# suffix -> reader of the file's bytes in batches (bounded memory); the others give one batch
-BATCH_READERS = {".blf": blf_batches, ".asc": asc_batches, ".log": candump_batches}
+def _can_format(suffix: str):
+    from ..formats import LogFormat
+
+    return LogFormat("can", suffix, suffix.removesuffix(".gz"), True, True)
 
 
 def iter_fast(path: Path, suffix: str):
     """Frames through a compiled parser as an iterator of ``RawFrames`` batches (the last one's
     ``incomplete`` says why the log breaks off) and ``Unparsed`` stretches of a text log for
     python-can, or ``None`` when the whole file needs python-can."""
-    batched = BATCH_READERS.get(suffix)
+    fmt = _can_format(suffix)
+    batched = None if fmt.gz else fmt.can.function("batches")
     if batched is None:
         whole = read_fast(path, suffix)
         return None if whole is None else iter([whole])
@@ -66,14 +63,16 @@ def _mapped(path: Path):
 
 def read_fast(path: Path, suffix: str) -> RawFrames | None:
     """Frames through a compiled parser, or ``None`` when this file needs python-can's reader."""
-    base = suffix.removesuffix(".gz")
-    if suffix in PATH_READERS:
-        return PATH_READERS[suffix](path)
-    parser = FAST_READERS.get(base)
-    if parser is None or (suffix.endswith(".gz") and base == ".blf"):
+    fmt = _can_format(suffix)
+    spec = fmt.can
+    by_path = None if fmt.gz else spec.function("by_path")
+    if by_path is not None:
+        return by_path(path)
+    parser = spec.function("whole")
+    if parser is None or (fmt.gz and not spec.compiled_gz):
         return None
     raw = path.read_bytes()
-    if suffix.endswith(".gz"):
+    if fmt.gz:
         try:
             raw = gzip.decompress(raw)
         except (OSError, EOFError, zlib.error):

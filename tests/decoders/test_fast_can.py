@@ -90,7 +90,7 @@ def test_blf_of_64_byte_fd_frames_grows_its_payload_buffer_and_matches_python_ca
             w.on_message_received(can.Message(timestamp=1_793_700_000 + i * 1e-3, arbitration_id=int(rng.integers(0, 0x7FF)),
                                               is_fd=True, is_extended_id=False, channel=1,
                                               data=rng.integers(0, 256, 64).astype(np.uint8).tobytes()))
-    ours, theirs = read_frames(path), _read_with_python_can(path, ".blf")
+    ours, theirs = read_frames(path), _read_with_python_can(path)
     assert ours.height == theirs.height == 300
     for c in ours.columns:
         assert ours[c].to_list() == theirs[c].to_list(), c

@@ -1,12 +1,14 @@
 """The one registry of log formats (decoders/formats.py) against python-can's own registries."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from can.io.logger import MESSAGE_WRITERS
 from can.io.player import MESSAGE_READERS
 
 from rigreplay.decoders.errors import UnsupportedFormatError
-from rigreplay.decoders.formats import MCAP_ENCODINGS, format_of, is_log, manifest_path
+from rigreplay.decoders.formats import MCAP_ENCODINGS, CanFormat, format_of, is_log, manifest_path
 
 from ..conftest import ROOT, SAMPLES
 
@@ -43,3 +45,35 @@ def test_the_simulator_writes_every_mcap_encoding_the_readers_know():
 def test_the_sample_logs_dbc_is_the_simulators():
     """rig.dbc is written beside every simulated CAN log from the package's copy: the two are one."""
     assert (SAMPLES / "rig.dbc").read_text() == (ROOT / "replay/simulator/rig.dbc").read_text()
+
+
+def test_every_format_record_names_functions_that_exist_and_readers_python_can_has():
+    """A format's facts are one record (formats.CAN_FORMATS): each function it names imports, each
+    python-can reader it names is python-can's reader of that suffix, and every compiled reader
+    module of fast_can is named by a record (none reached by a table elsewhere)."""
+    import can
+
+    from rigreplay.decoders import fast_can
+    from rigreplay.decoders.formats import CAN_FORMATS
+
+    fields = [f for f in CanFormat.__dataclass_fields__ if f in ("whole", "batches", "by_path", "completeness",
+                                                                  "line_preamble", "unreadable")]
+    named_modules = set()
+    for base, spec in CAN_FORMATS.items():
+        assert base in MESSAGE_READERS or base in MESSAGE_WRITERS, base
+        for field in fields:
+            ref = getattr(spec, field)
+            if ref is not None:
+                assert callable(spec.function(field)), (base, field)
+                named_modules.add(ref.partition(":")[0])
+        if spec.python_can_reader is not None:
+            assert getattr(can, spec.python_can_reader) is MESSAGE_READERS[base], base
+    parsers = {f"fast_can.{p.stem}" for p in Path(fast_can.__file__).parent.glob("*.py")
+               if p.stem not in ("__init__", "common", "text_stream", "blf_containers")}
+    assert parsers <= named_modules, parsers - named_modules
+
+
+def test_a_format_without_a_record_is_python_cans_alone():
+    f = format_of("run.trc")
+    assert f.can == CanFormat(".trc") and not f.can.compiled
+    assert format_of("run.blf").can.compiled and format_of("run.asc.gz").gz

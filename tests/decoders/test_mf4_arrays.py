@@ -52,7 +52,7 @@ def test_arrays_equal_python_cans_reader_frame_for_frame(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         assert read_mf4(path) is not None  # the array path took it
-        ours, theirs = read_frames(path), _read_with_python_can(path, ".mf4")
+        ours, theirs = read_frames(path), _read_with_python_can(path)
     assert ours.height == theirs.height == 400
     for c in ours.columns:
         assert ours[c].to_list() == theirs[c].to_list(), c
