@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 from . import _types as T
 
@@ -12,7 +13,8 @@ DESCRIPTION = """\
 Show the measured signals beside the model, the growth rates and v* in a Rerun viewer:
 by default a viewer is spawned (the `rerun` program from rerun-sdk 0.41); --connect URL
 streams to a viewer that is already running (e.g. rerun+http://127.0.0.1:9876/proxy);
---serve-web serves the web viewer and keeps serving until Ctrl-C.
+--serve-web serves the web viewer and keeps serving until Ctrl-C or SIGTERM (which end its
+server too); a port that is taken is said before anything runs (--web-port, --grpc-port).
 
 --pace X replays at X times wall-clock speed, chunk by chunk, with the growth rate
 computed incrementally from the data seen so far, as if the rig were live (the final
@@ -30,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--connect", metavar="URL", nargs="?", const="", default=None, type=T.viewer_url,
                        help="stream to a running viewer (default URL: rerun's default local viewer)")
-    where.add_argument("--serve-web", action="store_true", help="serve the web viewer (until Ctrl-C)")
+    where.add_argument("--serve-web", action="store_true", help="serve the web viewer (until Ctrl-C or SIGTERM)")
     p.add_argument("--no-browser", action="store_true", help="with --serve-web: do not open a browser")
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
                    help="with --serve-web: the address to listen on (default 127.0.0.1, this machine only; "
@@ -41,26 +43,69 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="replay at X times real time, incrementally (default 0: all at once)")
 
 
+@contextlib.contextmanager
+def stop_signals_interrupt():
+    """While serving: SIGTERM and SIGHUP (a ``kill``, a closed terminal) raise KeyboardInterrupt,
+    so they stop the served viewer the way Ctrl-C does (its server ended, exit 0) instead of
+    ending this process with the server left running. The previous handlers come back after."""
+    import signal
+
+    def interrupt(signum, _frame):
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    previous = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+@contextlib.contextmanager
+def ignoring_stop_signals():
+    import signal
+
+    sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in sigs}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def run(args: argparse.Namespace) -> int:
+    from ...models.errors import ArgumentError
+    from ..rerun_out.blueprint import for_analysis
+    from ..rerun_out.sinks import check_web_ports, new_stream
+
+    if args.pace < 0:
+        raise ArgumentError("--pace", f"must be >= 0, got {args.pace}")
+    if args.serve_web:  # a taken port said before the analysis (and checked again as the server starts)
+        check_web_ports(bind=args.bind, web_port=args.web_port, grpc_port=args.grpc_port)
+    analysis, _ = analyze_args(args)
+    print_summary(analysis)
+    stream = new_stream(analysis.recording.path)
+    bp = for_analysis(analysis)
+    with contextlib.ExitStack() as on_exit:
+        if args.serve_web:
+            on_exit.enter_context(stop_signals_interrupt())
+        return _show(args, analysis, stream, bp)
+
+
+def _show(args, analysis, stream, bp) -> int:
+    """Send the analysis to the viewer ``args`` asks for (served until interrupted with --serve-web)."""
     import os
     import sys
     import time
 
     from tqdm import tqdm
 
-    from ...models.errors import ArgumentError
     from ..errors import ReplayError
-    from ..rerun_out.blueprint import for_analysis
     from ..rerun_out.live import replay_live
     from ..rerun_out.send import send_analysis
-    from ..rerun_out.sinks import VIEWER_SINKS, new_stream, stop_server
+    from ..rerun_out.sinks import VIEWER_SINKS, stop_server
 
-    if args.pace < 0:
-        raise ArgumentError("--pace", f"must be >= 0, got {args.pace}")
-    analysis, _ = analyze_args(args)
-    print_summary(analysis)
-    stream = new_stream(analysis.recording.path)
-    bp = for_analysis(analysis)
     server = None
     try:
         if args.serve_web:
@@ -99,5 +144,6 @@ def run(args: argparse.Namespace) -> int:
                                  f"`rigreplay export LOG -o OUT.rrd` needs none") from None
     finally:
         if server is not None:
-            stop_server(server)
+            with ignoring_stop_signals():  # a second Ctrl-C or kill does not cut the shutdown short
+                stop_server(server, stream=stream)
     return 0

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import rerun as rr
 
+from ..errors import ReplayError
+
 APPLICATION_ID = "rigreplay"
 
 
@@ -25,6 +27,20 @@ def viewer_executable() -> str | None:
     on PATH when rigreplay is run by its full path), else whatever PATH has."""
     beside = Path(sys.executable).with_name("rerun")
     return str(beside) if beside.exists() else shutil.which("rerun")
+
+
+def viewer_binary() -> str | None:
+    """The viewer binary itself (rerun-sdk's ``rerun`` program is a Python launcher that runs it
+    as a child): run directly, a served viewer is one process, ours to wait for. The launcher
+    where the binary is not found (RERUN_CLI_PATH, which the launcher honours, first)."""
+    import importlib.util
+    import os
+
+    if os.environ.get("RERUN_CLI_PATH"):
+        return os.environ["RERUN_CLI_PATH"]
+    spec = importlib.util.find_spec("rerun_cli")
+    binary = Path(spec.origin).with_name("rerun") if spec is not None and spec.origin else None
+    return str(binary) if binary is not None and binary.is_file() else viewer_executable()
 
 
 def to_spawned_viewer(stream, blueprint, **_) -> None:
@@ -51,59 +67,141 @@ def to_running_viewer(stream, blueprint, *, url: str | None = None, **_) -> None
     stream.connect_grpc(url, default_blueprint=blueprint)
 
 
+class PortTakenError(ReplayError):
+    """A port the web viewer needs is listened on by another program (named when /proc says)."""
+
+    def __init__(self, port: int, owner: str | None, flag: str):
+        self.source, self.port = f"port {port}", port
+        self.what = f"taken{f' (by {owner})' if owner else ''}; choose another with {flag}"
+        Exception.__init__(self, f"port {port} is {self.what}")
+
+
+def port_free(bind: str, port: int) -> bool:
+    """Whether a server could listen on ``bind:port`` now (SO_REUSEADDR, as the viewer's server
+    sets it: connections of an earlier run left in TIME_WAIT do not count as taken)."""
+    import socket
+
+    family = socket.AF_INET6 if ":" in bind else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind((bind, port))
+        except OSError:
+            return False
+    return True
+
+
+def port_owner(port: int) -> str | None:
+    """``name, pid N`` of the process listening on a TCP port, from /proc (Linux; None elsewhere
+    or when the owner is another user's)."""
+    inodes = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            cols = line.split()
+            if cols[3] == "0A" and int(cols[1].rsplit(":", 1)[1], 16) == port:  # 0A: LISTEN
+                inodes.add(f"socket:[{cols[9]}]")
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            if any(str(fd.readlink()) in inodes for fd in (proc / "fd").iterdir()):
+                return f"{(proc / 'comm').read_text().strip()}, pid {proc.name}"
+        except OSError:
+            continue
+    return None
+
+
+def check_web_ports(*, bind: str = "127.0.0.1", web_port: int | None = None,
+                    grpc_port: int | None = None) -> tuple[int, int]:
+    """The web viewer's (web, gRPC) ports, defaults filled in (9090, 9876); ``PortTakenError``
+    for the first that another program listens on."""
+    web_port, grpc_port = web_port or 9090, grpc_port or 9876
+    for port, flag in ((web_port, "--web-port"), (grpc_port, "--grpc-port")):
+        if not port_free(bind, port):
+            raise PortTakenError(port, port_owner(port), flag)
+    return web_port, grpc_port
+
+
+def _wait_listening(server, host: str, port: int, *, timeout_s: float = 20.0) -> bool:
+    """Wait until the server accepts connections on ``port`` (False if it exited first)."""
+    import socket
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while server.poll() is None and time.monotonic() < deadline:
+        try:
+            socket.create_connection((host, port), timeout=0.5).close()
+            return True
+        except OSError:
+            time.sleep(0.05)
+    return False
+
+
 def to_web_viewer(stream, blueprint, *, open_browser: bool = True, web_port: int | None = None,
                   grpc_port: int | None = None, bind: str = "127.0.0.1", announce=None, **_):
     """The web viewer and its data server, run by the SDK's own ``rerun`` program so that they
     listen on ``bind`` only (127.0.0.1 unless asked: the SDK's in-process server listens on every
-    interface); the recording streams to it. ``announce(page, url)`` is called as soon as the
-    server is up. Returns (page URL, data URL, the server process)."""
+    interface); the recording streams to it. Both ports are checked first (``PortTakenError``
+    names the one taken); ``announce(page, url)`` is called once the server listens. Returns
+    (page URL, data URL, the server process); stop it with ``stop_server``."""
+    import os
     import subprocess
-    import time
     from urllib.parse import quote
 
-    grpc_port, web_port = grpc_port or 9876, web_port or 9090
-    exe = viewer_executable()
+    web_port, grpc_port = check_web_ports(bind=bind, web_port=web_port, grpc_port=grpc_port)
+    exe = viewer_binary()
     if exe is None:
         raise FileNotFoundError(2, "the rerun program of the SDK was not found", "rerun")
-    # its own process group: the `rerun` launcher starts the viewer binary as a child, and both
-    # must go when the server is stopped (stop_server)
+    # its own process group (stop_server ends the group: a launcher's child too); its log stays
+    # off our stderr
     server = subprocess.Popen([exe, "--serve-web", "--bind", bind, "--port", str(grpc_port),
-                               "--web-viewer-port", str(web_port)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+                               "--web-viewer-port", str(web_port)], env={**os.environ, "RUST_LOG": "off"},
+                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
     host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind
     url = f"rerun+http://{host}:{grpc_port}/proxy"
     page = f"http://{host}:{web_port}/?url={quote(url, safe='')}"
     try:
+        if not (_wait_listening(server, host, grpc_port) and _wait_listening(server, host, web_port)):
+            raise OSError(f"the web viewer could not start on {bind} (ports {grpc_port}, {web_port})")
+        stream.connect_grpc(url, default_blueprint=blueprint)
         if announce is not None:
             announce(page, url)
-        time.sleep(0.5)
-        if server.poll() is not None:
-            raise OSError(f"the web viewer could not start on {bind} (ports {grpc_port}, {web_port} in use?)")
-        stream.connect_grpc(url, default_blueprint=blueprint)
         if open_browser:
             import webbrowser
 
             webbrowser.open(page)
-    except BaseException:  # Ctrl-C while starting, or no server: never leave it running
-        stop_server(server)
+    except BaseException:  # Ctrl-C or SIGTERM while starting, or no server: never leave it running
+        stop_server(server, stream=stream)
         raise
     return page, url, server
 
 
-def stop_server(server) -> None:
-    """Stop a server started by ``to_web_viewer``: its whole process group."""
+def stop_server(server, *, stream=None, timeout_s: float = 5.0) -> None:
+    """Stop a server started by ``to_web_viewer``: ``stream`` is disconnected from it first (so
+    the SDK's client does not log the severed connection), then its process group gets SIGTERM,
+    SIGKILL after ``timeout_s``, and whatever else is left in the group SIGKILL."""
+    import contextlib
     import os
     import signal
     import subprocess
 
-    try:
-        os.killpg(server.pid, signal.SIGTERM)
-        server.wait(timeout=10)
-    except ProcessLookupError:
-        return
-    except subprocess.TimeoutExpired:
+    if stream is not None:
+        with contextlib.suppress(Exception):  # stopping anyway
+            stream.disconnect()
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(server.pid, sig)
+            server.wait(timeout=timeout_s)
+            break
+        except ProcessLookupError:
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    with contextlib.suppress(ProcessLookupError, PermissionError):  # anything it started in its group
         os.killpg(server.pid, signal.SIGKILL)
-        server.wait(timeout=10)
 
 
 # (files: rrd_file.py, which also makes the write atomic)
