@@ -7,7 +7,7 @@ import numba as nb
 import numpy as np
 
 from ..models.jit_cache import announce_compiling
-from .channels import PLAUSIBLE
+from .channels import ROLES
 from .notes import note
 
 announce_compiling()
@@ -129,7 +129,7 @@ def drop_implausible(frame, what: str, path):
 def clean(t: np.ndarray, v: np.ndarray, role: str, path) -> tuple[np.ndarray, np.ndarray]:
     """A role's samples sorted by time, repeats and NaN (absent) dropped, values outside the
     role's plausible range left out — each with a warning that counts them."""
-    lo, hi = PLAUSIBLE.get(role, (-np.inf, np.inf))
+    lo, hi = ROLES[role].plausible if role in ROLES else (-np.inf, np.inf)
     if t.dtype == np.float64 and v.dtype == np.float64 and _all_clean(t, v, float(lo), float(hi)):
         return t, v  # nothing to clean (and nothing copied)
     back = int(np.sum(t[1:] < t[:-1]))

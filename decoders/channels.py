@@ -30,29 +30,27 @@ class MappingError(DecodeError, ValueError):
     """The channel mapping is malformed, or names a signal/topic the log does not have."""
 
 
-# role -> (quantity, required by the analysis, what it is)
-ROLES: dict[str, tuple[str, bool, str]] = {
-    "dyno_speed_mps": ("speed", True, "drum (road) surface speed"),
-    "wheel_speed_radps": ("angular_speed", True, "hub (wheel) angular speed"),
-    "ring_speed_radps": ("angular_speed", True, "ring (belt) angular speed"),
-    "normal_load_n": ("force", True, "normal load on the tire"),
-    "brake_torque_nm": ("torque", False, "brake torque on the hub"),
-    "brake_pressure_pa": ("pressure", False, "brake line pressure"),
-    "ring_twist_rad": ("angle", False, "ring-to-hub sidewall twist"),
-    "test_phase": ("count", False, "rig controller's test phase code"),
-}
+@dataclass(frozen=True)
+class Role:
+    """What the analysis knows of one role: a new role is one record here (and its sources in
+    ``default_channels.toml``; ``propose.RECOGNISERS`` if ``inspect`` should find it by behaviour)."""
+    quantity: str  # the kind of unit it is measured in (UNITS)
+    required: bool  # the analysis needs it
+    what: str  # what it is, for messages
+    # the lowest and highest value a working rig's sensor can give, SI; outside it a value is not a
+    # measurement (a saturated or garbage signal, 0xFF payloads, inf): left empty and warned about
+    plausible: tuple[float, float]
 
-# role -> (lowest, highest) value a working rig's sensor can give, SI; outside it a value is not a
-# measurement (a saturated or garbage signal, 0xFF payloads, inf): left empty and warned about
-PLAUSIBLE: dict[str, tuple[float, float]] = {
-    "dyno_speed_mps": (-5.0, 100.0),
-    "wheel_speed_radps": (-500.0, 500.0),
-    "ring_speed_radps": (-500.0, 500.0),
-    "normal_load_n": (0.0, 1e5),
-    "brake_torque_nm": (-1e5, 1e5),
-    "brake_pressure_pa": (-1e6, 5e7),
-    "ring_twist_rad": (-3.2, 3.2),
-    "test_phase": (-1e9, 1e9),
+
+ROLES: dict[str, Role] = {
+    "dyno_speed_mps": Role("speed", True, "drum (road) surface speed", (-5.0, 100.0)),
+    "wheel_speed_radps": Role("angular_speed", True, "hub (wheel) angular speed", (-500.0, 500.0)),
+    "ring_speed_radps": Role("angular_speed", True, "ring (belt) angular speed", (-500.0, 500.0)),
+    "normal_load_n": Role("force", True, "normal load on the tire", (0.0, 1e5)),
+    "brake_torque_nm": Role("torque", False, "brake torque on the hub", (-1e5, 1e5)),
+    "brake_pressure_pa": Role("pressure", False, "brake line pressure", (-1e6, 5e7)),
+    "ring_twist_rad": Role("angle", False, "ring-to-hub sidewall twist", (-3.2, 3.2)),
+    "test_phase": Role("count", False, "rig controller's test phase code", (-1e9, 1e9)),
 }
 
 # unit as written in DBCs and mapping files -> (quantity, factor to SI)
@@ -91,14 +89,14 @@ class ChannelMap:
 
     @property
     def required(self) -> list[str]:
-        return [r for r, (_, req, _) in ROLES.items() if req]
+        return [r for r, spec in ROLES.items() if spec.required]
 
 
 DEFAULT_MAP = Path(__file__).with_name("default_channels.toml")
 
 
 def si_factor(unit: str, role: str, where: str) -> float:
-    quantity = ROLES[role][0]
+    quantity = ROLES[role].quantity
     if unit not in UNITS:
         raise MappingError(where, f"unit {unit!r} of {role} is not known (known: "
                                   f"{', '.join(u for u, (q, _) in UNITS.items() if q == quantity)})")
@@ -160,7 +158,7 @@ def _load(path: Path) -> ChannelMap:
             raise MappingError(str(path), f"unknown role {role!r} (known: {', '.join(ROLES)})")
         if not isinstance(spec, dict) or not isinstance(spec.get("sources"), list):
             raise MappingError(str(path), f"roles.{role} needs a 'sources' list")
-        if not spec["sources"] and ROLES[role][1]:
+        if not spec["sources"] and ROLES[role].required:
             raise MappingError(str(path), f"roles.{role}: the analysis needs it, so its 'sources' list cannot be empty")
         cands = [_source(path, role, f"roles.{role}.sources[{i}]", s) for i, s in enumerate(spec["sources"])]
         roles[role] = tuple(cands)

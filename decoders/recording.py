@@ -257,9 +257,9 @@ def _check_roles(path: Path, cmap: ChannelMap, series: dict, sig: _Signals) -> N
         tried = "; ".join(s.describe() for s in cmap.roles.get(role, ())) or "nothing (the map has no entry)"
         avail = sig.available()
         if not avail:
-            raise MappingError(str(path), f"the analysis needs {role} ({ROLES[role][2]}) but no signal of the log "
+            raise MappingError(str(path), f"the analysis needs {role} ({ROLES[role].what}) but no signal of the log "
                                           "could be decoded (no frame matches the DBC, or the log holds none)")
-        raise MappingError(str(path), f"the analysis needs {role} ({ROLES[role][2]}) but the log has none of: "
+        raise MappingError(str(path), f"the analysis needs {role} ({ROLES[role].what}) but the log has none of: "
                                       f"{tried}. Map it in a channels file (--channels) to one of: "
                                       f"{', '.join(avail[:40])}{' ...' if len(avail) > 40 else ''} "
                                       f"(`rigreplay inspect {path} --propose-map MAP.toml` shows what the log holds and "

@@ -65,7 +65,7 @@ def _unit_vs_dbc(ctx) -> list[Check]:
 def _saturation(ctx) -> list[Check]:
     out = []
     for role, ch in ctx.rec.channels.items():
-        if role not in ctx.rec.series or ROLES[role][0] == "count":
+        if role not in ctx.rec.series or ROLES[role].quantity == "count":
             continue  # (a count is a state code: its limits are values, not saturation)
         s = ctx.rec.series[role]
         t, v = s["t_s"].to_numpy(), s["value"].to_numpy()

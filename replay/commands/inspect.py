@@ -134,7 +134,7 @@ def map_text(proposal, log: Path, dbc: str | None) -> str:
                    + (f" (DBC {dbc})" if dbc else "") + ": each role recognised from what its signal does in the "
                    "braking test; the evidence and the confidence (0-1) are above each. Check them (docs/channels.md).")
     for r in proposal.roles:
-        required, c = ROLES[r.role][1], r.chosen
+        required, c = ROLES[r.role].required, r.chosen
         out.append("")
         if c is not None and not r.ambiguous:
             out += _comment(f"{c.evidence} (confidence {r.confidence:.2f})")
@@ -144,10 +144,10 @@ def map_text(proposal, log: Path, dbc: str | None) -> str:
             out += [f"# [roles.{r.role}]"] + [f"# sources = [ {_source(x)} ]  # {x.score:.2f}: {x.evidence[:80]}"
                                               for x in r.candidates]
         elif required:
-            out += _comment(f"NOT FOUND: the analysis needs {r.role} ({ROLES[r.role][2]}); map it by hand")
+            out += _comment(f"NOT FOUND: the analysis needs {r.role} ({ROLES[r.role].what}); map it by hand")
             out += [f"# [roles.{r.role}]", '# sources = [ { signal = "Message.Signal" } ]']
         else:
-            out += _comment(f"not recognised in this log: {ROLES[r.role][2]} is not read (name its signal to read it)")
+            out += _comment(f"not recognised in this log: {ROLES[r.role].what} is not read (name its signal to read it)")
             out += [f"[roles.{r.role}]", "sources = []"]
     return "\n".join(out) + "\n"
 
