@@ -209,7 +209,11 @@ def _read_roles(path: Path, dbc, channels) -> _Roles:
         raise UnsupportedFormatError(str(path), "is a folder, not a log (batch reads folders)")
     reader = _reader_for(path)
     cmap = channels if isinstance(channels, ChannelMap) else load_map(channels)
-    sig = reader(path, dbc, cmap)
+    return roles_of(path, reader(path, dbc, cmap), cmap)
+
+
+def roles_of(path: Path, sig: _Signals, cmap: ChannelMap) -> _Roles:
+    """The map's roles from what a log offers (a file read, or a live bus decoded so far)."""
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     sources: dict[str, str] = {}
     channels: dict[str, ChannelInfo] = {}
