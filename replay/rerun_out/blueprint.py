@@ -54,7 +54,7 @@ def _event_views(span: EventSpan) -> rrb.Horizontal:
         _series(f"residual: measured − model [rad/s]{rms}", contents=[f"{root}/{RESIDUAL}/**"], **rng),
         _series("growth rate σ [1/s]: measured blue (windows), model red", contents=[f"{root}/{SIGMA}/**"],
                 axis_y=rrb.ScalarAxis(range=span.sigma_range_per_s) if span.sigma_range_per_s else None, **rng),
-        row_shares=[2.4, 1.1, 1.5],
+        row_shares=[2.2, 1.0, 1.8],  # SIGMA_PLOT_PT follows the last
     )
     from .plot2d import scene_bounds
     from .views import SPECTRUM_BOUNDS
@@ -118,9 +118,48 @@ def signal_ranges(recording) -> dict[str, tuple[float, float]]:
     return out
 
 
-def sigma_range(*series, margin: float = 0.15) -> tuple[float, float] | None:
+# The viewer's plots (egui_plot) draw the y grid at powers of ten and label a line only where the
+# lines sit about 20 pt apart or more: a short plot ranged to its data (sigma over -3..8 in the
+# growth-rate view's 50 pt) shows one label, 0. The views that must be read get a range in which
+# N_TICKS labelled lines fit (ticked_range), for the plot's height in the smallest window laid
+# out for (800 x 500 pt; measured on the native viewer's screenshot).
+TICK_SPACING_PT = 24.0  # labelled lines at least this far apart
+TICK_EDGE_PT = 7.0  # an outer tick at least this far inside (its label's half height)
+N_TICKS = 3
+MIN_DATA_SHARE = 1 / 3  # never squash the data below this share of the plot for ticks
+SIGMA_PLOT_PT = 68.0  # the growth-rate view's plot height at 800 x 500 pt (row_shares below)
+
+
+def ticked_range(lo: float, hi: float, *, height_pt: float, n_ticks: int = N_TICKS) -> tuple[float, float]:
+    """The narrowest range holding [lo, hi] with ``n_ticks`` multiples of one power of ten that
+    the viewer labels in a plot ``height_pt`` tall (TICK_SPACING_PT apart, TICK_EDGE_PT inside the
+    edges), the data at least MIN_DATA_SHARE of it; else with one tick fewer (down to 2); else
+    [lo, hi] itself."""
+    import math
+
+    span = hi - lo
+    if not (math.isfinite(span) and span > 0):
+        return (lo, hi)
+    top = math.floor(math.log10(span)) + 2
+    for n in range(n_ticks, 1, -1):
+        fits = []
+        for k in range(top - 4, top + 1):
+            step = 10.0 ** k
+            w_max = height_pt * step / TICK_SPACING_PT  # the widest range that still labels this step
+            edge = TICK_EDGE_PT * w_max / height_pt
+            for a in range(math.floor(lo / step) - n, math.ceil(hi / step) + 2):
+                r0, r1 = min(lo, a * step - edge), max(hi, (a + n - 1) * step + edge)
+                if r1 - r0 <= w_max and span >= MIN_DATA_SHARE * (r1 - r0):
+                    fits.append((r1 - r0, abs(r0 + r1 - lo - hi), r0, r1))  # narrowest, then centred
+        if fits:
+            return min(fits)[2:]
+    return (lo, hi)
+
+
+def sigma_range(*series, margin: float = 0.15, height_pt: float = SIGMA_PLOT_PT) -> tuple[float, float] | None:
     """The growth-rate view's y range: over the model's and the measured sigma (not their 2-se
-    band, which early in a live replay reaches -10 and would squash the curves), sigma = 0 inside."""
+    band, which early in a live replay reaches -10 and would squash the curves), sigma = 0 inside,
+    widened where needed so that the viewer labels N_TICKS ticks in it (``ticked_range``)."""
     import numpy as np
 
     vals = np.concatenate([np.asarray(x, float).ravel() for x in series])
@@ -129,7 +168,7 @@ def sigma_range(*series, margin: float = 0.15) -> tuple[float, float] | None:
         return None
     lo, hi = min(float(vals.min()), 0.0), max(float(vals.max()), 0.0)
     pad = margin * max(hi - lo, 0.5)
-    return (lo - pad, hi + pad)
+    return ticked_range(lo - pad, hi + pad, height_pt=height_pt)
 
 
 def for_analysis(analysis) -> rrb.Blueprint:

@@ -195,11 +195,52 @@ def test_the_growth_rate_view_is_ranged_to_the_curves_not_their_band():
 
     from rigreplay.replay.rerun_out.blueprint import sigma_range
 
-    lo, hi = sigma_range(np.array([-1.5, 0.5, 6.3]), np.array([np.nan, -1.4, 5.1]))
-    assert -1.5 - 1.5 < lo < -1.5 and 6.3 < hi < 6.3 + 1.5  # a 15 % margin around the curves
+    lo, hi = sigma_range(np.array([-1.5, 0.5, 6.3]), np.array([np.nan, -1.4, 5.1]), height_pt=1000)
+    assert -1.5 - 1.5 < lo < -1.5 and 6.3 < hi < 6.3 + 1.5  # a tall plot: a 15 % margin around the curves
     lo, hi = sigma_range(np.array([2.0, 3.0]))
     assert lo < 0.0 < hi  # sigma = 0 always in view
     assert sigma_range(np.array([np.nan])) is None
+    lo, hi = sigma_range(np.array([-1.5, 0.5, 6.3]), np.array([-1e3, 1e3]) * np.nan)
+    assert lo < -1.5 and hi > 6.3
+
+
+def _labelled_ticks(lo, hi, height_pt):
+    """The values the viewer labels on a y axis ranged lo..hi, height_pt tall: multiples of the
+    finest power of ten whose lines sit TICK_SPACING_PT apart (egui_plot's grid)."""
+    import math
+
+    from rigreplay.replay.rerun_out.blueprint import TICK_SPACING_PT
+
+    k = math.ceil(math.log10(TICK_SPACING_PT * (hi - lo) / height_pt))
+    step = 10.0 ** k
+    return [a * step for a in range(math.ceil(lo / step), math.floor(hi / step) + 1)]
+
+
+def test_a_short_growth_rate_view_gets_a_range_with_three_labelled_ticks(tire2_analysis):
+    """At 800 x 500 pt the growth-rate plot is SIGMA_PLOT_PT tall: ranged to its curves (-2.6..7.5
+    /s on the sample log) its only labelled line is 0; the range is widened to hold three, the
+    curves still a third of the plot or more."""
+    from rigreplay.replay.rerun_out.blueprint import MIN_DATA_SHARE, SIGMA_PLOT_PT, event_spans
+
+    ea = tire2_analysis.events[0]
+    curves = [x for x in (*ea.model.sigma_per_s, *ea.growth.sigma_per_s) if x == x]
+    lo, hi = event_spans(tire2_analysis)[0].sigma_range_per_s
+    assert lo < min(curves) and max(curves) < hi
+    assert len(_labelled_ticks(lo, hi, SIGMA_PLOT_PT)) >= 3
+    assert (max(curves) - min(curves)) >= 0.8 * MIN_DATA_SHARE * (hi - lo)
+    assert len(_labelled_ticks(min(curves), max(curves), SIGMA_PLOT_PT)) == 1  # what it was
+
+
+def test_ticked_range_holds_the_data_and_labels_what_fits():
+    from rigreplay.replay.rerun_out.blueprint import MIN_DATA_SHARE, ticked_range
+
+    for (lo, hi), n in (((-2.6, 7.5), 3), ((-1.1, 1.1), 3), ((-0.07, 0.5), 2), ((0.0012, 0.0188), 3), ((0.002, 0.009), 2),
+                        ((-5.6, 0.9), 2), ((-3.0, 30.0), 1)):
+        r0, r1 = ticked_range(lo, hi, height_pt=68.0)
+        assert r0 <= lo and hi <= r1
+        assert (hi - lo) >= MIN_DATA_SHARE * (r1 - r0) - 1e-12
+        assert len(_labelled_ticks(r0, r1, 68.0)) >= n, (lo, hi, r0, r1)
+    assert ticked_range(1.0, 1.0, height_pt=68.0) == (1.0, 1.0)
 
 
 def test_residual_and_spectrogram_views_are_there(exported, tire2_analysis):

@@ -13,7 +13,7 @@ from .native import content, screenshot, share_of
 
 W, H = 1600, 1000
 # the plot areas of the default layout's first tab, px (x0, y0, x1, y1), inside the axes
-AREAS = {"ring speed": (70, 200, 940, 390), "residual": (80, 500, 940, 565), "growth rate": (80, 645, 940, 725),
+AREAS = {"ring speed": (70, 195, 940, 370), "residual": (80, 472, 940, 528), "growth rate": (80, 602, 940, 728),
          "sigma(v)": (1010, 210, 1580, 430), "spectrogram": (1010, 520, 1580, 700),
          "whole log: drum speed": (60, 835, 1580, 910)}
 
