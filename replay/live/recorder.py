@@ -1,0 +1,68 @@
+"""The bus recorded while the session runs (``--record``), with python-can's own writers
+(``can.Logger`` picks one by suffix): written under a ``.part`` name beside the final one and
+renamed when closed, so a file under its final name is always complete. Closing is what Ctrl-C,
+SIGTERM and a failing bus all end in; only a SIGKILL (or a power cut) leaves the ``.part`` file,
+holding what the writer had handed to the system (docs/live.md)."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import OutputError
+
+# what --record writes: python-can's writers for these suffixes (its Printer, .txt, is not a log
+# rigreplay reads back, and its SQLite writer is not one of the rig's formats)
+RECORD_SUFFIXES = (".blf", ".asc", ".log", ".mf4", ".trc", ".csv")
+
+
+def part_path(final: Path) -> Path:
+    """Where the recording is written until it is closed (same suffix: python-can picks the
+    writer by it)."""
+    return final.with_name(f".{final.name}.part{final.suffix}")
+
+
+def check_record_path(path: str | Path) -> Path:
+    """``OutputError`` for a suffix python-can writes no rig log for, or a folder / device name."""
+    path = Path(path)
+    if path.suffix.lower() not in RECORD_SUFFIXES:
+        raise OutputError(str(path), f"--record writes {', '.join(RECORD_SUFFIXES)} (python-can's writers), "
+                                     f"not {path.suffix or 'a file without a suffix'}")
+    if path.exists() and not path.is_file():
+        raise OutputError(str(path), "is not a regular file to write")
+    return path
+
+
+class Recorder:
+    """python-can's writer for ``path`` (a Listener: the Notifier hands it every frame)."""
+
+    def __init__(self, path: str | Path):
+        import can
+
+        self.path = check_record_path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.part = part_path(self.path)
+        try:
+            self.writer = can.Logger(str(self.part))
+        except (OSError, ValueError, ImportError) as exc:  # a folder not writable, asammdf missing for .mf4
+            raise OutputError(str(self.path), f"cannot be written: {exc}") from None
+        self.closed = False
+
+    def close(self) -> Path:
+        """Stop the writer (a BLF's header, an MF4's blocks are written now), flush to the disk and
+        take the final name. Idempotent; returns the final path."""
+        if self.closed:
+            return self.path
+        self.closed = True
+        try:
+            if not getattr(getattr(self.writer, "file", None), "closed", False):  # the Notifier's stop() stops it
+                self.writer.stop()
+        except (OSError, ValueError) as exc:
+            raise OutputError(str(self.path), f"could not be closed ({exc}); what was written is in {self.part}") \
+                from None
+        fd = os.open(self.part, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(self.part, self.path)
+        return self.path

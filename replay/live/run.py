@@ -1,0 +1,91 @@
+"""The session's loop on a bus: python-can's ``Notifier`` hands every frame to the ``Inbox`` and
+to the recorder (its writer is a Listener); each ``tick_s`` the frames that arrived go through the
+session and out (``on_tick``). The loop ends on ``stop()`` (Ctrl-C, SIGTERM), a bus error, no
+frame for ``idle_stop_s`` or after ``duration_s``; however it ends, the Notifier is stopped, the
+frames still in the inbox are processed, the session is closed (an open event analysed as it
+stands) and the recording closed under its final name."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import can
+
+from ..analysis.events import BrakingEvent
+from .source import Inbox
+
+
+# the interpreter's thread switch while the session runs (default 5 ms): the Notifier's thread,
+# which waits on the bus, gets its turn within this, however busy the others are
+SWITCH_INTERVAL_S = 0.001
+
+
+@dataclass(frozen=True)
+class RunEnd:
+    reason: str  # "stopped", "idle", "duration", "bus error"
+    error: BaseException | None  # the bus's, when it went away
+    frames: int  # frames the session received
+    t_last_s: float | None  # log time of the last frame (seconds from the session's first sample)
+    t_last_epoch_s: float | None  # its bus time
+    open_event: BrakingEvent | None  # the event that was running when it ended (None: none)
+    open_index: int | None = None
+
+
+def run_bus(bus, session, *, on_tick, stop=lambda: False, recorder=None, idle_stop_s: float | None = None,
+            duration_s: float | None = None) -> RunEnd:
+    import sys
+
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    try:
+        return _run(bus, session, on_tick=on_tick, stop=stop, recorder=recorder, idle_stop_s=idle_stop_s,
+                    duration_s=duration_s)
+    finally:
+        sys.setswitchinterval(switch)
+
+
+def _run(bus, session, *, on_tick, stop, recorder, idle_stop_s, duration_s) -> RunEnd:
+    inbox = Inbox()
+    listeners = [inbox] + ([recorder.writer] if recorder is not None else [])
+    notifier = can.Notifier(bus, listeners, timeout=0.05)
+    tick_s = session.opt.tick_s
+    start = last_frame = time.monotonic()
+    reason = "stopped"
+    try:
+        while True:
+            msgs = inbox.drain(time.monotonic() + tick_s, stop=stop)
+            now = time.monotonic()
+            if msgs:
+                last_frame = now
+            on_tick(session.step(msgs))
+            if inbox.error is not None:
+                reason = "bus error"
+            elif stop():
+                reason = "stopped"
+            elif idle_stop_s is not None and session.window.frames and now - last_frame > idle_stop_s:
+                reason = "idle"
+            elif duration_s is not None and now - start > duration_s:
+                reason = "duration"
+            else:
+                continue
+            break
+    except KeyboardInterrupt:  # a second Ctrl-C (the first only asks stop()), or one with no handler
+        reason = "stopped"
+    finally:
+        notifier.stop(timeout=1.0)
+        try:
+            on_tick(session.step(inbox.drain(0.0), force=True))  # what arrived before the Notifier stopped
+            op = session.open
+            end = _end(session, reason, inbox.error, op)
+            on_tick(session.close())
+        finally:
+            if recorder is not None:
+                recorder.close()
+    return end
+
+
+def _end(session, reason: str, error, op) -> RunEnd:
+    w = session.window
+    t_last = None if w.t_last is None or w.t0 is None else w.t_last - w.t0
+    return RunEnd(reason, error, w.frames, t_last, w.t_last, None if op is None else op.event,
+                  None if op is None else op.index)

@@ -1,0 +1,182 @@
+"""A live session: the bus's frames in, a batch each ``tick_s``; out, what happened in that batch
+(a ``Tick``: the window's Recording for the new samples, the events whose lock was confirmed,
+the causal estimates and model runs that came back, the events whose drum stopped with their
+offline analysis). Events are found causally, by the offline rule (``find_events``) on the data so
+far; from the hub's rest the estimator runs on the event's data so far every
+``estimate_every_s`` and the model alongside every ``model_every_s``; when the drum stops the
+window goes to ``analyze`` — the analysis of the recorded file — and is let go up to the stop.
+The heavy work runs in a worker process (``jobs``); the session only submits and collects."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from ...decoders.recording import Recording
+from ..analysis.analyze import DEFAULT_OPTIONS, Analysis, AnalysisOptions, EventAnalysis
+from ..analysis.events import BrakingEvent, find_events, for_rig
+from . import jobs
+from .source import raw_frames
+from .window import Window
+
+
+@dataclass(frozen=True)
+class LiveOptions:
+    tick_s: float = 0.05  # a batch of frames is drained, decoded and sent this often
+    detect_every_s: float = 0.1  # the events are sought on the window this often
+    history_s: float = 10.0  # before a lock, the window keeps this much (the brake's apply lies in it)
+    estimate_every_s: float = 0.25  # the causal estimate of an open event, at most this often (wall clock)
+    model_every_s: float = 1.0  # the model alongside of an open event, at most this often
+    max_event_s: float = 600.0  # an event open longer is analysed as it stands (memory stays bounded)
+    workers: int = 1  # analysis worker processes (0: in the session's own thread)
+    analysis: AnalysisOptions = DEFAULT_OPTIONS
+
+
+@dataclass
+class _Open:
+    index: int
+    event: BrakingEvent  # rows of the current window (no trim while an event is open)
+    next_estimate: float = 0.0  # monotonic clock
+    next_model: float = 0.0
+    causal: object = None  # the pending Future
+    model: object = None
+
+
+@dataclass(frozen=True)
+class Finished:
+    recording: Recording  # the window the analysis ran on (its rows are the event's)
+    analysis: EventAnalysis
+
+
+@dataclass
+class Tick:
+    recording: Recording | None
+    frames: int  # frames in this batch
+    bus_t_s: object = None  # their bus timestamps (numpy; the latency is measured from them)
+    opened: list[BrakingEvent] = field(default_factory=list)  # numbered as the session counts
+    causal: list[jobs.Causal] = field(default_factory=list)
+    models: list[jobs.ModelSoFar] = field(default_factory=list)
+    finished: list[Finished] = field(default_factory=list)
+
+
+class LiveSession:
+    def __init__(self, window: Window, tire, rig, opt: LiveOptions = LiveOptions(), *, clock=time.monotonic):
+        self.window, self.tire, self.rig, self.opt, self.clock = window, tire, rig, opt, clock
+        self.events_opt = for_rig(opt.analysis.events, rig)
+        self.pool = jobs.executor(opt.workers)
+        self.open: _Open | None = None
+        self.n_events = 0
+        self.finals: list = []  # pending (Future, Recording) of events whose drum stopped
+        self.finished: list[Finished] = []
+        self.notes: list[str] = []
+        self.recording: Recording | None = None  # the last whole window
+        self.next_detect = 0.0
+        self.first_v_star: dict[int, tuple[float, float]] = {}  # event -> (wall time, log time of its data)
+
+    # ------------------------------------------------------------------ one batch
+    def step(self, msgs, *, force: bool = False) -> Tick:
+        """One batch of frames in; ``force``: seek the events now (the last batch)."""
+        tick = Tick(None, len(msgs))
+        if msgs:
+            raw = raw_frames(msgs)
+            self.window.add(raw)
+            tick.bus_t_s = raw.t_s
+        now = self.clock()
+        if self.window.frames and (now >= self.next_detect or self.window.t0 is None or force):
+            self.next_detect = now + self.opt.detect_every_s
+            rec = self.window.recording()
+            if rec is not None and rec.frame.height > 10:
+                self.recording = tick.recording = rec
+                self._detect(rec, tick)
+        elif self.window.frames and msgs:  # in between: only the newest samples, to show
+            tick.recording = self.window.recording(last_s=self.opt.tick_s + 0.25)
+        self._collect(tick, wait=False)
+        return tick
+
+    def _detect(self, rec: Recording, tick: Tick) -> None:
+        found = find_events(rec, self.events_opt)
+        ev = found[0] if found else None
+        if ev is not None and self.open is None:
+            self.open = _Open(self.n_events, ev)
+            self.n_events += 1
+            tick.opened.append(_numbered(ev, self.open.index))
+        op = self.open
+        if op is None:
+            self.window.trim(rec.duration_s - self.opt.history_s)
+            return
+        if ev is not None:
+            op.event = ev
+        ev = op.event
+        too_long = rec.duration_s - ev.t_lock_s > self.opt.max_event_s
+        if ev.t_stop_s is not None or too_long:
+            self._finish(rec, op)
+            self.window.trim(ev.t_stop_s if ev.t_stop_s is not None else rec.duration_s)
+            return
+        now = self.clock()
+        if ev.i_end - ev.i_rest < 60:
+            return
+        if op.causal is None and now >= op.next_estimate:
+            op.next_estimate = now + self.opt.estimate_every_s
+            op.causal = self.pool.submit(jobs.causal, self.tire, self.rig, self.opt.analysis,
+                                         jobs.event_data(rec, ev, op.index, self.opt.analysis))
+        seeded = rec.duration_s - ev.t_rest_s > self.opt.analysis.model.seed_window_s + 0.05
+        if seeded and op.model is None and now >= op.next_model:
+            op.next_model = now + self.opt.model_every_s
+            op.model = self.pool.submit(jobs.model_so_far, self.tire, self.rig, self.opt.analysis,
+                                        rec.frame, ev.i_rest, rec.frame.height, op.index)
+
+    def _finish(self, rec: Recording, op: _Open) -> None:
+        fut = self.pool.submit(jobs.final, self.tire, self.rig, self.opt.analysis, rec, op.event.t_lock_s, op.index)
+        self.finals.append((fut, rec, op))
+        self.open = None
+
+    def _collect(self, tick: Tick, *, wait: bool) -> None:
+        op = self.open
+        pending = [op] if op is not None else []
+        pending += [o for _, _, o in self.finals]
+        for o in pending:  # an event's causal estimate and model run, when back
+            if o.causal is not None and (wait or o.causal.done()):
+                c = jobs.result_of(o.causal)
+                o.causal = None
+                tick.causal.append(c)
+                if c.v_star.v_star_mps is not None and c.index not in self.first_v_star:
+                    self.first_v_star[c.index] = (time.time(), c.t_to_s)
+            if o.model is not None and (wait or o.model.done()):
+                tick.models.append(jobs.result_of(o.model))
+                o.model = None
+        keep = []
+        for fut, rec, o in self.finals:
+            if (wait or fut.done()) and o.causal is None and o.model is None:
+                eas, notes = jobs.result_of(fut)
+                tick.finished += [Finished(rec, ea) for ea in eas]
+                self.finished += [Finished(rec, ea) for ea in eas]
+                self.notes += [n for n in notes if n not in self.notes and not n.startswith("no braking")]
+            else:
+                keep.append((fut, rec, o))
+        self.finals = keep
+
+    # ------------------------------------------------------------------ the end
+    def close(self) -> Tick:
+        """The session ends (Ctrl-C, SIGTERM, the bus gone, the time up): an open event is analysed
+        as the data stand (the log ends mid-event), every pending job waited for."""
+        tick = Tick(self.recording, 0)
+        if self.open is not None and self.recording is not None:
+            self._finish(self.recording, self.open)
+        try:
+            self._collect(tick, wait=True)
+        finally:
+            self.pool.shutdown(wait=False, cancel_futures=True)
+        return tick
+
+    def analysis(self) -> Analysis | None:
+        """Everything finished so far as one ``Analysis`` (the summary, the JSON), on the last window."""
+        if self.recording is None:
+            return None
+        events = sorted((f.analysis for f in self.finished), key=lambda ea: ea.event.index)
+        notes = list(self.notes) or ([] if events else ["no braking event (no wheel lock while the drum turned)"])
+        return Analysis(self.recording, self.tire, self.rig, events, notes, list(self.window.notes))
+
+
+def _numbered(ev: BrakingEvent, index: int) -> BrakingEvent:
+    import dataclasses
+
+    return dataclasses.replace(ev, index=index)

@@ -1,0 +1,144 @@
+"""The rig's bus: python-can's ``Bus`` (any interface it has), a ``Notifier`` feeding an ``Inbox``
+(a ``BufferedReader`` that also hears the bus's errors) and the recorder, and the frames drained
+from it in batches as ``RawFrames``, the decoders' layer 1."""
+from __future__ import annotations
+
+import queue
+import time
+from dataclasses import dataclass, field
+
+import can
+import numpy as np
+
+from ...decoders.fast_can.common import RawFrames
+from ..errors import ReplayError
+
+
+class LiveError(ReplayError):
+    """Root of the live session's errors (``source``: the bus or the file)."""
+
+
+class BusError(LiveError):
+    """The bus could not be opened, or went away while the session ran."""
+
+
+@dataclass(frozen=True)
+class BusOptions:
+    interface: str  # python-can's interface name (socketcan, pcan, vector, kvaser, udp_multicast, virtual, ...)
+    channel: str
+    bitrate: int | None = None
+    options: dict = field(default_factory=dict)  # further keyword arguments of can.Bus (port=..., fd=...)
+
+    @property
+    def name(self) -> str:
+        return f"{self.interface}:{self.channel}"
+
+
+def _value(text: str):
+    """A ``--bus-option`` value: a number or true/false when it reads as one, else the text."""
+    low = text.lower()
+    if low in ("true", "false"):
+        return low == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def parse_options(items) -> dict:
+    """``KEY=VALUE`` items (``--bus-option``) as can.Bus keyword arguments."""
+    from ...models.errors import ArgumentError
+
+    out = {}
+    for item in items or ():
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip():
+            raise ArgumentError("--bus-option", f"expected KEY=VALUE, got {item!r}")
+        out[key.strip()] = _value(value.strip())
+    return out
+
+
+def open_bus(opt: BusOptions, **extra):
+    """``can.Bus`` for ``opt``; ``BusError`` naming the bus when python-can cannot open it."""
+    import can
+
+    kw = dict(opt.options) | extra
+    if opt.bitrate is not None:
+        kw["bitrate"] = opt.bitrate
+    try:
+        bus = can.Bus(interface=opt.interface, channel=opt.channel, **kw)
+    except (can.CanError, ImportError, OSError, ValueError, TypeError) as exc:  # python-can's and its backends'
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise BusError(opt.name, f"cannot open the bus: {first}") from None
+    enlarge_receive_buffer(bus)
+    return bus
+
+
+RECEIVE_BUFFER_BYTES = 4 << 20  # asked of a socket-based bus (the system caps it at net.core.rmem_max)
+
+
+def enlarge_receive_buffer(bus, size: int = RECEIVE_BUFFER_BYTES) -> None:
+    """A bus on a socket (socketcan, udp_multicast: ``Bus.fileno()``) gets a receive buffer that
+    holds a second or more of frames, so a busy moment of the session drops none; best effort."""
+    import contextlib
+    import os
+    import socket
+
+    with contextlib.suppress(Exception):  # no socket (virtual, vendor drivers), or not allowed
+        fd = bus.fileno()
+        if isinstance(fd, int) and fd >= 0:
+            with socket.socket(fileno=os.dup(fd)) as s:
+                if s.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF) < size:
+                    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+
+
+class Inbox(can.BufferedReader):
+    """python-can's ``BufferedReader`` that also keeps the bus's error (``on_error``): the
+    Notifier's thread reports it here, and the session ends cleanly on it."""
+
+    def __init__(self):
+        super().__init__()
+        self.error: BaseException | None = None
+        self.error_at_s: float | None = None  # wall clock
+        self._errors = 0
+
+    def on_error(self, exc: Exception) -> None:
+        if self.error is None:
+            self.error, self.error_at_s = exc, time.time()
+        self._errors += 1
+        if self._errors > 1:  # the bus keeps failing until the session stops the Notifier: do not spin
+            time.sleep(0.01)
+
+    def drain(self, until_monotonic: float, *, stop=None) -> list:
+        """Every frame that arrived by ``until_monotonic`` (earlier when the bus fails or ``stop()``)."""
+        while time.monotonic() < until_monotonic and self.error is None and not (stop is not None and stop()):
+            time.sleep(min(0.005, max(0.0, until_monotonic - time.monotonic())))
+        out = []
+        get = self.buffer.get_nowait
+        try:
+            while True:
+                out.append(get())
+        except queue.Empty:
+            return out
+
+
+def raw_frames(msgs) -> RawFrames:
+    """python-can Messages as ``RawFrames`` (what the decoders' SignalDecoder takes)."""
+    n = len(msgs)
+    data = [bytes(m.data) for m in msgs]
+    lengths = np.fromiter((len(d) for d in data), np.int64, n)
+    offsets = np.zeros(n + 1, np.int64)
+    np.cumsum(lengths, out=offsets[1:])
+    return RawFrames(
+        t_s=np.fromiter((m.timestamp for m in msgs), np.float64, n),
+        channel_code=np.zeros(n, np.int64), channel_names=(None,),
+        arbitration_id=np.fromiter((m.arbitration_id for m in msgs), np.uint32, n),
+        is_extended_id=np.fromiter((m.is_extended_id for m in msgs), np.bool_, n),
+        is_fd=np.fromiter((m.is_fd for m in msgs), np.bool_, n),
+        is_remote_frame=np.fromiter((m.is_remote_frame for m in msgs), np.bool_, n),
+        is_error_frame=np.fromiter((m.is_error_frame for m in msgs), np.bool_, n),
+        dlc=np.fromiter((m.dlc for m in msgs), np.uint8, n),
+        payload=np.frombuffer(b"".join(data), np.uint8).copy() if n else np.zeros(0, np.uint8),
+        offsets=offsets)

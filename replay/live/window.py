@@ -1,0 +1,155 @@
+"""The decoded columns of the bus so far, as a ``Recording`` of a window of them: frames are decoded
+a batch at a time by the decoders' own ``SignalDecoder`` (with the DBC and only the signals the
+channel map names), kept per message in growing arrays, and the part before the window let go
+(``trim``) — before a lock the last ``history_s``, during an event everything from before its
+brake — so memory stays flat however long the session runs.
+
+``recording()`` turns the window into the Recording ``open_recording`` would make of the same
+frames (the same role mapping, units, cleaning, gaps and alignment: ``decoders.recording``), with
+times from the session's first sample, so an event's analysis on it is the analysis of the
+recorded file."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from ...decoders.can_signals import SignalDecoder
+from ...decoders.channels import ChannelMap, MappingError
+from ...decoders.dbc import signal_range
+from ...decoders.errors import CorruptLogError
+from ...decoders.notes import collecting
+from ...decoders.recording import Recording, _aligned, _layout, _Signals, _wanted, roles_of
+
+
+class Columns:
+    """One message's columns (``t_s`` + signals) so far: appended at the end, let go at the start."""
+
+    def __init__(self):
+        self.cols: dict[str, np.ndarray] = {}
+        self.lo = self.hi = 0
+
+    def append(self, cols: dict[str, np.ndarray]) -> None:
+        m = cols["t_s"].size
+        if not self.cols:
+            self.cols = {k: np.empty(max(4096, 2 * m), v.dtype) for k, v in cols.items()}
+        cap = self.cols["t_s"].size
+        if self.hi + m > cap:  # move the live part to the front, and grow when it is more than half
+            n = self.hi - self.lo
+            size = cap if 2 * (n + m) <= cap else 2 * (n + m)
+            self.cols = {k: _moved(v, self.lo, self.hi, size) for k, v in self.cols.items()}
+            self.lo, self.hi = 0, n
+        for k, v in cols.items():
+            self.cols[k][self.hi:self.hi + m] = v
+        self.hi += m
+
+    def trim(self, t_from: float) -> None:
+        """Let go of the rows before log time ``t_from`` (the bus's own seconds)."""
+        if self.cols:
+            self.lo += int(np.searchsorted(self.cols["t_s"][self.lo:self.hi], t_from))
+
+    def copy(self, t_from: float | None = None) -> dict[str, np.ndarray]:
+        lo = self.lo
+        if t_from is not None:
+            lo += int(np.searchsorted(self.cols["t_s"][self.lo:self.hi], t_from))
+        return {k: v[lo:self.hi].copy() for k, v in self.cols.items()}
+
+    @property
+    def rows(self) -> int:
+        return self.hi - self.lo
+
+
+def _moved(v: np.ndarray, lo: int, hi: int, size: int) -> np.ndarray:
+    out = np.empty(size, v.dtype) if size != v.size else v
+    out[:hi - lo] = v[lo:hi]
+    return out
+
+
+class Window:
+    """What the session has decoded and keeps (see the module doc)."""
+
+    def __init__(self, db, cmap: ChannelMap, *, source: str, inputs: tuple[str, ...] = (),
+                 metadata: dict | None = None):
+        self.cmap, self.source = cmap, source
+        self.decoder = SignalDecoder(db, source=source, wanted=_wanted(cmap))
+        self.messages: dict[str, Columns] = {}
+        self.inputs, self.metadata = list(inputs), dict(metadata or {})
+        self.t0: float | None = None  # the bus time of the session's first mapped sample: t_s = 0
+        self.notes: list[str] = []  # what decoding noticed, each once
+        self.frames = 0
+        self.t_last: float | None = None  # bus time of the latest frame
+
+    def add(self, raw) -> None:
+        """One batch of ``RawFrames``."""
+        if not raw.t_s.size:
+            return
+        self.frames += raw.t_s.size
+        self.t_last = float(raw.t_s.max()) if self.t_last is None else max(self.t_last, float(raw.t_s.max()))
+        self.decoder.add(raw)
+        for name, cols in self.decoder.columns().items():
+            self.messages.setdefault(name, Columns()).append(cols)
+
+    def trim(self, t_from_s: float) -> None:
+        """Let go of everything before ``t_from_s`` (seconds from t0)."""
+        if self.t0 is not None:
+            for c in self.messages.values():
+                c.trim(self.t0 + t_from_s)
+
+    def recording(self, *, last_s: float | None = None) -> Recording | None:
+        """The window as a Recording (times from t0); None while a role the analysis needs has no
+        sample yet (the slow messages have not come round). ``last_s``: only its last seconds
+        (the new samples to show; what that part lacks is not noted)."""
+        seen = [m for m in self.decoder.messages if m.name in self.decoder.present]
+        units = {m.name: {s.name: s.unit or "" for s in m.signals} for m in seen}
+        ranges = {m.name: {s.name: signal_range(s) for s in m.signals} for m in seen}
+        t_from = None if last_s is None or self.t_last is None else self.t_last - last_s
+        can = {name: c.copy(t_from) for name, c in self.messages.items() if c.rows}
+        can = {name: c for name, c in can.items() if c["t_s"].size}
+        if self.t0 is None:
+            firsts = [float(c["t_s"][0]) for c in can.values()]
+            if not firsts:
+                return None
+            t0 = min(firsts)
+        else:
+            t0 = self.t0
+        for c in can.values():
+            c["t_s"] -= t0
+        sig = _Signals(can=can, can_units=units, can_ranges=ranges, metadata=dict(self.metadata),
+                       inputs=list(self.inputs))
+        with collecting() as notes:
+            try:
+                roles, layout = _layout(roles_of(Path(self.source), sig, self.cmap))
+            except (MappingError, CorruptLogError):
+                if self.t0 is None or last_s is not None:
+                    return None  # not every message has come round yet
+                raise
+        if last_s is None:
+            self._note(m for m, _ in notes)
+        if self.t0 is None:
+            self.t0 = t0
+        return _window_recording(self.source, roles, layout, t0, tuple(self.notes))
+
+    def _note(self, messages) -> None:
+        for m in messages:
+            if m not in self.notes:
+                self.notes.append(m)
+
+
+def _window_recording(source: str, roles, layout, t0: float, notes: tuple[str, ...]) -> Recording:
+    """``open_recording``'s Recording of the window, its times put back on the session's clock
+    (``_layout`` counts them from the window's first sample)."""
+    off = layout.t0
+    done: set[int] = set()
+    for t, _ in roles.series.values():
+        if id(t) not in done:
+            done.add(id(t))
+            t += off
+    gaps = {r: g + off for r, g in layout.gaps.items()}
+    layout = dataclasses.replace(layout, t0=0.0, gaps=gaps)
+    return Recording(
+        path=source, frame=pl.DataFrame(_aligned(roles, layout)),
+        series={r: pl.DataFrame({"t_s": t, "value": v}) for r, (t, v) in roles.series.items()},
+        sources=roles.sources, metadata=roles.metadata, start_epoch_s=t0, gaps=gaps, dropped=layout.dropped,
+        inputs=roles.inputs, notes=notes, channels=roles.channels)
