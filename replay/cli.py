@@ -42,6 +42,8 @@ COMMANDS = {
     "bifurcation": "bifurcation",
     "design": "design",
     "simulate": "simulate",
+    "live": "live",
+    "play": "play",
 }
 
 
