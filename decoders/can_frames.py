@@ -187,6 +187,7 @@ def _warn_incomplete(path: Path, n: int, t_first: float | None, t_last: float | 
 
 
 def frames_table(raw: RawFrames) -> pl.DataFrame:
+    """``RawFrames`` as the polars frame of ``FRAME_SCHEMA`` (one row a frame)."""
     import pyarrow as pa
 
     n = raw.t_s.size

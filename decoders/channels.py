@@ -96,6 +96,8 @@ DEFAULT_MAP = Path(__file__).with_name("default_channels.toml")
 
 
 def si_factor(unit: str, role: str, where: str) -> float:
+    """The factor from ``unit`` to the SI unit of ``role``; ``MappingError`` (at ``where``) for
+    an unknown unit or one of another quantity."""
     quantity = ROLES[role].quantity
     if unit not in UNITS:
         raise MappingError(where, f"unit {unit!r} of {role} is not known (known: "

@@ -40,6 +40,7 @@ class JsonDecoderFactory:
 
 
 def decoder_factories() -> list:
+    """mcap's decoder factories for the encodings rig MCAP files carry: JSON, protobuf, ROS 2 (CDR)."""
     from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
     from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 

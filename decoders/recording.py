@@ -367,6 +367,9 @@ class AlignedSlices:
 
 def aligned_slices(path: str | Path, *, dbc: str | Path | None = None,
                    channels: str | Path | ChannelMap | None = None, rows: int = 1 << 18) -> AlignedSlices:
+    """The aligned frame of a CAN log handed out ``rows`` rows at a time (what ``rigreplay
+    decode`` sinks to Parquet/CSV), memory bounded by a slice, not the log. ``dbc`` and ``channels``
+    as for ``open_recording``. Returns ``AlignedSlices`` (schema and an iterator of polars frames)."""
     path = Path(path)
     roles, layout = _layout(_read_roles(path, dbc, channels))
     t_base = roles.series[BASE_ROLE][0]

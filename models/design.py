@@ -40,6 +40,10 @@ def current_value(tire: Tire, rig: Rig, name: str) -> float:
 def solve(tire: Tire, rig: Rig, name: str, target_v_star_mps: float, *, lo: float | None = None,
           hi: float | None = None, model: int | None = None, normal_load_n: float | None = None,
           n_grid: int = 120) -> Design:
+    """The values of tire/rig parameter ``name`` that put the model's v* at ``target_v_star_mps``,
+    searched in ``lo``..``hi`` (default x0/10..10 x0): a ``Design`` with every value found (none
+    when no value in the range reaches the target) and the span of v* over the range; raises
+    ``ArgumentError`` for a target that is not a positive speed or an empty range."""
     if not (np.isfinite(target_v_star_mps) and target_v_star_mps > 0):
         raise ArgumentError("--target-v-star-mps", f"must be a positive speed, got {target_v_star_mps}")
     x0 = current_value(tire, rig, name)

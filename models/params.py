@@ -199,6 +199,9 @@ def _table(source: str, data: Any) -> SidewallTable:
 
 
 def tire_from_dict(data: dict, *, source: str = "<memory>") -> Tire:
+    """A ``Tire`` from a tire file's table (``source`` names it in errors): every number
+    checked (finite, > 0 or >= 0, inside its plausible range), exactly one of ``kt_nm_per_rad`` or
+    ``[kt_table]``. Raises ``ParameterError``."""
     _check_keys(source, data, _TIRE_NUMBERS, _TIRE_OTHER)
     values = {k: _number(source, k, data[k], may_be_zero=z) for k, (_, z) in _TIRE_NUMBERS.items() if k in data}
     has_kt, has_table = "kt_nm_per_rad" in data, "kt_table" in data
@@ -240,6 +243,8 @@ def _uncertainty(source: str, doc) -> ParameterCovariance:
 
 
 def rig_from_dict(data: dict, *, source: str = "<memory>") -> Rig:
+    """A ``Rig`` from a rig file's table (``source`` names it in errors); a compliant
+    suspension needs its stiffness, damping and hub inertia. Raises ``ParameterError``."""
     _check_keys(source, data, _RIG_NUMBERS, _RIG_OTHER)
     suspension = data.get("suspension")
     if suspension not in SUSPENSIONS:
@@ -272,10 +277,12 @@ def _read_toml(path: str | Path) -> dict:
 
 
 def load_tire(path: str | Path) -> Tire:
+    """A tire file (TOML) as a ``Tire``; raises ``ParameterError`` naming the file, key and reason."""
     return tire_from_dict(_read_toml(path), source=str(path))
 
 
 def load_rig(path: str | Path) -> Rig:
+    """A rig file (TOML) as a ``Rig``; raises ``ParameterError`` naming the file, key and reason."""
     return rig_from_dict(_read_toml(path), source=str(path))
 
 

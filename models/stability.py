@@ -16,6 +16,7 @@ from .system import pack
 
 
 def equilibrium_state(v_mps: float, p: np.ndarray, tab) -> np.ndarray:
+    """The model's equilibrium state vector at drum speed ``v_mps`` (packed parameters ``p``, table ``tab``)."""
     y = np.zeros(k.NY)
     k.equilibrium(float(v_mps), p, tab, y)
     return y
@@ -58,6 +59,8 @@ def eigenvalues(jacs: np.ndarray, v_mps: np.ndarray) -> np.ndarray:
 
 
 def growth_rate_packed(v_mps, p: np.ndarray, tab) -> GrowthRate:
+    """The largest real part of the frozen Jacobian's eigenvalues (``sigma_per_s``) and that
+    mode's frequency (Hz) at each speed of ``v_mps`` (packed parameters): a ``GrowthRate``."""
     v = np.atleast_1d(np.asarray(v_mps, float))
     jacs = np.stack([frozen_jacobian(x, p, tab) for x in v])
     lam = eigenvalues(jacs, v)

@@ -9,7 +9,7 @@ one summary row per event, a Markdown report, and a comparison .rrd.
   parameter files' sources); the cache entry of a log, keyed by its path and the options, stores
   their digests, and is a hit only while every one of them is unchanged. A broken entry is a
   miss. Errors are not cached (they are quick to find again, and the fix may be anywhere).
-- Outputs are written atomically, rows in a deterministic order (file, event).
+- Outputs are written atomically (`batch_outputs.py`), rows in a deterministic order (file, event).
 """
 from __future__ import annotations
 
@@ -20,9 +20,8 @@ import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from .analysis.oscillation import STATUSES
 from .atomic import atomic_path, refuse_input_folder
-from .batch_table import error_row, event_rows, summary_frame
+from .batch_table import error_row, event_rows
 from .errors import ReplayError
 
 VERSION = "3"  # bump when results change meaning: invalidates every cached result
@@ -303,98 +302,12 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
         bar.close()
     rows = [r | ({"file": urls[str(p)]} if str(p) in urls else {}) for p in paths for r in results[str(p)]]
     rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
+    from .batch_outputs import write_outputs
+
     outputs = write_outputs(rows, out_dir, progress=progress)
     return BatchResult(rows, len(todo), len(paths) - len(todo), outputs)
 
 
-# ---------------------------------------------------------------- outputs
-
-
-def report_markdown(frame) -> str:
-    import polars as pl
-    from .report.html import summary_value  # v* to three significant figures, n and the 95 % intervals' span
-
-    lines = ["# rigreplay batch report", ""]
-    ok = frame.filter(pl.col("status").is_in(STATUSES))
-    lines += [f"{frame['file'].n_unique()} logs, {ok.height} braking events, "
-              f"{frame.filter(pl.col('status') == 'error').height} unreadable logs.", ""]
-    if ok.height:
-        heads = {"measured": "v* measured", "above": "v* above the test", "below": "v* below the data",
-                 "not_observable": "not observable", "stable_above_floor": "stable above floor",
-                 "inconclusive": "inconclusive", "nonlinear": "too large to estimate"}
-        cols = ["tire", "events", *(heads.get(st, st) for st in STATUSES), "v* measured [m/s]", "v* model [m/s]",
-                "measured - model [m/s]"]
-        lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-        for tire in sorted(ok["tire"].unique().to_list()):
-            t = ok.filter(pl.col("tire") == tire)
-            counts = " | ".join(str(t.filter(pl.col("status") == st).height) for st in STATUSES)
-            lines.append(f"| {tire} | {t.height} | {counts} | "
-                         + " | ".join(summary_value(t, k) for k in ("measured", "model", "difference")) + " |")
-        lines.append("")
-    bad = frame.filter(~pl.col("status").is_in(STATUSES))
-    if bad.height:
-        lines += ["## Logs without a result", ""]
-        lines += [f"- `{r['file']}`: {r['status']}" + "".join(f": {r[k]}" for k in ("error", "warnings") if r[k])
-                  for r in bad.iter_rows(named=True)]
-    return "\n".join(lines) + "\n"
-
-
-def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False) -> dict[str, Path]:
-    from tqdm import tqdm  # (the outputs' own progress line: drawing them takes a while)
-
-    frame = summary_frame(rows)
-    outs = {"parquet": out_dir / "summary.parquet", "csv": out_dir / "summary.csv", "report": out_dir / "report.md",
-            "rrd": out_dir / "comparison.rrd", "html": out_dir / "report.html"}
-    csv = frame.write_csv()
-    # the figures, the comparison .rrd and the HTML page depend on the table alone: a re-run
-    # whose table is what the last run drew (every log a cache hit) does not draw them again
-    digest = hashlib.sha256((_outputs_version() + csv).encode()).hexdigest()
-    stamp = out_dir / ".outputs.sha256"
-    if all(p.is_file() for p in outs.values()) and stamp.is_file() and stamp.read_text() == digest:
-        return outs
-    with tqdm(total=4, unit="output", desc="writing outputs", disable=not progress) as bar:
-        with atomic_path(outs["parquet"]) as tmp:
-            frame.write_parquet(tmp)
-        with atomic_path(outs["csv"]) as tmp:
-            tmp.write_text(csv)
-        report = report_markdown(frame)
-        with atomic_path(outs["report"]) as tmp:
-            tmp.write_text(report)
-        _draw_outputs(frame, outs, report, lambda name: (bar.set_postfix_str(name, refresh=False), bar.update(1)))
-    with atomic_path(stamp) as tmp:
-        tmp.write_text(digest)
-    return outs
-
-
-def _outputs_version() -> str:
-    """What else the drawn outputs depend on: the installed rigreplay and rerun-sdk."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = []
-    for dist in ("rigreplay", "rerun-sdk", "matplotlib"):
-        try:
-            out.append(f"{dist}={version(dist)}")
-        except PackageNotFoundError:
-            out.append(f"{dist}=?")
-    return ";".join(out) + "\n"
-
-
-def _draw_outputs(frame, outs: dict[str, Path], report: str, step) -> None:
-    """``step(name)``: the previous output is done, ``name`` is next (the progress line)."""
-    from .batch_figures import kt_curves, kt_kst_planes
-    from .report.html import batch_images, document, write_report
-    from .rerun_out.comparison import write_comparison
-
-    step("the model's v*(K_T) and K_T x K_ST planes")
-    curves, planes = kt_curves(frame), kt_kst_planes(frame)
-    step("comparison.rrd")
-    write_comparison(frame, curves, outs["rrd"], report=report, planes=planes)
-    step("report.html")  # Figure 4 and the planes (per-event pictures are `rigreplay report`'s: batches are large)
-    images = batch_images(frame, curves, planes)
-    write_report(outs["html"], document(title=f"rigreplay batch report: {frame['file'].n_unique()} logs", frame=frame,
-                                        batch_figures=images), images)
-    step("done")
-
-
 def default_workers() -> int:
+    """Local worker processes by default: one a core, at most 8."""
     return max(1, min(os.cpu_count() or 1, 8))

@@ -156,6 +156,9 @@ def _median_step(t: np.ndarray) -> float:
 
 
 def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[BrakingEvent]:
+    """The braking events of a recording, in time order: brake applied, hub locked
+    (``t_lock_s``), hub at rest (``t_rest_s``, by ``opt``: see ``for_rig``), drum stopped or log ended.
+    Returns a list of ``BrakingEvent`` (empty when the log has none)."""
     f = rec.frame
     t = f["t_s"].to_numpy()
     v = f["dyno_speed_mps"].to_numpy()

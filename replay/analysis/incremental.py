@@ -29,6 +29,9 @@ class LiveChunk:
 
 def updates(analysis: Analysis, *, chunk_s: float = 0.1, opt: AnalysisOptions = DEFAULT_OPTIONS,
             min_samples: int = 200) -> Iterator[LiveChunk]:
+    """The analysis chunk by chunk of ``chunk_s`` log seconds, as if live: each ``LiveChunk``
+    has the causal growth-rate estimates new in it, and the events whose drum stopped in it (their
+    offline result). ``min_samples``: samples an event needs before its first estimate."""
     rec = analysis.recording
     f = rec.frame
     t_all = f["t_s"].to_numpy()

@@ -44,6 +44,8 @@ class ModeModel:
 
 def mode_model(tire: Tire, rig: Rig, *, model: int | None, normal_load_n: float, v_max_mps: float,
                n: int = 60) -> ModeModel:
+    """The model's modes on a geometric speed grid up to 1.1 ``v_max_mps`` at ``normal_load_n``:
+    frequencies, growth rate, the friction slope's sensitivity (``ModeModel``)."""
     p, tab = pack(tire, rig, model=model, normal_load_n=normal_load_n)
     v = np.geomspace(0.05, max(1.0, 1.1 * float(v_max_mps)), n)
     return ModeModel(v, mode_frequencies_packed(v, p, tab), growth_rate_packed(v, p, tab).sigma_per_s,

@@ -69,6 +69,8 @@ def rerun(tire: Tire, rig: Rig, run: ModelRun) -> np.ndarray:
 
 
 def sigma_model(tire: Tire, rig: Rig, v_mps: np.ndarray, fz_n: np.ndarray, *, model=None):
+    """The model's growth rate (1/s) and mode frequency (Hz) at each (speed, load) pair;
+    NaN where either is not a positive finite number."""
     p, tab = pack(tire, rig, model=model)
     sig = np.full(v_mps.size, np.nan)
     freq = np.full(v_mps.size, np.nan)
@@ -159,6 +161,8 @@ def _event_arrays(frame, i_lock: int, i_end: int):
 
 
 def event_drive(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> EventDrive:
+    """What drives the model over an event: the measured drum speed and load from the lock on,
+    low-passed below the model's lowest mode, and the seed state (``EventDrive``)."""
     te, v, fz = _event_arrays(frame, i_lock, i_end)
     ok = np.isfinite(v) & np.isfinite(fz)
     fz_mean = float(np.nanmean(fz))
@@ -175,6 +179,9 @@ def event_drive(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: Model
 
 
 def run_alongside(tire: Tire, rig: Rig, frame, i_lock: int, i_end: int, opt: ModelOptions = ModelOptions()) -> ModelRun:
+    """The model run beside the event: driven by the measured drum speed and load from rows
+    ``i_lock`` to ``i_end`` of ``frame``, seeded with the state at rest; returns a ``ModelRun`` (times,
+    the model's ring speed, its growth rate and mode frequency over the event, the model's v*)."""
     te, v, fz = _event_arrays(frame, i_lock, i_end)
     ed = event_drive(tire, rig, frame, i_lock, i_end, opt)
     drive, fz_mean, y0 = ed.drive, ed.normal_load_n, ed.seed.y0

@@ -46,6 +46,9 @@ def _no_fit(a: AmplitudeSeries, opt: EstimatorOptions) -> VStar:
 
 def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
            log_ends_mid_event: bool = False) -> VStar:
+    """The measured de-stabilizing speed from an event's amplitude series and its growth fit:
+    a ``VStar`` with its ``Status`` (``result.Status``: measured with a 95 % interval, a bound above or
+    below, not observable, stable above the floor, inconclusive) and the speed where there is one."""
     if fit is None:
         return _no_fit(a, opt)
     m = fit.mask

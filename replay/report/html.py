@@ -160,6 +160,8 @@ def document(*, title: str, frame, logs=(), batch_figures=()) -> str:
 
 def write_report(path: Path, html_text: str, images: list[Image], *, png_dir: Path | None = None,
                  svg_dir: Path | None = None) -> None:
+    """Write the report's HTML to ``path`` (atomically) and, when asked, its images as PNG
+    files into ``png_dir`` and SVG into ``svg_dir``."""
     with atomic_path(path) as tmp:
         tmp.write_text(html_text, encoding="utf-8")
     for folder, kind in ((png_dir, "png"), (svg_dir, "svg")):

@@ -78,6 +78,8 @@ def _signal_view(key: str, ranges: dict) -> rrb.TimeSeriesView:
 
 
 def build_blueprint(spans: list[EventSpan] | Layout) -> rrb.Blueprint:
+    """The viewer's layout: a tab per event (its ring speed beside the model, residual,
+    spectrogram, growth rate against time and speed), a summary tab, the whole-log signals."""
     layout = spans if isinstance(spans, Layout) else Layout(list(spans))
     tabs = [_event_views(s) for s in layout.spans]
     if not tabs:

@@ -207,6 +207,8 @@ def send_summary(stream, analysis: Analysis) -> None:
 
 
 def send_analysis(stream, analysis: Analysis) -> None:
+    """Send a whole analysis to a Rerun stream: properties, the signals, the gaps, each
+    event's entities, the summary (entity paths: ``layout.py``)."""
     rec = analysis.recording
     send_properties(stream, analysis)
     send_signal_styles(stream, rec)

@@ -76,6 +76,7 @@ def frames(samples: dict, *, test_id: int, tire_id: int, dbc: str | None = None)
 
 
 def write(path: Path, messages: list) -> None:
+    """Write python-can Messages to ``path`` with python-can's writer for its suffix."""
     import can
 
     with can.Logger(str(path)) as logger:

@@ -186,7 +186,7 @@ def test_figure4_draws_each_distinct_curve_once_and_bounds_as_arrows():
 
 
 def test_report_numbers_have_three_significant_figures_and_n():
-    from rigreplay.replay.batch import report_markdown
+    from rigreplay.replay.batch_outputs import report_markdown
     from rigreplay.replay.batch_table import summary_frame
     from rigreplay.replay.report.html import sig3, summary_table
 
@@ -201,7 +201,7 @@ def test_report_numbers_have_three_significant_figures_and_n():
 
 
 def test_batch_outputs_have_a_progress_line(tire2_analysis, tmp_path, capsys):
-    from rigreplay.replay.batch import write_outputs
+    from rigreplay.replay.batch_outputs import write_outputs
     from rigreplay.replay.batch_table import event_rows
 
     write_outputs(event_rows(str(SAMPLES / "tire2_v10.blf"), tire2_analysis, None), tmp_path, progress=True)
