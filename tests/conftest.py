@@ -107,6 +107,8 @@ SLOW = (
     "tests/test_faults.py::test_8_mf4_layout",
     "tests/test_faults.py::test_r2_13_",
     "tests/replay/test_rerun_export.py::test_documented_entities",
+    "tests/replay/test_live.py::test_play_and_live_across_processes",
+    "tests/replay/test_live.py::test_live_on_a_virtual_bus_equals_analyze_of_the_recording[tire2_two",
 )
 
 
