@@ -34,9 +34,9 @@ DBC_FORMATS = {".dbc": ("dbc", "cp1252"), ".kcd": ("kcd", "utf-8"), ".sym": ("sy
 
 
 def _load_text(text: str, fmt: str | None, *, strict: bool):
-    import cantools
+    from .cantools_db import cantools_database  # cantools' parser alone: not python-can, asammdf, pandas
 
-    return cantools.database.load_string(text, database_format=fmt, strict=strict)
+    return cantools_database().load_string(text, database_format=fmt, strict=strict)
 
 
 def load_dbc(path: str | Path):

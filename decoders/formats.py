@@ -127,8 +127,10 @@ def format_of(path: str | Path, *, writing: bool = False) -> LogFormat:
     base = suffix.removesuffix(".gz")
     if suffix == MCAP_SUFFIX:
         return LogFormat("mcap", suffix, base, False, False)
-    can = can_write_suffixes() if writing else can_read_suffixes()
-    if base in can:
+    # a format of our own compiled reader needs no look into python-can's registry (importing
+    # python-can imports asammdf and pandas: most of a second)
+    ours = not writing and base in CAN_FORMATS and CAN_FORMATS[base].compiled
+    if ours or base in (can_write_suffixes() if writing else can_read_suffixes()):
         return LogFormat("can", suffix, base, True, True)
     what = suffix or "files without a suffix"
     raise UnsupportedFormatError(str(path), f"no {'writer' if writing else 'reader'} for {what} (known: "

@@ -13,7 +13,7 @@ import numba as nb
 import numpy as np
 
 from ...models.jit_cache import announce_compiling
-from .blf_containers import FILE_HEADER, concat, containers, groups, inflate
+from .blf_containers import FILE_HEADER, concat, containers, groups, inflate, systemtime_s
 from .common import (_DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels, concat_frames,
                      plausible_frames)
 
@@ -231,13 +231,11 @@ class _BlfStream:
     """The frames of one BLF file, a group of containers at a time (see the module doc)."""
 
     def __init__(self, raw, head, bodies: list, skipped: list, outer_broken, group_bytes: int):
-        from can.io.blf import systemtime_to_timestamp
-
         self.raw_size, self.head = len(raw), head
         self.mapped, self.released = (raw, 0) if isinstance(raw, mmap.mmap) else (None, 0)
         if self.mapped is not None and len(raw):  # the scan for containers read every page
             raw.madvise(mmap.MADV_DONTNEED)
-        self.start, self.stop = systemtime_to_timestamp(head[14:22]), systemtime_to_timestamp(head[22:30])
+        self.start, self.stop = systemtime_s(head[14:22]), systemtime_s(head[22:30])
         self.groups = list(groups(bodies, group_bytes))
         self.skipped, self.outer_broken = skipped, outer_broken
         self.bad_zlib, self.resync, self.bad_sizes, self.implausible = [], [], [], 0

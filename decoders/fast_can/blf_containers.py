@@ -14,6 +14,19 @@ _OBJ_BASE = struct.Struct("<4sHHLL")
 GROUP_BYTES = 4 << 20
 
 
+def systemtime_s(st) -> float:
+    """A BLF header's SYSTEMTIME (year, month, weekday, day, hour, minute, second, ms) as a UTC
+    timestamp, 0 where it is no date: python-can's ``can.io.blf.systemtime_to_timestamp``, here so
+    that reading a BLF does not import python-can (and with it asammdf and pandas)."""
+    import datetime
+
+    try:
+        return datetime.datetime(st[0], st[1], st[3], st[4], st[5], st[6], st[7] * 1000,
+                                 tzinfo=datetime.timezone.utc).timestamp()
+    except ValueError:
+        return 0
+
+
 def containers(raw, pos: int):
     """(method, body, end) of each log container, and the damage found: outer objects with a bad
     signature or a size beyond the file are skipped to the next ``LOBJ`` (python-can would stop

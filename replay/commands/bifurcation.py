@@ -6,11 +6,13 @@ import itertools
 import json
 import math
 import sys
-
-import numpy as np
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import _types as T
+
+if TYPE_CHECKING:
+    import numpy as np
 
 HELP = "print the model's de-stabilizing speed v* (all sigma = 0 crossings), or sweep parameters"
 DESCRIPTION = """\
@@ -27,6 +29,8 @@ examples:
 
 
 def parse_sweep(text: str) -> tuple[str, np.ndarray]:
+    import numpy as np
+
     try:
         name, rng = text.split("=", 1)
         lo, hi, n = rng.split(":")
@@ -60,12 +64,12 @@ def _num(x: float) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
     from ...models import crossings, load_rig, load_tire, sweep
     from ...models.system import model_states
     from ...models.uncertainty import v_star_sd_from_parameters
 
-    tire = load_tire(args.tire)
-    rig = load_rig(args.rig)
+    tire, rig = load_tire(args.tire), load_rig(args.rig)
     model = model_states(rig, args.model)
     grid = {k: v for k, v in (("v_min_mps", args.v_min_mps), ("v_max_mps", args.v_max_mps)) if v is not None}
     head = {"tire": tire.name, "rig": rig.name, "model_states": model,
