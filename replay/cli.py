@@ -29,19 +29,6 @@ def quiet_libraries(*, debug: bool) -> None:
         logging.getLogger(name).setLevel(logging.ERROR)
 
 
-def single_threaded_blas() -> None:
-    """OpenBLAS on one thread, unless the user's environment says otherwise. The analysis does
-    its linear algebra on matrices of a few rows (expm of the 5-state Jacobian at every sample
-    after the lock, small least squares): handed to a thread pool each product costs more in
-    waking threads than in arithmetic (the lock state's 250 expm: 0.4 s against 6 ms on a
-    2-core machine, the sample log's analysis 4.7 -> 2.5 s); the results are the same (the
-    threads split the output, not the sums). OpenBLAS reads this when numpy loads: set before
-    any command imports numpy, and inherited by a batch's worker processes."""
-    import os
-
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-
 # name -> module under rigreplay.replay.commands (imported only when that command runs)
 COMMANDS = {
     "analyze": "analyze",
@@ -138,7 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    single_threaded_blas()
+    from .startup import prepare
+
+    prepare()  # before any command imports numpy / scipy (startup.py)
     from .errors import describe, user_errors
 
     parser = build_parser()
