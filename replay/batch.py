@@ -218,6 +218,7 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
     client = address if isinstance(address, Client) else Client(address)
     # workers run elsewhere (another folder, another machine sharing the files): every path they
     # get is absolute; the rows keep the paths as the user wrote them
+    typed = {str(Path(v).resolve()): v for v in asdict(opt).values() if isinstance(v, str)}
     opt = _absolute(opt)
     try:
         futs = client.map(batch_job, [str(p.resolve()) for p in paths], [opt] * len(paths), pure=False)
@@ -227,7 +228,7 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
             p = back[f.key]
             try:
                 job = f.result()
-                out[str(p)] = JobResult([r | {"file": str(p)} for r in job.rows], job.inputs, job.rrd)
+                out[str(p)] = JobResult([_as_typed(r, p, typed) for r in job.rows], job.inputs, job.rrd)
             except Exception as exc:
                 out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
             on_done(p)
@@ -235,6 +236,25 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
     finally:
         if not isinstance(address, Client):
             client.close()
+
+
+PATH_COLUMNS = ("tire_file", "rig_file")  # besides "file": the table's columns that name files
+
+
+def _as_typed(row: dict, log: Path, typed: dict[str, str]) -> dict:
+    """A worker's row with its paths as the user typed them, as a local run names them: the log's,
+    and a parameter file's found from the log's folder or named by a flag (``typed``: absolute ->
+    as typed)."""
+    there, here = str(log.resolve().parent), str(log.parent)
+
+    def back(v):
+        if not isinstance(v, str):
+            return v
+        if v in typed:
+            return typed[v]
+        return here + v[len(there):] if v.startswith(there + os.sep) else v
+
+    return row | {"file": str(log)} | {k: back(row[k]) for k in PATH_COLUMNS if k in row}
 
 
 def _absolute(opt: BatchOptions) -> BatchOptions:

@@ -1,10 +1,9 @@
 """``rigreplay batch``: the sample logs give the paper's answer, bad logs are rows, re-runs
-skip what is up to date, and a Dask cluster gives the same table as local processes."""
+skip what is up to date (a Dask cluster: tests/replay/test_dask_cluster.py)."""
 from __future__ import annotations
 
 import json
 import shutil
-from pathlib import Path
 
 import polars as pl
 import pytest
@@ -104,15 +103,6 @@ def test_comparison_rrd_has_figure4_with_the_data(logs, tmp_path):
         rrd.close()
 
 
-def test_dask_cluster_gives_the_local_result(logs, tmp_path):
-    distributed = pytest.importorskip("distributed")
-    run_batch([str(logs)], tmp_path / "local", progress=False, workers=2)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        remote = run_batch([str(logs)], tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
-    assert remote.analyzed == 3
-    assert (tmp_path / "dask" / "summary.csv").read_bytes() == (tmp_path / "local" / "summary.csv").read_bytes()
-
-
 def test_per_log_rrd_when_asked_unique_across_folders(logs, tmp_path):
     (logs / "again").mkdir()
     for suffix in ("", ".manifest.json"):
@@ -141,19 +131,6 @@ def test_outputs_inside_the_input_folder_are_not_read_back_as_logs(logs):
     assert (logs / "out" / "summary.csv").exists()
     again = run_batch([str(logs)], logs / "out", progress=False, force=True)
     assert [r["file"] for r in again.rows] == [r["file"] for r in first.rows]
-
-
-def test_dask_workers_in_another_folder_get_absolute_paths(logs, tmp_path, monkeypatch):
-    """Relative paths as a user types them work on workers whose working folder is elsewhere."""
-    distributed = pytest.importorskip("distributed")
-    elsewhere = tmp_path / "elsewhere"
-    elsewhere.mkdir()
-    monkeypatch.chdir(elsewhere)  # the workers start here...
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        monkeypatch.chdir(logs.parent)  # ...the user types paths relative to here
-        res = run_batch([logs.name], tmp_path / "dask", progress=False, scheduler=cluster.scheduler_address)
-    errors = [r for r in res.rows if r["status"] in ("error", "internal error") and "broken" not in r["file"]]
-    assert errors == [] and all(not Path(r["file"]).is_absolute() for r in res.rows)
 
 
 def test_comparison_draws_figure4_without_a_timeline(logs, tmp_path):

@@ -2,7 +2,8 @@
 processes on 127.0.0.1 (the programs distributed installs), started from a folder of their own.
 The table equals the local run's; a worker killed mid-batch loses no log (its tasks are
 retried on the other); every output — the table, the per-log .rrd files — is written by the
-client, never by a worker (workers return the .rrd bytes)."""
+client, never by a worker (workers return the .rrd bytes); paths typed relative to the user's
+folder work on workers that run elsewhere."""
 from __future__ import annotations
 
 import json
@@ -58,12 +59,13 @@ def _stop(proc):
             os.killpg(proc.pid, signal.SIGKILL)
 
 
-def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folder, tmp_path):
+def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folder, tmp_path, monkeypatch):
     pytest.importorskip("distributed")
     dask = Path(sys.executable).with_name("dask")
     if not dask.exists():
         pytest.skip("no dask command beside this Python")
-    run_batch([str(folder)], tmp_path / "local", progress=False, workers=2)
+    monkeypatch.chdir(folder.parent)  # the user types the folder relative to here; the workers run elsewhere
+    run_batch([folder.name], tmp_path / "local", progress=False, workers=2)
     workdir = tmp_path / "cluster"  # the scheduler's and workers' own folder: nothing may appear there
     workdir.mkdir()
     sched_file = workdir / "scheduler.json"
@@ -98,12 +100,13 @@ def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folde
             killer = threading.Thread(target=kill_one_worker_mid_batch, daemon=True)
             killer.start()
             before = set(os.listdir(workdir))
-            remote = run_batch([str(folder)], tmp_path / "dask", opt=BatchOptions(rrd_dir=str(tmp_path / "dask" / "rrd")),
+            remote = run_batch([folder.name], tmp_path / "dask", opt=BatchOptions(rrd_dir=str(tmp_path / "dask" / "rrd")),
                                progress=False, scheduler=client)
             killer.join(timeout=30)
         assert first.poll() is not None and killed_while.get("tasks_left", 0) > 0, \
             f"the worker was not killed during the batch ({killed_while})"
         assert remote.analyzed == COPIES * len(LOGS)  # no log lost to the dead worker
+        assert all(not Path(r["file"]).is_absolute() for r in remote.rows)  # named as the user typed them
         assert (tmp_path / "dask" / "summary.csv").read_text() == (tmp_path / "local" / "summary.csv").read_text()
         import polars as pl
 
