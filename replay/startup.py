@@ -5,6 +5,7 @@ process is left as its owner set it up. bench/bench_startup.py measures the effe
 
 - OpenBLAS on one thread (``single_threaded_blas``).
 - scipy's docstring tables skipped (``plain_scipy_docstrings``).
+- numba's BLAS check without scipy.linalg's ``__init__`` (``models/jit_cache.load_blas_alone``).
 """
 from __future__ import annotations
 
@@ -75,5 +76,8 @@ def plain_scipy_docstrings() -> None:
 
 
 def prepare() -> None:
+    from ..models.jit_cache import load_blas_alone
+
     single_threaded_blas()
     plain_scipy_docstrings()
+    load_blas_alone()
