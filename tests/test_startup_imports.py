@@ -1,0 +1,127 @@
+"""Start-up guards: what each command imports, checked in a fresh process's ``sys.modules`` (the
+speed itself is bench/bench_startup.py's to measure, never asserted here), and that what
+replay/startup.py and decoders/cantools_db.py do to get there changes nothing a caller sees."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+from .conftest import SAMPLES
+
+# libraries a command must not import unless it uses them
+VIEWER_AND_PLOTS = ("rerun", "matplotlib")
+CAN_STACK = ("can", "asammdf", "pandas")  # python-can imports asammdf (MF4), which imports pandas
+NUMERICAL = ("numpy", "scipy", "numba", "polars")
+
+
+def _run(code: str, *, env: dict | None = None) -> dict:
+    """Run ``code`` in a fresh interpreter; it prints one JSON object last, returned here."""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=180,
+                       env={**os.environ, **(env or {})})
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _loaded(names) -> str:
+    return f"json.dumps(sorted(m for m in {tuple(names)!r} if m in sys.modules))"
+
+
+def test_help_and_every_command_module_import_no_library():
+    """``rigreplay --help`` builds the parser from every command's module: none imports a
+    numerical, CAN, viewer or plotting library at module level (each command imports what it
+    uses when it runs)."""
+    heavy = NUMERICAL + CAN_STACK + VIEWER_AND_PLOTS + ("cantools",)
+    got = _run("import contextlib, io, json, sys\n"
+               "from rigreplay.replay import cli\n"
+               "import importlib\n"
+               "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+               "    rc = cli.main(['--help'])\n"
+               "assert rc == 0 and 'COMMAND' in out.getvalue()\n"
+               "for m in cli.COMMANDS.values():\n"
+               "    importlib.import_module(f'rigreplay.replay.commands.{m}')\n"
+               f"print({_loaded(heavy)})")
+    assert got == []
+
+
+def test_analyze_of_a_blf_imports_no_can_stack_viewer_or_plots():
+    """The sample BLF analysed as the CLI does: the compiled reader and cantools' DBC parser
+    alone, no python-can (nor asammdf, pandas), no Rerun, no matplotlib."""
+    got = _run("import contextlib, io, json, sys\n"
+               "from rigreplay.replay.cli import main\n"
+               "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
+               f"    rc = main(['analyze', {str(SAMPLES / 'tire2_v10.blf')!r}])\n"
+               "assert rc == 0 and 'v* measured' in out.getvalue(), out.getvalue()\n"
+               f"print({_loaded(CAN_STACK + VIEWER_AND_PLOTS + ('cantools',))})")
+    assert got == []
+
+
+def test_decode_of_a_blf_imports_neither_scipy_linalg_nor_the_can_stack(tmp_path):
+    out = tmp_path / "t.parquet"
+    got = _run("import contextlib, io, json, sys\n"
+               "from rigreplay.replay.cli import main\n"
+               "with contextlib.redirect_stdout(io.StringIO()):\n"
+               f"    rc = main(['decode', {str(SAMPLES / 'tire2_v10.blf')!r}, '-o', {str(out)!r}])\n"
+               "assert rc == 0\n"
+               f"print({_loaded(CAN_STACK + VIEWER_AND_PLOTS + ('scipy.linalg', 'scipy.signal'))})")
+    assert got == [] and out.stat().st_size > 0
+
+
+def test_the_dbc_parser_alone_is_the_cantools_a_later_import_gets():
+    """decoders/cantools_db: the DBC read without cantools' __init__ (so without python-can);
+    a later ``import cantools`` runs it and hands out the very same modules and classes."""
+    got = _run("import json, sys\n"
+               "from rigreplay.decoders.can_signals import load_dbc\n"
+               f"db = load_dbc({str(SAMPLES / 'rig.dbc')!r})\n"
+               "before = sorted(m for m in ('cantools', 'can') if m in sys.modules)\n"
+               "import cantools\n"
+               f"again = cantools.database.load_file({str(SAMPLES / 'rig.dbc')!r})\n"
+               "print(json.dumps({'before': before, 'same_class': type(db) is cantools.database.Database,\n"
+               "    'same_module': cantools.database is sys.modules['cantools.database'],\n"
+               "    'tester': hasattr(cantools, 'tester'), 'version': bool(cantools.__version__),\n"
+               "    'messages': [m.name for m in db.messages] == [m.name for m in again.messages],\n"
+               "    'parse_error': cantools.database.UnsupportedDatabaseFormatError.__module__}))")
+    assert got["before"] == []
+    assert got["same_class"] and got["same_module"] and got["tester"] and got["version"] and got["messages"]
+    assert got["parse_error"].startswith("cantools.database")
+
+
+def test_the_cli_process_set_up_keeps_scipy_and_numba_whole():
+    """replay/startup.prepare: scipy's functions keep their own docstrings (no array-API table
+    parsed in) and compute as ever; numba finds the BLAS loaded alone (scipy.linalg not
+    imported by a kernel load), a kernel on BLAS (np.dot) runs, and a later scipy.linalg is the
+    usual one."""
+    got = _run("import json, sys\n"
+               "from rigreplay.replay.startup import prepare\n"
+               "prepare()\n"
+               "import numpy as np\n"
+               "from rigreplay.models import kernel\n"
+               "kernel.n_states(np.zeros(64))\n"
+               "linalg_by_kernels = 'scipy.linalg' in sys.modules\n"
+               "from numba import njit\n"
+               "dot = njit(lambda a, b: np.dot(a, b))\n"
+               "a = np.arange(9.0).reshape(3, 3)\n"
+               "dot_ok = bool(np.array_equal(dot(a, a), a @ a))\n"
+               "import scipy.linalg, scipy.signal\n"
+               "from scipy.linalg import cython_blas\n"
+               "sos = scipy.signal.butter(4, [5, 40], btype='band', fs=1000, output='sos')\n"
+               "print(json.dumps({'linalg_by_kernels': linalg_by_kernels, 'dot': dot_ok,\n"
+               "    'same_blas': cython_blas is sys.modules['scipy.linalg.cython_blas'],\n"
+               "    'expm': float(scipy.linalg.expm(np.zeros((2, 2)))[0, 0]), 'sos': sos.round(12).tolist(),\n"
+               "    'doc': scipy.signal.butter.__doc__}))")
+    plain = _run("import json\nimport scipy.signal\n"
+                 "sos = scipy.signal.butter(4, [5, 40], btype='band', fs=1000, output='sos')\n"
+                 "print(json.dumps({'sos': sos.round(12).tolist(), 'doc': scipy.signal.butter.__doc__}))")
+    assert not got["linalg_by_kernels"] and got["dot"] and got["same_blas"] and got["expm"] == 1.0
+    assert got["sos"] == plain["sos"]
+    assert got["doc"].strip().splitlines()[0] == plain["doc"].strip().splitlines()[0]
+    assert len(got["doc"]) < len(plain["doc"])  # the table of array libraries is what was left out
+
+
+def test_blas_runs_on_one_thread_unless_the_user_says(monkeypatch):
+    code = ("import json, os\nfrom rigreplay.replay.startup import single_threaded_blas\n"
+            "single_threaded_blas()\nprint(json.dumps(os.environ['OPENBLAS_NUM_THREADS']))")
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    assert _run(code) == "1"
+    assert _run(code, env={"OPENBLAS_NUM_THREADS": "3"}) == "3"
