@@ -57,6 +57,26 @@ def test_analyze_of_a_blf_imports_no_can_stack_viewer_or_plots():
     assert got == []
 
 
+def test_reading_asc_candump_and_mcap_imports_no_python_can():
+    """The other formats with a compiled reader (read, not analysed: the reading is what differs)."""
+    logs = [str(SAMPLES / f) for f in ("tire1_v10.asc", "tire1_v10.log", "tire2_v10.mcap", "tire2_v10_rawcan.mcap")]
+    got = _run("import json, sys, warnings\n"
+               "from rigreplay.decoders.recording import open_recording\n"
+               "warnings.simplefilter('ignore')\n"
+               f"assert all(open_recording(p).frame.height > 1000 for p in {logs!r})\n"
+               f"print({_loaded(CAN_STACK)})")
+    assert got == []
+
+
+def test_the_asc_frame_line_pattern_is_python_cans():
+    """fast_can/asc.py's copy of the pattern python-can reads ASC frame lines by."""
+    from can.io.asc import ASC_MESSAGE_REGEX
+
+    from rigreplay.decoders.fast_can.asc import PYTHON_CAN_FRAME
+
+    assert (PYTHON_CAN_FRAME.pattern, PYTHON_CAN_FRAME.flags) == (ASC_MESSAGE_REGEX.pattern, ASC_MESSAGE_REGEX.flags)
+
+
 def test_decode_of_a_blf_imports_neither_scipy_linalg_nor_the_can_stack(tmp_path):
     out = tmp_path / "t.parquet"
     got = _run("import contextlib, io, json, sys\n"

@@ -162,13 +162,14 @@ def asc_cut(raw: bytes) -> str | None:
 # (a timestamp, id, length or byte that is not a number)
 _NOT_TEXT = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f-\xff]")
 _FRAME_LIKE = re.compile(rb"^\s*\S+\s+\d+\s+\S+\s+(rx|tx)(\s|$)", re.IGNORECASE)
+# the lines python-can reads as frames: its can.io.asc.ASC_MESSAGE_REGEX, copied so that reading an
+# ASC does not import python-can (and asammdf, pandas); tests/test_startup_imports.py keeps them equal
+PYTHON_CAN_FRAME = re.compile(r"\d+\.\d+\s+(\d+\s+(\w+\s+(Tx|Rx)|ErrorFrame)|CANFD)", re.ASCII | re.IGNORECASE)
 
 
 def _asc_lines(lines: bytes, path: Path, offset: int = 0):
     """Frames of ASC frame lines (after the header, base hex), None when python-can must read them;
     damaged lines are skipped and counted in a note that says where (``text_stream``)."""
-    from can.io.asc import ASC_MESSAGE_REGEX
-
     b = np.frombuffer(lines, np.uint8)
     status, n, *rest = _parse_asc(b, 0, _POW10, _DLC2LEN, _RX, _TX)
     cols, other, n_other = rest[:-2], rest[-2], rest[-1]
@@ -181,7 +182,7 @@ def _asc_lines(lines: bytes, path: Path, offset: int = 0):
             damaged.append((s, e - s, before))
             continue
         line = raw.decode("utf-8", "replace").strip()
-        if ASC_MESSAGE_REGEX.match(line) and not re.match(r"^\d+\.\d+\s+Start of measurement", line):
+        if PYTHON_CAN_FRAME.match(line) and not re.match(r"^\d+\.\d+\s+Start of measurement", line):
             return None  # a frame kind parsed only by python-can (error, remote, CAN FD)
     codes, names = _int_channels(cols[1][:n])
     if damaged:
