@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-import traceback
 import warnings
 
 
@@ -102,6 +101,18 @@ def version_text() -> str:
     return f"rigreplay {of('rigreplay')} (rerun-sdk {of('rerun-sdk')}, .rrd files for that viewer version)"
 
 
+class VersionAction(argparse.Action):
+    """``--version``: ``version_text()``, read from the installed metadata only when asked."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=default,
+                         help=help or "show the version (and the rerun-sdk the .rrd files are for) and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version_text())  # on stdout, as argparse's own version action
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = MainParser(
         prog="rigreplay",
@@ -111,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     for flags, kw in COMMON_OPTIONS:
         parser.add_argument(*flags, **kw)
-    parser.add_argument("--version", action="version", version=version_text())
+    parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=Parser)
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(f"rigreplay.replay.commands.{module_name}")
@@ -141,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
         return int(args._run(args) or 0)
     except user_errors() as exc:
         if args.debug:
+            import traceback
+
             traceback.print_exc()
         print(f"error: {describe(exc)}", file=sys.stderr)
         return 1
@@ -149,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except Exception as exc:  # a bug, not a user error: still one line, the traceback on request
         if args.debug:
+            import traceback
+
             traceback.print_exc()
         print(f"error: internal error in '{args.command}': {exc!r} (run with --debug for the traceback)",
               file=sys.stderr)

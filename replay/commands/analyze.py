@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 import json
 
-from ..analysis.result import to_json
 from ._log_args import add_log_arguments, analyze_args, print_summary, strict_code
 
 HELP = "find the braking events in a log and estimate v* from the data and from the model"
@@ -43,6 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..analysis.result import to_json
+
     analysis, _ = analyze_args(args)
     if args.json:
         print(json.dumps(to_json(analysis.summary()), indent=2))
