@@ -57,7 +57,7 @@ def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False) ->
     stamp = out_dir / ".outputs.sha256"
     if all(p.is_file() for p in outs.values()) and stamp.is_file() and stamp.read_text() == digest:
         return outs
-    with tqdm(total=4, unit="output", desc="writing outputs", disable=not progress) as bar:
+    with tqdm(total=5, unit="output", desc="writing outputs", disable=not progress) as bar:
         with atomic_path(outs["parquet"]) as tmp:
             frame.write_parquet(tmp)
         with atomic_path(outs["csv"]) as tmp:
@@ -92,10 +92,11 @@ def _draw_outputs(frame, outs: dict[str, Path], report: str, step) -> None:
 
     step("the model's v*(K_T) and K_T x K_ST planes")
     curves, planes = kt_curves(frame), kt_kst_planes(frame)
+    step("the figures")  # Figure 4 and the planes (per-event pictures are `rigreplay report`'s: batches are large)
+    images = batch_images(frame, curves, planes)  # drawn once, for the .rrd and the page
     step("comparison.rrd")
-    write_comparison(frame, curves, outs["rrd"], report=report, planes=planes)
-    step("report.html")  # Figure 4 and the planes (per-event pictures are `rigreplay report`'s: batches are large)
-    images = batch_images(frame, curves, planes)
+    write_comparison(frame, curves, outs["rrd"], report=report, images=images)
+    step("report.html")
     write_report(outs["html"], document(title=f"rigreplay batch report: {frame['file'].n_unique()} logs", frame=frame,
                                         batch_figures=images), images)
     step("done")

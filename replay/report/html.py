@@ -38,15 +38,17 @@ class Image:
     caption: str
     png: bytes
     svg: str | None = None
+    title: str = ""  # what a viewer names it (the comparison .rrd's view)
+    key: str = ""  # which picture of a batch it is: "v_star_per_test", "figure4", "figure5/<tire>"
 
 
 def _stem(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
 
 
-def _image(name: str, caption: str, fig, *, svg: bool) -> Image:
+def _image(name: str, caption: str, fig, *, svg: bool, title: str = "", key: str = "") -> Image:
     svg_text = F.svg_text(_copy_for_svg(fig)) if svg else None
-    return Image(name, caption, F.png_bytes(fig), svg_text)
+    return Image(name, caption, F.png_bytes(fig), svg_text, title, key)
 
 
 def _copy_for_svg(fig):
@@ -82,16 +84,19 @@ def event_images(analysis, *, svg: bool = False) -> dict[int, list[Image]]:
 def batch_images(frame, curves, planes, *, svg: bool = False) -> list[Image]:
     from ..batch_figures import distinct_planes
 
+    """The batch's pictures, each drawn once (the HTML report and the comparison .rrd show the same
+    bytes): v* per test, Figure 4 (with ``curves``), Figure 5 once per distinct plane."""
     out = [_image("v_star_per_test", "v* per test, labelled by file: measured with its 95 % interval, and model",
-                  F.v_star_per_test_figure(frame), svg=svg)]
+                  F.v_star_per_test_figure(frame), svg=svg, title="v* per test [m/s], by file", key="v_star_per_test")]
     if curves:
         out.append(_image("figure4_v_star_against_kt", "v* against K_T: each distinct model curve once, the measured "
-                          "v* with their 95 % intervals, bounds on v* as arrows", F.figure4(frame, curves), svg=svg))
+                          "v* with their 95 % intervals, bounds on v* as arrows", F.figure4(frame, curves), svg=svg,
+                          title="Figure 4", key="figure4"))
     for p in distinct_planes(planes):
         names = ", ".join(p.names)
         out.append(_image(_stem(f"figure5_{'_'.join(p.names)}"), f"{names}: the model's v* over K_T × K_ST, every "
                           "event marked with its measured v*; white: no v* (stable at every speed)", F.figure5(p),
-                          svg=svg))
+                          svg=svg, title=f"Figure 5: {names}", key=f"figure5/{p.tire}"))
     return out
 
 

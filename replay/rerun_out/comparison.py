@@ -19,15 +19,15 @@ import rerun.blueprint as rrb
 PALETTE = [(31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189), (255, 127, 14), (140, 86, 75)]
 
 
-def write_comparison(frame, curves, path: Path, *, report: str, planes=()) -> None:
+def write_comparison(frame, curves, path: Path, *, report: str, images=()) -> None:
     """The comparison recording of a batch's summary table, its tires' v*(K_T) curves
-    (``batch_figures.KtCurve``), their K_T x K_ST planes (``KtKstPlane``) and its Markdown report,
-    to ``path``: Figure 4 as 2-D geometry (hover for values) beside v* per test (labelled by file),
-    Figure 5 per distinct plane and the report in tabs."""
+    (``batch_figures.KtCurve``), the batch's pictures (``report.html.Image``: v* per test, Figure 5
+    per distinct plane — the report's own bytes) and its Markdown report, to ``path``: Figure 4 as
+    2-D geometry (hover for values) beside v* per test (labelled by file), Figure 5 and the report
+    in tabs."""
     import polars as pl
 
-    from ..batch_figures import distinct_curves, distinct_planes, figure4_points
-    from ..report import figures as F
+    from ..batch_figures import distinct_curves, figure4_points
     from .plot2d import figure4_bounds, send_figure4
     from .rrd_file import rrd_file
     from .sinks import APPLICATION_ID
@@ -39,22 +39,20 @@ def write_comparison(frame, curves, path: Path, *, report: str, planes=()) -> No
     points = [p for p in figure4_points(ok) if p.tire in colors]
     with rrd_file(path, rr.RecordingStream(APPLICATION_ID, recording_id="rigreplay-batch-comparison")) as stream:
         send_figure4(stream, "/figure4_plot", shown, points, colors)
-        images = {"/v_star_per_test": ("v* per test [m/s], by file", F.v_star_per_test_figure(frame))}
-        for p in distinct_planes(planes):
-            images[f"/figure5/{p.tire}"] = (f"Figure 5: {', '.join(p.names)}", F.figure5(p))
-        for entity, (_, fig) in images.items():
-            rr.log(entity, rr.EncodedImage(contents=F.png_bytes(fig), media_type="image/png"), static=True,
-                   recording=stream)
+        shown_images = {f"/{im.key}": im for im in images if im.key == "v_star_per_test" or im.key.startswith("figure5/")}
+        for entity, im in shown_images.items():
+            rr.log(entity, rr.EncodedImage(contents=im.png, media_type="image/png"), static=True, recording=stream)
         rr.log("/report", rr.TextDocument(report, media_type=rr.MediaType.MARKDOWN), static=True,
                recording=stream)
         (x0, x1), (y0, y1) = figure4_bounds(shown, points)
         fig4 = rrb.Spatial2DView(name="Figure 4: v* [m/s] against K_T [N m/rad]", origin="/figure4_plot",
                                  visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1], y_range=[y0, y1]))
-        views = {entity: rrb.Spatial2DView(name=name, origin=entity) for entity, (name, _) in images.items()}
+        views = {entity: rrb.Spatial2DView(name=im.title, origin=entity) for entity, im in shown_images.items()}
+        per_test = [views["/v_star_per_test"]] if "/v_star_per_test" in views else []
         bp = rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Tabs(fig4, *(v for e, v in views.items() if e.startswith("/figure5/"))),
-                rrb.Tabs(views["/v_star_per_test"], rrb.TextDocumentView(name="Report", origin="/report")),
+                rrb.Tabs(*per_test, rrb.TextDocumentView(name="Report", origin="/report")),
                 column_shares=[1, 1],
             ),
             rrb.TimePanel(state="collapsed"),

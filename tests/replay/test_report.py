@@ -206,4 +206,4 @@ def test_batch_outputs_have_a_progress_line(tire2_analysis, tmp_path, capsys):
 
     write_outputs(event_rows(str(SAMPLES / "tire2_v10.blf"), tire2_analysis, None), tmp_path, progress=True)
     err = capsys.readouterr().err
-    assert "writing outputs" in err and "4/4" in err
+    assert "writing outputs" in err and "100%|" in err
