@@ -20,6 +20,9 @@ import foreign  # noqa: E402
 CASES = foreign.cases()
 needs_corpus = pytest.mark.skipif(not CASES, reason="../shared/foreign_logs is not on this machine")
 IDS = [c.name for c in CASES] or ["none"]
+# the fit is seconds a log: the suite fits the logs that differ most (a short and a long lock,
+# sensor noise, a slow ring channel, a stiff tire, a fast drum); bench/bench_fit.py fits every one
+FIT_IDS = [n for n in IDS if n.split("_")[0] in ("f1", "f3", "f4", "f5", "f7")] or IDS
 
 
 def _analysis(c):
@@ -72,7 +75,7 @@ def test_the_hub_at_rest_the_model_alongside_and_v_star(analyses, name, tmp_path
 
 @needs_corpus
 @pytest.mark.slow
-@pytest.mark.parametrize("name", IDS)
+@pytest.mark.parametrize("name", FIT_IDS)
 def test_fit_recovers_the_parameters_from_a_tire_file_that_is_off(name, tmp_path):
     """From the true tire file put off (mu x1.15, C_T x1.8, K_T x1.3): mu within 2 %, C_T within
     15 %, K_T within 10 % (the issue's targets)."""
