@@ -9,7 +9,11 @@ the OS page cache filled); the table gives the best and the median wall time and
 CPU time (user + sys, from wait4) of the best run: on a shared machine the best run is the one
 least disturbed. Targets (issue #25): analyze <= 1.5 s, decode of 1 M frames <= 1.0 s.
 
-Usage: python bench/bench_startup.py [--repeat N] [--only NAME ...]
+``--compare DIR`` runs each rigreplay row also from another source tree (``DIR`` on PYTHONPATH,
+holding ``rigreplay/{models,decoders,replay}``, e.g. links into a ``git archive`` of an older
+commit), the two alternating run by run so that both see the same load: a before/after table.
+
+Usage: python bench/bench_startup.py [--repeat N] [--only NAME ...] [--compare DIR]
 """
 from __future__ import annotations
 
@@ -32,10 +36,10 @@ RIGREPLAY = str(Path(sys.executable).with_name("rigreplay"))
 TARGETS_S = {"analyze": 1.5, "decode 1M": 1.0}
 
 
-def run_once(cmd: list[str]) -> tuple[float, float]:
+def run_once(cmd: list[str], env: dict | None = None) -> tuple[float, float]:
     """(wall s, the child's user + sys CPU s) of one run; the command must succeed."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT, env=env)
     err = proc.stderr.read()
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
@@ -65,22 +69,37 @@ def commands(out: Path) -> dict[str, list[str]]:
     }
 
 
+def variants(name: str, cmd: list[str], compare: str | None) -> dict[str, tuple[list[str], dict]]:
+    """The row's command, and with ``compare`` the same from that tree (as ``python -m``)."""
+    out = {name: (cmd, dict(os.environ))}
+    if compare and cmd[0] == RIGREPLAY:
+        env = {**os.environ, "PYTHONPATH": compare}
+        out["  same, --compare tree"] = ([sys.executable, "-m", "rigreplay.replay.cli", *cmd[1:]], env)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--only", nargs="*", default=None, help="row names (as in the table) to run")
+    ap.add_argument("--compare", metavar="DIR", default=None, help="also run the rigreplay rows from this tree")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-startup-") as tmp:
         rows = {k: v for k, v in commands(Path(tmp) / "out.parquet").items() if not args.only or k in args.only}
         print(f"{'command':32s} {'best s':>8s} {'median s':>9s} {'CPU s':>7s}  target")
         for name, cmd in rows.items():
-            run_once(cmd)  # warm-up: numba's cache, the page cache
-            runs = [run_once(cmd) for _ in range(args.repeat)]
-            best = min(runs)
-            target = TARGETS_S.get(name)
-            verdict = "" if target is None else f"<= {target:g} s: {'meets' if best[0] <= target else 'MISSES'}"
-            print(f"{name:32s} {best[0]:8.2f} {statistics.median(r[0] for r in runs):9.2f} {best[1]:7.2f}  {verdict}",
-                  flush=True)
+            runs = variants(name, cmd, args.compare)
+            for c, env in runs.values():
+                run_once(c, env)  # warm-up: numba's cache, the page cache
+            times = {k: [] for k in runs}
+            for _ in range(args.repeat):  # alternating, so that the variants share the machine's load
+                for k, (c, env) in runs.items():
+                    times[k].append(run_once(c, env))
+            for k, t in times.items():
+                best, target = min(t), TARGETS_S.get(k)
+                verdict = "" if target is None else f"<= {target:g} s: {'meets' if best[0] <= target else 'MISSES'}"
+                print(f"{k:32s} {best[0]:8.2f} {statistics.median(r[0] for r in t):9.2f} {best[1]:7.2f}  {verdict}",
+                      flush=True)
     print(f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs)")
 
 
