@@ -5,12 +5,14 @@ process is left as its owner set it up. bench/bench_startup.py measures the effe
 
 - OpenBLAS on one thread (``single_threaded_blas``).
 - scipy's docstring tables skipped (``plain_scipy_docstrings``).
+- scipy.signal without scipy.stats until it is used (``scipy_signal_without_stats``).
 - numba's BLAS check without scipy.linalg's ``__init__`` (``models/jit_cache.load_blas_alone``).
 """
 from __future__ import annotations
 
 import os
 import sys
+import types
 
 
 def single_threaded_blas() -> None:
@@ -37,14 +39,15 @@ class _PlainDoc(dict):
         return "\n" + self._doc
 
 
-class _AfterArrayApi:
-    """A one-shot import hook: once ``scipy._lib._array_api`` has run, its ``FunctionDoc`` is
-    ``_PlainDoc`` (nothing else in that module uses the parser)."""
+class _AroundImport:
+    """A one-shot import hook: the module ``target`` is executed inside ``around(run, module)``
+    (which calls ``run(module)``), found and loaded as it would be otherwise."""
 
-    TARGET = "scipy._lib._array_api"
+    def __init__(self, target: str, around):
+        self.target, self.around = target, around
 
     def find_spec(self, name, path=None, target=None):
-        if name != self.TARGET:
+        if name != self.target:
             return None
         import importlib.util
 
@@ -53,26 +56,74 @@ class _AfterArrayApi:
         loader = getattr(spec, "loader", None)
         if loader is None or not hasattr(loader, "exec_module"):
             return spec
-        run = loader.exec_module
-
-        def exec_module(module):
-            run(module)
-            if hasattr(module, "FunctionDoc") and hasattr(module, "xp_capabilities"):
-                module.FunctionDoc = _PlainDoc
-
-        loader.exec_module = exec_module
+        run, around = loader.exec_module, self.around
+        loader.exec_module = lambda module: around(run, module)
         return spec
+
+
+def _hook(target: str, around) -> None:
+    if target not in sys.modules and not any(getattr(f, "target", None) == target for f in sys.meta_path):
+        sys.meta_path.insert(0, _AroundImport(target, around))
+
+
+def _plain_doc_parser(run, module) -> None:
+    run(module)
+    if hasattr(module, "FunctionDoc") and hasattr(module, "xp_capabilities"):
+        module.FunctionDoc = _PlainDoc  # nothing else in that module uses the parser
 
 
 def plain_scipy_docstrings() -> None:
     """scipy (1.15 on) parses and rewrites the docstring of every function it marks with
     ``xp_capabilities`` as its modules are imported, to add a table of the array libraries each
-    supports: about 800 docstrings for scipy.signal (which imports scipy.stats) and
-    scipy.optimize, a third of a second of an analysis's start, for text a command-line process
-    never shows. Here they keep their own text. Where scipy is imported already, or has no such
-    step, nothing changes."""
-    if "scipy._lib._array_api" not in sys.modules and not any(isinstance(f, _AfterArrayApi) for f in sys.meta_path):
-        sys.meta_path.insert(0, _AfterArrayApi())
+    supports: about 800 docstrings for scipy.signal and scipy.optimize, a third of a second of an
+    analysis's start, for text a command-line process never shows. Here they keep their own
+    text (``scipy._lib._array_api``'s parser is ``_PlainDoc``). Where scipy is imported already,
+    or has no such step, nothing changes."""
+    _hook("scipy._lib._array_api", _plain_doc_parser)
+
+
+class _StatsOnDemand(types.ModuleType):
+    """``scipy.stats`` while scipy.signal's peak finding is imported: its ``scoreatpercentile``
+    (all that module takes from scipy.stats, for ``find_peaks_cwt``) imports the real scipy.stats
+    when called; any other name imports it at once (so a scipy that wants more gets it)."""
+
+    def __getattr__(self, name):
+        if name.startswith("__"):  # the import system's questions (__path__, __spec__ ...): not a package
+            raise AttributeError(name)
+        return getattr(_real_stats(), name)
+
+
+def _real_stats():
+    import importlib
+
+    if isinstance(sys.modules.get("scipy.stats"), _StatsOnDemand):
+        del sys.modules["scipy.stats"]
+    return importlib.import_module("scipy.stats")
+
+
+def _scoreatpercentile(*args, **kwargs):
+    """scipy.stats.scoreatpercentile, imported on the first call."""
+    return _real_stats().scoreatpercentile(*args, **kwargs)
+
+
+def _stats_on_demand(run, module) -> None:
+    placeholder = None
+    if "scipy.stats" not in sys.modules:
+        placeholder = _StatsOnDemand("scipy.stats")
+        placeholder.scoreatpercentile = _scoreatpercentile
+        sys.modules["scipy.stats"] = placeholder
+    try:
+        run(module)
+    finally:
+        if placeholder is not None and sys.modules.get("scipy.stats") is placeholder:
+            del sys.modules["scipy.stats"]
+
+
+def scipy_signal_without_stats() -> None:
+    """scipy.signal imports scipy.stats whole (0.2 s: every distribution) for one function of its
+    peak finding, ``find_peaks_cwt``, which rigreplay never calls: that function gets it when
+    it runs (``_StatsOnDemand``). Nothing changes where scipy.stats is imported already."""
+    _hook("scipy.signal._peak_finding", _stats_on_demand)
 
 
 def prepare() -> None:
@@ -80,4 +131,5 @@ def prepare() -> None:
 
     single_threaded_blas()
     plain_scipy_docstrings()
+    scipy_signal_without_stats()
     load_blas_alone()

@@ -53,7 +53,7 @@ def test_analyze_of_a_blf_imports_no_can_stack_viewer_or_plots():
                "with contextlib.redirect_stdout(io.StringIO()) as out:\n"
                f"    rc = main(['analyze', {str(SAMPLES / 'tire2_v10.blf')!r}])\n"
                "assert rc == 0 and 'v* measured' in out.getvalue(), out.getvalue()\n"
-               f"print({_loaded(CAN_STACK + VIEWER_AND_PLOTS + ('cantools',))})")
+               f"print({_loaded(CAN_STACK + VIEWER_AND_PLOTS + ('cantools', 'scipy.stats'))})")
     assert got == []
 
 
@@ -109,9 +109,13 @@ def test_the_dbc_parser_alone_is_the_cantools_a_later_import_gets():
 
 def test_the_cli_process_set_up_keeps_scipy_and_numba_whole():
     """replay/startup.prepare: scipy's functions keep their own docstrings (no array-API table
-    parsed in) and compute as ever; numba finds the BLAS loaded alone (scipy.linalg not
-    imported by a kernel load), a kernel on BLAS (np.dot) runs, and a later scipy.linalg is the
+    parsed in) and compute as ever; scipy.signal comes without scipy.stats, whose one function it
+    takes (find_peaks_cwt's) imports it when called; numba finds the BLAS loaded alone (no
+    scipy.linalg by a kernel load), a kernel on BLAS (np.dot) runs, a later scipy.linalg is the
     usual one."""
+    calls = ("sos = scipy.signal.butter(4, [5, 40], btype='band', fs=1000, output='sos')\n"
+             "x = np.sin(np.linspace(0, 20, 500)) + 0.1 * np.cos(np.linspace(0, 300, 500))\n"
+             "peaks = scipy.signal.find_peaks_cwt(x, np.arange(5, 20)).tolist()\n")
     got = _run("import json, sys\n"
                "from rigreplay.replay.startup import prepare\n"
                "prepare()\n"
@@ -123,17 +127,20 @@ def test_the_cli_process_set_up_keeps_scipy_and_numba_whole():
                "dot = njit(lambda a, b: np.dot(a, b))\n"
                "a = np.arange(9.0).reshape(3, 3)\n"
                "dot_ok = bool(np.array_equal(dot(a, a), a @ a))\n"
-               "import scipy.linalg, scipy.signal\n"
+               "import scipy.linalg, scipy.signal, scipy.optimize\n"
+               "stats_by_signal = 'scipy.stats' in sys.modules\n"
                "from scipy.linalg import cython_blas\n"
-               "sos = scipy.signal.butter(4, [5, 40], btype='band', fs=1000, output='sos')\n"
+               + calls +
+               "import scipy.stats\n"
                "print(json.dumps({'linalg_by_kernels': linalg_by_kernels, 'dot': dot_ok,\n"
                "    'same_blas': cython_blas is sys.modules['scipy.linalg.cython_blas'],\n"
                "    'expm': float(scipy.linalg.expm(np.zeros((2, 2)))[0, 0]), 'sos': sos.round(12).tolist(),\n"
+               "    'stats_by_signal': stats_by_signal, 'peaks': peaks, 'norm': float(scipy.stats.norm.cdf(0.0)),\n"
                "    'doc': scipy.signal.butter.__doc__}))")
-    plain = _run("import json\nimport scipy.signal\n"
-                 "sos = scipy.signal.butter(4, [5, 40], btype='band', fs=1000, output='sos')\n"
-                 "print(json.dumps({'sos': sos.round(12).tolist(), 'doc': scipy.signal.butter.__doc__}))")
+    plain = _run("import json\nimport numpy as np\nimport scipy.signal\n" + calls +
+                 "print(json.dumps({'sos': sos.round(12).tolist(), 'peaks': peaks, 'doc': scipy.signal.butter.__doc__}))")
     assert not got["linalg_by_kernels"] and got["dot"] and got["same_blas"] and got["expm"] == 1.0
+    assert not got["stats_by_signal"] and got["peaks"] == plain["peaks"] and got["norm"] == 0.5
     assert got["sos"] == plain["sos"]
     assert got["doc"].strip().splitlines()[0] == plain["doc"].strip().splitlines()[0]
     assert len(got["doc"]) < len(plain["doc"])  # the table of array libraries is what was left out
