@@ -1,7 +1,8 @@
 """Layer 2 for CAN: frames (layer 1) + a DBC -> one polars frame of signals per message.
 
 cantools supplies the database model (parsing, messages, signal definitions); the bits are
-extracted by ``dbc.decode_frames`` for all frames of a message at once. Frames are matched to
+extracted by the compiled pass of ``dbc_kernel`` for all frames of a message at once, straight
+from a batch's bytes into the decoded log's columns. Frames are matched to
 messages by (arbitration id, extended flag) — a DBC marks extended ids with bit 31, which
 cantools strips into ``is_extended_frame`` — and, for J1939 messages, by parameter group
 number, so any priority and source address match. Unknown ids and frames shorter than the
@@ -16,7 +17,8 @@ import numpy as np
 import polars as pl
 
 from .fast_can.common import RawFrames
-from .dbc import decode_frames, signal_range
+from .dbc import signal_range
+from .dbc_kernel import decode_into, layout_of
 from .errors import DecodeError
 from .notes import note
 
@@ -119,44 +121,39 @@ class DecodedLog:
     ranges: dict[str, dict[str, tuple[float, float, float]]] = field(default_factory=dict)  # dbc.signal_range
 
 
-class _Columns:
-    """One message's decoded columns, batch after batch, in arrays sized once from the log's
-    expected frame count (when its reader knows it) and grown by half when short: no list of
-    pieces to join at the end, and the heap is not strewn with them."""
+class _Block:
+    """One message's decoded columns (row 0: t_s, then its kept signals), batch after batch, in one
+    block sized once from the log's expected frame count (when its reader knows it) and grown by
+    half when short; the compiled decode writes into it directly (``dbc_kernel``)."""
 
-    def __init__(self):
-        self.cols: dict[str, np.ndarray] = {}
-        self.n = 0
+    def __init__(self, layout, expected: int, first: int):
+        self.layout, self.n = layout, 0
+        self.block = np.empty((1 + len(layout.out_names), max(int(expected * 1.02) + 1024, first)))
 
-    def append(self, cols: dict[str, np.ndarray], *, expected: int = 0) -> None:
-        m = next(iter(cols.values())).size
-        if not self.cols:
-            cap = max(int(expected * 1.02) + 1024, m)
-            self.cols = {k: np.empty(cap, v.dtype) for k, v in cols.items()}
-        cap = next(iter(self.cols.values())).size
+    def room(self, m: int) -> None:
+        cap = self.block.shape[1]
         if self.n + m > cap:
-            cap = max(int(cap * 1.5), self.n + m)
-            self.cols = {k: np.concatenate([v[:self.n], np.empty(cap - self.n, v.dtype)]) for k, v in self.cols.items()}
-        for k, v in cols.items():
-            self.cols[k][self.n:self.n + m] = v
-        self.n += m
+            grown = np.empty((self.block.shape[0], max(int(cap * 1.5), self.n + m)))
+            grown[:, :self.n] = self.block[:, :self.n]
+            self.block = grown
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The columns cut to length (copied only when well over size)."""
-        out = {}
-        for k in list(self.cols):
-            v = self.cols.pop(k)
-            out[k] = v[:self.n].copy() if v.size > 1.25 * self.n + 1024 else v[:self.n]
-        return out
+        """The columns cut to length (copied only when well over size): views of one block."""
+        block, n = self.block, self.n
+        self.block = None
+        if block.shape[1] > 1.25 * n + 1024:
+            block = block[:, :n].copy()
+        return {name: block[i, :n] for i, name in enumerate(("t_s", *self.layout.out_names))}
 
 
 @dataclass(frozen=True)
 class _Prepared:
-    """One batch, matched and gathered: frames per message present, per decoded message
-    (index, t_s, payload matrix, lengths, expected frames of the whole log), unknown ids."""
+    """One batch, matched: frames per message present, per decoded message (index, the batch's
+    frames of it, expected frames of the whole log), the batch, unknown ids."""
 
     present: dict[str, int]
     parts: list
+    raw: RawFrames | None
     unknown: tuple | None
 
 
@@ -178,7 +175,7 @@ class SignalDecoder:
         first = dict(reversed(plain))
         self.keys = np.array(sorted(first), np.int64)
         self.key_message = np.array([first[k] for k in sorted(first)], np.int64)
-        self.pieces: dict[str, _Columns] = {}
+        self.pieces: dict[str, _Block] = {}
         self.unknown: dict[int, int] = {}
         self.short: dict[str, int] = {}
         self.present: dict[str, int] = {}
@@ -199,26 +196,25 @@ class SignalDecoder:
         return which
 
     def prepare(self, raw: RawFrames) -> _Prepared:
-        """A batch matched to the DBC and gathered per message (no state touched: a prefetching
+        """A batch matched to the DBC: each message's frames (no state touched: a prefetching
         thread may run it while ``add_prepared`` decodes the batch before)."""
-        from .can_frames import matrix_of
-
         data = np.flatnonzero(~raw.is_error_frame & ~raw.is_remote_frame)
         fid = raw.arbitration_id[data].astype(np.int64)
         which = self._match(fid, raw.is_extended_id[data])
-        payload_all, length_all = matrix_of(raw.payload, raw.offsets, data, view=True)  # once; messages take rows
+        order = np.argsort(which, kind="stable")  # the frames of each message together, in log order
+        bounds = np.searchsorted(which[order], np.arange(len(self.messages) + 1))
         present, parts = {}, []
         for k, m in enumerate(self.messages):
-            rows = np.flatnonzero(which == k)
-            if rows.size == 0:
+            if bounds[k + 1] == bounds[k]:
                 continue
+            rows = data[order[bounds[k]:bounds[k + 1]]]
             present[m.name] = rows.size
             keep = None if self.wanted is None else self.wanted.get(m.name, ())
             if keep is None or keep:
                 share = rows.size / max(raw.t_s.size, 1) * (raw.expected_frames or 0)  # this message's frames, about
-                parts.append((k, raw.t_s[data[rows]], payload_all[rows], length_all[rows], int(share)))
+                parts.append((k, rows, int(share)))
         unknown = np.unique(fid[which < 0], return_counts=True) if (which < 0).any() else None
-        return _Prepared(present, parts, unknown)
+        return _Prepared(present, parts, raw if parts else None, unknown)
 
     def add(self, raw: RawFrames) -> None:
         self.add_prepared(self.prepare(raw))
@@ -226,15 +222,20 @@ class SignalDecoder:
     def add_prepared(self, batch: _Prepared) -> None:
         for name, n in batch.present.items():
             self.present[name] = self.present.get(name, 0) + n
-        for k, t_s, payload, length, expected in batch.parts:
+        raw = batch.raw
+        for k, rows, expected in batch.parts:
             m = self.messages[k]
-            keep = None if self.wanted is None else self.wanted.get(m.name, ())
-            dec = decode_frames(m, payload, length)
-            if dec.short_frames:
-                self.short[m.name] = self.short.get(m.name, 0) + dec.short_frames
-            cols = {"t_s": t_s}
-            cols.update((name, v) for name, v in dec.signals.items() if keep is None or name in keep)
-            self.pieces.setdefault(m.name, _Columns()).append(cols, expected=expected)
+            piece = self.pieces.get(m.name)
+            if piece is None:
+                keep = None if self.wanted is None else self.wanted.get(m.name, ())
+                piece = self.pieces[m.name] = _Block(layout_of(m, None if keep is None else set(keep)), expected,
+                                                     rows.size)
+            piece.room(rows.size)
+            short = decode_into(piece.layout, raw.payload, raw.offsets[:-1], raw.offsets[1:], rows, raw.t_s,
+                                piece.block, piece.n)
+            piece.n += rows.size
+            if short:
+                self.short[m.name] = self.short.get(m.name, 0) + short
         if batch.unknown is not None:
             for i, c in zip(batch.unknown[0].tolist(), batch.unknown[1].tolist(), strict=True):
                 self.unknown[i] = self.unknown.get(i, 0) + c

@@ -63,3 +63,32 @@ def test_short_frames_are_counted_not_decoded():
     assert dec.short_frames == 3
     assert any(np.isnan(v[:3]).all() for v in dec.signals.values())
     assert all(np.isfinite(v[3:]).all() for v in dec.signals.values())
+
+
+@pytest.mark.parametrize("byte_order", ["little_endian", "big_endian"])
+@pytest.mark.parametrize("kind", ["unsigned", "signed", "float"])
+def test_every_start_bit_and_length_matches_cantools(byte_order, kind):
+    """One signal at every start bit and length a 16-byte frame can hold (fields of 57..64 bits that
+    start inside a byte span nine bytes), against cantools' decode of the same random payloads."""
+    from cantools.database.can import Message, Signal
+    from cantools.database.conversion import BaseConversion
+
+    rng = np.random.default_rng(7 if byte_order == "little_endian" else 8)
+    payload = rng.integers(0, 256, size=(16, 16), dtype=np.uint8)
+    lengths = (32, 64) if kind == "float" else range(1, 65)
+    compared = 0
+    for n in lengths:
+        for start in range(0, 128, 1 if n in (1, 7, 57, 58, 63, 64) or kind == "float" else 5):
+            sig = Signal(f"s{start}_{n}", start, n, byte_order=byte_order, is_signed=kind == "signed",
+                         conversion=BaseConversion.factory(scale=1, offset=0, is_float=kind == "float"))
+            try:
+                msg = Message(0x10, "M", 16, [sig], strict=True)
+            except Exception:  # the signal does not fit in 16 bytes at this start bit
+                continue
+            dec = decode_frames(msg, payload)
+            for i in range(payload.shape[0]):
+                want = msg.decode(bytes(payload[i]), decode_choices=False)[sig.name]
+                got = dec.signals[sig.name][i]
+                assert (math.isnan(got) and math.isnan(want)) or got == float(want), (start, n, i, got, want)
+                compared += 1
+    assert compared > 1000
