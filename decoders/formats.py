@@ -100,6 +100,7 @@ class LogFormat:
 
 
 def log_suffix(path: Path) -> str:
+    """A log's suffix, lower case, ``.gz`` kept with the one before it: ``.asc.gz``."""
     s = [x.lower() for x in Path(path).suffixes]
     return "".join(s[-2:]) if s and s[-1] == ".gz" and len(s) >= 2 else (s[-1] if s else "")
 
@@ -117,6 +118,7 @@ def can_write_suffixes() -> set[str]:
 
 
 def known_suffixes(*, writing: bool = False) -> list[str]:
+    """Every suffix rigreplay reads (or, ``writing``, the simulator writes)."""
     can = can_write_suffixes() if writing else can_read_suffixes()
     return sorted(can | {MCAP_SUFFIX})
 
@@ -147,5 +149,6 @@ def is_log(path: str | Path) -> bool:
 
 
 def manifest_path(path: str | Path) -> Path:
+    """A CAN log's metadata sidecar: ``<log>.manifest.json``."""
     path = Path(path)
     return path.with_name(path.name + MANIFEST_SUFFIX)

@@ -57,6 +57,7 @@ class Crossings:
 
 
 def speed_grid(v_min_mps: float, v_max_mps: float, n: int) -> np.ndarray:
+    """``n`` speeds from ``v_min_mps`` to ``v_max_mps``, geometrically spaced."""
     if not (0 < v_min_mps < v_max_mps):
         raise ArgumentError("speed range", f"need 0 < v_min_mps < v_max_mps, got {v_min_mps}, {v_max_mps}")
     # geometric: narrow unstable bands live at low speed (a 0.3 m/s band near 0.3 m/s is missed by
