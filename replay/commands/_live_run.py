@@ -11,6 +11,9 @@ import time
 import numpy as np
 
 
+RRD_SIGNALS_EVERY_S = 1.0  # an .rrd (no one watching) gets the samples a second at a time: fewer chunks to index
+
+
 class Latency:
     """Frame-to-viewer latency: per frame, the time its samples were flushed to the viewer's sink
     less its bus timestamp (meaningful where the interface stamps frames with the wall clock:
@@ -124,9 +127,10 @@ def _session(args, stream, bus, recorder, db, cmap, tire, rig, opt, stop):
 
     source = str(args.record) if args.record is not None else opt.name
     inputs = tuple(str(p) for p in (args.dbc, args.channels) if p is not None)
+    every_s = RRD_SIGNALS_EVERY_S if args.rrd is not None else 0.0
     session = LiveSession(Window(db, cmap, source=source, inputs=inputs), tire, rig,
-                          LiveOptions(workers=min(args.workers, 1)))
-    sender = LiveSender(stream, tire, rig, analysis=session.analysis)
+                          LiveOptions(workers=min(args.workers, 1), show_s=every_s + 0.3))
+    sender = LiveSender(stream, tire, rig, analysis=session.analysis, signals_every_s=every_s)
     latency = Latency()
     print(f"listening on {opt.name}" + (f", recording to {args.record}" if args.record else "")
           + " (Ctrl-C or SIGTERM to stop)", flush=True)
@@ -153,12 +157,12 @@ def _report(args, session, end, latency, opt, bus_error) -> int:
 
     from ..analysis.result import to_json
 
-    a = session.analysis()
+    a = session.result()
     kept = f"; {end.frames} frames recorded in {args.record}" if args.record is not None else ""
     print(f"stopped ({end.reason}) after {end.frames} frames"
           + (f", the last at t = {end.t_last_s:.3f} s" if end.t_last_s is not None else "") + kept, file=sys.stderr)
     if args.json and a is not None:
-        print(json.dumps(to_json(a.summary()), indent=2))
+        print(json.dumps(to_json(a), indent=2))
     if args.stats:
         p50, p99 = latency.percentile_ms(50), latency.percentile_ms(99)
         print(f"stats: {end.frames} frames, frame-to-viewer latency p50 {p50} ms, p99 {p99} ms", file=sys.stderr)

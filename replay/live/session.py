@@ -22,12 +22,15 @@ from .window import Window
 @dataclass(frozen=True)
 class LiveOptions:
     tick_s: float = 0.05  # a batch of frames is drained, decoded and sent this often
-    detect_every_s: float = 0.1  # the events are sought on the window this often
-    history_s: float = 10.0  # before a lock, the window keeps this much (the brake's apply lies in it)
+    detect_every_s: float = 0.2  # the events are sought on the window this often
+    show_s: float = 0.3  # in between, the Recording of the last this long (longer than the output's interval)
+    history_s: float = 3.0  # before a lock, the window keeps this much (the brake's apply lies in it)
     estimate_every_s: float = 0.25  # the causal estimate of an open event, at most this often (wall clock)
-    model_every_s: float = 1.0  # the model alongside of an open event, at most this often
+    model_every_s: float | None = None  # the model alongside of an open event again this often (None: once,
+    # when the seed window after the rest is in; the whole run comes with the final result)
     max_event_s: float = 600.0  # an event open longer is analysed as it stands (memory stays bounded)
-    workers: int = 1  # analysis worker processes (0: in the session's own thread)
+    workers: int = 1  # 1: two analysis worker processes (causal estimates; model and final); 0: in the session
+    keep_events: int = 20  # the last events kept whole (the .rrd summary); older ones as their results only
     analysis: AnalysisOptions = DEFAULT_OPTIONS
 
 
@@ -62,11 +65,14 @@ class LiveSession:
     def __init__(self, window: Window, tire, rig, opt: LiveOptions = LiveOptions(), *, clock=time.monotonic):
         self.window, self.tire, self.rig, self.opt, self.clock = window, tire, rig, opt, clock
         self.events_opt = for_rig(opt.analysis.events, rig)
-        self.pool = jobs.executor(opt.workers)
+        # the causal estimates in a worker of their own: a model run or a final analysis (a second or
+        # so) never holds up the v* of an event that is running
+        self.pool, self.slow_pool = jobs.executor(opt.workers), jobs.executor(opt.workers)
         self.open: _Open | None = None
         self.n_events = 0
         self.finals: list = []  # pending (Future, Recording) of events whose drum stopped
-        self.finished: list[Finished] = []
+        self.finished: list[EventAnalysis] = []  # the last keep_events
+        self.results: list = []  # every finished event's EventResult
         self.notes: list[str] = []
         self.recording: Recording | None = None  # the last whole window
         self.next_detect = 0.0
@@ -87,8 +93,8 @@ class LiveSession:
             if rec is not None and rec.frame.height > 10:
                 self.recording = tick.recording = rec
                 self._detect(rec, tick)
-        elif self.window.frames and msgs:  # in between: only the newest samples, to show
-            tick.recording = self.window.recording(last_s=self.opt.tick_s + 0.25)
+        elif self.window.t0 is not None and msgs:  # in between: only the newest samples, to show
+            tick.recording = self.window.recording(last_s=self.opt.show_s)
         self._collect(tick, wait=False)
         return tick
 
@@ -120,12 +126,12 @@ class LiveSession:
                                          jobs.event_data(rec, ev, op.index, self.opt.analysis))
         seeded = rec.duration_s - ev.t_rest_s > self.opt.analysis.model.seed_window_s + 0.05
         if seeded and op.model is None and now >= op.next_model:
-            op.next_model = now + self.opt.model_every_s
-            op.model = self.pool.submit(jobs.model_so_far, self.tire, self.rig, self.opt.analysis,
+            op.next_model = now + self.opt.model_every_s if self.opt.model_every_s is not None else float("inf")
+            op.model = self.slow_pool.submit(jobs.model_so_far, self.tire, self.rig, self.opt.analysis,
                                         rec.frame, ev.i_rest, rec.frame.height, op.index)
 
     def _finish(self, rec: Recording, op: _Open) -> None:
-        fut = self.pool.submit(jobs.final, self.tire, self.rig, self.opt.analysis, rec, op.event.t_lock_s, op.index)
+        fut = self.slow_pool.submit(jobs.final, self.tire, self.rig, self.opt.analysis, rec, op.event.t_lock_s, op.index)
         self.finals.append((fut, rec, op))
         self.open = None
 
@@ -148,7 +154,8 @@ class LiveSession:
             if (wait or fut.done()) and o.causal is None and o.model is None:
                 eas, notes = jobs.result_of(fut)
                 tick.finished += [Finished(rec, ea) for ea in eas]
-                self.finished += [Finished(rec, ea) for ea in eas]
+                self.finished = (self.finished + eas)[-self.opt.keep_events:]
+                self.results += [ea.summary() for ea in eas]
                 self.notes += [n for n in notes if n not in self.notes and not n.startswith("no braking")]
             else:
                 keep.append((fut, rec, o))
@@ -164,16 +171,27 @@ class LiveSession:
         try:
             self._collect(tick, wait=True)
         finally:
-            self.pool.shutdown(wait=False, cancel_futures=True)
+            for pool in (self.pool, self.slow_pool):
+                pool.shutdown(wait=False, cancel_futures=True)
         return tick
 
     def analysis(self) -> Analysis | None:
         """Everything finished so far as one ``Analysis`` (the summary, the JSON), on the last window."""
         if self.recording is None:
             return None
-        events = sorted((f.analysis for f in self.finished), key=lambda ea: ea.event.index)
+        events = sorted(self.finished, key=lambda ea: ea.event.index)
         notes = list(self.notes) or ([] if events else ["no braking event (no wheel lock while the drum turned)"])
         return Analysis(self.recording, self.tire, self.rig, events, notes, list(self.window.notes))
+
+    def result(self):
+        """Every finished event's result (``LogResult``: what ``--json`` prints), older ones too."""
+        import dataclasses
+
+        a = self.analysis()
+        if a is None:
+            return None
+        s = a.summary()
+        return dataclasses.replace(s, events=tuple(sorted(self.results, key=lambda e: e.event)))
 
 
 def _numbered(ev: BrakingEvent, index: int) -> BrakingEvent:

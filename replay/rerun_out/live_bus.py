@@ -5,6 +5,8 @@ model alongside so far (``/event_i/ring_speed_radps/model_live``), and, when the
 event's full result (``send_event``) and the summary. Nothing is computed here."""
 from __future__ import annotations
 
+import time
+
 import rerun as rr
 
 from ..analysis.analyze import Analysis
@@ -22,11 +24,14 @@ class LiveSender:
     The new samples go out in the caller's thread (the latency of what the bus said); an event's
     results, which take longer to send, go out in a thread of their own (``close`` waits for it)."""
 
-    def __init__(self, stream, tire, rig, *, analysis):
+    def __init__(self, stream, tire, rig, *, analysis, signals_every_s: float = 0.0):
         import queue
         import threading
 
         self.stream, self.tire, self.rig, self.analysis = stream, tire, rig, analysis
+        # an .rrd indexes every chunk in memory until it is closed: a file gets its samples in
+        # larger pieces (a viewer, every tick)
+        self.signals_every_s, self.next_signals = signals_every_s, 0.0
         self.lane: queue.Queue = queue.Queue()
         self.failed: BaseException | None = None
         self.thread = threading.Thread(target=self._lane, name="rigreplay-live-send", daemon=True)
@@ -50,7 +55,10 @@ class LiveSender:
             send_properties(self.stream, Analysis(rec, self.tire, self.rig, []))
             send_signal_styles(self.stream, rec)
             self.started = True
-        self._signals(rec)
+        now = time.monotonic()
+        if now >= self.next_signals or t.finished:
+            self.next_signals = now + self.signals_every_s
+            self._signals(rec)
         if t.opened or t.causal or t.models or t.finished:
             self.lane.put(t)
 

@@ -95,7 +95,7 @@ def test_live_on_a_virtual_bus_equals_analyze_of_the_recording(name, tire, rig, 
     assert not list(tmp_path.glob(".*part*"))
     assert [r[1:] for r in recorded] == [s[1:] for s in sent]  # the frames, in order, bit for bit
     assert np.allclose([r[0] for r in recorded], [s[0] for s in sent], atol=1e-5, rtol=0)
-    live = session.analysis().summary()
+    live = session.result()
     offline = analyze_log(tmp_path / "rec.blf", LogOptions(dbc=SAMPLES / "rig.dbc", tire=SAMPLES / f"tires/{tire}.toml",
                                                             rig=SAMPLES / "rig.toml")).summary()
     assert len(live.events) == (2 if "two" in name else 1)
@@ -112,7 +112,7 @@ def test_a_bus_that_goes_away_mid_event_keeps_the_recording(tire2, rig, tmp_path
     assert len(recorded) >= 8990
     t_first = sent[0][0]
     assert abs(end.t_last_epoch_s - recorded[-1][0]) < 1e-5 and 4.0 < recorded[-1][0] - t_first < 5.0
-    live = session.analysis().summary()
+    live = session.result()
     offline = analyze_log(tmp_path / "rec.blf", LogOptions(dbc=SAMPLES / "rig.dbc", tire=SAMPLES / "tires/tire2.toml",
                                                             rig=SAMPLES / "rig.toml")).summary()
     assert live.events[0].t_stop_s is None
@@ -151,7 +151,7 @@ def test_events_sigma_and_v_star_arrive_as_the_data_do(tire2, rig, tire2_analysi
     assert any(k.models for _, k in ticks)
     done = [f for _, k in ticks for f in k.finished]
     assert len(done) == 1 and done[0].analysis.event.t_stop_s is not None
-    _same_result(session.analysis().summary(), tire2_analysis.summary())
+    _same_result(session.result(), tire2_analysis.summary())
 
 
 @pytest.mark.parametrize("suffix", [".blf", ".asc", ".log"])

@@ -1,0 +1,245 @@
+"""The live session under a rig's load (issue #26): a player process sends a 4 kHz CAN stream over
+python-can's udp_multicast (the sample test tire2_v10.blf looped, ring 1 kHz + hub, drum, load,
+brake and status: 1.9 kHz, and other traffic the DBC does not know to make up 4 kHz), and this
+process runs ``rigreplay live``'s session on it (recording a BLF, writing an .rrd, one analysis
+worker process), for ``--minutes`` (10 by default; ``--quick``: 1).
+
+Reported:
+- frame-to-viewer latency p50 / p99: per frame, the time its samples were flushed to the .rrd sink
+  less its bus timestamp (udp_multicast stamps a frame when the socket receives it);
+- CPU: this process (user + sys, ``resource``) and the worker (``/proc/<pid>/stat``), as % of one
+  core over the run, and per minute;
+- RSS of this process and of the worker at the start (after the first minute's warm-up) and end;
+- frames sent / received;
+- v* first reported: for the first events, the time from the frame that made v* observable to the
+  moment the session had it. "Made it observable": the earliest data end T (scanned in 20 ms steps
+  on the event's recorded data, the same estimator) at which the estimate on the data up to T
+  gives a v*. Targets: latency p99 <= 100 ms, CPU < 25 % of one core, flat memory, first v* <= 0.5 s.
+
+``--gap-s G`` puts G s of rolling at speed (the log's first 3 s, repeated) between the tests
+(default 0: a braking event every 6.6 s, the heaviest case).
+
+Usage: python bench/bench_live.py [--minutes M | --quick] [--gap-s G] [--events N]
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import itertools
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+S = ROOT / "sample_logs"
+GROUP, PORT = "239.74.163.21", 43921
+RATE_HZ = 4000.0
+
+
+def stream(minutes: float, gap_s: float):
+    """The player's frames: the sample test looped (with ``gap_s`` of rolling between), and filler
+    frames (ids 0x300-0x30F, not in the DBC) to make RATE_HZ in all."""
+    import can
+
+    from rigreplay.replay.live.play import log_messages
+
+    base = list(log_messages(S / "tire2_v10.blf"))
+    t0 = base[0].timestamp
+    span = base[-1].timestamp - t0 + 0.001
+    rolling = [m for m in base if m.timestamp - t0 < 3.0]
+    log_rate = len(base) / span
+    filler_dt = 1.0 / max(RATE_HZ - log_rate, 1.0)
+    end_s, shift, k = minutes * 60.0, 0.0, 0
+    next_fill = 0.0
+    while shift < end_s:
+        passes = [rolling] * int(np.ceil(gap_s / 3.0)) + [base]
+        for seg in passes:
+            seg_span = (seg[-1].timestamp - t0) + 0.001
+            for m in seg:
+                t = m.timestamp - t0 + shift
+                while next_fill < t:
+                    k += 1
+                    yield can.Message(timestamp=next_fill, arbitration_id=0x300 + k % 16, is_extended_id=False,
+                                      data=k.to_bytes(8, "little"))
+                    next_fill += filler_dt
+                yield can.Message(timestamp=t, arbitration_id=m.arbitration_id, is_extended_id=m.is_extended_id,
+                                  data=m.data, dlc=m.dlc)
+            shift += seg_span
+            if shift >= end_s:
+                return
+
+
+def player(minutes: float, gap_s: float) -> None:
+    import can
+
+    from rigreplay.replay.live.play import play
+
+    with can.Bus(interface="udp_multicast", channel=GROUP, port=PORT) as bus:
+        end = play(stream(minutes, gap_s), bus, pace=1.0)
+    print(json.dumps({"sent": end.frames, "seconds": end.seconds, "late_s": end.late_s}), flush=True)
+
+
+def _proc_cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _workers_cpu_s(pids) -> float:
+    return sum(_proc_cpu_s(p) for p in pids)
+
+
+@contextlib.contextmanager
+def _sink(kind: str, tmp: Path, stream, blueprint):
+    """An .rrd, or a headless gRPC server (the viewer's end without a window), the stream connected."""
+    from rigreplay.replay.rerun_out.rrd_file import rrd_file
+    from rigreplay.replay.rerun_out.sinks import viewer_executable
+
+    if kind == "rrd":
+        with rrd_file(tmp / "live.rrd", stream, blueprint=blueprint) as st:
+            yield st
+        return
+    server = subprocess.Popen([viewer_executable(), "--serve-grpc", "--port", "9931", "--server-memory-limit", "300MB"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        time.sleep(2.0)
+        stream.connect_grpc("rerun+http://127.0.0.1:9931/proxy", default_blueprint=blueprint)
+        yield stream
+        stream.flush()
+    finally:
+        os.killpg(server.pid, 15)
+        server.wait(timeout=10)
+
+
+def _rss_mb(pid: int | str = "self") -> float:
+    return int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def _self_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def observable_at(f, tire, rig, opt) -> float | None:
+    """The earliest data end (20 ms steps) at which the estimate on the event's data gives a v*."""
+    from rigreplay.replay.analysis.analyze import event_slice
+    from rigreplay.replay.live import jobs
+
+    ev, frame = f.analysis.event, f.recording.frame
+    sl = event_slice(frame, ev, opt.oscillation)
+    t = frame["t_s"].to_numpy()
+    for upto in range(sl.start + 100, sl.stop, 20):
+        d = jobs.EventData(ev.index, *(frame[c].to_numpy()[sl.start:upto] for c in
+                                      ("t_s", "ring_speed_radps", "dyno_speed_mps", "normal_load_n")),
+                           float(max(ev.v_brake_mps or 0.0, ev.v_lock_mps)) + 0.5)
+        if jobs.causal(tire, rig, opt, d).v_star.v_star_mps is not None:
+            return float(t[upto - 1])
+    return None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--quick", action="store_true", help="1 minute")
+    ap.add_argument("--gap-s", type=float, default=0.0)
+    ap.add_argument("--events", type=int, default=5, help="events whose first v* delay is measured")
+    ap.add_argument("--sink", choices=("grpc", "rrd"), default="grpc",
+                    help="a headless viewer server (`rerun --serve-grpc`, default) or an .rrd file")
+    ap.add_argument("--player", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    minutes = 1.0 if args.quick else args.minutes
+    if args.player:
+        return player(minutes, args.gap_s)
+    warnings.simplefilter("ignore")
+    import can
+
+    from rigreplay.decoders.can_signals import load_dbc
+    from rigreplay.decoders.channels import load_map
+    from rigreplay.models import load_rig, load_tire
+    from rigreplay.replay.commands._live_run import Latency
+    from rigreplay.replay.live.recorder import Recorder
+    from rigreplay.replay.live.run import run_bus
+    from rigreplay.replay.live.session import LiveOptions, LiveSession
+    from rigreplay.replay.live.source import enlarge_receive_buffer
+    from rigreplay.replay.live.window import Window
+    from rigreplay.replay.rerun_out.blueprint import Layout, build_blueprint
+    from rigreplay.replay.rerun_out.live_bus import LiveSender
+    from rigreplay.replay.rerun_out.sinks import new_stream
+
+    tire, rig = load_tire(S / "tires/tire2.toml"), load_rig(S / "rig.toml")
+    tmp = Path(tempfile.mkdtemp(prefix="bench_live."))
+    window = Window(load_dbc(S / "rig.dbc"), load_map(None), source=str(tmp / "rec.blf"))
+    session = LiveSession(window, tire, rig, LiveOptions(workers=1, show_s=1.3 if args.sink == "rrd" else 0.3))
+    bus = can.Bus(interface="udp_multicast", channel=GROUP, port=PORT)
+    enlarge_receive_buffer(bus)
+    time.sleep(3.0)  # the worker process is up and warm
+    worker_pids = list(session.pool._processes) + list(session.slow_pool._processes)
+    proc = subprocess.Popen([sys.executable, __file__, "--player", "--minutes", str(minutes), "--gap-s", str(args.gap_s)],
+                            stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    latency, samples, kept = Latency(), [], []
+    cpu0, wcpu0, wall0 = _self_cpu_s(), _workers_cpu_s(worker_pids), time.monotonic()
+    next_sample = [wall0]
+    stream_ = new_stream("bench_live")
+    with _sink(args.sink, tmp, stream_, build_blueprint(Layout([]))) as st:
+        sender = LiveSender(st, tire, rig, analysis=session.analysis, signals_every_s=1.0 if args.sink == "rrd" else 0.0)
+
+        def on_tick(t):
+            sender.tick(t)
+            st.flush()
+            kept.extend(t.finished[:max(0, args.events - len(kept))])
+            latency.add(t.bus_t_s, time.time())
+            now = time.monotonic()
+            if now >= next_sample[0]:
+                samples.append((now - wall0, _self_cpu_s() - cpu0, _workers_cpu_s(worker_pids) - wcpu0, _rss_mb(),
+                                sum(_rss_mb(p) for p in worker_pids)))
+                next_sample[0] = now + 10.0
+
+        end = run_bus(bus, session, on_tick=on_tick, recorder=Recorder(tmp / "rec.blf"), idle_stop_s=2.0,
+                      stop=lambda: proc.poll() is not None and time.monotonic() - wall0 > 5)
+        sender.close()
+    bus.shutdown()
+    played = json.loads(proc.stdout.read().strip().splitlines()[-1])
+    report(args, minutes, end, played, latency, samples, session, kept, tire, rig)
+
+
+def report(args, minutes, end, played, latency, samples, session, kept, tire, rig) -> None:
+    wall, cpu, wcpu, rss, wrss = samples[-1]
+    first_min = next((s for s in samples if s[0] >= 60.0), samples[0])
+    print(f"bench_live: {minutes:g} min at {RATE_HZ:.0f} frames/s (gap {args.gap_s:g} s between tests), "
+          f"{played['sent']} sent, {end.frames} received ({played['sent'] - end.frames} lost), "
+          f"{len(session.results)} events analysed, player at most {1e3 * played['late_s']:.1f} ms late")
+    print(f"  latency frame -> viewer sink: p50 {latency.percentile_ms(50):.0f} ms, "
+          f"p99 {latency.percentile_ms(99):.0f} ms, p99.9 {latency.percentile_ms(99.9):.0f} ms (target p99 <= 100)")
+    print(f"  CPU over {wall:.0f} s: session {100 * cpu / wall:.1f} % of a core, worker {100 * wcpu / wall:.1f} %, "
+          f"both {100 * (cpu + wcpu) / wall:.1f} % (target < 25 %)")
+    print(f"  RSS session {first_min[3]:.0f} MB at {first_min[0]:.0f} s -> {rss:.0f} MB at {wall:.0f} s; worker "
+          f"{first_min[4]:.0f} -> {wrss:.0f} MB")
+    for a, b in itertools.pairwise(samples[::6]):
+        print(f"    {a[0]:5.0f}-{b[0]:5.0f} s: session {100 * (b[1] - a[1]) / (b[0] - a[0]):5.1f} %, "
+              f"worker {100 * (b[2] - a[2]) / (b[0] - a[0]):5.1f} %, RSS {b[3]:.0f} / {b[4]:.0f} MB")
+    delays = []
+    for f in kept:
+        i = f.analysis.event.index
+        t_obs = observable_at(f, tire, rig, session.opt.analysis)
+        got = session.first_v_star.get(i)
+        if t_obs is None or got is None:
+            print(f"  event {i}: v* observable at {t_obs}, first reported {got}")
+            continue
+        delay = got[0] - (session.window.t0 + t_obs)
+        delays.append(delay)
+        print(f"  event {i}: v* observable with the data to t = {t_obs:.3f} s, reported with data to "
+              f"{got[1]:.3f} s, {1e3 * delay:.0f} ms after that frame arrived")
+    if delays:
+        print(f"  first v*: at most {1e3 * max(delays):.0f} ms after the data made it observable (target <= 500)")
+
+
+if __name__ == "__main__":
+    main()
