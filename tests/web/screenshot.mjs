@@ -1,6 +1,6 @@
 // Screenshots of the Rerun web viewer, through the Chrome DevTools protocol (puppeteer-core).
 // usage: node screenshot.mjs CHROMIUM URL OUT_DIR WIDTH HEIGHT TAB_X TAB_Y
-// Writes OUT_DIR/tab0.png (the viewer as it opens), then clicks (TAB_X, TAB_Y) - the second
+// Writes OUT_DIR/tab0.png (the viewer once the test says it has drawn: see below), then clicks (TAB_X, TAB_Y) - the second
 // event's tab - and writes OUT_DIR/tab1.png. Prints one JSON line of what it did.
 import puppeteer from "puppeteer-core";
 
@@ -19,9 +19,16 @@ try {
   page.on("console", (m) => { if (m.type() === "error") log.push(m.text().slice(0, 200)); });
   await page.goto(url, { waitUntil: "networkidle2", timeout: 60000 });
   await page.waitForSelector("canvas", { timeout: 60000 });
-  // the viewer is a WebAssembly app drawing into a canvas: give it time to load the wasm,
-  // connect to the data server and draw the recording
-  await new Promise((r) => setTimeout(r, 15000));
+  // the viewer is a WebAssembly app drawing into a canvas: it loads the wasm, connects to the
+  // data server and draws the recording as it arrives (slower on a loaded machine). A shot every
+  // 2 s (OUT_DIR/wait<k>.png) until the test, which looks at them, writes OUT_DIR/ready, or 120 s
+  const fs = await import("node:fs");
+  const t0 = Date.now();
+  for (let k = 0; !fs.existsSync(`${outDir}/ready`) && Date.now() - t0 < 120000; k++) {
+    await new Promise((r) => setTimeout(r, 2000));
+    await page.screenshot({ path: `${outDir}/wait${k}.part.png` });
+    fs.renameSync(`${outDir}/wait${k}.part.png`, `${outDir}/wait${k}.png`);
+  }
   await page.screenshot({ path: `${outDir}/tab0.png` });
   await page.mouse.click(Number(tabX), Number(tabY));
   await new Promise((r) => setTimeout(r, 4000));

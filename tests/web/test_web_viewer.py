@@ -65,6 +65,21 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _wait_until_drawn(shooter, folder: Path, timeout_s: float = 150) -> None:
+    """Look at the screenshots the script takes every 2 s; once every plot area has content (the
+    data have arrived: slower on a loaded machine), tell it to go on (``ready``)."""
+    deadline, seen = time.monotonic() + timeout_s, 0
+    while time.monotonic() < deadline and shooter.poll() is None:
+        shot = folder / f"wait{seen}.png"
+        if not shot.exists():
+            time.sleep(0.3)
+            continue
+        seen += 1
+        if all(content(shot, box) > 0.02 for box in AREAS.values()):
+            break
+    (folder / "ready").write_text("")
+
+
 def test_web_viewer_shows_both_event_tabs(tmp_path):
     chromium = _chromium()
     script = _puppeteer()
@@ -82,9 +97,13 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
             if line.startswith("serving the web viewer: open "):
                 url = line.split("open ", 1)[1].strip()
         assert url is not None and url.startswith("http://127.0.0.1:"), "view --serve-web printed no URL"
-        r = subprocess.run(["node", str(script), chromium, url, str(tmp_path), str(W), str(H), *map(str, TAB1_XY)],
-                           capture_output=True, text=True, timeout=300, cwd=NODE_HOME)
-        assert r.returncode == 0, r.stderr[-2000:]
+        shooter = subprocess.Popen(["node", str(script), chromium, url, str(tmp_path), str(W), str(H),
+                                    *map(str, TAB1_XY)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   cwd=NODE_HOME)
+        _wait_until_drawn(shooter, tmp_path)
+        out, err = shooter.communicate(timeout=300)
+        assert shooter.returncode == 0, err[-2000:]
+        r = subprocess.CompletedProcess(shooter.args, shooter.returncode, out, err)
         json.loads(r.stdout.strip().splitlines()[-1])
         shots = [tmp_path / "tab0.png", tmp_path / "tab1.png"]
         for shot in shots:
