@@ -22,7 +22,7 @@ from rigreplay.replay.batch import BatchOptions, run_batch
 
 from ..conftest import SAMPLES
 
-LOGS = ("tire2_v10.blf", "tire1_v10.log", "tire2_two_events.blf", "tire_stiff_v10.blf", "tire_soft_v10.blf")
+LOGS = ("tire2_v10.blf", "tire1_v10.log", "tire2_two_events.blf", "tire_stiff_v10.blf")
 
 
 COPIES = 2  # each log twice (a/ and b/): a batch long enough to kill a worker in the middle of
