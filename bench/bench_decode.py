@@ -267,6 +267,40 @@ def long_log(cache: Path) -> Path:
     return path
 
 
+def blf_floor(path: Path) -> tuple[float, float]:
+    """(s to inflate every log container of a BLF, s for one copy of the inflated bytes): the
+    physical floor of reading that file — no parse, no decode (best of three, in this process)."""
+    import struct
+    import zlib
+
+    raw = path.read_bytes()
+    base, container = struct.Struct("<4sHHLL"), struct.Struct("<H6xL4x")  # python-can's blf.py layouts
+    pos = struct.unpack_from("<L", raw, 4)[0]  # the file header's size
+    blobs = []
+    while pos + base.size <= len(raw):
+        sig, head, _, size, kind = base.unpack_from(raw, pos)
+        if sig != b"LOBJ":
+            break
+        if kind == 10:  # LOG_CONTAINER
+            method, _ = container.unpack_from(raw, pos + base.size)
+            blobs.append((method, raw[pos + base.size + container.size:pos + size]))
+        pos += size + size % 4
+    t_inflate = t_copy = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        parts = [zlib.decompress(b) if m == 2 else b for m, b in blobs]
+        t1 = time.perf_counter()
+        one = bytearray(sum(len(x) for x in parts))
+        at = 0
+        for x in parts:
+            one[at:at + len(x)] = x
+            at += len(x)
+        t2 = time.perf_counter()
+        t_inflate, t_copy = min(t_inflate, t1 - t0), min(t_copy, t2 - t1)
+        del parts, one
+    return t_inflate, t_copy
+
+
 def bench_end_to_end(cache: Path) -> None:
     rigreplay = [sys.executable, "-m", "rigreplay.replay.cli"]
     out = cache / "e2e.parquet"
@@ -286,6 +320,14 @@ def bench_end_to_end(cache: Path) -> None:
             print(f"decode {n / 1e6:.0f} M-frame {suffix:4s} end to end: rigreplay decode {ours[0]:.1f} s (peak RSS "
                   f"{ours[1]:.0f} MB, {'meets' if ours[1] < 1024 else 'MISSES'} the 1 GB target), python-can+cantools "
                   f"per frame {base:.1f} s: ratio {ratio:.1f}x ({verdict})")
+            if suffix == ".blf":
+                inflate, copy = blf_floor(path)
+                floor = inflate + copy
+                target = (f"{'meets' if ours[0] <= 3 * floor else 'MISSES'} the 3x-floor target; "
+                          f"{'meets' if ratio >= 15 else 'MISSES'} the 15x target" if n >= 10_000_000 else
+                          f"{'meets' if ours[0] <= 1.0 else 'MISSES'} the 1.0 s target")
+                print(f"  floor of that file: inflate {inflate:.2f} s + one copy {copy:.2f} s = {floor:.2f} s; "
+                      f"decode = {ours[0] / floor:.1f}x the floor ({target})")
     path = long_log(cache)
     wall, rss, _ = child([*rigreplay, "analyze", str(path)])
     print(f"analyze of a 1-hour, 10-event log ({path.stat().st_size / 1e6:.0f} MB BLF): {wall:.1f} s, peak RSS "
