@@ -112,7 +112,22 @@ SLOW = (
 )
 
 
+# the longest tests (tens of seconds: a browser, a cluster, processes on a bus, the native viewer,
+# the fault battery): run first, so that with `-n 2` the other worker takes the many short ones
+# beside them instead of one worker finishing a long test alone at the end
+FIRST = (
+    "tests/web/test_web_viewer.py::",
+    "tests/replay/test_dask_cluster.py::",
+    "tests/replay/test_live.py::test_play_and_live_across_processes",
+    "tests/test_faults.py::test_r2_bench_faults",
+    "tests/web/test_native_viewer.py::",
+)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.startswith(SLOW):
             item.add_marker(pytest.mark.slow)
+    rank = {item.nodeid: next((i for i, p in enumerate(FIRST) if item.nodeid.startswith(p)), len(FIRST))
+            for item in items}
+    items.sort(key=lambda item: rank[item.nodeid])  # stable: the rest keep their order

@@ -90,7 +90,7 @@ def _same_result(live, offline):
 def test_live_on_a_virtual_bus_equals_analyze_of_the_recording(name, tire, rig, tmp_path, request):
     tire_params = request.getfixturevalue(tire)
     session, end, sent = _live_virtual(SAMPLES / name, tire_params, rig, tmp_path, pace=10.0)
-    assert end.reason == "idle" and end.frames == len(sent)
+    assert end.reason == "idle" and end.frames == len(sent), (end.reason, repr(end.error), end.frames, len(sent))
     recorded = _frames(tmp_path / "rec.blf")
     assert not list(tmp_path.glob(".*part*"))
     assert [r[1:] for r in recorded] == [s[1:] for s in sent]  # the frames, in order, bit for bit
