@@ -96,9 +96,17 @@ def _pins(stream, root: str, p) -> None:
         _log(stream, f"{root}/v_star_interval", rr.LineStrips2D(bar, colors=[MEASURED], radii=[-1.5]))
 
 
+# the parts of a sigma(v) picture that one picture has and another may not: each is drawn or cleared,
+# so a picture sent over an earlier one (a live session's estimates, then the final result) leaves
+# none of the earlier one's behind
+SIGMA_V_PARTS = ("measured_band", "measured", "v_star_stem", "v_star", "v_star_label", "v_star_interval", "status")
+
+
 def send_sigma_of_speed(stream, root: str, p) -> None:
     """``p``: an ``analysis.picture.SigmaOfSpeed``. No legend in the scene: the view's title names
     the colours."""
+    for part in SIGMA_V_PARTS:
+        rr.log(f"{root}/{part}", rr.Clear(recursive=False), static=True, recording=stream)
     _axes(stream, root, p.v_max_mps)
     _log(stream, f"{root}/model", rr.LineStrips2D([_xy(p.v_mps, p.sigma_model_per_s)], colors=[MODEL], radii=[-1.5]))
     if p.v_fit_mps.size:
