@@ -1,6 +1,12 @@
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+# as in the CLI's own processes (replay/startup.py): OpenBLAS on one thread, set before numpy loads.
+# The analysis' linear algebra is on matrices of a few rows; two test workers each waking a BLAS
+# thread pool on 2 cores only wait on each other
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import pytest
 
@@ -107,8 +113,11 @@ SLOW = (
     "tests/test_faults.py::test_8_mf4_layout",
     "tests/test_faults.py::test_r2_13_",
     "tests/replay/test_rerun_export.py::test_documented_entities",
-    "tests/replay/test_live.py::test_play_and_live_across_processes",
-    "tests/replay/test_live.py::test_live_on_a_virtual_bus_equals_analyze_of_the_recording[tire2_two",
+    "tests/replay/test_live.py::",  # buses, threads, worker processes: seconds each
+    "tests/replay/test_serve_web.py::test_a_stop_signal",
+    "tests/replay/test_rerun_export.py::test_ring_speed_equals_cantools",
+    "tests/test_startup_imports.py::",  # fresh processes, each importing the libraries it checks
+    "tests/test_http.py::test_11_",
 )
 
 
