@@ -21,6 +21,7 @@ from .dbc import signal_range
 from .dbc_kernel import decode_into, layout_of
 from .errors import DecodeError
 from .notes import note
+from .time_filter import StepTally, inside
 
 
 class DbcError(DecodeError, ValueError):
@@ -119,6 +120,7 @@ class DecodedLog:
     short_frames: dict[str, int] = field(default_factory=dict)  # message -> frames too short
     present: dict[str, int] = field(default_factory=dict)  # message -> frames in the log (decoded or not)
     ranges: dict[str, dict[str, tuple[float, float, float]]] = field(default_factory=dict)  # dbc.signal_range
+    tallies: dict[str, StepTally] = field(default_factory=dict)  # with ``keep_s``: each kept message's whole-log steps
 
 
 class _Block:
@@ -161,11 +163,15 @@ class SignalDecoder:
     """Decodes CAN frames with a DBC a batch of ``RawFrames`` at a time (``add``), so a log of any
     length streams through; ``result`` joins the batches. ``wanted`` (message -> signal names, or
     None for all of them) keeps only what the caller uses; unknown ids are counted against the
-    whole DBC either way."""
+    whole DBC either way. ``keep_s`` (flat sorted span bounds, log time: ``time_filter.inside``)
+    keeps only the frames in those spans, and tallies every kept message's steps over the whole
+    log (``tallies``: what its gaps and lost samples are, and its first and last time)."""
 
-    def __init__(self, db, *, source: str = "", wanted: dict[str, set[str] | None] | None = None):
+    def __init__(self, db, *, source: str = "", wanted: dict[str, set[str] | None] | None = None,
+                 keep_s: np.ndarray | None = None):
         self.source, self.messages = source, list(db.messages)
-        self.wanted = wanted
+        self.wanted, self.keep_s = wanted, keep_s
+        self.tallies: dict[str, StepTally] = {}
         self.pgn = [int(pgn_of(np.array([m.frame_id]))[0]) if _is_j1939(m) else -1 for m in self.messages]
         self.j1939 = [k for k, p in enumerate(self.pgn) if p >= 0]
         # (id | extended << 32) of the plain messages, sorted, and the message each key is; the
@@ -210,9 +216,12 @@ class SignalDecoder:
             rows = data[order[bounds[k]:bounds[k + 1]]]
             present[m.name] = rows.size
             keep = None if self.wanted is None else self.wanted.get(m.name, ())
-            if keep is None or keep:
+            if (keep is None or keep) and self.keep_s is None:
                 share = rows.size / max(raw.t_s.size, 1) * (raw.expected_frames or 0)  # this message's frames, about
-                parts.append((k, rows, int(share)))
+                parts.append((k, rows, int(share), None))
+            elif keep is None or keep:  # the spans only (the block grows as they come); every time tallied
+                times = raw.t_s[rows]
+                parts.append((k, rows[inside(times, self.keep_s)], 0, times))
         unknown = np.unique(fid[which < 0], return_counts=True) if (which < 0).any() else None
         return _Prepared(present, parts, raw if parts else None, unknown)
 
@@ -223,8 +232,10 @@ class SignalDecoder:
         for name, n in batch.present.items():
             self.present[name] = self.present.get(name, 0) + n
         raw = batch.raw
-        for k, rows, expected in batch.parts:
+        for k, rows, expected, times in batch.parts:
             m = self.messages[k]
+            if times is not None:
+                self.tallies.setdefault(m.name, StepTally()).add(times)
             piece = self.pieces.get(m.name)
             if piece is None:
                 keep = None if self.wanted is None else self.wanted.get(m.name, ())
@@ -258,18 +269,19 @@ class SignalDecoder:
         if self.short:
             note(f"{self.source}: frames shorter than the DBC says, signals left NaN: "
                           + ", ".join(f"{k} ({v})" for k, v in self.short.items()), DecodeWarning, stacklevel=3)
-        return DecodedLog(out, units, dict(self.unknown), dict(self.short), dict(self.present), ranges)
+        return DecodedLog(out, units, dict(self.unknown), dict(self.short), dict(self.present), ranges,
+                          {n: tally.close() for n, tally in self.tallies.items()})
 
 
 def decode_can(frames, db, *, source: str = "", wanted: dict[str, set[str] | None] | None = None,
-               as_arrays: bool = False, ahead: bool = False) -> DecodedLog:
+               as_arrays: bool = False, ahead: bool = False, keep_s: np.ndarray | None = None) -> DecodedLog:
     """Decode all data frames of a CAN frame table (a polars frame from ``can_frames.read_frames``,
     one ``RawFrames`` or an iterable of ``RawFrames`` batches) with ``db``; ``wanted`` and
-    ``as_arrays`` as for ``SignalDecoder``; ``ahead``: the next batches are read, matched and
+    ``as_arrays`` and ``keep_s`` as for ``SignalDecoder``; ``ahead``: the next batches are read, matched and
     gathered in a thread while this one decodes (``prefetch``)."""
     from .can_frames import raw_from_frame
 
-    dec = SignalDecoder(db, source=source, wanted=wanted)
+    dec = SignalDecoder(db, source=source, wanted=wanted, keep_s=keep_s)
     if isinstance(frames, pl.DataFrame):
         frames = [raw_from_frame(frames)]
     elif isinstance(frames, RawFrames):

@@ -56,9 +56,13 @@ class Recording:
     inputs: tuple[str, ...] = ()  # every file this recording was read from: log, manifest, DBC, channel map
     notes: tuple[str, ...] = ()  # what reading it noticed (damage, dropped or odd samples): decoders/notes.py
     channels: dict[str, ChannelInfo] = field(default_factory=dict)  # role -> where it came from, in detail
+    spans: np.ndarray | None = None  # (n, 2) rows (t from, t to) s: only these were read (decoders/spans.py)
+    log_duration_s: float | None = None  # with spans: the whole log's duration (the frame ends earlier)
 
     @property
     def duration_s(self) -> float:
+        if self.log_duration_s is not None:
+            return self.log_duration_s
         return float(self.frame["t_s"][-1]) if self.frame.height else 0.0
 
 

@@ -11,11 +11,22 @@ Which files describe a log: the rule, once
 - What reading noticed (damage, dropped or implausible samples) travels on the Recording
   (``Recording.notes``) into ``Analysis.warnings`` — never through process-global warning
   filters, so threads analyzing logs side by side keep theirs apart.
+
+Long logs: read in the events' spans
+- A CAN log of ``LONG_LOG_FRAMES`` frames or more (a BLF by its header's object count, another
+  format by its size at ``TEXT_BYTES_PER_FRAME``; about a quarter of an hour of the sample rig)
+  is read twice: a cheap pass over the drum, the brake and a reduced hub finds where its braking
+  events can be (``analysis/event_spans.py``), and a second pass keeps only the frames in those
+  spans (``decoders/spans.py``): memory bounded by the spans, not the log; events, v* and times
+  (from the whole log's t0) as a whole-log read gives them. ``LogOptions.read`` forces either
+  way ("whole", "spans"; "auto" is the rule). Every command that opens a log by ``open_log``
+  (analyze, export, view, batch, report, fit) follows it; shorter logs and MCAP are read whole.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from ..decoders.notes import collecting
 from ..decoders.recording import Recording, open_recording
@@ -30,6 +41,32 @@ class LogOptions:
     channels: str | Path | None = None  # channel map
     flags_win: bool = True  # the tire/rig flags over the log's own files (see the module doc)
     analysis: AnalysisOptions = DEFAULT_OPTIONS
+    read: Literal["auto", "whole", "spans"] = "auto"  # a long log in its events' spans (module doc)
+
+
+LONG_LOG_FRAMES = 2_000_000
+TEXT_BYTES_PER_FRAME = 30  # a candump / ASC line, about (a frame count from the size alone)
+
+
+def is_long(path: str | Path) -> bool:
+    """The rule of the module doc: a CAN log of LONG_LOG_FRAMES frames or more."""
+    import struct
+
+    from ..decoders.formats import format_of
+    from ..decoders.fast_can.blf_containers import FILE_HEADER
+
+    path = Path(path)
+    if not path.is_file() or format_of(path).family != "can":
+        return False
+    if path.suffix.lower() == ".blf":
+        with path.open("rb") as fh:
+            raw = fh.read(FILE_HEADER.size)
+        try:
+            head = FILE_HEADER.unpack_from(raw)
+        except struct.error:
+            return False
+        return head[0] == b"LOGG" and head[12] >= LONG_LOG_FRAMES
+    return path.stat().st_size >= LONG_LOG_FRAMES * TEXT_BYTES_PER_FRAME
 
 
 def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Recording:
@@ -40,6 +77,12 @@ def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Recording:
     subclass on a log that cannot be read. The notes are not issued as Python warnings too
     (open_recording's own callers hear them that way): they are the caller's to show."""
     with collecting():  # takes what open_recording re-issues, in this context only
+        if opt.read == "spans" or (opt.read == "auto" and is_long(source)):
+            from ..decoders.spans import open_spans
+            from .analysis.event_spans import event_spans
+
+            spans = event_spans(source, dbc=opt.dbc, channels=opt.channels, opt=opt.analysis.events)
+            return open_spans(source, spans, dbc=opt.dbc, channels=opt.channels)
         return open_recording(source, dbc=opt.dbc, channels=opt.channels)
 
 

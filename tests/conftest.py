@@ -70,6 +70,9 @@ def tire2_analysis():
 # corpora): the `slow` tier. `pytest -m "not slow"` is the inner loop; `make test` runs all.
 # One list rather than a mark in every file, so the tiering is seen (and changed) in one place.
 SLOW = (
+    "tests/replay/test_spans.py::test_the_spans",
+    "tests/replay/test_spans.py::test_without",
+    "tests/replay/test_spans.py::test_an_event",
     "tests/replay/test_dask_cluster.py::",
     "tests/web/",
     "tests/replay/test_batch.py::",

@@ -1,0 +1,110 @@
+"""A CAN log read only in stretches (``spans``): the ``Recording`` of ``open_recording`` with the
+frames outside the spans left out as they stream past, so memory is bounded by the spans, not
+the log (what ``replay/logs.py`` does with an hour-long log: the braking events' spans only).
+
+The recording is the whole log's where it was read: times from the whole log's t0 (the first
+frame of the mapped messages), the frame the spans one after the other (a span boundary breaks
+the interpolation like a gap, but is not reported as one), and the whole log's gaps and lost
+samples (``time_filter.StepTally``, counted over every frame) and notes (damage, unknown ids).
+``Recording.spans`` says what was read; ``Recording.duration_s`` is the whole log's.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import polars as pl
+
+from .align import steps
+from .can_frames import iter_frames
+from .can_signals import decode_can, load_dbc
+from .channels import ChannelMap, load_map
+from .errors import UnsupportedFormatError
+from .formats import format_of, manifest_path
+from .heap import release_free_heap
+from .notes import collecting, reissue
+from .recording import (BASE_ROLE, Recording, _aligned, _find_dbc, _Layout, _Roles, _Signals, _wanted,
+                        read_manifest, roles_of)
+from .time_filter import StepTally
+
+
+def open_spans(path: str | Path, spans_s: np.ndarray, *, dbc: str | Path | None = None,
+               channels: str | Path | ChannelMap | None = None) -> Recording:
+    """The ``Recording`` of a CAN log's spans ``spans_s`` ((n, 2) rows (from, to), log time, sorted
+    and disjoint) — see the module doc; ``dbc`` and ``channels`` as for ``open_recording``."""
+    path = Path(path)
+    failure = None
+    rec = None
+    with collecting() as notes:
+        try:
+            rec = _read(path, np.asarray(spans_s, np.float64).reshape(-1, 2), dbc, channels)
+        except BaseException as exc:  # its notes say why: they go out first
+            failure = exc
+    reissue(notes)
+    if failure is not None:
+        raise failure
+    return dataclasses.replace(rec, notes=tuple(m for m, _ in notes))
+
+
+def _read(path: Path, spans: np.ndarray, dbc, channels) -> Recording:
+    if format_of(path).family != "can":
+        raise UnsupportedFormatError(str(path), "only a CAN log is read in spans")
+    cmap = channels if isinstance(channels, ChannelMap) else load_map(channels)
+    meta = read_manifest(path)
+    dbc_path = _find_dbc(path, dbc, meta)
+    dec = decode_can(iter_frames(path), load_dbc(dbc_path), source=str(path), wanted=_wanted(cmap),
+                     as_arrays=True, ahead=True, keep_s=spans.ravel())
+    release_free_heap()
+    side = manifest_path(path)
+    sig = _Signals(can=dec.messages, can_units=dec.units, can_ranges=dec.ranges, metadata=meta,
+                   inputs=[str(side)] * side.exists() + [str(dbc_path)])
+    roles = roles_of(path, sig, cmap)
+    tallies = {r: dec.tallies[_message(ch.source)] for r, ch in roles.channels.items()}
+    t0 = min(t.first_s for t in tallies.values())
+    roles, layout = _span_layout(roles, t0, tallies, spans - t0)
+    return Recording(
+        path=str(path), frame=pl.DataFrame(_aligned(roles, layout)),
+        series={r: pl.DataFrame({"t_s": t, "value": v}) for r, (t, v) in roles.series.items()},
+        sources=roles.sources, metadata=roles.metadata, start_epoch_s=t0, gaps=layout.gaps, dropped=layout.dropped,
+        inputs=roles.inputs, channels=roles.channels, spans=spans - t0,
+        log_duration_s=tallies[BASE_ROLE].last_s - t0)
+
+
+def _message(source: str) -> str:
+    """The message of a ``Source.describe()`` of a CAN signal."""
+    return source.removeprefix("CAN signal ").split(".", 1)[0]
+
+
+def span_gaps(t: np.ndarray, spans: np.ndarray) -> np.ndarray:
+    """Indices i (sorted) where t[i] -> t[i+1] is a gap of the series read in spans: its own gaps
+    (``align.steps``) and every step from one span to the next."""
+    gi = steps(t)[0]
+    which = np.searchsorted(spans.ravel(), t, side="right") // 2
+    cross = np.flatnonzero(np.diff(which) != 0)
+    return np.union1d(gi, cross).astype(np.int64)
+
+
+def _span_layout(roles: _Roles, t0: float, tallies: dict[str, StepTally],
+                 spans: np.ndarray) -> tuple[_Roles, _Layout]:
+    """``recording._layout`` for a log read in spans: times from the whole log's t0 (shifted in
+    place), the gaps the alignment breaks at (``span_gaps``), the whole log's gaps and lost samples
+    as reported (from the tallies)."""
+    shifted: dict[int, np.ndarray] = {}
+    series = {}
+    for role, (t, v) in roles.series.items():
+        if id(t) not in shifted:
+            shifted[id(t)] = np.subtract(t, t0, out=t) if t.flags.writeable else t - t0
+        series[role] = (shifted[id(t)], v)
+    found: dict[int, np.ndarray] = {}
+    gap_idx, gaps, dropped = {}, {}, {}
+    for role, (t, _) in series.items():
+        if id(t) not in found:
+            found[id(t)] = span_gaps(t, spans)
+        gap_idx[role] = found[id(t)]
+        tally = tallies[role]
+        if tally.gaps:
+            gaps[role] = np.asarray(tally.gaps, np.float64) - t0
+        if np.isfinite(tally.period_s):
+            dropped[role] = tally.dropped
+    return dataclasses.replace(roles, series=series), _Layout(t0, gap_idx, gaps, dropped)
