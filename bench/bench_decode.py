@@ -255,16 +255,41 @@ def child(cmd: list[str]) -> tuple[float, float, str]:
     return wall, usage.ru_maxrss / 1024, out
 
 
-def long_log(cache: Path) -> Path:
-    """A simulated hour of rig logging: ten braking tests, 354 s at rest after each (~7 M frames)."""
-    path = cache / "tire2_1h_10events.blf"
+def long_log(cache: Path, hours: int = 1) -> Path:
+    """A simulated rig log of ``hours`` hours: ten braking tests an hour, 354 s at rest after each
+    (~7 M frames an hour; the 10-hour one takes minutes and ~15 GB to simulate: cached)."""
+    path = cache / ("tire2_1h_10events.blf" if hours == 1 else f"tire2_{hours}h_{10 * hours}events.blf")
     if not path.exists():
         samples = HERE.parent / "sample_logs"
-        speeds = sum((["--v0-mps", str(v)] for v in (10, 9.5, 9, 8.5, 8) * 2), [])
+        speeds = sum((["--v0-mps", str(v)] for v in (10, 9.5, 9, 8.5, 8) * (2 * hours)), [])
         subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "simulate", "--tire",
                         str(samples / "tires/tire2.toml"), "--rig", str(samples / "rig.toml"), "-o", str(path),
                         "--rest-s", "354", *speeds], check=True)
     return path
+
+
+# the whole-log read of ``analyze`` (LogOptions(read="whole")): the "before" of the span read
+WHOLE = """
+import sys
+from rigreplay.replay.logs import LogOptions, analyze_log, open_log
+opt = LogOptions(read="whole")
+print(len(analyze_log(open_log(sys.argv[1], opt), opt).events))
+"""
+
+
+def bench_long_logs(cache: Path) -> None:
+    """``rigreplay analyze`` of the 1- and 10-hour logs (a long log is read in its events' spans:
+    replay/logs.py), against the 1 GB / 60 s targets; the 1-hour one read whole too (before)."""
+    rigreplay = [sys.executable, "-m", "rigreplay.replay.cli"]
+    for hours in (1, 10):
+        path = long_log(cache, hours)
+        wall, rss, _ = child([*rigreplay, "analyze", str(path)])
+        ok = f"{'meets' if rss < 1024 else 'MISSES'} the 1 GB target, {'meets' if wall < 60 else 'MISSES'} the 60 s"
+        print(f"analyze of a {hours}-hour, {10 * hours}-event log ({path.stat().st_size / 1e6:.0f} MB BLF), read in "
+              f"its events' spans: {wall:.1f} s, peak RSS {rss:.0f} MB ({ok} target)")
+        if hours == 1:
+            wall, rss, _ = child([sys.executable, "-c", WHOLE, str(path)])
+            print(f"  the same log read whole (before): {wall:.1f} s, peak RSS {rss:.0f} MB")
 
 
 def blf_floor(path: Path) -> tuple[float, float]:
@@ -328,11 +353,8 @@ def bench_end_to_end(cache: Path) -> None:
                           f"{'meets' if ours[0] <= 1.0 else 'MISSES'} the 1.0 s target")
                 print(f"  floor of that file: inflate {inflate:.2f} s + one copy {copy:.2f} s = {floor:.2f} s; "
                       f"decode = {ours[0] / floor:.1f}x the floor ({target})")
-    path = long_log(cache)
-    wall, rss, _ = child([*rigreplay, "analyze", str(path)])
-    print(f"analyze of a 1-hour, 10-event log ({path.stat().st_size / 1e6:.0f} MB BLF): {wall:.1f} s, peak RSS "
-          f"{rss:.0f} MB ({'meets' if rss < 1024 else 'MISSES'} the 1 GB target)")
     out.unlink(missing_ok=True)
+    bench_long_logs(cache)
 
 
 def main() -> None:
