@@ -45,7 +45,9 @@ def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | Non
     """``log`` played onto a virtual bus (the log's timestamps kept) with a live session listening
     and recording to tmp_path/rec.blf; ``cut_after``: the listening bus is shut down after that many
     frames (the bus goes away). Returns (session, RunEnd, frames sent)."""
-    channel = f"live-{uuid.uuid4()}"
+    # a name that does not end in digits: python-can's BLF writer takes trailing digits as the channel
+    # number, a ushort (a uuid's last group often ends in more digits than that holds)
+    channel = f"live-{uuid.uuid4().hex}-bus"
     rx = can.Bus(interface="virtual", channel=channel)
     tx = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
     sent = []
