@@ -277,11 +277,13 @@ print(len(analyze_log(open_log(sys.argv[1], opt), opt).events))
 """
 
 
-def bench_long_logs(cache: Path) -> None:
-    """``rigreplay analyze`` of the 1- and 10-hour logs (a long log is read in its events' spans:
-    replay/logs.py), against the 1 GB / 60 s targets; the 1-hour one read whole too (before)."""
+def bench_long_logs(cache: Path, *, hours_list=(1,)) -> None:
+    """``rigreplay analyze`` of the 1-hour (and, asked, longer) logs (a long log is read in its
+    events' spans: replay/logs.py), against the 1 GB / 60 s targets; the 1-hour one read whole too
+    (before). The simulator holds a whole test in memory: a 10-hour log does not fit in 24 GB
+    (``--long-hours 10`` tries anyway; a streaming writer or joined 1-hour logs are still to do)."""
     rigreplay = [sys.executable, "-m", "rigreplay.replay.cli"]
-    for hours in (1, 10):
+    for hours in hours_list:
         path = long_log(cache, hours)
         wall, rss, _ = child([*rigreplay, "analyze", str(path)])
         ok = f"{'meets' if rss < 1024 else 'MISSES'} the 1 GB target, {'meets' if wall < 60 else 'MISSES'} the 60 s"
@@ -326,7 +328,7 @@ def blf_floor(path: Path) -> tuple[float, float]:
     return t_inflate, t_copy
 
 
-def bench_end_to_end(cache: Path) -> None:
+def bench_end_to_end(cache: Path, *, long_hours=(1,)) -> None:
     rigreplay = [sys.executable, "-m", "rigreplay.replay.cli"]
     out = cache / "e2e.parquet"
     for n in (1_000_000, 10_000_000):
@@ -354,7 +356,7 @@ def bench_end_to_end(cache: Path) -> None:
                 print(f"  floor of that file: inflate {inflate:.2f} s + one copy {copy:.2f} s = {floor:.2f} s; "
                       f"decode = {ours[0] / floor:.1f}x the floor ({target})")
     out.unlink(missing_ok=True)
-    bench_long_logs(cache)
+    bench_long_logs(cache, hours_list=long_hours)
 
 
 def main() -> None:
@@ -363,11 +365,14 @@ def main() -> None:
     ap.add_argument("--only", choices=("can", "mcap", "mf4", "e2e"), default=None,
                     help="only the CAN logs (BLF, ASC, candump), only MCAP/JSON, only MF4, or only the end-to-end "
                          "decode/analyze runs (peak RSS)")
+    ap.add_argument("--long-hours", type=int, nargs="*", default=[1], metavar="H",
+                    help="with e2e: the long logs to analyze, in hours (default 1; 10 needs a simulator that streams: "
+                         "see bench_long_logs)")
     args = ap.parse_args()
     cache = HERE / ".cache"
     cache.mkdir(exist_ok=True)
     if args.only in (None, "e2e"):
-        bench_end_to_end(cache)
+        bench_end_to_end(cache, long_hours=tuple(args.long_hours))
     if args.only in (None, "mcap"):
         bench_mcap_json(cache)
         bench_mcap_arrays(cache, "can")
