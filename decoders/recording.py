@@ -286,17 +286,24 @@ class _Layout:
     dropped: dict[str, int]
 
 
+def from_t0(series: dict, t0: float) -> dict:
+    """role -> (t - t0, v): each time array shifted once (roles of one message share theirs), in
+    place where it is the decoder's own, so the series stay views of the decoded arrays."""
+    shifted: dict[int, np.ndarray] = {}
+    out = {}
+    for role, (t, v) in series.items():
+        if id(t) not in shifted:
+            shifted[id(t)] = np.subtract(t, t0, out=t) if t.flags.writeable else t - t0
+        out[role] = (shifted[id(t)], v)
+    return out
+
+
 def _layout(roles: _Roles) -> tuple[_Roles, _Layout]:
     """The roles with times from the first sample (t0), and where their gaps are. Times are
     shifted in place where the array is the decoder's own (each shared array once): the
     recording's series and frame columns are then views of the decoded arrays, not copies."""
     t0 = min(float(t[0]) for t, _ in roles.series.values() if t.size)
-    shifted: dict[int, np.ndarray] = {}
-    series = {}
-    for role, (t, v) in roles.series.items():
-        if id(t) not in shifted:
-            shifted[id(t)] = np.subtract(t, t0, out=t) if t.flags.writeable else t - t0
-        series[role] = (shifted[id(t)], v)
+    series = from_t0(roles.series, t0)
     gap_idx, gap_list, dropped, found = {}, {}, {}, {}
     for role, (t, _) in series.items():
         if id(t) not in found:  # roles of one message share their times: once per array

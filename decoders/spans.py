@@ -24,7 +24,7 @@ from .errors import UnsupportedFormatError
 from .formats import format_of, manifest_path
 from .heap import release_free_heap
 from .notes import collecting, reissue
-from .recording import (BASE_ROLE, Recording, _aligned, _find_dbc, _Layout, _Roles, _Signals, _wanted,
+from .recording import (BASE_ROLE, Recording, _aligned, from_t0, _find_dbc, _Layout, _Roles, _Signals, _wanted,
                         read_manifest, roles_of)
 from .time_filter import StepTally
 
@@ -90,12 +90,7 @@ def _span_layout(roles: _Roles, t0: float, tallies: dict[str, StepTally],
     """``recording._layout`` for a log read in spans: times from the whole log's t0 (shifted in
     place), the gaps the alignment breaks at (``span_gaps``), the whole log's gaps and lost samples
     as reported (from the tallies)."""
-    shifted: dict[int, np.ndarray] = {}
-    series = {}
-    for role, (t, v) in roles.series.items():
-        if id(t) not in shifted:
-            shifted[id(t)] = np.subtract(t, t0, out=t) if t.flags.writeable else t - t0
-        series[role] = (shifted[id(t)], v)
+    series = from_t0(roles.series, t0)
     found: dict[int, np.ndarray] = {}
     gap_idx, gaps, dropped = {}, {}, {}
     for role, (t, _) in series.items():

@@ -23,19 +23,25 @@ class SigmaOfSpeed:
     v_max_mps: float
 
 
-def sigma_of_speed(ea) -> SigmaOfSpeed:
-    """``ea``: an ``analyze.EventAnalysis``."""
-    v_max = float(max(ea.event.v_brake_mps or 0.0, ea.event.v_lock_mps)) + 0.5
-    v = np.linspace(0.3, v_max, 200)
-    fit, a = ea.estimate.fit, ea.estimate.amplitude
-    if fit is not None:
+def picture(v_max_mps: float, modes, estimate, v_star_model_mps: float | None, v_star) -> SigmaOfSpeed:
+    """sigma(v) of the model (``modes``: a ``ModeModel``) up to ``v_max_mps``, the estimator's fit
+    over the speeds it used (``estimate``: an ``estimator.Estimate``), both v* (``v_star``: a VStar)."""
+    v = np.linspace(0.3, v_max_mps, 200)
+    fit, a = estimate.fit, estimate.amplitude
+    if fit is not None and a.v_mps[fit.mask].size:
         used = a.v_mps[fit.mask]
         vf = np.linspace(float(used.min()), float(used.max()), 150)
         sf, se = fit.sigma(vf)
     else:
         vf = sf = se = np.zeros(0)
-    vs = ea.v_star_measured
-    return SigmaOfSpeed(v, ea.modes.sigma(v), vf, sf, se, ea.model.v_star_mps, vs.v_star_mps, vs.ci_mps, vs.status, v_max)
+    return SigmaOfSpeed(v, modes.sigma(v), vf, sf, se, v_star_model_mps, v_star.v_star_mps, v_star.ci_mps,
+                        v_star.status, v_max_mps)
+
+
+def sigma_of_speed(ea) -> SigmaOfSpeed:
+    """``ea``: an ``analyze.EventAnalysis``."""
+    v_max = float(max(ea.event.v_brake_mps or 0.0, ea.event.v_lock_mps)) + 0.5
+    return picture(v_max, ea.modes, ea.estimate, ea.model.v_star_mps, ea.v_star_measured)
 
 
 @dataclass(frozen=True)

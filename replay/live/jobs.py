@@ -16,7 +16,7 @@ import numpy as np
 
 from ..analysis.analyze import AnalysisOptions, EventAnalysis, analyze, event_slice
 from ..analysis.oscillation import GrowthSeries, VStar
-from ..analysis.picture import SigmaOfSpeed
+from ..analysis.picture import SigmaOfSpeed, picture
 from ..analysis.model_alongside import ModelRun
 from .source import LiveError
 
@@ -71,16 +71,8 @@ def causal(tire, rig, opt: AnalysisOptions, d: EventData) -> Causal:
     mm = mode_model(tire, rig, model=opt.model.model, normal_load_n=load, v_max_mps=v_max)
     est = estimate(d.t_s, d.ring_radps, d.t_s, d.drum_mps, mm, opt.oscillation, t_to_s=float(d.t_s[-1]))
     v_model = v_star_model(tire, rig, d.load_n, model=opt.model.model)[0] if fin.any() else None
-    v = np.linspace(0.3, d.v_max_mps, 200)
-    fit, a = est.fit, est.amplitude
-    if fit is not None and a.v_mps[fit.mask].size:
-        used = a.v_mps[fit.mask]
-        vf = np.linspace(float(used.min()), float(used.max()), 150)
-        sf, se = fit.sigma(vf)
-    else:
-        vf = sf = se = np.zeros(0)
     vs = est.v_star
-    pic = SigmaOfSpeed(v, mm.sigma(v), vf, sf, se, v_model, vs.v_star_mps, vs.ci_mps, str(vs.status), d.v_max_mps)
+    pic = picture(d.v_max_mps, mm, est, v_model, vs)
     return Causal(d.index, float(d.t_s[-1]), est.growth, vs, v_model, pic, time.perf_counter() - t0)
 
 
