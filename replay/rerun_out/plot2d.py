@@ -99,14 +99,21 @@ def _pins(stream, root: str, p) -> None:
 # the parts of a sigma(v) picture that one picture has and another may not: each is drawn or cleared,
 # so a picture sent over an earlier one (a live session's estimates, then the final result) leaves
 # none of the earlier one's behind
-SIGMA_V_PARTS = ("measured_band", "measured", "v_star_stem", "v_star", "v_star_label", "v_star_interval", "status")
+SIGMA_V_PARTS = {"measured_band": rr.LineStrips2D, "measured": rr.LineStrips2D, "v_star_stem": rr.LineStrips2D,
+                 "v_star": rr.Points2D, "v_star_label": rr.Points2D, "v_star_interval": rr.LineStrips2D,
+                 "status": rr.Points2D}
 
 
 def send_sigma_of_speed(stream, root: str, p) -> None:
     """``p``: an ``analysis.picture.SigmaOfSpeed``. No legend in the scene: the view's title names
     the colours."""
-    for part in SIGMA_V_PARTS:
-        rr.log(f"{root}/{part}", rr.Clear(recursive=False), static=True, recording=stream)
+    has_fit, has_v = bool(p.v_fit_mps.size), p.v_star_model_mps is not None or p.v_star_measured_mps is not None
+    drawn = {"measured_band": has_fit, "measured": has_fit, "v_star_stem": has_v, "v_star": has_v,
+             "v_star_label": has_v, "status": p.v_star_measured_mps is None,
+             "v_star_interval": p.v_star_measured_ci_mps is not None and p.v_star_measured_mps is not None}
+    for part, archetype in SIGMA_V_PARTS.items():  # what this picture does not draw: every field emptied
+        if not drawn[part]:  # (only those: a static write and its overwrite in one batch can read back empty)
+            _log(stream, f"{root}/{part}", archetype.cleared())
     _axes(stream, root, p.v_max_mps)
     _log(stream, f"{root}/model", rr.LineStrips2D([_xy(p.v_mps, p.sigma_model_per_s)], colors=[MODEL], radii=[-1.5]))
     if p.v_fit_mps.size:

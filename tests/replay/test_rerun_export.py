@@ -336,3 +336,33 @@ def test_fit_rrd_has_the_parameters_and_each_fit_with_its_residual(tmp_path):
         assert "/fit/event_0/drum_speed_mps/fitted:SeriesPoints:colors" in static  # the fit over the measurement
     finally:
         rrd.close()
+
+
+def test_a_sigma_v_picture_sent_over_another_leaves_none_of_its_parts(tire2_analysis, tmp_path):
+    """A live session sends estimates, then the event's final result to the same sigma(v) entity:
+    what the final picture does not draw (an earlier 'v* measured: below' label) is cleared."""
+    import dataclasses
+
+    import rerun as rr
+
+    from rigreplay.replay.analysis.picture import sigma_of_speed
+    from rigreplay.replay.rerun_out.plot2d import send_sigma_of_speed
+    from rigreplay.replay.rerun_out.rrd_file import rrd_file
+
+    final = sigma_of_speed(tire2_analysis.events[0])
+    assert final.v_star_measured_mps is not None
+    early = dataclasses.replace(final, v_star_measured_mps=None, v_star_measured_ci_mps=None, status="below")
+    root = "/event_0/sigma_vs_speed"
+    path = tmp_path / "two.rrd"
+    with rrd_file(path, rr.RecordingStream("rigreplay-test", recording_id="two-pictures")) as stream:
+        send_sigma_of_speed(stream, root, early)
+        send_sigma_of_speed(stream, root, final)
+    rrd = Rrd(path)
+    try:
+        static = rrd.static()
+    finally:
+        rrd.close()
+    status = static.get(f"{root}/status:Points2D:labels")
+    assert not status, status  # cleared
+    labels = static[f"{root}/v_star_label:Points2D:labels"]
+    assert any("v* measured" in x for x in labels)
