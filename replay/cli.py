@@ -170,5 +170,29 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+def entry() -> None:
+    """The ``rigreplay`` program (console script and ``python -m``): ``main``, then the process
+    ends without tearing the interpreter down — freeing some 1400 modules, numba's LLVM state
+    and the thread pools of the numerical libraries takes ~0.2 s of every command's wall time and
+    does nothing a finished command needs. By then every output is closed (written atomically,
+    streams flushed); the exit handlers still run (atexit: logging, multiprocessing, weakref
+    finalizers such as temporary folders), and threads that are not daemons are waited for, as
+    at a normal exit."""
+    import atexit
+    import contextlib
+    import os
+    import threading
+
+    rc = main()
+    for t in threading.enumerate():
+        if t is not threading.current_thread() and not t.daemon:
+            t.join()
+    atexit._run_exitfuncs()  # (what Python's own exit runs; os._exit below would skip them)
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):  # a closed pipe (| head): nothing more to say
+            stream.flush()
+    os._exit(rc)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

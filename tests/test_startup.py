@@ -36,3 +36,24 @@ def test_a_compilation_prints_one_notice_and_a_cache_hit_none():
     subprocess.run([sys.executable, "-c", warm], capture_output=True, text=True, timeout=300)  # fills the cache
     r = subprocess.run([sys.executable, "-c", warm], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "compiling" not in r.stderr
+
+
+def test_the_program_ends_without_teardown_but_says_everything_and_its_exit_code(tmp_path):
+    """``cli.entry`` (the console script, ``python -m``) skips the interpreter's teardown: what a
+    command prints is all there, its exit code is main's, and an output file is complete."""
+    import json
+
+    from .conftest import SAMPLES
+
+    cmd = [sys.executable, "-m", "rigreplay.replay.cli"]
+    ok = subprocess.run([*cmd, "analyze", str(SAMPLES / "tire2_two_events.blf"), "--json"], capture_output=True,
+                        text=True, timeout=300)
+    assert ok.returncode == 0 and len(json.loads(ok.stdout)["events"]) == 2  # the whole JSON, parsed
+    bad = subprocess.run([*cmd, "analyze", str(tmp_path / "missing.blf")], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 1 and bad.stderr.strip().startswith("error: ") and "missing.blf" in bad.stderr
+    out = tmp_path / "t.csv"
+    made = subprocess.run([*cmd, "decode", str(SAMPLES / "tire2_v10.blf"), "-o", str(out)], capture_output=True,
+                          text=True, timeout=300)
+    import polars as pl
+
+    assert made.returncode == 0 and pl.read_csv(out).height > 6000
