@@ -32,8 +32,36 @@ def check_record_path(path: str | Path) -> Path:
     return path
 
 
+# python-can's writers read a channel name's trailing digits as its number (``channel2int``); the
+# BLF writer packs it as an unsigned 16-bit field and fails on a larger one (a virtual bus named
+# "rig-20261215"): such a frame is written on the writer's default channel instead
+MAX_CHANNEL_NUMBER = 65534
+
+
+def _listener(writer):
+    import can
+    from can.util import channel2int
+
+    class Channelled(can.Listener):
+        """The writer, with channel numbers it cannot hold written as its default channel."""
+
+        def on_message_received(self, msg) -> None:
+            number = channel2int(msg.channel)
+            if number is not None and not 0 <= number <= MAX_CHANNEL_NUMBER:
+                import copy
+
+                msg = copy.copy(msg)
+                msg.channel = None
+            writer.on_message_received(msg)
+
+        def stop(self) -> None:
+            writer.stop()
+
+    return Channelled()
+
+
 class Recorder:
-    """python-can's writer for ``path`` (a Listener: the Notifier hands it every frame)."""
+    """python-can's writer for ``path`` (``listener``: what the Notifier hands every frame)."""
 
     def __init__(self, path: str | Path):
         import can
@@ -45,6 +73,7 @@ class Recorder:
             self.writer = can.Logger(str(self.part))
         except (OSError, ValueError, ImportError) as exc:  # a folder not writable, asammdf missing for .mf4
             raise OutputError(str(self.path), f"cannot be written: {exc}") from None
+        self.listener = _listener(self.writer)
         self.closed = False
 
     def close(self) -> Path:

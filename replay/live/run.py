@@ -46,7 +46,7 @@ def run_bus(bus, session, *, on_tick, stop=lambda: False, recorder=None, idle_st
 
 def _run(bus, session, *, on_tick, stop, recorder, idle_stop_s, duration_s) -> RunEnd:
     inbox = Inbox()
-    listeners = [inbox] + ([recorder.writer] if recorder is not None else [])
+    listeners = [inbox] + ([recorder.listener] if recorder is not None else [])
     notifier = can.Notifier(bus, listeners, timeout=0.05)
     tick_s = session.opt.tick_s
     start = last_frame = time.monotonic()

@@ -170,6 +170,20 @@ def test_the_recorder_takes_its_name_when_closed(suffix, tmp_path):
     assert [r[1:] for r in _frames(out)] == [(m.arbitration_id, False, bytes(m.data)) for m in msgs]
 
 
+@pytest.mark.parametrize("suffix", [".blf", ".asc"])
+def test_the_recorder_takes_a_channel_number_its_writer_cannot_hold(suffix, tmp_path):
+    """A bus whose name ends in a large number (python-can's writers read it as the channel
+    number; BLF packs 16 bits): the frames are recorded, on the writer's default channel."""
+    rec = Recorder(tmp_path / f"rec{suffix}")
+    msgs = [can.Message(timestamp=1.7e9 + i * 1e-3, arbitration_id=0x100, data=bytes([i] * 8), is_extended_id=False,
+                        channel="rig-20261215") for i in range(50)]
+    for m in msgs:
+        rec.listener.on_message_received(m)
+    out = rec.close()
+    assert [r[1:] for r in _frames(out)] == [(m.arbitration_id, False, bytes(m.data)) for m in msgs]
+    assert all(m.channel == "rig-20261215" for m in msgs)  # the session's own messages are left alone
+
+
 def _cli(*args, timeout=60):
     return subprocess.run([*RIGREPLAY, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
 
