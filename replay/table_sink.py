@@ -29,9 +29,11 @@ TABLE_SINKS = {".parquet": _sink_parquet, ".csv": _sink_csv}
 
 
 def _rows_parquet(path: Path) -> int:
-    import pyarrow.parquet as pq
+    """The rows a Parquet file's footer says it holds (polars reads the footer alone; pyarrow's
+    reader would be another library to import)."""
+    import polars as pl
 
-    return pq.read_metadata(path).num_rows
+    return int(pl.scan_parquet(path).select(pl.len()).collect().item())
 
 
 def _rows_csv(path: Path) -> int:
