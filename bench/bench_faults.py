@@ -177,7 +177,8 @@ def _frames_kept(out: Path, reference: int, share: float):
     return check
 
 
-def _stamp(line: str, new: str) -> str:
+def stamp_time(line: str, new: str) -> str:
+    """A text log's line (ASC, python-can CSV, candump) with its timestamp replaced by ``new``."""
     if "," in line:
         return new + line[line.index(","):]
     if line.startswith("("):
@@ -233,7 +234,7 @@ def _text_cases(root: Path) -> list[Case]:
                              ("years", "2793700000.0" if epoch else "99999999.0", 3)):
             src_lines = src.read_text().splitlines(True)
             i = len(src_lines) // 2
-            src_lines[i:i + k] = [_stamp(x, new) for x in src_lines[i:i + k]]
+            src_lines[i:i + k] = [stamp_time(x, new) for x in src_lines[i:i + k]]
             log = d / f"ts_{kind}.{fmt}"
             log.write_text("".join(src_lines))
             _manifest(log)

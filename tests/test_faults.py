@@ -598,11 +598,11 @@ def _csv_of(tmp_path):
 
 
 def _stamp(line: str, new: str) -> str:
-    if "," in line:
-        return new + line[line.index(","):]
-    if line.startswith("("):
-        return f"({new})" + line[line.index(")") + 1:]
-    return re.sub(r"^(\s*)\S+", lambda m: m.group(1) + new, line, count=1)
+    """bench_faults' own rewrite of a line's timestamp (the battery and this test damage logs alike)."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from bench_faults import stamp_time
+
+    return stamp_time(line, new)
 
 
 @pytest.mark.parametrize("fmt", ["asc", "csv", "log"])
