@@ -19,10 +19,13 @@ setup: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/rigreplay export sample_logs/tire2_v10.blf -o $(OUT)/tire2_v10.rrd
 
+# The wheel check runs beside the suite (its output printed after the suite's); either failing fails.
 test: $(STAMP) test-deps
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -n 2 -q --durations=15
-	$(PY) .ci/wheel_check.py
+	@$(PY) .ci/wheel_check.py > $(VENV)/wheel-check.log 2>&1 & wheel=$$!; \
+	  $(PY) -m pytest -n 2 -q --durations=15; suite=$$?; \
+	  wait $$wheel; check=$$?; echo "== the wheel check (.ci/wheel_check.py)"; cat $(VENV)/wheel-check.log; \
+	  [ $$suite = 0 ] || exit $$suite; [ $$check = 0 ] || { echo "the wheel check failed"; exit $$check; }
 
 # The screenshot tests' tools, installed once where missing (as root, with apt-get; npm for
 # puppeteer-core): Xvfb and Mesa's software Vulkan driver for the native viewer (tests/web/native.py),

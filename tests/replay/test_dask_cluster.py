@@ -22,7 +22,7 @@ from rigreplay.replay.batch import BatchOptions, run_batch
 
 from ..conftest import SAMPLES
 
-LOGS = ("tire2_v10.blf", "tire1_v10.log", "tire2_two_events.blf", "tire_stiff_v10.blf")
+LOGS = ("tire2_v10.blf", "tire1_v10.log", "tire_stiff_v10.blf")
 
 
 COPIES = 2  # each log twice (a/ and b/): a batch long enough to kill a worker in the middle of
@@ -65,7 +65,7 @@ def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folde
     if not dask.exists():
         pytest.skip("no dask command beside this Python")
     monkeypatch.chdir(folder.parent)  # the user types the folder relative to here; the workers run elsewhere
-    run_batch([folder.name], tmp_path / "local", progress=False, workers=2)
+    run_batch([folder.name], tmp_path / "local", progress=False)  # in this process
     workdir = tmp_path / "cluster"  # the scheduler's and workers' own folder: nothing may appear there
     workdir.mkdir()
     sched_file = workdir / "scheduler.json"

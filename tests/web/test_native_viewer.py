@@ -1,6 +1,7 @@
 """The native viewer at 1600 x 1000 px (the README's command under Xvfb: 800 x 500 points at 2x,
-a small laptop window), opening the sample log and the two-event log: every view of the default
-layout draws something in its plot area (no legend over it, nothing left blank)."""
+a small laptop window), opening the two-event log (the layout of a one-event log is its first tab):
+every view of the default layout draws something in its plot area (no legend over it, nothing left
+blank)."""
 from __future__ import annotations
 
 import pytest
@@ -19,7 +20,7 @@ AREAS = {"ring speed": (70, 195, 940, 370), "residual": (80, 472, 940, 528), "gr
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("log", ["tire2_v10.blf", "tire2_two_events.blf"])
+@pytest.mark.parametrize("log", ["tire2_two_events.blf"])
 def test_every_view_draws_in_a_small_window(log, tmp_path):
     rrd, png = tmp_path / "x.rrd", tmp_path / f"{log}.png"
     assert main(["export", str(SAMPLES / log), "-o", str(rrd)]) == 0
