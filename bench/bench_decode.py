@@ -6,8 +6,9 @@ the sample rig's rates, payloads from the simulator's encoder). Our peak memory 
 a child process's max RSS (numba's arrays are not seen by tracemalloc).
 Also MCAP with JSON messages (a 60 s simulated recording): rigreplay's reader, which parses a
 channel's JSON payloads in one polars call, against mcap's reader + json.loads per message;
-and MF4 (written by python-can's MF4Writer): rigreplay's array read of the bus-logging group
-+ vectorised DBC against asammdf's own extract_bus_logging with the same DBC.
+and MF4 (written by python-can's MF4Writer): ``rigreplay decode`` (the direct block reader +
+vectorised DBC + Parquet) against asammdf's own extract_bus_logging with the same DBC + its save,
+both as whole processes.
 End to end (--only e2e): ``rigreplay decode`` of 1 M- and 10 M-frame logs (BLF, ASC, candump) as a child process
 (process start, decoding, alignment and the Parquet write included; its own peak RSS from
 wait4), against a child running python-can's reader + cantools per frame; and ``rigreplay
@@ -189,44 +190,45 @@ def bench_mcap_arrays(cache: Path, encoding: str) -> None:
           f"{ratio:.1f}x ({'meets' if ratio >= 5 else 'MISSES'} the 5x target)")
 
 
-def bench_mf4(cache: Path, n_frames: int) -> None:
-    """MF4: rigreplay (asammdf's arrays of the bus-logging group + the vectorised DBC) against
-    asammdf's own ``extract_bus_logging`` with the same DBC, both from the file to decoded signals."""
-    import warnings
+# asammdf's own route from an MF4 of bus logging to decoded signals, as a whole process: open,
+# extract_bus_logging with the DBC, write its result (an MF4, asammdf's own format)
+ASAMMDF_E2E = """
+import sys
+from asammdf import MDF
+with MDF(sys.argv[1]) as mdf:
+    out = mdf.extract_bus_logging({"CAN": [(sys.argv[2], 0)]})
+    out.save(sys.argv[3], overwrite=True)
+    print(sum(len(g.channels) for g in out.groups))
+    out.close()
+"""
 
-    from asammdf import MDF
 
-    from rigreplay.decoders.can_frames import read_frames
-    from rigreplay.decoders.can_signals import decode_can, load_dbc
-
+def bench_mf4(cache: Path, n_frames: int, *, runs: int = 5) -> None:
+    """MF4 (python-can's MF4Writer), both as whole fresh processes: ``rigreplay decode`` (the
+    direct block reader + the vectorised DBC + the Parquet write) against asammdf's
+    ``MDF(path).extract_bus_logging({"CAN": [(dbc, 0)]})`` + writing its result. ``runs`` of each,
+    interleaved (the machine is shared: best and median of each, and both ratios)."""
     path = cache / f"rig_{n_frames}.mf4"
     if not path.exists():
         t0 = time.perf_counter()
         make_log(path, n_frames)
         print(f"wrote {path.name} ({path.stat().st_size / 1e6:.0f} MB) in {time.perf_counter() - t0:.0f} s")
-    db = load_dbc(DBC)
-
-    def ours():
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            frames = read_frames(path)
-            log = decode_can(frames, db, source=str(path))
-        return frames.height, sum(f.height for f in log.messages.values())
-
-    def theirs():
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            with MDF(str(path)) as mdf:
-                out = mdf.extract_bus_logging({"CAN": [(str(DBC), 0)]})
-                n = sum(len(g.channels) for g in out.groups)
-                out.close()
-        return n
-
-    t_ours, (n_frames_read, _rows) = best_of(ours)
-    t_theirs, _ = best_of(theirs)
-    ratio = t_theirs / t_ours
-    print(f".mf4  {n_frames_read} frames: ours {t_ours:.2f} s, asammdf extract_bus_logging {t_theirs:.2f} s: "
-          f"ratio {ratio:.1f}x ({'meets' if ratio >= 1 else 'MISSES'} the 1x target: at least as fast)")
+    ours_out, theirs_out = cache / "mf4_e2e.parquet", cache / "mf4_e2e_asammdf.mf4"
+    rigreplay = [sys.executable, "-m", "rigreplay.replay.cli", "decode", str(path), "--dbc", str(DBC),
+                 "-o", str(ours_out)]
+    asammdf = [sys.executable, "-c", ASAMMDF_E2E, str(path), str(DBC), str(theirs_out)]
+    ours, theirs = [], []
+    for _ in range(runs):
+        ours.append(child(rigreplay)[0])
+        theirs.append(child(asammdf)[0])
+    ours_out.unlink(missing_ok=True)
+    theirs_out.unlink(missing_ok=True)
+    o_best, t_best, o_med, t_med = min(ours), min(theirs), float(np.median(ours)), float(np.median(theirs))
+    ratio = o_best / t_best
+    print(f".mf4  {n_frames} frames, whole processes ({runs} runs each): rigreplay decode best {o_best:.2f} s "
+          f"(median {o_med:.2f}), asammdf extract_bus_logging + save best {t_best:.2f} s (median {t_med:.2f}): "
+          f"ours/theirs {ratio:.2f} best, {o_med / t_med:.2f} median "
+          f"({'meets' if ratio <= 0.7 else 'MISSES'} the 0.7x target)")
 
 
 BASELINE_E2E = """

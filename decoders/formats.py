@@ -72,7 +72,10 @@ CAN_FORMATS = {f.base: f for f in (
     CanFormat(".csv", python_can_reader="CSVReader", line_preamble="can_frames:first_line",
               hint="python-can's CSV of frames has the columns timestamp,arbitration_id,extended,remote,error,"
                    "dlc,data (a table of signals, such as `rigreplay decode` writes, is not a log)"),
-    CanFormat(".mf4", by_path="fast_can.mf4:read_mf4", unreadable="mf4_layout:unreadable_reason"),
+    # MF4: its blocks read directly (fast_can/mf4_blocks.py, the layout by mf4_layout.py), a log of one
+    # bus-logging group in batches; a file that reader declines through asammdf's arrays, then python-can
+    CanFormat(".mf4", batches="fast_can.mf4_blocks:mf4_batches", by_path="fast_can.mf4:read_mf4",
+              unreadable="mf4_layout:unreadable_reason"),
     # python-can writes these, but not as logs rigreplay reads back whole: .txt is a printout, and
     # the SqliteWriter (.db) drops the frames still queued for its writer thread when it stops
     # (a 3451-frame test log came back with 261). The simulator does not offer them.

@@ -88,6 +88,25 @@ def test_decode_of_a_blf_imports_neither_scipy_linalg_nor_the_can_stack(tmp_path
     assert got == [] and out.stat().st_size > 0
 
 
+def test_decode_of_an_mf4_imports_neither_asammdf_nor_the_can_stack(tmp_path):
+    """An MF4 of bus logging (python-can's MF4Writer) is read by the direct block reader
+    (decoders/fast_can/mf4_blocks.py): no python-can, asammdf or pandas in the decoding process."""
+    import can
+
+    mf4, out = tmp_path / "t.mf4", tmp_path / "t.parquet"
+    with can.MF4Writer(str(mf4)) as w:
+        for m in list(can.LogReader(str(SAMPLES / "tire1_v10.log")))[:20000]:
+            w.on_message_received(m)
+    got = _run("import contextlib, io, json, sys, warnings\n"
+               "warnings.simplefilter('ignore')\n"
+               "from rigreplay.replay.cli import main\n"
+               "with contextlib.redirect_stdout(io.StringIO()):\n"
+               f"    rc = main(['decode', {str(mf4)!r}, '--dbc', {str(SAMPLES / 'rig.dbc')!r}, '-o', {str(out)!r}])\n"
+               "assert rc == 0\n"
+               f"print({_loaded(CAN_STACK + VIEWER_AND_PLOTS)})")
+    assert got == [] and out.stat().st_size > 0
+
+
 def test_the_dbc_parser_alone_is_the_cantools_a_later_import_gets():
     """decoders/cantools_db: the DBC read without cantools' __init__ (so without python-can);
     a later ``import cantools`` runs it and hands out the very same modules and classes."""
