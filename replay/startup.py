@@ -4,6 +4,7 @@ applies to the CLI's processes only (and the worker processes they start): a lib
 process is left as its owner set it up. bench/bench_startup.py measures the effect.
 
 - OpenBLAS on one thread (``single_threaded_blas``).
+- numpy's large arrays on ordinary pages (``no_huge_page_advice``).
 - scipy's docstring tables skipped (``plain_scipy_docstrings``).
 - scipy.signal without scipy.stats until it is used (``scipy_signal_without_stats``).
 - numba's BLAS check without scipy.linalg's ``__init__`` (``models/jit_cache.load_blas_alone``).
@@ -24,6 +25,17 @@ def single_threaded_blas() -> None:
     threads split the output, not the sums). OpenBLAS reads this when numpy loads: set before
     any command imports numpy, and inherited by a batch's worker processes."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def no_huge_page_advice() -> None:
+    """numpy asks Linux for transparent huge pages on every large array (``madvise``); where the
+    kernel serves that advice by compacting memory and zeroing 2 MB pages on first touch, fresh
+    memory costs several times more (measured on a 2-core VM: 800 MB of ``np.ones`` 2.9-3.9 s with
+    the advice, 0.47-0.72 s without; copying into 800 MB of fresh memory 3.8-5.4 s against
+    1.8-2.9 s). A decode streams through memory once, writing most of it once: the TLB savings
+    the advice buys for repeated passes do not pay that back. numpy reads
+    ``NUMPY_MADVISE_HUGEPAGE`` when it loads (its documented switch); the user's setting wins."""
+    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 
 
 class _PlainDoc(dict):
@@ -127,9 +139,10 @@ def scipy_signal_without_stats() -> None:
 
 
 def prepare() -> None:
+    single_threaded_blas()
+    no_huge_page_advice()
     from ..models.jit_cache import load_blas_alone
 
-    single_threaded_blas()
     plain_scipy_docstrings()
     scipy_signal_without_stats()
     load_blas_alone()

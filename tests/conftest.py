@@ -3,10 +3,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-# as in the CLI's own processes (replay/startup.py): OpenBLAS on one thread, set before numpy loads.
-# The analysis' linear algebra is on matrices of a few rows; two test workers each waking a BLAS
-# thread pool on 2 cores only wait on each other
+# as in the CLI's own processes (replay/startup.py), set before numpy loads: OpenBLAS on one thread
+# (the analysis' linear algebra is on matrices of a few rows; two test workers each waking a BLAS
+# thread pool on 2 cores only wait on each other), and no huge-page advice for large arrays
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 
 import pytest
 

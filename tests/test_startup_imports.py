@@ -171,3 +171,15 @@ def test_blas_runs_on_one_thread_unless_the_user_says(monkeypatch):
     monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
     assert _run(code) == "1"
     assert _run(code, env={"OPENBLAS_NUM_THREADS": "3"}) == "3"
+
+
+def test_numpy_in_a_cli_process_gives_no_huge_page_advice_unless_the_user_says(monkeypatch):
+    """After the CLI's set-up numpy no longer madvises huge pages for large arrays (numpy's own
+    switch, read back from numpy: ``_set_madvise_hugepage`` returns the setting it replaces);
+    NUMPY_MADVISE_HUGEPAGE=1 in the user's environment is kept."""
+    code = ("import json\nfrom rigreplay.replay.startup import prepare\nprepare()\n"
+            "from numpy._core import multiarray\n"
+            "print(json.dumps(bool(multiarray._set_madvise_hugepage(True))))")
+    monkeypatch.delenv("NUMPY_MADVISE_HUGEPAGE", raising=False)
+    assert _run(code) is False
+    assert _run(code, env={"NUMPY_MADVISE_HUGEPAGE": "1"}) is True
