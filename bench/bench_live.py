@@ -88,6 +88,21 @@ def player(minutes: float, gap_s: float) -> None:
     print(json.dumps({"sent": end.frames, "seconds": end.seconds, "late_s": end.late_s}), flush=True)
 
 
+class Stages:
+    """Per tick, the seconds in the session's step, the sender's tick and the flush."""
+
+    def __init__(self):
+        self.rows: list[tuple[float, float, float]] = []
+
+    def add(self, *seconds: float) -> None:
+        self.rows.append(seconds)
+
+    def text(self) -> str:
+        a = 1e3 * np.array(self.rows)
+        return ", ".join(f"{name} {np.percentile(a[:, k], 50):.1f} / {np.percentile(a[:, k], 99):.1f} / {a[:, k].max():.0f}"
+                         for k, name in enumerate(("step", "send", "flush")))
+
+
 def _proc_cpu_s(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
@@ -184,7 +199,7 @@ def main() -> None:
     worker_pids = list(session.pool._processes) + list(session.slow_pool._processes)
     proc = subprocess.Popen([sys.executable, __file__, "--player", "--minutes", str(minutes), "--gap-s", str(args.gap_s)],
                             stdout=subprocess.PIPE, text=True, cwd=ROOT)
-    latency, samples, kept = Latency(), [], []
+    latency, samples, kept, stages, tick_start = Latency(), [], [], Stages(), [0.0]
     cpu0, wcpu0, wall0 = _self_cpu_s(), _workers_cpu_s(worker_pids), time.monotonic()
     next_sample = [wall0]
     stream_ = new_stream("bench_live")
@@ -192,8 +207,11 @@ def main() -> None:
         sender = LiveSender(st, tire, rig, analysis=session.analysis, signals_every_s=1.0 if args.sink == "rrd" else 0.0)
 
         def on_tick(t):
+            a = time.perf_counter()
             sender.tick(t)
+            b = time.perf_counter()
             st.flush()
+            stages.add(a - tick_start[0], b - a, time.perf_counter() - b)
             kept.extend(t.finished[:max(0, args.events - len(kept))])
             latency.add(t.bus_t_s, time.time())
             now = time.monotonic()
@@ -202,12 +220,20 @@ def main() -> None:
                                 sum(_rss_mb(p) for p in worker_pids)))
                 next_sample[0] = now + 10.0
 
+        step = session.step
+
+        def timed_step(msgs, **kw):
+            tick_start[0] = time.perf_counter()
+            return step(msgs, **kw)
+
+        session.step = timed_step
         end = run_bus(bus, session, on_tick=on_tick, recorder=Recorder(tmp / "rec.blf"), idle_stop_s=2.0,
                       stop=lambda: proc.poll() is not None and time.monotonic() - wall0 > 5)
         sender.close()
     bus.shutdown()
     played = json.loads(proc.stdout.read().strip().splitlines()[-1])
     report(args, minutes, end, played, latency, samples, session, kept, tire, rig)
+    print(f"  per tick (ms, p50 / p99 / max): {stages.text()}")
 
 
 def report(args, minutes, end, played, latency, samples, session, kept, tire, rig) -> None:

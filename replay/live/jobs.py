@@ -8,6 +8,7 @@ Each job takes and returns plain data objects (pickled to and from the worker)."
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -58,8 +59,28 @@ def event_data(rec, ev, index: int, opt: AnalysisOptions) -> EventData:
                      float(max(ev.v_brake_mps or 0.0, ev.v_lock_mps)) + 0.5)
 
 
+# the causal estimates' mode model and model v* by event and load (the worker's; the load's mean so
+# far moves by less than LOAD_STEP between estimates most of the time): the estimator itself runs
+# on every estimate's data, these two only when the load moved
+LOAD_STEP = 0.002  # relative
+_MODELS: dict = {}
+
+
+def _load_key(load_n: float) -> int:
+    return round(math.log(max(load_n, 1e-9)) / LOAD_STEP)
+
+
+def _cached(key, make):
+    if key not in _MODELS:
+        if len(_MODELS) > 64:
+            _MODELS.clear()
+        _MODELS[key] = make()
+    return _MODELS[key]
+
+
 def causal(tire, rig, opt: AnalysisOptions, d: EventData) -> Causal:
-    """The estimate ``analyze`` makes, on the data so far (``t_to_s``: the log goes on)."""
+    """The estimate ``analyze`` makes, on the data so far (``t_to_s``: the log goes on); the mode
+    model at the event's mean load so far (to within ``LOAD_STEP``)."""
     from ..analysis.estimator import estimate
     from ..analysis.mode_model import mode_model
     from ..analysis.model_alongside import v_star_model
@@ -68,9 +89,15 @@ def causal(tire, rig, opt: AnalysisOptions, d: EventData) -> Causal:
     fin = np.isfinite(d.load_n)
     load = float(np.mean(d.load_n[fin])) if fin.any() else rig.normal_load_n
     v_max = float(np.nanmax(d.drum_mps)) if np.isfinite(d.drum_mps).any() else 1.0
-    mm = mode_model(tire, rig, model=opt.model.model, normal_load_n=load, v_max_mps=v_max)
+    mm = _cached(("mode", d.index, _load_key(load), round(v_max, 2)),
+                 lambda: mode_model(tire, rig, model=opt.model.model, normal_load_n=load, v_max_mps=v_max))
     est = estimate(d.t_s, d.ring_radps, d.t_s, d.drum_mps, mm, opt.oscillation, t_to_s=float(d.t_s[-1]))
-    v_model = v_star_model(tire, rig, d.load_n, model=opt.model.model)[0] if fin.any() else None
+    if fin.any():
+        sd = float(np.std(d.load_n[fin]))
+        v_model = _cached(("v*", d.index, _load_key(load), _load_key(sd + 1.0)),
+                          lambda: v_star_model(tire, rig, d.load_n, model=opt.model.model)[0])
+    else:
+        v_model = None
     vs = est.v_star
     pic = picture(d.v_max_mps, mm, est, v_model, vs)
     return Causal(d.index, float(d.t_s[-1]), est.growth, vs, v_model, pic, time.perf_counter() - t0)
@@ -92,9 +119,31 @@ def final(tire, rig, opt: AnalysisOptions, rec, t_lock_s: float, index: int) -> 
     return out, list(a.notes)
 
 
+WORKER_NICE = 10  # the analysis workers yield the cores to the session (the bus, the viewer's samples)
+
+
 def _warm() -> None:
-    """The worker's start: the analysis imported (and its compiled kernels loaded) before the first lock."""
+    """The worker's start: lower priority, the analysis imported (and its compiled kernels loaded)
+    before the first lock."""
+    import contextlib
+    import os
+
+    with contextlib.suppress(OSError, AttributeError):  # not allowed, or no nice (Windows)
+        os.nice(WORKER_NICE)
     from ..analysis import estimator, model_alongside  # noqa: F401
+
+
+def warm(tire, rig, opt: AnalysisOptions) -> None:
+    """One causal estimate on a made-up second of a decaying ring oscillation: every kernel the
+    estimates use is loaded before the first lock (the first v* then comes as fast as the later)."""
+    t = np.arange(1000) * 1e-3
+    ring = 0.5 * np.exp(-2.0 * t) * np.sin(2 * np.pi * 15.0 * t) + 1e-3 * np.cos(2 * np.pi * 170.0 * t)
+    d = EventData(-1, t, ring, np.linspace(8.0, 6.0, t.size), np.full(t.size, float(rig.normal_load_n)), 8.5)
+    import contextlib
+
+    with contextlib.suppress(Exception):  # a warm-up only: the real estimates say what fails
+        causal(tire, rig, opt, d)
+    _MODELS.clear()
 
 
 class Inline:

@@ -33,8 +33,13 @@ class RunEnd:
 
 def run_bus(bus, session, *, on_tick, stop=lambda: False, recorder=None, idle_stop_s: float | None = None,
             duration_s: float | None = None) -> RunEnd:
+    import gc
     import sys
 
+    # what start-up made (modules, the compiled kernels, the DBC) is never garbage: out of the
+    # collector's sight, so that a full collection, now and then, takes no tick's time
+    gc.collect()
+    gc.freeze()
     switch = sys.getswitchinterval()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
@@ -42,6 +47,7 @@ def run_bus(bus, session, *, on_tick, stop=lambda: False, recorder=None, idle_st
                     duration_s=duration_s)
     finally:
         sys.setswitchinterval(switch)
+        gc.unfreeze()
 
 
 def _run(bus, session, *, on_tick, stop, recorder, idle_stop_s, duration_s) -> RunEnd:
@@ -50,11 +56,13 @@ def _run(bus, session, *, on_tick, stop, recorder, idle_stop_s, duration_s) -> R
     notifier = can.Notifier(bus, listeners, timeout=0.05)
     tick_s = session.opt.tick_s
     start = last_frame = time.monotonic()
+    deadline = start + tick_s
     reason = "stopped"
     try:
         while True:
-            msgs = inbox.drain(time.monotonic() + tick_s, stop=stop)
+            msgs = inbox.drain(deadline, stop=stop)
             now = time.monotonic()
+            deadline = max(deadline + tick_s, now)  # ticks at their pace (a late one is not made up)
             if msgs:
                 last_frame = now
             on_tick(session.step(msgs))

@@ -11,12 +11,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ...decoders.recording import Recording
 from ..analysis.analyze import DEFAULT_OPTIONS, Analysis, AnalysisOptions, EventAnalysis
 from ..analysis.events import BrakingEvent, find_events, for_rig
 from . import jobs
 from .source import raw_frames
-from .window import Window
+from .window import Samples, Window
 
 
 @dataclass(frozen=True)
@@ -25,7 +27,10 @@ class LiveOptions:
     detect_every_s: float = 0.2  # the events are sought on the window this often
     show_s: float = 0.3  # in between, the Recording of the last this long (longer than the output's interval)
     history_s: float = 3.0  # before a lock, the window keeps this much (the brake's apply lies in it)
-    estimate_every_s: float = 0.25  # the causal estimate of an open event, at most this often (wall clock)
+    estimate_every_s: float = 0.1  # the causal estimate of an open event, at most this often (wall clock): the
+    # next is sent with the newest data as soon as the last is back ...
+    estimate_settled_every_s: float = 0.5  # ... and this often once v* has been measured twice alike
+    settled_mps: float = 0.05  # "alike": two v* measured within this
     model_every_s: float | None = None  # the model alongside of an open event again this often (None: once,
     # when the seed window after the rest is in; the whole run comes with the final result)
     max_event_s: float = 600.0  # an event open longer is analysed as it stands (memory stays bounded)
@@ -42,6 +47,8 @@ class _Open:
     next_model: float = 0.0
     causal: object = None  # the pending Future
     model: object = None
+    last_v_star_mps: float | None = None  # the last estimate's v* (None: none yet)
+    settled: bool = False  # two estimates in a row measured v* alike: estimated less often
 
 
 @dataclass(frozen=True)
@@ -55,6 +62,7 @@ class Tick:
     recording: Recording | None
     frames: int  # frames in this batch
     bus_t_s: object = None  # their bus timestamps (numpy; the latency is measured from them)
+    samples: Samples | None = None  # between the searches: each role's newest samples (no aligned frame)
     opened: list[BrakingEvent] = field(default_factory=list)  # numbered as the session counts
     causal: list[jobs.Causal] = field(default_factory=list)
     models: list[jobs.ModelSoFar] = field(default_factory=list)
@@ -68,6 +76,8 @@ class LiveSession:
         # the causal estimates in a worker of their own: a model run or a final analysis (a second or
         # so) never holds up the v* of an event that is running
         self.pool, self.slow_pool = jobs.executor(opt.workers), jobs.executor(opt.workers)
+        if opt.workers > 0:
+            self.pool.submit(jobs.warm, tire, rig, opt.analysis)
         self.open: _Open | None = None
         self.n_events = 0
         self.finals: list = []  # pending (Future, Recording) of events whose drum stopped
@@ -83,19 +93,24 @@ class LiveSession:
         """One batch of frames in; ``force``: seek the events now (the last batch)."""
         tick = Tick(None, len(msgs))
         if msgs:
-            raw = raw_frames(msgs)
-            self.window.add(raw)
-            tick.bus_t_s = raw.t_s
+            tick.bus_t_s = np.fromiter((m.timestamp for m in msgs), np.float64, len(msgs))
+            ids = self.window.ids
+            known = msgs if ids is None else [m for m in msgs if m.arbitration_id in ids]
+            self.window.add(raw_frames(known), frames=len(msgs), t_last=float(tick.bus_t_s.max()))
+        self._collect(tick, wait=False)
         now = self.clock()
-        if self.window.frames and (now >= self.next_detect or self.window.t0 is None or force):
+        op = self.open
+        # an estimate is back (a worker's): the next one now, on the newest data (in the session's own
+        # process, workers=0, only at the searches: the bus waits while it runs)
+        due = self.opt.workers > 0 and op is not None and op.causal is None and now >= op.next_estimate
+        if self.window.frames and (now >= self.next_detect or self.window.t0 is None or force or due):
             self.next_detect = now + self.opt.detect_every_s
             rec = self.window.recording()
             if rec is not None and rec.frame.height > 10:
                 self.recording = tick.recording = rec
                 self._detect(rec, tick)
         elif self.window.t0 is not None and msgs:  # in between: only the newest samples, to show
-            tick.recording = self.window.recording(last_s=self.opt.show_s)
-        self._collect(tick, wait=False)
+            tick.samples = self.window.samples(last_s=self.opt.show_s)
         return tick
 
     def _detect(self, rec: Recording, tick: Tick) -> None:
@@ -121,7 +136,7 @@ class LiveSession:
         if ev.i_end - ev.i_rest < 60:
             return
         if op.causal is None and now >= op.next_estimate:
-            op.next_estimate = now + self.opt.estimate_every_s
+            op.next_estimate = now + (self.opt.estimate_settled_every_s if op.settled else self.opt.estimate_every_s)
             op.causal = self.pool.submit(jobs.causal, self.tire, self.rig, self.opt.analysis,
                                          jobs.event_data(rec, ev, op.index, self.opt.analysis))
         seeded = rec.duration_s - ev.t_rest_s > self.opt.analysis.model.seed_window_s + 0.05
@@ -144,6 +159,9 @@ class LiveSession:
                 c = jobs.result_of(o.causal)
                 o.causal = None
                 tick.causal.append(c)
+                v, was = c.v_star.v_star_mps, o.last_v_star_mps
+                o.settled = v is not None and was is not None and abs(v - was) <= self.opt.settled_mps
+                o.last_v_star_mps = v
                 if c.v_star.v_star_mps is not None and c.index not in self.first_v_star:
                     self.first_v_star[c.index] = (time.time(), c.t_to_s)
             if o.model is not None and (wait or o.model.done()):

@@ -94,6 +94,9 @@ def enlarge_receive_buffer(bus, size: int = RECEIVE_BUFFER_BYTES) -> None:
                     s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
 
 
+DRAIN_POLL_S = 0.02  # while a tick's frames arrive, the stop and the bus's error are looked at this often
+
+
 class Inbox(can.BufferedReader):
     """python-can's ``BufferedReader`` that also keeps the bus's error (``on_error``): the
     Notifier's thread reports it here, and the session ends cleanly on it."""
@@ -114,7 +117,7 @@ class Inbox(can.BufferedReader):
     def drain(self, until_monotonic: float, *, stop=None) -> list:
         """Every frame that arrived by ``until_monotonic`` (earlier when the bus fails or ``stop()``)."""
         while time.monotonic() < until_monotonic and self.error is None and not (stop is not None and stop()):
-            time.sleep(min(0.005, max(0.0, until_monotonic - time.monotonic())))
+            time.sleep(min(DRAIN_POLL_S, max(0.0, until_monotonic - time.monotonic())))
         out = []
         get = self.buffer.get_nowait
         try:

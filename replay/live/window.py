@@ -11,6 +11,7 @@ recorded file."""
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,13 @@ from ...decoders.dbc import signal_range
 from ...decoders.errors import CorruptLogError
 from ...decoders.notes import collecting
 from ...decoders.recording import Recording, _aligned, _layout, _Signals, _wanted, roles_of
+
+
+@dataclass(frozen=True)
+class Samples:
+    """The newest samples of each role (what a tick shows): role -> (t_s from t0, value SI), gaps."""
+    series: dict[str, tuple[np.ndarray, np.ndarray]]
+    gaps: dict[str, np.ndarray]
 
 
 class Columns:
@@ -74,6 +82,10 @@ class Window:
                  metadata: dict | None = None):
         self.cmap, self.source = cmap, source
         self.decoder = SignalDecoder(db, source=source, wanted=_wanted(cmap))
+        # the ids the DBC decodes (None: it has J1939 messages, matched by their group number): the
+        # session turns only these frames into arrays (a rig's bus carries much else)
+        self.ids: frozenset[int] | None = None if self.decoder.j1939 else frozenset(
+            m.frame_id for m in self.decoder.messages)
         self.messages: dict[str, Columns] = {}
         self.inputs, self.metadata = list(inputs), dict(metadata or {})
         self.t0: float | None = None  # the bus time of the session's first mapped sample: t_s = 0
@@ -81,12 +93,18 @@ class Window:
         self.frames = 0
         self.t_last: float | None = None  # bus time of the latest frame
 
-    def add(self, raw) -> None:
-        """One batch of ``RawFrames``."""
+    def add(self, raw, *, frames: int | None = None, t_last: float | None = None) -> None:
+        """One batch of ``RawFrames``; ``frames``, ``t_last``: the batch's count and latest time when
+        ``raw`` holds only its frames of the DBC's ids (``ids``)."""
+        frames = raw.t_s.size if frames is None else frames
+        if t_last is None and raw.t_s.size:
+            t_last = float(raw.t_s.max())
+        if not frames or t_last is None:
+            return
+        self.frames += frames
+        self.t_last = t_last if self.t_last is None else max(self.t_last, t_last)
         if not raw.t_s.size:
             return
-        self.frames += raw.t_s.size
-        self.t_last = float(raw.t_s.max()) if self.t_last is None else max(self.t_last, float(raw.t_s.max()))
         self.decoder.add(raw)
         for name, cols in self.decoder.columns().items():
             self.messages.setdefault(name, Columns()).append(cols)
@@ -100,7 +118,29 @@ class Window:
     def recording(self, *, last_s: float | None = None) -> Recording | None:
         """The window as a Recording (times from t0); None while a role the analysis needs has no
         sample yet (the slow messages have not come round). ``last_s``: only its last seconds
-        (the new samples to show; what that part lacks is not noted)."""
+        (what that part lacks is not noted)."""
+        got = self._roles(last_s)
+        if got is None:
+            return None
+        roles, layout, t0 = got
+        return _window_recording(self.source, roles, layout, t0, tuple(self.notes))
+
+    def samples(self, *, last_s: float) -> Samples | None:
+        """Each role's samples of the last ``last_s`` (times from t0, SI, cleaned as the Recording's)
+        and their gaps: what the viewer gets each tick, without the aligned frame (None: not yet)."""
+        got = self._roles(last_s) if self.t0 is not None else None
+        if got is None:
+            return None
+        roles, layout, _ = got
+        off = layout.t0  # _layout counts from the part's first sample: back on the session's clock
+        series, done = {}, {}
+        for role, (t, v) in roles.series.items():
+            if id(t) not in done:
+                done[id(t)] = t + off
+            series[role] = (done[id(t)], v)
+        return Samples(series, {r: g + off for r, g in layout.gaps.items()})
+
+    def _roles(self, last_s: float | None):
         seen = [m for m in self.decoder.messages if m.name in self.decoder.present]
         units = {m.name: {s.name: s.unit or "" for s in m.signals} for m in seen}
         ranges = {m.name: {s.name: signal_range(s) for s in m.signals} for m in seen}
@@ -129,7 +169,7 @@ class Window:
             self._note(m for m, _ in notes)
         if self.t0 is None:
             self.t0 = t0
-        return _window_recording(self.source, roles, layout, t0, tuple(self.notes))
+        return roles, layout, t0
 
     def _note(self, messages) -> None:
         for m in messages:

@@ -6,17 +6,24 @@ event's full result (``send_event``) and the summary. Nothing is computed here."
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
+import numpy as np
 import rerun as rr
 
 from ..analysis.analyze import Analysis
 from .blueprint import EventSpan, Layout, build_blueprint, event_spans, signal_ranges
-from .layout import MODEL_UNDER, SUMMARY, event_root
+from .layout import MODEL_UNDER, SUMMARY, TIMELINE, WALL_TIMELINE, event_root
 from .plot2d import send_sigma_of_speed
-from .send import (_with_gap_breaks, scalars, send_event, send_growth, send_properties, send_signal_styles,
+from .send import (ABSOLUTE_AFTER_S, _with_gap_breaks, scalars, send_event, send_growth, send_properties, send_signal_styles,
                    send_text_log, style, summary_markdown)
 
 OPEN_SPAN_S = 10.0  # an open event's tab shows this long after its lock until its drum stops
+# rerun-sdk 0.41 keeps every blueprint it has built in memory (create_in_memory_blueprint: about
+# 0.45 MB + 0.3 MB per tab each time, freed by nothing): while the session runs the blueprint is
+# sent only when an event opens, with the tabs of the last LIVE_TABS finished events and the open
+# one; the whole layout (every event kept) once more when the session ends
+LIVE_TABS = 3
 
 
 class LiveSender:
@@ -47,6 +54,7 @@ class LiveSender:
     def tick(self, t) -> None:
         if self.failed is not None:
             raise self.failed
+        fresh = t.recording
         rec = t.recording = t.recording or self.last
         if rec is None:
             return
@@ -58,7 +66,11 @@ class LiveSender:
         now = time.monotonic()
         if now >= self.next_signals or t.finished:
             self.next_signals = now + self.signals_every_s
-            self._signals(rec)
+            if fresh is not None or getattr(t, "samples", None) is None:
+                self._signals({r: (tb["t_s"].to_numpy(), tb["value"].to_numpy()) for r, tb in rec.series.items()},
+                              rec.gaps, rec.start_epoch_s)
+            else:
+                self._signals(t.samples.series, t.samples.gaps, rec.start_epoch_s)
         if t.opened or t.causal or t.models or t.finished:
             self.lane.put(t)
 
@@ -76,7 +88,8 @@ class LiveSender:
                     self._results(t)
                 except Exception as exc:  # said by the caller's next tick (or close)
                     self.failed = exc
-        if self.failed is None:
+        if self.failed is None and self.last is not None:
+            self.blueprint(self.last)
             self.summary()
 
     def _results(self, t) -> None:
@@ -99,31 +112,34 @@ class LiveSender:
             send_event(self.stream, f.recording, f.analysis)
             self.opened.pop(f.analysis.event.index, None)
             self.live_lines.pop(f.analysis.event.index, None)
-        if t.opened or t.finished:
-            self.blueprint(rec)
+        if t.opened:
+            self.blueprint(rec, tabs=LIVE_TABS)
         if t.causal or t.finished or t.opened:
             self.summary()
 
-    def _signals(self, rec) -> None:
-        """Each role's samples newer than those sent (gaps broken as ``send_signals`` does)."""
-        for role, table in rec.series.items():
-            tt, v = table["t_s"].to_numpy(), table["value"].to_numpy()
+    def _signals(self, series, gaps, epoch_s: float) -> None:
+        """Each role's samples newer than those sent (gaps broken as ``send_signals`` does): one
+        columnar chunk per role, its arrow arrays made here (``fast_columns``)."""
+        for role, (tt, v) in series.items():
             last = self.sent.get(role, -1e300)
             new = tt > last
             if not new.any():
                 continue
             tt, v = tt[new], v[new]
-            spans = [s for s in rec.gaps.get(role, []) if s[0] >= last]
-            scalars(self.stream, rec, f"/signals/{role}", *_with_gap_breaks(tt, v, spans))
+            spans = [s for s in gaps.get(role, []) if s[0] >= last]
+            fast_scalars(self.stream, f"/signals/{role}", *_with_gap_breaks(tt, v, spans), epoch_s=epoch_s)
             self.sent[role] = float(tt[-1])
 
-    def blueprint(self, rec) -> None:
-        """The export's layout over the events so far (an open one ranged ``OPEN_SPAN_S`` past its lock)."""
+    def blueprint(self, rec, *, tabs: int | None = None) -> None:
+        """The export's layout over the events so far (an open one ranged ``OPEN_SPAN_S`` past its
+        lock); ``tabs``: only the last that many finished events."""
         a = self.analysis()
         for key, (lo, hi) in signal_ranges(rec).items():
             old = self.ranges.get(key)
             self.ranges[key] = (lo, hi) if old is None else (min(lo, old[0]), max(hi, old[1]))
         spans = event_spans(a) if a is not None else []
+        if tabs is not None:
+            spans = spans[max(0, len(spans) - tabs):]
         spans += [EventSpan(i, max(0.0, ev.t_lock_s - 0.1), ev.t_lock_s + OPEN_SPAN_S) for i, ev in self.opened.items()]
         spans.sort(key=lambda s: s.index)
         rr.send_blueprint(build_blueprint(Layout(spans, dict(self.ranges))), make_active=True, make_default=True,
@@ -136,6 +152,43 @@ class LiveSender:
             text += "\n\n## Live (estimates on the data so far)\n" + "\n".join(
                 f"- {line}" for _, line in sorted(self.live_lines.items()))
         rr.log(SUMMARY, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True, recording=self.stream)
+
+
+@dataclass(frozen=True)
+class _Column:
+    """An arrow array made here, in the shape ``rr.send_columns`` takes (its TimeColumnLike /
+    ComponentColumn protocol): cheaper than the archetype's conversions for many small chunks."""
+    key: object  # the timeline's name, or the component's descriptor
+    array: object
+
+    def timeline_name(self):
+        return self.key
+
+    def component_descriptor(self):
+        return self.key
+
+    def as_arrow_array(self):
+        return self.array
+
+
+_SCALARS = None  # the Scalars component's descriptor, made once
+
+
+def fast_scalars(stream, path: str, t_s: np.ndarray, values: np.ndarray, *, epoch_s: float) -> None:
+    """``send.scalars`` for a short series: the same timelines (log time, and wall clock for a log
+    with absolute times) and component, as one chunk."""
+    import pyarrow as pa
+
+    global _SCALARS
+    if _SCALARS is None:
+        _SCALARS = next(iter(rr.Scalars.columns(scalars=[0.0]))).component_descriptor()
+    t_s = np.asarray(t_s, np.float64)
+    idx = [_Column(TIMELINE, pa.array((t_s * 1e9).astype("timedelta64[ns]"), pa.duration("ns")))]
+    if epoch_s > ABSOLUTE_AFTER_S:
+        idx.append(_Column(WALL_TIMELINE, pa.array(((epoch_s + t_s) * 1e9).astype("datetime64[ns]"), pa.timestamp("ns"))))
+    offsets = pa.array(np.arange(t_s.size + 1, dtype=np.int32))
+    col = _Column(_SCALARS, pa.ListArray.from_arrays(offsets, pa.array(np.asarray(values, np.float64))))
+    rr.send_columns(path, indexes=idx, columns=[col], recording=stream)
 
 
 def _live_line(c) -> str:
