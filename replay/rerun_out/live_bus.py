@@ -24,6 +24,7 @@ OPEN_SPAN_S = 10.0  # an open event's tab shows this long after its lock until i
 # sent only when an event opens, with the tabs of the last LIVE_TABS finished events and the open
 # one; the whole layout (every event kept) once more when the session ends
 LIVE_TABS = 3
+SUMMARY_EVERY_S = 1.0  # the summary (every kept event's text) is rewritten for the live estimates this often
 
 
 class LiveSender:
@@ -50,6 +51,7 @@ class LiveSender:
         self.opened: dict[int, object] = {}  # index -> BrakingEvent (open)
         self.ranges: dict[str, tuple[float, float]] = {}
         self.live_lines: dict[int, str] = {}
+        self.next_summary = 0.0
 
     def tick(self, t) -> None:
         if self.failed is not None:
@@ -114,7 +116,9 @@ class LiveSender:
             self.live_lines.pop(f.analysis.event.index, None)
         if t.opened:
             self.blueprint(rec, tabs=LIVE_TABS)
-        if t.causal or t.finished or t.opened:
+        now = time.monotonic()
+        if t.finished or t.opened or (t.causal and now >= self.next_summary):  # the live lines a second at a time
+            self.next_summary = now + SUMMARY_EVERY_S
             self.summary()
 
     def _signals(self, series, gaps, epoch_s: float) -> None:
