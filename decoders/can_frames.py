@@ -78,10 +78,13 @@ def read_frames(path: str | Path) -> pl.DataFrame:
     return frames_table(concat_frames(list(iter_frames(path))))
 
 
-def iter_frames(path: str | Path):
+def iter_frames(path: str | Path, *, index=None, plan=None):
     """The frames of a CAN log as ``RawFrames`` batches, in log order: a BLF a group of containers
     at a time (bounded memory whatever its length), other formats in one batch. A log that breaks
-    off warns (``TruncatedLogWarning``) once its last batch is read."""
+    off warns (``TruncatedLogWarning``) once its last batch is read. A BLF only: ``index``
+    (``fast_can.blf_containers.GroupIndex``) is filled with where each group's frames lie, ``plan``
+    (``GroupPlan``) reads only its groups (and says no damage: the read that made its index did);
+    other formats ignore both (read whole)."""
     path = Path(path)
     fmt = format_of(path)
     if fmt.family != "can":
@@ -89,7 +92,13 @@ def iter_frames(path: str | Path):
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
     check_log(path)  # a FIFO or a device is refused: reading one would block or never end
-    fast = iter_fast(path, fmt.suffix)
+    if (index is not None or plan is not None) and fmt.suffix == ".blf":
+        from .fast_can import _mapped
+        from .fast_can.blf import blf_batches
+
+        fast = blf_batches(_mapped(path), path, index=index, plan=plan)
+    else:
+        fast = iter_fast(path, fmt.suffix)
     if fast is None:
         fast = iter([raw_from_frame(_read_with_python_can(path, fmt))])
     return _checked(path, fast)

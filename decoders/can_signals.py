@@ -165,12 +165,14 @@ class SignalDecoder:
     None for all of them) keeps only what the caller uses; unknown ids are counted against the
     whole DBC either way. ``keep_s`` (flat sorted span bounds, log time: ``time_filter.inside``)
     keeps only the frames in those spans, and tallies every kept message's steps over the whole
-    log (``tallies``: what its gaps and lost samples are, and its first and last time)."""
+    log (``tallies``: what its gaps and lost samples are, and its first and last time); ``tally``
+    names messages tallied whether decoded or not (a first pass over a long log: every mapped
+    message's steps, while only a few are decoded)."""
 
     def __init__(self, db, *, source: str = "", wanted: dict[str, set[str] | None] | None = None,
-                 keep_s: np.ndarray | None = None):
+                 keep_s: np.ndarray | None = None, tally: frozenset[str] = frozenset()):
         self.source, self.messages = source, list(db.messages)
-        self.wanted, self.keep_s = wanted, keep_s
+        self.wanted, self.keep_s, self.tally = wanted, keep_s, tally
         self.tallies: dict[str, StepTally] = {}
         self.pgn = [int(pgn_of(np.array([m.frame_id]))[0]) if _is_j1939(m) else -1 for m in self.messages]
         self.j1939 = [k for k, p in enumerate(self.pgn) if p >= 0]
@@ -207,7 +209,8 @@ class SignalDecoder:
         data = np.flatnonzero(~raw.is_error_frame & ~raw.is_remote_frame)
         fid = raw.arbitration_id[data].astype(np.int64)
         which = self._match(fid, raw.is_extended_id[data])
-        order = np.argsort(which, kind="stable")  # the frames of each message together, in log order
+        # the frames of each message together, in log order (int16: numpy's stable sort is then a radix sort)
+        order = np.argsort(which.astype(np.int16) if len(self.messages) < 32767 else which, kind="stable")
         bounds = np.searchsorted(which[order], np.arange(len(self.messages) + 1))
         present, parts = {}, []
         for k, m in enumerate(self.messages):
@@ -222,6 +225,8 @@ class SignalDecoder:
             elif keep is None or keep:  # the spans only (the block grows as they come); every time tallied
                 times = raw.t_s[rows]
                 parts.append((k, rows[inside(times, self.keep_s)], 0, times))
+            if m.name in self.tally and (self.keep_s is None or not (keep is None or keep)):
+                parts.append((k, None, 0, raw.t_s[rows]))  # tallied only (rows None), or decoded whole and tallied
         unknown = np.unique(fid[which < 0], return_counts=True) if (which < 0).any() else None
         return _Prepared(present, parts, raw if parts else None, unknown)
 
@@ -236,6 +241,8 @@ class SignalDecoder:
             m = self.messages[k]
             if times is not None:
                 self.tallies.setdefault(m.name, StepTally()).add(times)
+            if rows is None:
+                continue
             piece = self.pieces.get(m.name)
             if piece is None:
                 keep = None if self.wanted is None else self.wanted.get(m.name, ())

@@ -7,10 +7,17 @@ frame of the mapped messages), the frame the spans one after the other (a span b
 the interpolation like a gap, but is not reported as one), and the whole log's gaps and lost
 samples (``time_filter.StepTally``, counted over every frame) and notes (damage, unknown ids).
 ``Recording.spans`` says what was read; ``Recording.duration_s`` is the whole log's.
+
+Given the ``Survey`` of a first pass over the whole log (``replay/analysis/event_spans.py``), the
+whole log's facts are the survey's (steps, notes, unknown ids) and a BLF is inflated and parsed
+only in the groups of containers that hold a frame in a span (``fast_can/blf_containers.py``): the
+seconds follow the spans too. Assumed: every mapped message has a frame in the groups read (a
+message sent only outside the events — once at the log's start, say — is not seen).
 """
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,27 +25,48 @@ import polars as pl
 
 from .align import steps
 from .can_frames import iter_frames
-from .can_signals import decode_can, load_dbc
+from .can_signals import SignalDecoder, load_dbc
 from .channels import ChannelMap, load_map
 from .errors import UnsupportedFormatError
+from .fast_can.blf_containers import GroupIndex
 from .formats import format_of, manifest_path
 from .heap import release_free_heap
 from .notes import collecting, reissue
 from .recording import (BASE_ROLE, Recording, _aligned, from_t0, _find_dbc, _Layout, _Roles, _Signals, _wanted,
                         read_manifest, roles_of)
+from .prefetch import prefetch
 from .time_filter import StepTally
+
+SURVEY_GROUP_BYTES = 256 << 10  # the first pass's BLF groups (~16 s of the sample rig): what the second reads in
+
+
+@dataclass(frozen=True)
+class Survey:
+    """What a first pass over the whole log saw, for the read of its spans: every mapped
+    message's steps (``StepTally``, closed), what reading noticed (notes: damage, cuts, unknown
+    ids), and where a BLF's frames lie (None: another format, read whole again)."""
+    tallies: dict[str, StepTally]
+    notes: tuple[tuple[str, type[Warning]], ...]
+    index: GroupIndex | None
+
+
+def tallied(cmap: ChannelMap) -> frozenset[str]:
+    """The messages a survey tallies: every message the channel map names."""
+    return frozenset(_wanted(cmap))
 
 
 def open_spans(path: str | Path, spans_s: np.ndarray, *, dbc: str | Path | None = None,
-               channels: str | Path | ChannelMap | None = None) -> Recording:
+               channels: str | Path | ChannelMap | None = None, survey: Survey | None = None) -> Recording:
     """The ``Recording`` of a CAN log's spans ``spans_s`` ((n, 2) rows (from, to), log time, sorted
-    and disjoint) — see the module doc; ``dbc`` and ``channels`` as for ``open_recording``."""
+    and disjoint) — see the module doc; ``dbc`` and ``channels`` as for ``open_recording``;
+    ``survey``: the first pass's (the whole log's facts from it, a BLF read only where the spans are)."""
     path = Path(path)
     failure = None
     rec = None
     with collecting() as notes:
+        notes.extend(() if survey is None else survey.notes)
         try:
-            rec = _read(path, np.asarray(spans_s, np.float64).reshape(-1, 2), dbc, channels)
+            rec = _read(path, np.asarray(spans_s, np.float64).reshape(-1, 2), dbc, channels, survey)
         except BaseException as exc:  # its notes say why: they go out first
             failure = exc
     reissue(notes)
@@ -47,20 +75,20 @@ def open_spans(path: str | Path, spans_s: np.ndarray, *, dbc: str | Path | None 
     return dataclasses.replace(rec, notes=tuple(m for m, _ in notes))
 
 
-def _read(path: Path, spans: np.ndarray, dbc, channels) -> Recording:
+def _read(path: Path, spans: np.ndarray, dbc, channels, survey: Survey | None) -> Recording:
     if format_of(path).family != "can":
         raise UnsupportedFormatError(str(path), "only a CAN log is read in spans")
     cmap = channels if isinstance(channels, ChannelMap) else load_map(channels)
     meta = read_manifest(path)
     dbc_path = _find_dbc(path, dbc, meta)
-    dec = decode_can(iter_frames(path), load_dbc(dbc_path), source=str(path), wanted=_wanted(cmap),
-                     as_arrays=True, ahead=True, keep_s=spans.ravel())
+    dec = _decode(path, load_dbc(dbc_path), _wanted(cmap), spans.ravel(), survey)
     release_free_heap()
     side = manifest_path(path)
     sig = _Signals(can=dec.messages, can_units=dec.units, can_ranges=dec.ranges, metadata=meta,
                    inputs=[str(side)] * side.exists() + [str(dbc_path)])
     roles = roles_of(path, sig, cmap)
-    tallies = {r: dec.tallies[_message(ch.source)] for r, ch in roles.channels.items()}
+    tallies = survey.tallies if survey is not None else dec.tallies
+    tallies = {r: tallies[_message(ch.source)] for r, ch in roles.channels.items()}
     t0 = min(t.first_s for t in tallies.values())
     roles, layout = _span_layout(roles, t0, tallies, spans - t0)
     return Recording(
@@ -69,6 +97,31 @@ def _read(path: Path, spans: np.ndarray, dbc, channels) -> Recording:
         sources=roles.sources, metadata=roles.metadata, start_epoch_s=t0, gaps=layout.gaps, dropped=layout.dropped,
         inputs=roles.inputs, channels=roles.channels, spans=spans - t0,
         log_duration_s=tallies[BASE_ROLE].last_s - t0)
+
+
+def _decode(path: Path, db, wanted: dict, bounds_s: np.ndarray, survey: Survey | None):
+    """The frames in the spans decoded (``can_signals.decode_can`` with ``keep_s``); with a survey
+    only the BLF groups holding them are read, and what reading notices is not said again (the
+    survey said it of the whole log: a read of some groups would say it of them)."""
+    plan = None if survey is None or survey.index is None else survey.index.plan(bounds_s)
+    frames = iter_frames(path, plan=plan)
+    dec = SignalDecoder(db, source=str(path), wanted=wanted, keep_s=bounds_s)
+    for batch in prefetch(map(dec.prepare, frames if survey is None else _unsaid(frames))):
+        dec.add_prepared(batch)
+    if survey is not None:
+        dec.unknown.clear()  # counted over the whole log by the survey, and said there
+    return dec.result(as_arrays=True)
+
+
+def _unsaid(batches):
+    """The batches, the notes reading them makes let go."""
+    it = iter(batches)
+    while True:
+        with collecting():
+            batch = next(it, None)
+        if batch is None:
+            return
+        yield batch
 
 
 def _message(source: str) -> str:

@@ -17,7 +17,8 @@ Long logs: read in the events' spans
   format by its size at ``TEXT_BYTES_PER_FRAME``; about a quarter of an hour of the sample rig)
   is read twice: a cheap pass over the drum, the brake and a reduced hub finds where its braking
   events can be (``analysis/event_spans.py``), and a second pass keeps only the frames in those
-  spans (``decoders/spans.py``): memory bounded by the spans, not the log; events, v* and times
+  spans (``decoders/spans.py``; a BLF: only the groups of containers holding them, from the first
+  pass's survey): memory bounded by the spans, not the log; events, v* and times
   (from the whole log's t0) as a whole-log read gives them. ``LogOptions.read`` forces either
   way ("whole", "spans"; "auto" is the rule). Every command that opens a log by ``open_log``
   (analyze, export, view, batch, report, fit) follows it; shorter logs and MCAP are read whole.
@@ -81,8 +82,8 @@ def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Recording:
             from ..decoders.spans import open_spans
             from .analysis.event_spans import event_spans
 
-            spans = event_spans(source, dbc=opt.dbc, channels=opt.channels, opt=opt.analysis.events)
-            return open_spans(source, spans, dbc=opt.dbc, channels=opt.channels)
+            spans, survey = event_spans(source, dbc=opt.dbc, channels=opt.channels, opt=opt.analysis.events)
+            return open_spans(source, spans, dbc=opt.dbc, channels=opt.channels, survey=survey)
         return open_recording(source, dbc=opt.dbc, channels=opt.channels)
 
 

@@ -14,8 +14,9 @@ import numpy as np
 
 from ...models.jit_cache import announce_compiling
 from .blf_containers import FILE_HEADER, concat, containers, groups, inflate, systemtime_s
-from .common import (_DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels, concat_frames,
-                     plausible_frames)
+from .blf_containers import GroupIndex, GroupPlan, GroupStart
+from .common import (_DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels, _join, _no_big_ticks,
+                     concat_frames, plausible_frames)
 
 announce_compiling()  # one line on stderr when kernels start compiling (a cold cache)
 
@@ -181,7 +182,6 @@ def _parse_blf(b, start_timestamp, dlc2len):
                                                                               big_ten_us[:n_big])
 
 
-
 CARRY_LIMIT = 1 << 20  # no frame object is this long: a carried "object" this size has a corrupt size
 
 
@@ -204,34 +204,13 @@ def _parse_stream(stream: np.ndarray, start: float, parts: list, resync: list, a
         off += broke + 1 + nxt
 
 
-def _join(parts):
-    """One set of columns from several parser runs (payload offsets and big-tick rows shifted)."""
-    n_all = sum(n for n, _, _ in parts)
-    cols, base_rows, base_bytes, off = [[] for _ in range(9)], 0, 0, [np.zeros(1, np.int64)]
-    ticks, big_at, ten = [], [], []
-    for n, c, (tk, at, tn) in parts:
-        for k in range(8):
-            cols[k].append(c[k][:n])
-        cols[8].append(c[8][:c[9][n]])
-        off.append(c[9][1:n + 1] + base_bytes)
-        ticks.append(tk), big_at.append(at + base_rows), ten.append(tn)
-        base_rows += n
-        base_bytes += int(c[9][n])
-    joined = tuple(np.concatenate(x) for x in cols) + (np.concatenate(off),)
-    return n_all, joined, (np.concatenate(ticks), np.concatenate(big_at), np.concatenate(ten))
-
-
-
-def _no_big_ticks():
-    """The parser's big-tick arrays (ticks, rows, 10 µs flags) of a run with no frames."""
-    return np.zeros(0, np.uint64), np.zeros(0, np.int64), np.zeros(0, np.bool_)
-
-
 class _BlfStream:
     """The frames of one BLF file, a group of containers at a time (see the module doc)."""
 
-    def __init__(self, raw, head, bodies: list, skipped: list, outer_broken, group_bytes: int):
-        self.raw_size, self.head = len(raw), head
+    def __init__(self, raw, head, bodies: list, skipped: list, outer_broken, group_bytes: int, *,
+                 index: GroupIndex | None = None, plan: GroupPlan | None = None):
+        self.raw_size, self.head, self.index, self.plan = len(raw), head, index, plan
+        self.damaged_before = False  # a plan's read: damage was found before its group (in the first read)
         self.mapped, self.released = (raw, 0) if isinstance(raw, mmap.mmap) else (None, 0)
         if self.mapped is not None and len(raw):  # the scan for containers read every page
             raw.madvise(mmap.MADV_DONTNEED)
@@ -302,11 +281,23 @@ class _BlfStream:
             cols[0][i] = float(Decimal(tick) * (Decimal("1e-5") if ten else Decimal("1e-9"))) + self.start
         codes, names = _int_channels(cols[1][:n])
         frames = _finish(n, cols, codes, names)
-        if self.skipped or self.bad_zlib or self.resync or self.bad_sizes:
+        if self._damaged():
             frames, dropped = plausible_frames(frames, self.start, self.stop)
             self.implausible += dropped
-        return dataclasses.replace(frames, incomplete=self._damage() if last else None,
+        # a plan's read says no damage: the read of the whole file (its index) said it all
+        return dataclasses.replace(frames, incomplete=self._damage() if last and self.plan is None else None,
                                    expected_frames=self.head[12] or None)  # the header's object count
+
+    def _damaged(self) -> bool:
+        return self.damaged_before or bool(self.skipped or self.bad_zlib or self.resync or self.bad_sizes)
+
+    def _start(self, k: int) -> GroupStart:
+        """What the k-th group read starts from (a plan's: set from it; the whole read's: recorded)."""
+        if self.plan is not None:
+            got = self.plan.starts[k]
+            self.carry, self.carry_at, self.at = np.frombuffer(got.carry, np.uint8).copy(), got.carry_at, got.at
+            self.damaged_before = got.damaged
+        return GroupStart(self.carry.tobytes(), self.carry_at, self.at, self._damaged())
 
     def _release(self, group) -> None:
         """Let the pages of a memory-mapped file's inflated containers go (they are read again
@@ -339,7 +330,7 @@ class _BlfStream:
         from concurrent.futures import ThreadPoolExecutor
 
         pool = ThreadPoolExecutor()
-        todo = self.groups or [[]]
+        todo = (self.groups if self.plan is None else [self.groups[i] for i in self.plan.groups]) or [[]]
         pending = inflate(todo[0], pool)
 
         def parse(k):  # group k, the next one inflating meanwhile
@@ -347,8 +338,10 @@ class _BlfStream:
             parts = list(pending)
             self._release(todo[k])
             pending = inflate(todo[k + 1], pool) if k + 1 < len(todo) else []
+            starts.append(self._start(k))
             return self._group(todo[k], parts)
 
+        starts: list[GroupStart] = []
         status, n, cols, bigs = parse(0)
         if status == FALLBACK or (len(todo) == 1 and n == 0 and self.outer_broken is not None):
             pool.shutdown()
@@ -365,20 +358,28 @@ class _BlfStream:
                             self.bad_sizes.append(self.at)
                             yield self._frames(0, _alloc(0, 0), _no_big_ticks(), last=True)
                             return
-                    yield self._frames(n, cols, bigs, last=k == len(todo) - 1)
+                    frames = self._frames(n, cols, bigs, last=k == len(todo) - 1)
+                    if self.index is not None:
+                        self.index.add(starts[k], frames.t_s)
                     cols = bigs = None
+                    yield frames
+                if self.index is not None:
+                    self.index.complete = True
             finally:
                 pool.shutdown()
         return rest()
 
 
-def blf_batches(raw, path: Path, *, group_bytes: int | None = None):
+def blf_batches(raw, path: Path, *, group_bytes: int | None = None, index: GroupIndex | None = None,
+                plan: GroupPlan | None = None):
     """The frames of a BLF file's bytes in batches (``_BlfStream.batches``) of containers of
     ``group_bytes`` stored bytes (default ``blf_containers.GROUP_BYTES``), None for a file only
-    python-can's reader handles."""
+    python-can's reader handles. ``index``: filled with where each group's frames lie (its
+    ``group_bytes`` is the group size); ``plan``: only its groups are read (``blf_containers.py``)."""
     from . import blf_containers
 
     group_bytes = blf_containers.GROUP_BYTES if group_bytes is None else group_bytes
+    group_bytes = next((x.group_bytes for x in (index, plan) if x is not None), group_bytes)
     if len(raw) < FILE_HEADER.size:
         return None
     head = FILE_HEADER.unpack_from(raw)
@@ -388,7 +389,7 @@ def blf_batches(raw, path: Path, *, group_bytes: int | None = None):
     if found is None:
         return None
     bodies, skipped, outer_broken = found
-    return _BlfStream(raw, head, bodies, skipped, outer_broken, group_bytes).batches()
+    return _BlfStream(raw, head, bodies, skipped, outer_broken, group_bytes, index=index, plan=plan).batches()
 
 
 def _blf(raw, path: Path) -> RawFrames | None:

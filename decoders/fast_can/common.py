@@ -243,3 +243,26 @@ def plausible_frames(frames: RawFrames, start_s: float, stop_s: float) -> tuple[
     if keep.all():
         return frames, 0
     return select_frames(frames, keep), int((~keep).sum())
+
+
+def _join(parts):
+    """One set of columns (``_alloc``'s) from several runs of the BLF parser (payload offsets and
+    big-tick rows shifted)."""
+    n_all = sum(n for n, _, _ in parts)
+    cols, base_rows, base_bytes, off = [[] for _ in range(9)], 0, 0, [np.zeros(1, np.int64)]
+    ticks, big_at, ten = [], [], []
+    for n, c, (tk, at, tn) in parts:
+        for k in range(8):
+            cols[k].append(c[k][:n])
+        cols[8].append(c[8][:c[9][n]])
+        off.append(c[9][1:n + 1] + base_bytes)
+        ticks.append(tk), big_at.append(at + base_rows), ten.append(tn)
+        base_rows += n
+        base_bytes += int(c[9][n])
+    joined = tuple(np.concatenate(x) for x in cols) + (np.concatenate(off),)
+    return n_all, joined, (np.concatenate(ticks), np.concatenate(big_at), np.concatenate(ten))
+
+
+def _no_big_ticks():
+    """The parser's big-tick arrays (ticks, rows, 10 µs flags) of a run with no frames."""
+    return np.zeros(0, np.uint64), np.zeros(0, np.int64), np.zeros(0, np.bool_)

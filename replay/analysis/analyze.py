@@ -31,6 +31,8 @@ class AnalysisOptions:
     events: EventOptions = EventOptions()
     oscillation: EstimatorOptions = EstimatorOptions()
     model: ModelOptions = ModelOptions()
+    # processes beside the caller for a long log's events (event_workers.py; None: one fewer than the cores)
+    event_workers: int | None = None
 
 
 @dataclass(frozen=True)
@@ -134,6 +136,11 @@ def analyze_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt:
                          rms_error_ratio(f, ev, run))
 
 
+def _one_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, opt: AnalysisOptions) -> EventAnalysis:
+    """One event: the model beside it, then the measured oscillation."""
+    return analyze_event(tire, rig, f, ev, run_alongside(tire, rig, f, ev.i_rest, ev.i_end, opt.model), opt)
+
+
 def rms_error_ratio(frame, ev: BrakingEvent, run: ModelRun, *, span_s: float = 1.0) -> float | None:
     """RMS(measured - model) / RMS(measured) of the ring speed over ``span_s`` from the run's start."""
     t = frame["t_s"].to_numpy()[ev.i_rest:ev.i_end]
@@ -176,14 +183,19 @@ def analyze(rec: Recording, tire: Tire, rig: Rig, opt: AnalysisOptions = DEFAULT
     result); raises a ``ModelError`` when the model cannot be run."""
     events = find_events(rec, for_rig(opt.events, rig))
     notes = [] if events else ["no braking event (no wheel lock while the drum turned)"]
-    f = rec.frame
-    out = []
+    from .event_workers import analyze_events, worker_count
+
+    todo = []
     for ev in events:
         if ev.i_end - ev.i_rest < 50:
             notes.append(f"event {ev.index} at t = {ev.t_lock_s:.3f} s is too short to analyze")
             continue
-        run = run_alongside(tire, rig, f, ev.i_rest, ev.i_end, opt.model)
-        out.append(analyze_event(tire, rig, f, ev, run, opt))
+        todo.append(ev)
+    workers = worker_count(rec, len(todo), opt.event_workers)
+    if workers:
+        out = analyze_events(_one_event, tire, rig, rec, todo, opt, workers=workers)
+    else:
+        out = [_one_event(tire, rig, rec.frame, ev, opt) for ev in todo]
     lost = {r: n for r, n in rec.dropped.items() if n}
     if lost:
         notes.append("dropped samples (single lost frames): "
