@@ -12,7 +12,8 @@ both as whole processes.
 End to end (--only e2e): ``rigreplay decode`` of 1 M- and 10 M-frame logs (BLF, ASC, candump) as a child process
 (process start, decoding, alignment and the Parquet write included; its own peak RSS from
 wait4), against a child running python-can's reader + cantools per frame; and ``rigreplay
-analyze`` of a simulated 1-hour, 10-event log (peak RSS; target < 1 GB).
+analyze`` of a simulated 1-hour, 10-event log and (--long-hours 1 10) a 10-hour, 100-event one (peak RSS,
+wall; targets < 1 GB, < 60 s: bench/long_logs.py).
 Usage: python bench/bench_decode.py [--frames N] [--only can|mcap|mf4|e2e]
 """
 from __future__ import annotations
@@ -30,6 +31,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from common import best_of  # noqa: E402
+from long_logs import bench_long_logs  # noqa: E402  (the 1-hour and longer logs: made there, cached)
 DBC = HERE.parent / "sample_logs" / "rig.dbc"
 FORMATS = (".blf", ".asc", ".log")
 
@@ -257,45 +259,6 @@ def child(cmd: list[str]) -> tuple[float, float, str]:
     return wall, usage.ru_maxrss / 1024, out
 
 
-def long_log(cache: Path, hours: int = 1) -> Path:
-    """A simulated rig log of ``hours`` hours: ten braking tests an hour, 354 s at rest after each
-    (~7 M frames an hour; the 10-hour one takes minutes and ~15 GB to simulate: cached)."""
-    path = cache / ("tire2_1h_10events.blf" if hours == 1 else f"tire2_{hours}h_{10 * hours}events.blf")
-    if not path.exists():
-        samples = HERE.parent / "sample_logs"
-        speeds = sum((["--v0-mps", str(v)] for v in (10, 9.5, 9, 8.5, 8) * (2 * hours)), [])
-        subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "simulate", "--tire",
-                        str(samples / "tires/tire2.toml"), "--rig", str(samples / "rig.toml"), "-o", str(path),
-                        "--rest-s", "354", *speeds], check=True)
-    return path
-
-
-# the whole-log read of ``analyze`` (LogOptions(read="whole")): the "before" of the span read
-WHOLE = """
-import sys
-from rigreplay.replay.logs import LogOptions, analyze_log, open_log
-opt = LogOptions(read="whole")
-print(len(analyze_log(open_log(sys.argv[1], opt), opt).events))
-"""
-
-
-def bench_long_logs(cache: Path, *, hours_list=(1,)) -> None:
-    """``rigreplay analyze`` of the 1-hour (and, asked, longer) logs (a long log is read in its
-    events' spans: replay/logs.py), against the 1 GB / 60 s targets; the 1-hour one read whole too
-    (before). The simulator holds a whole test in memory: a 10-hour log does not fit in 24 GB
-    (``--long-hours 10`` tries anyway; a streaming writer or joined 1-hour logs are still to do)."""
-    rigreplay = [sys.executable, "-m", "rigreplay.replay.cli"]
-    for hours in hours_list:
-        path = long_log(cache, hours)
-        wall, rss, _ = child([*rigreplay, "analyze", str(path)])
-        ok = f"{'meets' if rss < 1024 else 'MISSES'} the 1 GB target, {'meets' if wall < 60 else 'MISSES'} the 60 s"
-        print(f"analyze of a {hours}-hour, {10 * hours}-event log ({path.stat().st_size / 1e6:.0f} MB BLF), read in "
-              f"its events' spans: {wall:.1f} s, peak RSS {rss:.0f} MB ({ok} target)")
-        if hours == 1:
-            wall, rss, _ = child([sys.executable, "-c", WHOLE, str(path)])
-            print(f"  the same log read whole (before): {wall:.1f} s, peak RSS {rss:.0f} MB")
-
-
 def blf_floor(path: Path) -> tuple[float, float]:
     """(s to inflate every log container of a BLF, s for one copy of the inflated bytes): the
     physical floor of reading that file — no parse, no decode (best of three, in this process)."""
@@ -358,7 +321,7 @@ def bench_end_to_end(cache: Path, *, long_hours=(1,)) -> None:
                 print(f"  floor of that file: inflate {inflate:.2f} s + one copy {copy:.2f} s = {floor:.2f} s; "
                       f"decode = {ours[0] / floor:.1f}x the floor ({target})")
     out.unlink(missing_ok=True)
-    bench_long_logs(cache, hours_list=long_hours)
+    bench_long_logs(cache, child, hours_list=long_hours)
 
 
 def main() -> None:
@@ -368,8 +331,8 @@ def main() -> None:
                     help="only the CAN logs (BLF, ASC, candump), only MCAP/JSON, only MF4, or only the end-to-end "
                          "decode/analyze runs (peak RSS)")
     ap.add_argument("--long-hours", type=int, nargs="*", default=[1], metavar="H",
-                    help="with e2e: the long logs to analyze, in hours (default 1; 10 needs a simulator that streams: "
-                         "see bench_long_logs)")
+                    help="with e2e: the long logs to analyze, in hours (default 1; longer ones are copies of the "
+                         "1-hour log joined, made once in minutes: bench/long_logs.py)")
     args = ap.parse_args()
     cache = HERE / ".cache"
     cache.mkdir(exist_ok=True)
