@@ -125,7 +125,7 @@ def read_layout(raw) -> Layout | None:
     """The bus-logging layout of an MDF 4 file's bytes, or None when this reader declines it."""
     try:
         return _layout(Blocks(raw))
-    except (Declined, struct.error, ValueError, OverflowError, OSError):
+    except (Declined, struct.error, ValueError, OverflowError, OSError, IndexError):
         return None
 
 

@@ -95,7 +95,7 @@ def _group_frames(mdf, index: int, kind: str, start: float) -> dict | None:
            "arbitration_id": (ident.astype(np.uint64) & 0x1FFFFFFF).astype(np.uint32) if ident is not None
            else np.zeros(n, np.uint32),
            "channel": _field(sig, f"{kind}.BusChannel", np.full(n, -1)).astype(np.int64),
-           "is_extended_id": _field(sig, f"{kind}.IDE", zeros).astype(bool),
+           "is_extended_id": _field(sig, f"{kind}.IDE", ~zeros).astype(bool),  # Message's default: extended
            "is_fd": _field(sig, f"{kind}.EDL", zeros).astype(bool),
            "is_remote_frame": np.full(n, kind == "CAN_RemoteFrame") | (_field(sig, f"{kind}.RTR", zeros).astype(bool)
                                                                         if kind == "CAN_ErrorFrame" else zeros),
@@ -168,5 +168,5 @@ def read_with_asammdf(path: Path) -> RawFrames | None:
         return None
     try:
         return merge_groups(parts)
-    except Declined:
+    except Exception:  # arrays of an unexpected shape (a damaged layout asammdf read): python-can decides
         return None

@@ -116,6 +116,8 @@ def block_rows(b: Blocks, at: int, record_bytes: int) -> Rows:
     if bid == b"##DT":
         body = np.frombuffer(b.raw, np.uint8, end - start, start)
         return Rows(_whole(body, record_bytes, at).reshape(-1, record_bytes), False)
+    if start + DZ_HEAD > end:
+        raise Damaged(f"the DZ block at byte {at} is too short for its header")
     org = bytes(b.raw[start:start + 2])
     zip_type, param, org_len, zipped = b.raw[start + 2], int.from_bytes(b.raw[start + 4:start + 8], "little"), \
         int.from_bytes(b.raw[start + 8:start + 16], "little"), int.from_bytes(b.raw[start + 16:start + 24], "little")
@@ -182,8 +184,8 @@ def block_frames(rows: Rows, g: BusGroup, start_s: float, at: int = 0) -> dict:
     makes them of its group; ``Damaged`` for values no CAN frame has (a DLC beyond 255)."""
     n, fl, kind = rows.n, g.fields, g.kind
 
-    def flag(name):
-        return uint_of(rows, fl[name]) != 0 if name in fl else np.zeros(n, bool)
+    def flag(name, default=False):  # a field the group lacks: python-can's Message default
+        return uint_of(rows, fl[name]) != 0 if name in fl else np.full(n, default)
 
     channel = uint_of(rows, fl["BusChannel"]) if "BusChannel" in fl else None
     if channel is not None and channel.size and int(channel.max()) >= 1 << 62:
@@ -192,7 +194,7 @@ def block_frames(rows: Rows, g: BusGroup, start_s: float, at: int = 0) -> dict:
            "channel": np.full(n, -1, np.int64) if channel is None else channel.astype(np.int64),
            "arbitration_id": ((uint_of(rows, fl["ID"]) & np.uint64(ID_MASK)).astype(np.uint32) if "ID" in fl
                               else np.zeros(n, np.uint32)),
-           "is_extended_id": flag("IDE"), "is_fd": flag("EDL") if kind != "CAN_RemoteFrame" else np.zeros(n, bool),
+           "is_extended_id": flag("IDE", True), "is_fd": flag("EDL") if kind != "CAN_RemoteFrame" else np.zeros(n, bool),
            "is_remote_frame": flag("RTR") if kind == "CAN_ErrorFrame" else np.full(n, kind == "CAN_RemoteFrame"),
            "is_error_frame": np.full(n, kind == "CAN_ErrorFrame")}
     if kind == "CAN_RemoteFrame":
@@ -242,7 +244,7 @@ def mf4_batches(raw, path):
         try:
             links = data_block_links(b, g.data_link, notes)
             check_blocks(b, links, g.record_bytes)
-        except (Declined, struct.error, ValueError, OverflowError):
+        except (Declined, struct.error, ValueError, OverflowError, IndexError):
             links = None
         if links is not None:
             return _stream(b, g, layout.start_s, links, notes)
@@ -268,14 +270,15 @@ def read_direct(path: Path) -> RawFrames | None:
             got = list(_records(_block_results(b, g, layout.start_s, links), g, notes))
             parts.append(concat_blocks(got) if got else _no_frames(g, layout.start_s))
         frames = merge_groups(parts)
-    except (Declined, struct.error, ValueError, OverflowError):
+    except (Declined, struct.error, ValueError, OverflowError, IndexError):
         return None
     return dataclasses.replace(frames, incomplete="; ".join(notes)) if notes else frames
 
 
 def _stream(b: Blocks, g: BusGroup, start_s: float, links: list[int], notes: list[str]):
-    """Batches of about ``BATCH_RECORDS`` frames; the last one (held back until it is known to be
-    the last) carries the damage notes."""
+    """Batches of about ``BATCH_RECORDS`` frames, each with the group's record count as the log's
+    size (``expected_frames``: the decoder sizes its columns once); the last one (held back until
+    it is known to be the last) carries the damage notes."""
     held, batch, n = None, [], 0
     for part in _records(_block_results(b, g, start_s, links), g, notes):
         batch.append(part)
@@ -283,14 +286,18 @@ def _stream(b: Blocks, g: BusGroup, start_s: float, links: list[int], notes: lis
         if n >= BATCH_RECORDS:
             if held is not None:
                 yield held
-            held, batch, n = merge_groups([concat_blocks(batch)]), [], 0
+            held, batch, n = _batch(batch, g), [], 0
     if batch:
         if held is not None:
             yield held
-        held = merge_groups([concat_blocks(batch)])
+        held = _batch(batch, g)
     if held is None:
-        held = merge_groups([_no_frames(g, start_s)])
+        held = _batch([_no_frames(g, start_s)], g)
     yield dataclasses.replace(held, incomplete="; ".join(notes) or None)
+
+
+def _batch(parts: list[dict], g: BusGroup) -> RawFrames:
+    return dataclasses.replace(merge_groups([concat_blocks(parts)]), expected_frames=g.cycles)
 
 
 def _block_results(b: Blocks, g: BusGroup, start_s: float, links: list[int]):

@@ -219,3 +219,25 @@ def test_a_log_of_one_group_in_batches_is_the_same_log(tmp_path, monkeypatch):
     with pytest.warns(TruncatedLogWarning, match=f"byte {at}"):
         batches = list(iter_frames(tmp_path / "bad.mf4"))
     assert [b.incomplete is None for b in batches] == [True] * (len(batches) - 1) + [False]
+
+
+def test_a_header_start_time_with_a_time_zone_offset(tmp_path):
+    """The start time as python-can's reader computes it (asammdf's datetime of the header's
+    nanoseconds) when the header gives a zone offset rather than local time."""
+    raw = bytearray(_write(tmp_path / "h.mf4", _mixed(50, seed=13)).read_bytes())
+    hd_data = 64 + 24 + 6 * 8  # ##HD at 64: its header, six links, then the start time
+    struct.pack_into("<hhB", raw, hd_data + 8, 120, 60, 2)  # +2 h, +1 h daylight saving, "offset valid"
+    (tmp_path / "tz.mf4").write_bytes(bytes(raw))
+    _assert_same(tmp_path / "tz.mf4", 50)
+
+
+def test_a_member_the_group_lacks_takes_python_cans_message_default(tmp_path):
+    """No IDE member: python-can's Message says extended (its default); no BusChannel: no channel."""
+    raw = _write(tmp_path / "f.mf4", _mixed(120, seed=14)).read_bytes()
+    for name, other in ((b"CAN_DataFrame.IDE\0", b"CAN_DataFrame.IDX\0"), (b"CAN_ErrorFrame.IDE\0", b"CAN_ErrorFrame.IDX\0"),
+                        (b"CAN_DataFrame.BusChannel\0", b"CAN_DataFrame.BusChanneX\0")):
+        assert raw.count(name) == 1
+        raw = raw.replace(name, other)
+    (tmp_path / "g.mf4").write_bytes(raw)
+    got = _assert_same(tmp_path / "g.mf4", 120)
+    assert got["is_extended_id"].sum() > got["is_extended_id"].len() // 2 and got["channel"].null_count() > 20
