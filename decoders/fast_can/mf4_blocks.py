@@ -35,6 +35,7 @@ from .mf4 import merge_groups, read_mf4
 
 THREADS = min(4, os.cpu_count() or 1)  # blocks inflating at once (zlib lets go of the GIL)
 BATCH_RECORDS = 200_000  # about the frames of a batch (whole data blocks: asammdf's are 4 MB)
+AHEAD_BLOCKS = 8  # blocks inflating ahead of the batch being handed out (their frames held: ~3 MB each)
 
 ID_MASK = 0x1FFFFFFF
 DZ_HEAD = 24  # org block type (2), zip type, reserved, zip parameter (4), org length (8), zipped length (8)
@@ -276,24 +277,20 @@ def read_direct(path: Path) -> RawFrames | None:
 
 
 def _stream(b: Blocks, g: BusGroup, start_s: float, links: list[int], notes: list[str]):
-    """Batches of about ``BATCH_RECORDS`` frames, each with the group's record count as the log's
-    size (``expected_frames``: the decoder sizes its columns once); the last one (held back until
-    it is known to be the last) carries the damage notes."""
-    held, batch, n = None, [], 0
+    """Batches of about ``BATCH_RECORDS`` frames (the first of one block: the decoder starts while
+    the next blocks inflate), each with the group's record count as the log's size
+    (``expected_frames``: the decoder sizes its columns once); damage noted in a last, empty batch."""
+    batch, n, first = [], 0, True
     for part in _records(_block_results(b, g, start_s, links), g, notes):
         batch.append(part)
         n += part["t_s"].size
-        if n >= BATCH_RECORDS:
-            if held is not None:
-                yield held
-            held, batch, n = _batch(batch, g), [], 0
-    if batch:
-        if held is not None:
-            yield held
-        held = _batch(batch, g)
-    if held is None:
-        held = _batch([_no_frames(g, start_s)], g)
-    yield dataclasses.replace(held, incomplete="; ".join(notes) or None)
+        if first or n >= BATCH_RECORDS:
+            yield _batch(batch, g)
+            batch, n, first = [], 0, False
+    if batch or first:
+        yield _batch(batch or [_no_frames(g, start_s)], g)
+    if notes:
+        yield dataclasses.replace(_batch([_no_frames(g, start_s)], g), incomplete="; ".join(notes))
 
 
 def _batch(parts: list[dict], g: BusGroup) -> RawFrames:
@@ -301,8 +298,8 @@ def _batch(parts: list[dict], g: BusGroup) -> RawFrames:
 
 
 def _block_results(b: Blocks, g: BusGroup, start_s: float, links: list[int]):
-    """Each data block's frames, or why it could not be read (a str), in file order: up to twice
-    ``THREADS`` blocks inflating ahead."""
+    """Each data block's frames, or why it could not be read (a str), in file order: up to
+    ``AHEAD_BLOCKS`` blocks inflating ahead, ``THREADS`` at once."""
     def one(at):
         try:
             return block_frames(block_rows(b, at, g.record_bytes), g, start_s, at)
@@ -317,7 +314,7 @@ def _block_results(b: Blocks, g: BusGroup, start_s: float, links: list[int]):
 
     with ThreadPoolExecutor(THREADS, thread_name_prefix="rigreplay-mf4") as pool:
         todo = iter(links)
-        pending = deque(pool.submit(one, at) for _, at in zip(range(2 * THREADS), todo, strict=False))
+        pending = deque(pool.submit(one, at) for _, at in zip(range(AHEAD_BLOCKS), todo, strict=False))
         while pending:
             got = pending.popleft().result()
             nxt = next(todo, None)

@@ -202,7 +202,7 @@ def test_a_log_of_one_group_in_batches_is_the_same_log(tmp_path, monkeypatch):
     from rigreplay.decoders.fast_can import mf4_blocks
 
     monkeypatch.setattr(mf4_blocks, "BATCH_RECORDS", 120)
-    msgs = [m for m in _mixed(700, seed=12) if not (m.is_remote_frame or m.is_error_frame)]
+    msgs = list(can.LogReader(str(SAMPLES / "tire1_v10.log")))[:700]  # the rig's messages: the DBC decodes them
     path = _write(tmp_path / "b.mf4", msgs, fragment_bytes=84 * 50)
     ref = _reference(path)
     with warnings.catch_warnings():
@@ -219,6 +219,17 @@ def test_a_log_of_one_group_in_batches_is_the_same_log(tmp_path, monkeypatch):
     with pytest.warns(TruncatedLogWarning, match=f"byte {at}"):
         batches = list(iter_frames(tmp_path / "bad.mf4"))
     assert [b.incomplete is None for b in batches] == [True] * (len(batches) - 1) + [False]
+    from rigreplay.decoders.can_signals import decode_can, load_dbc
+
+    db = load_dbc(SAMPLES / "rig.dbc")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        whole = decode_can(read_frames(tmp_path / "bad.mf4"), db, source="x", as_arrays=True)
+        streamed = decode_can(iter_frames(tmp_path / "bad.mf4"), db, source="x", as_arrays=True, ahead=True)
+    assert whole.messages.keys() == streamed.messages.keys() and len(whole.messages) >= 3
+    for name, cols in whole.messages.items():
+        for k in cols:
+            np.testing.assert_array_equal(np.asarray(cols[k]), np.asarray(streamed.messages[name][k]))
 
 
 def test_a_header_start_time_with_a_time_zone_offset(tmp_path):
