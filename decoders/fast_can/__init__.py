@@ -1,5 +1,6 @@
 """Compiled frame readers for the three formats rig logs come in most: BLF, ASC, candump; and
-MF4 bus logging read as arrays through asammdf (``mf4.py``).
+MF4 bus logging read as arrays from the file's blocks (``mf4_blocks.py``; asammdf's
+arrays where that reader declines a file: ``mf4.py``).
 
 python-can's readers build one ``can.Message`` per frame in Python (≈0.2–0.3 M frames/s);
 these parse the whole file with numba into column arrays and give *the same frames*
