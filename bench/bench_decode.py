@@ -246,17 +246,27 @@ print(n)
 """
 
 
-def child(cmd: list[str]) -> tuple[float, float, str]:
-    """(wall s, the child's own peak RSS MB, its stdout) of one command."""
-    import os
+# runs one command and says (on stderr) its wall time, peak RSS and exit code: started by this small
+# process, the command's peak is its own (Linux keeps a process's RSS high-water mark across exec,
+# and a child forked or vforked from this bench, which holds hundreds of MB by then, began with them)
+LAUNCH = """
+import json, os, subprocess, sys, time
+t0 = time.perf_counter()
+proc = subprocess.Popen(sys.argv[1:], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+out = proc.stdout.read()
+_, status, usage = os.wait4(proc.pid, 0)
+wall = time.perf_counter() - t0
+sys.stdout.buffer.write(out)
+print(json.dumps([wall, usage.ru_maxrss / 1024, os.waitstatus_to_exitcode(status)]), file=sys.stderr)
+"""
 
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    out = proc.stdout.read()
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    assert os.waitstatus_to_exitcode(status) == 0, cmd
-    return wall, usage.ru_maxrss / 1024, out
+
+def child(cmd: list[str]) -> tuple[float, float, str]:
+    """(wall s, the child's own peak RSS MB, its stdout) of one command (``LAUNCH``)."""
+    proc = subprocess.run([sys.executable, "-c", LAUNCH, *cmd], capture_output=True, text=True, check=True)
+    wall, rss, code = json.loads(proc.stderr.strip().splitlines()[-1])
+    assert code == 0, cmd
+    return wall, rss, proc.stdout
 
 
 def blf_floor(path: Path) -> tuple[float, float]:
