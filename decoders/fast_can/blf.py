@@ -226,7 +226,7 @@ class _BlfStream:
         in order: runs of intact containers joined (the first after the object carried over), each
         damaged container on its own (its garbage must not swallow the intact containers after it).
         A generator: each stretch is parsed before the next is built, so runs share one buffer."""
-        run, run_at = [self.carry] if self.carry.size else [], self.carry_at
+        run, run_at = ([self.carry], self.carry_at) if self.carry.size else ([], self.at)  # no carry: the group's start
         self.carry = np.zeros(0, np.uint8)
         fresh = True  # the run holds only the carried bytes so far
         for i, (data, damaged) in enumerate(parts):

@@ -138,3 +138,44 @@ def test_events_analysed_in_a_worker_process_are_the_callers(multi, monkeypatch)
     for x, y in zip(same_events(alone, beside), beside.summary().events, strict=True):
         assert x == y
     assert [e.event for e in beside.events] == [e.event for e in alone.events]  # the rows as the caller found them
+
+
+def test_a_damaged_container_between_the_events(multi, small_groups):
+    """A container whose zlib data is broken, between the two events: the survey says so (as the
+    whole read does), and the groups read after it check their frames' times as the whole read's."""
+    import shutil
+
+    from rigreplay.decoders.fast_can.blf_containers import FILE_HEADER, containers
+
+    path, _ = multi
+    bad = path.with_name("damaged.blf")
+    shutil.copyfile(f"{path}.manifest.json", f"{bad}.manifest.json")
+    raw = bytearray(path.read_bytes())
+    bodies, _, _ = containers(bytes(raw), FILE_HEADER.unpack_from(raw)[1])
+    _, body, end, _ = bodies[len(bodies) // 3]  # about 24 s in: the first event's rest
+    mid = end - len(body) // 2
+    raw[mid:mid + 64] = bytes(64)
+    bad.write_bytes(bytes(raw))
+    opt = LogOptions(read="whole")
+    whole = analyze_log(open_log(bad, opt), opt)
+    got = spans_read(bad)
+    same_events(whole, got)
+    said = [w.message for w in got.summary().warnings]
+    assert said == [w.message for w in whole.summary().warnings]
+    assert any("corrupt container" in m for m in said)
+
+
+def test_another_format_is_read_whole_again_with_the_surveys_facts(tmp_path):
+    """An ASC log has no group index: pass 2 reads it whole (as before the survey), the results the same."""
+    from rigreplay.replay.cli import main
+
+    out = tmp_path / "two.asc"
+    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
+                 "-o", str(out), "--rest-s", "5", "--v0-mps", "10", "--v0-mps", "9"]) == 0
+    _, survey = pass1.event_spans(out)
+    assert survey.index is None
+    opt = LogOptions(read="whole")
+    whole = analyze_log(open_log(out, opt), opt)
+    got = spans_read(out)
+    same_events(whole, got)
+    assert got.summary().warnings == whole.summary().warnings
