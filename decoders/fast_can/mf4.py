@@ -13,10 +13,13 @@ the header's start time + the group's time; identifier & 0x1FFFFFFF; payload the
 DataLength bytes of DataBytes (its length is the DLC, as python-can's Message gives it); a
 remote frame's DLC from its DLC channel; no BusChannel, no channel; groups merged in time order
 as its ``heapq.merge`` does, ties in group order. Anything else (no bus-logging group, a missing
-field, an asammdf that cannot open the file) returns None: python-can's reader then takes the
-file. A file the direct reader reads with damage (a data block cut or corrupt) keeps the frames
-of its intact blocks and says where it is damaged (the last batch's ``incomplete``), as every
-damaged log does.
+field, an asammdf that cannot open the file) goes to python-can's reader. A file the direct
+reader reads with damage (a data block cut or corrupt) keeps the frames of its intact blocks and
+says where it is damaged (the last batch's ``incomplete``), as every damaged log does.
+
+asammdf (under both other routes) runs in a child process (``decoders/mf4_fallback.py``): it
+segfaults on some damaged files, and that is then a ``CorruptLogError`` naming the signal, not the
+end of the CLI or of a batch. A file the direct reader reads starts no child.
 """
 from __future__ import annotations
 
@@ -24,13 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mf4_layout import KINDS, Declined
+from ..errors import CorruptLogError
+from ..mf4_layout import Declined
+from ..notes import note
 from .common import RawFrames, _int_channels
 
 
-def read_mf4(path: Path) -> RawFrames | None:
-    """The file's CAN frames as arrays (the direct block reader, else asammdf's arrays), or None
-    when python-can's reader must take it."""
+def read_mf4(path: Path) -> RawFrames:
+    """The file's CAN frames as arrays: the direct block reader, else (in a child process)
+    asammdf's arrays, else python-can's reader."""
     from .mf4_blocks import read_direct
 
     got = read_direct(path)
@@ -74,99 +79,73 @@ def _channels(ch: np.ndarray):
     return codes, tuple(None if n == "0" else str(int(n) - 1) for n in names)
 
 
-# ---------------------------------------------------------------- asammdf's arrays (a file the direct reader declines)
+# ---------------------------------------------------------------- asammdf's arrays, python-can's reader: in a child
 
 
-def _field(sig, name: str, default=None):
-    names = sig.samples.dtype.names or ()
-    return np.asarray(sig.samples[name]) if name in names else default
+def read_with_asammdf(path: Path) -> RawFrames:
+    """The frames of a file the direct reader declines: asammdf's arrays of each group, else
+    python-can's reader, both in a child process (``decoders/mf4_fallback.py``: asammdf segfaults
+    on some damaged files). A crash of the child is a ``CorruptLogError`` naming the signal;
+    python-can's errors and notes are raised and made here as if it had run in this process."""
+    got = _in_child(path, "asammdf")
+    if got["route"] == "asammdf":
+        try:
+            return merge_groups(got["parts"])
+        except Exception:  # arrays of an unexpected shape (a damaged layout asammdf read): python-can decides
+            got = _in_child(path, "python-can")
+    for message, module, name in got["notes"]:
+        note(message, _class(module, name, Warning) or UserWarning, stacklevel=3)
+    if "error" in got:
+        module, name, what = got["error"]
+        raise (_class(module, name, CorruptLogError) or CorruptLogError)(str(path), what)
+    a = got["arrays"]
+    return RawFrames(a["t_s"], a["channel_code"], tuple(got["channel_names"]), a["arbitration_id"],
+                     a["is_extended_id"], a["is_fd"], a["is_remote_frame"], a["is_error_frame"], a["dlc"],
+                     a["payload"], a["offsets"], got.get("incomplete"))
 
 
-def _group_frames(mdf, index: int, kind: str, start: float) -> dict | None:
-    sig = mdf.get(kind, index, raw=False)
-    n = len(sig.timestamps)
-    if not (sig.samples.dtype.names or ()):
-        return None
-    ident = _field(sig, f"{kind}.ID")
-    if ident is None and kind != "CAN_ErrorFrame":
-        return None
-    zeros = np.zeros(n, bool)
-    out = {"t_s": np.asarray(sig.timestamps, np.float64) + start,
-           "arbitration_id": (ident.astype(np.uint64) & 0x1FFFFFFF).astype(np.uint32) if ident is not None
-           else np.zeros(n, np.uint32),
-           "channel": _field(sig, f"{kind}.BusChannel", np.full(n, -1)).astype(np.int64),
-           "is_extended_id": _field(sig, f"{kind}.IDE", ~zeros).astype(bool),  # Message's default: extended
-           "is_fd": _field(sig, f"{kind}.EDL", zeros).astype(bool),
-           "is_remote_frame": np.full(n, kind == "CAN_RemoteFrame") | (_field(sig, f"{kind}.RTR", zeros).astype(bool)
-                                                                        if kind == "CAN_ErrorFrame" else zeros),
-           "is_error_frame": np.full(n, kind == "CAN_ErrorFrame")}
-    length = _field(sig, f"{kind}.DataLength")
-    data = _field(sig, f"{kind}.DataBytes")
-    if kind == "CAN_RemoteFrame":
-        out["dlc"] = _field(sig, f"{kind}.DLC", np.zeros(n)).astype(np.uint8)
-        out["length"] = np.zeros(n, np.int64)
-        out["data"] = np.zeros((n, 0), np.uint8)
-    elif length is not None and data is not None:
-        data = np.asarray(data, np.uint8).reshape(n, -1)
-        out["length"] = np.minimum(length.astype(np.int64), data.shape[1])
-        out["dlc"] = out["length"].astype(np.uint8)
-        out["data"] = data
-    elif kind == "CAN_ErrorFrame":
-        out["length"] = np.zeros(n, np.int64)
-        out["dlc"] = np.zeros(n, np.uint8)
-        out["data"] = np.zeros((n, 0), np.uint8)
-    else:
-        return None
-    return out
-
-
-def read_with_asammdf(path: Path) -> RawFrames | None:
-    """The frames through asammdf's arrays of each group (the route of a file the direct reader declines)."""
-    try:
-        from asammdf import MDF
-        from asammdf.blocks.v4_constants import BUS_TYPE_CAN, FLAG_CG_BUS_EVENT, SOURCE_BUS
-    except ImportError:
-        return None
-    import gc
+def _in_child(path: Path, start: str) -> dict:
+    """What ``mf4_fallback.main`` wrote for the file (its meta, with ``parts`` or ``arrays``)."""
+    import json
+    import signal
+    import subprocess
     import sys
+    import tempfile
 
-    mdf = None
-    hook, sys.unraisablehook = sys.unraisablehook, (lambda _: None)
+    code = "import sys; from rigreplay.decoders.mf4_fallback import main; main(sys.argv[1:])"
+    with tempfile.TemporaryDirectory(prefix="rigreplay-mf4-") as tmp:
+        out = Path(tmp) / "frames.npz"
+        # -P: not the working directory's modules; stdin closed, stdout and stderr kept for a failure
+        done = subprocess.run([sys.executable, "-P", "-c", code, str(path), str(out), start],
+                              stdin=subprocess.DEVNULL, capture_output=True)
+        if done.returncode < 0:
+            sig = -done.returncode
+            name = signal.Signals(sig).name if sig in signal.valid_signals() else "unknown"
+            raise CorruptLogError(str(path), f"asammdf crashed reading it (signal {sig}, {name}): the file is damaged; "
+                                             "nothing could be read")
+        if done.returncode or not out.exists():
+            last = (done.stderr.decode("utf-8", "replace").strip().splitlines() or ["no message"])[-1]
+            raise CorruptLogError(str(path), f"the MF4 reader of asammdf / python-can failed on it ({last})")
+        with np.load(out, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            arrays = {k: z[k] for k in z.files if k != "meta"}
+    if meta["route"] == "asammdf":
+        parts = [{} for _ in range(meta["groups"])]
+        for key, v in arrays.items():
+            i, _, k = key.partition(".")
+            parts[int(i)][k] = v
+        meta["parts"] = parts
+    else:
+        meta["arrays"] = arrays
+    return meta
+
+
+def _class(module: str, name: str, base: type) -> type | None:
+    """The class the child named (a note's category, an error's type) if it is a ``base``."""
+    import importlib
+
     try:
-        # (process_bus_logging: asammdf would scan every frame's id at open, for its own bus views)
-        mdf = MDF(str(path), process_bus_logging=False)
-    except Exception as exc:  # asammdf raises many kinds on a file it cannot open: python-can's path reports it
-        exc.__traceback__ = None  # its frames hold the half-built MDF: let it go now, while muted
-    if mdf is None:
-        gc.collect()  # a half-built MDF complains from its __del__: not for the user
-        sys.unraisablehook = hook
+        got = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError):
         return None
-    sys.unraisablehook = hook
-    try:
-        start = mdf.header.start_time.timestamp()
-        parts = []
-        for index, group in enumerate(mdf.groups):
-            cg = group.channel_group
-            src = cg.acq_source
-            if not cg.flags & FLAG_CG_BUS_EVENT or cg.cycles_nr == 0 or src is None:
-                continue
-            if not (src.source_type & SOURCE_BUS) or src.bus_type != BUS_TYPE_CAN:
-                continue
-            names = [c.name for c in group.channels]
-            kind = next((k for k in KINDS if k in names), None)
-            if kind is None:
-                continue
-            got = _group_frames(mdf, index, kind, start)
-            if got is None:
-                return None
-            parts.append(got)
-    except Exception:  # an unexpected layout: python-can's reader decides
-        return None
-    finally:
-        mdf.close()
-    if not parts:
-        return None
-    try:
-        return merge_groups(parts)
-    except Exception:  # arrays of an unexpected shape (a damaged layout asammdf read): python-can decides
-        return None
+    return got if isinstance(got, type) and issubclass(got, base) else None

@@ -60,8 +60,11 @@ def test_arrays_equal_python_cans_reader_frame_for_frame(tmp_path):
 
 
 def test_a_file_asammdf_cannot_open_goes_to_python_can(tmp_path):
+    """python-can's reader takes it (in the child process, as asammdf: tests/decoders/test_mf4_fallback_isolated.py)
+    and its error is raised here."""
+    from rigreplay.decoders.errors import CorruptLogError
+
     bad = tmp_path / "x.mf4"
     bad.write_bytes(b"MDF     4.10    " + bytes(100))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        assert read_mf4(bad) is None
+    with pytest.raises(CorruptLogError, match="cannot open as .mf4: the header block at byte 64 is cut"):
+        read_frames(bad)
