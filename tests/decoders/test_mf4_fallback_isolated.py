@@ -45,7 +45,7 @@ def _channel_block(raw: bytes, name: str) -> int:
 
 
 def _segfaulting(path):
-    """A log on which asammdf (3.x, 8.x) segfaults. Found by mutating python-can-written logs
+    """A log on which asammdf (8.8.28) segfaults. Found by mutating python-can-written logs
     and reading each in a child: seed 2124 of that search set byte 4302 of this 10520-byte file
     to 160 — the third byte of the ``CAN_DataFrame.IDE`` channel's byte offset in the record, 13,
     which becomes 0xA0000D, 10 MB past the 84-byte record. The direct reader declines the file
