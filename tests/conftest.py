@@ -122,6 +122,12 @@ SLOW = (
     "tests/replay/test_rerun_export.py::test_ring_speed_equals_cantools",
     "tests/test_startup_imports.py::",  # fresh processes, each importing the libraries it checks
     "tests/test_http.py::test_11_",
+    "tests/replay/test_span_groups.py::",  # simulated logs read whole and in groups
+    "tests/decoders/test_mf4_blocks.py::test_a_cut_file",  # each cut file read by a child process
+    "tests/decoders/test_mf4_fallback_isolated.py::test_a_batch",
+    "tests/decoders/test_mf4_arrays.py::test_a_file_asammdf_cannot_open",
+    "tests/replay/test_rerun_export.py::test_drum_speed_in_si",
+    "tests/bench_support/test_indep_sim.py::test_a_log_decodes_back",
 )
 
 
