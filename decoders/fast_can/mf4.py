@@ -104,6 +104,14 @@ def read_with_asammdf(path: Path) -> RawFrames:
                      a["payload"], a["offsets"], got.get("incomplete"))
 
 
+CHILD_CODE = "import sys; from rigreplay.decoders.mf4_fallback import main; main(sys.argv[1:])"
+# The child's time limit: a damaged layout can send a reader round a loop. Assumed reading speeds:
+# asammdf's arrays ~100 MB/s, python-can's reader (a Message per frame) ~10 MB/s here; the limit
+# leaves that last one a margin of 2 on top of a minute for start-up.
+CHILD_BASE_S = 60.0
+CHILD_S_PER_MB = 0.2
+
+
 def _in_child(path: Path, start: str) -> dict:
     """What ``mf4_fallback.main`` wrote for the file (its meta, with ``parts`` or ``arrays``)."""
     import json
@@ -112,12 +120,16 @@ def _in_child(path: Path, start: str) -> dict:
     import sys
     import tempfile
 
-    code = "import sys; from rigreplay.decoders.mf4_fallback import main; main(sys.argv[1:])"
+    limit_s = CHILD_BASE_S + CHILD_S_PER_MB * path.stat().st_size / 1e6
     with tempfile.TemporaryDirectory(prefix="rigreplay-mf4-") as tmp:
         out = Path(tmp) / "frames.npz"
         # -P: not the working directory's modules; stdin closed, stdout and stderr kept for a failure
-        done = subprocess.run([sys.executable, "-P", "-c", code, str(path), str(out), start],
-                              stdin=subprocess.DEVNULL, capture_output=True)
+        try:
+            done = subprocess.run([sys.executable, "-P", "-c", CHILD_CODE, str(path), str(out), start],
+                                  stdin=subprocess.DEVNULL, capture_output=True, timeout=limit_s)
+        except subprocess.TimeoutExpired:  # (run has killed the child)
+            raise CorruptLogError(str(path), f"asammdf / python-can did not finish reading it in {limit_s:.0f} s "
+                                             "(stopped): the file is damaged; nothing could be read") from None
         if done.returncode < 0:
             sig = -done.returncode
             name = signal.Signals(sig).name if sig in signal.valid_signals() else "unknown"

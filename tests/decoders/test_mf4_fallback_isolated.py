@@ -7,6 +7,7 @@ from __future__ import annotations
 import shutil
 import struct
 import subprocess
+import time
 import warnings
 
 import polars as pl
@@ -117,3 +118,16 @@ def test_asammdf_in_the_child_gives_python_cans_frames(tmp_path):
     assert got.height == want.height == 12
     for c in want.columns:
         assert got[c].to_list() == want[c].to_list(), c
+
+
+def test_a_reader_that_never_finishes_is_stopped_and_said(tmp_path, monkeypatch):
+    """A child past its time limit (a reader sent round a loop: here one that sleeps) is killed and
+    the file is a CorruptLogError saying so, not a hang."""
+    bad = tmp_path / "x.mf4"
+    bad.write_bytes(b"MDF     4.10    " + bytes(100))
+    monkeypatch.setattr(mf4, "CHILD_CODE", "import time; time.sleep(60)")
+    monkeypatch.setattr(mf4, "CHILD_BASE_S", 0.5)
+    t0 = time.monotonic()
+    with pytest.raises(CorruptLogError, match=r"did not finish reading it in \d+ s \(stopped\)"):
+        mf4.read_with_asammdf(bad)
+    assert time.monotonic() - t0 < 10
