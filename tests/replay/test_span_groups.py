@@ -5,6 +5,8 @@ groups; spans at the file's start and end; a cut file still says where it stops.
 logs with one container a group (so they have dozens of groups), not an hour-long one."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -84,20 +86,31 @@ def test_a_span_at_the_files_start_or_end(name, small_groups):
     assert small_groups["groups"] is not None and small_groups["groups"] <= small_groups["of"]
 
 
-def test_a_cut_long_blf_still_says_where_it_stops(multi, small_groups):
+def beside(path: Path, name: str, data: bytes) -> Path:
+    """``data`` as ``name`` beside the log (its DBC found there), with the log's manifest copied."""
     import shutil
 
-    path, _ = multi
-    cut = path.with_name("cut.blf")  # beside the log: its DBC, and its manifest copied
-    shutil.copyfile(f"{path}.manifest.json", f"{cut}.manifest.json")
-    raw = path.read_bytes()
-    cut.write_bytes(raw[:int(len(raw) * 0.8)])  # in the second event's rest
+    out = path.with_name(name)
+    shutil.copyfile(f"{path}.manifest.json", f"{out}.manifest.json")
+    out.write_bytes(data)
+    return out
+
+
+def warnings_as_whole(log: Path) -> list[str]:
+    """The span read's warnings, checked equal (with its events) to the whole read's."""
     opt = LogOptions(read="whole")
-    whole = analyze_log(open_log(cut, opt), opt)
-    got = spans_read(cut)
+    whole = analyze_log(open_log(log, opt), opt)
+    got = spans_read(log)
     same_events(whole, got)
     said = [w.message for w in got.summary().warnings]
     assert said == [w.message for w in whole.summary().warnings]
+    return said
+
+
+def test_a_cut_long_blf_still_says_where_it_stops(multi, small_groups):
+    path, _ = multi
+    raw = path.read_bytes()
+    said = warnings_as_whole(beside(path, "cut.blf", raw[:int(len(raw) * 0.8)]))  # in the second event's rest
     assert any("keeping the" in m and "the last at t =" in m for m in said)  # where it stopped
     assert small_groups["groups"] < small_groups["of"]
 
@@ -143,25 +156,15 @@ def test_events_analysed_in_a_worker_process_are_the_callers(multi, monkeypatch)
 def test_a_damaged_container_between_the_events(multi, small_groups):
     """A container whose zlib data is broken, between the two events: the survey says so (as the
     whole read does), and the groups read after it check their frames' times as the whole read's."""
-    import shutil
-
     from rigreplay.decoders.fast_can.blf_containers import FILE_HEADER, containers
 
     path, _ = multi
-    bad = path.with_name("damaged.blf")
-    shutil.copyfile(f"{path}.manifest.json", f"{bad}.manifest.json")
     raw = bytearray(path.read_bytes())
     bodies, _, _ = containers(bytes(raw), FILE_HEADER.unpack_from(raw)[1])
     _, body, end, _ = bodies[len(bodies) // 3]  # about 24 s in: the first event's rest
     mid = end - len(body) // 2
     raw[mid:mid + 64] = bytes(64)
-    bad.write_bytes(bytes(raw))
-    opt = LogOptions(read="whole")
-    whole = analyze_log(open_log(bad, opt), opt)
-    got = spans_read(bad)
-    same_events(whole, got)
-    said = [w.message for w in got.summary().warnings]
-    assert said == [w.message for w in whole.summary().warnings]
+    said = warnings_as_whole(beside(path, "damaged.blf", bytes(raw)))
     assert any("corrupt container" in m for m in said)
 
 
