@@ -160,10 +160,21 @@ class _Refinement:
         self.sensor_ridge = sensor_ridge
         self.data = [(c, np.asarray(usable[c], float)[sel], ok, w) for c, ok, w in names]
         self.n_sensor = len(SENSOR_FREE)
+        self._last = (None, None)  # (key, trajectory) of the latest simulation
+
+    def trajectory(self, u, upto_s) -> np.ndarray:
+        """The model over the window from the state part of ``u``. The last one is kept: a
+        finite-difference Jacobian steps the channel offsets and the sensor's parameters one at a
+        time with the state unchanged, and those need no new simulation (fewer than half of the
+        fit's simulations are then run; the result is the same, bit for bit)."""
+        key = (u[: self.n].tobytes(), float(upto_s))
+        if self._last[0] != key:
+            self._last = (key, self.sim(self.state(u), self.tau[self.tau <= upto_s]))
+        return self._last[1]
 
     def residuals(self, u, upto_s):
         m = self.tau <= upto_s
-        y = self.sim(self.state(u), self.tau[m])
+        y = self.trajectory(u, upto_s)
         sensor = SensorResponse.of(u[-self.n_sensor:])
         parts = [self.ridge * u[: self.n], self.sensor_ridge * u[-self.n_sensor:]]
         for j, (c, xs, ok, w) in enumerate(self.data):
