@@ -42,16 +42,17 @@ def _all_clean(t, v, lo, hi):
     return True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _plain(t, span, step):
-    """One pass: every time finite, all within ``span``, none stepping back more than ``step``."""
-    lo = hi = t[0]
+    """One pass: every time finite and every step from one time to the next at least ``-step``
+    and at most ``span``. Then nothing is implausible: the sorted times have no hole wider than
+    ``span`` (one run: no far or small one), and no step wider than ``step`` goes back (no
+    excursion out and back). A log of any length passes; a batch of times is checked in one pass."""
     for i in range(t.size):
         x = t[i]
-        if not np.isfinite(x) or (i and x < t[i - 1] - step):
+        if not np.isfinite(x) or (i and not (t[i - 1] - step <= x <= t[i - 1] + span)):
             return False
-        lo, hi = min(lo, x), max(hi, x)
-    return hi - lo <= span
+    return True
 
 
 def implausible_times(t: np.ndarray) -> np.ndarray | None:

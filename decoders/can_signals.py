@@ -18,7 +18,7 @@ import polars as pl
 
 from .fast_can.common import RawFrames
 from .dbc import signal_range
-from .dbc_kernel import decode_into, layout_of
+from .dbc_kernel import decode_into, group_by_message, layout_of
 from .errors import DecodeError
 from .notes import note
 from .time_filter import StepTally, inside
@@ -206,17 +206,12 @@ class SignalDecoder:
     def prepare(self, raw: RawFrames) -> _Prepared:
         """A batch matched to the DBC: each message's frames (no state touched: a prefetching
         thread may run it while ``add_prepared`` decodes the batch before)."""
-        data = np.flatnonzero(~raw.is_error_frame & ~raw.is_remote_frame)
-        fid = raw.arbitration_id[data].astype(np.int64)
-        which = self._match(fid, raw.is_extended_id[data])
-        # the frames of each message together, in log order (int16: numpy's stable sort is then a radix sort)
-        order = np.argsort(which.astype(np.int16) if len(self.messages) < 32767 else which, kind="stable")
-        bounds = np.searchsorted(which[order], np.arange(len(self.messages) + 1))
+        grouped, unknown_rows = self._grouped(raw)
         present, parts = {}, []
         for k, m in enumerate(self.messages):
-            if bounds[k + 1] == bounds[k]:
+            rows = grouped(k)
+            if rows is None:
                 continue
-            rows = data[order[bounds[k]:bounds[k + 1]]]
             present[m.name] = rows.size
             keep = None if self.wanted is None else self.wanted.get(m.name, ())
             if (keep is None or keep) and self.keep_s is None:
@@ -227,8 +222,29 @@ class SignalDecoder:
                 parts.append((k, rows[inside(times, self.keep_s)], 0, times))
             if m.name in self.tally and (self.keep_s is None or not (keep is None or keep)):
                 parts.append((k, None, 0, raw.t_s[rows]))  # tallied only (rows None), or decoded whole and tallied
-        unknown = np.unique(fid[which < 0], return_counts=True) if (which < 0).any() else None
+        unknown = None
+        if unknown_rows.size:
+            unknown = np.unique(raw.arbitration_id[unknown_rows].astype(np.int64), return_counts=True)
         return _Prepared(present, parts, raw if parts else None, unknown)
+
+    def _grouped(self, raw: RawFrames):
+        """(message index -> its data frames of the batch in log order, or None when it has none;
+        the frames of ids not in the DBC). Plain ids: one compiled pass (``group_by_message``);
+        a DBC with J1939 messages (or ids not as uint32): matched by ``_match`` and sorted by numpy."""
+        if not self.j1939 and raw.arbitration_id.dtype == np.uint32:
+            rows, bounds = group_by_message(
+                raw.arbitration_id, raw.is_extended_id.astype(np.bool_, copy=False),
+                raw.is_error_frame.astype(np.bool_, copy=False), raw.is_remote_frame.astype(np.bool_, copy=False),
+                self.keys, self.key_message, len(self.messages))
+            return (lambda k: rows[bounds[k + 1]:bounds[k + 2]] if bounds[k + 2] > bounds[k + 1] else None,
+                    rows[bounds[0]:bounds[1]])
+        data = np.flatnonzero(~raw.is_error_frame & ~raw.is_remote_frame)
+        which = self._match(raw.arbitration_id[data].astype(np.int64), raw.is_extended_id[data])
+        # the frames of each message together, in log order (int16: numpy's stable sort is then a radix sort)
+        order = np.argsort(which.astype(np.int16) if len(self.messages) < 32767 else which, kind="stable")
+        bounds = np.searchsorted(which[order], np.arange(len(self.messages) + 1))
+        return (lambda k: data[order[bounds[k]:bounds[k + 1]]] if bounds[k + 1] > bounds[k] else None,
+                data[which < 0])
 
     def add(self, raw: RawFrames) -> None:
         self.add_prepared(self.prepare(raw))

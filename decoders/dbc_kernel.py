@@ -211,3 +211,42 @@ def decode_into(layout: MessageLayout, payload: np.ndarray, starts: np.ndarray, 
     """``decode_rows`` with the layout's arrays; returns the frames too short for some signal.
     For a batch's ``RawFrames``: ``starts, ends = offsets[:-1], offsets[1:]`` (views, no copy)."""
     return int(decode_rows(payload, starts, ends, rows, t_s, *layout.arrays(), out, valid, at))
+
+
+@nb.njit(cache=True, nogil=True)
+def group_by_message(arbitration_id, is_extended, is_error, is_remote, keys, key_message, n_messages):
+    """A batch's data frames grouped by the DBC message they are, in one pass and without the GIL
+    (a prefetching thread runs it): each frame's key ``id | extended << 32`` looked up in the
+    sorted ``keys`` (message ``key_message[j]``), then a stable counting sort. Returns (rows,
+    bounds): ``rows[bounds[k + 1]:bounds[k + 2]]`` are the frames of message k in log order,
+    ``rows[bounds[0]:bounds[1]]`` those of ids not in the DBC; error and remote frames are in none."""
+    n = arbitration_id.size
+    nk = keys.size
+    which = np.empty(n, np.int64)
+    counts = np.zeros(n_messages + 1, np.int64)
+    for i in range(n):
+        if is_error[i] or is_remote[i]:
+            which[i] = -2
+            continue
+        key = np.int64(arbitration_id[i]) | (np.int64(is_extended[i]) << 32)
+        lo, hi = 0, nk
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if keys[mid] < key:
+                lo = mid + 1
+            else:
+                hi = mid
+        m = key_message[lo] if lo < nk and keys[lo] == key else -1
+        which[i] = m
+        counts[m + 1] += 1
+    bounds = np.zeros(n_messages + 2, np.int64)
+    for k in range(n_messages + 1):
+        bounds[k + 1] = bounds[k] + counts[k]
+    at = bounds[:-1].copy()
+    rows = np.empty(bounds[-1], np.int64)
+    for i in range(n):
+        w = which[i]
+        if w >= -1:
+            rows[at[w + 1]] = i
+            at[w + 1] += 1
+    return rows, bounds
