@@ -193,7 +193,8 @@ def _run_local(paths: list[Path], opt: BatchOptions, workers: int, on_done) -> d
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     out: dict[str, JobResult] = {}
-    if workers <= 1:
+    workers = min(workers, len(paths))
+    if workers <= 1:  # one log (or one worker asked for): nothing to run beside it, no worker to start
         for p in paths:
             out[str(p)] = batch_job(str(p), opt)
             on_done(p)
