@@ -1,11 +1,19 @@
 // Screenshots of the Rerun web viewer, through the Chrome DevTools protocol (puppeteer-core).
 // usage: node screenshot.mjs CHROMIUM URL OUT_DIR WIDTH HEIGHT TAB_X TAB_Y
-// Writes OUT_DIR/tab0.png (the viewer once the test says it has drawn: see below), then clicks (TAB_X, TAB_Y) - the second
-// event's tab - and writes OUT_DIR/tab1.png. Prints one JSON line of what it did.
+// The viewer is a WebAssembly app drawing into a canvas: it loads the wasm, connects to the data
+// server and draws the recording as it arrives (slower on a loaded machine). So the test, not a
+// fixed wait, says when a picture is ready: this script takes a shot a second after the last
+// (OUT_DIR/wait<k>.png) and waits for the test's verdict on it (OUT_DIR/wait<k>.verdict, "yes" or
+// "no"); the first "yes" is OUT_DIR/tab0.png. Then it clicks (TAB_X, TAB_Y) - the second event's
+// tab - and does the same with OUT_DIR/click<k>.png until the test says the tab has switched:
+// OUT_DIR/tab1.png. A software-rendered shot takes seconds on a loaded machine: none is wasted.
+// Prints one JSON line of what it did.
+import fs from "node:fs";
 import puppeteer from "puppeteer-core";
 
 const [chromium, url, outDir, w, h, tabX, tabY] = process.argv.slice(2);
 const width = Number(w), height = Number(h);
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 const browser = await puppeteer.launch({
   executablePath: chromium,
   headless: true,
@@ -19,20 +27,23 @@ try {
   page.on("console", (m) => { if (m.type() === "error") log.push(m.text().slice(0, 200)); });
   await page.goto(url, { waitUntil: "networkidle2", timeout: 60000 });
   await page.waitForSelector("canvas", { timeout: 60000 });
-  // the viewer is a WebAssembly app drawing into a canvas: it loads the wasm, connects to the
-  // data server and draws the recording as it arrives (slower on a loaded machine). A shot every
-  // 2 s (OUT_DIR/wait<k>.png) until the test, which looks at them, writes OUT_DIR/ready, or 120 s
-  const fs = await import("node:fs");
-  const t0 = Date.now();
-  for (let k = 0; !fs.existsSync(`${outDir}/ready`) && Date.now() - t0 < 120000; k++) {
-    await new Promise((r) => setTimeout(r, 2000));
-    await page.screenshot({ path: `${outDir}/wait${k}.part.png` });
-    fs.renameSync(`${outDir}/wait${k}.part.png`, `${outDir}/wait${k}.png`);
-  }
-  await page.screenshot({ path: `${outDir}/tab0.png` });
+  // shots PREFIX<k>.png until the test's verdict on one is "yes" (at most 150 s); returns its path
+  const judged = async (prefix) => {
+    const t0 = Date.now();
+    for (let k = 0; Date.now() - t0 < 150000; k++) {
+      await sleep(1000);
+      const shot = `${outDir}/${prefix}${k}.png`;
+      await page.screenshot({ path: `${shot}.part.png` });
+      fs.renameSync(`${shot}.part.png`, shot);
+      const verdict = `${outDir}/${prefix}${k}.verdict`;
+      while (!fs.existsSync(verdict) && Date.now() - t0 < 150000) await sleep(50);
+      if (fs.existsSync(verdict) && fs.readFileSync(verdict, "utf8") === "yes") return shot;
+    }
+    throw new Error(`no ${prefix} shot the test accepted in 150 s`);
+  };
+  fs.copyFileSync(await judged("wait"), `${outDir}/tab0.png`);
   await page.mouse.click(Number(tabX), Number(tabY));
-  await new Promise((r) => setTimeout(r, 4000));
-  await page.screenshot({ path: `${outDir}/tab1.png` });
+  fs.copyFileSync(await judged("click"), `${outDir}/tab1.png`);
   console.log(JSON.stringify({ ok: true, errors: log.slice(0, 5) }));
 } finally {
   await browser.close();

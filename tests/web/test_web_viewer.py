@@ -65,19 +65,32 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _wait_until_drawn(shooter, folder: Path, timeout_s: float = 150) -> None:
-    """Look at the screenshots the script takes every 2 s; once every plot area has content (the
-    data have arrived: slower on a loaded machine), tell it to go on (``ready``)."""
-    deadline, seen = time.monotonic() + timeout_s, 0
-    while time.monotonic() < deadline and shooter.poll() is None:
-        shot = folder / f"wait{seen}.png"
+def _judge(shooter, folder: Path, prefix: str, good, timeout_s: float = 150) -> None:
+    """The verdict on each shot the script takes (``prefix<k>.png`` -> ``prefix<k>.verdict``): "yes"
+    once ``good(shot)`` (the data have arrived, the tab has switched: slower on a loaded machine),
+    or when the time is up (the assertions then say what is missing)."""
+    deadline, k = time.monotonic() + timeout_s, 0
+    while shooter.poll() is None:
+        shot = folder / f"{prefix}{k}.png"
         if not shot.exists():
-            time.sleep(0.3)
+            time.sleep(0.05)
             continue
-        seen += 1
-        if all(content(shot, box) > 0.02 for box in AREAS.values()):
-            break
-    (folder / "ready").write_text("")
+        yes = time.monotonic() > deadline or good(shot)
+        (folder / f"{prefix}{k}.verdict").write_text("yes" if yes else "no")
+        if yes:
+            return
+        k += 1
+
+
+def _drawn(shot: Path) -> bool:
+    return all(content(shot, box) > 0.02 for box in AREAS.values())
+
+
+def _ring_changed(a: Path, b: Path) -> float:
+    """The fraction of the ring plot's pixels that differ between two shots."""
+    x, y = (np.asarray(Image.open(s).convert("RGB"), dtype=int) for s in (a, b))
+    x0, y0, x1, y1 = AREAS["ring"]
+    return float(np.mean(np.abs(x[y0:y1, x0:x1] - y[y0:y1, x0:x1]).sum(axis=2) > 60))
 
 
 def test_web_viewer_shows_both_event_tabs(tmp_path):
@@ -100,7 +113,9 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
         shooter = subprocess.Popen(["node", str(script), chromium, url, str(tmp_path), str(W), str(H),
                                     *map(str, TAB1_XY)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                    cwd=NODE_HOME)
-        _wait_until_drawn(shooter, tmp_path)
+        _judge(shooter, tmp_path, "wait", _drawn)  # the accepted shot is the script's tab0.png
+        _judge(shooter, tmp_path, "click",
+               lambda shot: _drawn(shot) and _ring_changed(tmp_path / "tab0.png", shot) > 0.01)
         out, err = shooter.communicate(timeout=300)
         assert shooter.returncode == 0, err[-2000:]
         r = subprocess.CompletedProcess(shooter.args, shooter.returncode, out, err)
@@ -110,10 +125,7 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
             assert Image.open(shot).size == (W, H)
             for name, box in AREAS.items():
                 assert content(shot, box) > 0.02, f"{shot.name}: the {name} plot is blank"
-        a, b = (np.asarray(Image.open(s).convert("RGB"), dtype=int) for s in shots)
-        x0, y0, x1, y1 = AREAS["ring"]
-        changed = float(np.mean(np.abs(a[y0:y1, x0:x1] - b[y0:y1, x0:x1]).sum(axis=2) > 60))
-        assert changed > 0.01, "clicking the second event's tab changed nothing"
+        assert _ring_changed(*shots) > 0.01, "clicking the second event's tab changed nothing"
     finally:
         os.killpg(view.pid, signal.SIGINT)
         try:
