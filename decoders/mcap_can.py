@@ -12,7 +12,7 @@ import numba as nb
 import numpy as np
 
 from ..models.jit_cache import announce_compiling
-from .fast_can.blf import _u32  # a little-endian uint32 at a byte offset
+from .fast_can.blf_objects import _u32  # a little-endian uint32 at a byte offset
 from .fast_can.common import RawFrames, intern
 
 announce_compiling()

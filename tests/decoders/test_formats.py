@@ -69,7 +69,7 @@ def test_every_format_record_names_functions_that_exist_and_readers_python_can_h
         if spec.python_can_reader is not None:
             assert getattr(can, spec.python_can_reader) is MESSAGE_READERS[base], base
     parsers = {f"fast_can.{p.stem}" for p in Path(fast_can.__file__).parent.glob("*.py")
-               if p.stem not in ("__init__", "common", "text_stream", "blf_containers")}
+               if p.stem not in ("__init__", "common", "text_stream", "blf_containers", "blf_objects")}
     assert parsers <= named_modules, parsers - named_modules
 
 
