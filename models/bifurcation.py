@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, prange
-from scipy.optimize import brentq
 
 from . import kernel as k
 from .errors import ArgumentError
@@ -66,6 +65,8 @@ def speed_grid(v_min_mps: float, v_max_mps: float, n: int) -> np.ndarray:
 
 
 def crossings_packed(p, tab, *, v_min_mps=V_MIN_MPS, v_max_mps=V_MAX_MPS, n_grid=N_GRID, xtol_mps=1e-9) -> Crossings:
+    from scipy.optimize import brentq
+
     v = speed_grid(v_min_mps, v_max_mps, n_grid)
     sig = growth_rate_packed(v, p, tab).sigma_per_s
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .bifurcation import crossings, sweep
 from .errors import ArgumentError
@@ -44,6 +43,8 @@ def solve(tire: Tire, rig: Rig, name: str, target_v_star_mps: float, *, lo: floa
     searched in ``lo``..``hi`` (default x0/10..10 x0): a ``Design`` with every value found (none
     when no value in the range reaches the target) and the span of v* over the range; raises
     ``ArgumentError`` for a target that is not a positive speed or an empty range."""
+    from scipy.optimize import brentq
+
     if not (np.isfinite(target_v_star_mps) and target_v_star_mps > 0):
         raise ArgumentError("--target-v-star-mps", f"must be a positive speed, got {target_v_star_mps}")
     x0 = current_value(tire, rig, name)

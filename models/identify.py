@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from scipy import optimize
 
 from . import kernel as k
 from .errors import IdentificationError
@@ -171,6 +170,7 @@ def fit_friction_event(ev: DrumEvent, tire: Tire, rig: Rig, *, free: tuple[str, 
                        v_min_mps: float = 0.3) -> FrictionEventFit:
     """Least squares of the integrated drum speed to the measured one over one locked phase;
     the ``free`` friction parameters (of FRICTION_PARAMETERS) fitted, the others the tire's."""
+    from scipy import optimize
     free = tuple(x for x in FRICTION_PARAMETERS if x in free)
     use = ev.dyno_speed_mps > v_min_mps
     if use.sum() < 20:

@@ -27,7 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, signal
 
 from ...models.stability import abs_describing_function
 
@@ -82,6 +81,7 @@ class _Grid:
 
 
 def _grid(a: AmplitudeSeries, t_s, v_mps, mm: ModeModel | None) -> _Grid:
+    from scipy import signal
     t_s, v_mps = np.asarray(t_s, float), np.asarray(v_mps, float)
     ok = np.isfinite(v_mps)
     tt = np.arange(a.t_s[0], a.t_s[-1] + 1e-3, 1e-3)
@@ -109,6 +109,8 @@ def _fit_floor(X, y, s2, offset, opt: EstimatorOptions):
     """Weighted least squares of ln A_hat = 0.5 ln(exp(2 (X b + offset)) + 2 se^2), weights from
     the fit (var ln A_hat ~ se^2 / (A^2 + se^2) + misfit^2), soft-L1 against stray windows.
     Returns coef, covariance, chi2, ln A, standardised residuals; None when it does not converge."""
+    from scipy import optimize
+
     strong = y > np.log(3.0 * np.sqrt(s2))  # where ln A_hat ~ ln A: the start
     use = strong if strong.sum() >= X.shape[1] + 1 else np.ones(y.size, bool)
     b, *_ = np.linalg.lstsq(X[use], (y - offset)[use], rcond=None)

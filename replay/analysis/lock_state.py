@@ -25,8 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
-from scipy.linalg import expm
 
 from ...models import kernel as k
 from ...models.stability import equilibrium_state, frozen_jacobian
@@ -81,6 +79,7 @@ def estimate_lock_state(p: np.ndarray, tab, *, t_s: np.ndarray, measured: dict[s
     ``simulate_window(y0, tau_s) -> (len(tau_s), 6)``, when given, refines the linear estimate
     with the nonlinear model over the same window — where the linear fit's residual exceeds
     ``refine_above_noise`` x a channel's noise (the linearisation is then visibly off)."""
+    from scipy.linalg import expm
     n = k.n_states(p)
     y_eq = equilibrium_state(float(v_lock_mps), p, tab)
     jac = frozen_jacobian(float(v_lock_mps), p, tab)
@@ -209,6 +208,7 @@ class _Refinement:
         return float(r @ r)
 
     def solve(self, u0, upto_s):
+        from scipy import optimize
         try:
             s_lo, s_hi = sensor_bounds([c for c, *_ in self.data])
             lo = np.r_[np.full(u0.size - self.n_sensor, -np.inf), s_lo]

@@ -21,7 +21,6 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
 
 from ...models import Rig, Tire, crossings
 from .amplitude import amplitude_at
@@ -59,6 +58,7 @@ def fit_nonlinear(tire: Tire, rig: Rig, run: ModelRun, t_s: np.ndarray, a: Ampli
     """The C_T factor that makes the model alongside's amplitude follow the measured one (module
     doc). ``t_s``: the estimate's time base (the windows of ``a`` lie on it). None when fewer than
     five windows stand out of the noise or the model cannot be run."""
+    from scipy import optimize
     if run.y0 is None or run.drive is None:
         return None
     sel = (a.v_mps >= opt.v_min_mps) & (a.amplitude_radps >= opt.snr_observable * a.amplitude_se_radps)

@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from .result import Method, Status
 
@@ -113,6 +112,7 @@ def uniform(t_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def band_pass(t_s: np.ndarray, x: np.ndarray, frequency_hz: float, opt: EstimatorOptions) -> tuple[np.ndarray, np.ndarray]:
     """The ring speed band-passed around the mode, for display (the estimate does not use it)."""
+    from scipy import signal
     t, x = uniform(t_s, x)
     fs = 1.0 / float(t[1] - t[0]) if t.size > 1 else 1.0
     lo, hi = frequency_hz * (1 - opt.rel_band), min(frequency_hz * (1 + opt.rel_band), 0.45 * fs)

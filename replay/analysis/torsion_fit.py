@@ -24,7 +24,6 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
 
 from ...models import kernel as k
 from ...models import pack
@@ -127,6 +126,7 @@ class _Problem:
         return np.concatenate(parts)
 
     def solve(self, u, upto_s, *, max_nfev=40):
+        from scipy import optimize
         try:
             lo, hi = self.bounds(u.size)
             return optimize.least_squares(self.residuals, np.clip(u, lo, hi), args=(upto_s,), method="trf",

@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy import optimize
 
 from .growth_fit import GrowthFit
 from .nonlinear import NonlinearFit
@@ -31,6 +30,7 @@ def _sigma1(fit: GrowthFit, v: float) -> tuple[float, float]:
 
 def _turns(fit: GrowthFit, v_lo: float, v_hi: float) -> list[float]:
     """Speeds in [v_lo, v_hi] where the fitted sigma turns from < 0 (above) to > 0 (below), highest first."""
+    from scipy import optimize
     grid = np.linspace(v_lo, v_hi, 600)[::-1]
     s, _ = fit.sigma(grid)
     return [float(optimize.brentq(lambda x: _sigma1(fit, x)[0], grid[i + 1], grid[i]))
