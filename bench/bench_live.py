@@ -12,9 +12,12 @@ Reported:
 - RSS of this process and of the worker at the start (after the first minute's warm-up) and end;
 - frames sent / received;
 - v* first reported: for the first events, the time from the frame that made v* observable to the
-  moment the session had it. "Made it observable": the earliest data end T (scanned in 20 ms steps
-  on the event's recorded data, the same estimator) at which the estimate on the data up to T
-  gives a v*. Targets: latency p99 <= 100 ms, CPU < 25 % of one core, flat memory, first v* <= 0.5 s.
+  moment the session had it. "Made it observable", two ways (the data ends scanned in 20 ms steps on
+  the event's recorded data, the same estimator): *first*, the earliest data end T at which the
+  estimate on the data up to T gives a v*; *held*, the earliest T from which every estimate for
+  HOLD_S more gives one (early on the estimator's v* comes and goes between data ends 20 ms apart:
+  a session estimating every 0.1 s sees such a v* only by chance). Targets: latency p99 <= 100 ms,
+  CPU < 25 % of one core, flat memory, first v* <= 0.5 s.
 
 ``--gap-s G`` puts G s of rolling at speed (the log's first 3 s, repeated) between the tests
 (default 0: a braking event every 6.6 s, the heaviest case).
@@ -43,6 +46,7 @@ ROOT = HERE.parent
 S = ROOT / "sample_logs"
 GROUP, PORT = "239.74.163.21", 43921
 RATE_HZ = 4000.0
+HOLD_S = 0.2  # "held": v* on every data end for this long (two of the session's estimate intervals)
 
 
 def stream(minutes: float, gap_s: float):
@@ -143,21 +147,29 @@ def _self_cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def observable_at(f, tire, rig, opt) -> float | None:
-    """The earliest data end (20 ms steps) at which the estimate on the event's data gives a v*."""
+def observable_at(f, tire, rig, opt) -> tuple[float | None, float | None]:
+    """The earliest data end (20 ms steps) at which the estimate on the event's data gives a v*, and
+    the earliest from which it gives one for HOLD_S on."""
     from rigreplay.replay.analysis.analyze import event_slice
     from rigreplay.replay.live import jobs
 
     ev, frame = f.analysis.event, f.recording.frame
     sl = event_slice(frame, ev, opt.oscillation)
     t = frame["t_s"].to_numpy()
+    first, since = None, None
     for upto in range(sl.start + 100, sl.stop, 20):
         d = jobs.EventData(ev.index, *(frame[c].to_numpy()[sl.start:upto] for c in
                                       ("t_s", "ring_speed_radps", "dyno_speed_mps", "normal_load_n")),
                            float(max(ev.v_brake_mps or 0.0, ev.v_lock_mps)) + 0.5)
-        if jobs.causal(tire, rig, opt, d).v_star.v_star_mps is not None:
-            return float(t[upto - 1])
-    return None
+        end = float(t[upto - 1])
+        if jobs.causal(tire, rig, opt, d).v_star.v_star_mps is None:
+            since = None
+            continue
+        first = end if first is None else first
+        since = end if since is None else since
+        if end - since >= HOLD_S - 1e-9:
+            return first, since
+    return first, since
 
 
 def main() -> None:
@@ -168,6 +180,8 @@ def main() -> None:
     ap.add_argument("--events", type=int, default=5, help="events whose first v* delay is measured")
     ap.add_argument("--sink", choices=("grpc", "rrd"), default="grpc",
                     help="a headless viewer server (`rerun --serve-grpc`, default) or an .rrd file")
+    ap.add_argument("--profile", type=Path, help="cProfile the session's main thread on its CPU time (thread_time) "
+                    "into this .pstats file")
     ap.add_argument("--player", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     minutes = 1.0 if args.quick else args.minutes
@@ -196,11 +210,12 @@ def main() -> None:
     bus = can.Bus(interface="udp_multicast", channel=GROUP, port=PORT)
     enlarge_receive_buffer(bus)
     time.sleep(3.0)  # the worker process is up and warm
-    worker_pids = list(session.pool._processes) + list(session.slow_pool._processes)
+    est_pids, slow_pids = list(session.pool._processes), list(session.slow_pool._processes)
+    worker_pids = est_pids + slow_pids
     proc = subprocess.Popen([sys.executable, __file__, "--player", "--minutes", str(minutes), "--gap-s", str(args.gap_s)],
                             stdout=subprocess.PIPE, text=True, cwd=ROOT)
     latency, samples, kept, stages, tick_start = Latency(), [], [], Stages(), [0.0]
-    cpu0, wcpu0, wall0 = _self_cpu_s(), _workers_cpu_s(worker_pids), time.monotonic()
+    cpu0, ecpu0, scpu0, wall0 = _self_cpu_s(), _workers_cpu_s(est_pids), _workers_cpu_s(slow_pids), time.monotonic()
     next_sample = [wall0]
     stream_ = new_stream("bench_live")
     with _sink(args.sink, tmp, stream_, build_blueprint(Layout([]))) as st:
@@ -216,8 +231,8 @@ def main() -> None:
             latency.add(t.bus_t_s, time.time())
             now = time.monotonic()
             if now >= next_sample[0]:
-                samples.append((now - wall0, _self_cpu_s() - cpu0, _workers_cpu_s(worker_pids) - wcpu0, _rss_mb(),
-                                sum(_rss_mb(p) for p in worker_pids)))
+                samples.append((now - wall0, _self_cpu_s() - cpu0, _workers_cpu_s(est_pids) - ecpu0,
+                                _workers_cpu_s(slow_pids) - scpu0, _rss_mb(), sum(_rss_mb(p) for p in worker_pids)))
                 next_sample[0] = now + 10.0
 
         step = session.step
@@ -227,8 +242,17 @@ def main() -> None:
             return step(msgs, **kw)
 
         session.step = timed_step
+        prof = None
+        if args.profile is not None:
+            import cProfile
+
+            prof = cProfile.Profile(time.thread_time)
+            prof.enable()
         end = run_bus(bus, session, on_tick=on_tick, recorder=Recorder(tmp / "rec.blf"), idle_stop_s=2.0,
                       stop=lambda: proc.poll() is not None and time.monotonic() - wall0 > 5)
+        if prof is not None:
+            prof.disable()
+            prof.dump_stats(args.profile)
         sender.close()
     bus.shutdown()
     played = json.loads(proc.stdout.read().strip().splitlines()[-1])
@@ -237,34 +261,43 @@ def main() -> None:
 
 
 def report(args, minutes, end, played, latency, samples, session, kept, tire, rig) -> None:
-    wall, cpu, wcpu, rss, wrss = samples[-1]
-    first_min = next((s for s in samples if s[0] >= 60.0), samples[0])
+    wall, cpu, ecpu, scpu, rss, wrss = samples[-1]
+    pct = lambda x, w=wall: f"{100 * x / w:.1f} %"  # noqa: E731
     print(f"bench_live: {minutes:g} min at {RATE_HZ:.0f} frames/s (gap {args.gap_s:g} s between tests), "
           f"{played['sent']} sent, {end.frames} received ({played['sent'] - end.frames} lost), "
           f"{len(session.results)} events analysed, player at most {1e3 * played['late_s']:.1f} ms late")
-    print(f"  latency frame -> viewer sink: p50 {latency.percentile_ms(50):.0f} ms, "
-          f"p99 {latency.percentile_ms(99):.0f} ms, p99.9 {latency.percentile_ms(99.9):.0f} ms (target p99 <= 100)")
-    print(f"  CPU over {wall:.0f} s: session {100 * cpu / wall:.1f} % of a core, worker {100 * wcpu / wall:.1f} %, "
-          f"both {100 * (cpu + wcpu) / wall:.1f} % (target < 25 %)")
-    print(f"  RSS session {first_min[3]:.0f} MB at {first_min[0]:.0f} s -> {rss:.0f} MB at {wall:.0f} s; worker "
-          f"{first_min[4]:.0f} -> {wrss:.0f} MB")
     for a, b in itertools.pairwise(samples[::6]):
-        print(f"    {a[0]:5.0f}-{b[0]:5.0f} s: session {100 * (b[1] - a[1]) / (b[0] - a[0]):5.1f} %, "
-              f"worker {100 * (b[2] - a[2]) / (b[0] - a[0]):5.1f} %, RSS {b[3]:.0f} / {b[4]:.0f} MB")
-    delays = []
+        d = b[0] - a[0]
+        print(f"    {a[0]:5.0f}-{b[0]:5.0f} s: session {pct(b[1] - a[1], d):>6}, estimates {pct(b[2] - a[2], d):>6}, "
+              f"model+final {pct(b[3] - a[3], d):>6}, RSS {b[4]:.0f} / {b[5]:.0f} MB")
+    rows, firsts, helds = [], [], []
     for f in kept:
         i = f.analysis.event.index
-        t_obs = observable_at(f, tire, rig, session.opt.analysis)
+        first, held = observable_at(f, tire, rig, session.opt.analysis)
         got = session.first_v_star.get(i)
-        if t_obs is None or got is None:
-            print(f"  event {i}: v* observable at {t_obs}, first reported {got}")
+        if first is None or got is None:
+            print(f"  event {i}: v* observable at {first} (held {held}), first reported {got}")
             continue
-        delay = got[0] - (session.window.t0 + t_obs)
-        delays.append(delay)
-        print(f"  event {i}: v* observable with the data to t = {t_obs:.3f} s, reported with data to "
-              f"{got[1]:.3f} s, {1e3 * delay:.0f} ms after that frame arrived")
-    if delays:
-        print(f"  first v*: at most {1e3 * max(delays):.0f} ms after the data made it observable (target <= 500)")
+        d_first = got[0] - (session.window.t0 + first)
+        d_held = None if held is None else got[0] - (session.window.t0 + held)
+        firsts.append(d_first)
+        helds += [] if d_held is None else [d_held]
+        print(f"  event {i}: v* with the data to t = {first:.3f} s (first), {held or float('nan'):.3f} s (held); "
+              f"reported with data to {got[1]:.3f} s, {1e3 * d_first:.0f} / "
+              f"{float('nan') if d_held is None else 1e3 * d_held:.0f} ms after those frames arrived")
+    rss_at = [next((s for s in samples if s[0] >= 60.0 * m), None) for m in (1, 5, 10)]
+    rss_text = ", ".join(f"{s[4]:.0f} MB at {s[0] / 60:.0f} min" for s in rss_at if s is not None)
+    ms = lambda q: f"{latency.percentile_ms(q):.0f}"  # noqa: E731
+    rows = [("latency frame -> viewer sink p50 / p99 / p99.9", "p99 <= 100 ms", f"{ms(50)} / {ms(99)} / {ms(99.9)} ms"),
+            ("CPU, session process", "< 25 % of a core", pct(cpu)),
+            ("CPU, workers (estimates / model+final)", "", f"{pct(ecpu)} / {pct(scpu)}"),
+            ("RSS, session", "flat", f"{rss_text}; {rss:.0f} MB at the end"),
+            ("RSS, workers", "", f"{samples[0][5]:.0f} -> {wrss:.0f} MB"),
+            ("first v* after the data (first / held), worst of the events", "<= 0.5 s",
+             f"{1e3 * max(firsts):.0f} / {1e3 * max(helds):.0f} ms" if firsts and helds else "-")]
+    print(f"\n| {minutes:g} min, {end.frames} frames | target | measured |\n|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} |")
 
 
 if __name__ == "__main__":

@@ -119,17 +119,20 @@ def final(tire, rig, opt: AnalysisOptions, rec, t_lock_s: float, index: int) -> 
     return out, list(a.notes)
 
 
-WORKER_NICE = 10  # the analysis workers yield the cores to the session (the bus, the viewer's samples)
+# the model-and-final worker yields the cores to the session (the bus, the viewer's samples) and to
+# the estimates (whose v* is awaited: at nice 10 they waited up to a second for a core under load)
+SLOW_WORKER_NICE = 10
 
 
-def _warm() -> None:
-    """The worker's start: lower priority, the analysis imported (and its compiled kernels loaded)
+def _warm(nice: int = 0) -> None:
+    """The worker's start: its priority, the analysis imported (and its compiled kernels loaded)
     before the first lock."""
     import contextlib
     import os
 
-    with contextlib.suppress(OSError, AttributeError):  # not allowed, or no nice (Windows)
-        os.nice(WORKER_NICE)
+    if nice:
+        with contextlib.suppress(OSError, AttributeError):  # not allowed, or no nice (Windows)
+            os.nice(nice)
     from ..analysis import estimator, model_alongside  # noqa: F401
 
 
@@ -161,14 +164,14 @@ class Inline:
         pass
 
 
-def executor(workers: int):
-    """One worker process (spawned: the session's threads are not forked), or ``Inline``."""
+def executor(workers: int, *, nice: int = 0):
+    """One worker process (spawned: the session's threads are not forked) at ``nice``, or ``Inline``."""
     if workers <= 0:
         return Inline()
     import multiprocessing
 
     pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-    pool.submit(_warm)
+    pool.submit(_warm, nice)
     return pool
 
 

@@ -75,7 +75,8 @@ class LiveSession:
         self.events_opt = for_rig(opt.analysis.events, rig)
         # the causal estimates in a worker of their own: a model run or a final analysis (a second or
         # so) never holds up the v* of an event that is running
-        self.pool, self.slow_pool = jobs.executor(opt.workers), jobs.executor(opt.workers)
+        self.pool = jobs.executor(opt.workers)  # normal priority: the v* so far is awaited
+        self.slow_pool = jobs.executor(opt.workers, nice=jobs.SLOW_WORKER_NICE)
         if opt.workers > 0:
             self.pool.submit(jobs.warm, tire, rig, opt.analysis)
         self.open: _Open | None = None

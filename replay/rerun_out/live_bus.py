@@ -1,8 +1,12 @@
-"""A live session (``replay.live``) to Rerun: the same entities and blueprint as ``export``, sent as
-they come — each role's new samples every tick, an event's lock in the text log and a tab of its
-own, the causal sigma (``/event_i/sigma_per_s/live``), the sigma(v) picture and v* so far, the
-model alongside so far (``/event_i/ring_speed_radps/model_live``), and, when the drum stops, the
-event's full result (``send_event``) and the summary. Nothing is computed here."""
+"""A live session (``replay.live``) to Rerun: the same entities as ``export``, sent as they come —
+each role's new samples every tick, an event's lock in the text log, the model alongside so far
+(``/event_i/ring_speed_radps/model_live``), when the drum stops the event's full result
+(``send_event``, with its last causal sigma as ``/event_i/sigma_per_s/live``) and the summary —
+and the open event's views under fixed paths (``/live/...``: the causal sigma, the sigma(v) picture
+and v* so far, the model so far; after the stop the event's final sigma and picture), shown by one
+fixed "live" tab. rerun-sdk 0.41 keeps every blueprint it builds in memory (about 0.45 MB + 0.3 MB
+a tab, freed by nothing): the live layout is sent once, at the start, and the export's (a tab per
+kept event) once, at the end. Nothing is computed here."""
 from __future__ import annotations
 
 import time
@@ -12,18 +16,17 @@ import numpy as np
 import rerun as rr
 
 from ..analysis.analyze import Analysis
+from ..analysis.picture import sigma_of_speed
 from .blueprint import EventSpan, Layout, build_blueprint, event_spans, signal_ranges
-from .layout import MODEL_UNDER, SUMMARY, TIMELINE, WALL_TIMELINE, event_root
+from .layout import EVENTS, MODEL_UNDER, RING, SIGMA, SIGMA_OF_SPEED, SIGNAL_VIEWS, SIGNALS, SUMMARY, TIMELINE, \
+    WALL_TIMELINE, event_root
 from .plot2d import send_sigma_of_speed
 from .send import (ABSOLUTE_AFTER_S, _with_gap_breaks, scalars, send_event, send_growth, send_properties, send_signal_styles,
                    send_text_log, style, summary_markdown)
 
-OPEN_SPAN_S = 10.0  # an open event's tab shows this long after its lock until its drum stops
-# rerun-sdk 0.41 keeps every blueprint it has built in memory (create_in_memory_blueprint: about
-# 0.45 MB + 0.3 MB per tab each time, freed by nothing): while the session runs the blueprint is
-# sent only when an event opens, with the tabs of the last LIVE_TABS finished events and the open
-# one; the whole layout (every event kept) once more when the session ends
-LIVE_TABS = 3
+LIVE = "/live"  # the open (or the last) event's views, under paths that do not change
+LIVE_SPAN_S = 12.0  # the live tab's time plots: the last this long before the time cursor (the newest data)
+OPEN_SPAN_S = 10.0  # an event still open at the end: its tab shows this long after its lock
 SUMMARY_EVERY_S = 1.0  # the summary (every kept event's text) is rewritten for the live estimates this often
 
 
@@ -47,10 +50,11 @@ class LiveSender:
         self.sent: dict[str, float] = {}  # role -> the last sample time sent
         self.started = False
         self.last = None  # the latest Recording (a tick without new samples has none)
-        self.live_growth: set[int] = set()
+        self.styled: set[str] = set()  # the /live series styled so far
         self.opened: dict[int, object] = {}  # index -> BrakingEvent (open)
         self.ranges: dict[str, tuple[float, float]] = {}
         self.live_lines: dict[int, str] = {}
+        self.last_causal: dict[int, object] = {}  # index -> its latest causal estimate (open events)
         self.next_summary = 0.0
 
     def tick(self, t) -> None:
@@ -64,6 +68,7 @@ class LiveSender:
         if not self.started:
             send_properties(self.stream, Analysis(rec, self.tire, self.rig, []))
             send_signal_styles(self.stream, rec)
+            rr.send_blueprint(live_blueprint(), make_active=True, make_default=True, recording=self.stream)
             self.started = True
         now = time.monotonic()
         if now >= self.next_signals or t.finished:
@@ -101,21 +106,27 @@ class LiveSender:
             items = [(ev.t_brake_s, f"event {ev.index}: brake applied", "INFO")] if ev.t_brake_s is not None else []
             send_text_log(self.stream, rec, items + [(ev.t_lock_s, f"event {ev.index}: wheel locked at "
                                                                    f"{ev.v_lock_mps:.2f} m/s (live)", "INFO")])
-        for c in t.causal:
-            send_growth(self.stream, rec, c.index, c.growth, first=c.index not in self.live_growth, name="live")
-            self.live_growth.add(c.index)
-            send_sigma_of_speed(self.stream, f"{event_root(c.index)}/sigma_vs_speed", c.picture)
+        for c in t.causal:  # the open event's views (the fixed paths); its own, once, when it is finished
+            send_growth(self.stream, rec, c.index, c.growth, first="live" not in self.styled, name="live", root=LIVE)
+            self.styled.add("live")
+            send_sigma_of_speed(self.stream, f"{LIVE}/{SIGMA_OF_SPEED}", c.picture)
             self.live_lines[c.index] = _live_line(c)
+            self.last_causal[c.index] = c
         for m in t.models:
-            path = f"{event_root(m.index)}/ring_speed_radps/model_live"
-            style(self.stream, path, f"event {m.index}: ring speed model so far [rad/s]", MODEL_UNDER, width=4.0)
-            scalars(self.stream, rec, path, m.run.t_s, m.run.ring_speed_radps)
+            for root in (event_root(m.index), LIVE):
+                path = f"{root}/{RING}/model_live"
+                style(self.stream, path, f"event {m.index}: ring speed model so far [rad/s]", MODEL_UNDER, width=4.0)
+                scalars(self.stream, rec, path, m.run.t_s, m.run.ring_speed_radps)
         for f in t.finished:
-            send_event(self.stream, f.recording, f.analysis)
-            self.opened.pop(f.analysis.event.index, None)
-            self.live_lines.pop(f.analysis.event.index, None)
-        if t.opened:
-            self.blueprint(rec, tabs=LIVE_TABS)
+            ea, i = f.analysis, f.analysis.event.index
+            send_event(self.stream, f.recording, ea)
+            if (c := self.last_causal.pop(i, None)) is not None:
+                send_growth(self.stream, rec, i, c.growth, name="live")
+            send_growth(self.stream, f.recording, i, ea.growth, first="measured" not in self.styled, root=LIVE)
+            self.styled.add("measured")
+            send_sigma_of_speed(self.stream, f"{LIVE}/{SIGMA_OF_SPEED}", sigma_of_speed(ea))
+            self.opened.pop(i, None)
+            self.live_lines.pop(i, None)
         now = time.monotonic()
         if t.finished or t.opened or (t.causal and now >= self.next_summary):  # the live lines a second at a time
             self.next_summary = now + SUMMARY_EVERY_S
@@ -134,16 +145,14 @@ class LiveSender:
             fast_scalars(self.stream, f"/signals/{role}", *_with_gap_breaks(tt, v, spans), epoch_s=epoch_s)
             self.sent[role] = float(tt[-1])
 
-    def blueprint(self, rec, *, tabs: int | None = None) -> None:
-        """The export's layout over the events so far (an open one ranged ``OPEN_SPAN_S`` past its
-        lock); ``tabs``: only the last that many finished events."""
+    def blueprint(self, rec) -> None:
+        """The export's layout over the kept events (one still open ranged ``OPEN_SPAN_S`` past its
+        lock): sent once, at the end."""
         a = self.analysis()
         for key, (lo, hi) in signal_ranges(rec).items():
             old = self.ranges.get(key)
             self.ranges[key] = (lo, hi) if old is None else (min(lo, old[0]), max(hi, old[1]))
         spans = event_spans(a) if a is not None else []
-        if tabs is not None:
-            spans = spans[max(0, len(spans) - tabs):]
         spans += [EventSpan(i, max(0.0, ev.t_lock_s - 0.1), ev.t_lock_s + OPEN_SPAN_S) for i, ev in self.opened.items()]
         spans.sort(key=lambda s: s.index)
         rr.send_blueprint(build_blueprint(Layout(spans, dict(self.ranges))), make_active=True, make_default=True,
@@ -156,6 +165,31 @@ class LiveSender:
             text += "\n\n## Live (estimates on the data so far)\n" + "\n".join(
                 f"- {line}" for _, line in sorted(self.live_lines.items()))
         rr.log(SUMMARY, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True, recording=self.stream)
+
+
+def live_blueprint():
+    """The layout while the session runs, sent once: the "live" tab (the open event's ring speed with
+    the model so far, its sigma so far, both over the last LIVE_SPAN_S; its sigma(v) picture and v*
+    so far), the summary and events, and the whole-log signals below."""
+    import rerun.blueprint as rrb
+
+    from .blueprint import _series, _signal_view
+
+    lo, hi = rrb.TimeRangeBoundary.cursor_relative(seconds=-LIVE_SPAN_S), rrb.TimeRangeBoundary.cursor_relative(seconds=0)
+    rng = {"axis_x": rrb.TimeAxis(view_range=rrb.TimeRange(start=lo, end=hi)),
+           "time_ranges": rrb.VisibleTimeRange(TIMELINE, start=lo, end=hi)}
+    times = rrb.Vertical(
+        _series("ring speed [rad/s]: measured blue, model so far red", contents=[f"{SIGNALS}/{RING}",
+                                                                                  f"{LIVE}/{RING}/**"], **rng),
+        _series("growth rate σ [1/s]: so far brown, final blue", contents=[f"{LIVE}/{SIGMA}/**"], **rng),
+        row_shares=[1.4, 1.0])
+    picture = rrb.Spatial2DView(name="σ(v) so far: model red, measured blue", origin=f"{LIVE}/{SIGMA_OF_SPEED}")
+    tabs = [rrb.Horizontal(times, picture, column_shares=[3, 2], name="live"),
+            rrb.Horizontal(rrb.TextDocumentView(name="Summary", origin=SUMMARY),
+                           rrb.TextLogView(name="Events", origin=EVENTS), column_shares=[3, 2], name="summary")]
+    bottom = rrb.Tabs(*(_signal_view(k, {}) for k in SIGNAL_VIEWS), active_tab=0)
+    return rrb.Blueprint(rrb.Vertical(rrb.Tabs(*tabs, active_tab=0), bottom, row_shares=[4, 1]),
+                         rrb.TimePanel(timeline=TIMELINE, state="collapsed"), collapse_panels=True)
 
 
 @dataclass(frozen=True)

@@ -133,9 +133,11 @@ def send_event(stream, rec: Recording, ea: EventAnalysis) -> None:
     send_event_log(stream, rec, ea)
 
 
-def send_growth(stream, rec: Recording, index: int, g, *, first: bool = True, name: str = "measured") -> None:
-    """sigma_meas and its 2-se band; ``name="live"`` for the causal estimate sent during a live replay."""
-    path = f"{event_root(index)}/sigma_per_s/{name}"
+def send_growth(stream, rec: Recording, index: int, g, *, first: bool = True, name: str = "measured",
+                root: str | None = None) -> None:
+    """sigma_meas and its 2-se band; ``name="live"`` for the causal estimate sent during a live replay;
+    ``root``: under another root than the event's (a live session's fixed ``/live`` views)."""
+    path = f"{root or event_root(index)}/sigma_per_s/{name}"
     if first:
         # the windows' estimates as points: distinct from the model's line, and drawn over it
         style(stream, path, f"event {index}: sigma {name} [1/s]", MEASURED if name == "measured" else (140, 86, 75),

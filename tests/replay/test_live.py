@@ -41,7 +41,8 @@ def _frames(path):
 QUICK = LiveOptions(workers=0, estimate_every_s=1.0, model_every_s=1e9)  # the final result is what these test
 
 
-def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | None = None, opt=QUICK):
+def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | None = None, opt=QUICK,
+                  on_tick=lambda t: None):
     """``log`` played onto a virtual bus (the log's timestamps kept) with a live session listening
     and recording to tmp_path/rec.blf; ``cut_after``: the listening bus is shut down after that many
     frames (the bus goes away). Returns (session, RunEnd, frames sent)."""
@@ -68,7 +69,7 @@ def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | Non
         recorder = Recorder(tmp_path / "rec.blf")
         player.start()
         try:
-            end = run_bus(rx, session, on_tick=lambda t: None, recorder=recorder, idle_stop_s=0.6)
+            end = run_bus(rx, session, on_tick=on_tick, recorder=recorder, idle_stop_s=0.6)
         finally:
             player.join()
             tx.shutdown()
@@ -102,6 +103,50 @@ def test_live_on_a_virtual_bus_equals_analyze_of_the_recording(name, tire, rig, 
                                                             rig=SAMPLES / "rig.toml")).summary()
     assert len(live.events) == (2 if "two" in name else 1)
     _same_result(live, offline)
+
+
+def test_the_viewer_gets_one_live_layout_and_the_event_tabs_at_the_end(tire2, rig, tmp_path, monkeypatch):
+    """rerun-sdk keeps every blueprint it builds: a session sends two (the fixed live tab at the start,
+    a tab per event at the end), the open event's views under /live, and each event's own entities."""
+    import rerun as rr
+
+    from rigreplay.replay.rerun_out.live_bus import LiveSender
+    from rigreplay.replay.rerun_out.rrd_file import rrd_file
+    from rigreplay.replay.rerun_out.sinks import new_stream
+
+    from .rrd_read import Rrd
+
+    sent_blueprints = []
+    real = rr.send_blueprint
+    monkeypatch.setattr(rr, "send_blueprint", lambda bp, **kw: (sent_blueprints.append(bp), real(bp, **kw)))
+    opt = LiveOptions(workers=0, estimate_every_s=0.2, model_every_s=1e9)
+    with rrd_file(tmp_path / "live.rrd", new_stream("test")) as stream:
+        box = {}
+
+        def on_tick(t):
+            if "sender" not in box:
+                box["sender"] = LiveSender(stream, tire2, rig, analysis=box["session"].analysis)
+            box["sender"].tick(t)
+
+        import rigreplay.replay.live.session as session_mod
+
+        real_init = session_mod.LiveSession.__init__
+        monkeypatch.setattr(session_mod.LiveSession, "__init__",
+                            lambda self, *a, **kw: (real_init(self, *a, **kw), box.setdefault("session", self))[0])
+        _live_virtual(SAMPLES / "tire2_two_events.blf", tire2, rig, tmp_path, pace=10.0, opt=opt, on_tick=on_tick)
+        box["sender"].close()
+    assert len(sent_blueprints) == 2
+    tabs = [[c.name for c in bp.root_container.contents[0].contents] for bp in sent_blueprints]
+    assert tabs == [["live", "summary"], ["event 0", "event 1", "summary"]]
+    rrd = Rrd(tmp_path / "live.rrd")
+    try:
+        got = rrd.entities()
+    finally:
+        rrd.close()
+    for i in (0, 1):
+        assert {f"/event_{i}/sigma_per_s/measured", f"/event_{i}/ring_speed_radps/measured"} <= got
+    assert "/event_0/sigma_per_s/live" in got  # its last estimate (event 1 is over before one is due)
+    assert {"/live/sigma_per_s/live", "/live/sigma_per_s/measured", "/signals/ring_speed_radps"} <= got
 
 
 def test_a_bus_that_goes_away_mid_event_keeps_the_recording(tire2, rig, tmp_path):
