@@ -178,6 +178,9 @@ class _BlfStream:
             return self._group(todo[k], parts)
 
         starts: list[GroupStart] = []
+        # the parser's first load (numba's start-up in a process: a quarter of a second) while the
+        # first group inflates in the threads
+        _parse_blf(np.zeros(0, np.uint8), self.start, _DLC2LEN)
         status, n, cols, bigs = parse(0)
         if status == FALLBACK or (len(todo) == 1 and n == 0 and self.outer_broken is not None):
             pool.shutdown()

@@ -9,6 +9,7 @@ stream offsets) in a ``GroupIndex``; a second read with the same group size (``G
 starts at any group and parses exactly the bytes the whole read parses there."""
 from __future__ import annotations
 
+import itertools
 import mmap
 import struct
 import zlib
@@ -24,6 +25,7 @@ GROUP_BYTES = 4 << 20
 # the scan for containers lets a memory-mapped file's pages go every this many bytes: reading a
 # header maps the pages around it too (the kernel's fault-around), so the whole file would be resident
 SCAN_RELEASE_BYTES = 32 << 20
+INFLATE_CHUNK = 8  # containers (about 1 MB inflated) a thread inflates in one task
 
 
 def systemtime_s(st) -> float:
@@ -131,7 +133,10 @@ def inflate(bodies, pool=None):
 
     if pool is None or len(bodies) < 8:
         return [one(b) for b in bodies]
-    return pool.map(one, bodies)  # every container submitted now
+    # every container submitted now, INFLATE_CHUNK to a task (a task each would cost as much
+    # Python, and GIL, per container as a third of its inflating)
+    tasks = pool.map(lambda i: [one(b) for b in bodies[i:i + INFLATE_CHUNK]], range(0, len(bodies), INFLATE_CHUNK))
+    return itertools.chain.from_iterable(tasks)
 
 
 def _salvage(data: bytes, piece: int = 1024) -> bytes | None:

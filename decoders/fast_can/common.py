@@ -55,9 +55,16 @@ Columns = namedtuple("Columns", "t_s channel arbitration_id is_extended_id is_fd
 
 def _int_channels(ch: np.ndarray):
     """(code per frame, channel names): the distinct channel numbers, sorted. Channel numbers span
-    a small range: a table lookup (linear, no sort and its temporaries of 10 M-frame logs)."""
-    if ch.size and int(ch.min()) >= 0 and int(ch.max()) < 1 << 16:
+    a small range: a table lookup (linear, no sort and its temporaries of 10 M-frame logs), or
+    none when the numbers are 0, 1, ... themselves (one channel: the common log)."""
+    lo, hi = (int(ch.min()), int(ch.max())) if ch.size else (-1, -1)
+    same = ch.dtype == np.int64  # the codes' type: the numbers themselves can be the codes
+    if lo == hi == 0 and same:  # one channel, numbered 0 (a BLF's channel 1)
+        return ch, ("0",)
+    if lo >= 0 and hi < 1 << 16:
         present = np.flatnonzero(np.bincount(ch))
+        if present.size == hi + 1 and same:  # every number from 0 up is there
+            return ch, tuple(str(v) for v in range(hi + 1))
         lookup = np.zeros(int(present[-1]) + 1, np.int64)
         lookup[present] = np.arange(present.size)
         return lookup[ch], tuple(str(int(v)) for v in present)
