@@ -93,13 +93,16 @@ def player(minutes: float, gap_s: float) -> None:
 
 
 class Stages:
-    """Per tick, the seconds in the session's step, the sender's tick and the flush."""
+    """Per tick, the seconds in the session's step, the sender's tick and the flush (wall clock), and
+    the main thread's CPU seconds in each (``cpu``: step, send, flush)."""
 
     def __init__(self):
         self.rows: list[tuple[float, float, float]] = []
+        self.cpu = np.zeros(3)
 
-    def add(self, *seconds: float) -> None:
+    def add(self, *seconds: float, cpu=(0.0, 0.0, 0.0)) -> None:
         self.rows.append(seconds)
+        self.cpu += cpu
 
     def text(self) -> str:
         a = 1e3 * np.array(self.rows)
@@ -136,6 +139,21 @@ def _sink(kind: str, tmp: Path, stream, blueprint):
     finally:
         os.killpg(server.pid, 15)
         server.wait(timeout=10)
+
+
+def _threads_cpu_s() -> dict[int, float]:
+    """This process's threads' CPU seconds (user + sys) by native id (/proc/self/task)."""
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        with contextlib.suppress(OSError):
+            out[int(tid)] = _proc_cpu_s(f"self/task/{tid}")
+    return out
+
+
+def _thread_names() -> dict[int, str]:
+    import threading
+
+    return {t.native_id: t.name for t in threading.enumerate()}
 
 
 def _rss_mb(pid: int | str = "self") -> float:
@@ -180,6 +198,8 @@ def main() -> None:
     ap.add_argument("--events", type=int, default=5, help="events whose first v* delay is measured")
     ap.add_argument("--sink", choices=("grpc", "rrd"), default="grpc",
                     help="a headless viewer server (`rerun --serve-grpc`, default) or an .rrd file")
+    ap.add_argument("--receive", choices=("direct", "notifier"), default="direct",
+                    help="the bus read in the session's thread (default) or by python-can's Notifier thread")
     ap.add_argument("--profile", type=Path, help="cProfile the session's main thread on its CPU time (thread_time) "
                     "into this .pstats file")
     ap.add_argument("--player", action="store_true", help=argparse.SUPPRESS)
@@ -206,7 +226,8 @@ def main() -> None:
     tire, rig = load_tire(S / "tires/tire2.toml"), load_rig(S / "rig.toml")
     tmp = Path(tempfile.mkdtemp(prefix="bench_live."))
     window = Window(load_dbc(S / "rig.dbc"), load_map(None), source=str(tmp / "rec.blf"))
-    session = LiveSession(window, tire, rig, LiveOptions(workers=1, show_s=1.3 if args.sink == "rrd" else 0.3))
+    session = LiveSession(window, tire, rig, LiveOptions(workers=1, show_s=1.3 if args.sink == "rrd" else 0.3,
+                                                         receive=args.receive))
     bus = can.Bus(interface="udp_multicast", channel=GROUP, port=PORT)
     enlarge_receive_buffer(bus)
     time.sleep(3.0)  # the worker process is up and warm
@@ -214,31 +235,34 @@ def main() -> None:
     worker_pids = est_pids + slow_pids
     proc = subprocess.Popen([sys.executable, __file__, "--player", "--minutes", str(minutes), "--gap-s", str(args.gap_s)],
                             stdout=subprocess.PIPE, text=True, cwd=ROOT)
-    latency, samples, kept, stages, tick_start = Latency(), [], [], Stages(), [0.0]
+    latency, samples, kept, stages, tick_start = Latency(), [], [], Stages(), [0.0, 0.0]
     cpu0, ecpu0, scpu0, wall0 = _self_cpu_s(), _workers_cpu_s(est_pids), _workers_cpu_s(slow_pids), time.monotonic()
-    next_sample = [wall0]
+    next_sample, threads, names = [wall0], [], {}
     stream_ = new_stream("bench_live")
     with _sink(args.sink, tmp, stream_, build_blueprint(Layout([]))) as st:
         sender = LiveSender(st, tire, rig, analysis=session.analysis, signals_every_s=1.0 if args.sink == "rrd" else 0.0)
 
         def on_tick(t):
-            a = time.perf_counter()
+            a, ca = time.perf_counter(), time.thread_time()
             sender.tick(t)
-            b = time.perf_counter()
+            b, cb = time.perf_counter(), time.thread_time()
             st.flush()
-            stages.add(a - tick_start[0], b - a, time.perf_counter() - b)
+            stages.add(a - tick_start[0], b - a, time.perf_counter() - b,
+                       cpu=(ca - tick_start[1], cb - ca, time.thread_time() - cb))
             kept.extend(t.finished[:max(0, args.events - len(kept))])
             latency.add(t.bus_t_s, time.time())
             now = time.monotonic()
             if now >= next_sample[0]:
                 samples.append((now - wall0, _self_cpu_s() - cpu0, _workers_cpu_s(est_pids) - ecpu0,
                                 _workers_cpu_s(slow_pids) - scpu0, _rss_mb(), sum(_rss_mb(p) for p in worker_pids)))
+                threads.append((now, _threads_cpu_s()))
+                names.update(_thread_names())
                 next_sample[0] = now + 10.0
 
         step = session.step
 
         def timed_step(msgs, **kw):
-            tick_start[0] = time.perf_counter()
+            tick_start[:] = time.perf_counter(), time.thread_time()
             return step(msgs, **kw)
 
         session.step = timed_step
@@ -248,8 +272,10 @@ def main() -> None:
 
             prof = cProfile.Profile(time.thread_time)
             prof.enable()
+        main0, run0 = time.thread_time(), time.monotonic()
         end = run_bus(bus, session, on_tick=on_tick, recorder=Recorder(tmp / "rec.blf"), idle_stop_s=2.0,
                       stop=lambda: proc.poll() is not None and time.monotonic() - wall0 > 5)
+        main_cpu, run_s = time.thread_time() - main0, time.monotonic() - run0
         if prof is not None:
             prof.disable()
             prof.dump_stats(args.profile)
@@ -258,6 +284,13 @@ def main() -> None:
     played = json.loads(proc.stdout.read().strip().splitlines()[-1])
     report(args, minutes, end, played, latency, samples, session, kept, tire, rig)
     print(f"  per tick (ms, p50 / p99 / max): {stages.text()}")
+    print(f"  main thread CPU (% of a core over the run): {100 * main_cpu / run_s:.1f}, of which " + ", ".join(
+        f"{name} {100 * c / run_s:.1f}" for name, c in zip(("step", "send", "flush"), stages.cpu, strict=True))
+        + f"; the rest (the receive: bus.recv and the BLF writer; the loop) {100 * (main_cpu - stages.cpu.sum()) / run_s:.1f}")
+    (w0, a), (w1, b) = threads[0], threads[-1]
+    use = sorted(((b[t] - a.get(t, 0.0)) / (w1 - w0), t) for t in b)[::-1]
+    print("  session threads (% of a core): " + ", ".join(f"{names.get(t, 'native')} {100 * c:.1f}"
+                                                          for c, t in use if c >= 0.002))
 
 
 def report(args, minutes, end, played, latency, samples, session, kept, tire, rig) -> None:

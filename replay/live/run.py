@@ -1,9 +1,11 @@
-"""The session's loop on a bus: python-can's ``Notifier`` hands every frame to the ``Inbox`` and
-to the recorder (its writer is a Listener); each ``tick_s`` the frames that arrived go through the
-session and out (``on_tick``). The loop ends on ``stop()`` (Ctrl-C, SIGTERM), a bus error, no
-frame for ``idle_stop_s`` or after ``duration_s``; however it ends, the Notifier is stopped, the
-frames still in the inbox are processed, the session is closed (an open event analysed as it
-stands) and the recording closed under its final name."""
+"""The session's loop on a bus: each ``tick_s`` the frames that arrived go through the session and
+out (``on_tick``). They are read by ``bus.recv`` in the session's own thread (``DirectInbox``,
+``LiveOptions.receive = "direct"``), or by python-can's ``Notifier``, which hands every frame to
+an ``Inbox`` (a BufferedReader) from a thread of its own (``"notifier"``); either hands each frame
+to the recorder (its writer is a Listener) as it comes. The loop ends on ``stop()`` (Ctrl-C,
+SIGTERM), a bus error, no frame for ``idle_stop_s`` or after ``duration_s``; however it ends, the
+reading stops, the frames still waiting are processed, the session is closed (an open event
+analysed as it stands) and the recording closed under its final name."""
 from __future__ import annotations
 
 import time
@@ -12,7 +14,7 @@ from dataclasses import dataclass
 import can
 
 from ..analysis.events import BrakingEvent
-from .source import Inbox
+from .source import DirectInbox, Inbox
 
 
 # the interpreter's thread switch while the session runs (default 5 ms): the Notifier's thread,
@@ -41,7 +43,8 @@ def run_bus(bus, session, *, on_tick, stop=lambda: False, recorder=None, idle_st
     gc.collect()
     gc.freeze()
     switch = sys.getswitchinterval()
-    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    if session.opt.receive == "notifier":
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
     try:
         return _run(bus, session, on_tick=on_tick, stop=stop, recorder=recorder, idle_stop_s=idle_stop_s,
                     duration_s=duration_s)
@@ -51,9 +54,13 @@ def run_bus(bus, session, *, on_tick, stop=lambda: False, recorder=None, idle_st
 
 
 def _run(bus, session, *, on_tick, stop, recorder, idle_stop_s, duration_s) -> RunEnd:
-    inbox = Inbox()
-    listeners = [inbox] + ([recorder.listener] if recorder is not None else [])
-    notifier = can.Notifier(bus, listeners, timeout=0.05)
+    listeners = [recorder.listener] if recorder is not None else []
+    notifier = None
+    if session.opt.receive == "notifier":
+        inbox = Inbox()
+        notifier = can.Notifier(bus, [inbox, *listeners], timeout=0.05)
+    else:
+        inbox = DirectInbox(bus, listeners)
     tick_s = session.opt.tick_s
     start = last_frame = time.monotonic()
     deadline = start + tick_s
@@ -80,9 +87,10 @@ def _run(bus, session, *, on_tick, stop, recorder, idle_stop_s, duration_s) -> R
     except KeyboardInterrupt:  # a second Ctrl-C (the first only asks stop()), or one with no handler
         reason = "stopped"
     finally:
-        notifier.stop(timeout=1.0)
+        if notifier is not None:
+            notifier.stop(timeout=1.0)
         try:
-            on_tick(session.step(inbox.drain(0.0), force=True))  # what arrived before the Notifier stopped
+            on_tick(session.step(inbox.drain(0.0), force=True))  # what arrived before the reading stopped
             op = session.open
             end = _end(session, reason, inbox.error, op)
             on_tick(session.close())

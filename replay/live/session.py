@@ -24,6 +24,7 @@ from .window import Samples, Window
 @dataclass(frozen=True)
 class LiveOptions:
     tick_s: float = 0.05  # a batch of frames is drained, decoded and sent this often
+    receive: str = "direct"  # the bus read by bus.recv in the session's thread, or "notifier" (python-can's thread)
     detect_every_s: float = 0.2  # the events are sought on the window this often
     show_s: float = 0.3  # in between, the Recording of the last this long (longer than the output's interval)
     history_s: float = 3.0  # before a lock, the window keeps this much (the brake's apply lies in it)

@@ -127,6 +127,47 @@ class Inbox(can.BufferedReader):
             return out
 
 
+class DirectInbox:
+    """The bus read in the session's own thread (no Notifier): ``drain`` calls ``bus.recv`` until
+    the tick's end, each frame handed to the listeners (the recorder) as it comes; the frames that
+    arrive while a tick is worked on wait in the interface's queue (a socket's receive buffer, stamped
+    on arrival). One thread: no frame crosses a queue, no lock is taken per frame, the interpreter
+    never switches threads per frame (python-can's Notifier thread, at 4 kHz, did: most of what the
+    receive cost beyond the bus's own ``recv``). A bus error ends the session as the Notifier's does."""
+
+    def __init__(self, bus, listeners=()):
+        self.bus, self.listeners = bus, [lst.on_message_received for lst in listeners]
+        self.error: BaseException | None = None
+        self.error_at_s: float | None = None
+
+    def drain(self, until_monotonic: float, *, stop=None) -> list:
+        """Every frame that arrives by ``until_monotonic`` (earlier when the bus fails or ``stop()``);
+        called at or past it (the last batch), those already waiting."""
+        out = []
+        recv, listeners, clock = self.bus.recv, self.listeners, time.monotonic
+        waiting = until_monotonic <= clock()
+        while self.error is None and len(out) < MAX_FRAMES:
+            left = until_monotonic - clock()
+            if left <= 0 and not waiting:
+                break
+            try:
+                m = recv(min(left, DRAIN_POLL_S) if not waiting else 0.0)
+            except (can.CanError, OSError, ValueError) as exc:  # the interface's error, or a bus shut down
+                self.error, self.error_at_s = exc, time.time()
+                break
+            if m is None:
+                if waiting or (stop is not None and stop()):
+                    break
+                continue
+            out.append(m)
+            for on in listeners:
+                on(m)
+        return out
+
+
+MAX_FRAMES = 1 << 18  # a batch holds at most this many frames (the last one, of those waiting)
+
+
 def raw_frames(msgs) -> RawFrames:
     """python-can Messages as ``RawFrames`` (what the decoders' SignalDecoder takes)."""
     n = len(msgs)
