@@ -153,7 +153,7 @@ def clean(t: np.ndarray, v: np.ndarray, role: str, path) -> tuple[np.ndarray, np
     return t[keep], v[keep]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)  # (``recording._layout`` finds the steps of several series in threads)
 def _steps(t, period, gap_factor, gap_idx):
     """One pass over sorted times: the indices a gap (a step > gap_factor periods) follows, into
     ``gap_idx``, their count, and the steps of 1.5..gap_factor periods (a lost sample)."""
@@ -182,6 +182,19 @@ def steps(t: np.ndarray) -> tuple[np.ndarray, float, int]:
     gap_idx = np.empty(t.size, np.int64)
     n_gap, n_drop = _steps(t, period, GAP_FACTOR, gap_idx)
     return gap_idx[:n_gap].copy(), period, int(n_drop)
+
+
+def steps_of(times: dict) -> dict:
+    """``steps`` of each array of ``times`` (key -> sorted times), the long ones on two threads
+    (numpy's partition and the compiled pass release the GIL: a 10 M-frame log's times in about
+    half the time)."""
+    if len(times) < 2 or sum(t.size for t in times.values()) < 1 << 20:
+        return {k: steps(t) for k, t in times.items()}
+    from concurrent.futures import ThreadPoolExecutor
+
+    order = sorted(times, key=lambda k: -times[k].size)  # the longest first: the two threads end together
+    with ThreadPoolExecutor(2) as pool:
+        return dict(zip(order, pool.map(steps, [times[k] for k in order]), strict=True))
 
 
 @nb.njit(cache=True)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
-from .align import TimestampWarning, align, clean, steps  # noqa: F401  (TimestampWarning: API)
+from .align import TimestampWarning, align, clean, steps_of  # noqa: F401  (TimestampWarning: API)
 from .can_frames import iter_frames, read_frames
 from .can_signals import decode_can, load_dbc
 from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
@@ -304,10 +304,9 @@ def _layout(roles: _Roles) -> tuple[_Roles, _Layout]:
     recording's series and frame columns are then views of the decoded arrays, not copies."""
     t0 = min(float(t[0]) for t, _ in roles.series.values() if t.size)
     series = from_t0(roles.series, t0)
-    gap_idx, gap_list, dropped, found = {}, {}, {}, {}
+    gap_idx, gap_list, dropped = {}, {}, {}
+    found = steps_of({id(t): t for t, _ in series.values()})  # roles of one message share their times
     for role, (t, _) in series.items():
-        if id(t) not in found:  # roles of one message share their times: once per array
-            found[id(t)] = steps(t)
         gi, _, lost = found[id(t)]
         gap_idx[role] = gi
         if gi.size:
