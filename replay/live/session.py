@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from itertools import compress
+from operator import attrgetter
 
 import numpy as np
 
@@ -19,6 +21,9 @@ from ..analysis.events import BrakingEvent, find_events, for_rig
 from . import jobs
 from .source import raw_frames
 from .window import Samples, Window
+
+
+_TIMESTAMP, _ID = attrgetter("timestamp"), attrgetter("arbitration_id")
 
 
 @dataclass(frozen=True)
@@ -95,9 +100,9 @@ class LiveSession:
         """One batch of frames in; ``force``: seek the events now (the last batch)."""
         tick = Tick(None, len(msgs))
         if msgs:
-            tick.bus_t_s = np.fromiter((m.timestamp for m in msgs), np.float64, len(msgs))
+            tick.bus_t_s = np.fromiter(map(_TIMESTAMP, msgs), np.float64, len(msgs))
             ids = self.window.ids
-            known = msgs if ids is None else [m for m in msgs if m.arbitration_id in ids]
+            known = msgs if ids is None else list(compress(msgs, map(ids.__contains__, map(_ID, msgs))))
             self.window.add(raw_frames(known), frames=len(msgs), t_last=float(tick.bus_t_s.max()))
         self._collect(tick, wait=False)
         now = self.clock()

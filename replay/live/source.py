@@ -168,21 +168,27 @@ class DirectInbox:
 MAX_FRAMES = 1 << 18  # a batch holds at most this many frames (the last one, of those waiting)
 
 
+_HEADER = None  # operator.attrgetter of a Message's header fields, made once
+
+
 def raw_frames(msgs) -> RawFrames:
-    """python-can Messages as ``RawFrames`` (what the decoders' SignalDecoder takes)."""
+    """python-can Messages as ``RawFrames`` (what the decoders' SignalDecoder takes): the header
+    fields read in one pass (``attrgetter``, no Python frame per message)."""
+    import operator
+
+    global _HEADER
+    if _HEADER is None:
+        _HEADER = operator.attrgetter("timestamp", "arbitration_id", "is_extended_id", "is_fd", "is_remote_frame",
+                                      "is_error_frame", "dlc")
     n = len(msgs)
-    data = [bytes(m.data) for m in msgs]
-    lengths = np.fromiter((len(d) for d in data), np.int64, n)
+    head = np.array(list(map(_HEADER, msgs)), np.float64).reshape(n, 7)
+    data = list(map(bytes, map(operator.attrgetter("data"), msgs)))
     offsets = np.zeros(n + 1, np.int64)
-    np.cumsum(lengths, out=offsets[1:])
+    np.cumsum(np.fromiter(map(len, data), np.int64, n), out=offsets[1:])
     return RawFrames(
-        t_s=np.fromiter((m.timestamp for m in msgs), np.float64, n),
-        channel_code=np.zeros(n, np.int64), channel_names=(None,),
-        arbitration_id=np.fromiter((m.arbitration_id for m in msgs), np.uint32, n),
-        is_extended_id=np.fromiter((m.is_extended_id for m in msgs), np.bool_, n),
-        is_fd=np.fromiter((m.is_fd for m in msgs), np.bool_, n),
-        is_remote_frame=np.fromiter((m.is_remote_frame for m in msgs), np.bool_, n),
-        is_error_frame=np.fromiter((m.is_error_frame for m in msgs), np.bool_, n),
-        dlc=np.fromiter((m.dlc for m in msgs), np.uint8, n),
+        t_s=head[:, 0].copy(), channel_code=np.zeros(n, np.int64), channel_names=(None,),
+        arbitration_id=head[:, 1].astype(np.uint32), is_extended_id=head[:, 2].astype(np.bool_),
+        is_fd=head[:, 3].astype(np.bool_), is_remote_frame=head[:, 4].astype(np.bool_),
+        is_error_frame=head[:, 5].astype(np.bool_), dlc=head[:, 6].astype(np.uint8),
         payload=np.frombuffer(b"".join(data), np.uint8).copy() if n else np.zeros(0, np.uint8),
         offsets=offsets)
