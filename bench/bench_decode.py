@@ -14,7 +14,8 @@ End to end (--only e2e): ``rigreplay decode`` of 1 M- and 10 M-frame logs (BLF, 
 wait4), against a child running python-can's reader + cantools per frame; and ``rigreplay
 analyze`` of a simulated 1-hour, 10-event log and (--long-hours 1 10) a 10-hour, 100-event one (peak RSS,
 wall; targets < 1 GB, < 60 s: bench/long_logs.py).
-Usage: python bench/bench_decode.py [--frames N] [--only can|mcap|mf4|e2e]
+Usage: python bench/bench_decode.py [--frames N] [--only can|mcap|mf4|e2e] [--formats .blf ...] [--runs N]
+       [--long-hours H ...] (--long-hours with no value: no long-log run)
 """
 from __future__ import annotations
 
@@ -303,35 +304,45 @@ def blf_floor(path: Path) -> tuple[float, float]:
     return t_inflate, t_copy
 
 
-def bench_end_to_end(cache: Path, *, long_hours=(1,)) -> None:
+def bench_end_to_end(cache: Path, *, long_hours=(1,), formats=FORMATS, runs: int = 3) -> None:
+    """``rigreplay decode`` as whole processes, ``runs`` times (best, and the spread: the machine
+    is shared), each file's python-can + cantools baseline between them (same load), and for a
+    BLF the floor of the file (in this process, best of three)."""
     rigreplay = [sys.executable, "-m", "rigreplay.replay.cli"]
     out = cache / "e2e.parquet"
     for n in (1_000_000, 10_000_000):
-        for suffix in FORMATS:
+        for suffix in formats:
             path = cache / f"rig_{n}{suffix}"
             if not path.exists():
                 make_log(path, n)
-            ours = min(child([*rigreplay, "decode", str(path), "--dbc", str(DBC), "-o", str(out)])[:2]
-                       for _ in range(2))
+            cmd = [*rigreplay, "decode", str(path), "--dbc", str(DBC), "-o", str(out)]
+            child(cmd)  # warm-up: numba's cache, the page cache
+            runs_s = [child(cmd)[:2] for _ in range(runs - 1)]
             base, _, got = child([sys.executable, "-c", BASELINE_E2E, str(path), str(DBC)])
+            runs_s.append(child(cmd)[:2])
             assert int(got) == n
+            ours = min(runs_s)
+            walls = sorted(w for w, _ in runs_s)
+            spread = f"best of {len(walls)}, {walls[0]:.2f}..{walls[-1]:.2f} s"
             ratio = base / ours[0]
-            # the 10x target is set at 10 M frames; at 1 M the ~1.3 s of process start (imports, numba) dominates
+            # the 10x target is set at 10 M frames; at 1 M the process start (imports, numba) dominates
             verdict = (f"{'meets' if ratio >= 10 else 'MISSES'} the 10x target" if n >= 10_000_000
                        else "the 10x target is set at 10 M frames")
-            print(f"decode {n / 1e6:.0f} M-frame {suffix:4s} end to end: rigreplay decode {ours[0]:.1f} s (peak RSS "
-                  f"{ours[1]:.0f} MB, {'meets' if ours[1] < 1024 else 'MISSES'} the 1 GB target), python-can+cantools "
-                  f"per frame {base:.1f} s: ratio {ratio:.1f}x ({verdict})")
+            print(f"decode {n / 1e6:.0f} M-frame {suffix:4s} end to end: rigreplay decode {ours[0]:.2f} s ({spread}; "
+                  f"peak RSS {max(r for _, r in runs_s):.0f} MB, "
+                  f"{'meets' if max(r for _, r in runs_s) < 1024 else 'MISSES'} the 1 GB target), python-can+cantools "
+                  f"per frame {base:.1f} s: ratio {ratio:.1f}x ({verdict})", flush=True)
             if suffix == ".blf":
                 inflate, copy = blf_floor(path)
                 floor = inflate + copy
-                target = (f"{'meets' if ours[0] <= 3 * floor else 'MISSES'} the 3x-floor target; "
-                          f"{'meets' if ratio >= 15 else 'MISSES'} the 15x target" if n >= 10_000_000 else
-                          f"{'meets' if ours[0] <= 1.0 else 'MISSES'} the 1.0 s target")
+                target = (f"{'meets' if ours[0] <= 3 * floor else 'MISSES'} the 3x-floor target (<= {3 * floor:.2f} s); "
+                          f"{'meets' if ratio >= 15 else 'MISSES'} the 15x target (<= {base / 15:.2f} s)"
+                          if n >= 10_000_000 else f"{'meets' if ours[0] <= 1.0 else 'MISSES'} the 1.0 s target")
                 print(f"  floor of that file: inflate {inflate:.2f} s + one copy {copy:.2f} s = {floor:.2f} s; "
-                      f"decode = {ours[0] / floor:.1f}x the floor ({target})")
+                      f"decode = {ours[0] / floor:.1f}x the floor ({target})", flush=True)
     out.unlink(missing_ok=True)
-    bench_long_logs(cache, child, hours_list=long_hours)
+    if long_hours:
+        bench_long_logs(cache, child, hours_list=long_hours)
 
 
 def main() -> None:
@@ -343,11 +354,14 @@ def main() -> None:
     ap.add_argument("--long-hours", type=int, nargs="*", default=[1], metavar="H",
                     help="with e2e: the long logs to analyze, in hours (default 1; longer ones are copies of the "
                          "1-hour log joined, made once in minutes: bench/long_logs.py)")
+    ap.add_argument("--formats", nargs="*", default=list(FORMATS), choices=FORMATS, metavar="SUFFIX",
+                    help="with e2e: the CAN formats to decode (default: .blf .asc .log)")
+    ap.add_argument("--runs", type=int, default=3, help="with e2e: runs of each decode (best and spread)")
     args = ap.parse_args()
     cache = HERE / ".cache"
     cache.mkdir(exist_ok=True)
     if args.only in (None, "e2e"):
-        bench_end_to_end(cache, long_hours=tuple(args.long_hours))
+        bench_end_to_end(cache, long_hours=tuple(args.long_hours), formats=tuple(args.formats), runs=args.runs)
     if args.only in (None, "mcap"):
         bench_mcap_json(cache)
         bench_mcap_arrays(cache, "can")
