@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .blf_containers import FILE_HEADER, concat, containers, groups, inflate, systemtime_s
+from .blf_containers import FILE_HEADER, RESERVE, DirectGroup, concat, containers, groups, inflate, systemtime_s
 from .blf_containers import GroupIndex, GroupPlan, GroupStart
 from .blf_objects import _parse_blf
 from .common import (_DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels, _join, _no_big_ticks,
@@ -89,11 +89,27 @@ class _BlfStream:
             self.buffer = np.empty(int(size * 1.25), np.uint8)
         return concat(run, out=self.buffer[:size])
 
+    def _direct(self, got: DirectGroup):
+        """The one stretch of an intact group inflated in place (``DirectGroup``): the carried-over
+        object put before it in its buffer (the run ``_stretches`` would join), or None when that
+        object is longer than the room kept for it."""
+        c = self.carry.size
+        if c > RESERVE:
+            return None
+        got.buffer[RESERVE - c:RESERVE] = self.carry
+        run_at = self.carry_at if c else self.at
+        self.carry = np.zeros(0, np.uint8)
+        self.at += got.size
+        return [(run_at, got.buffer[RESERVE - c:RESERVE + got.size], True)]
+
     def _group(self, group, parts):
-        """Parse one group (its inflated ``parts``): (status, n, columns, big ticks); keeps the cut
-        tail for the next group."""
+        """Parse one group (its inflated ``parts``, or a ``DirectGroup``): (status, n, columns, big
+        ticks); keeps the cut tail for the next group."""
         runs, status = [], OK
-        for at, chunk, trailing in self._stretches(parts, group):
+        stretches = self._direct(parts) if isinstance(parts, DirectGroup) else None
+        if stretches is None:
+            stretches = self._stretches(parts.parts() if isinstance(parts, DirectGroup) else parts, group)
+        for at, chunk, trailing in stretches:
             status, stop = _parse_stream(chunk, self.start, runs, self.resync, at)
             if status == FALLBACK:
                 return status, 0, None, None
@@ -167,13 +183,23 @@ class _BlfStream:
 
         pool = ThreadPoolExecutor()
         todo = (self.groups if self.plan is None else [self.groups[i] for i in self.plan.groups]) or [[]]
-        pending = inflate(todo[0], pool)
+        buffers = [None, None]  # a group inflates into one while the group before is parsed from the other
+
+        def start(k):  # group k starts inflating, in the threads
+            direct = DirectGroup.start(todo[k], pool, buffers[k % 2])
+            if direct is None:
+                return inflate(todo[k], pool)
+            buffers[k % 2] = direct.buffer
+            return direct
+
+        pending = start(0)
 
         def parse(k):  # group k, the next one inflating meanwhile
             nonlocal pending
-            parts = list(pending)
+            parts = pending if isinstance(pending, DirectGroup) and pending.intact() else \
+                pending.parts() if isinstance(pending, DirectGroup) else list(pending)
             self._release(todo[k])
-            pending = inflate(todo[k + 1], pool) if k + 1 < len(todo) else []
+            pending = start(k + 1) if k + 1 < len(todo) else []
             starts.append(self._start(k))
             return self._group(todo[k], parts)
 

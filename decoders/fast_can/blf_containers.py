@@ -9,6 +9,9 @@ stream offsets) in a ``GroupIndex``; a second read with the same group size (``G
 starts at any group and parses exactly the bytes the whole read parses there."""
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import functools
 import itertools
 import mmap
 import struct
@@ -26,6 +29,7 @@ GROUP_BYTES = 4 << 20
 # header maps the pages around it too (the kernel's fault-around), so the whole file would be resident
 SCAN_RELEASE_BYTES = 32 << 20
 INFLATE_CHUNK = 8  # containers (about 1 MB inflated) a thread inflates in one task
+RESERVE = 1 << 20  # bytes before a group's stream in its ``DirectGroup`` buffer: the object carried over
 
 
 def systemtime_s(st) -> float:
@@ -113,30 +117,103 @@ def concat(pieces: list, out: np.ndarray | None = None) -> np.ndarray:
     return out
 
 
+def _inflate_one(item):
+    """One container's data and whether it was damaged (``inflate``)."""
+    method, data, _, size = item
+    if method == 0:
+        return data, False
+    try:  # the declared size as the first buffer: one allocation, and most of the work without the GIL
+        return zlib.decompress(data, bufsize=min(max(size, 1024), 64 << 20)), False
+    except zlib.error:
+        pass
+    try:
+        return zlib.decompressobj().decompress(data), False  # a cut container yields its readable part
+    except zlib.error:
+        return _salvage(data), True
+
+
 def inflate(bodies, pool=None):
     """Decompressed containers in order, each with whether it was damaged: ``(data, damaged)``,
     data None when nothing is readable. zlib releases the GIL, so with a thread pool (``pool``)
     the containers inflate on all cores, and in the background: the result is an iterator whose
     work has been started (``list`` it to wait)."""
-    def one(item):
-        method, data, _, size = item
-        if method == 0:
-            return data, False
-        try:  # the declared size as the first buffer: one allocation, and most of the work without the GIL
-            return zlib.decompress(data, bufsize=min(max(size, 1024), 64 << 20)), False
-        except zlib.error:
-            pass
-        try:
-            return zlib.decompressobj().decompress(data), False  # a cut container yields its readable part
-        except zlib.error:
-            return _salvage(data), True
-
     if pool is None or len(bodies) < 8:
-        return [one(b) for b in bodies]
+        return [_inflate_one(b) for b in bodies]
     # every container submitted now, INFLATE_CHUNK to a task (a task each would cost as much
     # Python, and GIL, per container as a third of its inflating)
-    tasks = pool.map(lambda i: [one(b) for b in bodies[i:i + INFLATE_CHUNK]], range(0, len(bodies), INFLATE_CHUNK))
+    tasks = pool.map(lambda i: [_inflate_one(b) for b in bodies[i:i + INFLATE_CHUNK]],
+                     range(0, len(bodies), INFLATE_CHUNK))
     return itertools.chain.from_iterable(tasks)
+
+
+@functools.cache
+def _uncompress():
+    """libz's ``uncompress`` (the library Python's zlib module wraps), None where it cannot be loaded."""
+    name = ctypes.util.find_library("z")
+    try:
+        lib = ctypes.CDLL(name) if name else None
+    except OSError:
+        return None
+    f = getattr(lib, "uncompress", None)
+    if f is None:
+        return None
+    f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_ulong), ctypes.c_void_p, ctypes.c_ulong]
+    f.restype = ctypes.c_int
+    return f
+
+
+class DirectGroup:
+    """A group's containers inflated by libz straight into one buffer, each at its place in the
+    group's stream, after ``RESERVE`` bytes kept for the object the group before cut (``blf.py``
+    puts it there): no bytes object per container and no copy joining them (the floor's "one copy").
+    In threads, like ``inflate`` (ctypes calls release the GIL). ``intact`` (waits) says whether
+    every container inflated to exactly the size its header declares; if not, ``parts`` gives what
+    ``inflate`` gives (those containers inflated again the way it does)."""
+
+    def __init__(self, bodies: list, pool, buffer: np.ndarray | None, sizes: list[int]):
+        self.bodies, self.size = bodies, sum(sizes)
+        need = RESERVE + self.size
+        self.buffer = buffer if buffer is not None and buffer.size >= need else np.empty(int(need * 1.1), np.uint8)
+        starts = np.cumsum([RESERVE] + sizes[:-1]).tolist()
+        jobs = list(zip(bodies, starts, sizes, strict=True))
+        fn, base = _uncompress(), self.buffer.ctypes.data
+
+        def one(job) -> bool:
+            (method, data, _, _), at, size = job
+            src = np.frombuffer(data, np.uint8)
+            if method == 0:
+                self.buffer[at:at + size] = src
+                return True
+            got = ctypes.c_ulong(size)
+            return fn(base + at, ctypes.byref(got), src.ctypes.data, src.size) == 0 and got.value == size
+
+        self.starts, self.sizes = starts, sizes
+        self.ok = pool.map(lambda i: [one(j) for j in jobs[i:i + INFLATE_CHUNK]], range(0, len(jobs), INFLATE_CHUNK))
+
+    @classmethod
+    def start(cls, bodies: list, pool, buffer: np.ndarray | None):
+        """The group inflating into ``buffer`` (or a new one), or None when a container is of
+        another kind or declares sizes no intact container has (``inflate`` then reads it)."""
+        if not bodies or pool is None or _uncompress() is None:
+            return None
+        sizes = [len(data) if method == 0 else size for method, data, _, size in bodies]
+        stored = sum(len(data) for _, data, _, _ in bodies)
+        if any(m not in (0, 2) for m, _, _, _ in bodies) or min(sizes) <= 0 or max(sizes) > 64 << 20 \
+                or sum(sizes) > 64 * stored + (1 << 20):
+            return None
+        return cls(bodies, pool, buffer, sizes)
+
+    def intact(self) -> bool:
+        if not isinstance(self.ok, list):
+            self.ok = [x for chunk in self.ok for x in chunk]
+        return all(self.ok)
+
+    def parts(self) -> list:
+        """What ``inflate`` gives: the containers' bytes (those that inflated here copied out of the
+        buffer, the others inflated again the way it does) and whether each was damaged."""
+        self.intact()
+        return [(bytes(self.buffer[at:at + size]), False) if ok else _inflate_one(b)
+                for b, at, size, ok in zip(self.bodies, self.starts, self.sizes, self.ok, strict=True)]
 
 
 def _salvage(data: bytes, piece: int = 1024) -> bytes | None:

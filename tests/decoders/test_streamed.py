@@ -118,6 +118,37 @@ def test_damaged_container_mid_stream_loses_only_its_own_frames(many_containers,
     assert set(streamed.t_s.tolist()) <= {m.timestamp for m in ref}
 
 
+@pytest.mark.parametrize("group_bytes", [3000, 1 << 30])
+def test_containers_inflated_in_place_give_the_frames_of_inflating_each(many_containers, tmp_path, monkeypatch,
+                                                                         group_bytes):
+    """A group inflated straight into its buffer (``DirectGroup``) and container by container
+    (``inflate``) read the same frames, python-can's; so does a container whose header declares
+    a size one byte short of its data (not intact in place: that group is read the other way)."""
+    import struct
+
+    raw = bytearray(many_containers.read_bytes())
+    ref = _python_can(many_containers)
+    whole = bytes(raw)
+    bodies, _, _ = blf_containers.containers(whole, 144)
+    _, body, _, size = bodies[len(bodies) // 3]
+    data_at = np.frombuffer(body, np.uint8).ctypes.data - np.frombuffer(whole, np.uint8).ctypes.data
+    at = data_at - 16 + 8  # the container header (16 bytes before its data) holds the uncompressed size at 8
+    assert struct.unpack_from("<L", raw, at)[0] == size
+    short = bytearray(raw)
+    struct.pack_into("<L", short, at, size - 1)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(2) as pool:  # the intact file is read in place
+        assert blf_containers.DirectGroup.start(bodies[:8], pool, None).intact()
+        cut, _, _ = blf_containers.containers(bytes(short), 144)
+        k = len(bodies) // 3
+        assert not blf_containers.DirectGroup.start(cut[k - 4:k + 4], pool, None).intact()
+    for data in (bytes(raw), bytes(short)):
+        _assert_same_frames(concat_frames(list(blf_batches(data, many_containers, group_bytes=group_bytes))), ref)
+    monkeypatch.setattr(blf_containers.DirectGroup, "start", classmethod(lambda cls, *a: None))
+    _assert_same_frames(concat_frames(list(blf_batches(bytes(short), many_containers, group_bytes=group_bytes))), ref)
+
+
 def test_truncated_log_in_groups_keeps_its_part_and_warns(many_containers, tmp_path, monkeypatch):
     monkeypatch.setattr(blf_containers, "GROUP_BYTES", 8192)
     raw = many_containers.read_bytes()
