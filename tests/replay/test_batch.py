@@ -73,13 +73,18 @@ def test_rerun_skips_up_to_date_logs_and_outputs_are_deterministic(logs, tmp_pat
     assert run_batch([str(logs)], out, progress=False, force=True).analyzed == 3
 
 
-def test_comparison_rrd_has_figure4_with_the_data(logs, tmp_path):
+@pytest.fixture(scope="module")
+def tire2_batch(tmp_path_factory):
+    """One batch of tire2_v10.blf, shared by the tests that only read its outputs."""
+    return run_batch([str(SAMPLES / "tire2_v10.blf")], tmp_path_factory.mktemp("tire2_batch") / "out", progress=False)
+
+
+def test_comparison_rrd_has_figure4_with_the_data(tire2_batch):
     import numpy as np
 
     from rigreplay.replay.rerun_out.plot2d import PX_PER_DECADE, PX_PER_MPS_V
 
-    out = tmp_path / "out"
-    res = run_batch([str(logs / "tire2_v10.blf")], out, progress=False)
+    res = tire2_batch
     assert rrd_verify(res.outputs["rrd"]).returncode == 0
     rrd = Rrd(res.outputs["rrd"])
     try:
@@ -133,13 +138,13 @@ def test_outputs_inside_the_input_folder_are_not_read_back_as_logs(logs):
     assert [r["file"] for r in again.rows] == [r["file"] for r in first.rows]
 
 
-def test_comparison_draws_figure4_without_a_timeline(logs, tmp_path):
+def test_comparison_draws_figure4_without_a_timeline(tire2_batch):
     """The 2-D Figure 4: a measured point per event with v*, at its effective K_T (log axis) and v*."""
     import numpy as np
 
     from rigreplay.replay.rerun_out.plot2d import PX_PER_DECADE, PX_PER_MPS_V
 
-    res = run_batch([str(logs / "tire2_v10.blf")], tmp_path / "out", progress=False)
+    res = tire2_batch
     row = pl.read_parquet(res.outputs["parquet"]).row(0, named=True)
     rrd = Rrd(res.outputs["rrd"])
     try:
