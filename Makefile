@@ -11,16 +11,23 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[test,cluster,http]"
-	$(PY) -m rigreplay.replay.precompile
 	touch $(STAMP)
 
-setup: $(STAMP)
+# the compiled kernels, compiled again whenever a file that defines one changed (else the first
+# command or test after an edit compiles, and prints that it does)
+KERNEL_SOURCES := $(shell grep -rl --include=*.py "numba" models decoders replay 2>/dev/null)
+KERNELS := $(VENV)/.kernels-stamp
+$(KERNELS): $(STAMP) $(KERNEL_SOURCES)
+	$(PY) -m rigreplay.replay.precompile
+	touch $(KERNELS)
 
-demo: $(STAMP)
+setup: $(STAMP) $(KERNELS)
+
+demo: $(STAMP) $(KERNELS)
 	$(VENV)/bin/rigreplay export sample_logs/tire2_v10.blf -o $(OUT)/tire2_v10.rrd
 
 # The wheel check runs beside the suite (its output printed after the suite's); either failing fails.
-test: $(STAMP) test-deps
+test: $(STAMP) $(KERNELS) test-deps
 	$(VENV)/bin/ruff check .
 	@$(PY) .ci/wheel_check.py > $(VENV)/wheel-check.log 2>&1 & wheel=$$!; \
 	  $(PY) -m pytest -n 2 -q --durations=15; suite=$$?; \
@@ -50,10 +57,10 @@ test-deps:
 	fi
 
 # What users install: the wheel built from a clean copy, in a clean venv, every command run from elsewhere
-wheel-check: $(STAMP)
+wheel-check: $(STAMP) $(KERNELS)
 	$(PY) .ci/wheel_check.py
 
-bench: $(STAMP)
+bench: $(STAMP) $(KERNELS)
 	for b in bench/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
