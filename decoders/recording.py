@@ -24,7 +24,6 @@ from .can_signals import decode_can, load_dbc
 from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
 from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
-from .mcap_log import read_mcap
 from .heap import release_free_heap
 from .notes import collecting, note, reissue
 
@@ -163,6 +162,8 @@ def _from_can(path: Path, dbc, cmap: ChannelMap) -> _Signals:
 
 
 def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
+    from .mcap_log import read_mcap  # (here: a CAN log's read does not import the MCAP reader)
+
     topics = sorted({s.topic for cands in cmap.roles.values() for s in cands if s.topic})
     # only the mapped topics are decoded, and any topic of raw CAN frames (the DBC's signals)
     log = read_mcap(path, topics=topics or None, with_can=True)
@@ -188,6 +189,8 @@ def raw_frames(path: str | Path):
     """The raw CAN frames of a log (layer 1), None when it has none (an MCAP of decoded messages)."""
     path = Path(path)
     if format_of(path).family == "mcap":
+        from .mcap_log import read_mcap
+
         return read_mcap(path).can_frames
     return read_frames(path)
 
