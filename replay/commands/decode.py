@@ -63,6 +63,19 @@ def _inputs(args: argparse.Namespace) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
+    import gc
+
+    # Python's cycle collector off while decoding: a decode makes no cycles worth collecting, and
+    # each collection walks every object numba's and polars' imports made (about 90 ms of a 1 M-frame
+    # decode: bench/bench_decode.py --only e2e); on again after, for whatever the process does next
+    gc.disable()
+    try:
+        return _run(args)
+    finally:
+        gc.enable()
+
+
+def _run(args: argparse.Namespace) -> int:
     from ...decoders.recording import aligned_slices
     from ..atomic import atomic_path, refuse_inputs
     from ..table_sink import sink_for, write_slices
