@@ -42,12 +42,20 @@ def _listener(writer):
     import can
     from can.util import channel2int
 
+    fits: dict = {}  # channel -> whether the writer can hold its number (a bus has one or a few channels)
+
     class Channelled(can.Listener):
         """The writer, with channel numbers it cannot hold written as its default channel."""
 
         def on_message_received(self, msg) -> None:
-            number = channel2int(msg.channel)
-            if number is not None and not 0 <= number <= MAX_CHANNEL_NUMBER:
+            ch = msg.channel
+            ok = fits.get(ch) if isinstance(ch, (str, int, type(None))) else None
+            if ok is None:
+                number = channel2int(ch)
+                ok = number is None or 0 <= number <= MAX_CHANNEL_NUMBER
+                if isinstance(ch, (str, int, type(None))):
+                    fits[ch] = ok
+            if not ok:
                 import copy
 
                 msg = copy.copy(msg)
@@ -61,7 +69,7 @@ def _listener(writer):
 
 
 class Recorder:
-    """python-can's writer for ``path`` (``listener``: what the Notifier hands every frame)."""
+    """python-can's writer for ``path`` (``listener``: what the session's reading hands every frame)."""
 
     def __init__(self, path: str | Path):
         import can
