@@ -59,12 +59,16 @@ def _int_channels(ch: np.ndarray):
     none when the numbers are 0, 1, ... themselves (one channel: the common log)."""
     lo, hi = (int(ch.min()), int(ch.max())) if ch.size else (-1, -1)
     same = ch.dtype == np.int64  # the codes' type: the numbers themselves can be the codes
+
+    def own():  # a copy where ``ch`` is a short view of a parser's upper-bound array (as ``_finish`` cuts)
+        return ch.copy() if ch.base is not None and ch.base.size > 1.25 * ch.size + 64 else ch
+
     if lo == hi == 0 and same:  # one channel, numbered 0 (a BLF's channel 1)
-        return ch, ("0",)
+        return own(), ("0",)
     if lo >= 0 and hi < 1 << 16:
         present = np.flatnonzero(np.bincount(ch))
         if present.size == hi + 1 and same:  # every number from 0 up is there
-            return ch, tuple(str(v) for v in range(hi + 1))
+            return own(), tuple(str(v) for v in range(hi + 1))
         lookup = np.zeros(int(present[-1]) + 1, np.int64)
         lookup[present] = np.arange(present.size)
         return lookup[ch], tuple(str(int(v)) for v in present)
