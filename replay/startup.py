@@ -8,6 +8,7 @@ process is left as its owner set it up. bench/bench_startup.py measures the effe
 - scipy's docstring tables skipped (``plain_scipy_docstrings``).
 - scipy.signal without scipy.stats until it is used (``scipy_signal_without_stats``).
 - numba's BLAS check without scipy.linalg's ``__init__`` (``models/jit_cache.load_blas_alone``).
+- the libraries' own objects out of the cycle collector's walks (``frozen_library_imports``).
 """
 from __future__ import annotations
 
@@ -138,11 +139,42 @@ def scipy_signal_without_stats() -> None:
     _hook("scipy.signal._peak_finding", _stats_on_demand)
 
 
+# the libraries whose import makes most of a command's long-lived objects
+HEAVY_IMPORTS = ("numba", "polars", "scipy.optimize", "scipy.signal", "scipy.linalg", "cantools", "can",
+                 "rerun", "matplotlib.pyplot", "pyarrow")
+
+
+def _frozen(run, module) -> None:
+    import gc
+
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        run(module)
+    finally:
+        gc.freeze()
+        if was:
+            gc.enable()
+
+
+def frozen_library_imports() -> None:
+    """Python's cycle collector walks every tracked object at each full collection: importing
+    numba, polars, scipy, rerun ... makes some hundreds of thousands, which live as long as the
+    process, and their imports triggered several such collections (together ~0.1 s of an
+    ``analyze``, ~0.25 s of an ``export``). Each of ``HEAVY_IMPORTS`` is imported without
+    collections and its objects (and all before) are then frozen (``gc.freeze``): they are never
+    walked again. What the command makes later is collected as ever; a frozen object is still
+    freed when nothing refers to it, only a cycle among them would stay (module state: never freed anyway)."""
+    for name in HEAVY_IMPORTS:
+        _hook(name, _frozen)
+
+
 def prepare() -> None:
     single_threaded_blas()
     no_huge_page_advice()
     from ..models.jit_cache import load_blas_alone
 
+    frozen_library_imports()
     plain_scipy_docstrings()
     scipy_signal_without_stats()
     load_blas_alone()

@@ -143,6 +143,17 @@ FIRST = (
 )
 
 
+def pytest_collection_finish(session):
+    """The objects every test keeps alive — the imported libraries (numba, polars, scipy, rerun),
+    the collected tests — frozen out of the cycle collector: each full collection walked all of
+    them again (measured: 9.6 -> 3.7 s of collections in the not-slow replay and decoder tests).
+    Objects frozen are still freed by reference counting; only a cycle among them would stay."""
+    import gc
+
+    gc.collect()
+    gc.freeze()
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid.startswith(SLOW):
