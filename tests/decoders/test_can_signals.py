@@ -98,3 +98,35 @@ def test_unloadable_dbc_is_a_clear_error(tmp_path, text):
             load_dbc(f)
     else:
         pytest.skip("cantools accepts this text")
+
+
+def test_frames_grouped_in_one_compiled_pass_as_numpy_groups_them():
+    """``group_by_message`` (plain ids: one pass without the GIL) gives each message's frames, in
+    log order, and the unknown ones, as the numpy route (``_match`` + a stable sort) does; error
+    and remote frames are in no group; the same standard and extended number are two messages."""
+    from rigreplay.decoders.can_signals import SignalDecoder
+    from rigreplay.decoders.fast_can.common import RawFrames
+
+    db = load_dbc(SAMPLES / "rig.dbc")
+    dec = SignalDecoder(db)
+    rng = np.random.default_rng(5)
+    n = 5000
+    ids = np.array([m.frame_id for m in db.messages] + [0x7FF, 0x123], np.uint32)[rng.integers(0, len(db.messages) + 2, n)]
+    ext = rng.random(n) < 0.3
+    raw = RawFrames(np.arange(n, dtype=float), np.zeros(n, np.int64), ("0",), ids, ext, np.zeros(n, bool),
+                    rng.random(n) < 0.05, rng.random(n) < 0.05, np.full(n, 8, np.uint8), np.zeros(8 * n, np.uint8),
+                    np.arange(n + 1, dtype=np.int64) * 8)
+    compiled, unknown = dec._grouped(raw)
+    dec.j1939 = [0]  # the numpy route (taken for DBCs with J1939 messages)
+    dec.pgn = [-1] * len(dec.messages)
+    numpy_route, unknown_np = dec._grouped(raw)
+    data = ~raw.is_error_frame & ~raw.is_remote_frame
+    for k in range(len(dec.messages)):
+        got, want = compiled(k), numpy_route(k)
+        assert (got is None) == (want is None), k
+        if got is not None:
+            np.testing.assert_array_equal(got, want)
+            assert data[got].all() and (np.diff(got) > 0).all()
+    np.testing.assert_array_equal(unknown, unknown_np)
+    keys = {(m.frame_id, bool(m.is_extended_frame)) for m in db.messages}
+    assert unknown.size and not {(int(ids[i]), bool(ext[i])) for i in unknown} & keys
