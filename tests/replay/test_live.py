@@ -149,9 +149,13 @@ def test_the_viewer_gets_one_live_layout_and_the_event_tabs_at_the_end(tire2, ri
     assert {"/live/sigma_per_s/live", "/live/sigma_per_s/measured", "/signals/ring_speed_radps"} <= got
 
 
-def test_a_bus_that_goes_away_mid_event_keeps_the_recording(tire2, rig, tmp_path):
+@pytest.mark.parametrize("receive", ["direct", "notifier"])
+def test_a_bus_that_goes_away_mid_event_keeps_the_recording(receive, tire2, rig, tmp_path):
     # tire2_v10: lock at 3.46 s, drum stop at 5.62 s; frame 9000 is at about 4.7 s
-    session, end, sent = _live_virtual(SAMPLES / "tire2_v10.blf", tire2, rig, tmp_path, pace=10.0, cut_after=9000)
+    import dataclasses
+
+    session, end, sent = _live_virtual(SAMPLES / "tire2_v10.blf", tire2, rig, tmp_path, pace=10.0, cut_after=9000,
+                                       opt=dataclasses.replace(QUICK, receive=receive))
     assert end.reason == "bus error" and isinstance(end.error, can.CanError)
     assert end.open_index == 0 and end.open_event.t_stop_s is None  # it ended mid-event
     recorded = _frames(tmp_path / "rec.blf")
