@@ -14,8 +14,8 @@ import numpy as np
 from .blf_containers import FILE_HEADER, RESERVE, DirectGroup, concat, containers, groups, inflate, systemtime_s
 from .blf_containers import GroupIndex, GroupPlan, GroupStart
 from .blf_objects import _parse_blf
-from .common import (_DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _alloc, _finish, _int_channels, _join, _no_big_ticks,
-                     concat_frames, plausible_frames)
+from .common import (_DLC2LEN, BROKEN, FALLBACK, OK, RawFrames, _finish, _int_channels, _join, _no_big_ticks,
+                     concat_frames, no_columns, plausible_frames)
 
 
 CARRY_LIMIT = 1 << 20  # no frame object is this long: a carried "object" this size has a corrupt size
@@ -116,7 +116,7 @@ class _BlfStream:
             if trailing and stop < chunk.size:
                 self._carry_over(chunk[stop:].copy(), at + stop)
         if not runs:
-            runs.append((0, _alloc(0, 0), _no_big_ticks()))
+            runs.append((0, no_columns(), _no_big_ticks()))
         n, cols, bigs = runs[0] if len(runs) == 1 else _join(runs)
         return status, n, cols, bigs
 
@@ -221,7 +221,7 @@ class _BlfStream:
                         status, n, cols, bigs = parse(k)
                         if status == FALLBACK:  # impossible sizes past the first group: the rest is unreadable
                             self.bad_sizes.append(self.at)
-                            yield self._frames(0, _alloc(0, 0), _no_big_ticks(), last=True)
+                            yield self._frames(0, no_columns(), _no_big_ticks(), last=True)
                             return
                     frames = self._frames(n, cols, bigs, last=k == len(todo) - 1)
                     if self.index is not None:

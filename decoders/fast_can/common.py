@@ -47,6 +47,15 @@ def _alloc(n_frames, n_bytes):
             np.zeros(n_frames + 1, np.int64))
 
 
+def no_columns():
+    """``_alloc(0, 0)`` made by numpy. Called from Python, a cached kernel that other loaded kernels
+    call inside them fails numba's boxing of its result ("'descr' is NULL": the kernel's
+    environment is the one of the first library that linked it), so Python never calls ``_alloc``."""
+    b = np.empty(0, np.bool_)
+    return (np.empty(0, np.float64), np.empty(0, np.int64), np.empty(0, np.uint32), b, b.copy(), b.copy(), b.copy(),
+            np.empty(0, np.uint8), np.empty(0, np.uint8), np.zeros(1, np.int64))
+
+
 # The column arrays every parser fills, in the order ``_alloc`` returns them (the compiled
 # parsers pass them as a plain tuple; Python names them here).
 Columns = namedtuple("Columns", "t_s channel arbitration_id is_extended_id is_fd is_remote_frame is_error_frame "
