@@ -311,3 +311,18 @@ def test_decoding_ahead_in_a_thread_gives_the_same_signals(monkeypatch):
     for name, cols in plain.messages.items():
         for col, v in cols.items():
             np.testing.assert_array_equal(ahead.messages[name][col], v)
+
+
+def test_a_blf_of_its_header_alone_is_a_corrupt_log_after_the_parser_is_loaded(tmp_path):
+    """No container: the empty columns come from numpy, not from the cached ``_alloc`` kernel called
+    from Python (once a kernel that calls it inside is loaded, numba's boxing of its result failed:
+    SystemError). Seen by test_bad_input's mutations."""
+    from rigreplay.decoders.errors import CorruptLogError
+    from rigreplay.decoders.fast_can.blf_objects import _parse_blf
+    from rigreplay.decoders.fast_can.common import _DLC2LEN
+
+    _parse_blf(np.zeros(0, np.uint8), 0.0, _DLC2LEN)  # the parser (and the _alloc inside it) loaded
+    log = tmp_path / "header.blf"
+    log.write_bytes((SAMPLES / "tire2_v10.blf").read_bytes()[:blf_containers.FILE_HEADER.size])
+    with pytest.raises(CorruptLogError, match="no frame could be read"):
+        read_frames(log)
