@@ -13,6 +13,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 
 from ..analysis.analyze import Analysis
@@ -210,22 +211,33 @@ class _Column:
 
 
 _SCALARS = None  # the Scalars component's descriptor, made once
+_OFFSETS: dict = {}  # n -> the list offsets 0..n (int32 arrow) of n one-value rows
+
+
+def _arrow(kind, values: np.ndarray):
+    """A numpy array without nulls as an arrow array of ``kind``, on the same memory (no
+    conversion pass: pyarrow's from-numpy route looks at the dtype's time zone per call)."""
+    return pa.Array.from_buffers(kind, values.size, [None, pa.py_buffer(values)])
 
 
 def fast_scalars(stream, path: str, t_s: np.ndarray, values: np.ndarray, *, epoch_s: float) -> None:
     """``send.scalars`` for a short series: the same timelines (log time, and wall clock for a log
     with absolute times) and component, as one chunk."""
-    import pyarrow as pa
-
     global _SCALARS
     if _SCALARS is None:
         _SCALARS = next(iter(rr.Scalars.columns(scalars=[0.0]))).component_descriptor()
     t_s = np.asarray(t_s, np.float64)
-    idx = [_Column(TIMELINE, pa.array((t_s * 1e9).astype("timedelta64[ns]"), pa.duration("ns")))]
+    n = t_s.size
+    idx = [_Column(TIMELINE, _arrow(pa.duration("ns"), (t_s * 1e9).astype(np.int64)))]
     if epoch_s > ABSOLUTE_AFTER_S:
-        idx.append(_Column(WALL_TIMELINE, pa.array(((epoch_s + t_s) * 1e9).astype("datetime64[ns]"), pa.timestamp("ns"))))
-    offsets = pa.array(np.arange(t_s.size + 1, dtype=np.int32))
-    col = _Column(_SCALARS, pa.ListArray.from_arrays(offsets, pa.array(np.asarray(values, np.float64))))
+        idx.append(_Column(WALL_TIMELINE, _arrow(pa.timestamp("ns"), ((epoch_s + t_s) * 1e9).astype(np.int64))))
+    offsets = _OFFSETS.get(n)
+    if offsets is None:
+        offsets = pa.array(np.arange(n + 1, dtype=np.int32))
+        if n <= 4096:
+            _OFFSETS[n] = offsets
+    values = np.ascontiguousarray(values, np.float64)
+    col = _Column(_SCALARS, pa.ListArray.from_arrays(offsets, _arrow(pa.float64(), values)))
     rr.send_columns(path, indexes=idx, columns=[col], recording=stream)
 
 
