@@ -16,8 +16,14 @@ def _hex_payload(frame):
     return frame
 
 
+# zstd, the codec every Parquet reader has, at its fastest level: on a 10 M-frame decode's table
+# encoding took 0.9 s against 1.2 s at polars' default level (3), for a file 22 % larger
+# (121 MB against 99 MB; lz4: 0.65 s but 165 MB). A decode's output is read again, not archived.
+PARQUET_ZSTD_LEVEL = 1
+
+
 def _sink_parquet(lf, path: Path) -> None:
-    lf.sink_parquet(path, compression="zstd")
+    lf.sink_parquet(path, compression="zstd", compression_level=PARQUET_ZSTD_LEVEL)
 
 
 def _sink_csv(lf, path: Path) -> None:
