@@ -85,6 +85,7 @@ class LiveSession:
         self.slow_pool = jobs.executor(opt.workers, nice=jobs.SLOW_WORKER_NICE)
         if opt.workers > 0:
             self.pool.submit(jobs.warm, tire, rig, opt.analysis)
+        warm_kernels(window, self.events_opt)
         self.open: _Open | None = None
         self.n_events = 0
         self.finals: list = []  # pending (Future, Recording) of events whose drum stopped
@@ -217,6 +218,26 @@ class LiveSession:
             return None
         s = a.summary()
         return dataclasses.replace(s, events=tuple(sorted(self.results, key=lambda e: e.event)))
+
+
+def warm_kernels(window: Window, events_opt) -> None:
+    """The compiled kernels the session itself calls (decoding, cleaning, alignment, the event
+    search) loaded from numba's cache before the bus is read, on a made-up second of every DBC
+    message in a throwaway window: at their first call they took ~0.8 s, and the first batch's frames
+    waited for them (the first minute's latency tail)."""
+    import contextlib
+
+    import can
+
+    fake = Window(window.db, window.cmap, source=window.source)
+    msgs = [can.Message(timestamp=k * 0.01, arbitration_id=m.frame_id, is_extended_id=m.is_extended_frame,
+                        data=bytes(m.length)) for k in range(100) for m in fake.decoder.messages]
+    with contextlib.suppress(Exception):  # a warm-up only: the real batches say what fails
+        fake.add(raw_frames(msgs))
+        fake.samples(last_s=0.3)
+        rec = fake.recording()
+        if rec is not None:
+            find_events(rec, events_opt)
 
 
 def _numbered(ev: BrakingEvent, index: int) -> BrakingEvent:

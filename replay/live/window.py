@@ -80,7 +80,7 @@ class Window:
 
     def __init__(self, db, cmap: ChannelMap, *, source: str, inputs: tuple[str, ...] = (),
                  metadata: dict | None = None):
-        self.cmap, self.source = cmap, source
+        self.db, self.cmap, self.source = db, cmap, source
         self.decoder = SignalDecoder(db, source=source, wanted=_wanted(cmap))
         # the ids the DBC decodes (None: it has J1939 messages, matched by their group number): the
         # session turns only these frames into arrays (a rig's bus carries much else)
