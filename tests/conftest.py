@@ -9,6 +9,10 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 
+from rigreplay.replay.startup import frozen_library_imports  # noqa: E402
+
+frozen_library_imports()  # as the CLI: numba, polars, scipy ... imported without collections, then frozen
+
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
