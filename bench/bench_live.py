@@ -233,8 +233,6 @@ def main() -> None:
     time.sleep(3.0)  # the worker process is up and warm
     est_pids, slow_pids = list(session.pool._processes), list(session.slow_pool._processes)
     worker_pids = est_pids + slow_pids
-    proc = subprocess.Popen([sys.executable, __file__, "--player", "--minutes", str(minutes), "--gap-s", str(args.gap_s)],
-                            stdout=subprocess.PIPE, text=True, cwd=ROOT)
     latency, samples, kept, stages, tick_start = Latency(), [], [], Stages(), [0.0, 0.0]
     cpu0, ecpu0, scpu0, wall0 = _self_cpu_s(), _workers_cpu_s(est_pids), _workers_cpu_s(slow_pids), time.monotonic()
     next_sample, threads, names = [wall0], [], {}
@@ -272,6 +270,10 @@ def main() -> None:
 
             prof = cProfile.Profile(time.thread_time)
             prof.enable()
+        # the player starts once the sink is up (a viewer server takes 2 s): frames sent before the
+        # session reads would wait in the socket and count as the session's latency
+        proc = subprocess.Popen([sys.executable, __file__, "--player", "--minutes", str(minutes), "--gap-s",
+                                 str(args.gap_s)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
         main0, run0 = time.thread_time(), time.monotonic()
         end = run_bus(bus, session, on_tick=on_tick, recorder=Recorder(tmp / "rec.blf"), idle_stop_s=2.0,
                       stop=lambda: proc.poll() is not None and time.monotonic() - wall0 > 5)
