@@ -119,7 +119,7 @@ def test_the_viewer_gets_one_live_layout_and_the_event_tabs_at_the_end(tire2, ri
     sent_blueprints = []
     real = rr.send_blueprint
     monkeypatch.setattr(rr, "send_blueprint", lambda bp, **kw: (sent_blueprints.append(bp), real(bp, **kw)))
-    opt = LiveOptions(workers=0, estimate_every_s=0.2, model_every_s=1e9)
+    opt = LiveOptions(workers=0, estimate_every_s=1.0, model_every_s=1e9)  # (estimates: the test's cost)
     with rrd_file(tmp_path / "live.rrd", new_stream("test")) as stream:
         box = {}
 
