@@ -56,7 +56,11 @@ def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | Non
     def on_sent(m):
         sent.append((m.timestamp, m.arbitration_id, m.is_extended_id, bytes(m.data)))
         if cut_after is not None and len(sent) == cut_after:
-            time.sleep(0.2)  # what was sent arrives, then the bus goes
+            # what was sent arrives (the session has taken every frame off the bus: on a loaded machine
+            # a tick can take longer than any fixed wait), then the bus goes
+            deadline = time.monotonic() + 30
+            while not rx.queue.empty() and time.monotonic() < deadline:
+                time.sleep(0.01)
             rx.shutdown()
 
     player = threading.Thread(target=play, args=(log_messages(log), tx),
