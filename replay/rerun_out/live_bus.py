@@ -184,7 +184,7 @@ def live_blueprint():
                                                                                   f"{LIVE}/{RING}/**"], **rng),
         _series("growth rate σ [1/s]: so far brown, final blue", contents=[f"{LIVE}/{SIGMA}/**"], **rng),
         row_shares=[1.4, 1.0])
-    picture = rrb.Spatial2DView(name="σ(v) so far: model red, measured blue", origin=f"{LIVE}/{SIGMA_OF_SPEED}")
+    picture = rrb.Spatial2DView(name="σ(v): model red, data blue", origin=f"{LIVE}/{SIGMA_OF_SPEED}")
     tabs = [rrb.Horizontal(times, picture, column_shares=[3, 2], name="live"),
             rrb.Horizontal(rrb.TextDocumentView(name="Summary", origin=SUMMARY),
                            rrb.TextLogView(name="Events", origin=EVENTS), column_shares=[3, 2], name="summary")]
