@@ -4,7 +4,6 @@ is one line naming the port, said before any URL."""
 from __future__ import annotations
 
 import os
-import selectors
 import signal
 import socket
 import subprocess
@@ -15,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from ..conftest import SAMPLES
+from .proc_read import read_until
 
 pytestmark = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from /proc")
 
@@ -74,27 +74,12 @@ def _serve(web: int, grpc: int) -> subprocess.Popen:
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
-def _read_until(proc: subprocess.Popen, needle: str, timeout_s: float) -> str:
-    """stdout up to and including the line holding ``needle`` (or all of it if the process ends)."""
-    seen = ""
-    with selectors.DefaultSelector() as sel:
-        sel.register(proc.stdout, selectors.EVENT_READ)
-        deadline = time.monotonic() + timeout_s
-        while needle not in seen and time.monotonic() < deadline:
-            if sel.select(timeout=0.2):
-                line = proc.stdout.readline()
-                if not line:
-                    break
-                seen += line
-    return seen
-
-
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_a_stop_signal_ends_the_server_and_frees_its_ports(sig):
     web, grpc = _free_port(), _free_port()
     proc = _serve(web, grpc)
     try:
-        out = _read_until(proc, "open http", timeout_s=60)
+        out = read_until(proc, "open http", timeout_s=60)
         assert f"open http://127.0.0.1:{web}/" in out, out
         assert _listened(web) and _listened(grpc)  # announced once it listens
         children = _descendants(proc.pid)

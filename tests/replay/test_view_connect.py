@@ -13,6 +13,7 @@ from pathlib import Path
 from rigreplay.replay.cli import main
 
 from ..conftest import SAMPLES
+from .proc_read import read_until
 from .rrd_read import Rrd
 
 
@@ -65,31 +66,6 @@ def listening_addresses(port: int) -> set[str]:
     return out
 
 
-class _Lines:
-    """A process's output lines, read by a thread as they come (a pipe's readline blocks)."""
-
-    def __init__(self, stream):
-        import threading
-
-        self.lines: list[str] = []
-        self.changed = threading.Condition()
-        threading.Thread(target=self._read, args=(stream,), daemon=True).start()
-
-    def _read(self, stream):
-        for line in iter(stream.readline, ""):
-            with self.changed:
-                self.lines.append(line)
-                self.changed.notify_all()
-
-    def wait_for(self, prefix: str, *, timeout_s: float) -> bool:
-        with self.changed:
-            return self.changed.wait_for(lambda: any(x.startswith(prefix) for x in self.lines), timeout=timeout_s)
-
-    def text(self) -> str:
-        with self.changed:
-            return "".join(self.lines)
-
-
 def test_view_serve_web_serves_the_web_viewer(tmp_path):
     import urllib.request
 
@@ -97,7 +73,6 @@ def test_view_serve_web_serves_the_web_viewer(tmp_path):
     exe = str(Path(sys.executable).with_name("rigreplay"))
     proc = subprocess.Popen([exe, "view", str(SAMPLES / "tire2_v10.blf"), "--serve-web", "--no-browser",
                              "--web-port", str(web), "--grpc-port", str(grpc)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = _Lines(proc.stdout)
     try:
         deadline = time.monotonic() + 60
         page = None
@@ -110,11 +85,11 @@ def test_view_serve_web_serves_the_web_viewer(tmp_path):
         assert listening_addresses(web) == {"127.0.0.1"}  # not every interface, unless --bind says so
         # the page can answer (the server is a child process) a moment before the command has
         # checked both ports and said so: the stop signal only once it has
-        announced = lines.wait_for("serving", timeout_s=30)
+        said = read_until(proc, "serving", timeout_s=30)
     finally:
         proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=30)  # (stdout is the thread's; stderr is a few lines at most)
-    assert announced and proc.returncode == 0, lines.text() + proc.stderr.read()
+        out, err = proc.communicate(timeout=30)
+    assert "serving" in said and proc.returncode == 0, said + out + err
 
 
 def test_view_connect_to_nobody_is_a_clear_error(capsys):
