@@ -214,16 +214,20 @@ def frames_table(raw: RawFrames) -> pl.DataFrame:
 @contextlib.contextmanager
 def _quiet_destructors():
     """A reader that fails half-way through its constructor (asammdf on a cut MF4) complains
-    again from its ``__del__``; that traceback is not for the user: collect it here, silently."""
+    again from its ``__del__``; that traceback is not for the user: collect it here, silently.
+    The caller appends to the yielded list when the constructor failed: only then is there a
+    half-built reader to collect (a full collection costs ~0.1 s in a process holding many objects)."""
     import gc
     import sys
 
     hook = sys.unraisablehook
     sys.unraisablehook = lambda _: None
+    failures: list[str] = []
     try:
-        yield
+        yield failures
     finally:
-        gc.collect()
+        if failures:
+            gc.collect()
         sys.unraisablehook = hook
 
 
@@ -237,11 +241,12 @@ def _read_with_python_can(path: Path, fmt: LogFormat | None = None) -> pl.DataFr
 
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
     failed = None
-    with _quiet_destructors():
+    with _quiet_destructors() as failures:
         try:
             reader = can.LogReader(str(path))
         except Exception as exc:  # python-can raises many kinds on a bad header
             failed = str(exc)
+            failures.append(failed)
             exc.__traceback__ = None  # let the half-built reader go now, while its complaints are muted
     if failed is not None:
         unreadable = spec.function("unreadable")

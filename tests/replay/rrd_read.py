@@ -15,17 +15,24 @@ class Rrd:
         self._server = rr.server.Server(datasets={"d": [str(path)]})
         self.dataset = self._server.client().get_dataset("d")
         self._tables: dict[str, pl.DataFrame] = {}
+        self._columns: dict[str, list[str]] = {}
 
     def close(self):
         self._server.__exit__(None, None, None)
 
-    def table(self, index: str) -> pl.DataFrame:
-        if index not in self._tables:
-            self._tables[index] = self.dataset.reader(index=index).to_polars()
-        return self._tables[index]
+    def table(self, index: str, entity: str | None = None) -> pl.DataFrame:
+        """Every column on ``index`` (or only ``entity``'s: reading one entity takes ~20 ms, all ~2 s)."""
+        key = f"{index}|{entity}"
+        if key not in self._tables:
+            d = self.dataset if entity is None else self.dataset.filter_contents([entity])
+            self._tables[key] = d.reader(index=index).to_polars()
+        return self._tables[key]
 
     def columns(self, index: str = "log_time_s") -> list[str]:
-        return self.table(index).columns
+        """The reader's column names, from its plan (the same names as a whole read's, without reading)."""
+        if index not in self._columns:
+            self._columns[index] = self.dataset.reader(index=index).schema().names
+        return self._columns[index]
 
     def entities(self) -> set[str]:
         return {c.split(":")[0] for c in self.columns() if c.startswith("/")}
@@ -33,7 +40,7 @@ class Rrd:
     def series(self, entity: str, index: str = "log_time_s") -> tuple[np.ndarray, np.ndarray]:
         """(index values, scalar values) of one Scalars entity, in index order."""
         col = f"{entity}:Scalars:scalars"
-        t = self.table(index).select(index, col).filter(pl.col(col).is_not_null()).sort(index)
+        t = self.table(index, entity).select(index, col).filter(pl.col(col).is_not_null()).sort(index)
         idx = t[index]
         if idx.dtype == pl.Duration:
             idx = idx.dt.total_nanoseconds() / 1e9

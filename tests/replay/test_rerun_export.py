@@ -163,7 +163,7 @@ def test_a_gap_in_the_log_is_marked_not_bridged(tmp_path):
         tt, v = rrd.series("/signals/dyno_speed_mps")
         inside = (tt > 0.97) & (tt < 1.41)  # the break sits just after the last sample before the gap
         assert np.isnan(v[inside]).any() and np.isfinite(v[~inside]).mean() > 0.99
-        texts = rrd.table("log_time_s")["/events:TextLog:text"].drop_nulls().to_list()
+        texts = rrd.table("log_time_s", "/events")["/events:TextLog:text"].drop_nulls().to_list()
         assert any("gap in dyno_speed_mps" in str(x) for x in texts)
     finally:
         rrd.close()
