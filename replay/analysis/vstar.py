@@ -23,6 +23,23 @@ from .nonlinear import NonlinearFit
 from .oscillation import AmplitudeSeries, EstimatorOptions, VStar
 
 
+# sigma "significantly" positive or negative: this many standard errors from 0 (the bounds' and the
+# regrowth's test)
+SIGNIFICANT_SE = 2.0
+
+
+def _regrows(fit: GrowthFit, v_below: np.ndarray) -> bool:
+    """Whether the fitted sigma is significantly positive at a window below a turn: the regrowth
+    is seen, not only the decay's end. Without this a turn at the data's lowest speeds, which the
+    fit's freedom there makes (a polynomial bending up over the last window or two), came and went
+    as the data grew (a live estimate every 20 ms: v*, below, v* ...) and could be far off; with it
+    the evidence for the turn only grows as the data go on down in speed."""
+    if not v_below.size:
+        return False
+    s, se = fit.sigma(v_below)
+    return bool(np.any(s - SIGNIFICANT_SE * se > 0))
+
+
 def _sigma1(fit: GrowthFit, v: float) -> tuple[float, float]:
     s, se = fit.sigma(np.atleast_1d(float(v)))
     return float(s[0]), float(se[0])
@@ -61,6 +78,7 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
                      amplitude_to_noise=float(np.max(amp / se)))
     v_hi, v_lo = float(v[obs].max()), float(v[obs].min())
     lost_anr = float(np.median(amp[v < v_lo] / se[v < v_lo])) if np.any(v < v_lo) else None
+    unseen = None  # a turn whose regrowth the data do not show yet
     for r in _turns(fit, float(v.min()), float(v.max())):
         if not np.any(obs & (v < r)):
             return VStar(None, None, f"sigma turns positive near {r:.2f} m/s, but the mode is lost in the sensor "
@@ -72,6 +90,9 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
         slope = (_sigma1(fit, r + 1e-3)[0] - _sigma1(fit, r - 1e-3)[0]) / 2e-3
         if not slope < 0:
             continue
+        if not _regrows(fit, v[obs & (v < r)]):
+            unseen = r  # its regrowth is not significant (yet): no lower turn's is either
+            break
         sd = float(np.hypot(se_r / abs(slope), opt.model_error_mps))
         return checked_interval(VStar(r, (r - 1.96 * sd, r + 1.96 * sd),
                                       f"sigma(v), {fit.basis.name} fitted to the log-amplitude over "
@@ -79,8 +100,14 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
                                       "growing below)", "measured"), float(v.max() - v.min()))
     grid = np.linspace(v_lo, v_hi, 400)[::-1]
     s, sse = fit.sigma(grid)
+    if unseen is not None:
+        sig = s + SIGNIFICANT_SE * sse < 0
+        bound = float(grid[sig][-1]) if sig.any() else v_hi
+        return VStar(None, None, f"sigma turns positive near {unseen:.2f} m/s, but the regrowth below it is not "
+                                 f"significant in the data (down to {v_lo:.2f} m/s): v* <= {bound:.2f} m/s",
+                     "below", bound_mps=bound)
     if _sigma1(fit, v_hi)[0] > 0:
-        sig = s - 2 * sse > 0
+        sig = s - SIGNIFICANT_SE * sse > 0
         bound = float(grid[sig][0]) if sig.any() else v_lo
         return VStar(None, None, f"sigma > 0 from the first usable speed ({v_hi:.2f} m/s) on: the oscillation grows "
                                  f"from the lock on, v* >= {bound:.2f} m/s (test from a higher speed to see it)",
@@ -92,7 +119,7 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
         return VStar(None, None, f"the mode decays into the sensor noise at {v_lo:.2f} m/s (amplitude/noise "
                                  f"{lost_anr:.1f} below it) before it could turn: v* below that speed cannot be seen",
                      "not_observable", amplitude_to_noise=lost_anr)
-    sig = s + 2 * sse < 0
+    sig = s + SIGNIFICANT_SE * sse < 0
     bound = float(grid[sig][-1]) if sig.any() else v_hi
     return VStar(None, None, f"sigma < 0 down to the last usable speed, {v_lo:.2f} m/s: v* <= {bound:.2f} m/s",
                  "below", bound_mps=bound)
