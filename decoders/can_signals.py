@@ -184,6 +184,8 @@ class SignalDecoder:
         self.keys = np.array(sorted(first), np.int64)
         self.key_message = np.array([first[k] for k in sorted(first)], np.int64)
         self.pieces: dict[str, _Block] = {}
+        self.layouts: dict[str, object] = {}  # message -> its MessageLayout (made once: a live session's
+        # window takes the columns every batch, and each batch's block needs the layout again)
         self.unknown: dict[int, int] = {}
         self.short: dict[str, int] = {}
         self.present: dict[str, int] = {}
@@ -261,9 +263,11 @@ class SignalDecoder:
                 continue
             piece = self.pieces.get(m.name)
             if piece is None:
-                keep = None if self.wanted is None else self.wanted.get(m.name, ())
-                piece = self.pieces[m.name] = _Block(layout_of(m, None if keep is None else set(keep)), expected,
-                                                     rows.size)
+                layout = self.layouts.get(m.name)
+                if layout is None:
+                    keep = None if self.wanted is None else self.wanted.get(m.name, ())
+                    layout = self.layouts[m.name] = layout_of(m, None if keep is None else set(keep))
+                piece = self.pieces[m.name] = _Block(layout, expected, rows.size)
             piece.room(rows.size)
             short = decode_into(piece.layout, raw.payload, raw.offsets[:-1], raw.offsets[1:], rows, raw.t_s,
                                 piece.block, piece.n)

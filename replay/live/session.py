@@ -68,7 +68,8 @@ class Tick:
     recording: Recording | None
     frames: int  # frames in this batch
     bus_t_s: object = None  # their bus timestamps (numpy; the latency is measured from them)
-    samples: Samples | None = None  # between the searches: each role's newest samples (no aligned frame)
+    samples: Samples | None = None  # each role's samples as arrays: between the searches the newest (no
+    # aligned frame, no Recording), at a search the whole window's (the Recording's series)
     opened: list[BrakingEvent] = field(default_factory=list)  # numbered as the session counts
     causal: list[jobs.Causal] = field(default_factory=list)
     models: list[jobs.ModelSoFar] = field(default_factory=list)
@@ -116,6 +117,7 @@ class LiveSession:
             rec = self.window.recording()
             if rec is not None and rec.frame.height > 10:
                 self.recording = tick.recording = rec
+                tick.samples = Samples(rec.series.arrays, rec.gaps)  # the whole window's, as arrays
                 self._detect(rec, tick)
         elif self.window.t0 is not None and msgs:  # in between: only the newest samples, to show
             tick.samples = self.window.samples(last_s=self.opt.show_s)

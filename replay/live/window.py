@@ -11,6 +11,7 @@ recorded file."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,14 +23,41 @@ from ...decoders.channels import ChannelMap, MappingError
 from ...decoders.dbc import signal_range
 from ...decoders.errors import CorruptLogError
 from ...decoders.notes import collecting
-from ...decoders.recording import Recording, _aligned, _layout, _Signals, _wanted, roles_of
+from ...decoders.recording import Recording, _aligned, _layout, _Signals, _wanted
+from .roles import RoleMapping
 
 
 @dataclass(frozen=True)
 class Samples:
     """The newest samples of each role (what a tick shows): role -> (t_s from t0, value SI), gaps."""
-    series: dict[str, tuple[np.ndarray, np.ndarray]]
+    series: Mapping[str, tuple[np.ndarray, np.ndarray]]
     gaps: dict[str, np.ndarray]
+
+
+class LazySeries(Mapping):
+    """A window Recording's ``series`` (role -> polars frame of ``t_s``, ``value``), each frame made
+    when first asked for: the session makes its Recording 5-10 times a second, and most of its
+    series are never read as frames (the event search reads the brake's, the sender the arrays,
+    ``arrays``: role -> (t_s, value) numpy, times from t0)."""
+
+    def __init__(self, arrays: dict[str, tuple[np.ndarray, np.ndarray]]):
+        self.arrays, self._frames = arrays, {}
+
+    def __getitem__(self, role: str) -> pl.DataFrame:
+        got = self._frames.get(role)
+        if got is None:
+            t, v = self.arrays[role]
+            got = self._frames[role] = pl.DataFrame({"t_s": t, "value": v})
+        return got
+
+    def __iter__(self):
+        return iter(self.arrays)
+
+    def __len__(self) -> int:
+        return len(self.arrays)
+
+    def __reduce__(self):  # to a worker: the arrays only
+        return LazySeries, (self.arrays,)
 
 
 class Columns:
@@ -92,6 +120,8 @@ class Window:
         self.notes: list[str] = []  # what decoding noticed, each once
         self.frames = 0
         self.t_last: float | None = None  # bus time of the latest frame
+        self._described_for, self._units, self._ranges = -1, {}, {}
+        self.mapping = RoleMapping(Path(source), cmap)
 
     def add(self, raw, *, frames: int | None = None, t_last: float | None = None) -> None:
         """One batch of ``RawFrames``; ``frames``, ``t_last``: the batch's count and latest time when
@@ -140,10 +170,18 @@ class Window:
             series[role] = (done[id(t)], v)
         return Samples(series, {r: g + off for r, g in layout.gaps.items()})
 
+    def _described(self) -> tuple[dict, dict]:
+        """The units and DBC ranges of the messages seen so far (made again only when one more appears)."""
+        present = self.decoder.present
+        if self._described_for != len(present):  # (messages are only ever added to it)
+            seen = [m for m in self.decoder.messages if m.name in present]
+            self._units = {m.name: {s.name: s.unit or "" for s in m.signals} for m in seen}
+            self._ranges = {m.name: {s.name: signal_range(s) for s in m.signals} for m in seen}
+            self._described_for = len(present)
+        return self._units, self._ranges
+
     def _roles(self, last_s: float | None):
-        seen = [m for m in self.decoder.messages if m.name in self.decoder.present]
-        units = {m.name: {s.name: s.unit or "" for s in m.signals} for m in seen}
-        ranges = {m.name: {s.name: signal_range(s) for s in m.signals} for m in seen}
+        units, ranges = self._described()
         t_from = None if last_s is None or self.t_last is None else self.t_last - last_s
         can = {name: c.copy(t_from) for name, c in self.messages.items() if c.rows}
         can = {name: c for name, c in can.items() if c["t_s"].size}
@@ -160,7 +198,7 @@ class Window:
                        inputs=list(self.inputs))
         with collecting() as notes:
             try:
-                roles, layout = _layout(roles_of(Path(self.source), sig, self.cmap))
+                roles, layout = _layout(self.mapping.roles(sig, tuple(can)))
             except (MappingError, CorruptLogError):
                 if self.t0 is None or last_s is not None:
                     return None  # not every message has come round yet
@@ -190,6 +228,6 @@ def _window_recording(source: str, roles, layout, t0: float, notes: tuple[str, .
     layout = dataclasses.replace(layout, t0=0.0, gaps=gaps)
     return Recording(
         path=source, frame=pl.DataFrame(_aligned(roles, layout)),
-        series={r: pl.DataFrame({"t_s": t, "value": v}) for r, (t, v) in roles.series.items()},
+        series=LazySeries({r: (t, v) for r, (t, v) in roles.series.items()}),
         sources=roles.sources, metadata=roles.metadata, start_epoch_s=t0, gaps=gaps, dropped=layout.dropped,
         inputs=roles.inputs, notes=notes, channels=roles.channels)

@@ -61,7 +61,6 @@ class LiveSender:
     def tick(self, t) -> None:
         if self.failed is not None:
             raise self.failed
-        fresh = t.recording
         rec = t.recording = t.recording or self.last
         if rec is None:
             return
@@ -74,7 +73,7 @@ class LiveSender:
         now = time.monotonic()
         if now >= self.next_signals or t.finished:
             self.next_signals = now + self.signals_every_s
-            if fresh is not None or getattr(t, "samples", None) is None:
+            if getattr(t, "samples", None) is None:
                 self._signals({r: (tb["t_s"].to_numpy(), tb["value"].to_numpy()) for r, tb in rec.series.items()},
                               rec.gaps, rec.start_epoch_s)
             else:
