@@ -128,12 +128,17 @@ class Inbox(can.BufferedReader):
 
 
 class DirectInbox:
-    """The bus read in the session's own thread (no Notifier): ``drain`` calls ``bus.recv`` until
-    the tick's end, each frame handed to the listeners (the recorder) as it comes; the frames that
-    arrive while a tick is worked on wait in the interface's queue (a socket's receive buffer, stamped
-    on arrival). One thread: no frame crosses a queue, no lock is taken per frame, the interpreter
+    """The bus read in the session's own thread (no Notifier): ``drain`` sleeps until the tick's
+    end, then takes every frame waiting in the interface's queue (a socket's receive buffer, each
+    frame stamped on arrival) by ``bus.recv(0)``, each handed to the listeners (the recorder) as
+    it comes. One thread: no frame crosses a queue, no lock is taken per frame, the interpreter
     never switches threads per frame (python-can's Notifier thread, at 4 kHz, did: most of what the
-    receive cost beyond the bus's own ``recv``). A bus error ends the session as the Notifier's does."""
+    receive cost beyond the bus's own ``recv``). And one wake-up a tick, not one a frame: a
+    ``recv`` that waited for each frame as it came woke the process 4000 times a second, which at
+    4 kHz cost more than the frames' own reading (receive and recorder alone: 17 % of a core waiting
+    per frame, 5.6 % read in bursts). The frames are the same, as is their latency (a tick's frames
+    waited for its end either way), but the reading of the tick's frames, ~3 ms at 4 kHz. A bus
+    error ends the session as the Notifier's does."""
 
     def __init__(self, bus, listeners=()):
         self.bus, self.listeners = bus, [lst.on_message_received for lst in listeners]
@@ -141,24 +146,21 @@ class DirectInbox:
         self.error_at_s: float | None = None
 
     def drain(self, until_monotonic: float, *, stop=None) -> list:
-        """Every frame that arrives by ``until_monotonic`` (earlier when the bus fails or ``stop()``);
-        called at or past it (the last batch), those already waiting."""
+        """Every frame that arrived by ``until_monotonic`` (earlier when ``stop()``); called at or
+        past it (the last batch), those already waiting."""
+        clock = time.monotonic
+        while (left := until_monotonic - clock()) > 0 and not (stop is not None and stop()):
+            time.sleep(min(left, DRAIN_POLL_S))
         out = []
-        recv, listeners, clock = self.bus.recv, self.listeners, time.monotonic
-        waiting = until_monotonic <= clock()
+        recv, listeners = self.bus.recv, self.listeners
         while self.error is None and len(out) < MAX_FRAMES:
-            left = until_monotonic - clock()
-            if left <= 0 and not waiting:
-                break
             try:
-                m = recv(min(left, DRAIN_POLL_S) if not waiting else 0.0)
+                m = recv(0.0)
             except (can.CanError, OSError, ValueError) as exc:  # the interface's error, or a bus shut down
                 self.error, self.error_at_s = exc, time.time()
                 break
             if m is None:
-                if waiting or (stop is not None and stop()):
-                    break
-                continue
+                break
             out.append(m)
             for on in listeners:
                 on(m)
