@@ -1,17 +1,22 @@
-"""The test session's shared analyses: ``analyze`` of the same recording with the same parameters
-and options computed once per test process, as a session fixture would, but for every route
-the tests take to it (the CLI's commands run in-process, batches, the report, the fixtures).
+"""The test session's shared work: ``analyze`` of the same recording with the same parameters and
+options, and a batch's figures of the same table, computed once per test process — as a session
+fixture would, but for every route the tests take to them (the CLI's commands run in-process,
+batches, the report, the fixtures).
 
-Why: the suite analyses the sample logs ~130 times, ~80 of them distinct; each takes ~0.4 s.
+Why: the suite analyses the sample logs ~130 times, ~80 of them distinct (~0.4 s each), and
+draws a batch's figures ~20 times (~1 s each) for few distinct tables.
 
-What makes two calls the same (the key): everything ``analyze`` reads — the recording's
-path, frame and per-role series (their contents, hashed), sources, metadata, start time, gaps,
-dropped samples, channels, spans and notes — and the tire, rig and options (frozen dataclasses,
-compared by value). The analysis is deterministic, so a hit is what the call would compute.
-A hit gives the caller's own recording and fresh lists, so nothing a caller changes reaches the next.
+What makes two calls the same (the key):
+- ``analyze``: everything it reads — the recording's path, frame and per-role series (their
+  contents, hashed), sources, metadata, start time, gaps, dropped samples, inputs, channels,
+  spans and notes — and the tire, rig and options (frozen dataclasses, compared by value). A hit
+  gives the caller's own recording and fresh lists, so nothing a caller changes reaches the next.
+- ``batch_images``: the batch table (every column, as its CSV text) and ``svg``; the curves and
+  planes are drawn from that table. A hit gives a fresh list of the (frozen) images.
+Both are deterministic, so a hit is what the call would compute.
 
-Off (every call computed) for a test that uses ``monkeypatch`` (it may patch what an analysis
-runs, which the key cannot see) or is marked ``fresh_analysis``.
+Off (every call computed) for a test that uses ``monkeypatch`` (it may patch what they run,
+which no key can see) or is marked ``fresh_analysis``.
 """
 from __future__ import annotations
 
@@ -19,7 +24,7 @@ import dataclasses
 import hashlib
 import sys
 
-_MEMO: dict[str, object] = {}
+_MEMO: dict[tuple[str, str], object] = {}
 _ON = {"value": True}
 
 
@@ -33,7 +38,7 @@ def _frame_digest(h, frame) -> None:
         h.update(frame.hash_rows(seed=0).to_numpy().tobytes())
 
 
-def key(rec, tire, rig, opt) -> str:
+def analysis_key(rec, tire, rig, opt=None) -> str:  # (None: the default options)
     h = hashlib.blake2b(digest_size=20)
     _frame_digest(h, rec.frame)
     for role in sorted(rec.series):
@@ -46,25 +51,44 @@ def key(rec, tire, rig, opt) -> str:
     return h.hexdigest()
 
 
-def install() -> None:
-    """Put the memo in front of ``analyze`` wherever a loaded rigreplay module holds it."""
-    import rigreplay.replay.analysis.analyze as mod
+def _fresh_analysis(got, rec, *_):
+    return dataclasses.replace(got, recording=rec, events=list(got.events), notes=list(got.notes),
+                               warnings=list(rec.notes))
 
-    real = mod.analyze
 
-    def analyze(rec, tire, rig, opt=mod.DEFAULT_OPTIONS):
+def _images_key(frame, curves, planes, *, svg: bool = False) -> str:
+    return hashlib.blake2b((frame.write_csv() + f"|svg={svg}").encode(), digest_size=20).hexdigest()
+
+
+# module, function, key of its arguments, what a hit returns (from the kept result and the arguments)
+SHARED = (
+    ("rigreplay.replay.analysis.analyze", "analyze", analysis_key, _fresh_analysis),
+    ("rigreplay.replay.report.html", "batch_images", _images_key, lambda got, *a, **k: list(got)),
+)
+
+
+def _shared(name, real, key, fresh):
+    def call(*args, **kwargs):
         if not _ON["value"]:
-            return real(rec, tire, rig, opt)
-        k = key(rec, tire, rig, opt)
+            return real(*args, **kwargs)
+        k = (name, key(*args, **kwargs))
         if k not in _MEMO:
-            _MEMO[k] = real(rec, tire, rig, opt)
-        got = _MEMO[k]
-        return dataclasses.replace(got, recording=rec, events=list(got.events), notes=list(got.notes),
-                                   warnings=list(rec.notes))
+            _MEMO[k] = real(*args, **kwargs)
+        return fresh(_MEMO[k], *args, **kwargs)
 
-    analyze.__doc__ = real.__doc__
-    for name, m in list(sys.modules.items()):
-        if name.startswith("rigreplay") and m is not None:
-            for attr, value in list(vars(m).items()):
-                if value is real:
-                    setattr(m, attr, analyze)
+    call.__doc__, call.__wrapped__ = real.__doc__, real
+    return call
+
+
+def install() -> None:
+    """Put the shared work in front of each function wherever a loaded rigreplay module holds it."""
+    import importlib
+
+    for module, fn, key, fresh in SHARED:
+        real = getattr(importlib.import_module(module), fn)
+        shared = _shared(fn, real, key, fresh)
+        for name, m in list(sys.modules.items()):
+            if name.startswith("rigreplay") and m is not None:
+                for attr, value in list(vars(m).items()):
+                    if value is real:
+                        setattr(m, attr, shared)
