@@ -71,6 +71,29 @@ def tire2_analysis():
     return analyze(rec, tire, rig)
 
 
+def _simulated(tmp_path_factory, name: str, *args: str) -> Path:
+    from rigreplay.replay.cli import main
+
+    out = tmp_path_factory.mktemp("simulated") / name
+    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
+                 "-o", str(out), *args]) == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def multi_event_blf(tmp_path_factory) -> Path:
+    """Two events of tire 2 with 30 s at rest after each (~71 s, ~50 containers), simulated once
+    for the session (the spans tests read it whole, in spans and in groups). Read it, never change it."""
+    return _simulated(tmp_path_factory, "multi.blf", "--rest-s", "30", "--v0-mps", "10", "--v0-mps", "9")
+
+
+@pytest.fixture(scope="session")
+def simulated_mf4(tmp_path_factory) -> Path:
+    """The simulator's default test of tire 2 written as MF4 (python-can's MF4Writer: ~2 s), once
+    for the session. Read it, never change it."""
+    return _simulated(tmp_path_factory, "t.mf4")
+
+
 # Tests that take seconds each (a real cluster, a browser, whole batches in worker processes,
 # corpora): the `slow` tier. `pytest -m "not slow"` is the inner loop; `make test` runs all.
 # One list rather than a mark in every file, so the tiering is seen (and changed) in one place.

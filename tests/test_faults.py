@@ -21,6 +21,7 @@ TIRE, RIG = str(SAMPLES / "tires/tire2.toml"), str(SAMPLES / "rig.toml")
 
 
 def run(capsys, *argv):
+    capsys.readouterr()  # what came before (a session fixture's set-up) is not this command's
     rc = main(list(argv))
     out = capsys.readouterr()
     return rc, out.out, out.err
@@ -286,24 +287,21 @@ def test_10_11_a_cut_dbc_and_a_cut_asc_warn(tmp_path):
     assert any("no 'End TriggerBlock' line" in w for w in said)
 
 
-def test_8_a_cut_mf4_is_a_clear_error_without_a_library_traceback(tmp_path, capsys):
-    rc, _, _ = run(capsys, "simulate", "--tire", TIRE, "--rig", RIG, "-o", str(tmp_path / "t.mf4"))
-    assert rc == 0
-    raw = (tmp_path / "t.mf4").read_bytes()
+def test_8_a_cut_mf4_is_a_clear_error_without_a_library_traceback(tmp_path, capsys, simulated_mf4):
+    raw = simulated_mf4.read_bytes()
     (tmp_path / "cut.mf4").write_bytes(raw[: len(raw) // 2])
+    shutil.copy(simulated_mf4.parent / "rig.dbc", tmp_path)  # the DBC the simulator wrote beside it
     rc, _, err = run(capsys, "decode", str(tmp_path / "cut.mf4"), "-o", str(tmp_path / "x.parquet"))
     assert rc == 1 and err.startswith(f"error: {tmp_path / 'cut.mf4'}: ") and "Traceback" not in err
     # the message says what is missing: the layout (written after the data) lies past the cut
     assert f"past the end of the file (byte {len(raw) // 2})" in err and "channel layout" in err
 
 
-def test_8_mf4_layout_reasons_follow_the_block_links(tmp_path):
+def test_8_mf4_layout_reasons_follow_the_block_links(tmp_path, simulated_mf4):
     from rigreplay.decoders.mf4_layout import unreadable_reason
 
-    run_ok = main(["simulate", "--tire", TIRE, "--rig", RIG, "-o", str(tmp_path / "t.mf4")])
-    assert run_ok == 0
-    raw = (tmp_path / "t.mf4").read_bytes()
-    assert unreadable_reason(tmp_path / "t.mf4") is None  # intact: every link lands on a block
+    raw = simulated_mf4.read_bytes()
+    assert unreadable_reason(simulated_mf4) is None  # intact: every link lands on a block
     for frac in (0.1, 0.5, 0.9, 0.97, 0.999):
         cut = tmp_path / "c.mf4"
         cut.write_bytes(raw[: int(len(raw) * frac)])

@@ -86,14 +86,9 @@ def test_the_sample_rig_log_written_as_mf4(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_simulated_rig_log_written_as_mf4(tmp_path):
+def test_a_simulated_rig_log_written_as_mf4(simulated_mf4):
     """The project's simulator writing MF4 (through python-can's MF4Writer): seconds to simulate."""
-    from rigreplay.replay.cli import main
-
-    path = tmp_path / "sim.mf4"
-    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
-                 "-o", str(path)]) == 0
-    assert _assert_same(path).height > 10000
+    assert _assert_same(simulated_mf4).height > 10000
 
 
 def test_the_whole_read_path_takes_it_without_asammdf(tmp_path, monkeypatch):

@@ -37,15 +37,10 @@ def small_groups(monkeypatch):
 
 
 @pytest.fixture(scope="module")
-def multi(tmp_path_factory):
+def multi(multi_event_blf):
     """Two events with 30 s at rest after each (~71 s, 50 containers)."""
-    from rigreplay.replay.cli import main
-
-    out = tmp_path_factory.mktemp("groups") / "multi.blf"
-    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
-                 "-o", str(out), "--rest-s", "30", "--v0-mps", "10", "--v0-mps", "9"]) == 0
     opt = LogOptions(read="whole")
-    return out, analyze_log(open_log(out, opt), opt)
+    return multi_event_blf, analyze_log(open_log(multi_event_blf, opt), opt)
 
 
 def spans_read(path):

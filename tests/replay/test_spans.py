@@ -16,14 +16,9 @@ MULTIPLEXED = {"test_phase"}  # RigStatus.TestPhase is on every other frame: its
 
 
 @pytest.fixture(scope="module")
-def multi(tmp_path_factory):
+def multi(multi_event_blf):
     """Two events with 30 s at rest after each (about 71 s): the whole log and its spans, analyzed."""
-    from rigreplay.replay.cli import main
-
-    out = tmp_path_factory.mktemp("spans") / "multi.blf"
-    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
-                 "-o", str(out), "--rest-s", "30", "--v0-mps", "10", "--v0-mps", "9"]) == 0
-    return out, both(out)
+    return multi_event_blf, both(multi_event_blf)
 
 
 def both(path, **kw):
