@@ -15,8 +15,9 @@ What makes two calls the same (the key):
   planes are drawn from that table. A hit gives a fresh list of the (frozen) images.
 Both are deterministic, so a hit is what the call would compute.
 
-Off (every call computed) for a test that uses ``monkeypatch`` (it may patch what they run,
-which no key can see) or is marked ``fresh_analysis``.
+Off (every call computed, none kept) for a test marked ``fresh_analysis``, and in a test from the
+moment it patches an attribute, an item or the environment with ``monkeypatch`` (what it patches
+may be what an analysis runs, which no key can see; ``chdir`` alone keeps it on).
 """
 from __future__ import annotations
 
@@ -80,9 +81,25 @@ def _shared(name, real, key, fresh):
     return call
 
 
+def off_when_patched() -> None:
+    """``monkeypatch``'s patching methods turn the shared work off for the rest of the test."""
+    import pytest
+
+    for name in ("setattr", "delattr", "setitem", "delitem", "setenv", "delenv"):
+        real = getattr(pytest.MonkeyPatch, name)
+
+        def patched(self, *args, _real=real, **kwargs):
+            enable(False)
+            return _real(self, *args, **kwargs)
+
+        setattr(pytest.MonkeyPatch, name, patched)
+
+
 def install() -> None:
     """Put the shared work in front of each function wherever a loaded rigreplay module holds it."""
     import importlib
+
+    off_when_patched()
 
     for module, fn, key, fresh in SHARED:
         real = getattr(importlib.import_module(module), fn)

@@ -187,11 +187,11 @@ def pytest_collection_finish(session):
 
 
 def pytest_runtest_setup(item):
-    """The session's shared analyses (tests/analysis_memo.py), off for a test that patches
-    anything or asks for fresh ones."""
+    """The session's shared work (tests/analysis_memo.py): on for each test unless it asks for
+    fresh analyses; off from the moment it patches anything (analysis_memo.off_when_patched)."""
     from . import analysis_memo
 
-    analysis_memo.enable("monkeypatch" not in item.fixturenames and item.get_closest_marker("fresh_analysis") is None)
+    analysis_memo.enable(item.get_closest_marker("fresh_analysis") is None)
 
 
 def pytest_collection_modifyitems(config, items):
