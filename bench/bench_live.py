@@ -15,8 +15,10 @@ Reported:
   moment the session had it. "Made it observable", two ways (the data ends scanned in 20 ms steps on
   the event's recorded data, the same estimator): *first*, the earliest data end T at which the
   estimate on the data up to T gives a v*; *held*, the earliest T from which every estimate for
-  HOLD_S more gives one (early on the estimator's v* comes and goes between data ends 20 ms apart:
-  a session estimating every 0.1 s sees such a v* only by chance). Targets: latency p99 <= 100 ms,
+  HOLD_S more gives one (a v* that came and went between data ends 20 ms apart, which a session
+  estimating every 0.1 s saw only by chance, was mostly a turn at the data's lowest speeds that the
+  data did not yet show the regrowth of: since the estimator asks for that, first and held mostly
+  agree). Targets: latency p99 <= 100 ms,
   CPU < 25 % of one core, flat memory, first v* <= 0.5 s.
 
 ``--gap-s G`` puts G s of rolling at speed (the log's first 3 s, repeated) between the tests

@@ -97,7 +97,7 @@ def run_live(args) -> int:
     from ..errors import OutputError
     from ..live.recorder import Recorder, check_record_path
     from ..live.source import BusError, BusOptions, open_bus, parse_options
-    from ..rerun_out.blueprint import Layout, build_blueprint
+    from ..rerun_out.live_bus import live_blueprint
     from ..rerun_out.sinks import new_stream
 
     if args.rrd is not None and args.rrd.suffix.lower() != ".rrd":
@@ -112,7 +112,7 @@ def run_live(args) -> int:
         try:
             recorder = Recorder(args.record) if args.record is not None else None
             stream = new_stream(opt.name)
-            with _sink(args, stream, build_blueprint(Layout([]))) as sink:
+            with _sink(args, stream, live_blueprint()) as sink:  # the live tab from the viewer's start
                 session, end, latency = _session(args, sink, bus, recorder, db, cmap, tire, rig, opt, stop)
         finally:
             bus.shutdown()
@@ -129,7 +129,8 @@ def _session(args, stream, bus, recorder, db, cmap, tire, rig, opt, stop):
     inputs = tuple(str(p) for p in (args.dbc, args.channels) if p is not None)
     every_s = RRD_SIGNALS_EVERY_S if args.rrd is not None else 0.0
     session = LiveSession(Window(db, cmap, source=source, inputs=inputs), tire, rig,
-                          LiveOptions(workers=min(args.workers, 1), show_s=every_s + 0.3))
+                          LiveOptions(workers=min(args.workers, 1), show_s=every_s + 0.3,
+                                      receive=args.receive))
     sender = LiveSender(stream, tire, rig, analysis=session.analysis, signals_every_s=every_s)
     latency = Latency()
     print(f"listening on {opt.name}" + (f", recording to {args.record}" if args.record else "")

@@ -58,6 +58,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=T.positive, metavar="S", help="stop after S seconds")
     p.add_argument("--workers", type=T.natural, default=1, metavar="N",
                    help="analysis worker processes, 0 or 1 (default 1; 0: in the session's process)")
+    p.add_argument("--receive", choices=("direct", "notifier"), default="direct",
+                   help="read the bus in the session's thread, a burst a tick (default), or by python-can's "
+                        "Notifier thread")
     p.add_argument("--json", action="store_true", help="print the result as JSON at the end (as analyze --json)")
     p.add_argument("--stats", action="store_true", help="print frames, frame-to-viewer latency p50/p99 at the end")
 
