@@ -42,10 +42,12 @@ QUICK = LiveOptions(workers=0, estimate_every_s=1.0, model_every_s=1e9)  # the f
 
 
 def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | None = None, opt=QUICK,
-                  on_tick=lambda t: None):
+                  on_tick=lambda t: None, hold=None):
     """``log`` played onto a virtual bus (the log's timestamps kept) with a live session listening
     and recording to tmp_path/rec.blf; ``cut_after``: the listening bus is shut down after that many
-    frames (the bus goes away). Returns (session, RunEnd, frames sent)."""
+    frames (the bus goes away); ``hold(message)``, called by the player after each frame it sends,
+    may keep it waiting (the session then ends once the player is done, not on an idle bus).
+    Returns (session, RunEnd, frames sent)."""
     # a name that does not end in digits: python-can's BLF writer takes trailing digits as the channel
     # number, a ushort (a uuid's last group often ends in more digits than that holds)
     channel = f"live-{uuid.uuid4().hex}-bus"
@@ -55,6 +57,8 @@ def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | Non
 
     def on_sent(m):
         sent.append((m.timestamp, m.arbitration_id, m.is_extended_id, bytes(m.data)))
+        if hold is not None:
+            hold(m)
         if cut_after is not None and len(sent) == cut_after:
             # what was sent arrives (the session has taken every frame off the bus: on a loaded machine
             # a tick can take longer than any fixed wait), then the bus goes
@@ -73,7 +77,10 @@ def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | Non
         recorder = Recorder(tmp_path / "rec.blf")
         player.start()
         try:
-            end = run_bus(rx, session, on_tick=on_tick, recorder=recorder, idle_stop_s=0.6)
+            if hold is None:
+                end = run_bus(rx, session, on_tick=on_tick, recorder=recorder, idle_stop_s=0.6)
+            else:  # every frame is on the bus once the player is done: the last ones are read as the loop ends
+                end = run_bus(rx, session, on_tick=on_tick, recorder=recorder, stop=lambda: not player.is_alive())
         finally:
             player.join()
             tx.shutdown()
@@ -120,6 +127,8 @@ def test_the_viewer_gets_one_live_layout_and_the_event_tabs_at_the_end(tire2, ri
 
     from .rrd_read import Rrd
 
+    offline = analyze_log(SAMPLES / "tire2_two_events.blf")  # where event 0's hub comes to rest
+    start_epoch_s, t_rest_0_s = offline.recording.start_epoch_s, offline.events[0].event.t_rest_s
     sent_blueprints = []
     real = rr.send_blueprint
     monkeypatch.setattr(rr, "send_blueprint", lambda bp, **kw: (sent_blueprints.append(bp), real(bp, **kw)))
@@ -127,17 +136,29 @@ def test_the_viewer_gets_one_live_layout_and_the_event_tabs_at_the_end(tire2, ri
     with rrd_file(tmp_path / "live.rrd", new_stream("test")) as stream:
         box = {}
 
+        estimated = threading.Event()  # the session has had an estimate of event 0 back
+
         def on_tick(t):
             if "sender" not in box:
                 box["sender"] = LiveSender(stream, tire2, rig, analysis=box["session"].analysis)
             box["sender"].tick(t)
+            if any(c.index == 0 for c in t.causal):
+                estimated.set()
+
+        def hold(m):
+            # the player waits 0.3 s of log after event 0's hub came to rest until the session has
+            # estimated it once: at 10x pace on a loaded machine, one late tick could take the whole
+            # event (rest to drum stop: 0.2 s of wall clock) before any estimate was due
+            if m.timestamp - start_epoch_s > t_rest_0_s + 0.3 and not estimated.is_set():
+                estimated.wait(60)
 
         import rigreplay.replay.live.session as session_mod
 
         real_init = session_mod.LiveSession.__init__
         monkeypatch.setattr(session_mod.LiveSession, "__init__",
                             lambda self, *a, **kw: (real_init(self, *a, **kw), box.setdefault("session", self))[0])
-        _live_virtual(SAMPLES / "tire2_two_events.blf", tire2, rig, tmp_path, pace=10.0, opt=opt, on_tick=on_tick)
+        _live_virtual(SAMPLES / "tire2_two_events.blf", tire2, rig, tmp_path, pace=10.0, opt=opt, on_tick=on_tick,
+                      hold=hold)
         box["sender"].close()
     assert len(sent_blueprints) == 2
     tabs = [[c.name for c in bp.root_container.contents[0].contents] for bp in sent_blueprints]
