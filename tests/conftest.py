@@ -171,27 +171,14 @@ FIRST = (
 
 
 def pytest_collection_finish(session):
-    """The session's shared analyses put in front of ``analyze`` (tests/analysis_memo.py).
-
-    The objects every test keeps alive — the imported libraries (numba, polars, scipy, rerun),
+    """The objects every test keeps alive — the imported libraries (numba, polars, scipy, rerun),
     the collected tests — frozen out of the cycle collector: each full collection walked all of
     them again (measured: 9.6 -> 3.7 s of collections in the not-slow replay and decoder tests).
     Objects frozen are still freed by reference counting; only a cycle among them would stay."""
     import gc
 
-    from . import analysis_memo
-
-    analysis_memo.install()
     gc.collect()
     gc.freeze()
-
-
-def pytest_runtest_setup(item):
-    """The session's shared work (tests/analysis_memo.py): on for each test unless it asks for
-    fresh analyses; off from the moment it patches anything (analysis_memo.off_when_patched)."""
-    from . import analysis_memo
-
-    analysis_memo.enable(item.get_closest_marker("fresh_analysis") is None)
 
 
 def pytest_collection_modifyitems(config, items):
