@@ -1,5 +1,5 @@
 // Screenshots of the Rerun web viewer, through the Chrome DevTools protocol (puppeteer-core).
-// usage: node screenshot.mjs CHROMIUM URL OUT_DIR WIDTH HEIGHT TAB_X TAB_Y
+// usage: node screenshot.mjs CHROMIUM URL OUT_DIR WIDTH HEIGHT TAB_X TAB_Y [SCALE]
 // The viewer is a WebAssembly app drawing into a canvas: it loads the wasm, connects to the data
 // server and draws the recording as it arrives (slower on a loaded machine). So the test, not a
 // fixed wait, says when a picture is ready: this script takes a shot a second after the last
@@ -11,22 +11,26 @@
 import fs from "node:fs";
 import puppeteer from "puppeteer-core";
 
-const [chromium, url, outDir, w, h, tabX, tabY] = process.argv.slice(2);
+const [chromium, url, outDir, w, h, tabX, tabY, scale = "1"] = process.argv.slice(2);
 const width = Number(w), height = Number(h);
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+const t0 = Date.now(), times = {};
 const browser = await puppeteer.launch({
   executablePath: chromium,
   headless: true,
   args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
          `--window-size=${width},${height}`],
-  defaultViewport: { width, height },
+  defaultViewport: { width, height, deviceScaleFactor: Number(scale) },
 });
+times.launched = Date.now() - t0;
 const log = [];
 try {
   const page = await browser.newPage();
   page.on("console", (m) => { if (m.type() === "error") log.push(m.text().slice(0, 200)); });
   await page.goto(url, { waitUntil: "networkidle2", timeout: 60000 });
+  times.loaded = Date.now() - t0;
   await page.waitForSelector("canvas", { timeout: 60000 });
+  times.canvas = Date.now() - t0;
   // shots PREFIX<k>.png until the test's verdict on one is "yes" (at most 150 s); returns its path
   const judged = async (prefix) => {
     const t0 = Date.now();
@@ -42,9 +46,11 @@ try {
     throw new Error(`no ${prefix} shot the test accepted in 150 s`);
   };
   fs.copyFileSync(await judged("wait"), `${outDir}/tab0.png`);
+  times.tab0 = Date.now() - t0;
   await page.mouse.click(Number(tabX), Number(tabY));
   fs.copyFileSync(await judged("click"), `${outDir}/tab1.png`);
-  console.log(JSON.stringify({ ok: true, errors: log.slice(0, 5) }));
+  times.tab1 = Date.now() - t0;
+  console.log(JSON.stringify({ ok: true, ms: times, errors: log.slice(0, 5) }));
 } finally {
   await browser.close();
 }

@@ -23,7 +23,8 @@ from .native import content
 
 HERE = Path(__file__).resolve().parent
 NODE_HOME = Path.home() / ".cache" / "rigreplay-webtest"  # node_modules live here, not in the repo
-W, H = 1600, 1000
+W, H = 1600, 1000  # the page's size, CSS px
+SCALE = 0.5  # device pixels per CSS px: the viewer draws (in software) a quarter of the pixels
 TAB1_XY = (100, 41)  # the "event 1" tab of the default blueprint, CSS px from the top-left
 # plot areas, CSS px (x0, y0, x1, y1), clear of the legends (whose text alone is content):
 # ring speed, growth rate, sigma against speed
@@ -82,14 +83,19 @@ def _judge(shooter, folder: Path, prefix: str, good, timeout_s: float = 150) -> 
         k += 1
 
 
+def _px(box):
+    """A box in CSS px as the screenshot's pixels."""
+    return tuple(int(round(c * SCALE)) for c in box)
+
+
 def _drawn(shot: Path) -> bool:
-    return all(content(shot, box) > 0.02 for box in AREAS.values())
+    return all(content(shot, _px(box)) > 0.02 for box in AREAS.values())
 
 
 def _ring_changed(a: Path, b: Path) -> float:
     """The fraction of the ring plot's pixels that differ between two shots."""
     x, y = (np.asarray(Image.open(s).convert("RGB"), dtype=int) for s in (a, b))
-    x0, y0, x1, y1 = AREAS["ring"]
+    x0, y0, x1, y1 = _px(AREAS["ring"])
     return float(np.mean(np.abs(x[y0:y1, x0:x1] - y[y0:y1, x0:x1]).sum(axis=2) > 60))
 
 
@@ -111,7 +117,7 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
                 url = line.split("open ", 1)[1].strip()
         assert url is not None and url.startswith("http://127.0.0.1:"), "view --serve-web printed no URL"
         shooter = subprocess.Popen(["node", str(script), chromium, url, str(tmp_path), str(W), str(H),
-                                    *map(str, TAB1_XY)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    *map(str, TAB1_XY), str(SCALE)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                    cwd=NODE_HOME)
         _judge(shooter, tmp_path, "wait", _drawn)  # the accepted shot is the script's tab0.png
         _judge(shooter, tmp_path, "click",
@@ -119,12 +125,12 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
         out, err = shooter.communicate(timeout=300)
         assert shooter.returncode == 0, err[-2000:]
         r = subprocess.CompletedProcess(shooter.args, shooter.returncode, out, err)
-        json.loads(r.stdout.strip().splitlines()[-1])
+        print(json.loads(r.stdout.strip().splitlines()[-1]))  # what the script did, and when (ms)
         shots = [tmp_path / "tab0.png", tmp_path / "tab1.png"]
         for shot in shots:
-            assert Image.open(shot).size == (W, H)
+            assert Image.open(shot).size == (round(W * SCALE), round(H * SCALE))
             for name, box in AREAS.items():
-                assert content(shot, box) > 0.02, f"{shot.name}: the {name} plot is blank"
+                assert content(shot, _px(box)) > 0.02, f"{shot.name}: the {name} plot is blank"
         assert _ring_changed(*shots) > 0.01, "clicking the second event's tab changed nothing"
     finally:
         os.killpg(view.pid, signal.SIGINT)
