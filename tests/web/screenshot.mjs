@@ -37,7 +37,9 @@ try {
     for (let k = 0; Date.now() - t0 < 150000; k++) {
       await sleep(1000);
       const shot = `${outDir}/${prefix}${k}.png`;
+      const s0 = Date.now() - t0;
       await page.screenshot({ path: `${shot}.part.png` });
+      (times.shots ??= []).push([s0, Date.now() - t0]);
       fs.renameSync(`${shot}.part.png`, shot);
       const verdict = `${outDir}/${prefix}${k}.verdict`;
       while (!fs.existsSync(verdict) && Date.now() - t0 < 150000) await sleep(50);
