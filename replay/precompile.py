@@ -58,6 +58,9 @@ def main() -> int:
         from ..decoders.can_frames import payload_matrix
 
         payload_matrix(pl.DataFrame({"payload": pl.Series([b"\x01", b"\x01\x02"], dtype=pl.Binary)}))  # mixed DLCs
+        from .analysis.sensor import SensorResponse
+
+        SensorResponse(1e-3, 1e-3).apply(np.linspace(0.0, 0.01, 11), np.ones(11))  # its low-pass, whatever the fits found
     print(f"rigreplay: kernels compiled and cached in {time.perf_counter() - t0:.0f} s", flush=True)
     return 0
 

@@ -10,7 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
+
+from ...models.jit_cache import announce_compiling
+
+announce_compiling()
 
 # the fitted parameters: (name, lower bound, upper bound) in ms
 FREE = (("delay_ms", 0.0, 20.0), ("lag_ms", 0.0, 8.0))
@@ -69,12 +74,23 @@ def _undone(t_s: np.ndarray, y: np.ndarray, r: "SensorResponse") -> np.ndarray:
 
 def _first_order(t_s: np.ndarray, x: np.ndarray, lag_s: float) -> np.ndarray:
     """y' = (x - y) / lag, exactly for an input linear between its samples (first-order hold)."""
-    h = np.diff(t_s)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    h = np.diff(np.asarray(t_s, dtype=np.float64))
     e = np.exp(-h / lag_s)
     slope = np.divide(np.diff(x), h, out=np.zeros(h.size), where=h > 0)
+    return _first_order_hold(x, e, slope, float(lag_s))
+
+
+@nb.njit(cache=True)
+def _first_order_hold(x, e, slope, lag_s):
+    """``_first_order``'s recursion, compiled: a fit applies the sensor to its prediction at every
+    evaluation (~270 times for one event's state at lock), where a Python loop over the samples
+    took a tenth of the fit's time. The same IEEE operations in the same order (no fast-math)."""
     out = np.empty_like(x)
+    if x.size == 0:
+        return out
     y = out[0] = x[0]
-    for i in range(h.size):  # a recursive filter: ~1e4 samples per event (numba would not pay here)
+    for i in range(e.size):
         y = x[i + 1] - slope[i] * lag_s + (y - x[i] + slope[i] * lag_s) * e[i]
         out[i + 1] = y
     return out
