@@ -114,15 +114,41 @@ def cumulative_torque(kx: np.ndarray, kk: np.ndarray) -> np.ndarray:
 
 # --- forcing: drum speed and load ------------------------------------------------------------
 @njit(cache=True)
+def _interp_at(j, x, xp, fp):
+    """np.interp(x, xp, fp) for a scalar x, given j = searchsorted(xp, x, "right") - 1: the same
+    arithmetic and edge cases as numpy's (and numba's) ``interp`` (its result bit for bit), without
+    the arrays a scalar call of it allocates, and one search for every table on the same times."""
+    n = xp.size
+    if np.isnan(x):
+        return x
+    if j < 0:
+        return fp[0]
+    if j >= n - 1 or xp[j] == x:
+        return fp[min(j, n - 1)]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    r = slope * (x - xp[j]) + fp[j]
+    if np.isnan(r):  # as numpy: a NaN one way, the other way; a flat stretch its value
+        r = slope * (x - xp[j + 1]) + fp[j + 1]
+        if np.isnan(r) and fp[j] == fp[j + 1]:
+            r = fp[j]
+    return r
+
+
+@njit(cache=True)
 def forcing(t, y, p, tab):
     """Drum speed v [m/s], its rate if driven [m/s^2], and normal load F_z [N] at time t."""
     drive_t, drive_v, drive_fz = tab[3], tab[4], tab[5]
     fz = p[FZ]
-    if drive_t.size > 0:
-        fz = np.interp(t, drive_t, drive_fz)
+    n = drive_t.size
+    if n == 0:
+        if p[DRUM] == DRUM_DRIVEN:
+            raise ValueError("array of sample points is empty")
+        return y[V], 0.0, fz
+    j = np.searchsorted(drive_t, t, side="right") - 1  # one search for the load, the speed and its rate
+    fz = _interp_at(j, t, drive_t, drive_fz)
     if p[DRUM] == DRUM_DRIVEN:
-        v = np.interp(t, drive_t, drive_v)
-        i = min(max(np.searchsorted(drive_t, t, side="right") - 1, 0), drive_t.size - 2)
+        v = _interp_at(j, t, drive_t, drive_v)
+        i = min(max(j, 0), n - 2)
         vdot = (drive_v[i + 1] - drive_v[i]) / (drive_t[i + 1] - drive_t[i])
         return v, vdot, fz
     return y[V], 0.0, fz
