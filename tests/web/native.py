@@ -65,8 +65,11 @@ def content(png: Path, box) -> float:
     im = np.asarray(Image.open(png).convert("RGB"), dtype=int)
     x0, y0, x1, y1 = box
     a = im[y0:y1, x0:x1].reshape(-1, 3)
-    values, counts = np.unique(a, axis=0, return_counts=True)
-    background = values[np.argmax(counts)]
+    # the colours as one number each (r, g, b in order: the same order, and the same first most
+    # common colour, as np.unique's rows with axis=0, at a fraction of its cost)
+    values, counts = np.unique((a[:, 0] << 16) | (a[:, 1] << 8) | a[:, 2], return_counts=True)
+    top = int(values[np.argmax(counts)])
+    background = np.array([top >> 16, (top >> 8) & 255, top & 255])
     return float(np.mean(np.abs(a - background).sum(axis=1) > 60))
 
 
