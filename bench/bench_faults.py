@@ -7,7 +7,8 @@ bad DBCs and parameter files, URLs — each run as the CLI in a subprocess with 
 classed: a clean error (one ``error:`` line), correct (with the warning that says what was
 wrong), a wrong success (exit 0 on nothing, or on damage without a word), a hang, an internal
 error, data lost (a check of what was kept failed), an input destroyed. Target: no wrong success,
-hang, internal error or destroyed input. ``--quick``: one case per row; ``--memory``: item 17,
+hang, internal error or destroyed input. ``--quick``: one case per row; ``--rows N ...``: only those
+rows (by number; "other"); ``--memory``: item 17,
 the peak memory of ``export`` against ``analyze`` of an hour-long BLF and candump log (simulated
 once, ~2 min; target <= 1 GB).
 
@@ -16,7 +17,7 @@ places (one flipped byte, or 16 zeroed bytes); the kept fraction of all frames a
 *intact* ones — outside the one container (BLF) or chunk (MCAP) the corruption hit, which no
 reader can vouch for. Target: at least 90 % of the intact frames kept.
 
-    .venv/bin/python bench/bench_faults.py [--battery | --corruption] [--quick] [--memory] [--n 40]
+    .venv/bin/python bench/bench_faults.py [--battery | --corruption] [--quick] [--rows N ...] [--memory] [--n 40]
 """
 from __future__ import annotations
 
@@ -512,7 +513,7 @@ def run_case(case: Case, workdir: Path) -> tuple[str, str]:
     return ("data lost", lost) if lost else ("clean err", err_lines[0][:120])
 
 
-def battery_table(*, quick: bool, memory: bool, workdir: Path | None) -> bool:
+def battery_table(*, quick: bool, memory: bool, workdir: Path | None, rows: list[str] | None = None) -> bool:
     from concurrent.futures import ThreadPoolExecutor
 
     root = Path(tempfile.mkdtemp(prefix="rigreplay-faults-")) if workdir is None else workdir / "battery"
@@ -523,6 +524,8 @@ def battery_table(*, quick: bool, memory: bool, workdir: Path | None) -> bool:
     try:
         cases = (_side_file_cases(root) + _output_cases(root) + _text_cases(root) + _mcap_cases(root)
                  + _http_cases(root, servers))
+        if rows:  # rows by their number (or "other"), e.g. ["1", "3", "16"]
+            cases = [c for c in cases if c.row.split()[0] in rows]
         if quick:
             seen: set[str] = set()
             cases = [c for c in cases if not (c.row in seen or seen.add(c.row))]
@@ -620,11 +623,13 @@ def main(argv=None) -> int:
     ap.add_argument("--corruption", action="store_true", help="only the single-point corruption trial")
     ap.add_argument("--quick", action="store_true", help="the battery: one case per row")
     ap.add_argument("--memory", action="store_true", help="the battery: add item 17 (peak memory, hour-long logs)")
+    ap.add_argument("--rows", nargs="+", metavar="N", default=None,
+                    help="the battery: only these rows, by number (\"other\" for the last), e.g. --rows 1 3 16")
     ap.add_argument("--workdir", type=Path, default=None, help="where the battery's cases are made (default: a temp dir)")
     args = ap.parse_args(argv)
     ok = True
     if not args.corruption:
-        ok &= battery_table(quick=args.quick, memory=args.memory, workdir=args.workdir)
+        ok &= battery_table(quick=args.quick, memory=args.memory, workdir=args.workdir, rows=args.rows)
     if not args.battery:
         print()
         ok &= corruption_table(args.n)

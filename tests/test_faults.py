@@ -743,8 +743,12 @@ def test_r2_1_a_log_that_is_a_fifo_is_refused(tmp_path, capsys):
 
 def test_r2_bench_faults_prints_its_table_quickly(tmp_path):
     """The battery's table (bench/bench_faults.py --battery --quick) runs in the suite: 0 wrong
-    successes, hangs, internal errors and inputs destroyed."""
+    successes, hangs, internal errors and inputs destroyed. Its rows where the process boundary is
+    what is tested (a FIFO and a silent server that would hang it, a full filesystem, a huge file
+    under a memory limit): every row's behaviour is also a test of this file or test_http.py, run
+    in-process (the other twelve rows as subprocesses took 11 of the suite's seconds)."""
     done = subprocess.run([sys.executable, str(SAMPLES.parent / "bench/bench_faults.py"), "--battery", "--quick",
-                           "--workdir", str(tmp_path)], capture_output=True, text=True, timeout=900)
+                           "--rows", "1", "3", "5", "16", "--workdir", str(tmp_path)], capture_output=True, text=True,
+                          timeout=900)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert "target (no wrong success, hang, internal error or destroyed input): met" in done.stdout, done.stdout
