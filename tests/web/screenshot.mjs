@@ -15,10 +15,13 @@ const [chromium, url, outDir, w, h, tabX, tabY, scale = "1"] = process.argv.slic
 const width = Number(w), height = Number(h);
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 const t0 = Date.now(), times = {};
+// --no-wasm-tier-up: the viewer's WebAssembly (tens of MB) stays with V8's baseline compiler; the
+// optimising tier recompiled all of it in the background, ~10 s of both cores here, for a page that
+// draws two pictures (measured: the whole test 32-41 s -> 22-28 s, the first shot already drawn).
 const browser = await puppeteer.launch({
   executablePath: chromium,
   headless: true,
-  args: ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
+  args: ["--no-sandbox", "--js-flags=--no-wasm-tier-up", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
          `--window-size=${width},${height}`],
   defaultViewport: { width, height, deviceScaleFactor: Number(scale) },
 });
