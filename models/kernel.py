@@ -140,9 +140,7 @@ def forcing(t, y, p, tab):
     drive_t, drive_v, drive_fz = tab[3], tab[4], tab[5]
     fz = p[FZ]
     n = drive_t.size
-    if n == 0:
-        if p[DRUM] == DRUM_DRIVEN:
-            raise ValueError("array of sample points is empty")
+    if n == 0:  # no drive (``pack`` refuses a driven drum without one of >= 2 samples)
         return y[V], 0.0, fz
     j = np.searchsorted(drive_t, t, side="right") - 1  # one search for the load, the speed and its rate
     fz = _interp_at(j, t, drive_t, drive_fz)
