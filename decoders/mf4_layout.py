@@ -24,7 +24,8 @@ the block it should be.
 Loggers and python-can's ``MF4Writer`` write the data blocks first and the channel layout when
 the file is closed, at its end: a file cut short keeps (part of) its data but loses the layout
 that says how to read the records. Then nothing can be read, and ``unreadable_reason`` says so
-precisely instead of repeating the library's "seek" error.
+precisely instead of repeating the library's "seek" error (``layout_cut_reason``: the same sentence
+from the links that name the groups and channels alone, before any other reader is tried).
 """
 from __future__ import annotations
 
@@ -288,6 +289,44 @@ def _block(raw: bytes, at: int) -> tuple[bytes, list[int]] | None:
     return bid, list(struct.unpack_from(f"<{n_links}Q", raw, at + HEADER))
 
 
+# the links that say which groups and channels a file has (HD: first DG; DG: next DG, first CG; CG:
+# next CG, first CN; CN: next CN, its composition): past the end of the file, the layout of some
+# group is gone, and neither this reader nor asammdf (which reads every one of them on opening)
+# can read the file. A data block's link past the end is not one of them (its records may be read).
+STRUCTURE = {b"##HD": (0,), b"##DG": (0, 1), b"##CG": (0, 1), b"##CN": (0, 1)}
+
+
+def layout_cut_reason(raw) -> str | None:
+    """``unreadable_reason``'s sentence when a structural link (``STRUCTURE``) of the file's bytes
+    leads past their end (the file was cut before its channel layout); None otherwise."""
+    if bytes(raw[:4]) != b"MDF ":
+        return None
+    size = len(raw)
+    if _block(raw, ID_SIZE) is None:
+        return f"the header block at byte {ID_SIZE} is cut (the file ends at byte {size})"
+    seen, todo = {ID_SIZE}, [ID_SIZE]
+    while todo:
+        at = todo.pop(0)
+        bid, links = _block(raw, at)
+        for slot in STRUCTURE.get(bid, ()):
+            to = links[slot] if slot < len(links) else 0
+            if not to or to in seen:
+                continue
+            if to + HEADER > size or to + struct.unpack_from("<Q", raw, to + 8)[0] > size:
+                return _past_the_end(bid, at, to, size)
+            if _block(raw, to) is None:
+                return None  # not a block: damage of another kind (the fallback readers say what)
+            seen.add(to)
+            todo.append(to)
+    return None
+
+
+def _past_the_end(bid: bytes, at: int, to: int, size: int) -> str:
+    return (f"the {bid.decode(errors='replace')} block at byte {at} links to byte {to}, past the end of the file "
+            f"(byte {size}): MDF 4 writers store the channel layout after the data, so a cut file keeps records "
+            "without the description needed to read them")
+
+
 def unreadable_reason(path: Path) -> str | None:
     """A sentence on what is missing when block links of ``path`` lead past its end or to
     something that is not a block; None if every link from the header is intact (then the
@@ -307,9 +346,7 @@ def unreadable_reason(path: Path) -> str | None:
                 continue
             if _block(raw, to) is None:
                 if to + HEADER > size or to + struct.unpack_from("<Q", raw, to + 8)[0] > size:
-                    return (f"the {bid.decode(errors='replace')} block at byte {at} links to byte {to}, past the "
-                            f"end of the file (byte {size}): MDF 4 writers store the channel layout after the data, "
-                            "so a cut file keeps records without the description needed to read them")
+                    return _past_the_end(bid, at, to, size)
                 return f"the {bid.decode(errors='replace')} block at byte {at} links to byte {to}, which holds no block"
             seen.add(to)
             todo.append(to)

@@ -19,7 +19,9 @@ says where it is damaged (the last batch's ``incomplete``), as every damaged log
 
 asammdf (under both other routes) runs in a child process (``decoders/mf4_fallback.py``): it
 segfaults on some damaged files, and that is then a ``CorruptLogError`` naming the signal, not the
-end of the CLI or of a batch. A file the direct reader reads starts no child.
+end of the CLI or of a batch. A file the direct reader reads starts no child, nor does one cut
+before its channel layout (``mf4_layout.layout_cut_reason``: no reader can know its channels; tried
+on 117 cuts of three logs, asammdf and python-can read none of them).
 """
 from __future__ import annotations
 
@@ -39,7 +41,28 @@ def read_mf4(path: Path) -> RawFrames:
     from .mf4_blocks import read_direct
 
     got = read_direct(path)
-    return got if got is not None else read_with_asammdf(path)
+    if got is not None:
+        return got
+    why = _layout_cut(path)
+    if why is not None:  # no reader can know the groups' channels: no child process to learn that
+        raise CorruptLogError(str(path), f"cannot open as .mf4: {why}; nothing could be read")
+    return read_with_asammdf(path)
+
+
+def _layout_cut(path: Path) -> str | None:
+    """``mf4_layout.layout_cut_reason`` of the file (mapped, not read)."""
+    import mmap
+
+    from ..mf4_layout import layout_cut_reason
+
+    with open(path, "rb") as f:
+        if f.seek(0, 2) < 64:
+            return None
+        raw = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    try:
+        return layout_cut_reason(raw)
+    finally:
+        raw.close()
 
 
 def merge_groups(parts: list[dict]) -> RawFrames:

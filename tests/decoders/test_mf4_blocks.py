@@ -117,15 +117,25 @@ def test_mf4_files_of_other_projects(path):
         assert got[c].to_list() == ref[c].to_list(), c
 
 
-def test_a_cut_file_is_declined_and_reported_by_the_layout_reason(tmp_path):
+def test_a_cut_file_is_declined_and_reported_by_the_layout_reason(tmp_path, monkeypatch):
+    """Cut before its channel layout, a file is an error at once: no child process for asammdf and
+    python-can, which cannot read it either (checked on one of the cuts)."""
+    from rigreplay.decoders.fast_can import mf4
+
     raw = _write(tmp_path / "t.mf4", _mixed(200, seed=8)).read_bytes()
     for frac in (0.3, 0.6, 0.95):
-        cut = tmp_path / "cut.mf4"
+        cut = tmp_path / f"cut{frac}.mf4"
         cut.write_bytes(raw[:int(len(raw) * frac)])
         assert read_direct(cut) is None  # the channel layout lies after the data: nothing is known
-        with warnings.catch_warnings(), pytest.raises(CorruptLogError, match="channel layout|cut|damaged"):
-            warnings.simplefilter("ignore")
-            read_frames(cut)
+        with monkeypatch.context() as m:
+            m.setattr(mf4, "_in_child", lambda *a: pytest.fail("a child process was started"))
+            with warnings.catch_warnings(), pytest.raises(CorruptLogError, match="past the end of the file.*channel "
+                                                                                 "layout.*nothing could be read"):
+                warnings.simplefilter("ignore")
+                read_frames(cut)
+    with warnings.catch_warnings(), pytest.raises(CorruptLogError):  # asammdf and python-can: nothing either
+        warnings.simplefilter("ignore")
+        mf4.read_with_asammdf(tmp_path / "cut0.6.mf4")
 
 
 def _dz_blocks(raw: bytes) -> list[tuple[int, int]]:
