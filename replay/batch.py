@@ -273,10 +273,11 @@ class BatchResult:
 
 
 def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = BatchOptions(), workers: int = 1,
-              scheduler=None, force: bool = False, progress: bool = True) -> BatchResult:
+              scheduler=None, force: bool = False, progress: bool = True, tables_only: bool = False) -> BatchResult:
     """Every log of ``inputs`` (files, folders searched recursively, globs, URLs) analysed, in
     ``workers`` local processes or on a Dask ``scheduler`` (an address or a Client), with cached
-    results reused unless ``force``; the outputs written to ``out_dir``.
+    results reused unless ``force``; the outputs written to ``out_dir`` (``tables_only``: the
+    tables and report.md, no figures: ``batch_outputs.write_outputs``).
 
     Returns the ``BatchResult`` (rows, counts, output paths); a log that cannot be read is a row
     with its error, never the end of the batch."""
@@ -325,7 +326,7 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
     from .batch_outputs import write_outputs
 
-    outputs = write_outputs(rows, out_dir, progress=progress)
+    outputs = write_outputs(rows, out_dir, progress=progress, tables_only=tables_only)
     return BatchResult(rows, len(todo), len(paths) - len(todo), outputs)
 
 

@@ -1,6 +1,6 @@
 """A batch's outputs from its table rows: summary.parquet / .csv, report.md, report.html and
 comparison.rrd, each written atomically; the drawn ones skipped when the table is what they
-were last drawn from."""
+were last drawn from, or left out on request (``tables_only``)."""
 from __future__ import annotations
 
 import hashlib
@@ -41,10 +41,16 @@ def report_markdown(frame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False) -> dict[str, Path]:
+DRAWN = ("rrd", "html")  # the outputs drawn from the table (figures): ``tables_only`` leaves them out
+
+
+def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False, tables_only: bool = False) -> dict[str, Path]:
     """Write a batch's outputs into ``out_dir`` from its table rows: ``summary.parquet``,
     ``summary.csv``, ``report.md``, ``report.html`` and ``comparison.rrd``, each atomically; outputs
-    whose inputs did not change since the last run are kept. Returns the paths by kind."""
+    whose inputs did not change since the last run are kept. ``tables_only``: the tables and
+    report.md alone (drawing the others is most of a cached re-run's time); drawn outputs of an
+    earlier run are kept when they show this table, else removed (they would contradict it).
+    Returns the paths by kind, of the outputs the folder now holds."""
     from tqdm import tqdm  # (the outputs' own progress line: drawing them takes a while)
 
     frame = summary_frame(rows)
@@ -55,20 +61,34 @@ def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False) ->
     # whose table is what the last run drew (every log a cache hit) does not draw them again
     digest = hashlib.sha256((_outputs_version() + csv).encode()).hexdigest()
     stamp = out_dir / ".outputs.sha256"
-    if all(p.is_file() for p in outs.values()) and stamp.is_file() and stamp.read_text() == digest:
+    current = stamp.is_file() and stamp.read_text() == digest
+    if all(p.is_file() for p in outs.values()) and current:
         return outs
+    if tables_only:
+        _write_tables(frame, csv, outs)
+        if not (current and all(outs[k].is_file() for k in DRAWN)):
+            for k in DRAWN:
+                outs[k].unlink(missing_ok=True)
+            stamp.unlink(missing_ok=True)
+        return {k: p for k, p in outs.items() if p.is_file()}
     with tqdm(total=5, unit="output", desc="writing outputs", disable=not progress) as bar:
-        with atomic_path(outs["parquet"]) as tmp:
-            frame.write_parquet(tmp)
-        with atomic_path(outs["csv"]) as tmp:
-            tmp.write_text(csv)
-        report = report_markdown(frame)
-        with atomic_path(outs["report"]) as tmp:
-            tmp.write_text(report)
+        report = _write_tables(frame, csv, outs)
         _draw_outputs(frame, outs, report, lambda name: (bar.set_postfix_str(name, refresh=False), bar.update(1)))
     with atomic_path(stamp) as tmp:
         tmp.write_text(digest)
     return outs
+
+
+def _write_tables(frame, csv: str, outs: dict[str, Path]) -> str:
+    """summary.parquet, summary.csv and report.md; returns the report's text."""
+    with atomic_path(outs["parquet"]) as tmp:
+        frame.write_parquet(tmp)
+    with atomic_path(outs["csv"]) as tmp:
+        tmp.write_text(csv)
+    report = report_markdown(frame)
+    with atomic_path(outs["report"]) as tmp:
+        tmp.write_text(report)
+    return report
 
 
 def _outputs_version() -> str:

@@ -73,7 +73,7 @@ def test_3_the_simulator_can_read_its_own_csv(tmp_path, capsys):
 
 def test_4_batch_flags_do_not_override_the_tire_a_log_names(tmp_path, capsys):
     rc, out, _ = run(capsys, "batch", str(SAMPLES / "tire1_v10.asc"), "-o", str(tmp_path / "b"), "--tire", TIRE,
-                     "--no-progress", "--json")
+                     "--no-progress", "--json", "--tables-only")
     assert rc == 0 and json.loads(out)[0]["tire"] == "tire1"
 
 
@@ -197,10 +197,10 @@ def test_15_a_missing_path_in_a_batch_says_so(tmp_path, capsys):
 
 def test_contract_batch_exit_codes_and_fail_on(tmp_path, capsys):
     rc, _, _ = run(capsys, "batch", str(SAMPLES / "tire1_v10.asc"), "-o", str(tmp_path / "a"), "--no-progress",
-                   "--fail-on", "unstable")
+                   "--fail-on", "unstable", "--tables-only")
     assert rc == 0  # tire 1 is stable above the floor
     rc, _, err = run(capsys, "batch", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "b"), "--no-progress",
-                     "--fail-on", "unstable")
+                     "--fail-on", "unstable", "--tables-only")
     assert rc == 3 and "1 unstable" in err
 
 
@@ -418,7 +418,7 @@ def test_r2_2_a_symlink_loop_under_a_recursive_glob_ends_and_counts_each_log_onc
         found = expand([f"{d}/**/*.blf"])
         assert found == [d / "tire2_v10.blf"] or found == [d / "again.blf"]
         rc, out, _ = run(capsys, "batch", f"{d}/**/*.blf", "-o", str(tmp_path / "out"), "--no-progress", "--json",
-                         "--workers", "1")
+                         "--workers", "1", "--tables-only")
     assert rc == 0 and len({r["file"] for r in json.loads(out)}) == 1
 
 

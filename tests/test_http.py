@@ -119,7 +119,7 @@ def test_10_decode_and_batch_read_http_logs(site, tmp_path, capsys):
     rc, out, err = run(capsys, "decode", f"{url}/tire2_v10.blf", "-o", str(tmp_path / "x.parquet"))
     assert rc == 0 and "6615 samples" in out, err
     rc, out, err = run(capsys, "batch", f"{url}/tire2_v10.blf", "-o", str(tmp_path / "b"), "--no-progress", "--json",
-                       "--workers", "1")
+                       "--workers", "1", "--tables-only")
     assert rc == 0 and json.loads(out)[0]["file"] == f"{url}/tire2_v10.blf", err
 
 

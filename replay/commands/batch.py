@@ -46,6 +46,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask distributed cluster instead")
     p.add_argument("--per-log-rrd", action="store_true", help="also write one .rrd per log into OUT_DIR/rrd/")
     p.add_argument("--force", action="store_true", help="re-analyze every log, ignoring cached results")
+    p.add_argument("--tables-only", action="store_true",
+                   help="write summary.parquet, summary.csv and report.md only, no report.html and comparison.rrd "
+                        "(drawing their figures is most of a re-run's time; e.g. a CI job that reads the table)")
     p.add_argument("--tire", type=Path, help="tire file for logs whose metadata names none")
     p.add_argument("--rig", type=Path, help="rig file for logs whose metadata names none")
     p.add_argument("--dbc", type=Path, help="DBC for CAN logs whose manifest names none")
@@ -66,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
                        rrd_dir=str(args.output / "rrd") if args.per_log_rrd else None)
     try:
         res = run_batch(args.inputs, args.output, opt=opt, workers=args.workers or default_workers(),
-                        scheduler=args.scheduler, force=args.force, progress=not args.no_progress)
+                        scheduler=args.scheduler, force=args.force, progress=not args.no_progress,
+                        tables_only=args.tables_only)
     except NoLogsError as exc:  # nothing to analyse: an error of the inputs (exit 2), nothing written
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -93,7 +93,7 @@ def test_a_batch_records_it_and_analyses_the_good_log(tmp_path, monkeypatch):
     shutil.copy(SAMPLES / "tire1_v10.log.manifest.json", d / "crash.mf4.manifest.json")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        got = run_batch([str(d)], tmp_path / "out", progress=False)
+        got = run_batch([str(d)], tmp_path / "out", progress=False, tables_only=True)
     frame = pl.read_parquet(tmp_path / "out" / "summary.parquet")
     assert frame["file"].str.split("/").list.last().sort().to_list() == ["crash.mf4", "tire1_v10.log"]
     row = frame.filter(pl.col("file").str.ends_with("crash.mf4")).row(0, named=True)

@@ -32,7 +32,7 @@ def logs(tmp_path):
 
 def test_batch_finds_tire2_unstable_and_tire1_stable(logs, tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["batch", str(logs), "-o", str(out), "--workers", "1", "--no-progress"]) == 2  # broken.blf unreadable
+    assert main(["batch", str(logs), "-o", str(out), "--workers", "1", "--no-progress", "--tables-only"]) == 2  # broken.blf unreadable
     frame = pl.read_parquet(out / "summary.parquet")
     assert sorted(frame["file"].str.split("/").list.last().to_list()) == ["broken.blf", "tire1_v10.log", "tire2_v10.blf"]
     t2 = frame.filter(pl.col("tire") == "tire2").row(0, named=True)
@@ -116,13 +116,13 @@ def test_per_log_rrd_when_asked_unique_across_folders(logs, tmp_path):
         (logs / "tire2_v10.blf.manifest.json").read_text().replace('"tires/', '"../tires/').replace('"rig.', '"../rig.'))
     out = tmp_path / "out"
     run_batch([str(logs / "tire2_v10.blf"), str(logs / "again" / "tire2_v10.blf")], out,
-              opt=BatchOptions(rrd_dir=str(out / "rrd")), progress=False)
+              opt=BatchOptions(rrd_dir=str(out / "rrd")), progress=False, tables_only=True)
     assert sorted(p.name for p in (out / "rrd").iterdir()) == ["again_tire2_v10_blf.rrd", "tire2_v10_blf.rrd"]
     assert rrd_verify(out / "rrd" / "again_tire2_v10_blf.rrd").returncode == 0
 
 
 def test_batch_over_the_sample_logs_folder(tmp_path):
-    res = run_batch([str(SAMPLES)], tmp_path / "out", progress=False)
+    res = run_batch([str(SAMPLES)], tmp_path / "out", progress=False, tables_only=True)
     frame = pl.read_parquet(res.outputs["parquet"])
     t2 = frame.filter((pl.col("tire") == "tire2") & (pl.col("status") == "measured"))
     t1 = frame.filter((pl.col("tire") == "tire1") & pl.col("event").is_not_null())
@@ -132,9 +132,9 @@ def test_batch_over_the_sample_logs_folder(tmp_path):
 
 
 def test_outputs_inside_the_input_folder_are_not_read_back_as_logs(logs):
-    first = run_batch([str(logs)], logs / "out", progress=False)
+    first = run_batch([str(logs)], logs / "out", progress=False, tables_only=True)
     assert (logs / "out" / "summary.csv").exists()
-    again = run_batch([str(logs)], logs / "out", progress=False, force=True)
+    again = run_batch([str(logs)], logs / "out", progress=False, force=True, tables_only=True)
     assert [r["file"] for r in again.rows] == [r["file"] for r in first.rows]
 
 
@@ -153,3 +153,21 @@ def test_comparison_draws_figure4_without_a_timeline(tire2_batch):
         rrd.close()
     assert xy[0, 0] == pytest.approx(np.log10(row["kt_effective_nm_per_rad"]) * PX_PER_DECADE, rel=1e-6)
     assert -xy[0, 1] / PX_PER_MPS_V == pytest.approx(row["v_star_measured_mps"], rel=1e-6)
+
+
+def test_tables_only_writes_the_tables_and_keeps_no_figures_of_another_table(logs, tmp_path, capsys):
+    """``--tables-only``: summary.parquet, .csv and report.md as a whole run writes them, no figures;
+    the drawn outputs of an earlier run stay while they show the same table, and go once it changed."""
+    out, drawn = tmp_path / "out", ("report.html", "comparison.rrd", ".outputs.sha256")
+    log = str(logs / "tire2_v10.blf")
+    assert main(["batch", log, "-o", str(out), "--no-progress", "--tables-only"]) == 0
+    assert "report.html" not in capsys.readouterr().out  # what it says it wrote
+    assert sorted(p.name for p in out.iterdir() if p.is_file()) == ["report.md", "summary.csv", "summary.parquet"]
+    tables = {n: (out / n).read_bytes() for n in ("summary.csv", "report.md")}
+    whole = run_batch([log], out, progress=False, force=True)  # the same log, every output
+    assert {n: (out / n).read_bytes() for n in tables} == tables and all((out / n).is_file() for n in drawn)
+    kept = run_batch([log], out, progress=False, force=True, tables_only=True)  # the same table: the figures show it
+    assert set(kept.outputs) == set(whole.outputs) and all((out / n).is_file() for n in drawn)
+    run_batch([log, str(logs / "tire1_v10.log")], out, progress=False, tables_only=True)  # another table
+    assert not any((out / n).exists() for n in drawn)
+    assert pl.read_csv(out / "summary.csv").height == 2

@@ -65,7 +65,8 @@ def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folde
     if not dask.exists():
         pytest.skip("no dask command beside this Python")
     monkeypatch.chdir(folder.parent)  # the user types the folder relative to here; the workers run elsewhere
-    run_batch([folder.name], tmp_path / "local", progress=False)  # in this process
+    # the tables alone (the figures are the client's, drawn from the table: tests/replay/test_batch.py)
+    run_batch([folder.name], tmp_path / "local", progress=False, tables_only=True)  # in this process
     workdir = tmp_path / "cluster"  # the scheduler's and workers' own folder: nothing may appear there
     workdir.mkdir()
     sched_file = workdir / "scheduler.json"
@@ -101,7 +102,7 @@ def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folde
             killer.start()
             before = set(os.listdir(workdir))
             remote = run_batch([folder.name], tmp_path / "dask", opt=BatchOptions(rrd_dir=str(tmp_path / "dask" / "rrd")),
-                               progress=False, scheduler=client)
+                               progress=False, scheduler=client, tables_only=True)
             killer.join(timeout=30)
         assert first.poll() is not None and killed_while.get("tasks_left", 0) > 0, \
             f"the worker was not killed during the batch ({killed_while})"

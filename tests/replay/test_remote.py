@@ -39,11 +39,11 @@ def test_analyze_a_log_by_url_with_its_manifest(store, tmp_path, capsys, monkeyp
 
 def test_batch_over_a_url_folder_names_rows_by_url(store, tmp_path):
     out = tmp_path / "out"
-    assert main(["batch", store, "-o", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert main(["batch", store, "-o", str(out), "--workers", "1", "--no-progress", "--tables-only"]) == 0
     files = sorted(pl.read_csv(out / "summary.csv")["file"].to_list())
     assert files == [f"{store}/tire2_v10.blf", f"{store}/tire_stiff_v10.blf"]
     local = main(["batch", str(SAMPLES / "tire2_v10.blf"), "-o", str(tmp_path / "loc"), "--workers", "1",
-                  "--no-progress"])
+                  "--no-progress", "--tables-only"])
     assert local == 0
     a = pl.read_csv(out / "summary.csv").filter(pl.col("tire") == "tire2").drop("file", "tire_file", "rig_file")
     b = pl.read_csv(tmp_path / "loc" / "summary.csv").drop("file", "tire_file", "rig_file")
