@@ -43,24 +43,43 @@ def _listener(writer):
     from can.util import channel2int
 
     fits: dict = {}  # channel -> whether the writer can hold its number (a bus has one or a few channels)
+    ok: set = set()  # the channels that fit: their frames go to the writer as they are
+    write = writer.on_message_received
 
     class Channelled(can.Listener):
         """The writer, with channel numbers it cannot hold written as its default channel."""
 
         def on_message_received(self, msg) -> None:
             ch = msg.channel
-            ok = fits.get(ch) if isinstance(ch, (str, int, type(None))) else None
-            if ok is None:
+            hashable = isinstance(ch, (str, int, type(None)))
+            good = fits.get(ch) if hashable else None
+            if good is None:
                 number = channel2int(ch)
-                ok = number is None or 0 <= number <= MAX_CHANNEL_NUMBER
-                if isinstance(ch, (str, int, type(None))):
-                    fits[ch] = ok
-            if not ok:
+                good = number is None or 0 <= number <= MAX_CHANNEL_NUMBER
+                if hashable:
+                    fits[ch] = good
+                    if good:
+                        ok.add(ch)
+            if not good:
                 import copy
 
                 msg = copy.copy(msg)
                 msg.channel = None
-            writer.on_message_received(msg)
+            write(msg)
+
+        def on_messages(self, msgs) -> None:
+            """A batch of frames, in order (the session's direct read hands over each tick's at once):
+            those on a channel seen to fit straight to the writer, no call of this wrapper per frame."""
+            slow = self.on_message_received
+            for msg in msgs:
+                try:
+                    hit = msg.channel in ok
+                except TypeError:  # a channel that cannot be looked up (a list)
+                    hit = False
+                if hit:
+                    write(msg)
+                else:
+                    slow(msg)
 
         def stop(self) -> None:
             writer.stop()

@@ -130,8 +130,9 @@ class Inbox(can.BufferedReader):
 class DirectInbox:
     """The bus read in the session's own thread (no Notifier): ``drain`` sleeps until the tick's
     end, then takes every frame waiting in the interface's queue (a socket's receive buffer, each
-    frame stamped on arrival) by ``bus.recv(0)``, each handed to the listeners (the recorder) as
-    it comes. One thread: no frame crosses a queue, no lock is taken per frame, the interpreter
+    frame stamped on arrival) by ``bus.recv(0)``, and hands them to the listeners: the recorder
+    takes the tick's frames as one batch (``on_messages``: no wrapper call per frame), any other
+    listener each frame as it comes. One thread: no frame crosses a queue, no lock is taken per frame, the interpreter
     never switches threads per frame (python-can's Notifier thread, at 4 kHz, did: most of what the
     receive cost beyond the bus's own ``recv``). And one wake-up a tick, not one a frame: a
     ``recv`` that waited for each frame as it came woke the process 4000 times a second, which at
@@ -141,7 +142,11 @@ class DirectInbox:
     error ends the session as the Notifier's does."""
 
     def __init__(self, bus, listeners=()):
-        self.bus, self.listeners = bus, [lst.on_message_received for lst in listeners]
+        # a listener that takes a batch (the recorder: ``on_messages``) gets the tick's frames at once
+        # after they are read, in order; any other each frame as it comes
+        self.bus = bus
+        self.batched = [lst.on_messages for lst in listeners if hasattr(lst, "on_messages")]
+        self.listeners = [lst.on_message_received for lst in listeners if not hasattr(lst, "on_messages")]
         self.error: BaseException | None = None
         self.error_at_s: float | None = None
 
@@ -164,6 +169,8 @@ class DirectInbox:
             out.append(m)
             for on in listeners:
                 on(m)
+        for on in self.batched:
+            on(out)
         return out
 
 

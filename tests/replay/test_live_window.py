@@ -1,6 +1,7 @@
 """The live window's per-tick savings change nothing it gives: the role choice kept between ticks
 (``live.roles``) maps as ``roles_of`` does every time, the Recording's series made lazily are the
-frames ``open_recording`` would hold, and the bus read in one burst a tick takes every frame."""
+frames ``open_recording`` would hold, the bus read in one burst a tick takes every frame, and the
+recorder written a tick's batch at a time records every frame as one at a time does."""
 from __future__ import annotations
 
 import pickle
@@ -15,6 +16,7 @@ from rigreplay.decoders.can_signals import load_dbc
 from rigreplay.decoders.channels import load_map
 from rigreplay.replay.live import roles as live_roles
 from rigreplay.replay.live.play import log_messages
+from rigreplay.replay.live.recorder import Recorder
 from rigreplay.replay.live.source import DirectInbox, raw_frames
 from rigreplay.replay.live.window import LazySeries, Window
 
@@ -113,3 +115,40 @@ def test_the_bus_is_read_in_one_burst_at_the_ticks_end():
         stopped = time.monotonic()
         assert inbox.drain(stopped + 5.0, stop=lambda: True) == []
         assert time.monotonic() - stopped < 1.0  # stop() is looked at while it sleeps
+
+
+def _read_back(path):
+    with can.LogReader(str(path)) as r:
+        return [(m.timestamp, m.arbitration_id, bytes(m.data), m.channel) for m in r]
+
+
+def test_a_batch_recorded_at_once_is_recorded_as_frame_by_frame(tmp_path):
+    """The batch path (``on_messages``) writes each frame as ``on_message_received`` does: in order,
+    a channel the writer cannot hold (BLF: 16 bits) or cannot look up (a list) on its default one."""
+    channels = ["can1", "rig-20261215", [1, 2], None, "can1", 3]
+    msgs = [can.Message(timestamp=1.7e9 + i * 1e-3, arbitration_id=0x100 + i, data=bytes([i] * 8),
+                        is_extended_id=False, channel=channels[i % len(channels)]) for i in range(60)]
+    one, batch = Recorder(tmp_path / "one.blf"), Recorder(tmp_path / "batch.blf")
+    for m in msgs:
+        one.listener.on_message_received(m)
+    batch.listener.on_messages(msgs[:25])
+    batch.listener.on_messages(msgs[25:])
+    got = _read_back(batch.close())
+    assert got == _read_back(one.close())
+    assert [g[1:3] for g in got] == [(m.arbitration_id, bytes(m.data)) for m in msgs]
+    assert [g[3] for g in got[:6]] == [1, 0, 0, 0, 1, 3]  # can1 -> 1; too large, a list, none -> the default
+    assert [m.channel for m in msgs[:6]] == channels  # the session's own messages are left alone
+
+
+def test_the_direct_read_hands_the_recorder_each_ticks_frames(tmp_path):
+    channel = f"rec-{time.monotonic_ns()}"
+    rec = Recorder(tmp_path / "rec.blf")
+    with can.Bus(interface="virtual", channel=channel) as rx, can.Bus(interface="virtual", channel=channel) as tx:
+        inbox = DirectInbox(rx, [rec.listener])
+        got = []
+        for tick in range(3):
+            for k in range(100):
+                tx.send(can.Message(arbitration_id=k, data=bytes([tick] * 8), is_extended_id=False))
+            got += inbox.drain(0.0)
+    back = _read_back(rec.close())
+    assert len(got) == 300 and [b[1:3] for b in back] == [(m.arbitration_id, bytes(m.data)) for m in got]
