@@ -87,6 +87,8 @@ class LiveSession:
         if opt.workers > 0:
             self.pool.submit(jobs.warm, tire, rig, opt.analysis)
         warm_kernels(window, self.events_opt)
+        import scipy.signal  # noqa: F401  (the spectrogram of an event's views: imported now, not when
+        # the first drum stops - about a second of the results' thread, the first result waiting for it)
         self.open: _Open | None = None
         self.n_events = 0
         self.finals: list = []  # pending (Future, Recording) of events whose drum stopped

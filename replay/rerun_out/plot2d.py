@@ -61,8 +61,8 @@ def _band(stream, root: str, p) -> None:
     xy = _xy(p.v_fit_mps, p.sigma_fit_per_s)
     half = 2 * p.sigma_fit_se_per_s * PX_PER_PER_S
     half = 0.5 * (half[1:] + half[:-1])
-    strips = [xy[i:i + 2] for i in range(len(xy) - 1)]
-    radii = list(np.where(half > 3.0, half, -2.5))
+    strips = np.stack([xy[:-1], xy[1:]], axis=1)  # (segments, 2, 2): rerun's numpy path, not one list per strip
+    radii = np.where(half > 3.0, half, -2.5)
     _log(stream, f"{root}/measured_band", rr.LineStrips2D(strips, colors=[BAND], radii=radii))
 
 
