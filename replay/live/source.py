@@ -177,27 +177,31 @@ class DirectInbox:
 MAX_FRAMES = 1 << 18  # a batch holds at most this many frames (the last one, of those waiting)
 
 
-_HEADER = None  # operator.attrgetter of a Message's header fields, made once
+_FIELDS = None  # name -> operator.attrgetter of a Message's header fields, made once
 
 
 def raw_frames(msgs) -> RawFrames:
-    """python-can Messages as ``RawFrames`` (what the decoders' SignalDecoder takes): the header
-    fields read in one pass (``attrgetter``, no Python frame per message)."""
+    """python-can Messages as ``RawFrames`` (what the decoders' SignalDecoder takes): each header
+    field read in one pass straight into its array (``attrgetter`` and ``np.fromiter``: no Python
+    frame, no tuple, per message)."""
     import operator
 
-    global _HEADER
-    if _HEADER is None:
-        _HEADER = operator.attrgetter("timestamp", "arbitration_id", "is_extended_id", "is_fd", "is_remote_frame",
-                                      "is_error_frame", "dlc")
+    global _FIELDS
+    if _FIELDS is None:
+        _FIELDS = {k: operator.attrgetter(k) for k in ("timestamp", "arbitration_id", "is_extended_id", "is_fd",
+                                                        "is_remote_frame", "is_error_frame", "dlc", "data")}
     n = len(msgs)
-    head = np.array(list(map(_HEADER, msgs)), np.float64).reshape(n, 7)
-    data = list(map(bytes, map(operator.attrgetter("data"), msgs)))
+
+    def field(name: str, dtype) -> np.ndarray:
+        return np.fromiter(map(_FIELDS[name], msgs), dtype, n)
+
+    data = list(map(bytes, map(_FIELDS["data"], msgs)))
     offsets = np.zeros(n + 1, np.int64)
     np.cumsum(np.fromiter(map(len, data), np.int64, n), out=offsets[1:])
     return RawFrames(
-        t_s=head[:, 0].copy(), channel_code=np.zeros(n, np.int64), channel_names=(None,),
-        arbitration_id=head[:, 1].astype(np.uint32), is_extended_id=head[:, 2].astype(np.bool_),
-        is_fd=head[:, 3].astype(np.bool_), is_remote_frame=head[:, 4].astype(np.bool_),
-        is_error_frame=head[:, 5].astype(np.bool_), dlc=head[:, 6].astype(np.uint8),
+        t_s=field("timestamp", np.float64), channel_code=np.zeros(n, np.int64), channel_names=(None,),
+        arbitration_id=field("arbitration_id", np.uint32), is_extended_id=field("is_extended_id", np.bool_),
+        is_fd=field("is_fd", np.bool_), is_remote_frame=field("is_remote_frame", np.bool_),
+        is_error_frame=field("is_error_frame", np.bool_), dlc=field("dlc", np.uint8),
         payload=np.frombuffer(b"".join(data), np.uint8).copy() if n else np.zeros(0, np.uint8),
         offsets=offsets)
