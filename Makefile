@@ -35,7 +35,7 @@ BYTECODE := env -u PYTHONDONTWRITEBYTECODE
 test: $(STAMP) $(KERNELS) test-deps
 	$(VENV)/bin/ruff check .
 	@$(PY) .ci/wheel_check.py > $(VENV)/wheel-check.log 2>&1 & wheel=$$!; \
-	  $(BYTECODE) $(PY) -m pytest -n 2 -q --durations=15; suite=$$?; \
+	  $(BYTECODE) $(PY) -m pytest -n 2 --dist worksteal -q --durations=15; suite=$$?; \
 	  wait $$wheel; check=$$?; echo "== the wheel check (.ci/wheel_check.py)"; cat $(VENV)/wheel-check.log; \
 	  [ $$suite = 0 ] || exit $$suite; [ $$check = 0 ] || { echo "the wheel check failed"; exit $$check; }
 

@@ -160,7 +160,9 @@ SLOW = (
 
 # the longest tests (tens of seconds: a browser, a cluster, processes on a bus, the native viewer,
 # the fault battery): run first, so that with `-n 2` the other worker takes the many short ones
-# beside them instead of one worker finishing a long test alone at the end
+# beside them instead of one worker finishing a long test alone at the end (`make test` runs
+# `--dist worksteal`: a worker that runs out takes the not-yet-run tests off the other's queue;
+# `load` handed them out in fixed rounds, and one worker often stood idle at the end: 136 -> 115 s)
 FIRST = (
     "tests/web/test_web_viewer.py::",
     "tests/replay/test_dask_cluster.py::",

@@ -77,7 +77,11 @@ def _judge(shooter, folder: Path, prefix: str, good, timeout_s: float = 150) -> 
             time.sleep(0.05)
             continue
         yes = time.monotonic() > deadline or good(shot)
-        (folder / f"{prefix}{k}.verdict").write_text("yes" if yes else "no")
+        # whole or not at all: the script reads a verdict as soon as the file exists (written in
+        # place, it once read an empty "yes", took another shot that no one judged, and waited 150 s)
+        part = folder / f"{prefix}{k}.verdict.part"
+        part.write_text("yes" if yes else "no")
+        os.replace(part, folder / f"{prefix}{k}.verdict")
         if yes:
             return
         k += 1
