@@ -34,7 +34,7 @@ BYTECODE := env -u PYTHONDONTWRITEBYTECODE
 # The wheel check runs beside the suite (its output printed after the suite's); either failing fails.
 test: $(STAMP) $(KERNELS) test-deps
 	$(VENV)/bin/ruff check .
-	@$(PY) .ci/wheel_check.py > $(VENV)/wheel-check.log 2>&1 & wheel=$$!; \
+	@nice -n 15 $(PY) .ci/wheel_check.py > $(VENV)/wheel-check.log 2>&1 & wheel=$$!; \
 	  $(BYTECODE) $(PY) -m pytest -n 2 --dist worksteal -q --durations=15; suite=$$?; \
 	  wait $$wheel; check=$$?; echo "== the wheel check (.ci/wheel_check.py)"; cat $(VENV)/wheel-check.log; \
 	  [ $$suite = 0 ] || exit $$suite; [ $$check = 0 ] || { echo "the wheel check failed"; exit $$check; }
