@@ -262,16 +262,24 @@ def _cli(*args, timeout=60):
     return subprocess.run([*RIGREPLAY, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
 
 
-def test_cli_errors_are_one_line(tmp_path):
+def test_cli_errors_are_one_line(tmp_path, capsys):
+    """As the CLI says them (its ``main``, in this process: tests/test_faults.py runs the rest so)."""
+    from rigreplay.replay.cli import main
+
+    def cli(*argv):
+        capsys.readouterr()
+        rc = main(list(argv))
+        return rc, capsys.readouterr().err
+
     base = ["--dbc", str(SAMPLES / "rig.dbc"), "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig",
             str(SAMPLES / "rig.toml"), "--no-viewer"]
-    r = _cli("live", "--interface", "no_such_interface", "--channel", "x", *base)
-    assert r.returncode == 1 and r.stderr.strip().splitlines() == [
+    rc, err = cli("live", "--interface", "no_such_interface", "--channel", "x", *base)
+    assert rc == 1 and err.strip().splitlines() == [
         'error: no_such_interface:x: cannot open the bus: Unknown interface type "no_such_interface"']
-    r = _cli("live", "--interface", "virtual", "--channel", "x", "--record", str(tmp_path / "rec.txt"), *base)
-    assert r.returncode == 1 and r.stderr.startswith(f"error: {tmp_path / 'rec.txt'}: --record writes .blf")
-    r = _cli("play", str(tmp_path / "none.blf"), "--interface", "virtual", "--channel", "x")
-    assert r.returncode == 1 and "none.blf" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    rc, err = cli("live", "--interface", "virtual", "--channel", "x", "--record", str(tmp_path / "rec.txt"), *base)
+    assert rc == 1 and err.startswith(f"error: {tmp_path / 'rec.txt'}: --record writes .blf")
+    rc, err = cli("play", str(tmp_path / "none.blf"), "--interface", "virtual", "--channel", "x")
+    assert rc == 1 and "none.blf" in err and len(err.strip().splitlines()) == 1
 
 
 def _multicast_works(group: str, port: int) -> str | None:
@@ -285,7 +293,7 @@ def _multicast_works(group: str, port: int) -> str | None:
         return f"udp_multicast cannot be opened: {exc}"
 
 
-def test_play_and_live_across_processes_on_udp_multicast(tmp_path):
+def test_play_and_live_across_processes_on_udp_multicast(tmp_path, capsys):
     """Two processes: ``live`` listening (recording, .rrd), ``play`` sending; SIGTERM ends live."""
     group, port = "239.74.163.9", 43000 + os.getpid() % 2000
     why = _multicast_works(group, port)
@@ -311,8 +319,12 @@ def test_play_and_live_across_processes_on_udp_multicast(tmp_path):
     import json
 
     result = json.loads(out[out.index("{"):])
-    offline = json.loads(_cli("analyze", str(tmp_path / "rec.blf"), "--dbc", str(SAMPLES / "rig.dbc"), "--tire",
-                              str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"), "--json").stdout)
+    from rigreplay.replay.cli import main
+
+    capsys.readouterr()  # `analyze` of the recording, as the CLI runs it (in this process)
+    assert main(["analyze", str(tmp_path / "rec.blf"), "--dbc", str(SAMPLES / "rig.dbc"), "--tire",
+                 str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"), "--json"]) == 0
+    offline = json.loads(capsys.readouterr().out)
     assert [e["v_star_measured_status"] for e in result["events"]] == \
         [e["v_star_measured_status"] for e in offline["events"]] == ["measured"]
     assert abs(result["events"][0]["v_star_measured_mps"] - offline["events"][0]["v_star_measured_mps"]) < 0.01
