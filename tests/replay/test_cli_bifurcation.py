@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -53,17 +51,16 @@ def test_text_output_names_units(capsys):
     (["--tire", "missing.toml", "--rig", RIG], "error: missing.toml: no such file"),
     (["--tire", TIRE2, "--rig", RIG, "--sweep", "colour=1:2:3"], "colour: not a parameter"),
 ])
-def test_errors_are_one_line_and_exit_nonzero(args, needle):
-    proc = subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "bifurcation", *args],
-                          capture_output=True, text=True)
-    assert proc.returncode == 1
-    assert needle in proc.stderr and "Traceback" not in proc.stderr
+def test_errors_are_one_line_and_exit_nonzero(args, needle, capsys):
+    assert main(["bifurcation", *args]) == 1
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
-def test_bad_sweep_syntax_is_a_usage_error():
-    proc = subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "bifurcation", "--tire", TIRE2,
-                           "--rig", RIG, "--sweep", "kt=1:2"], capture_output=True, text=True)
-    assert proc.returncode == 1 and proc.stderr.startswith("error: ") and "NAME=LO:HI:N" in proc.stderr
+def test_bad_sweep_syntax_is_a_usage_error(capsys):
+    assert main(["bifurcation", "--tire", TIRE2, "--rig", RIG, "--sweep", "kt=1:2"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "NAME=LO:HI:N" in err
 
 
 def test_a_plane_prints_its_second_axis_as_column_headers(capsys):

@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import can
@@ -119,14 +117,16 @@ def test_mcap_raw_can_round_trip_through_ros2_decoder(tmp_path, tire2, rig, expe
     assert status and all(m.id == 0x18FF10F0 for m in status)
 
 
-def test_truth_sidecar_agrees_with_bifurcation_cli():
+def test_truth_sidecar_agrees_with_bifurcation_cli(capsys):
+    from rigreplay.replay.cli import main
+
     for log in ("tire2_v10.blf", "tire1_v10.asc"):
         truth = json.loads((SAMPLES / f"{log}.truth.json").read_text())
         meta = truth["metadata"]
-        proc = subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "bifurcation", "--json",
-                               "--tire", str(SAMPLES / meta["tire_file"]), "--rig", str(SAMPLES / meta["rig_file"]),
-                               "--load-n", str(truth["normal_load_n"])], capture_output=True, text=True, check=True)
-        out = json.loads(proc.stdout)
+        capsys.readouterr()
+        assert main(["bifurcation", "--json", "--tire", str(SAMPLES / meta["tire_file"]), "--rig",
+                     str(SAMPLES / meta["rig_file"]), "--load-n", str(truth["normal_load_n"])]) == 0
+        out = json.loads(capsys.readouterr().out)
         assert truth["v_star_mps"] == pytest.approx(out["v_star_mps"], abs=1e-9)
         assert truth["crossings_mps"] == pytest.approx(out["crossings_mps"], abs=1e-9)
 
