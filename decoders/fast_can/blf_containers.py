@@ -42,7 +42,7 @@ def systemtime_s(st) -> float:
         return datetime.datetime(st[0], st[1], st[3], st[4], st[5], st[6], st[7] * 1000,
                                  tzinfo=datetime.timezone.utc).timestamp()
     except ValueError:
-        return 0
+        return 0.0  # a float as a date's is (the compiled parsers take it: an int would compile them again)
 
 
 def containers(raw, pos: int):
