@@ -71,8 +71,7 @@ def test_view_serve_web_serves_the_web_viewer(tmp_path):
 
     web, grpc = _free_port(), _free_port()
     exe = str(Path(sys.executable).with_name("rigreplay"))
-    # a log without a braking event (a quick analysis): the server is what is tested
-    proc = subprocess.Popen([exe, "view", str(SAMPLES / "tire1_coastdown.log"), "--serve-web", "--no-browser",
+    proc = subprocess.Popen([exe, "view", str(SAMPLES / "tire2_v10.blf"), "--serve-web", "--no-browser",
                              "--web-port", str(web), "--grpc-port", str(grpc)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
