@@ -66,13 +66,9 @@ def _listened(port: int) -> bool:
     return False
 
 
-# a log without a braking event: what is tested is the server, and this log's analysis is quick
-LOG = SAMPLES / "tire1_coastdown.log"
-
-
 def _serve(web: int, grpc: int) -> subprocess.Popen:
     # SIGINT as a terminal's Ctrl-C delivers it (a shell's background job would inherit it ignored)
-    return subprocess.Popen([RIGREPLAY, "view", str(LOG), "--serve-web", "--no-browser",
+    return subprocess.Popen([RIGREPLAY, "view", str(SAMPLES / "tire2_v10.blf"), "--serve-web", "--no-browser",
                              "--web-port", str(web), "--grpc-port", str(grpc)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -112,7 +108,7 @@ def test_a_taken_port_is_one_line_naming_it_before_any_url(taken):
     with socket.socket() as holder:
         holder.bind(("127.0.0.1", port))
         holder.listen()
-        r = subprocess.run([RIGREPLAY, "view", str(LOG), "--serve-web", "--no-browser",
+        r = subprocess.run([RIGREPLAY, "view", str(SAMPLES / "tire2_v10.blf"), "--serve-web", "--no-browser",
                             "--web-port", str(web), "--grpc-port", str(grpc)],
                            capture_output=True, text=True, timeout=60)
     assert r.returncode == 1
