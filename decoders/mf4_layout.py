@@ -301,30 +301,8 @@ def layout_cut_reason(raw) -> str | None:
     leads past their end (the file was cut before its channel layout); None otherwise."""
     if bytes(raw[:4]) != b"MDF ":
         return None
-    size = len(raw)
-    if _block(raw, ID_SIZE) is None:
-        return f"the header block at byte {ID_SIZE} is cut (the file ends at byte {size})"
-    seen, todo = {ID_SIZE}, [ID_SIZE]
-    while todo:
-        at = todo.pop(0)
-        bid, links = _block(raw, at)
-        for slot in STRUCTURE.get(bid, ()):
-            to = links[slot] if slot < len(links) else 0
-            if not to or to in seen:
-                continue
-            if to + HEADER > size or to + struct.unpack_from("<Q", raw, to + 8)[0] > size:
-                return _past_the_end(bid, at, to, size)
-            if _block(raw, to) is None:
-                return None  # not a block: damage of another kind (the fallback readers say what)
-            seen.add(to)
-            todo.append(to)
-    return None
-
-
-def _past_the_end(bid: bytes, at: int, to: int, size: int) -> str:
-    return (f"the {bid.decode(errors='replace')} block at byte {at} links to byte {to}, past the end of the file "
-            f"(byte {size}): MDF 4 writers store the channel layout after the data, so a cut file keeps records "
-            "without the description needed to read them")
+    got = _first_broken_link(raw, lambda bid, links: [links[i] for i in STRUCTURE.get(bid, ()) if i < len(links)])
+    return got[0] if got is not None and got[1] else None
 
 
 def unreadable_reason(path: Path) -> str | None:
@@ -334,20 +312,31 @@ def unreadable_reason(path: Path) -> str | None:
     raw = Path(path).read_bytes()
     if not raw.startswith(b"MDF "):
         return None
+    got = _first_broken_link(raw, lambda bid, links: links)
+    return None if got is None else got[0]
+
+
+def _first_broken_link(raw, follow) -> tuple[str, bool] | None:
+    """(a sentence, whether it leads past the end) for the first link, breadth first from ##HD,
+    of those ``follow(block id, links)`` names, that leads past the end of ``raw`` or to something
+    that is not a block; None if they are all intact."""
     size = len(raw)
     if _block(raw, ID_SIZE) is None:
-        return f"the header block at byte {ID_SIZE} is cut (the file ends at byte {size})"
+        return f"the header block at byte {ID_SIZE} is cut (the file ends at byte {size})", True
     seen, todo = {ID_SIZE}, [ID_SIZE]
     while todo:  # breadth first from ##HD: the layout blocks come before the data they describe
         at = todo.pop(0)
         bid, links = _block(raw, at)
-        for to in links:
+        for to in follow(bid, links):
             if not to or to in seen:
                 continue
             if _block(raw, to) is None:
                 if to + HEADER > size or to + struct.unpack_from("<Q", raw, to + 8)[0] > size:
-                    return _past_the_end(bid, at, to, size)
-                return f"the {bid.decode(errors='replace')} block at byte {at} links to byte {to}, which holds no block"
+                    return (f"the {bid.decode(errors='replace')} block at byte {at} links to byte {to}, past the "
+                            f"end of the file (byte {size}): MDF 4 writers store the channel layout after the data, "
+                            "so a cut file keeps records without the description needed to read them"), True
+                return f"the {bid.decode(errors='replace')} block at byte {at} links to byte {to}, which holds no block", \
+                    False
             seen.add(to)
             todo.append(to)
     return None
