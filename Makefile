@@ -32,24 +32,29 @@ demo: $(STAMP) $(KERNELS)
 # again (measured: 9 % of the CPU of the CLI-heavy test files).
 BYTECODE := env -u PYTHONDONTWRITEBYTECODE
 # The wheel check runs beside the suite (its output printed after the suite's); either failing fails.
+# Three workers on two cores: a worker waiting on a process it started (a log played onto a bus in
+# real time, a server, a browser) left a core idle; a third keeps both busy (measured here: the suite
+# 108-112 s with -n 2, 98-105 s with -n 3; 1.87 -> 1.97 cores busy; -n 4 spent more CPU, 105 s).
 test: $(STAMP) $(KERNELS) test-deps
 	$(VENV)/bin/ruff check .
 	@nice -n 15 $(PY) .ci/wheel_check.py > $(VENV)/wheel-check.log 2>&1 & wheel=$$!; \
-	  $(BYTECODE) $(PY) -m pytest -n 2 --dist worksteal -q --durations=15; suite=$$?; \
+	  $(BYTECODE) $(PY) -m pytest -n 3 --dist worksteal -q --durations=15; suite=$$?; \
 	  wait $$wheel; check=$$?; echo "== the wheel check (.ci/wheel_check.py)"; cat $(VENV)/wheel-check.log; \
 	  [ $$suite = 0 ] || exit $$suite; [ $$check = 0 ] || { echo "the wheel check failed"; exit $$check; }
 
 # The screenshot tests' tools, installed once where missing (as root, with apt-get; npm for
 # puppeteer-core): Xvfb and Mesa's software Vulkan driver for the native viewer (tests/web/native.py),
-# chromium for the web viewer. Where they cannot be had, the tests that need them skip, saying why.
+# chromium and Mesa's EGL/llvmpipe for the web viewer (its WebGL drawn on llvmpipe: 8 s of CPU less
+# than on chromium's own SwiftShader, which it falls back to). Where they cannot be had, the tests
+# that need them skip, saying why.
 .PHONY: test-deps
 WEBTEST := $(HOME)/.cache/rigreplay-webtest
 test-deps:
 	@if ! command -v xvfb-run >/dev/null || ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 \
-	    || ! command -v chromium >/dev/null; then \
+	    || ! command -v chromium >/dev/null || ! ls /usr/share/glvnd/egl_vendor.d/*mesa*.json >/dev/null 2>&1; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-	      xvfb mesa-vulkan-drivers chromium fonts-dejavu-core >/dev/null; } \
+	      xvfb mesa-vulkan-drivers chromium fonts-dejavu-core libegl-mesa0 libgl1-mesa-dri >/dev/null; } \
 	    || echo "test-deps: apt-get could not install xvfb / chromium (those tests will skip)"; \
 	  else echo "test-deps: not root or no apt-get: xvfb / chromium not installed (those tests will skip)"; fi; \
 	fi

@@ -18,17 +18,31 @@ const t0 = Date.now(), times = {};
 // --no-wasm-tier-up: the viewer's WebAssembly (tens of MB) stays with V8's baseline compiler; the
 // optimising tier recompiled all of it in the background, ~10 s of both cores here, for a page that
 // draws two pictures (measured: the whole test 32-41 s -> 22-28 s, the first shot already drawn).
-const browser = await puppeteer.launch({
+// WebGL through ANGLE on Mesa's llvmpipe (EGL, libegl-mesa0) where it is installed: it drew the same
+// pictures with 7.8 s of the GPU process's CPU against 18.6 s on chromium's own SwiftShader (the whole
+// test: 33 -> 25 s of CPU, 19.5 -> 15.5 s). Where it is not, WebGL2 is missing and SwiftShader draws.
+const GL = { llvmpipe: ["--use-angle=gl-egl"], swiftshader: ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"] };
+const launch = (gl) => puppeteer.launch({
   executablePath: chromium,
   headless: true,
-  args: ["--no-sandbox", "--js-flags=--no-wasm-tier-up", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--ignore-gpu-blocklist",
-         `--window-size=${width},${height}`],
+  args: ["--no-sandbox", "--js-flags=--no-wasm-tier-up", ...GL[gl], "--ignore-gpu-blocklist", `--window-size=${width},${height}`],
   defaultViewport: { width, height, deviceScaleFactor: Number(scale) },
 });
+const renderer = async (browser) => (await browser.pages())[0].evaluate(() => {
+  const gl = document.createElement("canvas").getContext("webgl2");
+  return gl ? gl.getParameter(gl.getExtension("WEBGL_debug_renderer_info").UNMASKED_RENDERER_WEBGL) : null;
+});
+let browser = await launch("llvmpipe");
+let drawnBy = await renderer(browser);
+if (!drawnBy) {
+  await browser.close();
+  browser = await launch("swiftshader");
+  drawnBy = await renderer(browser);
+}
 times.launched = Date.now() - t0;
 const log = [];
 try {
-  const page = await browser.newPage();
+  const page = (await browser.pages())[0];
   page.on("console", (m) => { if (m.type() === "error") log.push(m.text().slice(0, 200)); });
   await page.goto(url, { waitUntil: "networkidle2", timeout: 60000 });
   times.loaded = Date.now() - t0;
@@ -55,7 +69,7 @@ try {
   await page.mouse.click(Number(tabX), Number(tabY));
   fs.copyFileSync(await judged("click"), `${outDir}/tab1.png`);
   times.tab1 = Date.now() - t0;
-  console.log(JSON.stringify({ ok: true, ms: times, errors: log.slice(0, 5) }));
+  console.log(JSON.stringify({ ok: true, webgl: drawnBy, ms: times, errors: log.slice(0, 5) }));
 } finally {
   await browser.close();
 }
