@@ -1,7 +1,7 @@
 """`rigreplay batch` over 20 logs with 1 and with 2 local worker processes: the speed-up
 (this machine has 2 cores). The logs are 20 copies of the 60 s, 1 kHz rig recording of
 bench_export.py (10 braking tests each; made once into bench/.cache/), in a temporary
-folder; --force so every run analyses everything. Worker start-up (imports, numba caches,
+folder; --force so every run analyzes everything. Worker start-up (imports, numba caches,
 ~2 s per process) is included: it is what a user waits for.
 Then 500 small logs (copies of sample_logs/tire2_v10.blf, 6.6 s, one braking test, with its
 manifest, DBC and parameter files) with 2 workers: throughput in logs/s, the peak memory of a

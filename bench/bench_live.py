@@ -302,7 +302,7 @@ def report(args, minutes, end, played, latency, samples, session, kept, tire, ri
     pct = lambda x, w=wall: f"{100 * x / w:.1f} %"  # noqa: E731
     print(f"bench_live: {minutes:g} min at {RATE_HZ:.0f} frames/s (gap {args.gap_s:g} s between tests), "
           f"{played['sent']} sent, {end.frames} received ({played['sent'] - end.frames} lost), "
-          f"{len(session.results)} events analysed, player at most {1e3 * played['late_s']:.1f} ms late")
+          f"{len(session.results)} events analyzed, player at most {1e3 * played['late_s']:.1f} ms late")
     for a, b in itertools.pairwise(samples[::6]):
         d = b[0] - a[0]
         print(f"    {a[0]:5.0f}-{b[0]:5.0f} s: session {pct(b[1] - a[1], d):>6}, estimates {pct(b[2] - a[2], d):>6}, "

@@ -75,7 +75,7 @@ def bench_long_logs(cache: Path, child, *, hours_list=(1,), runs: int = 3) -> No
     replay/logs.py), ``runs`` times each as a whole process (``child``: wall s, peak RSS MB,
     stdout), best and median against the 1 GB / 60 s targets; the 1-hour one read whole too
     (before the span read; once). The peak is wait4's: the largest process of the command's tree
-    (with 20 events or more a spawned worker analyses events beside it, ~250 MB of its own)."""
+    (with 20 events or more a spawned worker analyzes events beside it, ~250 MB of its own)."""
     import statistics
 
     for hours in hours_list:

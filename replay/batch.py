@@ -43,7 +43,7 @@ class JobResult:
 
 
 class NoLogsError(ReplayError):
-    """No log to analyse (an empty folder, a glob matching nothing, every log in the output folder): exit 2."""
+    """No log to analyze (an empty folder, a glob matching nothing, every log in the output folder): exit 2."""
 
 
 def _glob(pattern: str) -> list[Path]:
@@ -274,7 +274,7 @@ class BatchResult:
 
 def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = BatchOptions(), workers: int = 1,
               scheduler=None, force: bool = False, progress: bool = True, tables_only: bool = False) -> BatchResult:
-    """Every log of ``inputs`` (files, folders searched recursively, globs, URLs) analysed, in
+    """Every log of ``inputs`` (files, folders searched recursively, globs, URLs) analyzed, in
     ``workers`` local processes or on a Dask ``scheduler`` (an address or a Client), with cached
     results reused unless ``force``; the outputs written to ``out_dir`` (``tables_only``: the
     tables and report.md, no figures: ``batch_outputs.write_outputs``).

@@ -4,6 +4,7 @@ inside the namespace are relative, errors are typed, modules and functions stay 
 from __future__ import annotations
 
 import ast
+from pathlib import Path
 
 import pytest
 
@@ -114,6 +115,19 @@ def test_modules_and_functions_stay_small():
                     and not any("jit" in ast.unparse(d) for d in node.decorator_list):
                 long.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name}")
     assert long == []
+
+
+def test_one_spelling_of_analyze():
+    """One spelling (the commands' own, ``analyze``) in the code, the tests, the benches and the docs:
+    no "analyse", "analysed", "analysing" (the noun's plural, "analyses", is the same in both)."""
+    import re
+
+    british = re.compile(r"\banaly(?:s(?:e|ed|ing|er)\b|ses(?= (?:a|the|every|what|logs|events)\b))", re.IGNORECASE)
+    files = [p for d in (*PACKAGES, "tests", "bench", "docs") for p in (ROOT / d).rglob("*")
+             if p.suffix in (".py", ".md") and "__pycache__" not in p.parts and p.name != Path(__file__).name]
+    found = [f"{p.relative_to(ROOT)}:{i}" for p in [*files, ROOT / "README.md"]
+             for i, line in enumerate(p.read_text().splitlines(), 1) if british.search(line)]
+    assert found == []
 
 
 def test_the_built_wheel_holds_every_package_and_data_file(tmp_path):

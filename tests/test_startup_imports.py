@@ -46,7 +46,7 @@ def test_help_and_every_command_module_import_no_library():
 
 
 def test_analyze_of_a_blf_imports_no_can_stack_viewer_or_plots():
-    """The sample BLF analysed as the CLI does: the compiled reader and cantools' DBC parser
+    """The sample BLF analyzed as the CLI does: the compiled reader and cantools' DBC parser
     alone, no python-can (nor asammdf, pandas), no Rerun, no matplotlib."""
     got = _run("import contextlib, io, json, sys\n"
                "from rigreplay.replay.cli import main\n"
@@ -58,7 +58,7 @@ def test_analyze_of_a_blf_imports_no_can_stack_viewer_or_plots():
 
 
 def test_reading_asc_candump_and_mcap_imports_no_python_can():
-    """The other formats with a compiled reader (read, not analysed: the reading is what differs)."""
+    """The other formats with a compiled reader (read, not analyzed: the reading is what differs)."""
     logs = [str(SAMPLES / f) for f in ("tire1_v10.asc", "tire1_v10.log", "tire2_v10.mcap", "tire2_v10_rawcan.mcap")]
     got = _run("import json, sys, warnings\n"
                "from rigreplay.decoders.recording import open_recording\n"

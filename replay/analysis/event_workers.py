@@ -1,4 +1,4 @@
-"""The events of a long log (read in its events' spans: ``Recording.spans``) analysed side by side
+"""The events of a long log (read in its events' spans: ``Recording.spans``) analyzed side by side
 in processes: a worker process (spawned, so a caller's threads are never forked) takes events from
 the end of the list while the caller takes them from its start, so the worker's start-up (imports
 and the compiled kernels' load, ~1.5 s) costs nothing when the events are few, and 100 events take
@@ -9,7 +9,7 @@ back the ``EventAnalysis`` with the event as the caller found it: the same code 
 (BLAS on one thread: replay/startup.py), so the same numbers as in the caller
 (tests/replay/test_spans.py). Assumed: an event's analysis reads only rows of its span (what a
 span read holds of it is all that the whole-log read gives; an event not inside one span is
-analysed by the caller).
+analyzed by the caller).
 """
 from __future__ import annotations
 

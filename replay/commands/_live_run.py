@@ -170,7 +170,7 @@ def _report(args, session, end, latency, opt, bus_error) -> int:
     if end.reason == "bus error":
         where = "" if end.t_last_s is None else f" after the frame at t = {end.t_last_s:.3f} s ({_iso(end.t_last_epoch_s)})"
         mid = "" if end.open_event is None else (f", mid-event {end.open_index} (locked at t = "
-                                                 f"{end.open_event.t_lock_s:.3f} s; analysed as the data stand)")
+                                                 f"{end.open_event.t_lock_s:.3f} s; analyzed as the data stand)")
         raise bus_error(opt.name, f"the bus went away{where}{mid}: {end.error}{kept}")
     return 0
 

@@ -29,7 +29,7 @@ Exit status: 0; 2 when any log could not be read (its row says why) or the input
 (an empty folder, a glob matching nothing: nothing is written); 3 with --fail-on unstable /
 mismatch when an event is; 1 for an error of the command itself (OUT_DIR one of the inputs).
 Results are cached in OUT_DIR/cache by content hash (log, its manifest, parameter files,
-options): a re-run only analyses what changed, unless --force.
+options): a re-run only analyzes what changed, unless --force.
 
 examples:
   rigreplay batch sample_logs -o out/batch
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         res = run_batch(args.inputs, args.output, opt=opt, workers=args.workers or default_workers(),
                         scheduler=args.scheduler, force=args.force, progress=not args.no_progress,
                         tables_only=args.tables_only)
-    except NoLogsError as exc:  # nothing to analyse: an error of the inputs (exit 2), nothing written
+    except NoLogsError as exc:  # nothing to analyze: an error of the inputs (exit 2), nothing written
         print(f"error: {exc}", file=sys.stderr)
         return 2
     n_files = len({r["file"] for r in res.rows})

@@ -5,7 +5,7 @@ an ``Inbox`` (a BufferedReader) from a thread of its own (``"notifier"``); eithe
 to the recorder (its writer is a Listener) as it comes. The loop ends on ``stop()`` (Ctrl-C,
 SIGTERM), a bus error, no frame for ``idle_stop_s`` or after ``duration_s``; however it ends, the
 reading stops, the frames still waiting are processed, the session is closed (an open event
-analysed as it stands) and the recording closed under its final name."""
+analyzed as it stands) and the recording closed under its final name."""
 from __future__ import annotations
 
 import time

@@ -39,7 +39,7 @@ class LiveOptions:
     settled_mps: float = 0.05  # "alike": two v* measured within this
     model_every_s: float | None = None  # the model alongside of an open event again this often (None: once,
     # when the seed window after the rest is in; the whole run comes with the final result)
-    max_event_s: float = 600.0  # an event open longer is analysed as it stands (memory stays bounded)
+    max_event_s: float = 600.0  # an event open longer is analyzed as it stands (memory stays bounded)
     workers: int = 1  # 1: two analysis worker processes (causal estimates; model and final); 0: in the session
     keep_events: int = 20  # the last events kept whole (the .rrd summary); older ones as their results only
     analysis: AnalysisOptions = DEFAULT_OPTIONS
@@ -193,7 +193,7 @@ class LiveSession:
 
     # ------------------------------------------------------------------ the end
     def close(self) -> Tick:
-        """The session ends (Ctrl-C, SIGTERM, the bus gone, the time up): an open event is analysed
+        """The session ends (Ctrl-C, SIGTERM, the bus gone, the time up): an open event is analyzed
         as the data stand (the log ends mid-event), every pending job waited for."""
         tick = Tick(self.recording, 0)
         if self.open is not None and self.recording is not None:

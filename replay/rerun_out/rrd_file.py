@@ -44,7 +44,7 @@ def rrd_file(path: str | Path, stream, *, blueprint=None):
 
 
 def write_rrd(analysis, path: str | Path) -> float:
-    """One analysed recording with its default layout; returns the seconds spent in Rerun. Long
+    """One analyzed recording with its default layout; returns the seconds spent in Rerun. Long
     series go out a piece at a time (``send.SEND_CHUNK_SAMPLES``): memory stays bounded."""
     from .blueprint import for_analysis
     from .send import send_analysis

@@ -80,7 +80,7 @@ def test_the_cli_says_one_error_line(tmp_path, capsys):
     assert not (tmp_path / "out.csv").exists()
 
 
-def test_a_batch_records_it_and_analyses_the_good_log(tmp_path, monkeypatch):
+def test_a_batch_records_it_and_analyzes_the_good_log(tmp_path, monkeypatch):
     from rigreplay.replay import batch_outputs
     from rigreplay.replay.batch import run_batch
 

@@ -16,7 +16,7 @@ from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
 from ..conftest import SAMPLES
 
 
-def _analyse(name):
+def _analyze(name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rec = open_recording(SAMPLES / name)
@@ -26,7 +26,7 @@ def _analyse(name):
 
 @pytest.fixture(scope="module")
 def tire2():
-    return _analyse("tire2_v10.blf")
+    return _analyze("tire2_v10.blf")
 
 
 def test_tire2_events_match_the_simulators_truth(tire2):
@@ -53,7 +53,7 @@ def test_tire2_v_star_measured_and_model_agree_with_truth(tire2):
 
 
 def test_tire1_is_stable_above_the_floor():
-    a, truth = _analyse("tire1_v10.asc")
+    a, truth = _analyze("tire1_v10.asc")
     s = a.events[0].summary()
     assert s.v_star_measured_mps is None and s.v_star_measured_ci_mps is None
     assert s.v_star_measured_status == "stable_above_floor"
@@ -61,10 +61,10 @@ def test_tire1_is_stable_above_the_floor():
 
 
 def test_two_events_and_no_event():
-    a, truth = _analyse("tire2_two_events.blf")
+    a, truth = _analyze("tire2_two_events.blf")
     assert [round(e.event.t_lock_s, 1) for e in a.events] == [round(e["t_lock_s"], 1) for e in truth["events"]]
     assert all(e.v_star_measured.v_star_mps == pytest.approx(truth["v_star_mps"], abs=0.25) for e in a.events)
-    none, _ = _analyse("tire1_coastdown.log")
+    none, _ = _analyze("tire1_coastdown.log")
     assert none.events == [] and "no braking event" in none.notes[0]
 
 

@@ -24,7 +24,7 @@ def test_notes_travel_on_the_recording_not_as_warnings():
 
 
 def test_threads_keep_their_logs_notes_apart():
-    """A threaded Dask worker analyses logs side by side: each Recording has its own notes only."""
+    """A threaded Dask worker analyzes logs side by side: each Recording has its own notes only."""
     want_cut = set(open_log(CUT).notes)
     want_clean = set(open_log(CLEAN).notes)
     assert want_cut and want_cut.isdisjoint(want_clean)

@@ -130,7 +130,7 @@ def test_the_plan_takes_every_group_with_a_frame_in_a_span():
 
 
 @pytest.mark.slow
-def test_events_analysed_in_a_worker_process_are_the_callers(multi, monkeypatch):
+def test_events_analyzed_in_a_worker_process_are_the_callers(multi, monkeypatch):
     """A long log's events side by side (replay/analysis/event_workers.py): with two events and one
     worker, the worker takes the second; the results are those of the caller alone."""
     import dataclasses
