@@ -159,7 +159,7 @@ SLOW = (
 
 
 # the longest tests (tens of seconds: a browser, a cluster, processes on a bus, the native viewer,
-# the fault battery): run first, so that with `-n 2` the other worker takes the many short ones
+# the fault battery): run first, so that with `make test`'s workers the others take the many short ones
 # beside them instead of one worker finishing a long test alone at the end (`make test` runs
 # `--dist worksteal`: a worker that runs out takes the not-yet-run tests off the other's queue;
 # `load` handed them out in fixed rounds, and one worker often stood idle at the end: 136 -> 115 s)
