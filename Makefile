@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    := out
 
-.PHONY: setup demo test wheel-check bench clean samples
+.PHONY: setup demo test quick wheel-check bench clean samples
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,12 @@ test: $(STAMP) $(KERNELS) test-deps
 	  $(BYTECODE) $(PY) -m pytest -n 3 --dist worksteal -q --durations=15; suite=$$?; \
 	  wait $$wheel; check=$$?; echo "== the wheel check (.ci/wheel_check.py)"; cat $(VENV)/wheel-check.log; \
 	  [ $$suite = 0 ] || exit $$suite; [ $$check = 0 ] || { echo "the wheel check failed"; exit $$check; }
+
+# The inner loop: ruff and the tests not marked slow (tests/conftest.py SLOW), on two workers
+# (measured here: 16.7 s; 27.5 s in one process)
+quick: $(STAMP) $(KERNELS)
+	$(VENV)/bin/ruff check .
+	$(BYTECODE) $(PY) -m pytest -m "not slow" -n 2 -q
 
 # The screenshot tests' tools, installed once where missing (as root, with apt-get; npm for
 # puppeteer-core): Xvfb and Mesa's software Vulkan driver for the native viewer (tests/web/native.py),
