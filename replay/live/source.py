@@ -3,6 +3,7 @@
 from it in batches as ``RawFrames``, the decoders' layer 1."""
 from __future__ import annotations
 
+import operator
 import queue
 import time
 from dataclasses import dataclass, field
@@ -177,19 +178,15 @@ class DirectInbox:
 MAX_FRAMES = 1 << 18  # a batch holds at most this many frames (the last one, of those waiting)
 
 
-_FIELDS = None  # name -> operator.attrgetter of a Message's header fields, made once
+# name -> operator.attrgetter of a Message's fields
+_FIELDS = {k: operator.attrgetter(k) for k in ("timestamp", "arbitration_id", "is_extended_id", "is_fd",
+                                               "is_remote_frame", "is_error_frame", "dlc", "data")}
 
 
 def raw_frames(msgs) -> RawFrames:
     """python-can Messages as ``RawFrames`` (what the decoders' SignalDecoder takes): each header
     field read in one pass straight into its array (``attrgetter`` and ``np.fromiter``: no Python
     frame, no tuple, per message)."""
-    import operator
-
-    global _FIELDS
-    if _FIELDS is None:
-        _FIELDS = {k: operator.attrgetter(k) for k in ("timestamp", "arbitration_id", "is_extended_id", "is_fd",
-                                                        "is_remote_frame", "is_error_frame", "dlc", "data")}
     n = len(msgs)
 
     def field(name: str, dtype) -> np.ndarray:
