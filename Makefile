@@ -7,10 +7,17 @@ OUT    := out
 
 .PHONY: setup demo test quick wheel-check bench clean samples
 
-$(STAMP): pyproject.toml
+# The venv is installed from the lock (requirements.lock: every dependency, extra and build tool
+# pinned with its hashes), then the project itself, editable, built without isolation by the locked
+# setuptools (no unpinned download). The wheel's own requirements stay ranges (pyproject.toml).
+$(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[test,cluster,http]"
+	@echo "installing the locked dependencies (requirements.lock; pip's output in $(VENV)/install.log) ..."
+	@$(PY) -m pip install --require-hashes --no-deps -r requirements.lock > $(VENV)/install.log 2>&1 \
+	  || { grep -v "^WARNING: Location" $(VENV)/install.log; exit 1; }
+	@$(PY) -m pip install --no-deps --no-build-isolation -e . >> $(VENV)/install.log 2>&1 \
+	  || { grep -v "^WARNING: Location" $(VENV)/install.log; exit 1; }
+	$(PY) -m pip check
 	touch $(STAMP)
 
 # the compiled kernels, compiled again whenever a file that defines one changed (else the first

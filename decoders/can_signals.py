@@ -10,6 +10,7 @@ DBC says are counted and reported, never decoded silently.
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,8 +65,10 @@ def _check_dbc(path: Path, db, raw: bytes, text: str, fmt: str | None) -> None:
     """What loads but is suspect: signals that overlap (cantools' strict check), a file that looks
     cut (a message count below the BO_ lines, no final line break), and signals whose scale is 0
     or not finite (every value would be the offset: they are left empty, never decoded to a
-    constant)."""
+    constant), signals or messages named twice (the first definition kept)."""
+    _check_names(path, db)
     _check_scales(path, db)
+    _check_fields(path, db)
     if path.suffix.lower() != ".dbc":
         return
     try:
@@ -79,6 +82,54 @@ def _check_dbc(path: Path, db, raw: bytes, text: str, fmt: str | None) -> None:
         tail = ", and no line break at its end" if unended else ""
         note(f"{path}: {len(db.messages)} messages loaded of {declared} BO_ lines{tail}: the file may be cut",
                       DecodeWarning, stacklevel=3)
+
+
+def _check_names(path: Path, db) -> None:
+    """A message that lists a signal twice (or a DBC that names two messages alike) is ambiguous:
+    which definition did the logger mean? The first in cantools' order is kept (its signals sorted
+    by start bit: the lowest start bit) and the others dropped, with a warning naming each, the one
+    decoded and whether the definitions differ. Decoded columns are keyed by name, so a second
+    definition would otherwise write into the first one's column (or past the decoded block)."""
+    said = []
+    seen_messages: dict[str, object] = {}
+    for m in list(db.messages):
+        first = seen_messages.setdefault(m.name, m)
+        if first is not m:
+            db.messages.remove(m)
+            said.append(f"message {m.name} defined twice (0x{first.frame_id:X} kept, 0x{m.frame_id:X} not decoded)")
+            continue
+        kept: dict[str, object] = {}
+        dropped = []
+        for sig in m.signals:
+            other = kept.setdefault(sig.name, sig)
+            if other is not sig:
+                same = (other.start, other.length, other.byte_order, other.is_signed, other.scale, other.offset) == (
+                    sig.start, sig.length, sig.byte_order, sig.is_signed, sig.scale, sig.offset)
+                dropped.append(sig)
+                said.append(f"{m.name}.{sig.name} defined twice ({'the same layout' if same else 'different layouts'}:"
+                            f" the one from start bit {other.start}, {other.length} bits, decoded)")
+        if dropped:
+            m.signals[:] = [sig for sig in m.signals if not any(sig is d for d in dropped)]
+            with contextlib.suppress(Exception):  # cantools' own codec only (the decode reads the signals list)
+                m.refresh(strict=False)
+    if said:
+        if hasattr(db, "refresh"):
+            db.refresh()
+        note(f"{path}: {len(said)} name(s) defined twice in the DBC, one definition used (check the DBC): "
+             f"{'; '.join(said[:6])}{' ...' if len(said) > 6 else ''}", DecodeWarning, stacklevel=4)
+
+
+def _check_fields(path: Path, db) -> None:
+    """Signals no CAN frame can hold as written (no bits, more than 64, a start past a CAN FD
+    frame's 64 bytes, an IEEE float of neither 32 nor 64 bits): left empty, with a warning
+    (``dbc_kernel._decodable``), never read."""
+    from .dbc_kernel import _decodable
+
+    bad = [f"{m.name}.{s.name} ({s.length} bits from bit {s.start}{', float' if s.is_float else ''})"
+           for m in db.messages for s in m.signals if not _decodable(s)]
+    if bad:
+        note(f"{path}: {len(bad)} signal(s) no frame can hold as written, left empty: {', '.join(bad[:8])}"
+             f"{' ...' if len(bad) > 8 else ''}", DecodeWarning, stacklevel=4)
 
 
 def _check_scales(path: Path, db) -> None:

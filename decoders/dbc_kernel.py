@@ -40,6 +40,9 @@ class MessageLayout:
     mux_from: np.ndarray
     out_row: np.ndarray  # row of the output block (1 + k; row 0 is t_s), -1: decoded only to select others
 
+    def __post_init__(self):
+        check_layout(self)  # a layout that exists is one the kernel can run (below)
+
     @property
     def out_names(self) -> list[str]:
         return [n for n, r in sorted(zip(self.names, self.out_row.tolist(), strict=True), key=lambda x: x[1]) if r >= 0]
@@ -54,9 +57,31 @@ def _msb(start: int) -> int:
     return (start // 8) * 8 + (7 - start % 8)
 
 
+class LayoutError(ValueError):
+    """A layout, or the arrays given with it, that the compiled decode would read or write out of
+    bounds with: refused before the loop (the kernel itself checks no index, for speed)."""
+
+
+MAX_BITS = 64  # the kernel's raw word; a signal wider than that (or of no bits) is never decoded
+MAX_FRAME_BYTES = 64  # CAN FD's largest frame
+NEVER = np.iinfo(np.int64).max  # ``need`` of a signal the kernel cannot read: no frame is that long
+
+
+def _decodable(s) -> bool:
+    """What the kernel can read: 1..64 bits (an IEEE float: exactly 32 or 64) starting inside a
+    CAN FD frame. Anything else stays NaN (as a frame too short for it), never read."""
+    n, start = int(s.length), int(s.start)
+    if not (1 <= n <= MAX_BITS and 0 <= start < 8 * MAX_FRAME_BYTES):
+        return False
+    return not s.is_float or n in (32, 64)
+
+
 def _decode_order(message) -> list:
-    """The signals with each multiplexer before the signals it selects (cascades followed)."""
-    by_name = {s.name: s for s in message.signals}
+    """The signals with each multiplexer before the signals it selects (cascades followed); a
+    name listed twice is taken once, its first definition (``can_signals._check_names`` warns)."""
+    by_name: dict = {}
+    for s in message.signals:
+        by_name.setdefault(s.name, s)
     order: list = []
     seen: set[str] = set()
 
@@ -69,7 +94,7 @@ def _decode_order(message) -> list:
         seen.add(s.name)
         order.append(s)
 
-    for s in message.signals:
+    for s in by_name.values():
         visit(s)
     return order
 
@@ -79,14 +104,20 @@ def layout_of(message, keep: set[str] | None = None) -> MessageLayout:
     only where a kept one's multiplexer needs them."""
     order = _decode_order(message)
     index = {s.name: i for i, s in enumerate(order)}
-    kept = [s.name for s in message.signals if keep is None or s.name in keep]
+    kept = list(dict.fromkeys(s.name for s in message.signals if keep is None or s.name in keep))
     out_row = np.array([1 + kept.index(s.name) if s.name in kept else -1 for s in order], np.int64)
-    first, need, mux_ids, mux_from = [], [], [], [0]
+    first, need, length, mux_ids, mux_from = [], [], [], [], [0]
     for s in order:
         little = s.byte_order == "little_endian"
-        first.append(s.start if little else _msb(s.start))
-        last = (s.start + s.length - 1) // 8 if little else (_msb(s.start) + s.length - 1) // 8
-        need.append(last + 1)
+        if _decodable(s):
+            first.append(s.start if little else _msb(s.start))
+            length.append(int(s.length))
+            last = (s.start + s.length - 1) // 8 if little else (_msb(s.start) + s.length - 1) // 8
+            need.append(last + 1)
+        else:  # read from no frame: no frame has this many bytes
+            first.append(0)
+            length.append(1)
+            need.append(NEVER)
         has_mux = s.multiplexer_ids is not None and s.multiplexer_signal in index
         mux_ids += [int(x) for x in (s.multiplexer_ids if has_mux else ())]
         mux_from.append(len(mux_ids))
@@ -95,11 +126,41 @@ def layout_of(message, keep: set[str] | None = None) -> MessageLayout:
     parent = [index[s.multiplexer_signal] if s.multiplexer_ids is not None and s.multiplexer_signal in index else -1
               for s in order]
     return MessageLayout(
-        tuple(s.name for s in order), np.array(first, np.int64), np.array([s.length for s in order], np.int64),
+        tuple(s.name for s in order), np.array(first, np.int64), np.array(length, np.int64),
         np.array([s.byte_order == "little_endian" for s in order], np.bool_), np.array(kind, np.int64),
         np.array([float(s.scale) for s in order]), np.array([float(s.offset) for s in order]),
         np.array(need, np.int64), np.array(parent, np.int64), np.array(mux_ids, np.uint64),
         np.array(mux_from, np.int64), out_row)
+
+
+def check_layout(layout: MessageLayout) -> None:
+    """Every index the kernel takes from the layout inside its arrays: one length for every
+    per-signal array, 1..64 bits, fields inside the bytes ``need`` says, parents decoded before
+    the signals they select, mux ranges inside ``mux_ids``, output rows distinct."""
+    n = layout.first_bit.size
+    per_signal = (layout.length, layout.little, layout.kind, layout.scale, layout.offset, layout.need,
+                  layout.parent, layout.out_row)
+    if len(layout.names) != n or any(a.shape != (n,) for a in per_signal) or layout.mux_from.shape != (n + 1,):
+        raise LayoutError("the layout's arrays differ in length")
+    if len(set(layout.names)) != n:
+        raise LayoutError("a signal is named twice in the layout")
+    if n == 0:
+        return
+    if (layout.length < 1).any() or (layout.length > MAX_BITS).any() or (layout.first_bit < 0).any():
+        raise LayoutError("a signal of no bits, of more than 64, or before the frame's first bit")
+    readable = layout.need != NEVER
+    last_byte = (layout.first_bit + layout.length - 1) // 8
+    if (layout.need[readable] < last_byte[readable] + 1).any() or (layout.need < 1).any():
+        raise LayoutError("a signal reads past the bytes the layout says it needs")
+    if ((layout.kind < UNSIGNED) | (layout.kind > FLOAT64)).any():
+        raise LayoutError("a signal of an unknown kind")
+    if ((layout.parent >= np.arange(n)) | (layout.parent < -1)).any():
+        raise LayoutError("a multiplexed signal before its multiplexer")
+    if layout.mux_from[0] != 0 or (np.diff(layout.mux_from) < 0).any() or layout.mux_from[-1] != layout.mux_ids.size:
+        raise LayoutError("the multiplexer values' ranges do not cover their array")
+    rows = layout.out_row[layout.out_row >= 0]
+    if (rows < 1).any() or np.unique(rows).size != rows.size:
+        raise LayoutError("two signals write one output row")
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -161,7 +222,7 @@ def decode_rows(payload, starts, ends, rows, t_all, first_bit, length, little, k
         lost = False
         for s in range(n_sig):
             fits = size >= need[s]
-            lost = lost or not fits
+            lost = lost or (not fits and need[s] != NEVER)  # (a field no frame can hold: not a short frame)
             v = _field(payload, a, first_bit[s], length[s], little[s]) if fits else np.uint64(0)
             raw[s] = v
             good = fits
@@ -209,8 +270,30 @@ NO_VALID = np.zeros((0, 0), np.bool_)
 def decode_into(layout: MessageLayout, payload: np.ndarray, starts: np.ndarray, ends: np.ndarray, rows: np.ndarray,
                 t_s: np.ndarray, out: np.ndarray, at: int, valid: np.ndarray = NO_VALID) -> int:
     """``decode_rows`` with the layout's arrays; returns the frames too short for some signal.
-    For a batch's ``RawFrames``: ``starts, ends = offsets[:-1], offsets[1:]`` (views, no copy)."""
+    For a batch's ``RawFrames``: ``starts, ends = offsets[:-1], offsets[1:]`` (views, no copy).
+
+    Every index the loop will take is checked first (``check_layout`` once per layout; here the
+    frames' rows and byte ranges, the output block's shape): a ``LayoutError``, never a write
+    past an array."""
+    _check_call(layout, payload, starts, ends, rows, t_s, out, valid, at)
     return int(decode_rows(payload, starts, ends, rows, t_s, *layout.arrays(), out, valid, at))
+
+
+def _check_call(layout, payload, starts, ends, rows, t_s, out, valid, at) -> None:
+    if payload.ndim != 1 or starts.ndim != 1 or ends.shape != starts.shape or t_s.shape != starts.shape:
+        raise LayoutError("the frames' arrays differ in length")
+    rows_out = layout.out_row.max(initial=0)
+    if out.ndim != 2 or out.shape[0] <= rows_out or at < 0 or at + rows.size > out.shape[1]:
+        raise LayoutError(f"an output block of {out.shape} for {rows_out + 1} rows of {rows.size} frames at {at}")
+    if valid.size and valid.shape != out.shape:
+        raise LayoutError("the validity block is not the output block's shape")
+    if rows.size == 0:
+        return
+    if rows.min() < 0 or rows.max() >= starts.size:
+        raise LayoutError("a frame row outside the batch")
+    a, b = starts[rows], ends[rows]
+    if a.min() < 0 or (b < a).any() or b.max() > payload.size:
+        raise LayoutError("a frame's bytes outside the batch's payload")
 
 
 @nb.njit(cache=True, nogil=True)

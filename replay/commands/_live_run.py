@@ -71,7 +71,7 @@ def _sink(args, stream, blueprint):
 
     @contextlib.contextmanager
     def viewer():
-        server = None
+        server = spawned = None
         if args.serve_web:
             _, _, server = VIEWER_SINKS["serve-web"](
                 stream, blueprint, open_browser=not args.no_browser, web_port=args.web_port, grpc_port=args.grpc_port,
@@ -79,10 +79,13 @@ def _sink(args, stream, blueprint):
         elif args.connect is not None:
             VIEWER_SINKS["connect"](stream, blueprint, url=args.connect or None)
         elif not args.no_viewer:
-            VIEWER_SINKS["spawn"](stream, blueprint)
+            spawned = VIEWER_SINKS["spawn"](stream, blueprint)
         try:
             yield stream
-            stream.flush()
+            if spawned is not None:
+                spawned.flush(stream)  # never waits on a viewer that has exited
+            else:
+                stream.flush()
         finally:
             if server is not None:
                 stop_server(server)
@@ -98,12 +101,14 @@ def run_live(args) -> int:
     from ..live.recorder import Recorder, check_record_path
     from ..live.source import BusError, BusOptions, open_bus, parse_options
     from ..rerun_out.live_bus import live_blueprint
-    from ..rerun_out.sinks import new_stream
+    from ..rerun_out.sinks import check_can_spawn, new_stream
 
     if args.rrd is not None and args.rrd.suffix.lower() != ".rrd":
         raise OutputError(str(args.rrd), "the output must be an .rrd file")
     if args.record is not None:
         check_record_path(args.record)
+    if args.rrd is None and not args.serve_web and args.connect is None and not args.no_viewer:
+        check_can_spawn()  # before the bus is opened
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     db, cmap = load_dbc(args.dbc), load_map(args.channels)
     opt = BusOptions(args.interface, args.channel, args.bitrate, parse_options(args.bus_option))

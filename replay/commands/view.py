@@ -77,12 +77,14 @@ def ignoring_stop_signals():
 def run(args: argparse.Namespace) -> int:
     from ...models.errors import ArgumentError
     from ..rerun_out.blueprint import for_analysis
-    from ..rerun_out.sinks import check_web_ports, new_stream
+    from ..rerun_out.sinks import check_can_spawn, check_web_ports, new_stream
 
     if args.pace < 0:
         raise ArgumentError("--pace", f"must be >= 0, got {args.pace}")
     if args.serve_web:  # a taken port said before the analysis (and checked again as the server starts)
         check_web_ports(bind=args.bind, web_port=args.web_port, grpc_port=args.grpc_port)
+    if not args.serve_web and args.connect is None:  # said before the analysis, not after it
+        check_can_spawn()
     analysis, _ = analyze_args(args)
     print_summary(analysis)
     stream = new_stream(analysis.recording.path)
@@ -95,8 +97,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _show(args, analysis, stream, bp) -> int:
     """Send the analysis to the viewer ``args`` asks for (served until interrupted with --serve-web)."""
-    import os
-    import sys
     import time
 
     from tqdm import tqdm
@@ -106,7 +106,7 @@ def _show(args, analysis, stream, bp) -> int:
     from ..rerun_out.send import send_analysis
     from ..rerun_out.sinks import VIEWER_SINKS, stop_server
 
-    server = None
+    server = spawned = None
     try:
         if args.serve_web:
             def announce(page, url):
@@ -117,10 +117,7 @@ def _show(args, analysis, stream, bp) -> int:
         elif args.connect is not None:
             VIEWER_SINKS["connect"](stream, bp, url=args.connect or None)
         else:
-            if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-                print("warning: no display (DISPLAY / WAYLAND_DISPLAY unset): a spawned viewer cannot open a window "
-                      "here; use --serve-web, --connect URL, or `rigreplay export LOG -o OUT.rrd`", file=sys.stderr)
-            VIEWER_SINKS["spawn"](stream, bp)
+            spawned = VIEWER_SINKS["spawn"](stream, bp)
         if args.pace > 0:
             with tqdm(total=round(analysis.recording.duration_s, 2), unit="s log", desc="live replay") as bar:
                 def progress(now, _end):
@@ -128,7 +125,10 @@ def _show(args, analysis, stream, bp) -> int:
                 replay_live(stream, analysis, pace=args.pace, progress=progress)
         else:
             send_analysis(stream, analysis)
-        stream.flush()
+        if spawned is not None:
+            spawned.flush(stream)  # never waits on a viewer that has exited
+        else:
+            stream.flush()
         while args.serve_web:  # serve until Ctrl-C
             time.sleep(1)
     except KeyboardInterrupt:

@@ -43,8 +43,127 @@ def viewer_binary() -> str | None:
     return str(binary) if binary is not None and binary.is_file() else viewer_executable()
 
 
-def to_spawned_viewer(stream, blueprint, **_) -> None:
-    rr.spawn(recording=stream, default_blueprint=blueprint, executable_path=viewer_executable())
+NO_DISPLAY = "no display for the viewer: use export -o OUT.rrd or view --serve-web"
+
+
+class ViewerUnavailable(ReplayError):
+    """A spawned viewer cannot show anything here (no display, it failed to start, it exited):
+    said in one line, with what to do instead."""
+
+    def __init__(self, what: str):
+        self.source, self.what = "viewer", what
+        Exception.__init__(self, what)
+
+
+def display_available() -> bool:
+    """Whether a window can open: on Linux an X or Wayland display must be named (elsewhere the
+    system's own window server is assumed)."""
+    import os
+
+    if not sys.platform.startswith("linux"):
+        return True
+    return any(os.environ.get(k) for k in ("DISPLAY", "WAYLAND_DISPLAY", "WAYLAND_SOCKET"))
+
+
+def check_can_spawn() -> None:
+    """Before any work: ``ViewerUnavailable`` where a spawned viewer could not open a window."""
+    if not display_available():
+        raise ViewerUnavailable(NO_DISPLAY)
+
+
+class SpawnedViewer:
+    """A viewer this process started (in a session of its own, so it outlives the command, as a
+    window the user is looking at should). ``check`` raises ``ViewerUnavailable`` once it has
+    exited, with the first line it printed; ``flush`` sends what is buffered without ever waiting
+    on a viewer that is gone."""
+
+    def __init__(self, proc, log):
+        self.proc, self.log = proc, log
+
+    def said(self) -> str:
+        self.log.seek(0)
+        lines = [ln.strip() for ln in self.log.read().decode("utf-8", "replace").splitlines() if ln.strip()]
+        errors = [ln for ln in lines if "error" in ln.lower()] or lines
+        return errors[0][:200] if errors else f"exit status {self.proc.returncode}"
+
+    def check(self, *, when: str) -> None:
+        if self.proc.poll() is not None:
+            raise ViewerUnavailable(f"the viewer exited {when} ({self.said()}): "
+                                    "use export -o OUT.rrd or view --serve-web")
+
+    def stop(self) -> None:
+        import os
+        import signal
+
+        if self.proc.poll() is None:
+            import contextlib
+
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait()  # reaped: no defunct child left
+
+    def flush(self, stream, *, limit_s: float = 120.0) -> None:
+        """Flush in short steps, looking at the viewer between them (the SDK's flush would wait on a
+        viewer that is gone for as long as it is told to)."""
+        import time
+
+        end = time.monotonic() + limit_s
+        while True:
+            try:
+                stream.flush(timeout_sec=1.0)
+                done = True
+            except RuntimeError as exc:  # the SDK raises at its timeout, and when the connection is severed
+                self.check(when="while the data were sent")
+                if "time" not in str(exc).lower():
+                    raise ViewerUnavailable(f"the connection to the viewer failed ({str(exc).splitlines()[0]}): "
+                                            "use export -o OUT.rrd or view --serve-web") from None
+                done = False
+            self.check(when="while the data were sent")
+            if done:
+                return
+            if time.monotonic() > end:
+                raise ViewerUnavailable(f"the viewer took more than {limit_s:g} s to take the data: "
+                                        "use export -o OUT.rrd or view --serve-web")
+
+
+def to_spawned_viewer(stream, blueprint, *, port: int = 9876, start_timeout_s: float = 10.0, **_) -> SpawnedViewer | None:
+    """Start the viewer (rerun-sdk's binary, run directly: its exit is ours to see), wait until it
+    listens, then stream to it. A viewer already listening on the port is used as it is (as
+    ``rr.spawn`` does; None returned). Raises ``ViewerUnavailable`` — never waits for ever — where
+    there is no display, the viewer exits as it starts, or it does not listen within
+    ``start_timeout_s``; a viewer that failed is killed and reaped."""
+    import os
+    import subprocess
+    import tempfile
+    import time
+
+    check_can_spawn()
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    if reachable(url, timeout_s=0.5):
+        stream.connect_grpc(url, default_blueprint=blueprint)
+        return None
+    exe = viewer_binary()
+    if exe is None:
+        raise ViewerUnavailable("no Rerun viewer program found (rerun-sdk's `rerun`): "
+                                "use export -o OUT.rrd or view --serve-web")
+    log = tempfile.TemporaryFile()  # noqa: SIM115 -- lives as long as the viewer's handle
+    proc = subprocess.Popen([exe, "--port", str(port), "--memory-limit", "75%", "--server-memory-limit", "1GiB",
+                             "--expect-data-soon"], stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                            start_new_session=True, env={**os.environ, "RERUN_APP_ONLY": "true"})
+    viewer = SpawnedViewer(proc, log)
+    end = time.monotonic() + start_timeout_s
+    try:
+        while not reachable(url, timeout_s=0.2):
+            viewer.check(when="as it started")
+            if time.monotonic() > end:
+                raise ViewerUnavailable(f"the viewer did not start within {start_timeout_s:g} s: "
+                                        "use export -o OUT.rrd or view --serve-web")
+            time.sleep(0.1)
+    except BaseException:
+        viewer.stop()
+        raise
+    stream.connect_grpc(url, default_blueprint=blueprint)
+    return viewer
 
 
 def reachable(url: str | None, *, timeout_s: float = 3.0) -> bool:

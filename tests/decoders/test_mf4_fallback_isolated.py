@@ -1,7 +1,12 @@
 """An MF4 the direct block reader declines is read by asammdf (its arrays, else python-can's
 MF4Reader) in a child process (decoders/mf4_fallback.py): asammdf segfaults on some damaged
 files, and that is one ``error:`` line of the CLI, one error row of a batch, never the end of
-the process. A file the direct reader takes starts no child."""
+the process. A file the direct reader takes starts no child.
+
+The crash is made here, not borrowed from a third party's bug: ``crashing_child`` replaces the
+child's code with one that kills itself with SIGSEGV, so the tests hold whatever asammdf a machine
+has. One test (``test_the_real_asammdf_crash``) tracks asammdf's own behaviour on the crafted file
+and skips, saying so, where that asammdf reads it."""
 from __future__ import annotations
 
 import shutil
@@ -46,7 +51,7 @@ def _channel_block(raw: bytes, name: str) -> int:
 
 
 def _segfaulting(path):
-    """A log on which asammdf (8.8.28) segfaults. Found by mutating python-can-written logs
+    """A log the direct reader declines, on which asammdf 8.8.28 segfaulted. Found by mutating python-can-written logs
     and reading each in a child: seed 2124 of that search set byte 4302 of this 10520-byte file
     to 160 — the third byte of the ``CAN_DataFrame.IDE`` channel's byte offset in the record, 13,
     which becomes 0xA0000D, 10 MB past the 84-byte record. The direct reader declines the file
@@ -61,14 +66,37 @@ def _segfaulting(path):
     return path
 
 
-def test_asammdf_crashing_is_a_corrupt_log_error_naming_the_signal(tmp_path):
+@pytest.fixture
+def crashing_child(monkeypatch):
+    """The fallback's child dies of SIGSEGV as asammdf did on a damaged file (a real signal, raised
+    by the child on itself: the parent sees exactly what a crash in asammdf shows it)."""
+    monkeypatch.setattr(mf4, "CHILD_CODE", "import os, signal; os.kill(os.getpid(), signal.SIGSEGV)")
+
+
+def test_the_real_asammdf_crash(tmp_path):
+    """Tracks an upstream behaviour: asammdf 8.8.28 segfaulted on the crafted file; later releases
+    read it. Where the installed asammdf does not crash, this skips with the version."""
+    import asammdf
+
+    path = _segfaulting(tmp_path / "crash.mf4")
+    try:
+        mf4.read_mf4(path)
+    except CorruptLogError as exc:
+        if "crashed" not in str(exc):
+            pytest.skip(f"asammdf {asammdf.__version__} does not crash on the crafted file: {exc}")
+        assert "signal 11, SIGSEGV" in str(exc) and exc.source == str(path)
+    else:
+        pytest.skip(f"asammdf {asammdf.__version__} reads the crafted file without crashing")
+
+
+def test_asammdf_crashing_is_a_corrupt_log_error_naming_the_signal(tmp_path, crashing_child):
     path = _segfaulting(tmp_path / "crash.mf4")
     with pytest.raises(CorruptLogError, match=r"asammdf crashed reading it \(signal 11, SIGSEGV\)") as exc:
         mf4.read_mf4(path)
     assert exc.value.source == str(path)
 
 
-def test_the_cli_says_one_error_line(tmp_path, capsys):
+def test_the_cli_says_one_error_line(tmp_path, capsys, crashing_child):
     """In this process: had asammdf run here, its crash would have ended the test run."""
     from rigreplay.replay.cli import main
 
@@ -80,7 +108,7 @@ def test_the_cli_says_one_error_line(tmp_path, capsys):
     assert not (tmp_path / "out.csv").exists()
 
 
-def test_a_batch_records_it_and_analyzes_the_good_log(tmp_path, monkeypatch):
+def test_a_batch_records_it_and_analyzes_the_good_log(tmp_path, monkeypatch, crashing_child):
     from rigreplay.replay import batch_outputs
     from rigreplay.replay.batch import run_batch
 
