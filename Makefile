@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    := out
 
-.PHONY: setup demo test quick wheel-check bench clean samples
+.PHONY: setup demo test quick wheel wheel-check bench clean samples lock test-oldest test-latest
 
 # The venv is installed from the lock (requirements.lock: every dependency, extra and build tool
 # pinned with its hashes), then the project itself, editable, built without isolation by the locked
@@ -19,6 +19,28 @@ $(STAMP): pyproject.toml requirements.lock
 	  || { grep -v "^WARNING: Location" $(VENV)/install.log; exit 1; }
 	$(PY) -m pip check
 	touch $(STAMP)
+
+# `make lock` refreshes requirements.lock (uv, itself locked, from the ranges in pyproject.toml and
+# the build tools in requirements/tools.in: every extra, hashes, any platform, Python 3.11); commit it.
+LOCK_EXTRAS := --extra test --extra cluster --extra http
+lock: $(STAMP)
+	$(VENV)/bin/uv pip compile pyproject.toml requirements/tools.in $(LOCK_EXTRAS) --generate-hashes \
+	  --python-version 3.11 --universal --no-header --upgrade -o requirements.lock
+
+# The wheel's requirements stay ranges; these install, in a scratch venv (.venv-oldest, .venv-latest),
+# the lowest version each range allows (uv's lowest-direct resolution) or the newest, and run the fast
+# tier there, its kernels cached apart: an upstream release shows up as a named failure here, not as a
+# red main. Tests that track an upstream behaviour say so in their name (test_the_real_*).
+RESOLUTION_oldest := lowest-direct
+RESOLUTION_latest := highest
+test-oldest test-latest: test-%: $(STAMP)
+	rm -rf $(VENV)-$*
+	$(PYTHON) -m venv $(VENV)-$*
+	$(VENV)/bin/uv pip install --quiet --python $(VENV)-$*/bin/python --resolution $(RESOLUTION_$*) \
+	  -e ".[test,cluster,http]"
+	$(VENV)/bin/uv pip freeze --python $(VENV)-$*/bin/python > $(VENV)-$*/versions.txt
+	@echo "== $* versions: $(VENV)-$*/versions.txt"
+	NUMBA_CACHE_DIR=$(abspath $(VENV)-$*)/numba-cache $(BYTECODE) $(VENV)-$*/bin/python -m pytest -m "not slow" -n 2 -q -p no:cacheprovider
 
 # the compiled kernels, compiled again whenever a file that defines one changed (else the first
 # command or test after an edit compiles, and prints that it does)
@@ -79,6 +101,11 @@ test-deps:
 	  else echo "test-deps: no npm: puppeteer-core not installed (the web viewer test will skip)"; fi; \
 	fi
 
+# The wheel to hand out: built from a clean copy, its numba kernels compiled in (dist/; .ci/build_wheel.py),
+# so an install's first command loads them instead of compiling for half a minute
+wheel: $(STAMP) $(KERNELS)
+	$(PY) .ci/build_wheel.py -o dist
+
 # What users install: the wheel built from a clean copy, in a clean venv, every command run from elsewhere
 wheel-check: $(STAMP) $(KERNELS)
 	$(PY) .ci/wheel_check.py
@@ -87,7 +114,7 @@ bench: $(STAMP) $(KERNELS)
 	for b in bench/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) $(OUT) .pytest_cache
+	rm -rf $(VENV) $(VENV)-oldest $(VENV)-latest $(OUT) dist .pytest_cache
 
 # Regenerate sample_logs/ with the project's rig simulator (deterministic: fixed seeds).
 SIM = $(VENV)/bin/rigreplay simulate --rig sample_logs/rig.toml

@@ -75,6 +75,23 @@ def growth_rate(tire: Tire, rig: Rig, v_mps, *, model: int | None = None, normal
     return growth_rate_packed(v_mps, p, tab)
 
 
+def hub_over_ring(tire: Tire, rig: Rig, v_mps: float, *, model: int | None = None,
+                  normal_load_n: float | None = None) -> float:
+    """|omega_w| / |omega_r| in the growth mode's eigenvector at drum speed ``v_mps``: how much the
+    hub moves when the ring oscillates in that mode (0 on a rigid suspension, whose hub is held)."""
+    p, tab = pack(tire, rig, model=model, normal_load_n=normal_load_n)
+    jac = frozen_jacobian(float(v_mps), p, tab)
+    if jac.shape[0] < 5:
+        return 0.0
+    lam, vec = np.linalg.eig(jac)
+    osc = np.abs(lam.imag) > 1e-9
+    if not osc.any():
+        return float("nan")
+    i = int(np.flatnonzero(osc)[np.argmax(lam.real[osc])])
+    ring = abs(vec[k.W_R, i])
+    return float(abs(vec[k.W_W, i]) / ring) if ring > 0 else float("inf")
+
+
 def quasi_static_margin(tire: Tire, rig: Rig, v_mps, *, normal_load_n: float | None = None):
     """Paper eqs 16-19: -g'(v) R^2 F_z - C_T; the rigid-suspension ring is unstable where > 0."""
     v = np.asarray(v_mps, float)

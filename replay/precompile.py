@@ -6,7 +6,10 @@ analyzed (events, the model alongside, the v* estimator), a small bifurcation sw
 friction fit run; numba caches what they compile (``cache=True``) beside the modules, so later
 processes load it instead of compiling. Prints what it did and how long it took.
 
-    python -m rigreplay.replay.precompile
+    python -m rigreplay.replay.precompile [--samples DIR]
+
+``--samples`` names the folder with the tire and rig files (default: the repository's
+sample_logs/ beside the package; ``make wheel`` names it for the package it installs).
 """
 from __future__ import annotations
 
@@ -18,8 +21,17 @@ import warnings
 from pathlib import Path
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m rigreplay.replay.precompile", description=__doc__.split("\n")[0])
+    ap.add_argument("--samples", type=Path, default=Path(__file__).resolve().parents[1] / "sample_logs",
+                    help="the folder holding tires/tire2.toml and rig.toml (default: the repository's sample_logs/)")
+    args = ap.parse_args(argv)
     os.environ.setdefault("RIGREPLAY_QUIET_COMPILE", "1")  # this is the compile step: no notice
+    from .startup import prepare
+
+    prepare()  # as the CLI's processes: the same kernels (for numba's generic CPU) compiled and cached
     t0 = time.perf_counter()
     print("rigreplay: compiling the numerical kernels (once per install) ...", flush=True)
     import numpy as np
@@ -30,7 +42,7 @@ def main() -> int:
     from .analysis.analyze import analyze
     from .cli import main as cli
 
-    root = Path(__file__).resolve().parents[1] / "sample_logs"
+    root = args.samples
     tire_f, rig_f = root / "tires" / "tire2.toml", root / "rig.toml"
     if not tire_f.exists():  # an installed package without the repository's sample logs
         print("  (no sample_logs/ beside the package: compiling on first use instead)")

@@ -3,6 +3,7 @@ library (``prepare``, first thing in ``cli.main``). Each measure leaves results 
 applies to the CLI's processes only (and the worker processes they start): a library user's
 process is left as its owner set it up. bench/bench_startup.py measures the effect.
 
+- numba's kernels for a generic CPU, so shipped ones load anywhere (``portable_kernels``).
 - OpenBLAS on one thread (``single_threaded_blas``).
 - numpy's large arrays on ordinary pages (``no_huge_page_advice``).
 - scipy's docstring tables skipped (``plain_scipy_docstrings``).
@@ -26,6 +27,16 @@ def single_threaded_blas() -> None:
     threads split the output, not the sums). OpenBLAS reads this when numpy loads: set before
     any command imports numpy, and inherited by a batch's worker processes."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def portable_kernels() -> None:
+    """numba compiles for its generic x86-64 (or aarch64) CPU instead of this machine's model, so
+    the kernels a wheel ships (``make wheel``: compiled when it is built) are the ones a run
+    loads on any machine, not only on one with the builder's CPU (numba keys its cache on the CPU
+    name and features). Measured on the sample log's export: 1.6-2.0 s either way (the kernels
+    are scalar loops; the wider vector units bought nothing measurable). Read when numba loads:
+    set before any command imports it; the user's own NUMBA_CPU_NAME wins."""
+    os.environ.setdefault("NUMBA_CPU_NAME", "generic")
 
 
 def no_huge_page_advice() -> None:
@@ -170,6 +181,7 @@ def frozen_library_imports() -> None:
 
 
 def prepare() -> None:
+    portable_kernels()
     single_threaded_blas()
     no_huge_page_advice()
     from ..models.jit_cache import load_blas_alone

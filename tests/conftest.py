@@ -5,7 +5,9 @@ from pathlib import Path
 
 # as in the CLI's own processes (replay/startup.py), set before numpy loads: OpenBLAS on one thread
 # (the analysis' linear algebra is on matrices of a few rows; two test workers each waking a BLAS
-# thread pool on 2 cores only wait on each other), and no huge-page advice for large arrays
+# thread pool on 2 cores only wait on each other), no huge-page advice for large arrays, and numba's
+# kernels for its generic CPU (the ones `make setup` compiled and the CLI's subprocesses load)
+os.environ.setdefault("NUMBA_CPU_NAME", "generic")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")
 

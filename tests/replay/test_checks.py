@@ -123,3 +123,43 @@ def test_a_ring_sensor_lagging_the_hub(tmp_path):
     lag_ms = float(re.search(r"by ([0-9.]+) ms", c.message).group(1))
     # 4 ms set on the ring, less the ~1 ms the hub's encoder speed (a mean over its 2 ms sample) lags itself
     assert c.role == "ring_speed_radps" and 2.5 <= lag_ms <= 4.5
+
+
+def test_a_hub_saturated_while_rolling_is_not_read_as_a_wrong_radius(tire2_analysis):
+    """The hub speed clipped at half its top rolling value (a plateau at its own extreme, no DBC
+    range, as from an MCAP log): the saturation check flags it and the radius check does not use
+    those samples, so it does not report a radius too large."""
+    import numpy as np
+    import polars as pl
+
+    a = tire2_analysis
+    rec = a.recording
+    role = "wheel_speed_radps"
+    cap = 0.5 * float(rec.frame[role].max())
+    series = {**rec.series, role: rec.series[role].with_columns(pl.col("value").clip(upper_bound=cap))}
+    channels = {**rec.channels, role: dataclasses.replace(rec.channels[role], limits_si=None)}
+    clipped = dataclasses.replace(rec, frame=rec.frame.with_columns(pl.col(role).clip(upper_bound=cap)),
+                                  series=series, channels=channels)
+    got = codes(run_checks(clipped, a.tire, a.rig, a.events))
+    assert [c.role for c in got["saturated"]] == [role]
+    assert "rolling_radius" not in got
+    # the same plateau where the check read every sample: the 11 % it no longer reports
+    from rigreplay.replay.analysis import checks
+
+    r = checks._rolling_mask  # the rows it reads, recomputed without the saturation mask
+    mask = r(checks._Context(clipped, a.tire, a.rig, list(a.events), checks.CheckOptions(saturated_share=1.0)))
+    v, w = clipped.frame["dyno_speed_mps"].to_numpy()[mask], clipped.frame[role].to_numpy()[mask]
+    assert float(np.median(v / w)) / a.tire.radius_m - 1 > 0.03  # beyond the check's 3 %: it would have fired
+
+
+def test_ring_and_hub_swapped_in_the_channel_map(tire2_analysis, tmp_path):
+    """The hub sensor read as the ring and the ring as the hub: after the lock the "hub" oscillates
+    1/0.57 x as much as the "ring", where the model's growth mode moves the hub 0.57 x the ring."""
+    from rigreplay.replay.logs import LogOptions, analyze_log
+
+    cmap = tmp_path / "swapped.toml"
+    cmap.write_text('[roles.ring_speed_radps]\nsources = [ { signal = "WheelEncoder.WheelSpeed" } ]\n'
+                    '[roles.wheel_speed_radps]\nsources = [ { signal = "RingSensor.RingSpeed" } ]\n')
+    (c,) = codes(analyze_log(SAMPLES / "tire2_v10.blf", LogOptions(channels=cmap)).checks)["ring_hub_swapped"]
+    assert "swapped" in c.message and c.role == "ring_speed_radps"
+    assert "ring_hub_swapped" not in codes(tire2_analysis.checks)
