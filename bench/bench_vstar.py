@@ -79,7 +79,7 @@ def table(title: str, rows: list[dict]) -> bool:
             verdict += "" if cov else " (interval misses)"
         ci = f"{r['ci'][0]:.2f}-{r['ci'][1]:.2f}" if r["ci"] else ""
         fmt = (lambda x: f"{x:6.2f}" if x is not None else f"{'':6s}")
-        method = "nonlin" if r["method"] == "nonlinear model" else "linear"
+        method = "fitted" if r.get("v_star_model_fitted_mps") is not None else "linear"
         print(f"{r['case']:42s} {fmt(t)} {fmt(r['v_lock'])} {fmt(r['anr'])} {r['status']:18s} {fmt(m)} {ci:>15s} "
               f"{fmt(r['bound'])} {method:7s} {verdict}")
     acc = ok_target / max(in_target, 1)

@@ -174,6 +174,17 @@ class Params:
     Fz: float = 2100.0  # nominal load [N]
     M: float = 400.0  # drum's equivalent mass [kg]
     suspension: str = "compliant"  # or "rigid"
+    # the tire-road friction law (FRICTION_LAWS below); "lugre" is MODEL.md's, the others are not
+    law: str = "lugre"
+    relax_m: float = 0.004  # "relax": the relaxation length of the static map [m]
+    rs_mu0: float = 0.75  # "rate_state": mu at the reference speed in steady sliding
+    rs_v0: float = 5.0  # its reference speed [m/s]
+    rs_a: float = 0.02  # direct effect
+    rs_b: float = 0.12  # evolution effect (b > a: velocity weakening)
+    rs_dc: float = 0.002  # characteristic slip distance [m]
+    fade: float = 0.0  # "lugre" with heat fade: mu_s, mu_c x (1 - fade (1 - exp(-t_braked / fade_tau_s)))
+    fade_tau_s: float = 3.0
+    shape: str = "exp"  # the Stribeck curve: "exp" (MODEL.md's), "gauss_rational" (1 / (1 + (v/v_s)^2))
 
     @property
     def kappa(self) -> float:
@@ -184,18 +195,92 @@ class Params:
         return self.suspension == "rigid"
 
 
-def stribeck(vr: float, p: Params) -> float:
-    return p.muc + (p.mus - p.muc) * math.exp(-abs(vr / p.vs) ** p.alpha)
+def stribeck(vr: float, p: Params, fade: float = 1.0) -> float:
+    """The steady-state friction curve g(v_r): MODEL.md's exponential Stribeck curve, or (``shape``
+    "gauss_rational") a rational one, mu_c + (mu_s - mu_c) / (1 + (v_r/v_s)^2); x ``fade``."""
+    x = abs(vr / p.vs)
+    weak = math.exp(-x ** p.alpha) if p.shape == "exp" else 1.0 / (1.0 + x * x)
+    return fade * (p.muc + (p.mus - p.muc) * weak)
+
+
+# The friction laws: each has one internal state z (its meaning the law's own) and gives
+# (z', mu) from the slip velocity v_r, z and |omega_r|; ``z_eq`` is z in steady sliding at v_r = v > 0,
+# ``mu_eq`` the friction there. Written from the literature, not from the project's code:
+# - lugre: MODEL.md (Canudas de Wit et al., average lumped LuGre with the kappa R |omega_r| z term);
+# - relax: a static friction map reached through a first-order lag in slip distance (the
+#   relaxation-length model of tire dynamics, e.g. Pacejka's "Tire and Vehicle Dynamics" ch. 7):
+#   mu' = (|v_r| + 0.01) / L_rel (g(v_r) sgn(v_r) - mu), z = mu;
+# - elastoplastic: Dupont et al. (2002): z' = v_r (1 - a(z, v_r) sigma0 z sgn(v_r) / g(v_r)), with
+#   a = 0 below the breakaway deflection 0.7 z_ss, 1 beyond z_ss = g / sigma0, a half sine between
+#   (no presliding drift, no |omega_r| term), mu = sigma0 z + sigma1 z' + sigma2 v_r;
+# - rate_state: Dieterich-Ruina, ageing law: mu = mu0 + a ln(|v_r|/V0) + b ln(V0 theta / D_c),
+#   theta' = 1 - |v_r| theta / D_c, z = theta; steady mu = mu0 + (a - b) ln(v/V0).
+V_EPS = 1e-4  # |v_r| floor of the rate-and-state logarithms [m/s]
+
+
+def _lugre(vr, z, abs_wr, p, fade):
+    g = stribeck(vr, p, fade)
+    zd = vr - p.s0 * abs(vr) * z / g - p.kappa * p.R * abs_wr * z
+    return zd, p.s0 * z + p.s1 * zd + p.s2 * vr
+
+
+def _relax(vr, z, abs_wr, p, fade):
+    target = math.copysign(stribeck(vr, p, fade), vr)
+    return (abs(vr) + 0.01) / p.relax_m * (target - z), z + p.s2 * vr
+
+
+def _elastoplastic(vr, z, abs_wr, p, fade):
+    g = stribeck(vr, p, fade)
+    z_ss = g / p.s0
+    z_ba = 0.7 * z_ss
+    az = abs(z)
+    if math.copysign(1.0, z) != math.copysign(1.0, vr) or az <= z_ba:
+        a = 0.0  # presliding, or moving back towards z = 0: elastic only
+    elif az >= z_ss:
+        a = 1.0
+    else:
+        a = 0.5 * math.sin(math.pi * (az - 0.5 * (z_ss + z_ba)) / (z_ss - z_ba)) + 0.5
+    zd = vr * (1.0 - a * p.s0 * z * math.copysign(1.0, vr) / g)
+    return zd, p.s0 * z + p.s1 * zd + p.s2 * vr
+
+
+def _rate_state(vr, z, abs_wr, p, fade):
+    speed = abs(vr) + V_EPS
+    theta = max(z, 1e-12)
+    mu = fade * (p.rs_mu0 + p.rs_a * math.log(speed / p.rs_v0) + p.rs_b * math.log(p.rs_v0 * theta / p.rs_dc))
+    return 1.0 - speed * theta / p.rs_dc, mu * math.tanh(vr / 1e-3) + p.s2 * vr  # (sgn regularised over 1 mm/s)
+
+
+FRICTION_LAWS = {"lugre": _lugre, "relax": _relax, "elastoplastic": _elastoplastic, "rate_state": _rate_state}
+
+
+def z_eq(v: float, p: Params, fade: float = 1.0) -> float:
+    if p.law == "relax":
+        return stribeck(v, p, fade)
+    if p.law == "rate_state":
+        return p.rs_dc / (abs(v) + V_EPS)
+    return stribeck(v, p, fade) / p.s0
+
+
+def mu_eq(v: float, p: Params, fade: float = 1.0) -> float:
+    if p.law == "rate_state":
+        return fade * (p.rs_mu0 + (p.rs_a - p.rs_b) * math.log((abs(v) + V_EPS) / p.rs_v0)) + p.s2 * v
+    return stribeck(v, p, fade) + p.s2 * v
+
+
+def fade_at(t: float, p: Params, t_brake_s: float) -> float:
+    """The heat fade's factor on the friction at time t (1 before the brake)."""
+    if p.fade == 0.0 or t <= t_brake_s:
+        return 1.0
+    return 1.0 - p.fade * (1.0 - math.exp(-(t - t_brake_s) / p.fade_tau_s))
 
 
 def ring_rates(dth: float, wr: float, z: float, ww: float, v: float, fz: float, p: Params,
-               abs_wr: float) -> tuple[float, float, float]:
+               abs_wr: float, fade: float = 1.0) -> tuple[float, float, float]:
     """(ż, ω̇_r, μ) of the ring on the drum; ``abs_wr`` is the value used for |ω_r| in the bristle
     equation (the simulation passes |ω_r|, the linearisation its equilibrium value 0)."""
     vr = v - p.R * wr
-    g = stribeck(vr, p)
-    zd = vr - p.s0 * abs(vr) * z / g - p.kappa * p.R * abs_wr * z
-    mu = p.s0 * z + p.s1 * zd + p.s2 * vr
+    zd, mu = FRICTION_LAWS[p.law](vr, z, abs_wr, p, fade)
     wrd = (fz * p.R * mu - p.KT * dth - p.CT * (wr - ww)) / p.Jr
     return zd, wrd, mu
 
@@ -204,56 +289,60 @@ def hub_accel(dth: float, wr: float, thw: float, ww: float, p: Params) -> float:
     return (p.KT * dth + p.CT * (wr - ww) - p.KST * thw - p.CST * ww) / p.Jw
 
 
-def locked_rhs(x, v: float, p: Params, abs_wr: float | None = None) -> np.ndarray:
+def locked_rhs(x, v: float, p: Params, abs_wr: float | None = None, fade: float = 1.0) -> np.ndarray:
     """The locked model at a frozen drum speed, in MODEL.md's states: (θ_r, ω_r, z[, θ_w, ω_w]).
     ``abs_wr`` None: the nonlinear |ω_r|; a number: that value in its place (the linearisation)."""
     thr, wr, z = x[0], x[1], x[2]
     thw, ww = (x[3], x[4]) if len(x) == 5 else (0.0, 0.0)
-    zd, wrd, _ = ring_rates(thr - thw, wr, z, ww, v, p.Fz, p, abs(wr) if abs_wr is None else abs_wr)
+    zd, wrd, _ = ring_rates(thr - thw, wr, z, ww, v, p.Fz, p, abs(wr) if abs_wr is None else abs_wr, fade)
     if len(x) == 3:
         return np.array([wr, wrd, zd])
     return np.array([wr, wrd, zd, ww, hub_accel(thr - thw, wr, thw, ww, p)])
 
 
-def equilibrium(v: float, p: Params) -> np.ndarray:
-    g = stribeck(v, p)
-    torque = p.Fz * p.R * (g + p.s2 * v)
-    z = g / p.s0
+def equilibrium(v: float, p: Params, fade: float = 1.0) -> np.ndarray:
+    torque = p.Fz * p.R * mu_eq(v, p, fade)
+    z = z_eq(v, p, fade)
     if p.rigid:
         return np.array([torque / p.KT, 0.0, z])
     thw = torque / p.KST
     return np.array([thw + torque / p.KT, 0.0, z, thw, 0.0])
 
 
-def jacobian(v: float, p: Params) -> np.ndarray:
+def jacobian(v: float, p: Params, fade: float = 1.0) -> np.ndarray:
     """Central differences of ``locked_rhs`` at the equilibrium, |ω_r| held at its equilibrium
-    value 0 in every evaluation: the κR|ω_r|z term's derivative is 0 (MODEL.md)."""
-    x0 = equilibrium(v, p)
+    value 0 in every evaluation: the κR|ω_r|z term's derivative is 0 (MODEL.md). The same for every
+    friction law (its internal state in z's place)."""
+    x0 = equilibrium(v, p, fade)
     n = x0.size
     steps = np.array([1e-7, 1e-7, max(1e-9, 1e-6 * abs(x0[2])), 1e-7, 1e-7])[:n]
     jac = np.empty((n, n))
     for j in range(n):
         e = np.zeros(n)
         e[j] = steps[j]
-        jac[:, j] = (locked_rhs(x0 + e, v, p, 0.0) - locked_rhs(x0 - e, v, p, 0.0)) / (2 * steps[j])
+        jac[:, j] = (locked_rhs(x0 + e, v, p, 0.0, fade) - locked_rhs(x0 - e, v, p, 0.0, fade)) / (2 * steps[j])
     return jac
 
 
-def growth(v: float, p: Params) -> tuple[float, float]:
-    """(σ, frequency [Hz]) of the least-stable eigenvalue of the locked model at speed v."""
-    lam = np.linalg.eigvals(jacobian(v, p))
-    k = int(np.argmax(lam.real))
-    return float(lam[k].real), float(abs(lam[k].imag) / (2 * math.pi))
+def growth(v: float, p: Params, fade: float = 1.0) -> tuple[float, float]:
+    """(σ, frequency [Hz]) of the least-stable oscillatory eigenvalue of the locked model at speed v
+    (the law's own real eigenvalues, a fast relaxation, are not the torsional mode's)."""
+    lam = np.linalg.eigvals(jacobian(v, p, fade))
+    osc = np.abs(lam.imag) > 1e-6
+    cand = lam[osc] if osc.any() else lam
+    k = int(np.argmax(cand.real))
+    return float(cand[k].real), float(abs(cand[k].imag) / (2 * math.pi))
 
 
-def crossings(p: Params, lo: float = 0.05, hi: float = 30.0, dv: float = 0.01) -> tuple[list[float], float | None]:
+def crossings(p: Params, lo: float = 0.05, hi: float = 30.0, dv: float = 0.01,
+              fade: float = 1.0) -> tuple[list[float], float | None]:
     """(every zero of σ(v) in [lo, hi], ascending; v*: the highest with σ > 0 just below, or None)."""
     vs = np.arange(lo, hi + 0.5 * dv, dv)
-    sig = np.array([growth(float(v), p)[0] for v in vs])
+    sig = np.array([growth(float(v), p, fade)[0] for v in vs])
     zeros, vstar = [], None
     for i in np.nonzero(np.sign(sig[:-1]) != np.sign(sig[1:]))[0]:
         a, b = float(vs[i]), float(vs[i + 1])
-        root = a if sig[i] == 0 else brentq(lambda v: growth(v, p)[0], a, b, xtol=1e-9)
+        root = a if sig[i] == 0 else brentq(lambda v: growth(v, p, fade)[0], a, b, xtol=1e-9)
         zeros.append(root)
         if sig[i] > 0 > sig[i + 1]:
             vstar = root
@@ -390,10 +479,12 @@ def _braked_phase(case: Case, speed, t_release: float):
         d, wr, z, v = y.tolist()
         ww = speed(t)
         fz = p.Fz + case.ripple_n * math.sin(2 * math.pi * case.ripple_hz * t)
-        zd, wrd, mu = ring_rates(d, wr, z, ww, v, fz, p, abs(wr))
+        zd, wrd, mu = ring_rates(d, wr, z, ww, v, fz, p, abs(wr), fade_at(t, p, case.t_brake_s))
         return [wr - ww, wrd, zd, -mu * fz / p.M]
 
-    y0 = [0.0, case.v0 / p.R, 0.0, case.v0]
+    # rolling freely: no slip, no friction (rate-and-state: the state of steady sliding at v0)
+    z0 = p.rs_dc / case.v0 if p.law == "rate_state" else 0.0
+    y0 = [0.0, case.v0 / p.R, z0, case.v0]
     return solve_ivp(rhs, (case.t_brake_s, t_release), y0, method="LSODA", rtol=1e-8, atol=1e-10,
                      max_step=MAX_STEP_S, dense_output=True)
 
@@ -406,7 +497,7 @@ def locked_phase_rhs(case: Case, drum_free: bool = True):
     def rhs(t, y):
         d, wr, z, thw, ww, v = y.tolist()
         fz = p.Fz + case.ripple_n * math.sin(2 * math.pi * case.ripple_hz * t)
-        zd, wrd, mu = ring_rates(d, wr, z, ww, v, fz, p, abs(wr))
+        zd, wrd, mu = ring_rates(d, wr, z, ww, v, fz, p, abs(wr), fade_at(t, p, case.t_brake_s))
         wwd = 0.0 if p.rigid else hub_accel(d, wr, thw, ww, p)
         return [wr - ww, wrd, zd, ww, wwd, -mu * fz / p.M if drum_free else 0.0]
 
@@ -558,8 +649,32 @@ def _toml(items: dict) -> str:
     return "".join(f"{k} = {fmt(v)}\n" for k, v in items.items())
 
 
+def nearest_lugre(p: Params) -> Params:
+    """The LuGre tire file a lab would write for a tire whose friction follows another law: MODEL.md's
+    Stribeck curve (mu_s, mu_c, v_s, alpha) least-squares fitted to the law's steady sliding friction
+    over 0.3-15 m/s (cold: no heat fade), the bristle constants the defaults. Its own parameters where
+    the law is LuGre with MODEL.md's curve."""
+    import dataclasses
+
+    from scipy.optimize import least_squares
+
+    if p.law == "lugre" and p.shape == "exp":
+        return dataclasses.replace(p, fade=0.0)
+    v = np.geomspace(0.3, 15.0, 80)
+    target = np.array([mu_eq(float(x), dataclasses.replace(p, fade=0.0)) - p.s2 * x for x in v])
+
+    def miss(q):
+        mus, muc, vs, alpha = q
+        return muc + (mus - muc) * np.exp(-np.abs(v / vs) ** alpha) - target
+
+    q = least_squares(miss, [target.max(), target.min(), 5.0, 1.0],
+                      bounds=([0.05, 0.05, 0.3, 0.3], [3.0, 3.0, 50.0, 3.0])).x
+    return dataclasses.replace(p, law="lugre", shape="exp", fade=0.0, mus=float(q[0]), muc=float(q[1]),
+                               vs=float(q[2]), alpha=float(q[3]))
+
+
 def tire_toml(case: Case) -> str:
-    p = case.p
+    p = nearest_lugre(case.p)
     return _toml({"name": case.name, "kt_nm_per_rad": p.KT, "ct_nms_per_rad": p.CT, "jr_kgm2": p.Jr, "radius_m": p.R,
                   "patch_length_m": p.L, "kappa_rule": "uniform", "sigma0_per_m": p.s0, "sigma1_s_per_m": p.s1,
                   "sigma2_s_per_m": p.s2, "mu_s": p.mus, "mu_c": p.muc, "vs_mps": p.vs, "alpha": p.alpha})
@@ -575,9 +690,13 @@ def rig_toml(case: Case) -> str:
 def truth(case: Case, tr: Trajectory, t0_log: float) -> dict:
     """The truth sidecar; times in seconds from the log's first frame (t0_log, nominal seconds)."""
     p = case.p
-    zeros, vstar = crossings(p)
+    if p.fade:
+        zeros, vstar = _faded_crossings(case, tr)
+    else:
+        zeros, vstar = crossings(p)
     params = {k: float(getattr(p, k)) for k in ("KT", "CT", "KST", "CST", "Jr", "Jw", "R", "L", "Fz", "s0", "s1", "s2",
                                          "mus", "muc", "vs", "alpha")}
+    params.update(law=p.law, shape=p.shape, fade=p.fade)
     if p.rigid:
         params.update(KST=None, CST=None, Jw=None)
     return {"name": case.name, "v_star_mps": vstar, "crossings_mps": zeros, "lock_time_s": tr.t_lock - t0_log,
@@ -588,6 +707,30 @@ def truth(case: Case, tr: Trajectory, t0_log: float) -> dict:
             "lock_time_note": "time (s from the log's first frame) when the braked hub was released onto the "
                               f"suspension: exp, the hub at {LOCK_RADPS} rad/s; const, the hub at 0",
             "generator": "bench/indep_sim.py"}
+
+
+def _faded_crossings(case: Case, tr: Trajectory) -> tuple[list[float], float | None]:
+    """v* of a friction that fades during the event: the drum speed at the time it equals the Hopf
+    speed of the friction as faded then (bisection in time over the locked phase)."""
+    p = case.p
+
+    def vstar_at(t: float) -> float | None:
+        return crossings(p, lo=0.3, hi=30.0, dv=0.02, fade=fade_at(t, p, case.t_brake_s))[1]
+
+    def gap(t: float) -> float:
+        vs = vstar_at(t)
+        return float(np.interp(t, tr.t, tr.v)) - (0.0 if vs is None else vs)
+
+    lo, hi = tr.t_lock, tr.t_stop
+    if gap(lo) < 0:
+        return [], vstar_at(lo)  # unstable from the release on: the faded v* then
+    if gap(hi) > 0:
+        return [], None
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if gap(mid) > 0 else (lo, mid)
+    vs = vstar_at(0.5 * (lo + hi))
+    return ([] if vs is None else [vs]), vs
 
 
 def _load_db():
@@ -654,6 +797,34 @@ def matrix() -> list[Case]:
            s(ring_lpf_hz=50.0, ring_hz=500.0)),
         _c("i15_kt10000_const80_fz3200", 10000, 1.6, (1.0, 0.6), 9400, 3200, 650, 12, "const", 0.080, 115,
            s(hub_teeth=1024, ring_noise=0.05)),
+        *law_matrix(),
+    ]
+
+
+def law_matrix() -> list[Case]:
+    """Friction laws LuGre with MODEL.md's curve cannot represent, each given the nearest LuGre tire
+    file (``nearest_lugre``), and the LuGre cases that strain the estimator: a soft bristle (the
+    kappa R |omega_r| z term), a high load with an abrupt lock (a large oscillation), another
+    Stribeck shape. Truth from each law's own Jacobian."""
+    import dataclasses
+
+    def law(case: Case, **kw) -> Case:
+        return dataclasses.replace(case, p=dataclasses.replace(case.p, **kw))
+
+    return [
+        law(_c("l01_relax_kt10000", 10000, 1.5, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.050, 201), law="relax"),
+        law(_c("l02_elastoplastic_kt8000", 8000, 1.4, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.030, 202),
+            law="elastoplastic"),
+        law(_c("l03_rate_state_kt12000", 12000, 1.6, (1.0, 0.6), 9400, 2100, 450, 10, "exp", 0.050, 203),
+            law="rate_state"),
+        law(_c("l04_heat_fade30_kt10000", 10000, 1.5, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.050, 204), fade=0.3),
+        _c("l05_never_weakens", 10000, 1.5, (0.8, 0.8), 9400, 2100, 400, 10, "exp", 0.050, 205),
+        law(_c("l06_stribeck_rational_kt10000", 10000, 1.5, (1.0, 0.6), 9400, 2100, 400, 12, "exp", 0.050, 206),
+            shape="gauss_rational"),
+        law(_c("l07_soft_bristle_s0_100", 10000, 1.5, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.050, 207), s0=100.0),
+        _c("l08_large_fz3600_abrupt", 7000, 3.5, (1.0, 0.6), 9400, 3600, 600, 12, "const", 0.020, 208),
+        law(_c("l09_stribeck_alpha2_kt9000", 9000, 1.5, (1.0, 0.6), 9400, 2100, 400, 12, "exp", 0.050, 209),
+            alpha=2.0, vs=6.0),
     ]
 
 

@@ -80,6 +80,8 @@ TABLE = (
     Column("v_star_model_ci_low_mps", "float", "m/s", _ci(0, "v_star_model_ci_mps"), "over the load's +-2 sd band, and the fitted parameters' 95 % when the tire file has them"),
     Column("v_star_model_ci_high_mps", "float", "m/s", _ci(1, "v_star_model_ci_mps")),
     Column("v_star_difference_mps", "float", "m/s", _event("v_star_difference_mps"), "measured - model"),
+    Column("v_star_model_fitted_mps", "float", "m/s", _event("v_star_model_fitted_mps"),
+           "a large oscillation: the model with C_T refitted to it (the model's value, not measured)"),
     Column("peak_sigma_measured_per_s", "float", "1/s", _event("peak_sigma_measured_per_s")),
     Column("peak_sigma_model_per_s", "float", "1/s", _event("peak_sigma_model_per_s")),
     Column("mode_frequency_hz", "float", "Hz", _event("mode_frequency_hz")),

@@ -64,7 +64,15 @@ class EventAnalysis:
             peak_sigma_measured_per_s=float(np.max(g.sigma_per_s)) if g.sigma_per_s.size else None,
             peak_sigma_model_per_s=float(np.max(m.sigma_per_s[fin])) if fin.any() else None,
             mode_frequency_hz=self.oscillation.frequency_hz, model_status=m.status,
-            model_rms_error_ratio=self.model_rms_error_ratio)
+            model_rms_error_ratio=self.model_rms_error_ratio, **self._model_fitted())
+
+    def _model_fitted(self) -> dict:
+        nl = self.estimate.nonlinear
+        if nl is None or nl.v_star_mps is None:
+            return {}
+        sd = nl.v_star_sd_mps
+        ci = (nl.v_star_mps - 1.96 * sd, nl.v_star_mps + 1.96 * sd) if sd is not None and np.isfinite(sd) else None
+        return {"v_star_model_fitted_mps": nl.v_star_mps, "v_star_model_fitted_ci_mps": ci}
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,13 @@
 
 with sigma(v) from a small family of smooth shapes chosen by BIC: polynomials of degree 0-3
 in ln v, and (``model_shape``) the model's own sigma(v) with a free offset and scale (and tilt).
+Describing-function terms (``amplitude_terms``). A large oscillation does not grow at the
+small-signal sigma(v): the kappa R |omega_r| z term damps the bristles in proportion to the
+amplitude (its first harmonic, 8/(3 pi) A), the friction curve's curvature acts at A^2. The
+fit may add sum gamma_k A(t)^k to the integrand (k = 1, 2; A(t) from the fit itself, three
+passes), chosen by BIC like the shapes; sigma(v), the quantity reported and the one v* is
+read from, is then the growth rate taken to zero amplitude: from the data alone, no tire-file
+parameter in it, at any amplitude the windows resolve.
 The measured drum speed is inside the integral, so the decay above v* and the regrowth below it
 are tied together, even across a stretch where the mode is hidden in the noise. The noise
 floor is part of the model, E[A_hat^2] = A^2 + 2 se^2 (the amplitude of a sinusoid fitted to
@@ -56,19 +63,31 @@ class Basis:
 
 @dataclass(frozen=True)
 class GrowthFit:
-    coef: np.ndarray  # [c, beta...] of ln A = c + int sum beta_j phi_j(v) dt (+ drift term)
+    coef: np.ndarray  # [c, beta..., gamma...] of ln A = c + int sum beta_j phi_j(v) + sum gamma_k A^k dt (+ drift)
     cov: np.ndarray  # of coef, scaled by the residuals' chi-square and the windows' overlap
     basis: Basis
     ln_amplitude: np.ndarray  # fitted ln A at the windows in ``mask``
     chi2_red: float
     mask: np.ndarray  # bool over the amplitude series: the windows this fit used
     residual_sd: np.ndarray  # (ln A_hat - fit) / its sd, at those windows
+    amplitude_powers: tuple[int, ...] = ()  # the describing-function terms gamma_k A^k the fit carries
+
+    @property
+    def n_basis(self) -> int:
+        return self.coef.size - 1 - len(self.amplitude_powers)
 
     def sigma(self, v_mps) -> tuple[np.ndarray, np.ndarray]:
-        """sigma(v) [1/s] and its standard error."""
+        """sigma(v) [1/s] at zero amplitude (the amplitude terms left out) and its standard error."""
         phi = self.basis(v_mps)
-        c = self.cov[1:, 1:]
-        return phi @ self.coef[1:], np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", phi, c, phi), 0.0))
+        nb = self.n_basis
+        c = self.cov[1:1 + nb, 1:1 + nb]
+        return phi @ self.coef[1:1 + nb], np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", phi, c, phi), 0.0))
+
+    def amplitude_term(self, a_radps) -> np.ndarray:
+        """sigma(v, A) - sigma(v, 0): what the oscillation's own size adds to its growth rate [1/s]."""
+        a = np.asarray(a_radps, float)
+        gam = self.coef[1 + self.n_basis:]
+        return sum((g * a ** k for g, k in zip(gam, self.amplitude_powers, strict=True)), np.zeros(a.shape))
 
 
 @dataclass(frozen=True)
@@ -170,27 +189,52 @@ def _fit_mask(a: AmplitudeSeries, u_: np.ndarray, t_s, v_mps, opt: EstimatorOpti
         shape = (vs, mm.sigma(vs))
     g = _grid(sub, t_s, v_mps, mm if opt.drift_correction else None)
     y, s2 = np.log(sub.amplitude_radps), sub.amplitude_se_radps ** 2
-    best = None
-    for basis in _bases(mu, scale, max_deg, shape):
+    measured_a = np.sqrt(np.maximum(sub.amplitude_radps ** 2 - 2 * s2, 0.25 * s2))  # the floor taken off
+    drift = mm is not None and opt.drift_correction
+
+    def one(basis: Basis, powers: tuple[int, ...]):
         phi = basis(g.v_mps)
-        X = np.c_[np.ones(y.size), np.stack([_cumulative(g, phi[:, j], sub.t_s) for j in range(phi.shape[1])], axis=1)]
+        cols = [_cumulative(g, phi[:, j], sub.t_s) for j in range(phi.shape[1])]
+        ln_a_k = np.log(measured_a)
         offset = np.zeros(y.size)
         fit = None
-        for _ in range(3 if mm is not None and opt.drift_correction else 1):
+        for _ in range(3 if drift or powers else 1):
+            a_grid = np.exp(np.interp(g.t_s, sub.t_s, ln_a_k))
+            X = np.c_[np.ones(y.size), np.stack(cols + [_cumulative(g, a_grid ** k, sub.t_s) for k in powers], axis=1)]
             fit = _fit_floor(X, y, s2, offset, opt)
             if fit is None:
-                break
-            offset = _drift_offset(g, sub.t_s, fit[3])
-        if fit is None:
-            continue
+                return None
+            ln_a_k = fit[3]
+            if drift:
+                offset = _drift_offset(g, sub.t_s, ln_a_k)
         coef, cov, chi2, ln_a, resid = fit
         bic = chi2 * min(1.0, opt.step_fraction) + X.shape[1] * np.log(n_eff)
-        if best is None or bic < best[0]:
-            chi2_red = chi2 / max(y.size - X.shape[1], 1)
-            # overlapping windows: about 1/step_fraction times fewer independent ones
-            cov = cov * max(1.0, chi2_red) / min(1.0, opt.step_fraction)
-            best = (bic, GrowthFit(coef, cov, basis, ln_a, chi2_red, u_.copy(), resid))
-    return None if best is None else best[1]
+        chi2_red = chi2 / max(y.size - X.shape[1], 1)
+        # overlapping windows: about 1/step_fraction times fewer independent ones
+        cov = cov * max(1.0, chi2_red) / min(1.0, opt.step_fraction)
+        return bic, GrowthFit(coef, cov, basis, ln_a, chi2_red, u_.copy(), resid, powers)
+
+    fits = [f for f in (one(b, ()) for b in _bases(mu, scale, max_deg, shape)) if f is not None]
+    if not fits:
+        return None
+    best = min(fits, key=lambda f: f[0])
+    swing = (mm.radius_m * sub.amplitude_radps / np.maximum(sub.v_mps, 1e-6)).max() if mm is not None else 0.0
+    # the describing-function terms, on the best shape, where the swing is a fair part of the slip speed
+    # (a term in A of an oscillation of hundredths of a rad/s is not the oscillation's size acting)
+    if opt.amplitude_terms and u_.sum() >= 12 and swing >= opt.amplitude_min_swing:
+        def chi2(fit: GrowthFit) -> float:
+            return fit.chi2_red * max(int(fit.mask.sum()) - fit.coef.size, 1)
+
+        for powers in opt.amplitude_power_sets:
+            f = one(best[1].basis, powers)
+            # the oscillation's size matters where the term takes a good part of the misfit away: the
+            # windows' errors carry a misfit floor and their overlap, so its own standard error
+            # understates what the data say; chi-square's drop is the test (measured on
+            # bench/indep_sim.py's soft-bristle case: 7.5 -> 2.7; without the effect, <= 0.7)
+            drop = chi2(best[1]) - chi2(f[1]) if f is not None else 0.0
+            if drop >= opt.amplitude_min_dchi2 and drop >= 0.3 * chi2(best[1]):
+                best = f
+    return best[1]
 
 
 def fit_growth(a: AmplitudeSeries, t_s, v_mps, opt: EstimatorOptions, *, mm: ModeModel | None = None) -> GrowthFit | None:

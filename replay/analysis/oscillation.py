@@ -28,9 +28,15 @@ class EstimatorOptions:
     step_fraction: float = 0.25  # window step as a fraction of the window
     v_min_mps: float = 0.6  # the lowest drum speed analyzed (below it, the stop's own transient)
     max_slip_ratio: float = 0.4  # R*A / v above this: not a small oscillation any more (assumption)
+    large_slip_ratio: float = 1.0  # a large oscillation's windows up to R*A = v (beyond it the ring sticks)
+    large_amplitude_error: float = 0.03  # ... and the share of v* their amplitude may cost (assumption, estimator.py)
     # the fit of sigma(v) (growth_fit.py)
     max_degree: int = 3
     model_shape: bool = True  # also try sigma(v) = offset + scale x the model's sigma(v) (+ tilt), by BIC
+    amplitude_terms: bool = True  # also try sigma(v) + gamma_1 A (+ gamma_2 A^2), by BIC (growth_fit.py)
+    amplitude_min_dchi2: float = 2.0  # ... taken only when they lower the fit's chi-square by this much (and 30 %)
+    amplitude_min_swing: float = 0.1  # ... tried only where R A reaches this share of the drum speed
+    amplitude_power_sets: tuple = ((1,),)  # the describing-function terms tried: gamma_1 A
     drift_correction: bool = True  # the |omega_r| term's slope when the ring drifts (see growth_fit)
     misfit_floor: float = 0.01  # sd of ln A that no window goes below (model misfit, jitter)
     outlier_sd: float = 6.0  # a window this far off the fit is set aside (at most 10 % of them)

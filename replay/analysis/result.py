@@ -24,9 +24,9 @@ class Status(StrEnum):
 
 
 class Method(StrEnum):
-    """Which estimate gave v* measured."""
+    """Which estimate gave v* measured: always one from the data (the model refitted to a large
+    oscillation is reported beside it, ``v_star_model_fitted_mps``, never as measured)."""
     LINEAR = "linear growth rate"
-    NONLINEAR = "nonlinear model"
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,10 @@ class EventResult:
     mode_frequency_hz: float | None = None
     model_status: str = ""
     model_rms_error_ratio: float | None = None  # RMS(measured - model) / RMS(measured), first second after rest
+    # a large oscillation: the tire file's model with C_T refitted to its amplitude (nonlinear.py). The
+    # model's value, beside the measured one, never in its place
+    v_star_model_fitted_mps: float | None = None
+    v_star_model_fitted_ci_mps: tuple[float, float] | None = None
 
     @property
     def v_star_difference_mps(self) -> float | None:

@@ -19,7 +19,6 @@ import dataclasses
 import numpy as np
 
 from .growth_fit import GrowthFit
-from .nonlinear import NonlinearFit
 from .oscillation import AmplitudeSeries, EstimatorOptions, VStar
 
 
@@ -136,27 +135,3 @@ def checked_interval(vs: VStar, span_mps: float) -> VStar:
                                    reason=f"{vs.reason}; but its 95 % interval, {lo:.2f} to {hi:.2f} m/s, is wider "
                                           f"than the {span_mps:.2f} m/s the event covers: the data do not place v*")
     return dataclasses.replace(vs, ci_mps=(lo, hi))
-
-
-def v_star_nonlinear(nl: NonlinearFit, opt: EstimatorOptions, *, log_ends_mid_event: bool = False) -> VStar:
-    """v* and its status from the nonlinear model fitted to a large oscillation (nonlinear.py):
-    the fitted model's Hopf speed where the data cover it; a bound where it lies beyond them."""
-    v_hi, v_lo = float(nl.v_mps.max()), float(nl.v_mps.min())
-    how = (f"the nonlinear model alongside, C_T x {nl.ct_factor:.3f} (+- {nl.ct_factor_se:.3f}) fitted to the "
-           f"log-amplitude over {v_hi:.2f}-{v_lo:.2f} m/s (R A beyond {opt.max_slip_ratio:g} x the drum speed: too "
-           "large for the linear growth rate)")
-    method = "nonlinear model"
-    vs = nl.v_star_mps
-    if vs is not None and vs > v_hi:
-        return VStar(None, None, f"{how}: its v* is {vs:.2f} m/s, above the first usable speed: the oscillation grows "
-                                 f"from the lock on, v* >= {v_hi:.2f} m/s", "above", bound_mps=v_hi, method=method)
-    if vs is None or vs < v_lo:
-        where = "stable at every speed" if vs is None else f"its v* is {vs:.2f} m/s"
-        if v_lo <= opt.floor_mps + 0.25 and not log_ends_mid_event:
-            return VStar(None, None, f"{how}: {where}, stable above the {opt.floor_mps:g} m/s floor",
-                         "stable_above_floor", method=method)
-        return VStar(None, None, f"{how}: {where}, below the last usable speed: v* <= {v_lo:.2f} m/s", "below",
-                     bound_mps=v_lo, method=method)
-    sd = float(np.hypot(nl.v_star_sd_mps if nl.v_star_sd_mps is not None else np.inf, opt.model_error_mps))
-    return checked_interval(VStar(vs, (vs - 1.96 * sd, vs + 1.96 * sd), f"{how}: its Hopf speed is {vs:.2f} m/s",
-                                  "measured", method=method), v_hi - v_lo)

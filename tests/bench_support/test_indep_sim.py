@@ -124,3 +124,46 @@ def test_a_log_decodes_back_to_its_samples(tmp_path):
     # the same seed, the same bytes
     sim.write_case(_short_case(), sim.write_shared(tmp_path / "b"))
     assert (tmp_path / "a" / "short.blf").read_bytes() == (tmp_path / "b" / "short.blf").read_bytes()
+
+
+@pytest.mark.parametrize("law,v", [("relax", 3.0), ("relax", 7.0), ("elastoplastic", 4.0), ("rate_state", 3.0),
+                                   ("rate_state", 7.0)])
+def test_each_friction_laws_truth_is_its_own_simulations_growth(law, v):
+    """Another friction law: the Jacobian of the law's own right-hand side (the truth's route) against
+    the envelope of its full nonlinear simulation at a frozen speed, from a tiny perturbation."""
+    p = sim.Params(KT=10000.0, law=law)
+    sigma, freq = sim.growth(v, p)
+    t, wr = sim.simulate_frozen(p, v, 2.0)
+    i, _ = find_peaks(wr)
+    keep = t[i] > 0.4
+    rate = np.polyfit(t[i][keep], np.log(np.abs(wr[i][keep] - np.median(wr[t > 0.4]))), 1)[0]
+    assert rate == pytest.approx(sigma, rel=0.08, abs=0.05)
+    assert 1 / np.median(np.diff(t[i][keep])) == pytest.approx(freq, rel=0.02)
+
+
+def test_steady_sliding_friction_of_each_law():
+    """z_eq is a rest point of each law's state equation at v_r = v, and mu there is mu_eq: the
+    rate-and-state law's steady friction is mu0 + (a - b) ln(v / V0) (Dieterich-Ruina)."""
+    for law in sim.FRICTION_LAWS:
+        p = sim.Params(law=law)
+        for v in (0.5, 3.0, 12.0):
+            zd, mu = sim.FRICTION_LAWS[law](v, sim.z_eq(v, p), 0.0, p, 1.0)
+            assert abs(zd) < 1e-9 * max(1.0, abs(sim.z_eq(v, p))) * 1e3
+            assert mu == pytest.approx(sim.mu_eq(v, p), rel=1e-6)
+    p = sim.Params(law="rate_state")
+    assert sim.mu_eq(2.5, p) == pytest.approx(p.rs_mu0 + (p.rs_a - p.rs_b) * math.log((2.5 + sim.V_EPS) / p.rs_v0))
+    # the nearest LuGre file's Stribeck curve follows the law's steady friction to a few percent
+    near = sim.nearest_lugre(p)
+    v = np.geomspace(0.5, 12.0, 9)
+    assert np.allclose([sim.stribeck(x, near) for x in v], [sim.mu_eq(x, p) for x in v], rtol=0.06)
+
+
+def test_a_heat_fade_lowers_v_star_to_where_the_drum_meets_it():
+    case = next(c for c in sim.matrix() if c.name.startswith("l04"))
+    tr = sim.simulate(case)
+    _, cold = sim.crossings(case.p, lo=0.3, hi=20.0, dv=0.02)
+    _, faded = sim._faded_crossings(case, tr)
+    t_at = tr.t[np.argmin(np.abs(tr.v - faded) + 1e3 * (tr.t < tr.t_lock))]
+    assert faded < cold
+    assert faded == pytest.approx(sim.crossings(case.p, lo=0.3, hi=20.0, dv=0.02,
+                                                fade=sim.fade_at(t_at, case.p, case.t_brake_s))[1], abs=0.02)

@@ -47,7 +47,7 @@ def test_every_output_renders_every_status(tire2_analysis, status, tmp_path, cap
     from rigreplay.replay.rerun_out.rrd_file import write_rrd
     from rigreplay.replay.rerun_out.send import summary_markdown
 
-    method = Method.NONLINEAR if status == Status.NONLINEAR else Method.LINEAR
+    method = Method.LINEAR
     a = with_status(tire2_analysis, status, method)
     event = a.summary().events[0]
     assert event.v_star_measured_status is status
