@@ -4,8 +4,10 @@ An event is found where the hub speed (smoothed over a few ms) is ~0 while the d
 turns and the brake is on, confirmed by the hub's mean speed staying ~0 over the next
 ``confirm_s`` (a locked hub on a compliant suspension keeps oscillating about zero, so the
 instantaneous speed is not a test); the drum stop is when the drum speed falls below
-``stop_speed_mps``. Without a brake channel the apply is taken as the last time the hub turned
-freely before the lock.
+``stop_speed_mps``. Without a brake channel the apply is taken from the hub itself: the last
+time before the lock that it rolled freely with the drum (its speed the drum's over the rolling
+radius, to ``free_roll_tolerance``; ``hub_rest.apply_from_hub``), so that the approach to rest is found
+as with a brake channel.
 
 The lock is a transition, not an instant: a brake may stop the hub abruptly or let it creep to
 rest along an exponential approach (tens to hundreds of ms) while the ring swings about it.
@@ -45,6 +47,7 @@ import numpy as np
 
 from ...decoders.recording import Recording
 from ...models.jit_cache import announce_compiling
+from .hub_rest import apply_from_hub, rest_after, smoothed
 
 announce_compiling()
 
@@ -68,6 +71,10 @@ class EventOptions:
     rebound_fraction: float = 0.6  # a hub that swings back above this x its speed at the apply was not at rest
     release_kick: bool = True  # the hub is released onto a compliant suspension (kicked); False: held rigidly
     settle_s: float = 0.01  # the analyses start this long after the hub came to rest (see the module doc)
+    # no brake channel: the apply from the hub itself (``hub_rest.apply_from_hub``)
+    apply_smooth_s: float = 0.02  # the hub speed's mean over this long (a toothed wheel's steps averaged)
+    free_roll_tolerance: float = 0.03  # rolling freely: within this share of the drum's speed / the rolling radius
+    min_free_s: float = 0.05  # ... for at least this long
 
 
 @dataclass(frozen=True)
@@ -168,7 +175,7 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
     n_s = max(1, int(round(opt.smooth_s / dt)))
     n_c = max(1, int(round(opt.confirm_s / dt)))
     locked, spun_up = lock_masks(np.ascontiguousarray(w, np.float64), np.ascontiguousarray(v, np.float64),
-                                 brake if brake is not None else np.zeros(1, np.bool_), brake is not None,
+                                 brake if brake is not None else np.zeros(t.size, np.bool_), brake is not None,
                                  n_s, n_c, opt.lock_speed_radps, opt.moving_drum_mps, opt.locked_mean_radps)
     events: list[BrakingEvent] = []
     # whole-log arrays made once (a 1-hour log has millions of rows: no copies per event)
@@ -189,13 +196,13 @@ def find_events(rec: Recording, opt: EventOptions = EventOptions()) -> list[Brak
             on_from = _last(~brake[:j])
             t_brake = float(t[on_from + 1]) if on_from is not None else float(t[0])
         else:
-            free = _last(np.abs(w[:j]) > 2 * opt.lock_speed_radps)
+            free = apply_from_hub(t, v, w, i, j, n_s, opt)
             t_brake = float(t[free]) if free is not None else None
         if brake is not None:
             t_brake = _apply_time(rec, float(t[j]), opt) or t_brake
         v_brake = float(np.interp(t_brake, t_fin, v_fin)) if t_brake is not None else None
         lo = max(0, min(j, int(np.searchsorted(t, t_brake)) if t_brake is not None else j))
-        i_rest = _rest_after(w, lo, j, end, int(round(opt.max_approach_s / dt)), max(1, int(round(opt.rest_smooth_s / dt))),
+        i_rest = rest_after(w, lo, j, end, int(round(opt.max_approach_s / dt)), max(1, int(round(opt.rest_smooth_s / dt))),
                              opt)
         i_lock = min(_lock_onset(w, lo, j, n_s, opt), i_rest)
         i_start = min(max(i_rest, int(np.searchsorted(t, t[i_rest] + opt.settle_s))), max(i_rest, end - 1))
@@ -231,123 +238,13 @@ def _apply_time(rec: Recording, t_lock_s: float, opt: EventOptions) -> float | N
     return min(found) if found else None
 
 
-def _smoothed(w: np.ndarray, lo: int, hi: int, n_s: int) -> np.ndarray:
-    """The hub speed over rows [lo, hi) smoothed over n_s rows (NaN as 0, as lock_masks)."""
-    x = np.nan_to_num(w[lo:hi])
-    return np.convolve(x, np.ones(n_s) / n_s, mode="same") if n_s > 1 and x.size >= n_s else x
-
-
 def _lock_onset(w, lo: int, j: int, n_s: int, opt: EventOptions) -> int:
     """The first row from ``lo`` (the apply) to the confirmed lock ``j`` from which the smoothed
     hub speed stays below lock_speed_radps (a hard lock is confirmed late when the hub's own swing
     on the suspension keeps its mean up: the lock is when it first got there)."""
-    below = np.abs(_smoothed(w, lo, j + 1, n_s)) < opt.lock_speed_radps
+    below = np.abs(smoothed(w, lo, j + 1, n_s)) < opt.lock_speed_radps
     free = np.flatnonzero(~below)
     return lo + min(int(free[-1]) + 1 if free.size else 0, j - lo)
-
-
-def _rest_after(w, lo: int, j: int, end: int, n_max: int, n_smooth: int, opt: EventOptions) -> int:
-    """The hub at rest (module doc) from the apply ``lo``: the approach starts where the hub's
-    trailing mean falls below approach_fraction x its speed at the apply (no later than the
-    confirmed lock ``j``) and ends as ``_rest`` finds; sought again after each rebound."""
-    idx = np.flatnonzero(np.isfinite(w[lo:end]))
-    if idx.size < 3:
-        return lo
-    xs = w[lo:end][idx]
-    xm = _trailing_mean(xs, n_smooth)
-    w0 = float(np.median(np.abs(xs[:8])))
-    last_start = int(np.searchsorted(idx, j - lo, side="right"))
-    start, rest = 0, 0
-    for _ in range(5):
-        below = np.abs(xm[start:last_start + 1]) < max(opt.approach_fraction * w0, opt.lock_speed_radps)
-        if not below.any():
-            break
-        s0 = start + int(np.argmax(below))
-        rest = s0 + _rest(xs[s0:s0 + n_max], xm[s0:s0 + n_max], n_smooth, opt)
-        up = _rebound(xs[rest:rest + n_max], xm[rest:rest + n_max], opt.rebound_fraction * w0)
-        if w0 <= 0 or up is None:
-            break
-        start = rest + up
-        last_start = max(last_start, start)
-    return lo + int(idx[rest])
-
-
-def _rebound(xs: np.ndarray, xm: np.ndarray, level: float) -> int | None:
-    """Where the hub swings back above ``level`` after its approach *without* swinging back below
-    zero by a third as much within three rise times: the brake slipped (a rebound), rather than
-    the suspension's kick, which swings about zero. None: no rebound."""
-    above = np.flatnonzero(xm > level)
-    if not above.size:
-        return None
-    i_up = int(above[0])
-    i_peak = i_up + int(np.argmax(xs[i_up: i_up + 4 * max(i_up, 2)]))
-    after = xs[i_peak: i_peak + 3 * max(i_peak, 5)]
-    return None if after.size and after.min() < -xs[i_peak] / 3 else i_up
-
-
-def _rest(xs: np.ndarray, xm: np.ndarray, n_lag: int, opt: EventOptions) -> int:
-    """Index into the approach's samples ``xs`` (``xm`` their trailing mean: a toothed wheel
-    flickers between 0 and a tooth) where it ends, in two passes: the band from the whole window
-    (the swing after the release in it: too wide, the end found a little late), then from the
-    approach that found alone (its own noise and quantum: the end where it is)."""
-    if xs.size < 3:
-        return 0
-    band = _band(xs, opt)
-    k = _approach_end(xm, band, kick=opt.release_kick)
-    if k is not None and k >= 8:
-        band = _band(xs[: k + 1], opt)
-        k = _approach_end(xm, band, kick=opt.release_kick) or k
-    if not k:
-        return 0
-    # the mean lags the samples: the kick itself is the first raw sample off the approach in the
-    # mean's window before (a flicker there moves it a few samples early at most)
-    lo = max(0, k - n_lag)
-    raw = _approach_end(xs[lo:k + 2], band, kick=opt.release_kick)
-    return lo + raw if raw is not None else k
-
-
-def _approach_end(xs: np.ndarray, band: float, *, kick: bool = True) -> int | None:
-    """Index into ``xs`` (the hub's finite samples from the approach on) where the approach ends:
-    the last sample before the hub leaves it (rises above its running minimum, or below zero, by
-    the band: released onto the suspension, the sidewall's torque kicks it), else the first
-    sample within the band of zero (a hub held at rest without a kick: a rigid suspension), else
-    None. The kick comes first because it marks the release itself: a slow approach creeps
-    within a noise band of zero long before it (and a toothed-wheel hub reads 0 all along it)."""
-    run_min = np.minimum.accumulate(xs)
-    left = (xs > run_min + band) | (xs < -band)
-    at_rest = np.abs(xs) <= band
-    if not kick and at_rest.any():  # a rigid suspension: the hub, at rest, is not kicked
-        return int(np.argmax(at_rest))
-    if left.any():
-        return max(0, int(np.argmax(left)) - 1)
-    return int(np.argmax(at_rest)) if at_rest.any() else None
-
-
-
-def _band(xs: np.ndarray, opt: EventOptions) -> float:
-    """How far the hub may stray on its approach without leaving it: its noise (second
-    differences) and its quantum (the typical step between readings: a toothed wheel's is a
-    tooth per sample), over ``xs``, and the floor."""
-    from .lock_state import noise_rms
-
-    noise = noise_rms(xs) if xs.size >= 8 else float("nan")
-    steps = np.abs(np.diff(xs))
-    steps = steps[steps > 0]
-    quantum = float(np.median(steps)) if steps.size else 0.0
-    return max(opt.rest_band_fraction * opt.lock_speed_radps,
-               opt.rest_noise_factor * noise if np.isfinite(noise) else 0.0, opt.rest_quantum_factor * quantum)
-
-
-
-def _trailing_mean(x: np.ndarray, n: int) -> np.ndarray:
-    """The mean of each sample and the n - 1 before it (fewer at the start): causal, so a kick is
-    seen no earlier than it happens."""
-    if n <= 1:
-        return x
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    i = np.arange(1, x.size + 1)
-    lo = np.maximum(i - n, 0)
-    return (c[i] - c[lo]) / (i - lo)
 
 
 def _first(mask: np.ndarray, start: int = 0) -> int | None:
