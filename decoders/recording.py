@@ -25,6 +25,7 @@ from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_fact
 from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .heap import release_free_heap
+from .timebase import Jitter, sample_times
 from .notes import collecting, note, reissue
 
 BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
@@ -40,6 +41,7 @@ class ChannelInfo:
     dbc_unit: str | None
     map_unit: str | None
     limits_si: tuple[float, float, float] | None
+    jitter: Jitter | None = None  # its stamps were arrival times and its sample times were rebuilt (timebase.py)
 
 
 @dataclass(frozen=True)
@@ -226,6 +228,7 @@ def roles_of(path: Path, sig: _Signals, cmap: ChannelMap) -> _Roles:
     channels: dict[str, ChannelInfo] = {}
     # a decoded CAN column only one source of the map names is ours alone: scaled in place, not copied
     refs = Counter(src.signal for cands in cmap.roles.values() for src in cands if src.signal)
+    timed: dict[int, tuple[np.ndarray, Jitter]] = {}  # id(t) -> the sample times
     for role, cands in cmap.roles.items():
         for src in cands:
             got = sig.get(src)
@@ -241,21 +244,23 @@ def roles_of(path: Path, sig: _Signals, cmap: ChannelMap) -> _Roles:
             t, v = clean(t, v, role, path)
             if t.size == 0:
                 continue  # the signal exists but holds no value: try the next candidate
+            t, jit = sample_times(timed, t, f"{path}: {role}")  # (arrival stamps rebuilt: timebase.py)
             series[role] = (t, v)
             sources[role] = f"{src.describe()} [{unit}]" if unit else src.describe()
-            channels[role] = _channel_info(src, unit or "", dbc_unit, sig.range_of(src), factor)
+            channels[role] = _channel_info(src, unit or "", dbc_unit, sig.range_of(src), factor,
+                                           jit if jit.rebuilt else None)
             break
     _check_roles(path, cmap, series, sig)
     inputs = tuple(dict.fromkeys([str(path), *sig.inputs] + ([str(cmap.source)] if channels is not None else [])))
     return _Roles(series, sources, sig.metadata, inputs, channels)
 
 
-def _channel_info(src: Source, unit: str, dbc_unit: str | None, rng, factor: float) -> ChannelInfo:
+def _channel_info(src: Source, unit: str, dbc_unit: str | None, rng, factor: float, jitter=None) -> ChannelInfo:
     limits = None
     if rng is not None and np.isfinite(rng[0]) and np.isfinite(rng[1]):
         lo, hi = sorted((rng[0] * factor, rng[1] * factor))
         limits = (lo, hi, rng[2] * abs(factor))
-    return ChannelInfo(src.describe(), unit, dbc_unit, src.unit, limits)
+    return ChannelInfo(src.describe(), unit, dbc_unit, src.unit, limits, jitter)
 
 
 def _check_roles(path: Path, cmap: ChannelMap, series: dict, sig: _Signals) -> None:

@@ -16,6 +16,7 @@ command prints them (text and ``--json``); ``--strict`` turns any into exit code
 | ring_hub_latency | while rolling, the ring speed lags (or leads) the hub's by more than a sample |
 | one_signal_two_roles | two roles read the same signal |
 | ring_hub_swapped | after the lock the hub oscillates in the torsional band and the ring does not |
+| timestamps_jitter | a channel's stamps are arrival times (bunched): its sample times rebuilt from its rate |
 | model_disagrees, model_frequency, model_friction | the data contradict the model (model_checks.py) |
 """
 from __future__ import annotations
@@ -284,6 +285,22 @@ def _swapped(ctx) -> list[Check]:
     return out
 
 
+def _jitter(ctx) -> list[Check]:
+    """A channel whose stamps were arrival times (decoders/timebase.py rebuilt its sample times)."""
+    out = []
+    for role, ch in ctx.rec.channels.items():
+        j = ch.jitter
+        if j is None:
+            continue
+        out.append(Check("timestamps_jitter", f"{role}: its timestamps are arrival times, not sample times "
+                                              f"({j.describe()}): its sample times were rebuilt from its "
+                                              f"{1 / j.period_s:.4g} Hz rate (a logger that stamps on arrival, a "
+                                              "loaded machine: record with the DAQ's own timestamps)", role,
+                         f"period {j.period_s:.6g} s, bunched {j.bunched_share:.3f}, spread {j.spread_s:.3g} s, "
+                         f"largest step {j.largest_step_s:.3g} s, frames counted lost {j.dropped}"))
+    return out
+
+
 def _shared_source(ctx) -> list[Check]:
     seen: dict[str, str] = {}
     out = []
@@ -298,7 +315,7 @@ def _shared_source(ctx) -> list[Check]:
 CHECKS: dict[str, Callable] = {
     "unit_contradicts_dbc": _unit_vs_dbc, "saturated": _saturation, "rolling_radius": _rolling_radius,
     "load_far_from_rig": _load, "ring_rate_low": _ring_rate, "ring_hub_latency": _latency,
-    "one_signal_two_roles": _shared_source, "ring_hub_swapped": _swapped,
+    "one_signal_two_roles": _shared_source, "ring_hub_swapped": _swapped, "timestamps_jitter": _jitter,
 }
 
 

@@ -1,0 +1,73 @@
+"""Arrival stamps rebuilt into sample times (decoders/timebase.py): a loaded receiver that wakes
+every 1-39 ms and stamps what has come in, 20 us apart; the sample times it had are known here by
+construction. And end to end: the sample log re-stamped that way analyzes to the v* of the log
+itself, with the timestamps_jitter warning."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rigreplay.decoders.timebase import inspect, is_regular, periodic_times
+
+from ..conftest import SAMPLES
+
+
+def bunched(true_s: np.ndarray, rng, *, wake_max_s=0.039, spacing_s=2e-5) -> np.ndarray:
+    """What a receiver that wakes at random (1 ms .. wake_max_s apart) stamps: each frame the first
+    wake at or after it was sent, the frames of one wake ``spacing_s`` apart."""
+    wake = true_s[0] + np.cumsum(rng.uniform(0.001, wake_max_s, int((true_s[-1] - true_s[0]) / 0.001) + 10))
+    idx = np.searchsorted(wake, true_s)
+    _, first = np.unique(idx, return_index=True)
+    pos = np.arange(true_s.size) - np.repeat(first, np.diff(np.append(first, true_s.size)))
+    return wake[idx] + pos * spacing_s
+
+
+def test_bunched_stamps_are_put_back_on_the_channels_period():
+    rng = np.random.default_rng(4)
+    true = 0.25 + 1e-3 * np.arange(20000)
+    arrived = bunched(true, rng)
+    j = inspect(arrived)
+    assert j.bunched_share > 0.8 and not is_regular(j)
+    t, info = periodic_times(arrived)
+    assert info.rebuilt and info.period_s == pytest.approx(1e-3, rel=1e-4)
+    # the times again, up to the receiver's latency: the steps exact, under 1 ms of drift over 20 s
+    # (where the stamps held holes of up to 39 ms and bunches of dozens of frames)
+    assert np.abs(np.diff(t) - 1e-3).max() < 1e-6
+    assert np.abs((t - t[0]) - (true - true[0])).max() < 1e-3
+
+
+def test_regular_stamps_with_lost_frames_and_jitter_are_left_as_they_are():
+    rng = np.random.default_rng(5)
+    true = 1e-3 * np.arange(5000)
+    kept = true[rng.random(true.size) > 0.01]
+    stamps = np.sort(kept + rng.normal(0, 25e-6, kept.size))
+    t, info = periodic_times(stamps)
+    assert not info.rebuilt and t is stamps
+
+
+@pytest.mark.slow
+def test_the_sample_log_re_stamped_on_arrival_analyzes_to_its_own_v_star(tmp_path, tire2_analysis):
+    import can
+
+    from rigreplay.replay.logs import analyze_log
+
+    rng = np.random.default_rng(6)
+    msgs = list(can.BLFReader(str(SAMPLES / "tire2_v10.blf")))
+    stamps = np.array([m.timestamp for m in msgs])
+    arrived = bunched(stamps, rng, spacing_s=1e-6)  # every frame of the bus through one loaded receiver
+    out = tmp_path / "arrival.blf"
+    with can.BLFWriter(str(out)) as w:
+        for m, t in zip(msgs, arrived, strict=True):
+            m.timestamp = float(t)
+            w.on_message_received(m)
+    import json
+
+    meta = json.loads((SAMPLES / "tire2_v10.blf.manifest.json").read_text())
+    meta.update({k: str(SAMPLES / meta[k]) for k in ("tire_file", "rig_file", "dbc")})
+    (tmp_path / "arrival.blf.manifest.json").write_text(json.dumps(meta))
+    a = analyze_log(out)
+    codes = {c.code for c in a.checks}
+    assert "timestamps_jitter" in codes
+    (e,), (ref,) = a.summary().events, tire2_analysis.summary().events
+    assert e.v_star_measured_status == "measured"
+    assert abs(e.v_star_measured_mps - ref.v_star_measured_mps) < 0.05
