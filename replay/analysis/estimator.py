@@ -62,6 +62,14 @@ def _large(linear: Estimate, refit, mm: ModeModel, opt: EstimatorOptions, ends_e
               f"the tire file's model refitted to it (C_T x {nl.ct_factor:.3f}) has v* "
               + ("none" if nl.v_star_mps is None else f"{nl.v_star_mps:.2f} m/s")
               + ": the model's value, not a measurement")
+    if linear.fit is not None and vs.status == "below" and vs.bound_mps is not None:
+        # the small windows end before v*: the larger ones after them may reach it (a v* they place
+        # under the bound the small ones set is taken; the bound stands otherwise)
+        wide = _extended(linear, mm, opt, ends_early)
+        if wide is not None and wide.v_star.status == "measured" and wide.v_star.v_star_mps <= vs.bound_mps:
+            return dataclasses.replace(wide, v_star=dataclasses.replace(
+                wide.v_star, reason=f"{wide.v_star.reason}; the linear regime's windows alone: {vs.reason}; "
+                                    f"{fitted}"), nonlinear=nl)
     if linear.fit is not None and vs.status != "not_observable":
         return dataclasses.replace(linear, v_star=dataclasses.replace(
             _amplitude_error(vs, opt),
