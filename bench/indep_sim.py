@@ -696,7 +696,11 @@ def truth(case: Case, tr: Trajectory, t0_log: float) -> dict:
         zeros, vstar = crossings(p)
     params = {k: float(getattr(p, k)) for k in ("KT", "CT", "KST", "CST", "Jr", "Jw", "R", "L", "Fz", "s0", "s1", "s2",
                                          "mus", "muc", "vs", "alpha")}
-    params.update(law=p.law, shape=p.shape, fade=p.fade)
+    # another law's "mu_s, mu_c, v_s, alpha": those of the nearest LuGre curve (what a fit within
+    # MODEL.md's family can at best find); its own parameters beside them
+    near = nearest_lugre(p)
+    params.update({k: float(getattr(near, k)) for k in ("mus", "muc", "vs", "alpha")}, law=p.law, shape=p.shape,
+                  fade=p.fade, law_mus=p.mus, law_muc=p.muc, law_vs=p.vs, law_alpha=p.alpha)
     if p.rigid:
         params.update(KST=None, CST=None, Jw=None)
     return {"name": case.name, "v_star_mps": vstar, "crossings_mps": zeros, "lock_time_s": tr.t_lock - t0_log,

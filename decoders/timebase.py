@@ -11,6 +11,7 @@ delays its frames. Stamps whose steps are regular (``is_regular``) are left as t
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,20 +37,24 @@ class JitterOptions:
     max_bunched_share: float = 0.05  # more steps than this under period / 10: stamped on arrival, bunched
     max_spread: float = 0.25  # ... or a spread of the steps beyond this x the period
     envelope_samples: int = 400  # the lower envelope of the stamps over this many samples (a bunch is shorter)
+    gap_s: float = 0.25  # a step this long is a pause in the data (each side rebuilt apart), not a receiver's hole
 
 
-def _period(t: np.ndarray) -> float:
-    """The channel's period: the mean step over the log, refined to the median of the steps near it
-    (lost frames and gaps lengthen the mean; bunching leaves only the mean)."""
-    d = np.diff(t)
-    p0 = float((t[-1] - t[0]) / (t.size - 1))
+def _period(d: np.ndarray) -> float:
+    """The channel's period from its steps ``d`` (the gaps of a pause taken out): their mean, refined
+    to the median of the steps near it (lost frames lengthen the mean; bunching leaves only the mean)."""
+    p0 = float(np.mean(d)) if d.size else float("nan")
     near = d[(d > 0.5 * p0) & (d < 1.5 * p0)]
     return float(np.median(near)) if near.size >= 0.5 * d.size else p0
 
 
-def inspect(t: np.ndarray) -> Jitter:
+def inspect(t: np.ndarray, opt: JitterOptions | None = None) -> Jitter:
+    opt = opt or JitterOptions()
     d = np.diff(t)
-    p = _period(t)
+    d = d[d < opt.gap_s]  # a pause (a gap, the space between a long log's spans) is not a step
+    if d.size < 8:
+        return Jitter(float("nan"), 0.0, 0.0, 0.0, False)
+    p = _period(d)
     spread = float(1.4826 * np.median(np.abs(d - p)))
     return Jitter(p, float(np.mean(d < 0.1 * p)), spread, float(d.max()), False)
 
@@ -72,9 +77,20 @@ def periodic_times(t: np.ndarray, opt: JitterOptions = JitterOptions()) -> tuple
     from the stamps' lower envelope) and P, t0 fitted to the stamps' lower envelope."""
     if t.size < 32:
         return t, Jitter(float("nan"), 0.0, 0.0, 0.0, False)
-    j = inspect(t)
-    if is_regular(j, opt):
+    j = inspect(t, opt)
+    if not np.isfinite(j.period_s) or is_regular(j, opt):
         return t, j
+    cuts = np.flatnonzero(np.diff(t) >= opt.gap_s) + 1
+    if cuts.size:  # each stretch between pauses on its own line
+        parts = [_rebuilt(seg, opt) if seg.size >= 32 else (seg, 0) for seg in np.split(t, cuts)]
+        out = np.concatenate([x for x, _ in parts])
+        return out, dataclasses.replace(j, rebuilt=True, dropped=sum(n for _, n in parts))
+    out, lost = _rebuilt(t, opt)
+    return out, dataclasses.replace(j, period_s=float(np.median(np.diff(out))), rebuilt=True, dropped=lost)
+
+
+def _rebuilt(t: np.ndarray, opt: JitterOptions) -> tuple[np.ndarray, int]:
+    """One stretch without pauses: (its sample times, the frames counted lost)."""
     p0 = float((t[-1] - t[0]) / (t.size - 1))
     i = np.arange(t.size, dtype=np.float64)
     # frames lost before sample i: the deficit of samples against the time elapsed, at its lowest
@@ -85,7 +101,7 @@ def periodic_times(t: np.ndarray, opt: JitterOptions = JitterOptions()) -> tuple
     # the line under the stamps: least squares, then shifted down to their 2 % quantile (arrival = send + delay)
     slope, icpt = np.polyfit(k, t, 1)
     icpt += float(np.quantile(t - (icpt + slope * k), 0.02))
-    return icpt + slope * k, Jitter(float(slope), j.bunched_share, j.spread_s, j.largest_step_s, True, int(lost[-1]))
+    return icpt + slope * k, int(lost[-1])
 
 
 def sample_times(done: dict, t: np.ndarray, where: str) -> tuple[np.ndarray, Jitter]:

@@ -166,6 +166,30 @@ class FrictionEventFit:
         return float(np.sqrt(self.covariance[self.free.index(name), self.free.index(name)]))
 
 
+def lack_of_fit_factor(residuals: np.ndarray, *, noise_sd: float | None = None, cap: float = 400.0) -> float:
+    """How many samples one independent residual is worth: (1 + rho) / (1 - rho) for the residuals'
+    lag-1 autocorrelation rho (an AR(1) series' effective sample size, n (1 - rho) / (1 + rho)).
+    White measurement noise: ~1. A law the model cannot represent leaves a smooth, systematic
+    residual (rho near 1): the residual-scaled covariance, which counts every sample as
+    independent, is then widened by as much (capped at ``cap``: a residual smooth over hundreds of
+    samples says nothing more). With ``noise_sd`` (the channel's own noise) only the share of the
+    residual's variance beyond the noise carries the factor."""
+    r = np.asarray(residuals, float)
+    r = r[np.isfinite(r)]
+    if r.size < 8:
+        return 1.0
+    r = r - np.mean(r)
+    var = float(np.dot(r, r))
+    if var <= 0:
+        return 1.0
+    rho = float(np.clip(np.dot(r[:-1], r[1:]) / var, 0.0, 0.9999))
+    factor = min(cap, (1 + rho) / (1 - rho))
+    if noise_sd is not None and np.isfinite(noise_sd):
+        excess = max(0.0, 1.0 - noise_sd ** 2 / (var / r.size))
+        factor = 1.0 + (factor - 1.0) * excess
+    return float(factor)
+
+
 def fit_friction_event(ev: DrumEvent, tire: Tire, rig: Rig, *, free: tuple[str, ...] = ("mu_s", "mu_c"),
                        v_min_mps: float = 0.3) -> FrictionEventFit:
     """Least squares of the integrated drum speed to the measured one over one locked phase;
@@ -210,7 +234,9 @@ def fit_friction_event(ev: DrumEvent, tire: Tire, rig: Rig, *, free: tuple[str, 
     dof = max(1, int(use.sum()) - x0.size)
     s2 = float(res.fun @ res.fun) / dof
     try:
-        cov = np.linalg.inv(res.jac.T @ res.jac) * s2
+        # the drum speed's own noise from its second differences (white noise: var(d2) = 6 sd^2)
+        noise = float(np.std(np.diff(ev.dyno_speed_mps[use], 2)) / np.sqrt(6.0))
+        cov = np.linalg.inv(res.jac.T @ res.jac) * s2 * lack_of_fit_factor(res.fun, noise_sd=noise)
     except np.linalg.LinAlgError:
         cov = np.full((x0.size, x0.size), np.nan)
     return FrictionEventFit(free, dict(zip(free, map(float, res.x[:-1]), strict=True)), cov[:-1, :-1],

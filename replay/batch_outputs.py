@@ -9,6 +9,7 @@ from pathlib import Path
 from .analysis.oscillation import STATUSES
 from .atomic import atomic_path
 from .batch_table import summary_frame
+from .safe_text import for_markdown, for_spreadsheet
 
 
 def report_markdown(frame) -> str:
@@ -30,13 +31,14 @@ def report_markdown(frame) -> str:
         for tire in sorted(ok["tire"].unique().to_list()):
             t = ok.filter(pl.col("tire") == tire)
             counts = " | ".join(str(t.filter(pl.col("status") == st).height) for st in STATUSES)
-            lines.append(f"| {tire} | {t.height} | {counts} | "
+            lines.append(f"| {for_markdown(tire)} | {t.height} | {counts} | "
                          + " | ".join(summary_value(t, k) for k in ("measured", "model", "difference")) + " |")
         lines.append("")
     bad = frame.filter(~pl.col("status").is_in(STATUSES))
     if bad.height:
         lines += ["## Logs without a result", ""]
-        lines += [f"- `{r['file']}`: {r['status']}" + "".join(f": {r[k]}" for k in ("error", "warnings") if r[k])
+        lines += [f"- {for_markdown(r['file'])}: {r['status']}"
+                  + "".join(f": {for_markdown(r[k])}" for k in ("error", "warnings") if r[k])
                   for r in bad.iter_rows(named=True)]
     return "\n".join(lines) + "\n"
 
@@ -56,7 +58,7 @@ def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False, ta
     frame = summary_frame(rows)
     outs = {"parquet": out_dir / "summary.parquet", "csv": out_dir / "summary.csv", "report": out_dir / "report.md",
             "rrd": out_dir / "comparison.rrd", "html": out_dir / "report.html"}
-    csv = frame.write_csv()
+    csv = for_spreadsheet(frame).write_csv()  # (cells a spreadsheet would run as formulas neutralised)
     # the figures, the comparison .rrd and the HTML page depend on the table alone: a re-run
     # whose table is what the last run drew (every log a cache hit) does not draw them again
     digest = hashlib.sha256((_outputs_version() + csv).encode()).hexdigest()

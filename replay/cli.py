@@ -12,7 +12,9 @@ import warnings
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """Warnings from the library (truncated logs, unknown ids...) as one plain line each."""
-    print(f"warning: {message}", file=sys.stderr)
+    from .safe_text import for_terminal
+
+    print(for_terminal(f"warning: {message}"), file=sys.stderr)
 
 def quiet_libraries(*, debug: bool) -> None:
     """The libraries' own log lines (python-can, cantools, asammdf; rerun's Rust log with its
@@ -139,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
     from .startup import prepare
 
     prepare()  # before any command imports numpy / scipy (startup.py)
-    from .errors import describe, user_errors
+
 
     parser = build_parser()
     try:
@@ -148,6 +150,19 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     warnings.showwarning = _show_warning
     quiet_libraries(debug=args.debug)
+    from .safe_text import TerminalSafe
+
+    streams = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = TerminalSafe(sys.stdout), TerminalSafe(sys.stderr)  # (an input's names printed as text)
+    try:
+        return _run(args)
+    finally:
+        sys.stdout, sys.stderr = streams
+
+
+def _run(args) -> int:
+    from .errors import describe, user_errors
+
     try:
         return int(args._run(args) or 0)
     except user_errors() as exc:
@@ -155,7 +170,9 @@ def main(argv: list[str] | None = None) -> int:
             import traceback
 
             traceback.print_exc()
-        print(f"error: {describe(exc)}", file=sys.stderr)
+        from .safe_text import for_terminal
+
+        print(for_terminal(f"error: {describe(exc)}"), file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
@@ -165,7 +182,9 @@ def main(argv: list[str] | None = None) -> int:
             import traceback
 
             traceback.print_exc()
-        print(f"error: internal error in '{args.command}': {exc!r} (run with --debug for the traceback)",
+        from .safe_text import for_terminal
+
+        print(for_terminal(f"error: internal error in '{args.command}': {exc!r} (run with --debug for the traceback)"),
               file=sys.stderr)
         return 1
 

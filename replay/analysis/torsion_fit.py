@@ -28,6 +28,7 @@ import numpy as np
 from ...models import kernel as k
 from ...models import pack
 from ...models.errors import IdentificationError
+from ...models.identify import lack_of_fit_factor
 from ...models.params import Rig, Tire
 from ...models.simulate import simulate
 from ...models.stability import equilibrium_state, tangent_kt_at
@@ -189,7 +190,9 @@ def _result(pb: _Problem, res, t_window, max_residual_to_noise, max_residual_to_
     u, free = res.x, pb.free
     m = sum(int(ok.sum()) for _, _, ok, _, _ in pb.data)
     s2 = 2 * res.cost / max(1, m - u.size)
-    cov = np.linalg.pinv(res.jac.T @ res.jac) * s2
+    # the residuals are in units of each channel's noise: the share beyond it, if systematic
+    # (a law the model cannot follow), widens the covariance by its autocorrelation (identify.py)
+    cov = np.linalg.pinv(res.jac.T @ res.jac) * s2 * lack_of_fit_factor(res.fun[res.fun.size - m:], noise_sd=1.0)
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
     pred = pb.predict(u, pb.tau[-1])
     rms = {c: float(np.sqrt(np.nanmean((pred[c][ok] - xs[ok]) ** 2))) for c, xs, ok, _, _ in pb.data}

@@ -101,7 +101,7 @@ def run_live(args) -> int:
     from ..live.recorder import Recorder, check_record_path
     from ..live.source import BusError, BusOptions, open_bus, parse_options
     from ..rerun_out.live_bus import live_blueprint
-    from ..rerun_out.sinks import check_can_spawn, new_stream
+    from ..rerun_out.sinks import check_can_spawn, new_stream, warn_if_public
 
     if args.rrd is not None and args.rrd.suffix.lower() != ".rrd":
         raise OutputError(str(args.rrd), "the output must be an .rrd file")
@@ -109,6 +109,8 @@ def run_live(args) -> int:
         check_record_path(args.record)
     if args.rrd is None and not args.serve_web and args.connect is None and not args.no_viewer:
         check_can_spawn()  # before the bus is opened
+    if args.rrd is None and args.serve_web:
+        warn_if_public(args.bind)
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     db, cmap = load_dbc(args.dbc), load_map(args.channels)
     opt = BusOptions(args.interface, args.channel, args.bitrate, parse_options(args.bus_option))

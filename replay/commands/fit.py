@@ -77,7 +77,16 @@ def run(args: argparse.Namespace) -> int:
     with atomic_path(args.output) as tmp:
         tmp.write_text(fitted_tire_toml(args.tire, res, args.logs))
     load_tire(args.output)  # the file we wrote must load like any tire file
+    from ..fit_checks import assumptions, v_star_shifts
+
+    said = assumptions(res, rig)
+    shifts = v_star_shifts(res, tire, rig)
     info = fit_json(res, args.logs, args.tire)
+    info["assumptions"] = said
+    info["v_star_shifts"] = [{"log": x.log, "event": x.event, "measured_mps": x.measured_mps,
+                              "measured_ci_mps": list(x.measured_ci_mps) if x.measured_ci_mps else None,
+                              "model_before_mps": x.model_before_mps, "model_after_mps": x.model_after_mps,
+                              "moved_away_from_measured": x.away} for x in shifts]
     companion = args.output.with_suffix(".fit.json")
     with atomic_path(companion) as tmp:
         tmp.write_text(json.dumps(info, indent=2))
@@ -101,5 +110,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  effective K_T at lock {res.kt_at_lock_nm_per_rad:.0f} +- {res.kt_at_lock_sd_nm_per_rad:.0f} N m/rad")
     for s in res.skipped:
         print(f"  skipped: {s}")
+    for a in said:
+        print(f"  assumed: {a}")
+    for x in shifts:
+        print(f"  {'warning: ' if x.away else ''}{x.describe()}")
     print(f"wrote {args.output} and {companion}" + (f" and {args.rrd}" if args.rrd else ""))
     return 0

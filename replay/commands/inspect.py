@@ -192,10 +192,31 @@ def print_proposal(proposal, args, inv) -> None:
     print(f"next: rigreplay analyze {args.log}{dbc} --channels {args.propose_map} --tire TIRE.toml --rig RIG.toml")
 
 
+def _refuse_inputs(args: argparse.Namespace, inv=None) -> None:
+    """The map must not overwrite what is read: the log, its manifest, the DBC named or found, the
+    files the manifest names beside it (links resolved: a symlink to an input is that input)."""
+    from ...decoders.formats import manifest_path
+    from ...decoders.recording import read_manifest
+    from ..atomic import refuse_inputs
+
+    log = Path(str(args.log))
+    inputs = [log, manifest_path(log), args.dbc, getattr(inv, "dbc", None)]
+    try:
+        meta = read_manifest(log) if log.exists() else {}
+    except Exception:  # noqa: BLE001 -- a bad manifest is the reader's to report
+        meta = {}
+    inputs += [log.parent / v for k, v in meta.items() if k.endswith(("_file", "dbc")) and isinstance(v, str)]
+    refuse_inputs(args.propose_map, inputs, what="proposed channel map")
+
+
 def run(args: argparse.Namespace) -> int:
     from ...decoders.inventory import inventory
 
+    if args.propose_map is not None:
+        _refuse_inputs(args)  # before any work
     inv = inventory(args.log, dbc=args.dbc)
+    if args.propose_map is not None:
+        _refuse_inputs(args, inv)
     proposal = None
     if args.propose_map is not None:
         proposal = _propose(args, inv)

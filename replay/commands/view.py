@@ -77,12 +77,13 @@ def ignoring_stop_signals():
 def run(args: argparse.Namespace) -> int:
     from ...models.errors import ArgumentError
     from ..rerun_out.blueprint import for_analysis
-    from ..rerun_out.sinks import check_can_spawn, check_web_ports, new_stream
+    from ..rerun_out.sinks import check_can_spawn, check_web_ports, new_stream, warn_if_public
 
     if args.pace < 0:
         raise ArgumentError("--pace", f"must be >= 0, got {args.pace}")
     if args.serve_web:  # a taken port said before the analysis (and checked again as the server starts)
         check_web_ports(bind=args.bind, web_port=args.web_port, grpc_port=args.grpc_port)
+        warn_if_public(args.bind)
     if not args.serve_web and args.connect is None:  # said before the analysis, not after it
         check_can_spawn()
     analysis, _ = analyze_args(args)

@@ -7,12 +7,15 @@ on every tick, 20 times a second). A choice that depended on the data (a candida
 because it held no value) is not kept: such a window is mapped in full every time."""
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass
 from pathlib import Path
 
 from ...decoders.align import clean
 from ...decoders.channels import ChannelMap, si_factor
 from ...decoders.recording import _check_roles, _Roles, _Signals, roles_of
+from ...decoders.timebase import sample_times
 
 
 @dataclass(frozen=True)
@@ -73,12 +76,17 @@ class RoleMapping:
         """The kept choice on this window's samples; None when a role has no value left after
         cleaning (the full mapping then looks at the next candidate)."""
         series = {}
+        channels = dict(kept.channels)
+        timed: dict = {}
         for c in kept.choices:
             table = sig.can[c.message]
             t, v = clean(table["t_s"], table[c.signal] * c.factor, c.role, self.path)
             if t.size == 0:
                 return None
+            t, jit = sample_times(timed, t, f"{self.path}: {c.role}")  # arrival stamps rebuilt, as roles_of does
             series[c.role] = (t, v)
+            if c.role in channels:
+                channels[c.role] = dataclasses.replace(channels[c.role], jitter=jit if jit.rebuilt else None)
         _check_roles(self.path, self.cmap, series, sig)
         inputs = tuple(dict.fromkeys([str(self.path), *sig.inputs, str(self.cmap.source)]))
-        return _Roles(series, dict(kept.sources), sig.metadata, inputs, dict(kept.channels))
+        return _Roles(series, dict(kept.sources), sig.metadata, inputs, channels)

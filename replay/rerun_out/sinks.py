@@ -232,6 +232,21 @@ def port_owner(port: int) -> str | None:
     return None
 
 
+def warn_if_public(bind: str) -> None:
+    """One line on stderr where the served viewer listens beyond this machine (every interface, or
+    an address that is not a loopback one): anyone who reaches it sees the data."""
+    import ipaddress
+
+    try:
+        local = ipaddress.ip_address(bind).is_loopback
+    except ValueError:
+        local = bind in ("localhost",)
+    if not local:
+        print(f"warning: --bind {bind}: the web viewer and its data are served to the network (every host that "
+              "reaches this machine's port can read the log); --bind 127.0.0.1 keeps them to this machine",
+              file=sys.stderr, flush=True)
+
+
 def check_web_ports(*, bind: str = "127.0.0.1", web_port: int | None = None,
                     grpc_port: int | None = None) -> tuple[int, int]:
     """The web viewer's (web, gRPC) ports, defaults filled in (9090, 9876); ``PortTakenError``

@@ -3,6 +3,7 @@ one of the project's own errors — never another exception, never a hang."""
 from __future__ import annotations
 
 import functools
+import os
 import pathlib
 import time
 import warnings
@@ -18,7 +19,7 @@ from ..conftest import SAMPLES
 
 LOGS = ["tire2_v10.blf", "tire1_v10.asc", "tire1_v10.log", "tire2_v10.mcap", "tire2_v10_protobuf.mcap",
         "tire2_v10_rawcan.mcap", "tire1_v10.csv", "tire1_v10.trc"]
-TIME_LIMIT_S = 20.0
+TIME_LIMIT_S = float(os.environ.get("RIGREPLAY_FUZZ_TIME_LIMIT_S", "20"))  # (the bounds-checked run compiles as it goes)
 
 
 @functools.lru_cache(maxsize=None)

@@ -1,0 +1,75 @@
+"""What a fit cannot see for itself, said with it (``rigreplay fit``'s text and JSON):
+
+- ``assumptions``: what the fit took from the files instead of the data. The drum alone sees
+  mu F_z / M: the rig file's drum mass is taken, not fitted, and a drum mass off by x % moves mu
+  by x % (then the model_friction check of ``analyze`` cannot tell them apart either); the
+  stiffness law's shape, the inertias, the bristles are the tire file's.
+- ``v_star_shifts``: per event, the model's v* with the starting and with the fitted tire beside
+  v* measured from the same event's data (analysis/, the linear growth rate: no tire parameter's
+  value in it). A fit that moves the model's v* away from the measured one says so: the law the
+  tire file assumes does not describe the tire, and the fitted values absorb what it misses.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .analysis.result import Status
+
+
+@dataclass(frozen=True)
+class VStarShift:
+    log: str
+    event: int
+    measured_mps: float | None
+    measured_ci_mps: tuple[float, float] | None
+    model_before_mps: float | None
+    model_after_mps: float | None
+    away: bool  # the fit moved the model's v* away from the measured one (beyond the measured interval)
+
+    def describe(self) -> str:
+        def num(x):
+            return "none" if x is None else f"{x:.2f} m/s"
+
+        text = (f"{self.log} event {self.event}: model v* {num(self.model_before_mps)} -> {num(self.model_after_mps)} "
+                f"with the fitted tire; measured {num(self.measured_mps)}")
+        if self.away:
+            text += (": the fit moved the model AWAY from the measurement (the tire file's friction law, or the rig "
+                     "file's drum mass, does not describe this test: the drum sees only mu F_z / M; the fitted values "
+                     "absorb what the model misses: do not read them as the tire's)")
+        return text
+
+
+def assumptions(res, rig) -> list[str]:
+    fitted = {x for x, p in res.parameters.items() if p.state == "fitted"}
+    out = []
+    if fitted & {"mu_s", "mu_c", "vs", "alpha"}:
+        out.append(f"drum_mass_kg {rig.drum_mass_kg:g} taken from the rig file ({rig.source}), not fitted: the drum's "
+                   "deceleration gives mu F_z / M, so a drum mass off by x % moves the fitted mu by x %")
+    out.append("the sidewall's stiffness law (its shape), J_r, the bristle constants and the suspension taken from the "
+               "tire and rig files")
+    return out
+
+
+def v_star_shifts(res, tire_before, rig) -> list[VStarShift]:
+    """Each fitted event analyzed with the starting tire and with the fitted one (the same data)."""
+    from .analysis.analyze import analyze
+
+    out = []
+    seen = {}
+    for ev in res.events:
+        key = id(ev.recording)
+        if key not in seen:
+            seen[key] = (analyze(ev.recording, tire_before, rig), analyze(ev.recording, res.tire, rig))
+        before, after = seen[key]
+        b = next((e for e in before.summary().events if e.event == ev.index), None)
+        a = next((e for e in after.summary().events if e.event == ev.index), None)
+        if a is None or b is None:
+            continue
+        m, ci = a.v_star_measured_mps, a.v_star_measured_ci_mps
+        away = False
+        if a.v_star_measured_status == Status.MEASURED and m is not None and ci is not None \
+                and a.v_star_model_mps is not None and b.v_star_model_mps is not None:
+            outside = not ci[0] <= a.v_star_model_mps <= ci[1]
+            away = outside and abs(a.v_star_model_mps - m) > abs(b.v_star_model_mps - m) + 0.05
+        out.append(VStarShift(ev.log, ev.index, m, ci, b.v_star_model_mps, a.v_star_model_mps, away))
+    return out

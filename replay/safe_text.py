@@ -1,0 +1,67 @@
+"""Text that came from an input (a DBC's names, a log's metadata, a file name, an error quoting a
+file), made harmless at the sink it goes to; each sink its own rule, applied where it writes:
+
+- ``for_terminal``: control characters (ANSI escape sequences: clear the screen, set the title,
+  rewrite a line) shown as escapes, not sent to the terminal;
+- ``for_spreadsheet``: a CSV cell a spreadsheet would run as a formula (``=``, ``+``, ``-``, ``@``,
+  a tab or carriage return first) prefixed with ``'`` (OWASP's CSV-injection advice), numbers left as
+  they are;
+- ``for_markdown``: HTML and Markdown's table syntax escaped (a ``<script>`` in a file name stays text).
+"""
+from __future__ import annotations
+
+import re
+
+_CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f]")  # (tab, newline, carriage return kept)
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def for_terminal(text: str) -> str:
+    """``text`` with every control character but tab, newline and carriage return (a progress bar's)
+    as a visible escape (``\\x1b``)."""
+    return _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", text)
+
+
+class TerminalSafe:
+    """A text stream that writes ``for_terminal`` of what it is given (the CLI's stdout and stderr:
+    whatever a command prints of an input's names reaches the terminal as text)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        self._stream.write(for_terminal(text))
+        return len(text)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def for_cell(value: str) -> str:
+    """One CSV cell that a spreadsheet shows as text, never evaluates."""
+    return "'" + value if value.startswith(_FORMULA_START) and not _is_number(value) else value
+
+
+def _is_number(value: str) -> bool:
+    try:
+        float(value)
+    except ValueError:
+        return False
+    return True
+
+
+def for_spreadsheet(frame):
+    """A polars frame whose string cells and column names are spreadsheet-safe (``for_cell``)."""
+    import polars as pl
+
+    strings = [c for c, t in frame.schema.items() if t == pl.Utf8]
+    if strings:
+        frame = frame.with_columns(pl.col(c).map_elements(for_cell, return_dtype=pl.Utf8) for c in strings)
+    return frame.rename({c: for_cell(c) for c in frame.columns if for_cell(c) != c})
+
+
+def for_markdown(text: str) -> str:
+    """Inline Markdown text: HTML's special characters as entities, table pipes and backticks escaped,
+    control characters as escapes."""
+    out = for_terminal(str(text)).replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return out.replace("|", "\\|").replace("`", "\\`").replace("\n", " ")

@@ -1,0 +1,82 @@
+"""Hostile inputs, round three (issue 39), the classes fixed here: a proposed channel map never
+overwrites what is read (the log, its DBC, the files its manifest names, or a link to one), and
+a served viewer bound beyond this machine says so."""
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from rigreplay.replay.cli import main
+
+from ..conftest import SAMPLES
+
+
+@pytest.fixture
+def rig(tmp_path):
+    for name in ("tire2_v10.blf", "tire2_v10.blf.manifest.json", "rig.dbc", "rig.toml"):
+        shutil.copy(SAMPLES / name, tmp_path / name)
+    (tmp_path / "tires").mkdir()
+    shutil.copy(SAMPLES / "tires" / "tire2.toml", tmp_path / "tires" / "tire2.toml")
+    return tmp_path
+
+
+@pytest.mark.parametrize("target", ["tire2_v10.blf", "rig.dbc", "tires/tire2.toml", "rig.toml",
+                                    "tire2_v10.blf.manifest.json", "link-to-the-dbc.toml"])
+def test_propose_map_refuses_to_overwrite_an_input(rig, target, capsys):
+    (rig / "link-to-the-dbc.toml").symlink_to(rig / "rig.dbc")
+    before = {p: p.read_bytes() for p in rig.rglob("*") if p.is_file() and not p.is_symlink()}
+    rc = main(["inspect", str(rig / "tire2_v10.blf"), "--propose-map", str(rig / target)])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.startswith("error: ") and "overwrite" in err and len(err.strip().splitlines()) == 1
+    assert {p: p.read_bytes() for p in before} == before
+
+
+def test_a_public_bind_is_said(capsys):
+    from rigreplay.replay.rerun_out.sinks import warn_if_public
+
+    warn_if_public("127.0.0.1")
+    warn_if_public("::1")
+    assert capsys.readouterr().err == ""
+    warn_if_public("0.0.0.0")
+    assert "served to the network" in capsys.readouterr().err
+
+
+def test_an_inputs_control_characters_reach_the_terminal_as_text(capsys):
+    assert main(["analyze", "/nonexistent/x\x1b[2J\x1b]0;owned\x07.blf"]) == 1
+    err = capsys.readouterr().err
+    assert "\x1b" not in err and "\x07" not in err and "\\x1b[2J" in err and len(err.strip().splitlines()) == 1
+
+
+def test_sinks_neutralise_formulas_and_markup():
+    import polars as pl
+
+    from rigreplay.replay.safe_text import for_markdown, for_spreadsheet, for_terminal
+
+    f = for_spreadsheet(pl.DataFrame({"tire": ["=HYPERLINK(\"http://x\")", "+1", "-2.5", "ok", "@SUM(A1)"],
+                                      "=bad": [1, 2, 3, 4, 5]}))
+    assert f["tire"].to_list() == ["'=HYPERLINK(\"http://x\")", "+1", "-2.5", "ok", "'@SUM(A1)"]  # (numbers stay)
+    assert f.columns == ["tire", "'=bad"]
+    assert for_markdown("<script>alert(1)</script>|`x`") == "&lt;script&gt;alert(1)&lt;/script&gt;\\|\\`x\\`"
+    assert for_terminal("a\tb\nc\rd\x1b[31m") == "a\tb\nc\rd\\x1b[31m"
+
+
+def test_a_batch_writes_an_inputs_formula_and_markup_as_text(tmp_path):
+    import tomllib
+
+    import tomli_w
+
+    doc = tomllib.loads((SAMPLES / "tires/tire2.toml").read_text())
+    doc["name"] = "=cmd|'/C calc'!A0<script>x</script>"
+    tire = tmp_path / "t.toml"
+    tire.write_text(tomli_w.dumps(doc))
+    out = tmp_path / "batch"
+    log = tmp_path / "logs" / "run.blf"  # no manifest: the --tire file names the tire
+    log.parent.mkdir()
+    shutil.copy(SAMPLES / "tire2_v10.blf", log)
+    assert main(["batch", str(log), "--tire", str(tire), "--rig", str(SAMPLES / "rig.toml"), "--dbc",
+                 str(SAMPLES / "rig.dbc"), "-o", str(out), "--workers", "1", "--tables-only"]) == 0
+    csv = (out / "summary.csv").read_text()
+    assert "'=cmd" in csv and ",=cmd" not in csv
+    report = (out / "report.md").read_text()
+    assert "<script>" not in report and "&lt;script&gt;" in report
