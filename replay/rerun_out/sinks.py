@@ -86,8 +86,10 @@ class SpawnedViewer:
         errors = [ln for ln in lines if "error" in ln.lower()] or lines
         return errors[0][:200] if errors else f"exit status {self.proc.returncode}"
 
-    def check(self, *, when: str) -> None:
+    def check(self, *, when: str, stream=None) -> None:
         if self.proc.poll() is not None:
+            if stream is not None:
+                stream.disconnect()  # (the SDK's client would go on retrying a viewer that is gone)
             raise ViewerUnavailable(f"the viewer exited {when} ({self.said()}): "
                                     "use export -o OUT.rrd or view --serve-web")
 
@@ -113,12 +115,12 @@ class SpawnedViewer:
                 stream.flush(timeout_sec=1.0)
                 done = True
             except RuntimeError as exc:  # the SDK raises at its timeout, and when the connection is severed
-                self.check(when="while the data were sent")
+                self.check(when="while the data were sent", stream=stream)
                 if "time" not in str(exc).lower():
                     raise ViewerUnavailable(f"the connection to the viewer failed ({str(exc).splitlines()[0]}): "
                                             "use export -o OUT.rrd or view --serve-web") from None
                 done = False
-            self.check(when="while the data were sent")
+            self.check(when="while the data were sent", stream=stream)
             if done:
                 return
             if time.monotonic() > end:

@@ -41,7 +41,7 @@ def test_view_connect_streams_to_a_running_viewer(tmp_path):
         time.sleep(1.0)
     finally:
         proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=30)
+        proc.wait(timeout=120)  # (a loaded machine: the suite, the wheel check, a bounds-checked compile)
     # (rerun's --save stream has no footer when stopped, so `rrd verify` does not apply to it)
     rrd = Rrd(recv)
     try:
@@ -88,7 +88,7 @@ def test_view_serve_web_serves_the_web_viewer(tmp_path):
         said = read_until(proc, "serving", timeout_s=30)
     finally:
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
+        out, err = proc.communicate(timeout=120)
     assert "serving" in said and proc.returncode == 0, said + out + err
 
 

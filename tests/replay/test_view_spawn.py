@@ -28,6 +28,15 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.fixture
+def stream():
+    """A recording stream, disconnected after the test (a sink left pointing at a dead viewer would
+    keep the SDK's client retrying in this worker, under the tests that come after)."""
+    s = rr.RecordingStream("test")
+    yield s
+    s.disconnect()
+
+
 def _fake_viewer(tmp_path, monkeypatch, body: str):
     script = tmp_path / "fake-rerun"
     script.write_text(f"#!{sys.executable}\nimport sys, time, socket\n{body}\n")
@@ -61,32 +70,31 @@ def test_no_display_is_one_line_before_any_work(monkeypatch, capsys):
     assert out == ""  # said before the log was analyzed
 
 
-def test_a_viewer_that_fails_to_start_is_said_and_reaped(tmp_path, monkeypatch, capsys):
+def test_a_viewer_that_fails_to_start_is_said_and_reaped(tmp_path, monkeypatch, capsys, stream):
     script = _fake_viewer(tmp_path, monkeypatch, 'print("Error: no window server here", file=sys.stderr); sys.exit(1)')
     t0 = time.monotonic()
     with pytest.raises(ViewerUnavailable, match="exited as it started .*no window server here"):
-        to_spawned_viewer(rr.RecordingStream("test"), None, port=_free_port())
+        to_spawned_viewer(stream, None, port=_free_port())
     assert time.monotonic() - t0 < 10
     assert _children_running(script.name) == []
 
 
-def test_a_viewer_that_never_listens_is_stopped(tmp_path, monkeypatch):
+def test_a_viewer_that_never_listens_is_stopped(tmp_path, monkeypatch, stream):
     script = _fake_viewer(tmp_path, monkeypatch, "time.sleep(60)")
     t0 = time.monotonic()
     with pytest.raises(ViewerUnavailable, match="did not start within 1 s"):
-        to_spawned_viewer(rr.RecordingStream("test"), None, port=_free_port(), start_timeout_s=1.0)
+        to_spawned_viewer(stream, None, port=_free_port(), start_timeout_s=1.0)
     assert time.monotonic() - t0 < 5
     assert _children_running(script.name) == []
 
 
-def test_a_viewer_that_exits_while_data_are_sent(tmp_path, monkeypatch):
+def test_a_viewer_that_exits_while_data_are_sent(tmp_path, monkeypatch, stream):
     port = _free_port()
     script = _fake_viewer(tmp_path, monkeypatch, f"""
 s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
 s.bind(("127.0.0.1", {port})); s.listen()
 time.sleep(0.5)
 print("Error: the GPU went away", file=sys.stderr); sys.exit(3)""")
-    stream = rr.RecordingStream("test")
     viewer = to_spawned_viewer(stream, None, port=port)
     assert viewer is not None
     rr.log("/x", rr.Scalars(1.0), recording=stream)
@@ -99,18 +107,18 @@ print("Error: the GPU went away", file=sys.stderr); sys.exit(3)""")
     assert _children_running(script.name) == []
 
 
-def test_a_viewer_that_works_gets_the_data(tmp_path, monkeypatch):
+def test_a_viewer_that_works_gets_the_data(tmp_path, monkeypatch, stream):
     real = viewer_binary()
     recv = tmp_path / "received.rrd"
     # the real viewer, saving what it receives instead of opening a window
     _fake_viewer(tmp_path, monkeypatch, f"import os; os.execv({real!r}, [{real!r}, *sys.argv[1:], '--save', {str(recv)!r}])")
-    stream = rr.RecordingStream("test")
     viewer = to_spawned_viewer(stream, None, port=_free_port(), start_timeout_s=20.0)
     try:
         for i in range(50):
             stream.set_time("log_time_s", duration=i * 0.01)
             rr.log("/ring_speed_radps", rr.Scalars(float(i)), recording=stream)
         viewer.flush(stream)
+        stream.disconnect()  # (the viewer's --save closes once its client has gone)
         time.sleep(1.0)
     finally:
         os.killpg(viewer.proc.pid, signal.SIGINT)
