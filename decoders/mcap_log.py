@@ -352,13 +352,24 @@ def _json_frame(t_ns: list, docs: list, topic: str, bad: dict) -> pl.DataFrame |
         for ns, d in zip(t_ns, docs, strict=True):
             try:
                 msg = json.loads(d)
-            except Exception as exc:  # json raises ValueError/UnicodeDecodeError kinds
-                bad.setdefault(topic, [0, f"{type(exc).__name__}: {exc}", ns])[0] += 1
+                flat: dict = {"t_s": ns / 1e9}
+                _flatten(msg, "", flat)
+            except Exception as exc:  # ValueError/UnicodeDecodeError kinds; RecursionError: nested too deep
+                bad.setdefault(topic, [0, f"{type(exc).__name__}: {str(exc)[:120]}", ns])[0] += 1
                 continue
-            flat: dict = {"t_s": ns / 1e9}
-            _flatten(msg, "", flat)
             out.append(flat)
-        return pl.DataFrame(out, infer_schema_length=None) if out else None
+        try:
+            return pl.DataFrame(out, infer_schema_length=None) if out else None
+        except (TypeError, OverflowError, ValueError, pl.exceptions.PolarsError):
+            # a value no column type holds (an integer beyond 64 bits, mixed kinds): as floats, or left empty
+            return pl.DataFrame([{k: _as_number(v) for k, v in row.items()} for row in out], infer_schema_length=None)
+
+
+def _as_number(v):
+    """A JSON value as a float where it is a number (a huge integer: inf), a string as it is, else None."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return v if isinstance(v, str) else None
+    return float(v) if abs(v) < 1e308 else float("inf") if v > 0 else float("-inf")
 
 
 def _numbers(frame: pl.DataFrame, topic: str, path: Path) -> pl.DataFrame:

@@ -116,8 +116,8 @@ def read_manifest(path: Path) -> dict[str, str]:
     text = read_text_checked(side, what="manifest")  # never a FIFO, a device or a huge file
     try:
         return {k: str(v) for k, v in json.loads(text).items()}
-    except (json.JSONDecodeError, AttributeError) as exc:
-        raise DecodeError(str(side), f"manifest is not a JSON object: {exc}") from None
+    except (json.JSONDecodeError, AttributeError, RecursionError) as exc:
+        raise DecodeError(str(side), f"manifest is not a JSON object: {str(exc)[:120]}") from None
 
 
 def _find_dbc(path: Path, dbc: str | Path | None, meta: dict) -> Path:

@@ -122,7 +122,15 @@ def summary_frame(rows: list[dict]):
 
     dtypes = {"str": pl.Utf8, "int": pl.Int64, "float": pl.Float64}
     schema = {c.name: dtypes[c.dtype] for c in TABLE}
-    return pl.DataFrame([{c: r.get(c) for c in COLUMNS} for r in rows], schema=schema, orient="row")
+    return pl.DataFrame([{c: _text(r.get(c)) for c in COLUMNS} for r in rows], schema=schema, orient="row")
+
+
+def _text(value):
+    """A cell as UTF-8 the table can hold: a file name's undecodable bytes (lone surrogates, as
+    Python keeps them) as U+FFFD."""
+    if isinstance(value, str):
+        return value.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+    return value
 
 
 UNREADABLE = ("error", "internal error")

@@ -30,7 +30,9 @@ class TerminalSafe:
         self._stream = stream
 
     def write(self, text: str) -> int:
-        self._stream.write(for_terminal(text))
+        # (a file name's undecodable bytes, held as lone surrogates, shown as escapes, not an encoding error)
+        safe = for_terminal(text).encode("utf-8", "backslashreplace").decode("utf-8")
+        self._stream.write(safe)
         return len(text)
 
     def __getattr__(self, name):

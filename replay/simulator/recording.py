@@ -86,7 +86,7 @@ def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_fil
             "tire_file": _rel(tire_file, out.parent), "rig_file": _rel(rig_file, out.parent)}
     dbc_text = can_log.dbc_text(sensor_options.speed_range_radps)  # a narrower speed range is the DBC's too
     if writer.uses_dbc:
-        meta["dbc"] = can_log.dbc_name(sensor_options.speed_range_radps)
+        meta["dbc"] = _dbc_beside(out.parent, can_log.dbc_name(sensor_options.speed_range_radps), dbc_text)
     with atomic_path(out) as tmp:
         writer.write(tmp, samples, meta, test_id, tire_id, dbc_text)
     if writer.uses_dbc:
@@ -111,6 +111,23 @@ def write_recording(out: Path, tire: Tire, rig: Rig, *, tire_file: Path, rig_fil
     }
     _write_json(Path(f"{out}{TRUTH_SUFFIX}"), truth_doc)
     return truth_doc
+
+
+def _dbc_beside(folder: Path, name: str, text: str) -> str:
+    """The name of the log's DBC beside it: ``name``, unless a different file of that name is already
+    there (another rig's, or an edited one): then ours goes beside it under a name of its own
+    (its content's hash), the other is left as it is, and a warning says so."""
+    import hashlib
+
+    path = folder / name
+    if not path.exists() or (path.is_file() and path.read_text(errors="replace") == text):
+        return name
+    own = f"{path.stem}-{hashlib.sha256(text.encode()).hexdigest()[:8]}{path.suffix}"
+    import warnings
+
+    warnings.warn(f"{path}: a different {name} is already there: the log's DBC is written as {own} and named in its "
+                  f"manifest (the other is left as it is)", UserWarning, stacklevel=3)
+    return own
 
 
 def _plain(d: dict) -> dict:

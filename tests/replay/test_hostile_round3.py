@@ -80,3 +80,53 @@ def test_a_batch_writes_an_inputs_formula_and_markup_as_text(tmp_path):
     assert "'=cmd" in csv and ",=cmd" not in csv
     report = (out / "report.md").read_text()
     assert "<script>" not in report and "&lt;script&gt;" in report
+
+
+def test_simulate_beside_another_rigs_dbc_keeps_it_and_names_its_own(tmp_path, capsys):
+    import json
+
+    other = "VERSION \"someone else's rig\"\n"
+    (tmp_path / "rig.dbc").write_text(other)
+    log = tmp_path / "t.blf"
+    assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
+                 "-o", str(log), "--v0-mps", "6"]) == 0
+    assert (tmp_path / "rig.dbc").read_text() == other  # left as it was
+    named = json.loads((tmp_path / "t.blf.manifest.json").read_text())["dbc"]
+    assert named != "rig.dbc" and (tmp_path / named).read_text() == (SAMPLES / "rig.dbc").read_text()
+    assert "a different rig.dbc" in capsys.readouterr().err
+    assert main(["analyze", str(log)]) == 0  # the manifest names the DBC the log was written with
+
+
+def test_deep_json_huge_numbers_and_undecodable_names_are_not_internal_errors(tmp_path, capsys):
+    import os
+
+    # a manifest nested beyond the parser's depth: one line naming it
+    log = tmp_path / "deep.blf"
+    shutil.copy(SAMPLES / "tire2_v10.blf", log)
+    (tmp_path / "deep.blf.manifest.json").write_text("[" * 100000 + "]" * 100000)
+    assert main(["analyze", str(log)]) == 1
+    err = capsys.readouterr().err
+    assert "internal error" not in err and "manifest" in err and len(err.strip().splitlines()) == 1
+    # a log whose file name holds bytes that are not UTF-8, in a batch
+    odd = os.fsdecode(b"run-\xff\xfe.blf")
+    folder = tmp_path / "logs"
+    folder.mkdir()
+    shutil.copy(SAMPLES / "tire2_v10.blf", folder / odd)
+    out = tmp_path / "batch"
+    rc = main(["batch", str(folder), "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
+               "--dbc", str(SAMPLES / "rig.dbc"), "-o", str(out), "--workers", "1", "--tables-only"])
+    err = capsys.readouterr().err
+    assert rc == 0 and "internal error" not in err
+    assert "run-\ufffd\ufffd.blf" in (out / "summary.csv").read_text()
+
+
+def test_mcap_json_with_a_huge_integer_and_deep_nesting_is_read(tmp_path):
+    import json
+
+    from rigreplay.decoders.mcap_log import _json_frame
+
+    bad: dict = {}
+    docs = [json.dumps({"v": 1.5}).encode(), json.dumps({"v": 2 ** 70}).encode(), b"[" * 50000 + b"]" * 50000]
+    frame = _json_frame([1, 2, 3], docs, "/x", bad)
+    assert frame is not None and frame.height == 2 and bad["/x"][0] == 1  # the deep one skipped and counted
+    assert frame["v"].to_list() == [1.5, float(2 ** 70)]

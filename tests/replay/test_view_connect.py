@@ -27,8 +27,9 @@ def test_view_connect_streams_to_a_running_viewer(tmp_path):
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     port = _free_port()
     recv = tmp_path / "received.rrd"
+    # SIGINT as a terminal's Ctrl-C delivers it (a shell's background job would inherit it ignored)
     proc = subprocess.Popen([exe, "--port", str(port), "--save", str(recv)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+                            stderr=subprocess.DEVNULL, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
@@ -41,7 +42,7 @@ def test_view_connect_streams_to_a_running_viewer(tmp_path):
         time.sleep(1.0)
     finally:
         proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=120)  # (a loaded machine: the suite, the wheel check, a bounds-checked compile)
+        proc.wait(timeout=30)
     # (rerun's --save stream has no footer when stopped, so `rrd verify` does not apply to it)
     rrd = Rrd(recv)
     try:
@@ -72,7 +73,8 @@ def test_view_serve_web_serves_the_web_viewer(tmp_path):
     web, grpc = _free_port(), _free_port()
     exe = str(Path(sys.executable).with_name("rigreplay"))
     proc = subprocess.Popen([exe, "view", str(SAMPLES / "tire2_v10.blf"), "--serve-web", "--no-browser",
-                             "--web-port", str(web), "--grpc-port", str(grpc)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--web-port", str(web), "--grpc-port", str(grpc)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 60
         page = None
@@ -88,7 +90,7 @@ def test_view_serve_web_serves_the_web_viewer(tmp_path):
         said = read_until(proc, "serving", timeout_s=30)
     finally:
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=120)
+        out, err = proc.communicate(timeout=30)
     assert "serving" in said and proc.returncode == 0, said + out + err
 
 
