@@ -42,27 +42,30 @@ def _event_rows(ctx, ea, *, v_min_mps: float):
 
 # --- v* ------------------------------------------------------------------------------------------
 
-def _ct_factor_for(ctx, ea, v_target_mps: float) -> float | None:
-    """The factor on C_T that puts the model's sigma = 0 at ``v_target_mps`` (the event's load):
-    the size of the damping error that would explain the difference (None where no factor in
-    [1/20, 20] does)."""
+def factor_root(miss, *, widest: float = 20.0) -> float | None:
+    """The factor k in [1/widest, widest] where ``miss(ln k)`` is 0 (brentq on ln k); None where
+    the miss has one sign over the whole range (no such factor) or the model cannot be evaluated."""
     from scipy.optimize import brentq
 
-    load = ea.model.normal_load_n
+    lo, hi = -math.log(widest), math.log(widest)
+    try:
+        m_lo, m_hi = miss(lo), miss(hi)
+        if not (np.isfinite(m_lo) and np.isfinite(m_hi)) or m_lo * m_hi > 0:
+            return None
+        return math.exp(brentq(miss, lo, hi, xtol=1e-3))
+    except (ValueError, ArithmeticError):
+        return None
 
+
+def _ct_factor_for(ctx, ea, v_target_mps: float) -> float | None:
+    """The factor on C_T that puts the model's sigma = 0 at ``v_target_mps`` (the event's load):
+    the size of the damping error that would explain the difference."""
     def sigma(log_k: float) -> float:
         t = dataclasses.replace(ctx.tire, ct_nms_per_rad=ctx.tire.ct_nms_per_rad * math.exp(log_k))
         return float(growth_rate(t, ctx.rig, np.array([v_target_mps]), model=ea.model.model,
-                                 normal_load_n=load).sigma_per_s[0])
+                                 normal_load_n=ea.model.normal_load_n).sigma_per_s[0])
 
-    lo, hi = math.log(1 / 20), math.log(20)
-    try:
-        s_lo, s_hi = sigma(lo), sigma(hi)
-        if not (np.isfinite(s_lo) and np.isfinite(s_hi)) or s_lo * s_hi > 0:
-            return None
-        return math.exp(brentq(sigma, lo, hi, xtol=1e-3))
-    except (ValueError, ArithmeticError):
-        return None
+    return factor_root(sigma)
 
 
 def _contradiction(ctx, ea, status, meas, ci, bound, model, mci) -> tuple[float | None, str] | None:
@@ -155,23 +158,13 @@ def scaled_kt(tire, k: float):
 
 
 def _kt_factor_for(ctx, ea, f_hz: float, v_mps: float) -> float | None:
-    """The factor on K_T that puts the model's growth mode at ``f_hz`` at ``v_mps`` (the event's
-    load); None where no factor in [1/20, 20] does."""
-    from scipy.optimize import brentq
-
+    """The factor on K_T that puts the model's growth mode at ``f_hz`` at ``v_mps`` (the event's load)."""
     def miss(log_k: float) -> float:
         g = growth_rate(scaled_kt(ctx.tire, math.exp(log_k)), ctx.rig, np.array([v_mps]), model=ea.model.model,
                         normal_load_n=ea.model.normal_load_n)
         return float(g.frequency_hz[0]) - f_hz
 
-    lo, hi = math.log(1 / 20), math.log(20)
-    try:
-        m_lo, m_hi = miss(lo), miss(hi)
-        if not (np.isfinite(m_lo) and np.isfinite(m_hi)) or m_lo * m_hi > 0:
-            return None
-        return math.exp(brentq(miss, lo, hi, xtol=1e-3))
-    except (ValueError, ArithmeticError):
-        return None
+    return factor_root(miss)
 
 
 def _frequency(ctx) -> list:
