@@ -108,12 +108,12 @@ def event_rows(file: str, analysis, warnings: str | None) -> list[dict]:
         row.update(tire=log.tire, test_id=log.test_id, warnings=warnings or None,
                    tire_file=analysis.tire.source, rig_file=analysis.rig.source)
         return [row]
-    return [{c.name: c.value(EventRow(file, log, e, analysis, warnings)) for c in TABLE} for e in log.events]
+    return [{c.name: _text(c.value(EventRow(file, log, e, analysis, warnings))) for c in TABLE} for e in log.events]
 
 
 def error_row(file: str, status: str, what: str | None) -> dict:
     row = {c: None for c in COLUMNS}
-    row.update(file=str(file), status=status, error=what)
+    row.update(file=_text(str(file)), status=status, error=_text(what))
     return row
 
 
@@ -127,9 +127,12 @@ def summary_frame(rows: list[dict]):
 
 def _text(value):
     """A cell as UTF-8 the table can hold: a file name's undecodable bytes (lone surrogates, as
-    Python keeps them) as U+FFFD."""
+    Python keeps them) as U+FFFD; a URL's credentials redacted (``safe_text.redact_urls``: the
+    table is what summary.csv, report.md, report.html and comparison.rrd show)."""
     if isinstance(value, str):
-        return value.encode("utf-8", "surrogateescape").decode("utf-8", "replace")
+        from .safe_text import redact_urls
+
+        return redact_urls(value.encode("utf-8", "surrogateescape").decode("utf-8", "replace"))
     return value
 
 

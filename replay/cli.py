@@ -143,18 +143,19 @@ def main(argv: list[str] | None = None) -> int:
     prepare()  # before any command imports numpy / scipy (startup.py)
 
 
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help, or a mistake on the command line (already said on stderr)
-        return int(exc.code or 0)
-    warnings.showwarning = _show_warning
-    quiet_libraries(debug=args.debug)
     from .safe_text import TerminalSafe
 
     streams = sys.stdout, sys.stderr
-    sys.stdout, sys.stderr = TerminalSafe(sys.stdout), TerminalSafe(sys.stderr)  # (an input's names printed as text)
+    # what is printed of an input (its names, a URL's credentials) reaches the terminal as text, redacted
+    sys.stdout, sys.stderr = TerminalSafe(sys.stdout), TerminalSafe(sys.stderr)
     try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, or a mistake on the command line (already said on stderr)
+            return int(exc.code or 0)
+        warnings.showwarning = _show_warning
+        quiet_libraries(debug=args.debug)
         return _run(args)
     finally:
         sys.stdout, sys.stderr = streams

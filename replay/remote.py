@@ -163,7 +163,9 @@ def localize(url: str, cache_dir: Path | None = None) -> Path:
     local = folder / PurePosixPath(path.split("?", 1)[0]).name
     if not local.exists():
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / REMOTE_MARK).write_text(url)  # the folder holds a fetched log: its metadata names only files beside it
+        from .safe_text import redact_urls
+
+        (folder / REMOTE_MARK).write_text(redact_urls(url))  # a fetched log here: its metadata names only files beside it
         names = _fetch_manifest(url, fs, path, local) if not path.lower().endswith(".mcap") else {}
         for rel in names.values():
             _fetch_sidecar(url, fs, f"{_parent(path)}/{rel}", folder / rel)

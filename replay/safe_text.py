@@ -6,7 +6,10 @@ file), made harmless at the sink it goes to; each sink its own rule, applied whe
 - ``for_spreadsheet``: a CSV cell a spreadsheet would run as a formula (``=``, ``+``, ``-``, ``@``,
   a tab or carriage return first) prefixed with ``'`` (OWASP's CSV-injection advice), numbers left as
   they are;
-- ``for_markdown``: HTML and Markdown's table syntax escaped (a ``<script>`` in a file name stays text).
+- ``for_markdown``: HTML and Markdown's table syntax escaped (a ``<script>`` in a file name stays text);
+- ``redact_urls``: a URL's password (``user:pw@``) and its query's signatures and tokens
+  (``X-Amz-Signature``, ``sig``, ``token``, ...) replaced by ``***`` wherever a URL is shown or
+  stored (the terminal, the batch's table and everything drawn from it, the remote cache's mark).
 """
 from __future__ import annotations
 
@@ -14,6 +17,18 @@ import re
 
 _CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f]")  # (tab, newline, carriage return kept)
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+_USERINFO = re.compile(r"(?P<scheme>[a-zA-Z][a-zA-Z0-9+.-]*://)(?P<user>[^/@\s:]*):(?P<pw>[^/@\s]*)@")
+_SECRET_QUERY = re.compile(r"(?i)(?P<key>[?&](?:x-amz-signature|x-amz-credential|x-amz-security-token|x-goog-signature|"
+                           r"x-goog-credential|signature|sig|token|access_token|api_key|apikey|key|password|pwd|secret|"
+                           r"credential|auth)=)(?P<value>[^&#\s]*)")
+
+
+def redact_urls(text: str) -> str:
+    """``text`` with every URL's password and secret query values as ``***``."""
+    if "://" not in text and "=" not in text:
+        return text
+    text = _USERINFO.sub(lambda m: f"{m['scheme']}{m['user']}:***@", text)
+    return _SECRET_QUERY.sub(lambda m: f"{m['key']}***", text)
 
 
 def for_terminal(text: str) -> str:
@@ -31,7 +46,7 @@ class TerminalSafe:
 
     def write(self, text: str) -> int:
         # (a file name's undecodable bytes, held as lone surrogates, shown as escapes, not an encoding error)
-        safe = for_terminal(text).encode("utf-8", "backslashreplace").decode("utf-8")
+        safe = redact_urls(for_terminal(text)).encode("utf-8", "backslashreplace").decode("utf-8")
         self._stream.write(safe)
         return len(text)
 

@@ -130,3 +130,19 @@ def test_mcap_json_with_a_huge_integer_and_deep_nesting_is_read(tmp_path):
     frame = _json_frame([1, 2, 3], docs, "/x", bad)
     assert frame is not None and frame.height == 2 and bad["/x"][0] == 1  # the deep one skipped and counted
     assert frame["v"].to_list() == [1.5, float(2 ** 70)]
+
+
+def test_url_credentials_are_redacted_in_what_is_shown_and_stored(capsys):
+    from rigreplay.replay.batch_table import error_row, summary_frame
+    from rigreplay.replay.safe_text import redact_urls
+
+    url = "https://alice:s3cret@store.example/logs/t.blf?X-Amz-Credential=AKIA123&X-Amz-Signature=deadbeef&part=2"
+    shown = redact_urls(url)
+    assert "s3cret" not in shown and "deadbeef" not in shown and "AKIA123" not in shown
+    assert shown == "https://alice:***@store.example/logs/t.blf?X-Amz-Credential=***&X-Amz-Signature=***&part=2"
+    assert redact_urls("/plain/path.blf") == "/plain/path.blf"
+    # an error line about it, and a batch row (the table behind summary.csv, the reports, comparison.rrd)
+    assert main(["analyze", "s3x://alice:s3cret@nowhere.invalid/t.blf?sig=abc"]) != 0
+    assert "s3cret" not in capsys.readouterr().err
+    frame = summary_frame([error_row(url, "error", f"{url}: cannot be fetched")])
+    assert "s3cret" not in frame.write_csv() and "deadbeef" not in frame.write_csv()
