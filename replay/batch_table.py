@@ -51,6 +51,12 @@ def _warnings(r: EventRow):
     return "; ".join(w for w in (r.warnings, ends) if w) or None
 
 
+def _checks(r: EventRow):
+    """What the consistency and model checks found (checks.py, model_checks.py): ``[code] message``."""
+    found = [c for c in getattr(r.analysis, "checks", ()) if c.code != "reading"]
+    return "; ".join(f"[{c.code}] {c.message}" for c in found) or None
+
+
 def _event(key: str) -> Callable[[EventRow], Any]:
     """A field of the event's result (enums as their values: the table holds plain strings)."""
     def value(r: EventRow):
@@ -94,6 +100,7 @@ TABLE = (
            "RMS(measured - model) / RMS(measured) of the ring speed over the first second after rest"),
     Column("error", "str", "", lambda r: None),
     Column("warnings", "str", "", _warnings, "what reading the log warned about"),
+    Column("checks", "str", "", _checks, "what the consistency and model checks found: [code] message"),
     Column("tire_file", "str", "", lambda r: r.analysis.tire.source),
     Column("rig_file", "str", "", lambda r: r.analysis.rig.source),
 )

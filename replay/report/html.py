@@ -152,6 +152,10 @@ def document(*, title: str, frame, logs=(), batch_figures=()) -> str:
         name = Path(a.recording.path).name
         parts.append(f"<h2>{html.escape(name)}</h2><p>{html.escape(a.tire.name)} on {html.escape(a.rig.name)}, "
                      f"{a.recording.duration_s:.2f} s, {len(a.events)} braking event(s)</p>")
+        warned = a.summary().warnings
+        if warned:
+            parts.append(f"<h3>Warnings ({len(warned)})</h3><ul class='warnings'>" + "".join(
+                f"<li><b>{html.escape(w.code)}</b>: {html.escape(w.message)}</li>" for w in warned) + "</ul>")
         parts.extend(f"<p class='note'>{html.escape(note)}</p>" for note in a.notes)
         for ea in a.events:
             s = ea.summary()

@@ -185,6 +185,10 @@ def summary_markdown(analysis: Analysis) -> str:
     s = analysis.summary()
     lines = [f"# {s.tire} on {s.rig}", "", f"`{s.file}` — {s.duration_s:.2f} s"
              + (f", test {s.test_id}" if s.test_id else ""), ""]
+    if s.warnings:  # first: a reviewer of the .rrd sees what is wrong before the numbers
+        lines += [f"## Warnings ({len(s.warnings)})", ""]
+        lines += [f"- **{w.code}**: {w.message}" if w.code != "reading" else f"- {w.message}" for w in s.warnings]
+        lines.append("")
     if not s.events:
         lines.append("**No braking event** in this log.")
     for e in s.events:
@@ -195,6 +199,8 @@ def summary_markdown(analysis: Analysis) -> str:
                   f"| status | {e.v_star_measured_status} ({e.v_star_measured_method}) | {e.model_status} |",
                   f"| peak sigma [1/s] | {number(e.peak_sigma_measured_per_s)} | {number(e.peak_sigma_model_per_s)} |",
                   f"| mode frequency [Hz] | | {number(e.mode_frequency_hz, '.1f')} |",
+                  *([f"| v* of the model refitted to the amplitude (the model's) | | "
+                     f"{number(e.v_star_model_fitted_mps)} m/s |"] if e.v_star_model_fitted_mps is not None else []),
                   f"| ring speed, RMS(measured - model) / RMS(measured), 1 s | | "
                   f"{number(None if e.model_rms_error_ratio is None else 100 * e.model_rms_error_ratio, '.1f')} % |",
                   "", f"_{e.v_star_measured_note}_", ""]
