@@ -17,6 +17,7 @@ import glob
 import hashlib
 import json
 import os
+import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -295,6 +296,10 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
                                              "input): name another" if found else "no log found (an empty folder?)")
     cache_dir = out_dir / "cache"
     cache_dir.mkdir(parents=True, exist_ok=True)
+    if incomplete(out_dir):
+        print(f"warning: {out_dir}: an earlier batch here did not finish ({INCOMPLETE} marker): its outputs are "
+              "replaced by this run's", file=sys.stderr)
+    mark_incomplete(out_dir, len(paths))  # until the last output is in place (a killed batch leaves it)
     entries = {str(p): cache_entry(cache_dir, p, opt) for p in paths}
     names = rrd_names(paths)
     results: dict[str, list[dict]] = {}
@@ -327,7 +332,28 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     from .batch_outputs import write_outputs
 
     outputs = write_outputs(rows, out_dir, progress=progress, tables_only=tables_only)
+    (out_dir / INCOMPLETE).unlink(missing_ok=True)
     return BatchResult(rows, len(todo), len(paths) - len(todo), outputs)
+
+
+INCOMPLETE = "INCOMPLETE"  # in a batch folder whose batch has not finished (running, failed or killed)
+
+
+def mark_incomplete(out_dir: Path, n_logs: int) -> None:
+    """The marker a reader (and the next run) sees in a folder whose batch did not finish: each
+    output in it is whole (written atomically) but the set may be an earlier run's or partial."""
+    import datetime
+
+    with atomic_path(out_dir / INCOMPLETE) as tmp:
+        tmp.write_text(f"a batch of {n_logs} log(s) started here at {datetime.datetime.now().isoformat(timespec='seconds')} "
+                       "and has not finished: the outputs in this folder may be partial or an earlier run's; run it "
+                       "again to complete them\n")
+
+
+def incomplete(out_dir: Path) -> str | None:
+    """The marker's text where a batch folder is incomplete, else None."""
+    path = Path(out_dir) / INCOMPLETE
+    return path.read_text(errors="replace").strip() if path.is_file() else None
 
 
 def default_workers() -> int:

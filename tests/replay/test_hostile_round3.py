@@ -146,3 +146,21 @@ def test_url_credentials_are_redacted_in_what_is_shown_and_stored(capsys):
     assert "s3cret" not in capsys.readouterr().err
     frame = summary_frame([error_row(url, "error", f"{url}: cannot be fetched")])
     assert "s3cret" not in frame.write_csv() and "deadbeef" not in frame.write_csv()
+
+
+def test_a_batch_that_dies_leaves_its_folder_marked_incomplete(tmp_path, monkeypatch, capsys):
+    from rigreplay.replay import batch_outputs
+
+    out = tmp_path / "batch"
+    args = ["batch", str(SAMPLES / "tire2_v10.blf"), "-o", str(out), "--workers", "1", "--tables-only"]
+
+    def dies(*_a, **_k):
+        raise OSError(28, "No space left on device", str(out / "summary.csv"))
+
+    monkeypatch.setattr(batch_outputs, "write_outputs", dies)
+    assert main(args) == 1
+    assert "has not finished" in (out / "INCOMPLETE").read_text()
+    monkeypatch.undo()
+    capsys.readouterr()
+    assert main(args) == 0
+    assert "did not finish" in capsys.readouterr().err and not (out / "INCOMPLETE").exists()
