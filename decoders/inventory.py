@@ -275,7 +275,9 @@ def _load(path: Path, dbc, meta: dict):
     """(path, database) of the DBC for ``path``: the one given, the manifest's (metadata's), the one beside the
     log; (None, None) when there is none."""
     beside = sorted(path.parent.glob("*.dbc"))
-    found = Path(dbc) if dbc is not None else path.parent / meta["dbc"] if meta.get("dbc") else \
+    from .safe_io import named_beside
+
+    found = Path(dbc) if dbc is not None else named_beside(path, meta, "dbc", flag="--dbc") if meta.get("dbc") else \
         beside[0] if len(beside) == 1 else None
     if found is None:
         note(f"{path}: no DBC (pass --dbc FILE): the CAN ids are listed, their signals are not decoded", UserWarning)

@@ -123,13 +123,13 @@ def read_manifest(path: Path) -> dict[str, str]:
 def _find_dbc(path: Path, dbc: str | Path | None, meta: dict) -> Path:
     """The DBC a CAN log is decoded with (the flag, the manifest's, the one beside the log),
     checked to be a regular file of a DBC's size before anything opens it (``safe_io``)."""
-    from .safe_io import MAX_SIDE_FILE_BYTES, check_regular_file
+    from .safe_io import MAX_SIDE_FILE_BYTES, check_regular_file, named_beside
 
     found = None
     if dbc is not None:
         found = Path(dbc)
     elif meta.get("dbc"):
-        found = path.parent / meta["dbc"]
+        found = named_beside(path, meta, "dbc", flag="--dbc")
     else:
         beside = sorted(path.parent.glob("*.dbc"))
         found = beside[0] if len(beside) == 1 else None

@@ -40,3 +40,32 @@ def read_text_checked(path: str | Path, *, max_bytes: int = MAX_SIDE_FILE_BYTES,
 def check_log(path: str | Path) -> int:
     """The size of a log when it is a regular file; a FIFO, a device or a folder is refused."""
     return check_regular_file(path, what="log")
+
+
+REMOTE_MARK = ".fetched-from"  # in a remote cache folder (replay/remote.py): the URL its log came from
+
+
+def fetched_copy(path: str | Path) -> bool:
+    """Whether a local log is the copy of a remote one (its cache folder holds the mark)."""
+    return (Path(path).parent / REMOTE_MARK).exists()
+
+
+def beside(rel) -> bool:
+    """Whether a name in a manifest is a file beside the log: relative, not climbing out, not a URL."""
+    from pathlib import PurePosixPath
+
+    return (isinstance(rel, str) and bool(rel) and "://" not in rel and not PurePosixPath(rel).is_absolute()
+            and ".." not in PurePosixPath(rel).parts and not rel.startswith("\\"))
+
+
+def named_beside(path: Path, meta: dict, key: str, *, flag: str) -> Path:
+    """The file a log's manifest or metadata names under ``key``, beside the log; a fetched
+    (remote) log may name only files beside it on its remote (never one of this machine's)."""
+    from .errors import DecodeError
+
+    name = meta[key]
+    if fetched_copy(path) and not beside(name):
+        raise DecodeError(str(path), f"its metadata names {key} = {name!r}, not a file beside the log: a remote log "
+                                     f"reads only files beside it (pass {flag} FILE)")
+    return path.parent / name
+

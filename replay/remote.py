@@ -133,18 +133,8 @@ def _parent(path: str) -> str:
     return path.rsplit("/", 1)[0] if "/" in path else ""
 
 
-REMOTE_MARK = ".fetched-from"  # in a cache folder: the URL its log came from
-
-
-def fetched(path: str | Path) -> bool:
-    """Whether a local log is the copy of a remote one (``localize`` marks its folder)."""
-    return (Path(path).parent / REMOTE_MARK).exists()
-
-
-def beside(rel) -> bool:
-    """Whether a name in a manifest is a file beside the log: relative, not climbing out, not a URL."""
-    return (isinstance(rel, str) and bool(rel) and not is_url(rel) and not PurePosixPath(rel).is_absolute()
-            and ".." not in PurePosixPath(rel).parts and not rel.startswith("\\"))
+# (the remote cache's mark and the rule of what a fetched log may name: decoders read them too)
+from ..decoders.safe_io import REMOTE_MARK, beside, fetched_copy as fetched  # noqa: E402, F401  (this module's API)
 
 
 def localize(url: str, cache_dir: Path | None = None) -> Path:

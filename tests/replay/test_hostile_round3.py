@@ -164,3 +164,28 @@ def test_a_batch_that_dies_leaves_its_folder_marked_incomplete(tmp_path, monkeyp
     capsys.readouterr()
     assert main(args) == 0
     assert "did not finish" in capsys.readouterr().err and not (out / "INCOMPLETE").exists()
+
+
+def test_a_fetched_log_may_not_name_a_local_dbc(tmp_path):
+    """A remote log's copy (its cache folder holds the mark) whose manifest names a DBC elsewhere on
+    this machine: refused, the file never read (a local log's manifest still may)."""
+    import json
+
+    from rigreplay.decoders.errors import DecodeError
+    from rigreplay.decoders.recording import open_recording
+    from rigreplay.decoders.safe_io import REMOTE_MARK
+
+    secret = tmp_path / "private" / "secret.dbc"
+    secret.parent.mkdir()
+    shutil.copy(SAMPLES / "rig.dbc", secret)
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    shutil.copy(SAMPLES / "tire2_v10.blf", cache / "t.blf")
+    (cache / "t.blf.manifest.json").write_text(json.dumps({"dbc": str(secret)}))
+    assert open_recording(cache / "t.blf").frame.height > 0  # a local log: the user's own files
+    (cache / REMOTE_MARK).write_text("https://example.invalid/t.blf")
+    with pytest.raises(DecodeError, match="reads only files beside it"):
+        open_recording(cache / "t.blf")
+    (cache / "t.blf.manifest.json").write_text(json.dumps({"dbc": "../private/secret.dbc"}))
+    with pytest.raises(DecodeError, match="reads only files beside it"):
+        open_recording(cache / "t.blf")
