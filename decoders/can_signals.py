@@ -55,10 +55,21 @@ def load_dbc(path: str | Path):
     try:
         db = _load_text(text, fmt, strict=False)
     except Exception as exc:  # cantools raises its own ParseError and several builtins
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise DbcError(str(path), f"not a loadable DBC: {first}") from None
+        raise DbcError(str(path), f"not a loadable DBC: {_position_only(exc)}") from None
     _check_dbc(path, db, raw, text, fmt)
     return db
+
+
+def _position_only(exc: BaseException) -> str:
+    """The parser's complaint without the file's own text: where it stopped (line, column), never
+    what stands there (a file a log's manifest named may be anything: a key file, the environment)."""
+    import re
+
+    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    where = re.search(r"line (\d+), column (\d+)", msg)
+    if where:
+        return f"invalid syntax at line {where[1]}, column {where[2]}"
+    return re.sub(r"[\"'].*$", "", msg)[:80].strip() or type(exc).__name__
 
 
 def _check_dbc(path: Path, db, raw: bytes, text: str, fmt: str | None) -> None:

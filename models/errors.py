@@ -91,6 +91,10 @@ def check_regular_file(path, *, what: str, max_bytes: int | None = None) -> int:
     import os
 
     st = os.stat(path)  # FileNotFoundError / PermissionError as they are: the CLI prints them
+    real = os.path.realpath(path)
+    if real.startswith(("/proc/", "/sys/")):  # the system's own files, regular to stat: its environment, its keys
+        raise InputFileError(str(path), f"the {what} is a special file of the system ({real.split('/')[1]}), "
+                                        "not a file to read")
     kind = _kind(st.st_mode)
     if kind is not None:
         raise InputFileError(str(path), f"the {what} is {kind}, not a regular file")

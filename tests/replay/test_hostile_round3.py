@@ -189,3 +189,20 @@ def test_a_fetched_log_may_not_name_a_local_dbc(tmp_path):
     (cache / "t.blf.manifest.json").write_text(json.dumps({"dbc": "../private/secret.dbc"}))
     with pytest.raises(DecodeError, match="reads only files beside it"):
         open_recording(cache / "t.blf")
+
+
+def test_a_file_a_log_names_is_never_quoted_and_system_files_are_refused(tmp_path, capsys):
+    import json
+
+    log = tmp_path / "t.blf"
+    shutil.copy(SAMPLES / "tire2_v10.blf", log)
+    (tmp_path / "private.dbc").write_text("API_TOKEN=hunter2-secret\n")
+    for named in ("private.dbc", "/proc/self/environ"):
+        (tmp_path / "t.blf.manifest.json").write_text(json.dumps({"dbc": named}))
+        out = tmp_path / "batch"
+        assert main(["batch", str(log), "-o", str(out), "--workers", "1", "--tables-only"]) == 2
+        said = capsys.readouterr().err + (out / "summary.csv").read_text() + (out / "report.md").read_text()
+        assert "hunter2" not in said and "PATH=" not in said and "HOME=" not in said
+    assert main(["decode", str(log), "--dbc", str(tmp_path / "private.dbc"), "-o", str(tmp_path / "x.csv")]) == 1
+    err = capsys.readouterr().err
+    assert "hunter2" not in err and "line 1, column" in err
