@@ -117,19 +117,25 @@ def concat(pieces: list, out: np.ndarray | None = None) -> np.ndarray:
     return out
 
 
+MAX_INFLATED = 64 << 20  # a container inflates to what it declares, and never beyond this (python-can writes 128 KiB)
+INFLATE_MARGIN = 1 << 20  # ... give or take this much (or twice what it declares)
+
+
 def _inflate_one(item):
-    """One container's data and whether it was damaged (``inflate``)."""
+    """One container's data and whether it was damaged (``inflate``): inflated to at most its
+    declared size and a margin (a writer's size off by a little is read whole, as python-can reads
+    it), and ``MAX_INFLATED``: a container that would inflate beyond (a compression bomb: 1000:1)
+    is cut there and counted damaged, never allocated whole."""
     method, data, _, size = item
     if method == 0:
         return data, False
-    try:  # the declared size as the first buffer: one allocation, and most of the work without the GIL
-        return zlib.decompress(data, bufsize=min(max(size, 1024), 64 << 20)), False
-    except zlib.error:
-        pass
-    try:
-        return zlib.decompressobj().decompress(data), False  # a cut container yields its readable part
+    cap = min(max(2 * size, size + INFLATE_MARGIN), MAX_INFLATED)
+    d = zlib.decompressobj()
+    try:  # one call, most of the work without the GIL; a cut container yields its readable part
+        out = d.decompress(data, cap)
     except zlib.error:
         return _salvage(data), True
+    return out, bool(d.unconsumed_tail) and len(out) >= cap
 
 
 def inflate(bodies, pool=None):
@@ -218,12 +224,16 @@ class DirectGroup:
 
 def _salvage(data: bytes, piece: int = 1024) -> bytes | None:
     """What a damaged zlib container gives before the damage: fed in small pieces, the output
-    up to the piece that fails is kept (the parser resumes at the next object after it)."""
-    d, out = zlib.decompressobj(), []
+    up to the piece that fails is kept (the parser resumes at the next object after it), at most
+    ``MAX_INFLATED`` bytes of it."""
+    d, out, n = zlib.decompressobj(), [], 0
     for i in range(0, len(data), piece):
         try:
-            out.append(d.decompress(data[i:i + piece]))
+            out.append(d.decompress(data[i:i + piece], MAX_INFLATED - n))
         except zlib.error:
+            break
+        n += len(out[-1])
+        if n >= MAX_INFLATED or d.unconsumed_tail:
             break
     got = b"".join(out)
     return got or None
