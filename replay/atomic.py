@@ -81,6 +81,19 @@ def _disk_full(folder: Path) -> bool:
     return st.f_bavail * st.f_frsize < 64 << 10  # under 64 kB left for an unprivileged writer
 
 
+def _temp_prefix(final: Path, *, name_max: int = 255) -> str:
+    """``.NAME.``, or where that with mkstemp's 8 characters and the suffix would pass the file
+    system's name limit (a final name near 255 bytes), ``.`` and a hash of the name: the temporary
+    file must fit wherever the final one does."""
+    import hashlib
+
+    prefix = f".{final.name}."
+    room = name_max - 8 - len(f".part{''.join(final.suffixes)[-32:]}".encode())
+    if len(prefix.encode()) <= room:
+        return prefix
+    return f".{hashlib.sha1(final.name.encode('utf-8', 'surrogateescape')).hexdigest()[:16]}."
+
+
 @contextlib.contextmanager
 def atomic_path(final: str | Path, *, expected_bytes=None, allow_empty: bool = False):
     """Yield a temporary path beside ``final``; on success it is checked (``check_written``:
@@ -94,7 +107,8 @@ def atomic_path(final: str | Path, *, expected_bytes=None, allow_empty: bool = F
     final = Path(final)
     _check_final(final)
     final.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=f".part{''.join(final.suffixes)}", dir=final.parent)
+    fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(final), suffix=f".part{''.join(final.suffixes)[-32:]}",
+                               dir=final.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     umask = os.umask(0)

@@ -206,3 +206,13 @@ def test_a_file_a_log_names_is_never_quoted_and_system_files_are_refused(tmp_pat
     assert main(["decode", str(log), "--dbc", str(tmp_path / "private.dbc"), "-o", str(tmp_path / "x.csv")]) == 1
     err = capsys.readouterr().err
     assert "hunter2" not in err and "line 1, column" in err
+
+
+def test_an_output_name_near_the_file_systems_limit_is_written(tmp_path):
+    from rigreplay.replay.atomic import atomic_path
+
+    final = tmp_path / ("n" * 246 + ".rrd")  # 250 bytes: the limit is 255
+    with atomic_path(final) as tmp:
+        assert len(tmp.name.encode()) <= 255 and tmp.suffix == ".rrd"
+        tmp.write_bytes(b"x")
+    assert final.read_bytes() == b"x" and [p.name for p in tmp_path.iterdir()] == [final.name]
