@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 
+from .frame_rows import append_message, frame_of
+
 from .errors import CorruptLogError, UnsupportedFormatError, not_content_hint
 from .fast_can import RawFrames, iter_fast
 from .align import TimestampWarning
@@ -256,7 +258,7 @@ def _read_with_python_can(path: Path, fmt: LogFormat | None = None) -> pl.DataFr
                                                                    "nothing could be read")
     try:
         for m in reader:
-            _append(cols, m)
+            append_message(cols, m)
     except Exception as exc:
         salvaged = None if fmt.gz else _salvage_lines(path, spec)
         if salvaged is not None:
@@ -265,7 +267,7 @@ def _read_with_python_can(path: Path, fmt: LogFormat | None = None) -> pl.DataFr
             note(f"{path}: {bad[0]} line(s) that are not {base} frames skipped (the first: line {bad[1]}, "
                  f"{type(exc).__name__}: {exc}); keeping the {len(cols['t_s'])} frames read", TruncatedLogWarning,
                  stacklevel=2)
-            return pl.DataFrame(cols, schema=FRAME_SCHEMA)
+            return frame_of(cols, path, FRAME_SCHEMA)
         n = len(cols["t_s"])
         if n == 0:
             raise CorruptLogError(str(path), not_content_hint(path)
@@ -284,7 +286,7 @@ def _read_with_python_can(path: Path, fmt: LogFormat | None = None) -> pl.DataFr
         if stop is not None:
             with contextlib.suppress(Exception):  # closing a reader of a broken file may fail too
                 stop()
-    return pl.DataFrame(cols, schema=FRAME_SCHEMA)
+    return frame_of(cols, path, FRAME_SCHEMA)
 
 
 def _nothing_salvaged(path: Path, fmt: LogFormat, cols: dict) -> None:
@@ -311,7 +313,7 @@ def _text_with_python_can(path: Path, part) -> RawFrames:
     cols: dict[str, list] = {k: [] for k in FRAME_SCHEMA}
     try:
         for m in reader(io.StringIO(text)):
-            _append(cols, m)
+            append_message(cols, m)
     except Exception as exc:  # python-can raises many kinds on a garbage line
         salvaged = _salvage_lines(path, spec, text=text)
         if salvaged is None:
@@ -321,7 +323,7 @@ def _text_with_python_can(path: Path, part) -> RawFrames:
             cols, (bad, line) = salvaged
             note(f"{path}: {bad} line(s) that are not {part.base} frames skipped (the first: line {line} "
                           f"of a stretch)", TruncatedLogWarning, stacklevel=4)
-    return raw_from_frame(pl.DataFrame(cols, schema=FRAME_SCHEMA))
+    return raw_from_frame(frame_of(cols, path, FRAME_SCHEMA))
 
 
 def _salvage_lines(path: Path, spec: CanFormat, *, text: str | None = None):
@@ -351,20 +353,10 @@ def _salvage_lines(path: Path, spec: CanFormat, *, text: str | None = None):
             bad, first = bad + 1, first or no
             continue
         for m in msgs:
-            _append(cols, m)
+            append_message(cols, m)
     return (cols, (bad, first)) if bad else None
 
 
-def _append(cols: dict, m) -> None:
-    cols["t_s"].append(m.timestamp)
-    cols["channel"].append(None if m.channel is None else str(m.channel))
-    cols["arbitration_id"].append(m.arbitration_id)
-    cols["is_extended_id"].append(m.is_extended_id)
-    cols["is_fd"].append(m.is_fd)
-    cols["is_remote_frame"].append(m.is_remote_frame)
-    cols["is_error_frame"].append(m.is_error_frame)
-    cols["dlc"].append(m.dlc)
-    cols["payload"].append(bytes(m.data))
 
 
 def payload_matrix(frames: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:

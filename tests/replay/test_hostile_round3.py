@@ -216,3 +216,12 @@ def test_an_output_name_near_the_file_systems_limit_is_written(tmp_path):
         assert len(tmp.name.encode()) <= 255 and tmp.suffix == ".rrd"
         tmp.write_bytes(b"x")
     assert final.read_bytes() == b"x" and [p.name for p in tmp_path.iterdir()] == [final.name]
+
+
+def test_a_candump_line_with_a_10_mb_payload_is_left_out_not_an_internal_error(tmp_path, capsys):
+    log = tmp_path / "big.log"
+    log.write_text("(1700000000.000000) can0 123#0102\n(1700000000.000500) can0 123#" + "AB" * 5_000_000
+                   + "\n(1700000000.001000) can0 124#03\n")
+    assert main(["inspect", str(log)]) == 0
+    out, err = capsys.readouterr()
+    assert "internal error" not in err and "0x123" in out and "0x124" in out
