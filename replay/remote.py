@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
 from pathlib import Path, PurePosixPath
 
@@ -29,6 +30,7 @@ URL = re.compile(r"^[a-zA-Z][a-zA-Z0-9+.-]*://")
 MANIFEST_FILES = ("tire_file", "rig_file", "dbc")  # manifest keys that name files beside the log
 DEFAULT_CACHE = Path.home() / ".cache" / "rigreplay" / "remote"
 TIMEOUT_S = 30.0  # connect and read timeout of every network read (``set_timeout``, --timeout)
+TOTAL_S_PER_TIMEOUT = 20.0  # a whole fetch may take this many read timeouts, no more (10 min by default)
 MAX_SIDECAR_BYTES = 16 << 20  # a manifest, tire, rig or DBC file beside a log (decoders/safe_io.py's limit)
 # protocol -> the pip install that brings fsspec's implementation of it
 EXTRAS = {"http": "'rigreplay[http]'", "https": "'rigreplay[http]'", "s3": "s3fs", "gcs": "gcsfs", "gs": "gcsfs"}
@@ -176,7 +178,7 @@ def _fetch_manifest(url: str, fs, path: str, local: Path) -> dict[str, str]:
     if not _call(url, fs.exists, remote):
         return {}
     side = Path(str(local) + MANIFEST_SUFFIX)
-    _get(url, fs, remote, side)
+    _get(url, fs, remote, side, max_bytes=MAX_SIDECAR_BYTES)
     try:
         doc = json.loads(read_text_checked(side, what="manifest"))
     except ValueError:
@@ -226,15 +228,47 @@ def _fetch_sidecar(url: str, fs, remote: str, local: Path) -> None:
     if size is not None and size > MAX_SIDECAR_BYTES:
         note(f"{remote}: {size} bytes, more than a file beside a log may have: not fetched", UserWarning)
         return
-    _get(url, fs, remote, local)
+    _get(url, fs, remote, local, max_bytes=MAX_SIDECAR_BYTES)
 
 
-def _get(url: str, fs, remote: str, local: Path) -> None:
-    """Fetch to a temporary name, then rename: never a half-fetched file under the final name."""
+def _get(url: str, fs, remote: str, local: Path, *, max_bytes: int | None = None) -> None:
+    """Fetch to a temporary name of its own (two fetches of one URL at once do not collide), then
+    rename: never a half-fetched file under the final name. The bytes are counted as they arrive,
+    after any transfer encoding is undone (a gzip-served file is held to ``max_bytes`` decoded), and
+    the whole fetch has a deadline (``TOTAL_S_PER_TIMEOUT`` x the read timeout: a server that sends a
+    few bytes every few seconds never times a read out, and would hold the command for ever): the
+    copy runs in a thread that is waited for that long at most, then told to stop."""
+    import tempfile
+    import threading
+
     local.parent.mkdir(parents=True, exist_ok=True)
-    tmp = local.with_name(f".{local.name}.part")
+    fd, name = tempfile.mkstemp(prefix=f".{local.name[:100]}.", suffix=".part", dir=local.parent)
+    tmp = Path(name)
+    total_s = TOTAL_S_PER_TIMEOUT * TIMEOUT_S
+    stop, state = threading.Event(), {"n": 0, "error": None}
+
+    def copy():
+        try:
+            with os.fdopen(fd, "wb") as dst, _call(url, fs.open, remote, "rb") as src:
+                while not stop.is_set() and (chunk := _call(url, src.read, 1 << 16)):
+                    state["n"] += len(chunk)
+                    if max_bytes is not None and state["n"] > max_bytes:
+                        raise RemoteError(url, f"{remote}: more than the {max_bytes >> 20} MB a file beside a log may "
+                                               "have (as decoded): not fetched")
+                    dst.write(chunk)
+        except BaseException as exc:  # (said by the caller, in its thread)
+            state["error"] = exc
+
+    worker = threading.Thread(target=copy, daemon=True, name=f"fetch {remote}")
     try:
-        _call(url, fs.get, remote, str(tmp))
+        worker.start()
+        worker.join(total_s)
+        if worker.is_alive():
+            stop.set()
+            raise RemoteError(url, f"cannot be fetched: not complete within {total_s:g} s ({state['n']} bytes so far; "
+                                   f"--timeout {TIMEOUT_S:g} s a read, {TOTAL_S_PER_TIMEOUT:g} x that the whole fetch)")
+        if state["error"] is not None:
+            raise state["error"]
         tmp.replace(local)
     finally:
         tmp.unlink(missing_ok=True)

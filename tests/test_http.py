@@ -183,3 +183,34 @@ def test_10_without_the_http_extra_the_error_names_it(tmp_path, capsys, monkeypa
     monkeypatch.setattr(fsspec.core, "url_to_fs", missing)
     rc, _, err = run(capsys, "analyze", "https://127.0.0.1:1/x.blf")
     assert rc == 1 and "pip install 'rigreplay[http]'" in err, err
+
+
+class Trickle(Quiet):
+    """Serves every file 256 bytes at a time, 0.1 s apart: no read ever times out."""
+
+    def copyfile(self, source, outputfile):
+        while chunk := source.read(256):
+            outputfile.write(chunk)
+            outputfile.flush()
+            time.sleep(0.1)
+
+
+def test_a_fetch_that_never_ends_has_a_total_deadline(tmp_path, capsys):
+    folder = tmp_path / "served"
+    folder.mkdir()
+    shutil.copy(SAMPLES / "tire2_v10.blf", folder / "t.blf")
+    server = QuietServer(("127.0.0.1", 0), functools.partial(Trickle, directory=str(folder)))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        t0 = time.monotonic()
+        rc = main(["analyze", f"http://127.0.0.1:{server.server_address[1]}/t.blf", "--timeout", "0.25",
+                   "--dbc", str(SAMPLES / "rig.dbc"), "--tire", str(SAMPLES / "tires/tire2.toml"),
+                   "--rig", str(SAMPLES / "rig.toml")])
+        took = time.monotonic() - t0
+    finally:
+        server.shutdown()
+        server.server_close()
+    err = capsys.readouterr().err
+    assert rc == 1 and "not complete within 5 s" in err and len(err.strip().splitlines()) == 1
+    assert took < 30
