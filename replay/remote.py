@@ -146,8 +146,13 @@ def localize(url: str, cache_dir: Path | None = None) -> Path:
     if url.startswith("file://"):
         return Path(url[len("file://"):])
     fs, path = _fs(url)
+    # a URL with a query string (a presigned one: its signature is the log's alone) is the log only:
+    # its sidecars would need their own URLs (the files pass as --dbc, --tire, --rig)
+    signed = "?" in path
+    bare = path.split("?", 1)[0]
+    sidecars = not signed and not bare.lower().endswith(".mcap")
     stamps = [_call(url, fs.info, path)]
-    if not path.lower().endswith(".mcap") and _call(url, fs.exists, path + MANIFEST_SUFFIX):
+    if sidecars and _call(url, fs.exists, path + MANIFEST_SUFFIX):
         stamps.append(_call(url, fs.info, path + MANIFEST_SUFFIX))  # a changed manifest is fetched again too
     key = hashlib.sha1("|".join([url] + [f"{i.get('size')}|{i.get('mtime', i.get('LastModified'))}"
                                          for i in stamps]).encode()).hexdigest()
@@ -158,11 +163,11 @@ def localize(url: str, cache_dir: Path | None = None) -> Path:
         from .safe_text import redact_urls
 
         (folder / REMOTE_MARK).write_text(redact_urls(url))  # a fetched log here: its metadata names only files beside it
-        names = _fetch_manifest(url, fs, path, local) if not path.lower().endswith(".mcap") else {}
+        names = _fetch_manifest(url, fs, path, local) if sidecars else {}
         for rel in names.values():
             _fetch_sidecar(url, fs, f"{_parent(path)}/{rel}", folder / rel)
         _get(url, fs, path, local)  # the log last: its presence says the fetch is complete
-        if local.suffix.lower() == ".mcap":
+        if local.suffix.lower() == ".mcap" and not signed:
             for rel in _mcap_names(url, local).values():
                 _fetch_sidecar(url, fs, f"{_parent(path)}/{rel}", folder / rel)
     return local

@@ -214,3 +214,20 @@ def test_a_fetch_that_never_ends_has_a_total_deadline(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 1 and "not complete within 5 s" in err and len(err.strip().splitlines()) == 1
     assert took < 30
+
+
+def test_a_presigned_url_with_a_query_string_is_read_and_its_signature_never_shown(tmp_path, capsys):
+    folder = tmp_path / "served"
+    folder.mkdir()
+    shutil.copy(SAMPLES / "tire2_v10.blf", folder / "t.blf")
+    with serving(folder) as base:
+        url = f"{base}/t.blf?X-Amz-Credential=AKIAEXAMPLE&X-Amz-Signature=0123abcd&X-Amz-Expires=60"
+        assert main(["analyze", url, "--dbc", str(SAMPLES / "rig.dbc"), "--tire", str(SAMPLES / "tires/tire2.toml"),
+                     "--rig", str(SAMPLES / "rig.toml")]) == 0
+        out = tmp_path / "batch"
+        assert main(["batch", url, "-o", str(out), "--workers", "1", "--tables-only", "--dbc", str(SAMPLES / "rig.dbc"),
+                     "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml")]) == 0
+    said = capsys.readouterr()
+    written = (out / "summary.csv").read_text() + (out / "report.md").read_text()
+    assert "measured" in said.out and "X-Amz-Signature=***" in written
+    assert "0123abcd" not in said.out + said.err + written and "AKIAEXAMPLE" not in said.out + said.err + written
