@@ -154,7 +154,10 @@ def localize(url: str, cache_dir: Path | None = None) -> Path:
     stamps = [_call(url, fs.info, path)]
     if sidecars and _call(url, fs.exists, path + MANIFEST_SUFFIX):
         stamps.append(_call(url, fs.info, path + MANIFEST_SUFFIX))  # a changed manifest is fetched again too
-    key = hashlib.sha1("|".join([url] + [f"{i.get('size')}|{i.get('mtime', i.get('LastModified'))}"
+    # the copy is the log's while its size, its time and its content tag (ETag, where the store
+    # gives one: a log rewritten within the same second with the same size has another) are
+    key = hashlib.sha1("|".join([url] + [f"{i.get('size')}|{i.get('mtime', i.get('LastModified'))}|"
+                                         f"{i.get('ETag', i.get('etag', i.get('md5', '')))}"
                                          for i in stamps]).encode()).hexdigest()
     folder = Path(cache_dir) / key[:16]
     local = folder / PurePosixPath(path.split("?", 1)[0]).name

@@ -172,6 +172,9 @@ class _BlfStream:
             damage.append(f"unreadable object at byte {self.outer_broken} of the file")
         elif self.head[10] > self.raw_size:
             damage.append(f"the header declares {self.head[10]} bytes but the file has {self.raw_size}")
+        elif self.head[12] == 0 and self.head[10] < self.raw_size:  # python-can fills both in as it closes
+            damage.append(f"the header was never completed (it declares {self.head[10]} bytes of {self.raw_size} and "
+                          "no objects): the writer did not close the log, whose last container may be missing")
         if self.implausible:
             damage.append(f"{self.implausible} frames with timestamps outside the file's start and stop dropped")
         return "; ".join(damage) or None

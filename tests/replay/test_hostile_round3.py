@@ -225,3 +225,25 @@ def test_a_candump_line_with_a_10_mb_payload_is_left_out_not_an_internal_error(t
     assert main(["inspect", str(log)]) == 0
     out, err = capsys.readouterr()
     assert "internal error" not in err and "0x123" in out and "0x124" in out
+
+
+def test_a_blf_its_writer_never_closed_is_read_with_a_warning(tmp_path):
+    import os
+    import warnings
+
+    import can
+
+    from rigreplay.decoders.can_frames import read_frames
+
+    path = tmp_path / "open.blf"
+    w = can.BLFWriter(str(path))
+    for i in range(5000):
+        w.on_message_received(can.Message(timestamp=1.7e9 + i * 1e-3, arbitration_id=0x100, data=b"12345678"))
+    w.file.flush()
+    os.fsync(w.file.fileno())  # as a logger killed mid-test leaves it: the header never completed
+    with warnings.catch_warnings(record=True) as got:
+        warnings.simplefilter("always")
+        frames = read_frames(path)
+    assert 0 < frames.height < 5000
+    assert any("never completed" in str(x.message) for x in got)
+    w.file.close()
