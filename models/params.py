@@ -171,10 +171,20 @@ def _check_keys(source: str, data: dict, numbers: dict, other: set) -> None:
     known = set(numbers) | other
     for key in data:
         if key not in known:
-            raise ParameterError(source, key, f"unknown key (known: {', '.join(sorted(known))})")
+            raise ParameterError(source, key, f"unknown key{_other_kind(data, known)} (known: {', '.join(sorted(known))})")
     for key, (required, _) in numbers.items():
         if required and key not in data:
             raise ParameterError(source, key, "missing")
+
+
+def _other_kind(data: dict, known: set) -> str:
+    """``: this is a rig file`` (or a tire file) where the keys are the other kind's: the two files
+    given the wrong way round (--tire RIG --rig TIRE)."""
+    for kind, (numbers, other) in (("rig", (_RIG_NUMBERS, _RIG_OTHER)), ("tire", (_TIRE_NUMBERS, _TIRE_OTHER))):
+        theirs = set(numbers) | other
+        if theirs != known and set(data) <= theirs and len(set(data) - known) >= 2:
+            return f": this is a {kind} file (swapped with the other?)"
+    return ""
 
 
 def _table(source: str, data: Any) -> SidewallTable:

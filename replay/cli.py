@@ -53,6 +53,15 @@ class Parser(argparse.ArgumentParser):
     ``error: <what>`` (and where to read more) on stderr, exit status 1."""
 
     def error(self, message: str):
+        import difflib
+        import re
+
+        bad = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if bad:  # a command mistyped (or spelt the British way): the nearest one
+            choices = re.findall(r"'([^']*)'", bad[2])
+            near = difflib.get_close_matches(bad[1], choices, n=1, cutoff=0.6)
+            if near:
+                message = f"{message}; did you mean '{near[0]}'?"
         self.exit(1, f"error: {message} (see '{self.prog} --help')\n")
 
 

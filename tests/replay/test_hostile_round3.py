@@ -247,3 +247,11 @@ def test_a_blf_its_writer_never_closed_is_read_with_a_warning(tmp_path):
     assert 0 < frames.height < 5000
     assert any("never completed" in str(x.message) for x in got)
     w.file.close()
+
+
+def test_a_mistyped_command_and_swapped_parameter_files_are_named(capsys):
+    assert main(["analize", str(SAMPLES / "tire2_v10.blf")]) == 1
+    assert "did you mean 'analyze'?" in capsys.readouterr().err
+    assert main(["analyze", str(SAMPLES / "tire2_v10.blf"), "--tire", str(SAMPLES / "rig.toml"),
+                 "--rig", str(SAMPLES / "tires/tire2.toml")]) == 1
+    assert "this is a rig file" in capsys.readouterr().err
