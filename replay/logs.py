@@ -92,6 +92,36 @@ def analyze_log(source: str | Path | Recording, opt: LogOptions = LogOptions()) 
 
     Returns the Analysis with what reading noticed in ``warnings``; raises a ``RigReplayError``
     subclass (a log, a parameter file or a model that cannot be used)."""
+    if not isinstance(source, Recording):
+        check_named_inputs(Path(source), opt)  # every missing file said at once, before the log is read
     rec = source if isinstance(source, Recording) else open_log(source, opt)
     tire, rig = resolve_parameters(rec, opt.tire, opt.rig, metadata_first=not opt.flags_win)
     return analyze(rec, tire, rig, opt.analysis)
+
+
+def check_named_inputs(path: Path, opt: LogOptions) -> None:
+    """A CAN log (its metadata in a manifest beside it, if any) for which neither the flags nor the
+    manifest name a DBC, tire or rig file: one ``ReplayError`` listing all that are missing (not one
+    round trip each). MCAP logs carry their metadata inside: the readers say what they lack."""
+    from ..decoders.formats import format_of
+    from ..decoders.recording import read_manifest
+    from .errors import ReplayError
+
+    try:
+        family = format_of(path).family
+        meta = read_manifest(path) if path.exists() else {}
+    except Exception:  # noqa: BLE001 -- not a log this check knows: the readers say what it is
+        return
+    if family != "can" or not path.exists():
+        return
+    missing = []
+    if opt.dbc is None and not meta.get("dbc") and len(list(path.parent.glob("*.dbc"))) != 1:
+        missing.append("a DBC (--dbc FILE, or one .dbc beside the log)")
+    if opt.tire is None and not meta.get("tire_file"):
+        missing.append("tire parameters (--tire FILE.toml)")
+    if opt.rig is None and not meta.get("rig_file"):
+        missing.append("rig parameters (--rig FILE.toml)")
+    if len(missing) > 1:
+        raise ReplayError(str(path), "needs " + ", ".join(missing[:-1]) + " and " + missing[-1]
+                          + " (or a <log>.manifest.json naming them)")
+

@@ -29,10 +29,11 @@ def analyze_args(args):
     import sys
     import time
 
-    from ..logs import LogOptions, analyze_log, open_log
+    from ..logs import LogOptions, analyze_log, check_named_inputs, open_log
 
     opt = LogOptions(tire=args.tire, rig=args.rig, dbc=args.dbc, channels=args.channels, flags_win=True)
     t0 = time.perf_counter()
+    check_named_inputs(Path(str(args.log)), opt)  # every missing file said at once
     rec = open_log(args.log, opt)
     t1 = time.perf_counter()
     analysis = analyze_log(rec, opt)

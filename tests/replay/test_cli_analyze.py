@@ -38,6 +38,7 @@ def test_parameters_from_flags_when_the_log_has_no_metadata(tmp_path, capsys):
     shutil.copy(SAMPLES / "tire2_v10.blf", log)
     args = ["analyze", str(log), "--dbc", str(SAMPLES / "rig.dbc"), "--json"]
     assert main(args) == 1
-    assert "no tire parameters: pass --tire" in capsys.readouterr().err
+    err = capsys.readouterr().err  # both missing files at once (issue 38.8), not one round trip each
+    assert "needs tire parameters (--tire FILE.toml) and rig parameters (--rig FILE.toml)" in err
     assert main(args + ["--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml")]) == 0
     assert json.loads(capsys.readouterr().out)["events"][0]["v_star_model_mps"] > 4

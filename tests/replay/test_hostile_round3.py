@@ -255,3 +255,12 @@ def test_a_mistyped_command_and_swapped_parameter_files_are_named(capsys):
     assert main(["analyze", str(SAMPLES / "tire2_v10.blf"), "--tire", str(SAMPLES / "rig.toml"),
                  "--rig", str(SAMPLES / "tires/tire2.toml")]) == 1
     assert "this is a rig file" in capsys.readouterr().err
+
+
+def test_every_missing_parameter_file_is_said_at_once(tmp_path, capsys):
+    log = tmp_path / "t.blf"  # no manifest, no DBC beside it
+    shutil.copy(SAMPLES / "tire2_v10.blf", log)
+    assert main(["analyze", str(log)]) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    assert "a DBC" in err and "tire parameters" in err and "rig parameters" in err
