@@ -35,6 +35,11 @@ class AnalysisOptions:
     event_workers: int | None = None
 
 
+# the model alongside's solver outcome in a reviewer's words (models/rosenbrock.STATUS_MESSAGES)
+MODEL_RUN_WORDS = {"reached the end of the interval": "ran through the event",
+                   "the drum came to rest": "ran until the drum stopped"}
+
+
 @dataclass(frozen=True)
 class EventAnalysis:
     event: BrakingEvent
@@ -63,7 +68,7 @@ class EventAnalysis:
             v_star_model_sd_from_parameters_mps=m.v_star_sd_from_parameters_mps,
             peak_sigma_measured_per_s=float(np.max(g.sigma_per_s)) if g.sigma_per_s.size else None,
             peak_sigma_model_per_s=float(np.max(m.sigma_per_s[fin])) if fin.any() else None,
-            mode_frequency_hz=self.oscillation.frequency_hz, model_status=m.status,
+            mode_frequency_hz=self.oscillation.frequency_hz, model_status=MODEL_RUN_WORDS.get(m.status, f"stopped early: {m.status}"),
             model_rms_error_ratio=self.model_rms_error_ratio, **self._model_fitted())
 
     def _model_fitted(self) -> dict:
