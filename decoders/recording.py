@@ -35,7 +35,6 @@ BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timel
 class ChannelInfo:
     """Where one role came from: the source, the unit it was read in (the map's, else the DBC's),
     both of those as given, and the DBC's range in SI (lowest, highest, step; None for MCAP)."""
-
     source: str
     unit: str
     dbc_unit: str | None
@@ -46,6 +45,7 @@ class ChannelInfo:
 
 @dataclass(frozen=True)
 class Recording:
+    """A rig log as the analysis reads it: roles in SI (aligned in ``frame``), sources, metadata, gaps, notes."""
     path: str
     frame: pl.DataFrame  # t_s + one Float64 column per role, on the base role's samples
     series: dict[str, pl.DataFrame]  # role -> its own samples (t_s, value), SI

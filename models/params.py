@@ -50,6 +50,9 @@ class ParameterCovariance:
 
 @dataclass(frozen=True)
 class Tire:
+    """A tire's parameters (a tire file, docs/model.md): sidewall stiffness (a constant K_T or a
+    table) and damping, ring inertia, radius, contact patch, LuGre bristles and Stribeck curve."""
+
     name: str
     ct_nms_per_rad: float
     jr_kgm2: float
@@ -81,6 +84,9 @@ class Tire:
 
 @dataclass(frozen=True)
 class Rig:
+    """A rig's parameters (a rig file): its suspension (rigid: the 3-state model; compliant: the
+    5-state one, with K_ST, C_ST, J_w), the drum's equivalent mass and the nominal load."""
+
     name: str
     suspension: str  # "rigid" (3-state model) or "compliant" (5-state model)
     drum_mass_kg: float

@@ -147,6 +147,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``rigreplay`` command line: parse ``argv`` (default ``sys.argv[1:]``), run the command, and
+    return its exit status; a user's mistake is one ``error: ...`` line (status 1), a bug one line too
+    (the traceback with ``--debug``)."""
     from .startup import prepare
 
     prepare()  # before any command imports numpy / scipy (startup.py)

@@ -28,6 +28,9 @@ from .result import EventResult, LogResult
 
 @dataclass(frozen=True)
 class AnalysisOptions:
+    """What ``analyze`` may be told: how events are found, how the oscillation is estimated, how the
+    model is run beside it, and how many processes analyze a long log's events."""
+
     events: EventOptions = EventOptions()
     oscillation: EstimatorOptions = EstimatorOptions()
     model: ModelOptions = ModelOptions()
@@ -82,6 +85,10 @@ class EventAnalysis:
 
 @dataclass(frozen=True)
 class Analysis:
+    """One recording analyzed: its events (each with the model beside it and the measured estimate),
+    the tire and rig it was analyzed with, what reading noticed and what the checks found.
+    ``summary()`` is the typed result every output is made from."""
+
     recording: Recording
     tire: Tire
     rig: Rig

@@ -31,6 +31,10 @@ class Method(StrEnum):
 
 @dataclass(frozen=True)
 class EventResult:
+    """One braking event's result: its times and speeds, v* measured (status, value, interval or
+    bound, how it was estimated, in words), v* of the model (and of the model refitted to a large
+    oscillation: the model's, never measured), the peaks and the model alongside's misfit."""
+
     event: int
     t_brake_s: float | None
     t_lock_s: float  # the smoothed hub speed below the lock speed
@@ -69,6 +73,9 @@ class EventResult:
 
 @dataclass(frozen=True)
 class LogResult:
+    """One log's result: its events' results, notes, and every warning (reading, consistency
+    checks, the model's checks) as ``Check`` objects."""
+
     file: str
     tire: str
     rig: str
