@@ -98,6 +98,8 @@ TABLE = (
     Column("method", "str", "", _event("v_star_measured_method"), "the estimate v* measured came from"),
     Column("model_rms_error_ratio", "float", "", _event("model_rms_error_ratio"),
            "RMS(measured - model) / RMS(measured) of the ring speed over the first second after rest"),
+    Column("sigma_rms_difference_per_s", "float", "1/s", _event("sigma_rms_difference_per_s"),
+           "RMS(sigma measured - sigma of the model) over every window of the event"),
     Column("error", "str", "", lambda r: None),
     Column("warnings", "str", "", _warnings, "what reading the log warned about"),
     Column("checks", "str", "", _checks, "what the consistency and model checks found: [code] message"),

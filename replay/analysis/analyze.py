@@ -72,7 +72,18 @@ class EventAnalysis:
             peak_sigma_measured_per_s=float(np.max(g.sigma_per_s)) if g.sigma_per_s.size else None,
             peak_sigma_model_per_s=float(np.max(m.sigma_per_s[fin])) if fin.any() else None,
             mode_frequency_hz=self.oscillation.frequency_hz, model_status=MODEL_RUN_WORDS.get(m.status, f"stopped early: {m.status}"),
-            model_rms_error_ratio=self.model_rms_error_ratio, **self._model_fitted())
+            model_rms_error_ratio=self.model_rms_error_ratio, sigma_rms_difference_per_s=self._sigma_difference(),
+            **self._model_fitted())
+
+    def _sigma_difference(self) -> float | None:
+        """RMS of the measured growth rate minus the model's at the same speeds, over every window of
+        the event (the model alongside's ring speed is compared over its first second only)."""
+        g = self.growth
+        ok = np.isfinite(g.sigma_per_s) & np.isfinite(g.v_mps)
+        if ok.sum() < 3:
+            return None
+        d = g.sigma_per_s[ok] - self.modes.sigma(g.v_mps[ok])
+        return float(np.sqrt(np.mean(d ** 2)))
 
     def _model_fitted(self) -> dict:
         nl = self.estimate.nonlinear

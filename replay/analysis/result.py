@@ -59,6 +59,8 @@ class EventResult:
     mode_frequency_hz: float | None = None
     model_status: str = ""
     model_rms_error_ratio: float | None = None  # RMS(measured - model) / RMS(measured), first second after rest
+    # the growth rates over the whole event: RMS(sigma measured - sigma of the model) at the windows' speeds
+    sigma_rms_difference_per_s: float | None = None
     # a large oscillation: the tire file's model with C_T refitted to its amplitude (nonlinear.py). The
     # model's value, beside the measured one, never in its place
     v_star_model_fitted_mps: float | None = None

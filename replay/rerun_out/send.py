@@ -203,6 +203,8 @@ def summary_markdown(analysis: Analysis) -> str:
                      f"{number(e.v_star_model_fitted_mps)} m/s |"] if e.v_star_model_fitted_mps is not None else []),
                   f"| ring speed, RMS(measured - model) / RMS(measured), 1 s | | "
                   f"{number(None if e.model_rms_error_ratio is None else 100 * e.model_rms_error_ratio, '.1f')} % |",
+                  f"| sigma, RMS(measured - model) over the whole event [1/s] | | "
+                  f"{number(e.sigma_rms_difference_per_s, '.3f')} |",
                   "", f"_{e.v_star_measured_note}_", ""]
     if s.notes:
         lines += ["## Notes", *[f"- {n}" for n in s.notes]]

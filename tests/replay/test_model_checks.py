@@ -89,3 +89,17 @@ def test_the_independent_simulators_logs_with_their_own_files_raise_none():
                                         tire=FOREIGN / f"{n}.tire.toml", rig=FOREIGN / f"{n}.rig.toml"))
         quiet[n] = [c.message for c in a.checks if c.code.startswith("model_") or c.code == "ring_hub_swapped"]
     assert quiet and all(v == [] for v in quiet.values()), quiet
+
+
+def test_the_growth_rates_are_compared_over_the_whole_event(tmp_path, tire2_analysis):
+    """sigma measured against the model's at every window's speed: small with the right files (a
+    tenth of the model's own swing of sigma over the event), and far larger with C_T x3."""
+    import numpy as np
+
+    (right,) = tire2_analysis.summary().events
+    ea = tire2_analysis.events[0]
+    swing = float(np.ptp(ea.modes.sigma(ea.growth.v_mps)))
+    assert right.sigma_rms_difference_per_s < 0.1 * swing
+    tire, rig = _files(tmp_path, tire=lambda t: t.update(ct_nms_per_rad=3 * t["ct_nms_per_rad"]))
+    (wrong,) = analyze_log(LOG, LogOptions(tire=tire, rig=rig)).summary().events
+    assert wrong.sigma_rms_difference_per_s > 5 * right.sigma_rms_difference_per_s
