@@ -35,7 +35,6 @@ class Jitter:
 @dataclass(frozen=True)
 class JitterOptions:
     max_bunched_share: float = 0.05  # more steps than this under period / 10: stamped on arrival, bunched
-    max_spread: float = 0.25  # ... or a spread of the steps beyond this x the period
     envelope_samples: int = 400  # the lower envelope of the stamps over this many samples (a bunch is shorter)
     gap_s: float = 0.25  # a step this long is a pause in the data (each side rebuilt apart), not a receiver's hole
 
@@ -60,7 +59,10 @@ def inspect(t: np.ndarray, opt: JitterOptions | None = None) -> Jitter:
 
 
 def is_regular(j: Jitter, opt: JitterOptions = JitterOptions()) -> bool:
-    return j.bunched_share <= opt.max_bunched_share and j.spread_s <= opt.max_spread * j.period_s
+    """Stamps that are sample times: few steps bunched under a tenth of the period. (A wide spread
+    alone is not the receiver's signature: an aperiodic channel, one sent on change, has one too,
+    and its times must not be put on a period.)"""
+    return j.bunched_share <= opt.max_bunched_share
 
 
 def _running_min_ahead(x: np.ndarray, n: int) -> np.ndarray:
