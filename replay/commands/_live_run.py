@@ -117,13 +117,22 @@ def run_live(args) -> int:
     with _stop_on_signals() as stop:
         bus = open_bus(opt)
         try:
-            recorder = Recorder(args.record) if args.record is not None else None
+            recorder = Recorder(args.record, manifest=_record_manifest(args, tire, rig)) if args.record is not None else None
             stream = new_stream(opt.name)
             with _sink(args, stream, live_blueprint()) as sink:  # the live tab from the viewer's start
                 session, end, latency = _session(args, sink, bus, recorder, db, cmap, tire, rig, opt, stop)
         finally:
             bus.shutdown()
     return _report(args, session, end, latency, opt, BusError)
+
+
+def _record_manifest(args, tire, rig) -> dict:
+    """What the recording's manifest names: the session's tire, rig and DBC (absolute paths: the
+    recording may be moved on its own)."""
+    from pathlib import Path
+
+    return {"tire": tire.name, "rig": rig.name, "tire_file": str(Path(args.tire).resolve()),
+            "rig_file": str(Path(args.rig).resolve()), "dbc": str(Path(args.dbc).resolve())}
 
 
 def _session(args, stream, bus, recorder, db, cmap, tire, rig, opt, stop):

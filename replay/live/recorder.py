@@ -88,11 +88,14 @@ def _listener(writer):
 
 
 class Recorder:
-    """python-can's writer for ``path`` (``listener``: what the session's reading hands every frame)."""
+    """python-can's writer for ``path`` (``listener``: what the session's reading hands every frame);
+    ``manifest``: written beside the recording once it is closed (``<record>.manifest.json``: the
+    tire, rig and DBC files the session used), so that ``analyze RECORD`` needs no flags."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, *, manifest: dict | None = None):
         import can
 
+        self.manifest = manifest
         self.path = check_record_path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.part = part_path(self.path)
@@ -121,4 +124,12 @@ class Recorder:
         finally:
             os.close(fd)
         os.replace(self.part, self.path)
+        if self.manifest:
+            import json
+
+            from ...decoders.formats import manifest_path
+            from ..atomic import atomic_path
+
+            with atomic_path(manifest_path(self.path)) as tmp:
+                tmp.write_text(json.dumps(self.manifest, indent=2) + "\n")
         return self.path

@@ -332,3 +332,25 @@ def test_play_and_live_across_processes_on_udp_multicast(tmp_path, capsys):
     got = [f[1:] for f in _frames(tmp_path / "rec.blf")]
     assert got == sent  # every frame, in order (loopback multicast loses none with the enlarged buffer)
     assert (tmp_path / "live.rrd").stat().st_size > 0 and not list(tmp_path.glob(".*part*"))
+
+
+def test_a_recording_carries_a_manifest_so_analyze_needs_no_flags(tmp_path):
+    """``live --record`` names the session's tire, rig and DBC beside the recording (issue 38.9)."""
+    import can
+
+    from rigreplay.replay.commands._live_run import _record_manifest
+    from rigreplay.replay.live.recorder import Recorder
+
+    class Args:
+        tire, rig, dbc = SAMPLES / "tires/tire2.toml", SAMPLES / "rig.toml", SAMPLES / "rig.dbc"
+
+    from rigreplay.models import load_rig, load_tire
+
+    rec = Recorder(tmp_path / "rec.blf", manifest=_record_manifest(Args, load_tire(Args.tire), load_rig(Args.rig)))
+    for m in can.BLFReader(str(SAMPLES / "tire2_v10.blf")):
+        rec.listener.on_message_received(m)
+    rec.close()
+    assert (tmp_path / "rec.blf.manifest.json").is_file()
+    (e,) = analyze_log(tmp_path / "rec.blf").summary().events  # no flags
+    (ref,) = analyze_log(SAMPLES / "tire2_v10.blf").summary().events
+    assert e.v_star_measured_mps == pytest.approx(ref.v_star_measured_mps, abs=1e-3)
