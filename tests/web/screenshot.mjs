@@ -6,7 +6,7 @@
 // (OUT_DIR/wait<k>.png) and waits for the test's verdict on it (OUT_DIR/wait<k>.verdict, "yes" or
 // "no"); the first "yes" is OUT_DIR/tab0.png. Then it clicks (TAB_X, TAB_Y) - the second event's
 // tab - and does the same with OUT_DIR/click<k>.png until the test says the tab has switched:
-// OUT_DIR/tab1.png. A software-rendered shot takes seconds on a loaded machine: none is wasted.
+// OUT_DIR/tab1.png (clicking again every fifth shot). A software-rendered shot takes seconds on a loaded machine: none is wasted.
 // Prints one JSON line of what it did.
 import fs from "node:fs";
 import puppeteer from "puppeteer-core";
@@ -49,9 +49,13 @@ try {
   await page.waitForSelector("canvas", { timeout: 60000 });
   times.canvas = Date.now() - t0;
   // shots PREFIX<k>.png until the test's verdict on one is "yes" (at most 150 s); returns its path
-  const judged = async (prefix) => {
+  // again(k): what to do before shot k (the click: once, and again every fifth shot, for a click
+  // the viewer lost - on a loaded machine it came before the tab bar was laid out, or the blueprint
+  // arriving after it put the first tab back; clicking a selected tab changes nothing)
+  const judged = async (prefix, again = async () => {}) => {
     const t0 = Date.now();
     for (let k = 0; Date.now() - t0 < 150000; k++) {
+      await again(k);
       await sleep(1000);
       const shot = `${outDir}/${prefix}${k}.png`;
       const s0 = Date.now() - t0;
@@ -66,8 +70,13 @@ try {
   };
   fs.copyFileSync(await judged("wait"), `${outDir}/tab0.png`);
   times.tab0 = Date.now() - t0;
-  await page.mouse.click(Number(tabX), Number(tabY));
-  fs.copyFileSync(await judged("click"), `${outDir}/tab1.png`);
+  const click = async (k) => {
+    if (k % 5 === 0) {
+      await page.mouse.click(Number(tabX), Number(tabY));
+      (times.clicks ??= []).push(Date.now() - t0);
+    }
+  };
+  fs.copyFileSync(await judged("click", click), `${outDir}/tab1.png`);
   times.tab1 = Date.now() - t0;
   console.log(JSON.stringify({ ok: true, webgl: drawnBy, ms: times, errors: log.slice(0, 5) }));
 } finally {

@@ -66,10 +66,10 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _judge(shooter, folder: Path, prefix: str, good, timeout_s: float = 150) -> None:
+def _judge(shooter, folder: Path, prefix: str, good, timeout_s: float = 140) -> None:
     """The verdict on each shot the script takes (``prefix<k>.png`` -> ``prefix<k>.verdict``): "yes"
     once ``good(shot)`` (the data have arrived, the tab has switched: slower on a loaded machine),
-    or when the time is up (the assertions then say what is missing)."""
+    or when the time is up, before the script's own 150 s (the assertions then say what is missing)."""
     deadline, k = time.monotonic() + timeout_s, 0
     while shooter.poll() is None:
         shot = folder / f"{prefix}{k}.png"
@@ -134,8 +134,10 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
         for shot in shots:
             assert Image.open(shot).size == (round(W * SCALE), round(H * SCALE))
             for name, box in AREAS.items():
-                assert content(shot, _px(box)) > 0.02, f"{shot.name}: the {name} plot is blank"
-        assert _ring_changed(*shots) > 0.01, "clicking the second event's tab changed nothing"
+                assert content(shot, _px(box)) > 0.02, (f"{shot.name}: the {name} plot is blank "
+                                                        f"({ {n: round(content(shot, _px(b)), 3) for n, b in AREAS.items()} })")
+        assert _ring_changed(*shots) > 0.01, (f"clicking the second event's tab changed nothing "
+                                              f"(clicked at {r.stdout.strip().splitlines()[-1]})")
     finally:
         os.killpg(view.pid, signal.SIGINT)
         try:
