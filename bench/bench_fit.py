@@ -43,6 +43,7 @@ class Table:
 
     def __init__(self, title: str):
         self.title, self.errs, self.cover, self.times = title, {x: [] for x in TARGETS}, {x: [] for x in TARGETS}, []
+        self.rel_sd = {x: [] for x in TARGETS}  # the reported sd / the value: what the coverage costs
         print(f"\n== {title}\n{'case':34s} " + " ".join(f"{x + ' err':>10s} in95" for x in TARGETS) + "   time")
 
     def add(self, name: str, res, truth: dict, v_lock_mps: float, rig, seconds: float) -> None:
@@ -59,6 +60,8 @@ class Table:
             val, sd = got[x]
             e = (val - truth[x]) / truth[x]
             inside = sd is not None and abs(val - truth[x]) <= 1.96 * sd
+            if sd is not None:
+                self.rel_sd[x].append(sd / abs(val))
             self.errs[x].append(e)
             self.cover[x].append(inside)
             row.append(f"{100 * e:+9.2f}% {'yes' if inside else ' NO':>4s}")
@@ -81,7 +84,7 @@ class Table:
             ok &= within == e.size and cov >= 0.9
             print(f"{x:5s}: |error| mean {100 * e.mean():.2f} %, max {100 * e.max():.2f} % (target "
                   f"{100 * TARGETS[x]:.0f} %: {within}/{e.size}); 95 % interval coverage {100 * cov:.0f} % "
-                  "(target >= 90 %)")
+                  f"(target >= 90 %); reported sd median {100 * np.median(self.rel_sd[x] or [np.nan]):.2f} % of the value")
         if max_time_s is not None and self.times:
             print(f"fit time: median {np.median(self.times):.1f} s, max {max(self.times):.1f} s "
                   f"(target < {max_time_s:g} s)")

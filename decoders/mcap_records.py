@@ -54,7 +54,7 @@ def read_records(f, path: Path, damage: list):
             return
         opcode, length = head[0], struct.unpack("<Q", head[1:])[0]
         at = f.tell() - 9
-        body = f.read(length)
+        body = _read_up_to(f, length)
         if opcode == Opcode.FOOTER:
             return
         if opcode == Opcode.CHUNK:
@@ -68,6 +68,18 @@ def read_records(f, path: Path, damage: list):
         elif len(body) < length:
             damage.append(f"a record cut at byte {at} (the file ends)")
             return
+
+
+def _read_up_to(f, n: int, *, piece: int = 16 << 20) -> bytes:
+    """``n`` bytes, or what is left of the file: in pieces, so that a record declaring 2^60 bytes
+    is not allocated whole (``f.read(n)`` does: MemoryError) but read to the end and found cut."""
+    if n <= piece:
+        return f.read(n)
+    out = []
+    while n > 0 and (got := f.read(min(n, piece))):
+        out.append(got)
+        n -= len(got)
+    return b"".join(out)
 
 
 def _chunk_records(body: bytes, at: int, cut: bool, damage: list):
@@ -169,32 +181,57 @@ def _scan_chunk(buf):
     return ops[:n], pos[:n], lens[:n], head[:n]
 
 
+# a chunk inflates to the size it declares give or take INFLATE_MARGIN (or twice it), and never
+# beyond MAX_INFLATED: more is a compression bomb (zstd turns 1 GB of zeros into ~30 kB), cut there
+# (mcap's writer makes 1 MiB chunks; recorders of camera topics a few MiB)
+MAX_INFLATED = 256 << 20
+INFLATE_MARGIN = 1 << 20
+PIECE = 1 << 16  # inflated this much at a time
+
+
+def inflate_limit(size: int) -> int:
+    return min(max(2 * size, size + INFLATE_MARGIN), MAX_INFLATED)
+
+
 def _inflate_chunk(compression: str, data: bytes, size: int, cut: bool) -> tuple[bytes, str | None]:
-    """A chunk's records, and why it did not decompress whole (None: it did). A damaged or cut
-    compressed chunk gives what decompresses before the damage, fed in small pieces."""
+    """A chunk's records, and why it did not decompress whole (None: it did). Inflated a piece
+    at a time to ``inflate_limit(size)`` bytes at most (a bomb is cut there and said so, never
+    allocated whole); a damaged or cut compressed chunk gives what decompresses before the damage."""
     if compression not in ("zstd", "lz4"):
         return data, None
+    limit = inflate_limit(size)
+    out, n, why = [], 0, None
+    try:
+        for piece in _pieces(compression, data):
+            out.append(piece)
+            n += len(piece)
+            if n > limit:
+                why = f"inflates beyond {limit} bytes though it declares {size}: cut there"
+                break
+    except Exception as exc:  # zstandard.ZstdError, lz4's RuntimeError: damaged data
+        why = type(exc).__name__
+    return b"".join(out)[:limit], why
+
+
+def _pieces(compression: str, data: bytes):
+    """The chunk's inflated bytes, PIECE at a time (bounded memory whatever the data say)."""
     if compression == "lz4":
         import lz4.frame
 
-        try:
-            return lz4.frame.decompress(data), None
-        except Exception as exc:  # lz4 raises RuntimeError on damaged data
-            return b"", type(exc).__name__
+        d = lz4.frame.LZ4FrameDecompressor()
+        piece = d.decompress(data, max_length=PIECE)
+        while piece:
+            yield piece
+            if d.eof:
+                return
+            piece = d.decompress(b"", max_length=PIECE)
+        if not d.eof:
+            raise RuntimeError("the lz4 frame ends early")
+        return
+    import io
+
     import zstandard
 
-    if not cut:
-        try:
-            return zstandard.decompress(data, size), None
-        except zstandard.ZstdError:
-            pass
-    d, out, why = zstandard.ZstdDecompressor().decompressobj(), [], None
-    for i in range(0, len(data), 4096):
-        try:
-            out.append(d.decompress(data[i:i + 4096]))
-        except zstandard.ZstdError as exc:
-            why = type(exc).__name__
-            break
-    return b"".join(out), why
-
-
+    with zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data), read_across_frames=True) as r:
+        while piece := r.read(PIECE):
+            yield piece

@@ -190,10 +190,37 @@ def lack_of_fit_factor(residuals: np.ndarray, *, noise_sd: float | None = None, 
     return float(factor)
 
 
+def block_jackknife_sd(resid, x: np.ndarray, n: int, *, blocks: int, **least_squares) -> np.ndarray:
+    """The delete-a-block jackknife's standard deviation of the least-squares solution ``x`` of
+    ``resid`` (its ``n`` residuals): refitted ``blocks`` times, each time without one contiguous
+    block of residuals, sd^2 = (g - 1) / g * sum (x_i - mean)^2.
+
+    Why: the residual-scaled covariance assumes the model is the data's law. When it is not (a
+    friction law LuGre cannot represent, a fading pad), the parts of the event ask for different
+    parameters and the fit's value depends on which speeds the event visited: the jackknife
+    measures that dependence from the data (for the right law it estimates the same sampling
+    spread). Contiguous blocks, few of them: a law's misfit is smooth over the whole event
+    (assumption: g = 5 blocks, a conventional group jackknife; 8 gave 0.6-0.7 of its spread)."""
+    from scipy import optimize
+    idx = np.array_split(np.arange(n), blocks)
+    sols = []
+    for b in idx:
+        keep = np.ones(n, bool)
+        keep[b] = False
+        r = optimize.least_squares(lambda y, keep=keep: resid(y)[keep], x, **least_squares)
+        sols.append(r.x)
+    sols = np.array(sols)
+    return np.sqrt((blocks - 1) / blocks * np.sum((sols - sols.mean(axis=0)) ** 2, axis=0))
+
+
 def fit_friction_event(ev: DrumEvent, tire: Tire, rig: Rig, *, free: tuple[str, ...] = ("mu_s", "mu_c"),
-                       v_min_mps: float = 0.3) -> FrictionEventFit:
+                       v_min_mps: float = 0.3, jackknife_blocks: int = 5) -> FrictionEventFit:
     """Least squares of the integrated drum speed to the measured one over one locked phase;
-    the ``free`` friction parameters (of FRICTION_PARAMETERS) fitted, the others the tire's."""
+    the ``free`` friction parameters (of FRICTION_PARAMETERS) fitted, the others the tire's.
+
+    The covariance: the residual-scaled one, widened by the residuals' correlation
+    (``lack_of_fit_factor``), and each standard deviation at least the delete-a-block jackknife's
+    over ``jackknife_blocks`` blocks (``block_jackknife_sd``; 0: none), correlations kept."""
     from scipy import optimize
     free = tuple(x for x in FRICTION_PARAMETERS if x in free)
     use = ev.dyno_speed_mps > v_min_mps
@@ -229,8 +256,8 @@ def fit_friction_event(ev: DrumEvent, tire: Tire, rig: Rig, *, free: tuple[str, 
     x0 = np.array([start[n] for n in free] + [0.0])
     lo = [FRICTION_BOUNDS[n][0] for n in free] + [-0.5]
     hi = [FRICTION_BOUNDS[n][1] for n in free] + [0.5]
-    res = optimize.least_squares(resid, x0, bounds=(lo, hi), x_scale=[FRICTION_SCALES[n] for n in free] + [0.01],
-                                 diff_step=1e-4)
+    solver = dict(bounds=(lo, hi), x_scale=[FRICTION_SCALES[n] for n in free] + [0.01], diff_step=1e-4)
+    res = optimize.least_squares(resid, x0, **solver)
     dof = max(1, int(use.sum()) - x0.size)
     s2 = float(res.fun @ res.fun) / dof
     try:
@@ -239,6 +266,11 @@ def fit_friction_event(ev: DrumEvent, tire: Tire, rig: Rig, *, free: tuple[str, 
         cov = np.linalg.inv(res.jac.T @ res.jac) * s2 * lack_of_fit_factor(res.fun, noise_sd=noise)
     except np.linalg.LinAlgError:
         cov = np.full((x0.size, x0.size), np.nan)
+    if jackknife_blocks >= 2 and np.all(np.isfinite(cov)):
+        sd = np.sqrt(np.diag(cov))
+        jk = block_jackknife_sd(resid, res.x, res.fun.size, blocks=jackknife_blocks, **solver)
+        scale = np.where(sd > 0, np.maximum(sd, jk) / np.where(sd > 0, sd, 1.0), 1.0)
+        cov = cov * np.outer(scale, scale)
     return FrictionEventFit(free, dict(zip(free, map(float, res.x[:-1]), strict=True)), cov[:-1, :-1],
                             float(np.sqrt(np.mean(res.fun ** 2))), int(use.sum()))
 

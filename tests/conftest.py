@@ -105,6 +105,7 @@ SLOW = (
     "tests/replay/test_spans.py::test_an_event",
     "tests/replay/test_dask_cluster.py::",
     "tests/web/",
+    "tests/decoders/test_mcap_bomb.py::test_a_chunk_bomb",
     "tests/replay/test_batch.py::",
     "tests/replay/test_remote.py::test_batch",
     "tests/replay/test_report.py::test_batch",

@@ -54,3 +54,38 @@ def test_the_measured_slip_removes_the_bias_of_a_swinging_ring(tire2, rigid_rig)
     still = fit_friction([DrumEvent(t, v, fz)], tire2, rigid_rig)
     assert with_slip.mu_s == pytest.approx(tire2.mu_s, rel=3e-3) and with_slip.mu_c == pytest.approx(tire2.mu_c, rel=3e-3)
     assert abs(still.mu_s - tire2.mu_s) / tire2.mu_s > 0.01 or abs(still.mu_c - tire2.mu_c) / tire2.mu_c > 0.01
+
+
+def test_the_block_jackknife_of_a_mean_is_the_grouped_formula():
+    """For a constant fitted to n samples in g equal contiguous blocks, the delete-a-block
+    jackknife's variance is sum (block mean - mean)^2 / (g (g - 1)) exactly: with white noise
+    and with a drift the constant cannot represent (then it is the drift's spread)."""
+    from rigreplay.models.identify import block_jackknife_sd
+
+    g, n = 5, 1000
+    for y in (np.random.default_rng(3).normal(2.0, 0.1, n), np.linspace(0.0, 1.0, n)):
+        sd = block_jackknife_sd(lambda x, y=y: x[0] - y, np.array([y.mean()]), n, blocks=g)
+        means = y.reshape(g, -1).mean(axis=1)
+        assert sd[0] == pytest.approx(np.sqrt(np.sum((means - y.mean()) ** 2) / (g * (g - 1))), rel=1e-6)
+
+
+def test_a_fading_friction_widens_the_friction_fits_interval(tire1, rig):
+    """A drum whose friction fades by 20 % over the event (a law the Stribeck curve cannot be):
+    the residual-scaled sd does not see it, the block jackknife does (its sd many times larger);
+    on the right law the two agree to within a factor 2 (both measure the noise's spread)."""
+    from rigreplay.models.identify import fit_friction_event
+
+    mu_s, mu_c = 1.23, 0.71
+    ratio = {}
+    for fade in (0.0, 0.2):
+        def rhs(t, y, fade=fade):
+            g = k.stribeck(max(y[0], 0.0), mu_s, mu_c, tire1.vs_mps, tire1.alpha)
+            return [-g * (1 - fade * t / 1.5) * 2100 / rig.drum_mass_kg]
+
+        t = np.arange(0, 1.6, 1e-3)
+        sol = solve_ivp(rhs, (0, t[-1]), [9.0], t_eval=t, method="DOP853", rtol=1e-10, atol=1e-12)
+        ev = DrumEvent(t, sol.y[0] + np.random.default_rng(1).normal(0, 0.003, t.size), np.full(t.size, 2100.0))
+        plain, jk = fit_friction_event(ev, tire1, rig, jackknife_blocks=0), fit_friction_event(ev, tire1, rig)
+        ratio[fade] = min(jk.se(x) / plain.se(x) for x in ("mu_s", "mu_c"))
+        assert jk.values == plain.values  # the jackknife widens, it does not move the value
+    assert 1.0 <= ratio[0.0] <= 2.0 and ratio[0.2] > 10
