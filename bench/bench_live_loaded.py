@@ -8,7 +8,7 @@ with the same files. Printed per log: the recording's ring-frame gaps (share < 0
 largest), the ``timestamps_jitter`` check if it fired, both v* and their difference; the target
 is |difference| <= 0.05 m/s with the same status.
 
-    .venv/bin/python bench/bench_live_loaded.py [--busy N] [--logs tire2_v10.blf ...]
+    .venv/bin/python bench/bench_live_loaded.py [--busy N] [--logs tire2_v10.blf ...] [--keep DIR]
 """
 from __future__ import annotations
 
@@ -83,12 +83,16 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--busy", type=int, default=6, help="busy processes while live records (default 6)")
     ap.add_argument("--logs", nargs="*", default=list(LOGS))
+    ap.add_argument("--keep", type=Path, help="keep the recordings in this folder")
     args = ap.parse_args(argv)
     ok = True
     print(f"live under {args.busy} busy processes on {os.cpu_count()} cores; target |v* recording - v* played| "
           f"<= {TARGET_MPS} m/s, same status")
     print(f"{'log':24s} {'gaps<0.1ms':>10s} {'max gap':>8s} {'played':>16s} {'recording':>16s} {'diff':>7s}  check")
     with tempfile.TemporaryDirectory() as tmp:
+        if args.keep:
+            args.keep.mkdir(parents=True, exist_ok=True)
+            tmp = args.keep
         for k, log in enumerate(args.logs):
             tire = LOGS[log]
             hogs = busy(args.busy)

@@ -208,8 +208,8 @@ def _inflate_chunk(compression: str, data: bytes, size: int, cut: bool) -> tuple
             if n > limit:
                 why = f"inflates beyond {limit} bytes though it declares {size}: cut there"
                 break
-    except Exception as exc:  # zstandard.ZstdError, lz4's RuntimeError: damaged data
-        why = type(exc).__name__
+    except Exception as exc:  # zstandard.ZstdError, lz4's RuntimeError, a frame cut short: damaged data
+        why = getattr(exc, "what", type(exc).__name__)
     return b"".join(out)[:limit], why
 
 
@@ -226,7 +226,9 @@ def _pieces(compression: str, data: bytes):
                 return
             piece = d.decompress(b"", max_length=PIECE)
         if not d.eof:
-            raise RuntimeError("the lz4 frame ends early")
+            from .errors import CorruptLogError
+
+            raise CorruptLogError("the chunk", "its lz4 frame ends early")
         return
     import io
 

@@ -47,7 +47,41 @@ def assumptions(res, rig) -> list[str]:
                    "deceleration gives mu F_z / M, so a drum mass off by x % moves the fitted mu by x %")
     out.append("the sidewall's stiffness law (its shape), J_r, the bristle constants and the suspension taken from the "
                "tire and rig files")
+    if {"kt", "ct"} & fitted:
+        out.extend(bristle_sensitivity(res, rig))
     return out
+
+
+BRISTLE_FACTOR = 2.0  # the contact stiffness tried against the tire file's: a lab's sigma0 is rarely measured
+
+
+def bristle_sensitivity(res, rig) -> list[str]:
+    """How far K_T at lock and C_T move when the torsion fit is repeated (first event, the fitted
+    friction) with the bristle stiffness sigma0 x BRISTLE_FACTOR: the contact's stiffness and the
+    sidewall's add in the one frequency the log shows, so the data cannot tell them apart; a
+    friction law with another contact stiffness (a relaxation length) lands in K_T this way."""
+    import dataclasses
+
+    from .fit import _fit_torsion
+
+    ev = res.events[:1]
+    free = tuple(x for x in ("ct", "kt") if res.parameters[x].state == "fitted")
+    alt = dataclasses.replace(res.tire, sigma0_per_m=res.tire.sigma0_per_m * BRISTLE_FACTOR)
+    base, _ = _fit_torsion(ev, res.tire, rig, free, [])
+    other, _ = _fit_torsion(ev, alt, rig, free, [])
+    if not base or not other:
+        return []
+    b, o = base[0][1], other[0][1]
+    words = []
+    if "kt" in free:
+        words.append(f"K_T at lock {b.kt_at_lock_nm_per_rad:.0f} -> {o.kt_at_lock_nm_per_rad:.0f} N m/rad "
+                     f"({100 * (o.kt_at_lock_nm_per_rad / b.kt_at_lock_nm_per_rad - 1):+.1f} %)")
+    if "ct" in free:
+        words.append(f"C_T {b.ct_nms_per_rad:.3g} -> {o.ct_nms_per_rad:.3g} N m s/rad "
+                     f"({100 * (o.ct_nms_per_rad / b.ct_nms_per_rad - 1):+.0f} %)")
+    return [f"sigma0_per_m {res.tire.sigma0_per_m:g} taken from the tire file, not fitted: with sigma0 x{BRISTLE_FACTOR:g} "
+            f"the torsion fit gives {', '.join(words)} (the contact's stiffness and the sidewall's add up in the one "
+            "frequency the log shows: the data cannot tell them apart)"]
 
 
 def v_star_shifts(res, tire_before, rig) -> list[VStarShift]:

@@ -132,3 +132,35 @@ def test_unknown_free_parameter_is_a_clear_error(tmp_path, capsys):
                  "-o", str(out), "--free", "mu_s,kst"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "kst" in err and "choose from" in err and not out.exists()
+
+
+def test_a_guessed_drum_mass_is_said_and_the_bristle_stiffness_is_named_with_its_effect(tmp_path):
+    """The drum sees mu F_z / M only: with the rig file's drum mass x1.5 the fitted mu is x1.5 too
+    and the model's v* leaves the measured one - the fit says it moved AWAY (issue #36, item 3).
+    sigma0 is the tire file's: the line naming it gives the K_T at lock that a fit from a tire
+    file with sigma0 x2 gets (another route: the whole fit, friction included)."""
+    import tomli_w
+
+    doc = tomllib.loads((SAMPLES / "rig.toml").read_text())
+    doc["drum_mass_kg"] *= 1.5
+    heavy = tmp_path / "heavy_rig.toml"
+    heavy.write_text(tomli_w.dumps(doc))
+    out = tmp_path / "f.toml"
+    assert main(["fit", str(SAMPLES / "tire2_v10.blf"), "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(heavy),
+                 "-o", str(out)]) == 0
+    info = json.loads(out.with_suffix(".fit.json").read_text())
+    assert _value(info, "mu_c") == pytest.approx(1.5 * load_tire(SAMPLES / "tires/tire2.toml").mu_c, rel=0.03)
+    assert any(s["moved_away_from_measured"] for s in info["v_star_shifts"])
+    said = " ".join(info["assumptions"])
+    assert "drum_mass_kg" in said and "sigma0_per_m" in said
+    import re
+
+    kt_after = float(re.search(r"K_T at lock \d+ -> (\d+) N m/rad", said).group(1))
+    tire = tomllib.loads((SAMPLES / "tires/tire2.toml").read_text())
+    tire["sigma0_per_m"] *= 2
+    stiff = tmp_path / "stiff.toml"
+    stiff.write_text(tomli_w.dumps(tire))
+    from rigreplay.replay.fit import fit_logs
+
+    direct = fit_logs([SAMPLES / "tire2_v10.blf"], load_tire(stiff), load_rig(heavy))
+    assert kt_after == pytest.approx(direct.kt_at_lock_nm_per_rad, rel=0.01)
