@@ -27,10 +27,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import vstar_matrix as vm  # noqa: E402
 
 
-def right_status(status: str, truth: float | None, v_lock: float, floor: float, measured=None) -> bool:
+def right_status(status: str, truth: float | None, v_lock: float, floor: float, measured=None,
+                 bound: float | None = None) -> bool:
     """Outside the targeted range: the status the truth calls for (a measured v* that is right is
-    right anywhere)."""
+    right anywhere, and so is a bound that holds the truth: ``below`` v* <= bound, ``above`` v* >=
+    bound)."""
     if measured is not None and truth is not None and abs(measured - truth) <= max(0.25, 0.05 * truth):
+        return True
+    if bound is not None and truth is not None and ((status == "below" and truth <= bound)
+                                                    or (status == "above" and truth >= bound)):
         return True
     if truth is None or truth < floor:
         return status in ("stable_above_floor", "not_observable")
@@ -69,7 +74,7 @@ def table(title: str, rows: list[dict]) -> bool:
             verdict = "ok" if good else "MISS"
         else:
             n_status += 1
-            good = right_status(r["status"], t, r["v_lock"], floor, m)
+            good = right_status(r["status"], t, r["v_lock"], floor, m, r["bound"])
             ok_status += good
             verdict = "status ok" if good else "STATUS WRONG"
         if m is not None:

@@ -35,6 +35,11 @@ class Jitter:
 @dataclass(frozen=True)
 class JitterOptions:
     max_bunched_share: float = 0.05  # more steps than this under period / 10: stamped on arrival, bunched
+    max_spread: float = 0.05  # steps spread (1.4826 MAD) wider than this share of the period: on arrival, or aperiodic
+    block_samples: int = 100  # the envelope's blocks (each must hold one frame sent and stamped without delay)
+    # a period explains the stamps when their envelope locks onto it beyond chance: n R^2 >= lock_z
+    # (Rayleigh's test over the n blocks, R the mean resultant length; random phases: P = exp(-lock_z))
+    lock_z: float = 12.0
     envelope_samples: int = 400  # the lower envelope of the stamps over this many samples (a bunch is shorter)
     gap_s: float = 0.25  # a step this long is a pause in the data (each side rebuilt apart), not a receiver's hole
 
@@ -59,10 +64,10 @@ def inspect(t: np.ndarray, opt: JitterOptions | None = None) -> Jitter:
 
 
 def is_regular(j: Jitter, opt: JitterOptions = JitterOptions()) -> bool:
-    """Stamps that are sample times: few steps bunched under a tenth of the period. (A wide spread
-    alone is not the receiver's signature: an aperiodic channel, one sent on change, has one too,
-    and its times must not be put on a period.)"""
-    return j.bunched_share <= opt.max_bunched_share
+    """Stamps that are sample times: few steps bunched under a tenth of the period and a narrow
+    spread. (Stamps that are neither are rebuilt only where they prove periodic: ``periodic_times``;
+    an aperiodic channel, one sent on change, has a wide spread too.)"""
+    return j.bunched_share <= opt.max_bunched_share and j.spread_s <= opt.max_spread * j.period_s
 
 
 def _running_min_ahead(x: np.ndarray, n: int) -> np.ndarray:
@@ -74,36 +79,72 @@ def _running_min_ahead(x: np.ndarray, n: int) -> np.ndarray:
 
 
 def periodic_times(t: np.ndarray, opt: JitterOptions = JitterOptions()) -> tuple[np.ndarray, Jitter]:
-    """(the sample times, what the stamps looked like): ``t`` itself where its steps are regular;
-    else times on the channel's period, t0 + P k, with k the sample numbers (frames lost counted,
-    from the stamps' lower envelope) and P, t0 fitted to the stamps' lower envelope."""
+    """(the sample times, what the stamps looked like): ``t`` itself where its steps are regular, or
+    where a period does not explain them (``_Line.periodic``: an aperiodic channel); else times on
+    the channel's period, t0 + P k, with k the sample numbers (frames lost counted)."""
     if t.size < 32:
         return t, Jitter(float("nan"), 0.0, 0.0, 0.0, False)
     j = inspect(t, opt)
     if not np.isfinite(j.period_s) or is_regular(j, opt):
         return t, j
     cuts = np.flatnonzero(np.diff(t) >= opt.gap_s) + 1
-    if cuts.size:  # each stretch between pauses on its own line
-        parts = [_rebuilt(seg, opt) if seg.size >= 32 else (seg, 0) for seg in np.split(t, cuts)]
-        out = np.concatenate([x for x, _ in parts])
-        return out, dataclasses.replace(j, rebuilt=True, dropped=sum(n for _, n in parts))
-    out, lost = _rebuilt(t, opt)
-    return out, dataclasses.replace(j, period_s=float(np.median(np.diff(out))), rebuilt=True, dropped=lost)
+    parts = [_rebuilt(seg, j.period_s, opt) if seg.size >= 32 else (seg, 0, True) for seg in np.split(t, cuts)]
+    if not all(ok for _, _, ok in parts):
+        return t, j  # no period explains the stamps: sent on change, or on more than one clock
+    out = np.concatenate([x for x, _, _ in parts])
+    return out, dataclasses.replace(j, period_s=float(np.median(np.diff(out))), rebuilt=True,
+                                    dropped=sum(n for _, n, _ in parts))
 
 
-def _rebuilt(t: np.ndarray, opt: JitterOptions) -> tuple[np.ndarray, int]:
-    """One stretch without pauses: (its sample times, the frames counted lost)."""
-    p0 = float((t[-1] - t[0]) / (t.size - 1))
+def _envelope(t: np.ndarray, p: float, w: int) -> np.ndarray:
+    """The stamps' lower envelope against t[0] + p i, in periods: the earliest arrival of each block
+    of ``w`` samples (assumption: each block holds a frame that arrived without delay)."""
+    n = t.size // w
+    return ((t[:n * w] - t[0]) - np.arange(n * w) * p).reshape(n, w).min(axis=1) / p
+
+
+def _lock_in(t: np.ndarray, p: float, w: int) -> tuple[float, float]:
+    """(how well the period p explains the stamps, R in 0..1, and the envelope's offset in periods): the
+    envelope is t0 + p (lost frames) + a small delay - whole periods - only at the right period, so
+    the mean resultant length of exp(2 pi i envelope) is ~1 there and falls off elsewhere (a wrong
+    period drifts the envelope through fractions of a period; lost frames leave it alone)."""
+    z = np.mean(np.exp(2j * np.pi * _envelope(t, p, w)))
+    return float(abs(z)), float(np.angle(z) / (2 * np.pi))
+
+
+def _period_locked(t: np.ndarray, p0: float, w: int) -> float:
+    """The period that locks the envelope onto whole periods: a coarse search about p0 on the first
+    samples (within +-1/(2w): beyond, a block of w samples gains a whole period and locks again),
+    refined on all of them."""
+    head = t[: 200 * w]
+    best = p0
+    for rel, steps, part in ((0.45 / w, 451, head), (2e-5, 81, t), (5e-7, 81, t), (1.25e-8, 81, t)):
+        grid = best * (1 + np.linspace(-rel, rel, steps))
+        best = float(grid[np.argmax([_lock_in(part, q, w)[0] for q in grid])])
+    return best
+
+
+def _rebuilt(t: np.ndarray, period_s: float, opt: JitterOptions) -> tuple[np.ndarray, int, bool]:
+    """One stretch without pauses: (its sample times, the frames counted lost, whether a period
+    explains its stamps). The period is the one that puts the stamps' lower envelope on whole
+    periods (``_period_locked``); a frame lost then lifts the deficit of samples against the time
+    elapsed by one for good, a bunch's delay only for a while: the lowest deficit over the next
+    samples, rounded, is the frames lost so far."""
+    w = int(np.clip(t.size // 40, 8, opt.block_samples))  # 40 blocks at least: the lock test needs them
+    p = _period_locked(t, period_s, w)
+    locked, _ = _lock_in(t, p, w)
+    if (t.size // w) * locked ** 2 < opt.lock_z:
+        return t, 0, False
     i = np.arange(t.size, dtype=np.float64)
-    # frames lost before sample i: the deficit of samples against the time elapsed, at its lowest
-    # over the next samples (a bunch's delay lifts it for a while, a loss for good); never decreasing
-    deficit = (t - t[0]) / p0 - i
-    lost = np.maximum.accumulate(np.maximum(np.round(_running_min_ahead(deficit, opt.envelope_samples)), 0.0))
-    k = i + lost
-    # the line under the stamps: least squares, then shifted down to their 2 % quantile (arrival = send + delay)
-    slope, icpt = np.polyfit(k, t, 1)
-    icpt += float(np.quantile(t - (icpt + slope * k), 0.02))
-    return icpt + slope * k, int(lost[-1])
+    deficit = (t - t[0]) / p - i
+    low = _running_min_ahead(deficit, opt.envelope_samples)  # frames lost so far + the least delay
+    # (the last samples have no calm frame after them to show a delay for what it is: a bunch there
+    # counts as frames lost, and the times of those few samples come out late)
+    offset = float(np.angle(np.mean(np.exp(2j * np.pi * low))) / (2 * np.pi))
+    lost = np.maximum.accumulate(np.maximum(np.round(low - offset), 0.0))
+    line = t[0] + p * (i + lost)
+    line += float(np.quantile(t - line, 0.02))  # arrival = send + a delay >= 0: the line under the stamps
+    return line, int(lost[-1]), True
 
 
 def sample_times(done: dict, t: np.ndarray, where: str) -> tuple[np.ndarray, Jitter]:

@@ -107,10 +107,17 @@ class VStar:
 
 
 def uniform(t_s: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """On a uniform grid at the median sample period (jitter and single dropped frames
-    interpolated; NaNs bridged)."""
+    """On a uniform grid at the sample period (jitter and single dropped frames interpolated;
+    NaNs bridged). The period is the mean of the steps near their median, not the median itself:
+    stamps rounded to 1 us with some jitter have a median step up to 1 us off the period, and a
+    grid that slips through the samples interpolates between neighbours, averaging their noise
+    away (down to half its variance half-way between them): the noise, and so every window's
+    standard error, came out too small and varied along the event."""
     t_s = np.asarray(t_s, float)
-    dt = float(np.median(np.diff(t_s)))
+    d = np.diff(t_s)
+    med = float(np.median(d))
+    near = d[(d > 0.5 * med) & (d < 1.5 * med)]
+    dt = float(np.mean(near)) if near.size else med
     grid = t_s[0] + dt * np.arange(int(np.floor((t_s[-1] - t_s[0]) / dt)) + 1)
     ok = np.isfinite(x)
     return grid, np.interp(grid, t_s[ok], np.asarray(x, float)[ok])

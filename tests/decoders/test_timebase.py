@@ -71,3 +71,42 @@ def test_the_sample_log_re_stamped_on_arrival_analyzes_to_its_own_v_star(tmp_pat
     (e,), (ref,) = a.summary().events, tire2_analysis.summary().events
     assert e.v_star_measured_status == "measured"
     assert abs(e.v_star_measured_mps - ref.v_star_measured_mps) < 0.05
+
+
+def _delayed(true_s: np.ndarray, rng, *, calm_s=2e-4, hold_share=0.1, hold_s=0.02) -> np.ndarray:
+    """A receiver on a busy machine: each frame stamped 0..calm_s after it was sent, except that
+    now and then (``hold_share`` of the frames) the receiver is held for up to ``hold_s`` and
+    stamps what came in meanwhile on waking (in order, 1 us apart)."""
+    out = true_s + rng.uniform(0, calm_s, true_s.size)
+    for i in np.flatnonzero(rng.random(true_s.size) < hold_share):
+        wake = out[i] + rng.uniform(0, hold_s)
+        j = np.searchsorted(out, wake)
+        out[i:j] = wake + 1e-6 * np.arange(j - i)
+    return np.maximum.accumulate(out)
+
+
+def test_lost_frames_are_counted_where_arrivals_hide_them():
+    """1 % of the frames lost, the rest stamped late now and then (as measured in a recording of
+    ``live`` beside 6 busy processes: a few % of the steps bunched, the spread a fifth of the
+    period, holes of 4 periods): the rebuilt times within a tenth of the period of
+    the true ones for 99 % of the samples, the period within 1e-6 (a line fitted to the stamps,
+    losses ignored, was 1 % off and misplaced samples by periods)."""
+    rng = np.random.default_rng(8)
+    sent = 0.3 + 5e-3 * np.arange(4000)  # a 200 Hz drum channel, 20 s
+    kept = sent[rng.random(sent.size) > 0.01]
+    arrived = _delayed(kept, rng)
+    t, info = periodic_times(arrived)
+    assert info.rebuilt and info.period_s == pytest.approx(5e-3, rel=1e-6)
+    err = (t - t[0]) - (kept - kept[0])
+    assert np.quantile(np.abs(err - np.median(err)), 0.99) < 0.1 * 5e-3
+    # the count: a delayed bunch that ends the log looks like frames lost
+    assert abs(info.dropped - (sent.size - kept.size)) <= 0.2 * (sent.size - kept.size)
+
+
+def test_a_channel_sent_on_change_is_not_put_on_a_period():
+    """Stamps as irregular as a channel sent when its value changes (exponential gaps): no period
+    locks their envelope, and they are left as they are."""
+    rng = np.random.default_rng(9)
+    stamps = np.cumsum(rng.exponential(0.01, 3000))
+    t, info = periodic_times(stamps)
+    assert not info.rebuilt and t is stamps
