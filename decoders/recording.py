@@ -1,5 +1,5 @@
-"""Any rig log -> a ``Recording``: the roles of the channel map as SI series, and one frame
-aligned on the ring-speed samples, which is what the models and estimators consume.
+"""Any rig log -> a ``Recording``: the roles of the channel map as SI series, and one frame aligned on
+the ring-speed samples, which is what the models and estimators consume.
 
 Flow: log --(can_frames | mcap_log)--> signals --(channels map, units)--> role series
 --(align)--> ``Recording.frame`` with ``t_s`` (seconds from the first sample) and one column
@@ -24,9 +24,10 @@ from .can_signals import decode_can, load_dbc
 from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
 from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
+from .counters import frame_counter
 from .heap import release_free_heap
-from .timebase import Jitter, sample_times
 from .notes import collecting, note, reissue
+from .timebase import Jitter, sample_times
 
 BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
 
@@ -67,9 +68,6 @@ class Recording:
         return float(self.frame["t_s"][-1]) if self.frame.height else 0.0
 
 
-# ---------------------------------------------------------------- signal sources
-
-
 @dataclass
 class _Signals:
     """What a log offers: named series with units, and how to list them for an error."""
@@ -99,6 +97,11 @@ class _Signals:
             return None
         msg, sig = src.signal.split(".", 1)
         return self.can_ranges.get(msg, {}).get(sig)
+
+    def counter(self, src: Source, t: np.ndarray) -> np.ndarray | None:
+        """The sample numbers from the message's own frame counter (decoders/counters.py), if any."""
+        msg = src.signal.split(".", 1)[0] if src.signal else None
+        return frame_counter(self.can.get(msg), self.can_ranges.get(msg, {}), t) if msg else None
 
     def available(self) -> list[str]:
         out = [f"{m}.{s}" for m, units in self.can_units.items() for s in units]  # every message the log has
@@ -197,9 +200,6 @@ def raw_frames(path: str | Path):
     return read_frames(path)
 
 
-# ---------------------------------------------------------------- roles and alignment
-
-
 @dataclass(frozen=True)
 class _Roles:
     """The mapped roles of one log, before alignment (log time, SI values)."""
@@ -244,7 +244,7 @@ def roles_of(path: Path, sig: _Signals, cmap: ChannelMap) -> _Roles:
             t, v = clean(t, v, role, path)
             if t.size == 0:
                 continue  # the signal exists but holds no value: try the next candidate
-            t, jit = sample_times(timed, t, f"{path}: {role}")  # (arrival stamps rebuilt: timebase.py)
+            t, jit = sample_times(timed, t, f"{path}: {role}", sig.counter(src, t))  # (arrival stamps: timebase.py)
             series[role] = (t, v)
             sources[role] = f"{src.describe()} [{unit}]" if unit else src.describe()
             channels[role] = _channel_info(src, unit or "", dbc_unit, sig.range_of(src), factor,

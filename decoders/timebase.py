@@ -26,6 +26,7 @@ class Jitter:
     largest_step_s: float
     rebuilt: bool
     dropped: int = 0  # sample numbers the rebuild skipped (lost frames)
+    counter: bool = False  # the sample numbers came from the message's frame counter (decoders/counters.py)
 
     def describe(self) -> str:
         return (f"{100 * self.bunched_share:.0f} % of the steps under a tenth of the {1e3 * self.period_s:.3g} ms period, "
@@ -78,15 +79,19 @@ def _running_min_ahead(x: np.ndarray, n: int) -> np.ndarray:
     return minimum_filter1d(x, size=n, mode="nearest", origin=-(n // 2))
 
 
-def periodic_times(t: np.ndarray, opt: JitterOptions = JitterOptions()) -> tuple[np.ndarray, Jitter]:
+def periodic_times(t: np.ndarray, opt: JitterOptions = JitterOptions(), *,
+                   counter: np.ndarray | None = None) -> tuple[np.ndarray, Jitter]:
     """(the sample times, what the stamps looked like): ``t`` itself where its steps are regular, or
-    where a period does not explain them (``_Line.periodic``: an aperiodic channel); else times on
-    the channel's period, t0 + P k, with k the sample numbers (frames lost counted)."""
+    where a period does not explain them (an aperiodic channel); else times on the channel's
+    period, t0 + P k, with k the sample numbers: the message's own frame counter's
+    (decoders/counters.py) where it has one, else counted from the stamps (frames lost included)."""
     if t.size < 32:
         return t, Jitter(float("nan"), 0.0, 0.0, 0.0, False)
     j = inspect(t, opt)
     if not np.isfinite(j.period_s) or is_regular(j, opt):
         return t, j
+    if counter is not None and counter.size == t.size:
+        return _on_counter(t, counter, j)
     cuts = np.flatnonzero(np.diff(t) >= opt.gap_s) + 1
     parts = [_rebuilt(seg, j.period_s, opt) if seg.size >= 32 else (seg, 0, True) for seg in np.split(t, cuts)]
     if not all(ok for _, _, ok in parts):
@@ -94,6 +99,15 @@ def periodic_times(t: np.ndarray, opt: JitterOptions = JitterOptions()) -> tuple
     out = np.concatenate([x for x, _, _ in parts])
     return out, dataclasses.replace(j, period_s=float(np.median(np.diff(out))), rebuilt=True,
                                     dropped=sum(n for _, n, _ in parts))
+
+
+def _on_counter(t: np.ndarray, k: np.ndarray, j: Jitter) -> tuple[np.ndarray, Jitter]:
+    """Times t0 + P k for the counter's sample numbers k: P from a line through the stamps against k
+    (the delays, bunched or not, average out over a log), shifted under them (their 2 % quantile)."""
+    slope, icpt = np.polyfit(k, t, 1)
+    icpt += float(np.quantile(t - (icpt + slope * k), 0.02))
+    return icpt + slope * k, dataclasses.replace(j, period_s=float(slope), rebuilt=True,
+                                                 dropped=int(k[-1] - k.size + 1), counter=True)
 
 
 def _envelope(t: np.ndarray, p: float, w: int) -> np.ndarray:
@@ -147,16 +161,17 @@ def _rebuilt(t: np.ndarray, period_s: float, opt: JitterOptions) -> tuple[np.nda
     return line, int(lost[-1]), True
 
 
-def sample_times(done: dict, t: np.ndarray, where: str) -> tuple[np.ndarray, Jitter]:
+def sample_times(done: dict, t: np.ndarray, where: str, counter: np.ndarray | None = None) -> tuple[np.ndarray, Jitter]:
     """``periodic_times`` of ``t`` once per array (roles of one message share theirs: ``done`` keeps
     what was rebuilt, by id), saying so in a TimestampWarning where it was rebuilt."""
     if id(t) not in done:
-        done[id(t)] = periodic_times(t)
+        done[id(t)] = periodic_times(t, counter=counter)
         j = done[id(t)][1]
         if j.rebuilt:
             from .align import TimestampWarning
             from .notes import note
 
+            how = " and its frame counter" if j.counter else ""
             note(f"{where}: its timestamps are arrival times, not sample times ({j.describe()}): rebuilt from "
-                 f"its {1 / j.period_s:.4g} Hz rate", TimestampWarning, stacklevel=4)
+                 f"its {1 / j.period_s:.4g} Hz rate{how}", TimestampWarning, stacklevel=4)
     return done[id(t)]

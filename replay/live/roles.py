@@ -15,6 +15,7 @@ from pathlib import Path
 from ...decoders.align import clean
 from ...decoders.channels import ChannelMap, si_factor
 from ...decoders.recording import _check_roles, _Roles, _Signals, roles_of
+from ...decoders.counters import frame_counter
 from ...decoders.timebase import sample_times
 
 
@@ -83,7 +84,8 @@ class RoleMapping:
             t, v = clean(table["t_s"], table[c.signal] * c.factor, c.role, self.path)
             if t.size == 0:
                 return None
-            t, jit = sample_times(timed, t, f"{self.path}: {c.role}")  # arrival stamps rebuilt, as roles_of does
+            k = frame_counter(table, sig.can_ranges.get(c.message, {}), t)  # the message's frame counter, if any
+            t, jit = sample_times(timed, t, f"{self.path}: {c.role}", k)  # arrival stamps rebuilt, as roles_of does
             series[c.role] = (t, v)
             if c.role in channels:
                 channels[c.role] = dataclasses.replace(channels[c.role], jitter=jit if jit.rebuilt else None)

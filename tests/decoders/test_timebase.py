@@ -110,3 +110,23 @@ def test_a_channel_sent_on_change_is_not_put_on_a_period():
     stamps = np.cumsum(rng.exponential(0.01, 3000))
     t, info = periodic_times(stamps)
     assert not info.rebuilt and t is stamps
+
+
+def test_a_frame_counter_gives_the_sample_numbers_the_stamps_hide():
+    """An 8-bit counter stepping by one per frame sent (a skip per frame lost): with it the rebuilt
+    times are the true ones wherever the stamps are (every loss, even inside a bunch, placed);
+    an encoder's tooth count (steps of several) is not taken for one."""
+    from rigreplay.decoders.counters import frame_counter
+
+    rng = np.random.default_rng(10)
+    sent = 0.2 + 1e-3 * np.arange(6000)
+    n = np.arange(sent.size)
+    keep = rng.random(sent.size) > 0.01
+    kept, arrived = sent[keep], bunched(sent[keep], rng)
+    table = {"t_s": arrived, "RingCnt": (n[keep] % 256).astype(float), "Teeth": (3 * n[keep] % 256).astype(float)}
+    k = frame_counter(table, {"RingCnt": (0.0, 255.0, 1.0)}, arrived)
+    np.testing.assert_array_equal(k, n[keep] - n[keep][0])
+    t, info = periodic_times(arrived, counter=k)
+    assert info.rebuilt and info.counter and info.dropped == int((~keep[n[keep][0]:n[keep][-1] + 1]).sum())
+    assert np.abs(np.diff(t - kept)).max() < 1e-6  # every sample where it was sent, up to one constant latency
+    assert frame_counter({"t_s": arrived, "TeethCount": table["Teeth"]}, {}, arrived) is None
