@@ -126,11 +126,11 @@ def read_manifest(path: Path) -> dict[str, str]:
 def _find_dbc(path: Path, dbc: str | Path | None, meta: dict) -> Path:
     """The DBC a CAN log is decoded with (the flag, the manifest's, the one beside the log),
     checked to be a regular file of a DBC's size before anything opens it (``safe_io``)."""
-    from .safe_io import MAX_SIDE_FILE_BYTES, check_regular_file, named_beside
+    from .safe_io import MAX_SIDE_FILE_BYTES, check_regular_file, named_beside, other_than_named
 
-    found = None
     if dbc is not None:
         found = Path(dbc)
+        other_than_named(path, meta, "dbc", found, flag="--dbc")  # not the DBC the manifest names: said
     elif meta.get("dbc"):
         found = named_beside(path, meta, "dbc", flag="--dbc")
     else:

@@ -58,6 +58,29 @@ def beside(rel) -> bool:
             and ".." not in PurePosixPath(rel).parts and not rel.startswith("\\"))
 
 
+def other_than_named(path: Path, meta: dict, key: str, given: Path, *, flag: str) -> None:
+    """A file given by ``flag`` where the log's manifest names another under ``key`` (a different
+    content): said in a DecodeWarning. A DBC of another rig can decode a log whose ids it shares,
+    into values that are wrong and look right."""
+    from .errors import DecodeError
+
+    if not meta.get(key):
+        return
+    try:
+        named = named_beside(path, meta, key, flag=flag)
+        if not named.is_file() or named.stat().st_size > MAX_SIDE_FILE_BYTES or not given.is_file():
+            return
+        same = named.read_bytes() == given.read_bytes()
+    except (OSError, ValueError, DecodeError):  # unreadable, or a remote log naming a local file: nothing to compare
+        return
+    if not same:
+        from .can_signals import DecodeWarning
+        from .notes import note
+
+        note(f"{path}: {flag} {given.name} is not the {key} its manifest names ({meta[key]}, a different file): if "
+             f"it belongs to another rig its values are wrong though they decode", DecodeWarning, stacklevel=3)
+
+
 def named_beside(path: Path, meta: dict, key: str, *, flag: str) -> Path:
     """The file a log's manifest or metadata names under ``key``, beside the log; a fetched
     (remote) log may name only files beside it on its remote (never one of this machine's)."""

@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import sys
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -76,11 +77,23 @@ def expand(inputs: list[str], *, remote_cache: Path | None = None, urls: dict | 
             raise NoLogsError(item, "no file matches this glob")
         for m in matches:
             if m.is_dir():
-                found += [p for p in m.rglob("*") if p.is_file() and is_log(p) and not p.name.startswith(".")]
+                found += [p for p in _walk(m) if is_log(p) and not p.name.startswith(".")]
             elif not glob.has_magic(item) or is_log(m):
                 found.append(m)  # named explicitly (a missing one becomes an error row)
     worst_first = sorted(found, key=lambda p: (p.is_symlink(), len(p.parts), str(p)), reverse=True)
     return sorted({os.path.realpath(p): p for p in worst_first}.values(), key=str)  # a file once: not a link, short
+
+
+def _walk(folder: Path) -> list[Path]:
+    """Every file under ``folder``; a subfolder it cannot read (permissions, gone meanwhile) is
+    said in a warning, never skipped in silence (``Path.rglob`` does)."""
+    out, unread = [], []
+    for root, _, files in os.walk(folder, onerror=unread.append):
+        out += [p for p in (Path(root) / f for f in files) if p.is_file()]
+    for exc in unread:
+        warnings.warn(f"{exc.filename}: cannot be read ({exc.strerror}): its logs are not in this batch", UserWarning,
+                      stacklevel=3)
+    return out
 
 
 def _file_digest(path: str) -> str | None:

@@ -264,3 +264,47 @@ def test_every_missing_parameter_file_is_said_at_once(tmp_path, capsys):
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
     assert "a DBC" in err and "tire parameters" in err and "rig parameters" in err
+
+
+def test_a_subfolder_batch_cannot_read_is_said_not_skipped(tmp_path, monkeypatch, capsys):
+    """Issue #39.14: ``rglob`` skipped an unreadable folder in silence. (As root every folder reads:
+    the refusal is made by os.scandir, as the kernel would for another user.)"""
+    import os
+    import shutil
+
+    from rigreplay.replay.cli import main
+
+    logs = tmp_path / "logs"
+    (logs / "locked").mkdir(parents=True)
+    for name in ("tire2_v10.blf", "tire2_v10.blf.manifest.json", "rig.dbc", "rig.toml"):
+        shutil.copy(SAMPLES / name, logs / name)
+    shutil.copytree(SAMPLES / "tires", logs / "tires")
+    shutil.copy(SAMPLES / "tire1_v10.asc", logs / "locked" / "tire1_v10.asc")
+    real = os.scandir
+
+    def scandir(path="."):
+        if str(path).endswith("locked"):
+            raise PermissionError(13, "Permission denied", str(path))
+        return real(path)
+
+    monkeypatch.setattr(os, "scandir", scandir)
+    code = main(["batch", str(logs), "-o", str(tmp_path / "out"), "--workers", "1", "--no-progress", "--tables-only"])
+    err = capsys.readouterr().err
+    assert "locked: cannot be read (Permission denied): its logs are not in this batch" in err
+    assert code == 0  # the readable log analyzed
+    import polars as pl
+
+    assert pl.read_parquet(tmp_path / "out" / "summary.parquet")["file"].str.ends_with("tire2_v10.blf").all()
+
+
+def test_a_dbc_other_than_the_manifests_is_said(tmp_path, capsys):
+    """Issue #39.14: a DBC that decodes the log but is not the rig's (here the ring speed's scale 5 %
+    off: it decodes, and v* - a growth rate - does not even move) is said; the manifest's own DBC,
+    given by flag, is not."""
+    other = tmp_path / "other.dbc"
+    other.write_text((SAMPLES / "rig.dbc").read_text().replace("(0.002,0)", "(0.0021,0)"))
+    log = str(SAMPLES / "tire2_v10.blf")
+    assert main(["analyze", log, "--dbc", str(other)]) == 0
+    assert "--dbc other.dbc is not the dbc its manifest names (rig.dbc, a different file)" in capsys.readouterr().err
+    assert main(["analyze", log, "--dbc", str(SAMPLES / "rig.dbc")]) == 0
+    assert "not the dbc its manifest names" not in capsys.readouterr().err
