@@ -26,20 +26,63 @@ def check_rrd_complete(path: Path, name: str | Path) -> None:
                                      "full")
 
 
+_STUCK: list = []  # streams whose writer stopped (flush_watched)
+FLUSH_STEP_S = 2.0  # the flush waited for this long at a time ...
+STALL_S = 20.0  # ... and given up when the file has not grown for this long (Rerun's writer died: a full disk)
+
+
+def _size(path: Path) -> int:
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return -1
+
+
+def flush_watched(stream, tmp: Path, name: str | Path, *, step_s: float = FLUSH_STEP_S, stall_s: float = STALL_S) -> None:
+    """``stream.flush()`` that cannot hang: Rerun's file writer runs in a thread, and when the disk
+    fills it may stop without a word, its flush then waiting for ever (a batch's comparison.rrd did).
+    Waited for ``step_s`` at a time while the file grows; ``OutputError`` once it has not grown for
+    ``stall_s``, or when the writer says it stopped."""
+    last, since = _size(tmp), time.monotonic()
+    while True:
+        try:
+            stream.flush(timeout_sec=step_s)
+            return
+        except RuntimeError as exc:  # a timeout, or "File-writer thread shut down prematurely" (a full disk)
+            if "timeout" not in str(exc).lower() and "timed out" not in str(exc).lower():
+                raise OutputError(str(name), f"could not be written ({exc}): the disk may be full") from None
+        now, size = time.monotonic(), _size(tmp)
+        if size != last:
+            last, since = size, now
+        elif now - since >= stall_s:
+            import rerun as rr
+
+            # the writer never ends: Rerun's exit handler and the stream's own __del__ (which
+            # disconnects) would wait on it for ever - the stream is kept, the handler dropped
+            # (``cli.entry`` ends the process without collecting it)
+            _STUCK.append(stream)
+            rr.unregister_shutdown()
+            raise OutputError(str(name), f"could not be written: Rerun's writer stopped at {size} bytes and has not "
+                                         f"written for {stall_s:g} s (the disk may be full)")
+
+
 @contextlib.contextmanager
 def rrd_file(path: str | Path, stream, *, blueprint=None):
-    """Everything sent to ``stream`` inside the block goes to ``path`` (atomically), flushed and
-    checked (``check_rrd_complete``) before it takes the final name."""
+    """Everything sent to ``stream`` inside the block goes to ``path`` (atomically), flushed
+    (``flush_watched``) and checked (``check_rrd_complete``) before it takes the final name."""
     with atomic_path(path) as tmp:
         stream.save(str(tmp), default_blueprint=blueprint)
+        written = False
         try:
             yield stream
-            stream.flush()
+            flush_watched(stream, Path(tmp), path)
+            written = True
         except RuntimeError as exc:  # rerun-sdk: "File-writer thread shut down prematurely" (a full disk)
             raise OutputError(str(path), f"could not be written ({exc}): the disk may be full") from None
         finally:
-            with contextlib.suppress(RuntimeError):  # said above, when it matters
-                stream.disconnect()
+            if written:  # (a writer that stopped makes disconnect's own flush wait for ever: left to the exit)
+                with contextlib.suppress(RuntimeError):
+                    stream.disconnect()
         check_rrd_complete(tmp, path)
 
 
