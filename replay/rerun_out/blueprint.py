@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import rerun.blueprint as rrb
 
 from .layout import (EVENTS, RESIDUAL, RING, SIGMA, SIGMA_OF_SPEED, SIGNAL_VIEWS, SIGNALS, SPECTROGRAM,
-                     SUMMARY, TIMELINE, event_root)
+                     SUMMARY, TIMELINE, VERDICT, event_root)
 
 
 @dataclass(frozen=True)
@@ -24,6 +24,8 @@ class EventSpan:
     sigma_range_per_s: tuple[float, float] | None = None  # the growth-rate view's y range
     rms_ratio: float | None = None  # RMS(measured - model) / RMS(measured), the residual's title says it
     v_max_mps: float = 10.0  # the sigma(v) picture's speed axis ends here (picture.SigmaOfSpeed)
+    title: str = ""  # the tab's name: the event and its answer (verdict.tab_name)
+    headline: str = "the answer"  # the answer line's title: v* measured, the model's, the warnings (verdict.headline)
 
 
 @dataclass(frozen=True)
@@ -67,7 +69,9 @@ def _event_views(span: EventSpan) -> rrb.Horizontal:
                           visual_bounds=rrb.VisualBounds2D(x_range=list(SPECTRUM_BOUNDS[0]),
                                                            y_range=list(SPECTRUM_BOUNDS[1]))),
     )
-    return rrb.Horizontal(times, pictures, column_shares=[3, 2], name=f"event {span.index}")
+    verdict = rrb.TextDocumentView(name=span.headline, origin=f"{root}/{VERDICT}")
+    return rrb.Vertical(verdict, rrb.Horizontal(times, pictures, column_shares=[3, 2]), row_shares=[0.8, 6],
+                        name=span.title or f"event {span.index}")
 
 
 def _signal_view(key: str, ranges: dict) -> rrb.TimeSeriesView:
@@ -97,6 +101,9 @@ def build_blueprint(spans: list[EventSpan] | Layout) -> rrb.Blueprint:
 def event_spans(analysis) -> list[EventSpan]:
     from ..analysis.picture import sigma_of_speed
 
+    from .verdict import headline, tab_name
+
+    warned = len(analysis.summary().warnings)
     end = analysis.recording.duration_s
     out = []
     for e in analysis.events:
@@ -104,7 +111,8 @@ def event_spans(analysis) -> list[EventSpan]:
         stop = ev.t_stop_s if ev.t_stop_s is not None else end
         out.append(EventSpan(ev.index, max(0.0, ev.t_lock_s - 0.1), min(end, stop + 0.1),
                              sigma_range(e.model.sigma_per_s, e.growth.sigma_per_s), e.model_rms_error_ratio,
-                             sigma_of_speed(e).v_max_mps))
+                             sigma_of_speed(e).v_max_mps, tab_name(e.summary()),
+                             headline(e.summary(), warnings=warned)))
     return out
 
 

@@ -29,6 +29,8 @@ Entities
   /event_<i>/frequency_hz/model        the model's mode frequency
   /event_<i>/sigma_vs_speed/...        sigma against drum speed as static 2-D geometry (no timeline):
                                        axes, the model's and the fitted sigma(v) (+-2 se), v* markers
+  /event_<i>/verdict                   markdown: v* measured (interval, or the status in words), the
+                                       model's v*, the warnings count - the line above the event's plots
   /events                              text log: brake, lock, drum stop, gaps, per event
   /summary                             markdown: tire, rig, v* measured vs model per event
   recording properties                 /__properties: tire, rig (every parameter), source
@@ -53,6 +55,7 @@ RESIDUAL = "ring_residual_radps"
 SIGMA = "sigma_per_s"
 SPECTROGRAM = "ring_spectrogram"
 SIGMA_OF_SPEED = "sigma_vs_speed"
+VERDICT = "verdict"  # markdown: the event's answer in one line (verdict.py)
 
 # the whole log's time plots, tabs of their own below the event's (a plot needs 60-80 points per
 # time tick and room for its title: side by side, a small window's has neither): key -> (title,

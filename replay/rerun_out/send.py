@@ -14,7 +14,7 @@ from ..analysis.result import measured_text, model_text, number
 from ..analysis.picture import sigma_of_speed
 from .plot2d import send_sigma_of_speed
 from .layout import (ENVELOPE, EVENTS, MEASURED, MODEL, MODEL_UNDER, SIGNAL_STYLE, SIGNALS, SUMMARY, TIMELINE,
-                     WALL_TIMELINE, ZERO, event_root)
+                     VERDICT, WALL_TIMELINE, ZERO, event_root)
 
 ABSOLUTE_AFTER_S = 1e8  # log times beyond this are Unix seconds (1973 on): also give a wall-clock timeline
 # A long series goes out this many samples at a time, the stream flushed after each: Rerun encodes
@@ -101,7 +101,8 @@ def send_signals(stream, rec: Recording, *, t_from_s: float = -np.inf, t_to_s: f
         scalars(stream, rec, f"{SIGNALS}/{role}", tt, vv)
 
 
-def send_event(stream, rec: Recording, ea: EventAnalysis) -> None:
+def send_event(stream, rec: Recording, ea: EventAnalysis, *, warnings: int = 0) -> None:
+    """One event's entities (layout.py), and its answer in a line (``warnings``: the log's count)."""
     root = event_root(ea.event.index)
     m, osc, g = ea.model, ea.oscillation, ea.growth
     f = rec.frame
@@ -131,6 +132,7 @@ def send_event(stream, rec: Recording, ea: EventAnalysis) -> None:
 
     send_event_views(stream, rec, ea)
     send_event_log(stream, rec, ea)
+    send_verdict(stream, ea.summary(), warnings=warnings)
 
 
 def send_growth(stream, rec: Recording, index: int, g, *, first: bool = True, name: str = "measured",
@@ -224,6 +226,16 @@ def send_analysis(stream, analysis: Analysis) -> None:
     send_signal_styles(stream, rec)
     send_signals(stream, rec)
     send_gaps(stream, rec)
+    warned = len(analysis.summary().warnings)
     for ea in analysis.events:
-        send_event(stream, rec, ea)
+        send_event(stream, rec, ea, warnings=warned)
     send_summary(stream, analysis)
+
+
+def send_verdict(stream, e, *, warnings: int) -> None:
+    """The event's answer in one line above its plots (verdict.py)."""
+    from .verdict import verdict_markdown
+
+    rr.log(f"{event_root(e.event)}/{VERDICT}", rr.TextDocument(verdict_markdown(e, warnings=warnings),
+                                                               media_type=rr.MediaType.MARKDOWN),
+           static=True, recording=stream)

@@ -93,6 +93,23 @@ def test_summary_text_names_both_v_stars(exported):
     assert "tire2" in text and "| v* | 4.7" in text and "| status | measured (linear growth rate)" in text
 
 
+def test_each_event_states_its_answer_in_a_line_and_in_its_tab(exported):
+    """Issue #38.2: the line above the event's plots, and the tab's name, carry the answer - v* measured
+    with its interval (as the text output writes it, an independent route: result.measured_text)
+    and the model's beside it, labelled so."""
+    out, rrd = exported
+    text = rrd.static()["/event_0/verdict:TextDocument:text"][0]
+    from rigreplay.replay.logs import analyze_log
+
+    (e,) = analyze_log(SAMPLES / "tire2_v10.blf").summary().events
+    lo, hi = e.v_star_measured_ci_mps
+    assert f"v\\* measured: {e.v_star_measured_mps:.2f} m/s (95 %: {lo:.2f} to {hi:.2f})" in text
+    assert f"v\\* of the model: {e.v_star_model_mps:.2f} m/s" in text
+    from rigreplay.replay.rerun_out.verdict import tab_name
+
+    assert tab_name(e) == f"event 0 · v* {e.v_star_measured_mps:.2f} m/s"
+
+
 def test_interrupted_export_leaves_no_file(tmp_path, monkeypatch):
     import rigreplay.replay.rerun_out.send as send
 

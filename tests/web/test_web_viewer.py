@@ -25,7 +25,7 @@ HERE = Path(__file__).resolve().parent
 NODE_HOME = Path.home() / ".cache" / "rigreplay-webtest"  # node_modules live here, not in the repo
 W, H = 1600, 1000  # the page's size, CSS px
 SCALE = 0.5  # device pixels per CSS px: the viewer draws (in software) a quarter of the pixels
-TAB1_XY = (100, 41)  # the "event 1" tab of the default blueprint, CSS px from the top-left
+TAB1_XY = (230, 50)  # the "event 1 · v* ..." tab of the default blueprint, CSS px from the top-left
 # plot areas, CSS px (x0, y0, x1, y1), clear of the legends (whose text alone is content):
 # ring speed, growth rate, sigma against speed
 AREAS = {"ring": (30, 100, 880, 420), "sigma_t": (30, 580, 590, 690), "sigma_v": (620, 480, 1190, 690)}
