@@ -287,7 +287,8 @@ class BatchResult:
 
 
 def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = BatchOptions(), workers: int = 1,
-              scheduler=None, force: bool = False, progress: bool = True, tables_only: bool = False) -> BatchResult:
+              scheduler=None, force: bool = False, progress: bool = True, tables_only: bool = False,
+              spec=None) -> BatchResult:
     """Every log of ``inputs`` (files, folders searched recursively, globs, URLs) analyzed, in
     ``workers`` local processes or on a Dask ``scheduler`` (an address or a Client), with cached
     results reused unless ``force``; the outputs written to ``out_dir`` (``tables_only``: the
@@ -342,6 +343,10 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
         bar.close()
     rows = [r | ({"file": urls[str(p)]} if str(p) in urls else {}) for p in paths for r in results[str(p)]]
     rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
+    if spec is not None:  # a lab's criteria (spec.py): judged on every row, not cached with it
+        from .spec import judge
+
+        rows = [r | dict(zip(("spec", "spec_reason"), judge(spec, r), strict=True)) for r in rows]
     from .batch_outputs import write_outputs
 
     outputs = write_outputs(rows, out_dir, progress=progress, tables_only=tables_only)

@@ -21,6 +21,14 @@ def report_markdown(frame) -> str:
     ok = frame.filter(pl.col("status").is_in(STATUSES))
     lines += [f"{frame['file'].n_unique()} logs, {ok.height} braking events, "
               f"{frame.filter(pl.col('status') == 'error').height} unreadable logs.", ""]
+    judged = frame.filter(pl.col("spec").is_not_null())
+    if judged.height:  # batch --spec: the verdict first (spec.py)
+        n = {v: judged.filter(pl.col("spec") == v).height for v in ("pass", "fail", "unknown")}
+        lines += [f"**Spec: {'FAIL' if n['fail'] else 'pass'}** — {n['pass']} events pass, {n['fail']} fail, "
+                  f"{n['unknown']} cannot be told from the data.", ""]
+        lines += [f"- {v}: {for_markdown(r['file'])} event {r['event']}: {for_markdown(r['spec_reason'])}"
+                  for v in ("fail", "unknown") for r in judged.filter(pl.col("spec") == v).iter_rows(named=True)]
+        lines.append("")
     if ok.height:
         heads = {"measured": "v* measured", "above": "v* above the test", "below": "v* below the data",
                  "not_observable": "not observable", "stable_above_floor": "stable above floor",

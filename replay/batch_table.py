@@ -103,6 +103,8 @@ TABLE = (
     Column("error", "str", "", lambda r: None),
     Column("warnings", "str", "", _warnings, "what reading the log warned about"),
     Column("checks", "str", "", _checks, "what the consistency and model checks found: [code] message"),
+    Column("spec", "str", "", lambda r: None, "batch --spec: pass, fail, unknown (the data cannot tell), not judged"),
+    Column("spec_reason", "str", "", lambda r: None, "batch --spec: why (each criterion's numbers)"),
     Column("tire_file", "str", "", lambda r: r.analysis.tire.source),
     Column("rig_file", "str", "", lambda r: r.analysis.rig.source),
 )

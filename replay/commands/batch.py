@@ -27,7 +27,7 @@ Analyze every log given (files, folders searched recursively, globs) and write t
   rrd/                          one .rrd per log, with --per-log-rrd
 Exit status: 0; 2 when any log could not be read (its row says why) or the inputs hold no log
 (an empty folder, a glob matching nothing: nothing is written); 3 with --fail-on unstable /
-mismatch when an event is; 1 for an error of the command itself (OUT_DIR one of the inputs).
+mismatch when an event is, or when an event fails --spec; 1 for an error of the command itself (OUT_DIR one of the inputs).
 Results are cached in OUT_DIR/cache by content hash (log, its manifest, parameter files,
 options): a re-run only analyzes what changed, unless --force.
 
@@ -55,6 +55,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--channels", type=Path, help="channel mapping for every log")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary table as JSON (one object per row)")
+    p.add_argument("--spec", type=Path, metavar="SPEC.toml",
+                   help="a lab's pass/fail criteria per tire (v_star_max_mps, v_star_min_mps, statuses, model_agrees; "
+                        "README, replay/spec.py): judged on the 95 %% interval; a spec column, a verdict line, "
+                        "exit 3 when an event fails (an event the data cannot tell is said, not failed)")
     p.add_argument("--fail-on", action="append", default=[], choices=("error", "unstable", "mismatch"),
                    help="exit 3 when any event is unstable (v* measured or above the test) or when measured and "
                         "model v* disagree beyond their intervals (mismatch); 'error' is always on: exit 2 when "
@@ -64,13 +68,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..batch import BatchOptions, NoLogsError, default_workers, run_batch
     from ..batch_table import FAIL_ON
+    from ..spec import load_spec
+
+    spec = load_spec(args.spec) if args.spec else None  # a mistake in it said before any work
     opt = BatchOptions(tire=str(args.tire) if args.tire else None, rig=str(args.rig) if args.rig else None,
                        dbc=str(args.dbc) if args.dbc else None, channels=str(args.channels) if args.channels else None,
                        rrd_dir=str(args.output / "rrd") if args.per_log_rrd else None)
     try:
         res = run_batch(args.inputs, args.output, opt=opt, workers=args.workers or default_workers(),
                         scheduler=args.scheduler, force=args.force, progress=not args.no_progress,
-                        tables_only=args.tables_only)
+                        tables_only=args.tables_only, spec=spec)
     except NoLogsError as exc:  # nothing to analyze: an error of the inputs (exit 2), nothing written
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -86,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
         for path in res.outputs.values():
             print(f"wrote {path}")
         print((res.outputs["report"]).read_text())
+    if spec is not None and _spec_failed(spec, res.rows):
+        return 3
     if bad:
         return 2
     failed = {name: sum(FAIL_ON[name](r) for r in res.rows) for name in args.fail_on if name != "error"}
@@ -93,3 +102,17 @@ def run(args: argparse.Namespace) -> int:
         print("failing (--fail-on): " + ", ".join(f"{n} {name}" for name, n in failed.items() if n), file=sys.stderr)
         return 3
     return 0
+
+
+def _spec_failed(spec, rows: list[dict]) -> bool:
+    """The spec's verdict per event on stderr (the failing and undecided ones named) and whether any failed."""
+    from ..spec import FAIL, PASS, UNKNOWN, judge
+
+    verdicts = [(r, *judge(spec, r)) for r in rows]
+    count = {v: sum(1 for _, x, _ in verdicts if x == v) for v in (PASS, FAIL, UNKNOWN)}
+    print(f"spec {spec.source}: {count[PASS]} pass, {count[FAIL]} fail, {count[UNKNOWN]} cannot be told "
+          f"({len(rows) - sum(count.values())} not judged)", file=sys.stderr)
+    for r, v, why in verdicts:
+        if v in (FAIL, UNKNOWN):
+            print(f"  {v}: {r['file']} event {r['event']} ({r['tire']}): {why}", file=sys.stderr)
+    return count[FAIL] > 0
