@@ -94,3 +94,14 @@ def log_path(text: str):
         raise argparse.ArgumentTypeError(f"{text}: {what}") from None
     except (OSError, ValueError, ImportError) as exc:  # fsspec: unknown protocol, a bad URL
         raise argparse.ArgumentTypeError(f"{text}: cannot be fetched ({explain(text, exc)})") from None
+
+
+SIGNALS_HELP = ("the log's own signals in the .rrd besides the mapped roles, under /log/ (shell patterns on "
+                "Message.Signal or topic.field, repeatable; default every one; 'none': none)")
+
+
+def signal_patterns(values: list[str] | None) -> tuple[str, ...]:
+    """``--signals`` as given -> the patterns (none given: every signal; 'none': no signal)."""
+    if not values:
+        return ("*",)
+    return () if values == ["none"] else tuple(values)

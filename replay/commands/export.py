@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from . import _types as T
 from ._log_args import add_log_arguments, analyze_args, print_summary, strict_code
 
 HELP = "analyze a log and write it, with the model beside it, to an .rrd file (no viewer needed)"
@@ -23,6 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_log_arguments(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.rrd", help=".rrd file to write")
     p.add_argument("--timings", action="store_true", help="print the time spent decoding, analyzing and in Rerun")
+    p.add_argument("--signals", action="append", metavar="PATTERN", help=T.SIGNALS_HELP)
 
 
 def viewer_command() -> str:
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from ..rerun_out.rrd_file import write_rrd
 
     analysis, timing = analyze_args(args)
-    timing["rerun_s"] = write_rrd(analysis, args.output)
+    timing["rerun_s"] = write_rrd(analysis, args.output, log_signals=T.signal_patterns(args.signals))
     print_summary(analysis)
     print(f"wrote {args.output} (open it with: {viewer_command()} {args.output})")
     if strict_code(args, analysis):

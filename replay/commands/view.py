@@ -34,6 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                        help="stream to a running viewer (default URL: rerun's default local viewer)")
     where.add_argument("--serve-web", action="store_true", help="serve the web viewer (until Ctrl-C or SIGTERM)")
     p.add_argument("--no-browser", action="store_true", help="with --serve-web: do not open a browser")
+    p.add_argument("--signals", action="append", metavar="PATTERN", help=T.SIGNALS_HELP)
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
                    help="with --serve-web: the address to listen on (default 127.0.0.1, this machine only; "
                         "0.0.0.0 for every interface)")
@@ -125,7 +126,7 @@ def _show(args, analysis, stream, bp) -> int:
                     bar.update(round(now, 2) - bar.n)
                 replay_live(stream, analysis, pace=args.pace, progress=progress)
         else:
-            send_analysis(stream, analysis)
+            send_analysis(stream, analysis, log_signals=T.signal_patterns(args.signals))
         if spawned is not None:
             spawned.flush(stream)  # never waits on a viewer that has exited
         else:

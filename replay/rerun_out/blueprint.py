@@ -90,7 +90,9 @@ def build_blueprint(spans: list[EventSpan] | Layout) -> rrb.Blueprint:
         tabs = [_series("ring speed [rad/s] (no braking event)", contents=[f"{SIGNALS}/ring_speed_radps"])]
     tabs.append(rrb.Horizontal(rrb.TextDocumentView(name="Summary", origin=SUMMARY),
                                rrb.TextLogView(name="Events", origin=EVENTS), column_shares=[3, 2], name="summary"))
-    bottom = rrb.Tabs(*(_signal_view(k, layout.signal_ranges) for k in SIGNAL_VIEWS), active_tab=0)
+    every = rrb.TimeSeriesView(name="the log's own signals (DBC names, DBC units)", origin="/", contents=["/log/**"],
+                               plot_legend=rrb.PlotLegend(visible=True))  # (log_signals.py: many, in many units)
+    bottom = rrb.Tabs(*(_signal_view(k, layout.signal_ranges) for k in SIGNAL_VIEWS), every, active_tab=0)
     return rrb.Blueprint(
         rrb.Vertical(rrb.Tabs(*tabs, active_tab=0), bottom, row_shares=[4, 1]),
         rrb.TimePanel(timeline=TIMELINE, play_state="paused", state="collapsed"),

@@ -31,6 +31,8 @@ Entities
                                        axes, the model's and the fitted sigma(v) (+-2 se), v* markers
   /event_<i>/verdict                   markdown: v* measured (interval, or the status in words), the
                                        model's v*, the warnings count - the line above the event's plots
+  /log/<message or topic>/<signal>     every signal of the log as the DBC / MCAP names it (the DBC's unit in
+                                       its series name), mapped or not (log_signals.py; --signals limits)
   /events                              text log: brake, lock, drum stop, gaps, per event
   /summary                             markdown: tire, rig, v* measured vs model per event
   recording properties                 /__properties: tire, rig (every parameter), source

@@ -86,7 +86,7 @@ def rrd_file(path: str | Path, stream, *, blueprint=None):
         check_rrd_complete(tmp, path)
 
 
-def write_rrd(analysis, path: str | Path) -> float:
+def write_rrd(analysis, path: str | Path, *, log_signals: tuple[str, ...] = ("*",)) -> float:
     """One analyzed recording with its default layout; returns the seconds spent in Rerun. Long
     series go out a piece at a time (``send.SEND_CHUNK_SAMPLES``): memory stays bounded."""
     from .blueprint import for_analysis
@@ -95,5 +95,5 @@ def write_rrd(analysis, path: str | Path) -> float:
 
     t0 = time.perf_counter()
     with rrd_file(path, new_stream(analysis.recording.path), blueprint=for_analysis(analysis)) as stream:
-        send_analysis(stream, analysis)
+        send_analysis(stream, analysis, log_signals=log_signals)
     return time.perf_counter() - t0

@@ -218,9 +218,10 @@ def send_summary(stream, analysis: Analysis) -> None:
            recording=stream)
 
 
-def send_analysis(stream, analysis: Analysis) -> None:
+def send_analysis(stream, analysis: Analysis, *, log_signals: tuple[str, ...] = ("*",)) -> None:
     """Send a whole analysis to a Rerun stream: properties, the signals, the gaps, each
-    event's entities, the summary (entity paths: ``layout.py``)."""
+    event's entities, the summary, and every signal of the log matching ``log_signals``
+    (log_signals.py; entity paths: ``layout.py``)."""
     rec = analysis.recording
     send_properties(stream, analysis)
     send_signal_styles(stream, rec)
@@ -230,6 +231,9 @@ def send_analysis(stream, analysis: Analysis) -> None:
     for ea in analysis.events:
         send_event(stream, rec, ea, warnings=warned)
     send_summary(stream, analysis)
+    from .log_signals import send_log_signals
+
+    send_log_signals(stream, rec, only=log_signals)
 
 
 def send_verdict(stream, e, *, warnings: int) -> None:

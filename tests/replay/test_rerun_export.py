@@ -314,8 +314,10 @@ def test_the_default_layout_fits_a_small_window():
         return [v for x in c.contents for v in (views(x) if hasattr(x, "kind") else [x])]
 
     series = [v for v in views(bp.root_container) if isinstance(v, rrb.TimeSeriesView)]
-    assert len(series) == 3 + 4
-    for v in series:
+    assert len(series) == 3 + 4 + 1  # the event's three, the whole log's four, the log's own signals
+    every = [v for v in series if "/log/**" in str(v.properties.get("contents", "")) or "own signals" in str(v.name)]
+    assert len(every) == 1 and "True" in str(every[0].properties["PlotLegend"])  # many series: a legend
+    for v in (v for v in series if v not in every):
         assert str(v.properties["PlotLegend"]).count("False") == 1, v.name
         assert len(str(v.name)) <= 62, v.name
     pictures = [v for v in views(top.contents[0]) if isinstance(v, rrb.Spatial2DView)]
@@ -383,3 +385,26 @@ def test_a_sigma_v_picture_sent_over_another_leaves_none_of_its_parts(tire2_anal
     assert not status, status  # cleared
     labels = static[f"{root}/v_star_label:Points2D:labels"]
     assert any("v* measured" in x for x in labels)
+
+
+def test_every_signal_of_the_log_is_in_the_rrd_under_its_dbc_name(exported, tmp_path):
+    """Issue #38.3: every signal of every message the log holds (cantools' own list of the DBC and
+    python-can's of the log's ids: an independent route), with the DBC's unit in its name, at the
+    log's own samples; --signals limits them."""
+    import can
+    import cantools
+
+    out, rrd = exported
+    db = cantools.database.load_file(str(SAMPLES / "rig.dbc"))
+    ids = {m.arbitration_id for m in can.BLFReader(str(SAMPLES / "tire2_v10.blf"))}
+    want = {f"/log/{m.name}/{s.name}" for m in db.messages if m.frame_id in ids for s in m.signals}
+    assert want and want <= rrd.entities()
+    t, v = rrd.series("/log/RingSensor/RingSpeed")
+    frames = [m for m in can.BLFReader(str(SAMPLES / "tire2_v10.blf")) if m.arbitration_id == 0x100]
+    assert t.size == len(frames)
+    np.testing.assert_allclose(v, [db.decode_message(0x100, m.data)["RingSpeed"] for m in frames], atol=1e-9)
+    some = tmp_path / "some.rrd"
+    assert main(["export", str(SAMPLES / "tire2_v10.blf"), "-o", str(some), "--signals", "RingSensor.*"]) == 0
+    got = Rrd(some)
+    assert {e for e in got.entities() if e.startswith("/log/")} == {"/log/RingSensor/RingSpeed", "/log/RingSensor/RingTwist"}
+    got.close()
