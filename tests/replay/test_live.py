@@ -162,7 +162,9 @@ def test_the_viewer_gets_one_live_layout_and_the_event_tabs_at_the_end(tire2, ri
         box["sender"].close()
     assert len(sent_blueprints) == 2
     tabs = [[c.name for c in bp.root_container.contents[0].contents] for bp in sent_blueprints]
-    assert tabs == [["live", "summary"], ["event 0", "event 1", "summary"]]
+    assert tabs[0] == ["live", "summary"] and len(tabs[1]) == 3 and tabs[1][2] == "summary"
+    assert [str(n).split(" · ")[0] for n in tabs[1][:2]] == ["event 0", "event 1"]  # each named with its answer
+    assert all(" · v* 4." in str(n) for n in tabs[1][:2]), tabs[1]
     rrd = Rrd(tmp_path / "live.rrd")
     try:
         got = rrd.entities()
