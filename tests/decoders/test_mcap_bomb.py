@@ -12,13 +12,12 @@ import pytest
 
 from rigreplay.decoders.can_frames import TruncatedLogWarning
 from rigreplay.decoders.mcap_log import read_mcap
-from rigreplay.decoders.mcap_records import MAX_INFLATED
 
 from ..conftest import SAMPLES
 
 MAGIC = b"\x89MCAP0\r\n"
 CHUNK = 0x06
-BOMB_ZEROS = MAX_INFLATED + (44 << 20)  # beyond the reader's absolute cap too
+BOMB_ZEROS = 128 << 20  # far beyond what the chunk declares (the limit is its size + 1 MiB)
 
 
 def _records(data: bytes):
@@ -82,13 +81,13 @@ def test_a_chunk_bomb_is_cut_at_its_declared_size_and_its_messages_kept(compress
     for topic, frame in full.topics.items():
         assert got.topics[topic].equals(frame)  # every real message, none invented from the zeros
     # the memory: a child reading the bomb peaks near one reading the real file (inflated whole,
-    # the bomb alone is MAX_INFLATED + 44 MB)
+    # the bomb alone is 128 MB)
     code = ("import resource, sys, warnings; warnings.simplefilter('ignore');"
             "from rigreplay.decoders.mcap_log import read_mcap; read_mcap(sys.argv[1]);"
             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
     peak = [int(subprocess.run([sys.executable, "-c", code, str(f)], capture_output=True, text=True,
                                check=True).stdout) for f in (SAMPLES / "tire2_v10.mcap", bomb)]
-    assert peak[1] - peak[0] < 64 << 10  # kB: far below the bomb's size
+    assert peak[1] - peak[0] < 32 << 10  # kB: far below the bomb's size
 
 
 def test_a_record_declaring_more_than_the_file_holds_is_a_cut(tmp_path):
