@@ -36,7 +36,8 @@ class Jitter:
 @dataclass(frozen=True)
 class JitterOptions:
     max_bunched_share: float = 0.05  # more steps than this under period / 10: stamped on arrival, bunched
-    max_spread: float = 0.05  # steps spread (1.4826 MAD) wider than this share of the period: on arrival, or aperiodic
+    max_spread: float = 0.15  # steps spread (1.4826 MAD) wider than this share of the period: on arrival, or aperiodic
+    # (a DAQ's own jitter: 35 us on a 0.5 ms period, 7 %, in the independent generator; a loaded receiver: 20 %)
     block_samples: int = 100  # the envelope's blocks (each must hold one frame sent and stamped without delay)
     # a period explains the stamps when their envelope locks onto it beyond chance: n R^2 >= lock_z
     # (Rayleigh's test over the n blocks, R the mean resultant length; random phases: P = exp(-lock_z))
