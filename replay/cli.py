@@ -45,6 +45,7 @@ COMMANDS = {
     "simulate": "simulate",
     "live": "live",
     "play": "play",
+    "new": "new",
 }
 
 
