@@ -66,21 +66,38 @@ def flush_watched(stream, tmp: Path, name: str | Path, *, step_s: float = FLUSH_
                                          f"written for {stall_s:g} s (the disk may be full)")
 
 
+MIN_FREE_BYTES = 4 << 20  # an .rrd is not started on a disk with less free than this
+
+
+def _check_room(tmp: Path, name: str | Path) -> None:
+    """``OutputError`` before anything is written where the disk is (all but) full: Rerun writes the
+    default blueprint (~250 kB) inside ``save()`` itself, and a disk that fills there makes ``save()``
+    wait for ever (measured on a 128 kB tmpfs) - no watched flush can reach it."""
+    import shutil
+
+    try:
+        free = shutil.disk_usage(tmp.parent).free
+    except OSError:
+        return
+    if free < MIN_FREE_BYTES:
+        raise OutputError(str(name), f"could not be written: {free} bytes free on its disk (an .rrd needs more; "
+                                     "the disk may be full)")
+
+
 @contextlib.contextmanager
 def rrd_file(path: str | Path, stream, *, blueprint=None):
     """Everything sent to ``stream`` inside the block goes to ``path`` (atomically), flushed
     (``flush_watched``) and checked (``check_rrd_complete``) before it takes the final name."""
     with atomic_path(path) as tmp:
+        _check_room(Path(tmp), path)
         stream.save(str(tmp), default_blueprint=blueprint)
-        written = False
         try:
             yield stream
             flush_watched(stream, Path(tmp), path)
-            written = True
         except RuntimeError as exc:  # rerun-sdk: "File-writer thread shut down prematurely" (a full disk)
             raise OutputError(str(path), f"could not be written ({exc}): the disk may be full") from None
         finally:
-            if written:  # (a writer that stopped makes disconnect's own flush wait for ever: left to the exit)
+            if not any(s is stream for s in _STUCK):  # (a stuck writer's disconnect would wait for ever)
                 with contextlib.suppress(RuntimeError):
                     stream.disconnect()
         check_rrd_complete(tmp, path)
