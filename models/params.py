@@ -158,9 +158,19 @@ PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
 MAX_PARAMETER_FILE_BYTES = 16 << 20  # a tire or rig file is a few hundred bytes
 
 
+
+def _shown(value) -> str:
+    """A value in an error line: a number as it is; anything else by its type and size only - a
+    parameter file may be one a log's manifest named, whose content an error never quotes."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return repr(value)
+    if isinstance(value, str):
+        return f"a string of {len(value)} characters"
+    return f"a {type(value).__name__}"
+
 def _number(source: str, key: str, value: Any, *, may_be_zero: bool, plausible: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(source, key, f"must be a number, got {value!r}")
+        raise ParameterError(source, key, f"must be a number, got {_shown(value)}")
     x = float(value)
     if not math.isfinite(x):
         raise ParameterError(source, key, f"must be finite, got {value!r}")
@@ -229,7 +239,7 @@ def tire_from_dict(data: dict, *, source: str = "<memory>") -> Tire:
     if "kappa_per_m" not in values:
         rule = data.get("kappa_rule", "uniform")
         if rule not in KAPPA_RULES:
-            raise ParameterError(source, "kappa_rule", f"unknown rule {rule!r} (known: {', '.join(KAPPA_RULES)})")
+            raise ParameterError(source, "kappa_rule", f"unknown rule {_shown(rule)} (known: {', '.join(KAPPA_RULES)})")
         values["kappa_per_m"] = KAPPA_RULES[rule](values["patch_length_m"])
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
@@ -264,7 +274,7 @@ def rig_from_dict(data: dict, *, source: str = "<memory>") -> Rig:
     _check_keys(source, data, _RIG_NUMBERS, _RIG_OTHER)
     suspension = data.get("suspension")
     if suspension not in SUSPENSIONS:
-        raise ParameterError(source, "suspension", f"must be one of {', '.join(SUSPENSIONS)}, got {suspension!r}")
+        raise ParameterError(source, "suspension", f"must be one of {', '.join(SUSPENSIONS)}, got {_shown(suspension)}")
     if suspension == "compliant":
         for key in ("kst_nm_per_rad", "cst_nms_per_rad", "jw_kgm2"):
             if key not in data:

@@ -308,3 +308,14 @@ def test_a_dbc_other_than_the_manifests_is_said(tmp_path, capsys):
     assert "--dbc other.dbc is not the dbc its manifest names (rig.dbc, a different file)" in capsys.readouterr().err
     assert main(["analyze", log, "--dbc", str(SAMPLES / "rig.dbc")]) == 0
     assert "not the dbc its manifest names" not in capsys.readouterr().err
+
+
+def test_a_parameter_files_values_are_never_quoted_in_an_error(tmp_path, capsys):
+    """Issue #39.2: a tire file may be one a log's manifest named; an error names the key and the
+    kind of value, never its text."""
+    bad = tmp_path / "t.toml"
+    bad.write_text((SAMPLES / "tires/tire2.toml").read_text().replace("radius_m = 0.27", 'radius_m = "tok-SECRET"')
+                   .replace('kappa_rule = "uniform"', 'kappa_rule = "SECRET2"'))
+    assert main(["analyze", str(SAMPLES / "tire2_v10.blf"), "--tire", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert "radius_m" in err and "SECRET" not in err
