@@ -91,24 +91,25 @@ def periodic_times(t: np.ndarray, opt: JitterOptions = JitterOptions(), *,
     j = inspect(t, opt)
     if not np.isfinite(j.period_s) or is_regular(j, opt):
         return t, j
-    if counter is not None and counter.size == t.size:
-        return _on_counter(t, counter, j)
-    cuts = np.flatnonzero(np.diff(t) >= opt.gap_s) + 1
-    parts = [_rebuilt(seg, j.period_s, opt) if seg.size >= 32 else (seg, 0, True) for seg in np.split(t, cuts)]
+    counted = counter is not None and counter.size == t.size
+    cuts = np.flatnonzero(np.diff(t) >= opt.gap_s) + 1  # each stretch between pauses on its own line
+    ks = np.split(counter, cuts) if counted else [None] * (cuts.size + 1)
+    parts = [(seg, 0, True) if seg.size < 32 else _on_counter(seg, k - k[0]) if k is not None
+             else _rebuilt(seg, j.period_s, opt) for seg, k in zip(np.split(t, cuts), ks, strict=True)]
     if not all(ok for _, _, ok in parts):
         return t, j  # no period explains the stamps: sent on change, or on more than one clock
     out = np.concatenate([x for x, _, _ in parts])
     return out, dataclasses.replace(j, period_s=float(np.median(np.diff(out))), rebuilt=True,
-                                    dropped=sum(n for _, n, _ in parts))
+                                    dropped=sum(n for _, n, _ in parts), counter=counted)
 
 
-def _on_counter(t: np.ndarray, k: np.ndarray, j: Jitter) -> tuple[np.ndarray, Jitter]:
-    """Times t0 + P k for the counter's sample numbers k: P from a line through the stamps against k
-    (the delays, bunched or not, average out over a log), shifted under them (their 2 % quantile)."""
+def _on_counter(t: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, int, bool]:
+    """One stretch's times t0 + P k for the counter's sample numbers k (as ``_rebuilt`` returns
+    them): P from a line through the stamps against k (the delays, bunched or not, average out),
+    shifted under them (their 2 % quantile)."""
     slope, icpt = np.polyfit(k, t, 1)
     icpt += float(np.quantile(t - (icpt + slope * k), 0.02))
-    return icpt + slope * k, dataclasses.replace(j, period_s=float(slope), rebuilt=True,
-                                                 dropped=int(k[-1] - k.size + 1), counter=True)
+    return icpt + slope * k, int(k[-1] - k.size + 1), True
 
 
 def _envelope(t: np.ndarray, p: float, w: int) -> np.ndarray:

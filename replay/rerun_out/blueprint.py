@@ -109,12 +109,11 @@ def event_spans(analysis) -> list[EventSpan]:
     end = analysis.recording.duration_s
     out = []
     for e in analysis.events:
-        ev = e.event
+        ev, said = e.event, e.summary()
         stop = ev.t_stop_s if ev.t_stop_s is not None else end
         out.append(EventSpan(ev.index, max(0.0, ev.t_lock_s - 0.1), min(end, stop + 0.1),
                              sigma_range(e.model.sigma_per_s, e.growth.sigma_per_s), e.model_rms_error_ratio,
-                             sigma_of_speed(e).v_max_mps, tab_name(e.summary()),
-                             headline(e.summary(), warnings=warned)))
+                             sigma_of_speed(e).v_max_mps, tab_name(said), headline(said, warnings=warned)))
     return out
 
 

@@ -130,3 +130,18 @@ def test_a_frame_counter_gives_the_sample_numbers_the_stamps_hide():
     assert info.rebuilt and info.counter and info.dropped == int((~keep[n[keep][0]:n[keep][-1] + 1]).sum())
     assert np.abs(np.diff(t - kept)).max() < 1e-6  # every sample where it was sent, up to one constant latency
     assert frame_counter({"t_s": arrived, "TeethCount": table["Teeth"]}, {}, arrived) is None
+
+
+def test_a_frame_counter_across_a_pause_keeps_each_stretch_on_its_own_line():
+    """The DAQ stops for 2 s (its counter with it) and sends on: the stretch after the pause is
+    not put where the counter alone would put it (2 s early)."""
+    rng = np.random.default_rng(11)
+    sent = np.concatenate([1e-3 * np.arange(3000), 5.0 + 1e-3 * np.arange(3000)])
+    n = np.arange(sent.size)
+    arrived = bunched(sent, rng)
+    t, info = periodic_times(arrived, counter=n.astype(float))  # (the unwrapped count: counters.frame_counter)
+    assert info.rebuilt and info.counter and info.dropped == 0
+    err = t - sent
+    for part in (err[:3000], err[3000:]):  # each stretch exact, up to its own latency
+        assert np.abs(np.diff(part)).max() < 1e-6
+    assert abs(err[3000] - err[0]) < 1e-3  # the pause kept: 5 s after the start, not 3 s
