@@ -42,6 +42,7 @@ class JobResult:
     rows: list[dict]
     inputs: tuple[str, ...]  # the files the job read; empty when it failed (not cached)
     rrd: bytes | None = None  # the log's .rrd when asked for: the client writes it (workers write nothing)
+    traces: tuple[dict, ...] = ()  # batch_traces.to_plain of each event: the comparison's overlays
 
 
 class NoLogsError(ReplayError):
@@ -110,13 +111,13 @@ def cache_entry(cache_dir: Path, path: Path, opt: BatchOptions) -> Path:
     return cache_dir / f"{hashlib.sha256(key.encode()).hexdigest()[:32]}.json"
 
 
-def cached_rows(entry: Path) -> list[dict] | None:
-    """The cached rows while every file they were made from is unchanged; None otherwise (a
-    missing, broken or stale entry is a miss)."""
+def cached(entry: Path) -> JobResult | None:
+    """The cached rows and traces while every file they were made from is unchanged; None
+    otherwise (a missing, broken or stale entry is a miss)."""
     try:
         doc = json.loads(entry.read_text())
         if all(_file_digest(f) == d for f, d in doc["inputs"].items()):
-            return doc["rows"]
+            return JobResult(doc["rows"], tuple(doc["inputs"]), None, tuple(doc["traces"]))
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
     return None
@@ -125,7 +126,7 @@ def cached_rows(entry: Path) -> list[dict] | None:
 def store(entry: Path, job: JobResult) -> None:
     if not job.inputs:
         return
-    doc = {"inputs": {f: _file_digest(f) for f in job.inputs}, "rows": job.rows}
+    doc = {"inputs": {f: _file_digest(f) for f in job.inputs}, "rows": job.rows, "traces": list(job.traces)}
     with atomic_path(entry) as tmp:
         tmp.write_text(json.dumps(doc))
 
@@ -145,6 +146,7 @@ def analyze_for_batch(path: str, opt: BatchOptions):
     has none or cannot be read), the files it read, and with ``opt.rrd_dir`` its .rrd's bytes
     (``run_batch`` writes them there)."""
     from ..decoders.formats import manifest_path
+    from .batch_traces import to_plain, traces_of
     from .errors import describe, user_errors
     from .logs import LogOptions, analyze_log
 
@@ -163,7 +165,8 @@ def analyze_for_batch(path: str, opt: BatchOptions):
     # a manifest that appears later changes what the log means: its absence is an input too
     inputs = (*rec.inputs, str(manifest_path(p)), tire.source, rig.source)
     return analysis, JobResult(event_rows(str(p), analysis, warned or None),
-                               tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)), rrd)
+                               tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)), rrd,
+                               tuple(to_plain(t) for t in traces_of(str(p), analysis)))
 
 
 def _rrd_bytes(analysis) -> bytes:
@@ -243,7 +246,7 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
             p = back[f.key]
             try:
                 job = f.result()
-                out[str(p)] = JobResult([_as_typed(r, p, typed) for r in job.rows], job.inputs, job.rrd)
+                out[str(p)] = JobResult([_as_typed(r, p, typed) for r in job.rows], job.inputs, job.rrd, job.traces)
             except Exception as exc:
                 out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
             on_done(p)
@@ -316,12 +319,12 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     mark_incomplete(out_dir, len(paths))  # until the last output is in place (a killed batch leaves it)
     entries = {str(p): cache_entry(cache_dir, p, opt) for p in paths}
     names = rrd_names(paths)
-    results: dict[str, list[dict]] = {}
+    results: dict[str, JobResult] = {}
     todo = []
     for p in paths:
-        rows = None if force else cached_rows(entries[str(p)])
-        if rows is not None and (not opt.rrd_dir or (Path(opt.rrd_dir) / names[str(p)]).exists()):
-            results[str(p)] = rows
+        hit = None if force else cached(entries[str(p)])
+        if hit is not None and (not opt.rrd_dir or (Path(opt.rrd_dir) / names[str(p)]).exists()):
+            results[str(p)] = hit
         else:
             todo.append(p)
     bar = tqdm(total=len(todo), unit="log", desc="analyzing", disable=not progress or not todo)
@@ -334,14 +337,16 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
             fresh = (_run_dask(todo, opt, scheduler, done) if scheduler is not None
                      else _run_local(todo, opt, workers, done))
             for path, job in fresh.items():
-                results[path] = job.rows
+                results[path] = job
                 if job.rrd is not None:  # every output is written here, by the client
                     with atomic_path(Path(opt.rrd_dir) / names[path]) as tmp:
                         tmp.write_bytes(job.rrd)
                 store(entries[path], job)
     finally:
         bar.close()
-    rows = [r | ({"file": urls[str(p)]} if str(p) in urls else {}) for p in paths for r in results[str(p)]]
+    named = {str(p): urls.get(str(p), str(p)) for p in paths}  # a log by the name the user gave it
+    rows = [r | {"file": named[str(p)]} for p in paths for r in results[str(p)].rows]
+    traces = [t | {"file": named[str(p)]} for p in paths for t in results[str(p)].traces]
     rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
     if spec is not None:  # a lab's criteria (spec.py): judged on every row, not cached with it
         from .spec import judge
@@ -349,7 +354,7 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
         rows = [r | dict(zip(("spec", "spec_reason"), judge(spec, r), strict=True)) for r in rows]
     from .batch_outputs import write_outputs
 
-    outputs = write_outputs(rows, out_dir, progress=progress, tables_only=tables_only)
+    outputs = write_outputs(rows, out_dir, progress=progress, tables_only=tables_only, traces=traces)
     (out_dir / INCOMPLETE).unlink(missing_ok=True)
     return BatchResult(rows, len(todo), len(paths) - len(todo), outputs)
 

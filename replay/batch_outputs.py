@@ -4,6 +4,7 @@ were last drawn from, or left out on request (``tables_only``)."""
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 
 from .analysis.oscillation import STATUSES
@@ -54,12 +55,14 @@ def report_markdown(frame) -> str:
 DRAWN = ("rrd", "html")  # the outputs drawn from the table (figures): ``tables_only`` leaves them out
 
 
-def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False, tables_only: bool = False) -> dict[str, Path]:
+def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False, tables_only: bool = False,
+                  traces: list[dict] = ()) -> dict[str, Path]:
     """Write a batch's outputs into ``out_dir`` from its table rows: ``summary.parquet``,
     ``summary.csv``, ``report.md``, ``report.html`` and ``comparison.rrd``, each atomically; outputs
     whose inputs did not change since the last run are kept. ``tables_only``: the tables and
     report.md alone (drawing the others is most of a cached re-run's time); drawn outputs of an
     earlier run are kept when they show this table, else removed (they would contradict it).
+    ``traces``: each event's ``batch_traces.to_plain``, the comparison's overlays.
     Returns the paths by kind, of the outputs the folder now holds."""
     from tqdm import tqdm  # (the outputs' own progress line: drawing them takes a while)
 
@@ -69,7 +72,7 @@ def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False, ta
     csv = for_spreadsheet(frame).write_csv()  # (cells a spreadsheet would run as formulas neutralised)
     # the figures, the comparison .rrd and the HTML page depend on the table alone: a re-run
     # whose table is what the last run drew (every log a cache hit) does not draw them again
-    digest = hashlib.sha256((_outputs_version() + csv).encode()).hexdigest()
+    digest = hashlib.sha256((_outputs_version() + csv + json.dumps(list(traces))).encode()).hexdigest()
     stamp = out_dir / ".outputs.sha256"
     current = stamp.is_file() and stamp.read_text() == digest
     if all(p.is_file() for p in outs.values()) and current:
@@ -83,7 +86,7 @@ def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False, ta
         return {k: p for k, p in outs.items() if p.is_file()}
     with tqdm(total=5, unit="output", desc="writing outputs", disable=not progress) as bar:
         report = _write_tables(frame, csv, outs)
-        _draw_outputs(frame, outs, report, lambda name: (bar.set_postfix_str(name, refresh=False), bar.update(1)))
+        _draw_outputs(frame, outs, report, traces, lambda name: (bar.set_postfix_str(name, refresh=False), bar.update(1)))
     with atomic_path(stamp) as tmp:
         tmp.write_text(digest)
     return outs
@@ -114,7 +117,7 @@ def _outputs_version() -> str:
     return ";".join(out) + "\n"
 
 
-def _draw_outputs(frame, outs: dict[str, Path], report: str, step) -> None:
+def _draw_outputs(frame, outs: dict[str, Path], report: str, traces, step) -> None:
     """``step(name)``: the previous output is done, ``name`` is next (the progress line)."""
     from .batch_figures import kt_curves, kt_kst_planes
     from .report.html import batch_images, document, write_report
@@ -125,7 +128,10 @@ def _draw_outputs(frame, outs: dict[str, Path], report: str, step) -> None:
     step("the figures")  # Figure 4 and the planes (per-event pictures are `rigreplay report`'s: batches are large)
     images = batch_images(frame, curves, planes)  # drawn once, for the .rrd and the page
     step("comparison.rrd")
-    write_comparison(frame, curves, outs["rrd"], report=report, images=images)
+    from .batch_traces import from_plain
+
+    write_comparison(frame, curves, outs["rrd"], report=report, images=images,
+                     traces=[from_plain(t) for t in traces])
     step("report.html")
     write_report(outs["html"], document(title=f"rigreplay batch report: {frame['file'].n_unique()} logs", frame=frame,
                                         batch_figures=images), images)

@@ -22,8 +22,10 @@ Analyze every log given (files, folders searched recursively, globs) and write t
   report.html                   the summary table, Figure 4 with the measured v* and the
                                 Figure 5 plane per tire, images embedded (per-event pictures:
                                 rigreplay report)
-  comparison.rrd                v* per tire side by side; measured v* against K_T over the
-                                model's v*(K_T) curve (the paper's Figure 4 with the data on it)
+  comparison.rrd                every test overlaid, coloured by tire, aligned at the hub at
+                                rest (ring speed and sigma over time, sigma over drum speed);
+                                v* per test; measured v* against K_T over the model's v*(K_T)
+                                curve (the paper's Figure 4 with the data on it)
   rrd/                          one .rrd per log, with --per-log-rrd
 Exit status: 0; 2 when any log could not be read (its row says why) or the inputs hold no log
 (an empty folder, a glob matching nothing: nothing is written); 3 with --fail-on unstable /

@@ -102,10 +102,46 @@ def test_comparison_rrd_has_figure4_with_the_data(tire2_batch):
         assert kt_m[0] == pytest.approx(row["kt_effective_nm_per_rad"], rel=1e-5)
         # the linear-K_T curve at the tire's effective stiffness passes near the measured point
         assert float(np.interp(kt_m[0], kt, v_model)) == pytest.approx(row["v_star_model_mps"], abs=0.3)
-        cols = set(t.column_names)  # v* per test and the Figure 5 plane as the report's images
-        assert "/v_star_per_test:EncodedImage:blob" in cols and "/figure5/tire2:EncodedImage:blob" in cols
+        cols = set(t.column_names)  # the Figure 5 plane as the report's image
+        assert "/figure5/tire2:EncodedImage:blob" in cols
+        # v* per test drawn natively: the measured dot at v*, its bar from the interval's ends
+        from rigreplay.replay.rerun_out.overlay import ROW_PX_PER_MPS
+
+        (dot,) = np.array(t.column("/v_star_per_test/measured:Points2D:positions").to_pylist()[0], float)
+        assert dot[0] / ROW_PX_PER_MPS == pytest.approx(row["v_star_measured_mps"], rel=1e-5)
+        bar = np.array(t.column("/v_star_per_test/measured_interval:LineStrips2D:strips").to_pylist()[0][0], float)
+        assert sorted(bar[:, 0] / ROW_PX_PER_MPS) == pytest.approx(
+            [row["v_star_measured_ci_low_mps"], row["v_star_measured_ci_high_mps"]], rel=1e-5)
     finally:
         rrd.close()
+
+
+def test_comparison_overlays_the_ring_speed_from_the_hub_at_rest(tire2_batch):
+    """The overlay's samples are the log's own ring speed, shifted by the event's hub-at-rest time
+    (read here from the analysis of the log itself), and sigma over drum speed is the windows' sigma."""
+    import numpy as np
+
+    from rigreplay.replay.logs import LogOptions, analyze_log
+    from rigreplay.replay.rerun_out.overlay import TIMELINE_FROM_REST
+
+    analysis = analyze_log(SAMPLES / "tire2_v10.blf", LogOptions())
+    (ea,) = analysis.events
+    frame = analysis.recording.frame
+    rrd = Rrd(tire2_batch.outputs["rrd"])
+    try:
+        t, ring = rrd.series("/overlay/ring_speed_radps/test_0", index=TIMELINE_FROM_REST)
+        ts, sigma = rrd.series("/overlay/sigma_per_s/test_0", index=TIMELINE_FROM_REST)
+    finally:
+        rrd.close()
+    assert 0.0 <= t[0] < 0.5 and t.size > 500  # from the settled hub at rest on
+    t_log, ring_log = frame["t_s"].to_numpy(), frame["ring_speed_radps"].to_numpy()
+    target = t + ea.event.t_rest_s
+    at = np.clip(np.searchsorted(t_log, target), 1, t_log.size - 1)
+    at = np.where(np.abs(t_log[at - 1] - target) < np.abs(t_log[at] - target), at - 1, at)  # the nearest sample
+    assert np.allclose(t_log[at], target, atol=2e-6)  # (the cache keeps 1 us)
+    assert np.allclose(ring_log[at], ring, rtol=1e-5, atol=1e-5)
+    g = ea.growth
+    assert np.allclose(ts, g.t_s - ea.event.t_rest_s, atol=1e-6) and np.allclose(sigma, g.sigma_per_s, atol=1e-5)
 
 
 def test_per_log_rrd_when_asked_unique_across_folders(logs, tmp_path):
