@@ -24,5 +24,18 @@ def user_errors() -> tuple[type[BaseException], ...]:
 
 def describe(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename is not None:
-        return f"{exc.filename}: {exc.strerror or exc}"
+        return f"{exc.filename}: {exc.strerror or exc}{_being_recorded(exc)}"
     return str(exc)
+
+
+def _being_recorded(exc: OSError) -> str:
+    """A missing log with a ``live --record`` recording beside it (``run.blf.part``): where it is."""
+    from pathlib import Path
+
+    if not isinstance(exc, FileNotFoundError):
+        return ""
+    part = Path(str(exc.filename) + ".part")  # (live/recorder.part_path)
+    if not part.is_file():
+        return ""
+    return (f"; {part.name} beside it is its recording, still being written (or its `rigreplay live` was killed): "
+            "it takes this name when the recording stops")

@@ -99,7 +99,7 @@ def run_live(args) -> int:
     from ...models import load_rig, load_tire
     from ..errors import OutputError
     from ..live.recorder import Recorder, check_record_path
-    from ..live.source import BusError, BusOptions, open_bus, parse_options
+    from ..live.source import IN_PROCESS_NOTE, BusError, BusOptions, open_bus, parse_options
     from ..rerun_out.live_bus import live_blueprint
     from ..rerun_out.sinks import check_can_spawn, new_stream, warn_if_public
 
@@ -114,6 +114,8 @@ def run_live(args) -> int:
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     db, cmap = load_dbc(args.dbc), load_map(args.channels)
     opt = BusOptions(args.interface, args.channel, args.bitrate, parse_options(args.bus_option))
+    if opt.in_process_only:
+        print(IN_PROCESS_NOTE, file=sys.stderr)
     with _stop_on_signals() as stop:
         bus = open_bus(opt)
         try:
@@ -149,7 +151,8 @@ def _session(args, stream, bus, recorder, db, cmap, tire, rig, opt, stop):
                                       receive=args.receive))
     sender = LiveSender(stream, tire, rig, analysis=session.analysis, signals_every_s=every_s)
     latency = Latency()
-    print(f"listening on {opt.name}" + (f", recording to {args.record}" if args.record else "")
+    part = recorder.part.name if recorder is not None else ""
+    print(f"listening on {opt.name}" + (f", recording to {args.record} (as {part} until it stops)" if part else "")
           + " (Ctrl-C or SIGTERM to stop)", flush=True)
 
     def on_tick(t):
@@ -176,6 +179,8 @@ def _report(args, session, end, latency, opt, bus_error) -> int:
 
     a = session.result()
     kept = f"; {end.frames} frames recorded in {args.record}" if args.record is not None else ""
+    if end.frames == 0 and opt.in_process_only:
+        kept += " (a virtual bus hears only its own process: see the note above)"
     print(f"stopped ({end.reason}) after {end.frames} frames"
           + (f", the last at t = {end.t_last_s:.3f} s" if end.t_last_s is not None else "") + kept, file=sys.stderr)
     if args.json and a is not None:

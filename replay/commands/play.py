@@ -32,10 +32,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import signal
+    import sys
     import threading
 
     from ..live.play import log_messages, play
-    from ..live.source import BusOptions, open_bus, parse_options
+    from ..live.source import IN_PROCESS_NOTE, BusOptions, open_bus, parse_options
 
     stop = threading.Event()
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -50,5 +51,8 @@ def run(args: argparse.Namespace) -> int:
         bus.shutdown()
         signal.signal(signal.SIGTERM, old)
     print(f"sent {end.frames} frames from {args.log} on {opt.name} in {end.seconds:.2f} s"
-          f" (at most {1e3 * end.late_s:.1f} ms behind the log's timing)")
+          f" (at most {1e3 * end.late_s:.1f} ms behind the log's timing)"
+          + ("; no other process heard them" if opt.in_process_only else ""))
+    if opt.in_process_only:
+        print(IN_PROCESS_NOTE, file=sys.stderr)
     return 0

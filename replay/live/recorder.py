@@ -1,5 +1,6 @@
 """The bus recorded while the session runs (``--record``), with python-can's own writers
-(``can.Logger`` picks one by suffix): written under a ``.part`` name beside the final one and
+(the one ``can.Logger`` picks for the final name's suffix): written under the final name with
+``.part`` after it (``run.blf.part``: beside it, visible, not a log a batch would read) and
 renamed when closed, so a file under its final name is always complete. Closing is what Ctrl-C,
 SIGTERM and a failing bus all end in; only a SIGKILL (or a power cut) leaves the ``.part`` file,
 holding what the writer had handed to the system (docs/live.md)."""
@@ -15,10 +16,21 @@ from ..errors import OutputError
 RECORD_SUFFIXES = (".blf", ".asc", ".log", ".mf4", ".trc", ".csv")
 
 
+PART = ".part"
+
+
 def part_path(final: Path) -> Path:
-    """Where the recording is written until it is closed (same suffix: python-can picks the
-    writer by it)."""
-    return final.with_name(f".{final.name}.part{final.suffix}")
+    """Where the recording is written until it is closed: ``run.blf`` -> ``run.blf.part`` (a user
+    looking for the recording finds it; ``analyze run.blf`` meanwhile says where it is)."""
+    return final.with_name(final.name + PART)
+
+
+def _writer(final: Path, part: Path):
+    """python-can's writer for ``final``'s suffix, writing to ``part`` (``can.Logger`` picks it by
+    the file's own suffix, which ``.part`` would hide)."""
+    from can.io.logger import MESSAGE_WRITERS
+
+    return MESSAGE_WRITERS[final.suffix.lower()](str(part))
 
 
 def check_record_path(path: str | Path) -> Path:
@@ -93,14 +105,12 @@ class Recorder:
     tire, rig and DBC files the session used), so that ``analyze RECORD`` needs no flags."""
 
     def __init__(self, path: str | Path, *, manifest: dict | None = None):
-        import can
-
         self.manifest = manifest
         self.path = check_record_path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.part = part_path(self.path)
         try:
-            self.writer = can.Logger(str(self.part))
+            self.writer = _writer(self.path, self.part)
         except (OSError, ValueError, ImportError) as exc:  # a folder not writable, asammdf missing for .mf4
             raise OutputError(str(self.path), f"cannot be written: {exc}") from None
         self.listener = _listener(self.writer)

@@ -34,6 +34,16 @@ class BusOptions:
     def name(self) -> str:
         return f"{self.interface}:{self.channel}"
 
+    @property
+    def in_process_only(self) -> bool:
+        """python-can's ``virtual`` bus: frames reach only buses of the same process."""
+        return self.interface.lower() == "virtual"
+
+
+IN_PROCESS_NOTE = ("note: python-can's 'virtual' bus carries frames only between buses of one process: "
+                   "another `rigreplay play` or `live` does not hear it. Between processes use udp_multicast "
+                   "(--channel 239.74.163.2) or socketcan on a vcan interface")
+
 
 def _value(text: str):
     """A ``--bus-option`` value: a number or true/false when it reads as one, else the text."""
