@@ -100,13 +100,19 @@ def analyze_log(source: str | Path | Recording, opt: LogOptions = LogOptions()) 
 
 
 def check_named_inputs(path: Path, opt: LogOptions) -> None:
-    """A CAN log (its metadata in a manifest beside it, if any) for which neither the flags nor the
-    manifest name a DBC, tire or rig file: one ``ReplayError`` listing all that are missing (not one
-    round trip each). MCAP logs carry their metadata inside: the readers say what they lack."""
+    """Files named (the log, the flags) that do not exist, or a CAN log (its metadata in a manifest
+    beside it, if any) for which neither the flags nor the manifest name a DBC, tire or rig file:
+    one ``ReplayError`` listing all that are missing (not one round trip each). MCAP logs carry their metadata inside: the readers say what they lack."""
     from ..decoders.formats import format_of
     from ..decoders.recording import read_manifest
     from .errors import ReplayError
+    from .remote import is_url
 
+    named = {"the log": None if is_url(str(path)) else path, "--dbc": opt.dbc, "--tire": opt.tire, "--rig": opt.rig,
+             "--channels": opt.channels}
+    absent = [f"{what} {p}" for what, p in named.items() if p is not None and not Path(p).exists()]
+    if len(absent) > 1:  # every file named and missing, at once (one alone: its reader's own error)
+        raise ReplayError(str(path), f"{len(absent)} files named do not exist: " + "; ".join(absent))
     try:
         family = format_of(path).family
         meta = read_manifest(path) if path.exists() else {}

@@ -33,6 +33,15 @@ def test_no_event_is_not_an_error(capsys):
     assert "no braking event" in capsys.readouterr().out
 
 
+def test_every_named_file_that_is_missing_is_said_at_once(tmp_path, capsys):
+    log = tmp_path / "gone.blf"
+    assert main(["analyze", str(log), "--dbc", str(tmp_path / "a.dbc"), "--tire", str(SAMPLES / "tires/tire2.toml"),
+                 "--rig", str(tmp_path / "r.toml")]) == 1
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line == (f"error: {log}: 3 files named do not exist: the log {log}; --dbc {tmp_path / 'a.dbc'}; "
+                    f"--rig {tmp_path / 'r.toml'}")
+
+
 def test_parameters_from_flags_when_the_log_has_no_metadata(tmp_path, capsys):
     log = tmp_path / "t.blf"
     shutil.copy(SAMPLES / "tire2_v10.blf", log)

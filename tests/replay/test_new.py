@@ -29,3 +29,29 @@ def test_an_existing_file_is_never_overwritten(tmp_path, capsys):
     out.write_text("name = 'kept'\n")
     assert main(["new", "tire", str(out)]) == 1
     assert "exists: not overwritten" in capsys.readouterr().err and out.read_text() == "name = 'kept'\n"
+
+
+def test_from_a_log_the_radius_load_and_drum_mass_come_from_its_data(tmp_path, capsys):
+    """The simulator's own truth (sample_logs/*.truth.json): radius 0.27 m, F_z 2100 N, M 400 kg;
+    the drum-mass hint is M / mu, checked against M over the mean of the truth tire's Stribeck
+    curve over the locked phase's speeds (the drum's deceleration is mu(v) F_z / M)."""
+    import json
+
+    import numpy as np
+
+    from ..conftest import SAMPLES
+
+    log = SAMPLES / "tire2_v10.blf"
+    truth = json.loads((SAMPLES / "tire2_v10.blf.truth.json").read_text())
+    assert main(["new", "tire", str(tmp_path / "t.toml"), "--from", str(log)]) == 0
+    assert main(["new", "rig", str(tmp_path / "r.toml"), "--from", str(log)]) == 0
+    out = capsys.readouterr().out
+    tire, rig = load_tire(tmp_path / "t.toml"), load_rig(tmp_path / "r.toml")
+    assert abs(tire.radius_m / truth["tire"]["radius_m"] - 1) < 0.005
+    assert abs(rig.normal_load_n / truth["normal_load_n"] - 1) < 0.01
+    t = truth["tire"]
+    v = np.linspace(0.0, truth["events"][0]["v_lock_mps"], 400)
+    mu_mean = float(np.mean(t["mu_c"] + (t["mu_s"] - t["mu_c"]) * np.exp(-np.abs(v / t["vs_mps"]) ** t["alpha"])))
+    m_over_mu = float(out.split("M / mu = ")[1].split(" kg")[0])
+    assert abs(m_over_mu * mu_mean / truth["rig"]["drum_mass_kg"] - 1) < 0.05
+    assert "HINT" in (tmp_path / "r.toml").read_text() and "from tire2_v10.blf" in (tmp_path / "t.toml").read_text()
