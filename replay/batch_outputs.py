@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from .analysis.oscillation import STATUSES
+from .analysis.result import STATUS_WORDS
 from .atomic import atomic_path
 from .batch_table import summary_frame
 from .safe_text import for_markdown, for_spreadsheet
@@ -16,7 +17,7 @@ from .safe_text import for_markdown, for_spreadsheet
 def report_markdown(frame) -> str:
     """The batch's Markdown report: counts per status and v* (measured, model, difference) per tire."""
     import polars as pl
-    from .report.html import summary_value  # v* to three significant figures, n and the 95 % intervals' span
+    from .report.html import summary_value  # v* to 0.01 m/s, n and the 95 % intervals' span
 
     lines = ["# rigreplay batch report", ""]
     ok = frame.filter(pl.col("status").is_in(STATUSES))
@@ -30,18 +31,20 @@ def report_markdown(frame) -> str:
         lines += [f"- {v}: {for_markdown(r['file'])} event {r['event']}: {for_markdown(r['spec_reason'])}"
                   for v in ("fail", "unknown") for r in judged.filter(pl.col("spec") == v).iter_rows(named=True)]
         lines.append("")
-    if ok.height:
-        heads = {"measured": "v* measured", "above": "v* above the test", "below": "v* below the data",
-                 "not_observable": "not observable", "stable_above_floor": "stable above floor",
-                 "inconclusive": "inconclusive", "nonlinear": "too large to estimate"}
-        cols = ["tire", "events", *(heads.get(st, st) for st in STATUSES), "v* measured [m/s]", "v* model [m/s]",
-                "measured - model [m/s]"]
+    if ok.height:  # narrow enough for a terminal: v* per tire, then the statuses in words
+        cols = ["tire", "events", "v* measured [m/s]", "v* model [m/s]", "measured − model [m/s]"]
         lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-        for tire in sorted(ok["tire"].unique().to_list()):
+        tires = sorted(ok["tire"].unique().to_list())
+        for tire in tires:
             t = ok.filter(pl.col("tire") == tire)
-            counts = " | ".join(str(t.filter(pl.col("status") == st).height) for st in STATUSES)
-            lines.append(f"| {for_markdown(tire)} | {t.height} | {counts} | "
+            lines.append(f"| {for_markdown(tire)} | {t.height} | "
                          + " | ".join(summary_value(t, k) for k in ("measured", "model", "difference")) + " |")
+        lines += ["", "Each cell: the mean over the tire's events (the span of their 95 % intervals, n events).", "",
+                  "Statuses: v* measured, or what the data show instead (docs/estimation.md):", ""]
+        for tire in tires:
+            t = ok.filter(pl.col("tire") == tire)
+            counts = [(STATUS_WORDS.get(st, st), t.filter(pl.col("status") == st).height) for st in STATUSES]
+            lines.append(f"- {for_markdown(tire)}: " + ", ".join(f"{n} {w}" for w, n in counts if n))
         lines.append("")
     bad = frame.filter(~pl.col("status").is_in(STATUSES))
     if bad.height:

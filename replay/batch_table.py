@@ -57,6 +57,30 @@ def _checks(r: EventRow):
     return "; ".join(f"[{c.code}] {c.message}" for c in found) or None
 
 
+def _test_start(r: EventRow):
+    """The log's first sample as UTC date and time, when its timestamps are absolute."""
+    from datetime import datetime, timezone
+
+    t0 = r.analysis.recording.start_epoch_s
+    if not 1e8 < t0 < 1e10:  # log time from 0 (a DAQ's own clock): no date in the log
+        return r.analysis.recording.metadata.get("test_date")
+    return datetime.fromtimestamp(t0, timezone.utc).strftime("%Y-%m-%d %H:%M:%S")
+
+
+def _digest(suffixes: tuple[str, ...]) -> Callable[[EventRow], Any]:
+    """The first 12 hex digits of the SHA-256 of the input file with one of ``suffixes`` (which DBC,
+    which channel map: two runs that differ there differ here); None when the log read none."""
+    def value(r: EventRow):
+        import hashlib
+        from pathlib import Path
+
+        for f in r.analysis.recording.inputs:
+            if Path(f).suffix.lower() in suffixes and Path(f).is_file():
+                return hashlib.sha256(Path(f).read_bytes()).hexdigest()[:12]
+        return None
+    return value
+
+
 def _event(key: str) -> Callable[[EventRow], Any]:
     """A field of the event's result (enums as their values: the table holds plain strings)."""
     def value(r: EventRow):
@@ -69,6 +93,9 @@ TABLE = (
     Column("file", "str", "", lambda r: r.file, "the log"),
     Column("tire", "str", "", lambda r: r.log.tire),
     Column("test_id", "str", "", lambda r: r.log.test_id),
+    Column("test_start_utc", "str", "", _test_start, "the log's first sample (absolute timestamps), or the manifest's test_date"),
+    Column("dbc_sha256", "str", "", _digest((".dbc",)), "which DBC decoded it: its SHA-256, first 12 hex digits"),
+    Column("channels_sha256", "str", "", _digest((".toml",)), "which channel map (the default map included), likewise"),
     Column("event", "int", "", _event("event"), "index of the braking event in the log"),
     Column("normal_load_n", "float", "N", _event("normal_load_n"), "mean measured F_z after lock"),
     Column("v0_mps", "float", "m/s", _event("v0_mps"), "drum speed at brake apply"),
@@ -109,6 +136,7 @@ TABLE = (
     Column("rig_file", "str", "", lambda r: r.analysis.rig.source),
 )
 COLUMNS = [c.name for c in TABLE]
+UNITS = {c.name: c.unit for c in TABLE}
 
 
 def event_rows(file: str, analysis, warnings: str | None) -> list[dict]:

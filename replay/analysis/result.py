@@ -23,6 +23,13 @@ class Status(StrEnum):
     NONLINEAR = "nonlinear"  # too large for the linear growth rate, and the nonlinear model did not fit
 
 
+# each status in a reviewer's words (tables, reports)
+STATUS_WORDS = {Status.MEASURED: "v* measured", Status.ABOVE: "v* above the test", Status.BELOW: "v* below the data",
+                Status.NOT_OBSERVABLE: "not observable (the mode in the noise)",
+                Status.STABLE_ABOVE_FLOOR: "stable above the floor", Status.INCONCLUSIVE: "inconclusive",
+                Status.NONLINEAR: "too large to estimate"}
+
+
 class Method(StrEnum):
     """Which estimate gave v* measured: always one from the data (the model refitted to a large
     oscillation is reported beside it, ``v_star_model_fitted_mps``, never as measured)."""

@@ -333,6 +333,7 @@ def v_star_per_test_figure(frame, *, title: str = "v* per test: measured (95 % i
         labels = [f"{r['file'].rsplit('/', 1)[-1]} #{r['event']} ({r['tire']})" for r in rows.iter_rows(named=True)]
         y = np.arange(rows.height)[::-1].astype(float)
         tires = sorted(rows["tire"].unique().to_list()) if rows.height else []
+        tops = []
         for i, tire in enumerate(tires):
             color = PALETTE[i % len(PALETTE)]
             m = (rows["tire"] == tire).to_numpy()
@@ -348,10 +349,19 @@ def v_star_per_test_figure(frame, *, title: str = "v* per test: measured (95 % i
             if has.any():
                 ax.plot(model[has], y[m][has], "D", ms=7, mfc="white", mec=color, mew=1.8, ls="none",
                         label=f"{tire}: model")
+            bound = rows["v_star_measured_bound_mps"].cast(pl.Float64).fill_null(np.nan).to_numpy()[m]
+            status = rows["status"].to_numpy()[m]
+            for b, yy, st in zip(bound, y[m], status, strict=True):  # a bound: an arrow towards where v* is
+                if np.isfinite(b) and st in ("above", "below"):
+                    ax.annotate("", xy=(b + (0.6 if st == "above" else -0.6), yy), xytext=(b, yy),
+                                arrowprops=dict(arrowstyle="->", color=color, lw=1.8))
+            tops.append(np.r_[meas, hi, model, bound + 0.6])
         ax.set_yticks(y, labels)
         ax.set_ylim(-0.7, rows.height - 0.3)
         ax.set_xlabel("de-stabilizing speed v* [m/s]")
-        ax.set_xlim(left=0.0)
+        top = np.concatenate(tops) if tops else np.zeros(0)
+        top = top[np.isfinite(top)]
+        ax.set_xlim(0.0, 1.08 * float(top.max()) + 0.2 if top.size else 10.0)  # nothing at the frame
         ax.set_title(title)
         if tires:  # outside, to the right: a legend over the points would hide some
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))

@@ -1,6 +1,6 @@
 """One self-contained HTML report (every image embedded as a base64 PNG at twice the density it
 is shown at): per event, the drum and ring speed against time, the ring speed measured vs model,
-σ(t) and σ(v) with v*; per batch, the summary table (three significant figures), Figure 4 with the
+σ(t) and σ(v) with v*; per batch, the summary table (each unit at its own decimals: report/numbers.py), Figure 4 with the
 measured v* on it and the Figure 5 plane once per distinct plane. Optionally every figure also as
 a PNG or SVG file in a folder. Maps data objects to markup only."""
 from __future__ import annotations
@@ -11,13 +11,14 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..analysis.result import measured_text, model_text
+from ..analysis.result import STATUS_WORDS, measured_text, model_text
 from ..atomic import atomic_path
 from . import figures as F
 
 # the summary table's columns in the report, with their headers (units in the headers)
 TABLE_COLUMNS = (
-    ("file", "log"), ("tire", "tire"), ("event", "event"), ("normal_load_n", "F<sub>z</sub> [N]"),
+    ("file", "log"), ("tire", "tire"), ("test_id", "test"), ("test_start_utc", "start [UTC]"), ("event", "event"),
+    ("normal_load_n", "F<sub>z</sub> [N]"),
     ("v_lock_mps", "v lock [m/s]"),
     ("status", "status"), ("v_star_measured_mps", "v* measured [m/s]"), ("v_star_measured_ci_low_mps", "95 % low [m/s]"),
     ("v_star_measured_ci_high_mps", "95 % high [m/s]"), ("v_star_model_mps", "v* model [m/s]"),
@@ -26,9 +27,12 @@ TABLE_COLUMNS = (
 CSS = """body{font-family:'DejaVu Sans',Arial,sans-serif;margin:24px;max-width:1100px;color:#222}
 h1{font-size:22px}h2{font-size:18px;border-bottom:1px solid #ccc;padding-bottom:4px;margin-top:32px}
 h3{font-size:15px;margin-bottom:4px}table{border-collapse:collapse;font-size:12px;margin:8px 0}
-td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}th{background:#f2f2f2}td.l,th.l{text-align:left}
+td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}th{background:#f2f2f2;cursor:pointer}td.l,th.l{text-align:left}
+th[data-dir=up]::after{content:" ▲"}th[data-dir=down]::after{content:" ▼"}
 figure{margin:8px 0 18px 0}figcaption{font-size:12px;color:#555}.note{color:#8a6d3b;font-size:12px}
-img{width:100%;max-width:1000px;height:auto}"""
+img{width:100%;max-width:1000px;height:auto}
+.banner{border-left:5px solid #d9a400;background:#fff8e1;padding:6px 10px;margin:6px 0;font-size:13px}
+.banner.error{border-left-color:#c62828;background:#fdecea}"""
 HEADER_HTML = ("F<sub>z</sub>",)  # headers written as markup (the rest are escaped)
 
 
@@ -100,44 +104,87 @@ def batch_images(frame, curves, planes, *, svg: bool = False) -> list[Image]:
     return out
 
 
-def sig3(v: float) -> str:
-    """Three significant figures, trailing zeros kept (4.70, -0.00886, 2110)."""
-    import math
-
-    if not math.isfinite(v):
-        return "–"
-    if v == 0:
-        return "0.00"
-    if abs(v) >= 1000:
-        return f"{round(v, 2 - int(math.floor(math.log10(abs(v))))):.0f}"
-    return f"{v:#.3g}".rstrip(".")
-
-
 def _img_tag(im: Image) -> str:
     b64 = base64.b64encode(im.png).decode("ascii")
     return (f'<figure id="{html.escape(im.name)}"><img src="data:image/png;base64,{b64}" '
             f'alt="{html.escape(im.caption)}"><figcaption>{html.escape(im.caption)}</figcaption></figure>')
 
 
-def _cell(v) -> str:
+def _cell(v, column: str) -> str:
+    from ..batch_table import UNITS
+    from .numbers import fixed
+
     if v is None:
         return "–"
     if isinstance(v, float):
-        return sig3(v)
+        return fixed(v, UNITS.get(column, ""), signed=column == "v_star_difference_mps")
     return html.escape(str(v))
 
 
+BOUND_SIGNS = {"below": "≤", "above": "≥"}  # what a bound says of v*
+LEFT = ("file", "tire", "test_id", "test_start_utc", "status")  # text columns, aligned left
+# the summary table sorts by a click on a header (again: the other way) and keeps the rows holding
+# the filter's text; numbers sort as numbers (data-v: the full value), a missing one last
+TABLE_SCRIPT = """<script>
+for (const t of document.querySelectorAll('table.summary')) {
+  const body = t.tBodies[0], f = document.getElementById(t.dataset.filter);
+  const key = (r, i) => { const c = r.cells[i], v = c.dataset.v;
+    return v === undefined ? c.textContent : (v === '' ? null : parseFloat(v)); };
+  [...t.tHead.rows[0].cells].forEach((th, i) => th.addEventListener('click', () => {
+    const up = th.dataset.dir !== 'up'; th.dataset.dir = up ? 'up' : 'down';
+    const rows = [...body.rows].sort((a, b) => { const x = key(a, i), y = key(b, i);
+      if (x === null || y === null) return (x === null) - (y === null);
+      const c = typeof x === 'number' ? x - y : String(x).localeCompare(String(y)); return up ? c : -c; });
+    rows.forEach(r => body.appendChild(r)); }));
+  if (f) f.addEventListener('input', () => { const q = f.value.toLowerCase();
+    for (const r of body.rows) r.hidden = q !== '' && !r.textContent.toLowerCase().includes(q); });
+}
+</script>"""
+
+
+def _sort_value(v) -> str:
+    import math
+
+    return "" if v is None or not math.isfinite(float(v)) else repr(float(v))
+
+
 def summary_table(frame) -> str:
-    head = "".join(f'<th class="{"l" if c in ("file", "tire", "status") else ""}">'
+    """The batch's table as HTML: sortable by a click on a header, filtered by the box above it."""
+    head = "".join(f'<th class="{"l" if c in LEFT else ""}" title="click to sort">'
                    f'{h if h.startswith(HEADER_HTML) else html.escape(h)}</th>' for c, h in TABLE_COLUMNS)
     rows = []
     for r in frame.iter_rows(named=True):
         cells = []
         for c, _ in TABLE_COLUMNS:
             v = Path(r[c]).name if c == "file" and r[c] else r.get(c)
-            cells.append(f'<td class="{"l" if c in ("file", "tire", "status") else ""}">{_cell(v)}</td>')
+            text = _cell(v, c)
+            if c == "v_star_measured_mps" and v is None and r.get("v_star_measured_bound_mps") is not None:
+                v = r["v_star_measured_bound_mps"]  # a bound in its column: "≤ 7.43" (below), "≥ 4.10" (above)
+                text = f"{BOUND_SIGNS.get(r['status'], '?')} {_cell(v, c)}"
+            number = f' data-v="{_sort_value(v)}"' if c not in LEFT else ""
+            if c == "status" and v is not None:  # in words; the table's own word on hover
+                text, number = html.escape(STATUS_WORDS.get(v, v)), f' title="{html.escape(v)}"'
+            cells.append(f'<td class="{"l" if c in LEFT else ""}"{number}>{text}</td>')
         rows.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><tr>{head}</tr>{''.join(rows)}</table>"
+    return ('<p><input id="filter" type="search" placeholder="filter the rows: a tire, a status, a file ..." '
+            'size="48"></p>'
+            f'<table class="summary" data-filter="filter"><thead><tr>{head}</tr></thead>'
+            f'<tbody>{"".join(rows)}</tbody></table>')
+
+
+def banners(frame) -> str:
+    """One banner per log whose rows carry an error, a reading warning (truncated, saturated, ...)
+    or a check's finding: above the table, so that no reviewer reads a cut log's numbers unwarned."""
+    out, seen = [], set()
+    for r in frame.iter_rows(named=True):
+        said = [(k, r.get(k)) for k in ("error", "warnings", "checks") if r.get(k)]
+        if not said or r["file"] in seen:
+            continue
+        seen.add(r["file"])
+        kind = "error" if r.get("error") else "warning"
+        out.append(f"<div class='banner {kind}'><b>{html.escape(Path(r['file']).name)}</b>: "
+                   + "; ".join(html.escape(str(v)) for _, v in said) + "</div>")
+    return "".join(out)
 
 
 def document(*, title: str, frame, logs=(), batch_figures=()) -> str:
@@ -145,7 +192,7 @@ def document(*, title: str, frame, logs=(), batch_figures=()) -> str:
     parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
              f"<style>{CSS}</style></head><body><h1>{html.escape(title)}</h1>"]
     parts.append(f"<h2>Summary</h2><p>{frame['file'].n_unique()} log(s), {frame.height} row(s).</p>"
-                 + summary_table(frame))
+                 + banners(frame) + summary_table(frame))
     if batch_figures:
         parts.append("<h2>Across the tests</h2>" + "".join(_img_tag(im) for im in batch_figures))
     for a, images in logs:
@@ -163,7 +210,7 @@ def document(*, title: str, frame, logs=(), batch_figures=()) -> str:
                          f"{html.escape(measured_text(s))}, model {html.escape(model_text(s))}</h3>")
             parts.extend(_img_tag(im) for im in images.get(ea.event.index, []))
     parts.append("<p class='note'>rigreplay report; images drawn with matplotlib (Agg), embedded as PNG.</p>"
-                 "</body></html>")
+                 + TABLE_SCRIPT + "</body></html>")
     return "\n".join(parts)
 
 
@@ -192,9 +239,12 @@ SUMMARY_COLUMNS = {"measured": ("v_star_measured_mps", "v_star_measured_ci_low_m
 
 def summary_value(frame, kind: str) -> str:
     """One tire's v* over its events (``kind``: "measured", "model" or "difference", measured -
-    model), three significant figures: the mean and, with n, the span of the events' 95 % intervals
-    (near-identical logs have a spread near 0, which is no uncertainty); "-" when none has one."""
+    model), to 0.01 m/s: the mean, the span of the events' 95 % intervals and n ("4.70 (4.56..4.82,
+    n 6)"; one event: "8.82 (8.54..9.11)"; near-identical
+    logs have a spread near 0, which is no uncertainty); "-" when none has one."""
     import polars as pl
+
+    from .numbers import fixed
 
     col, low, high = SUMMARY_COLUMNS["measured" if kind == "difference" else kind]
     t = frame.filter(pl.col(col).is_not_null() & (pl.col("v_star_model_mps").is_not_null() if kind == "difference"
@@ -205,7 +255,8 @@ def summary_value(frame, kind: str) -> str:
     if kind == "difference":  # the measured interval less the model's v*
         value, lo, hi = t["v_star_difference_mps"].fill_null(t[col] - t["v_star_model_mps"]), \
             lo - t["v_star_model_mps"], hi - t["v_star_model_mps"]
-    span = f"{sig3(float(lo.min()))} to {sig3(float(hi.max()))}"
+    sign = kind == "difference"
+    span = f"{fixed(float(lo.min()), 'm/s', signed=sign)}..{fixed(float(hi.max()), 'm/s', signed=sign)}"
     if t.height == 1:
-        return f"{sig3(float(value[0]))} (95 %: {span})"
-    return f"{sig3(float(value.mean()))} (n = {t.height}, 95 % intervals within {span})"
+        return f"{fixed(float(value[0]), 'm/s', signed=sign)} ({span})"
+    return f"{fixed(float(value.mean()), 'm/s', signed=sign)} ({span}, n {t.height})"

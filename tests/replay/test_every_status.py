@@ -72,3 +72,6 @@ def test_every_output_renders_every_status(tire2_analysis, status, tmp_path, cap
     # the report (table and text; the figures are test_report's)
     page = document(title="x", frame=frame, logs=[(a, {})])
     assert status.value in page and "None" not in page.split("<h3>")[1].split("</h3>")[0]
+    from rigreplay.replay.analysis.result import STATUS_WORDS
+
+    assert f'title="{status.value}">{STATUS_WORDS[status]}</td>' in page  # the table says it in words

@@ -110,7 +110,7 @@ def test_report_command_writes_one_html_with_every_figure(tmp_path):
             assert im.size == ((2000, 1200) if name.startswith("figure") else (2000, 800)), name
         assert base64.b64decode(b64) == (figs / f"{name}.png").read_bytes()
     assert "bad.blf" in text and "error" in text  # the unreadable log is a row, not a crash
-    assert "<script" not in text and "http" not in text.split("<body>")[1]  # self-contained
+    assert "<script src" not in text and "http" not in text.split("<body>")[1]  # self-contained (the inline sorter)
 
 
 def test_report_needs_an_html_name(tmp_path, capsys):
@@ -129,7 +129,7 @@ def test_batch_writes_report_html_beside_report_md(tmp_path):
     assert ids == ["v_star_per_test", "figure4_v_star_against_kt", "figure5_tire2_tire_stiff"]
     assert "tire_stiff_v10.blf" in text and "v* measured [m/s]" in text and "F<sub>z</sub> [N]" in text
     report = (out / "report.md").read_text()
-    assert "±" not in report and "4.70 (95 %: 4.58 to 4.82)" in report  # three significant figures, the interval
+    assert "±" not in report and "| 4.70 (4.58..4.82) |" in report  # to 0.01 m/s, the interval
 
 
 def test_v_star_per_test_labels_rows_by_file_and_draws_nothing_without_v_star():
@@ -185,19 +185,24 @@ def test_figure4_draws_each_distinct_curve_once_and_bounds_as_arrows():
     assert np.allclose(sorted(seg[:, 1]), [4.58, 4.82])
 
 
-def test_report_numbers_have_three_significant_figures_and_n():
+def test_report_numbers_have_one_precision_per_unit_and_n():
     from rigreplay.replay.batch_outputs import report_markdown
     from rigreplay.replay.batch_table import summary_frame
-    from rigreplay.replay.report.html import sig3, summary_table
+    from rigreplay.replay.report.html import summary_table
+    from rigreplay.replay.report.numbers import fixed
 
-    assert [sig3(x) for x in (4.7, 4.70123, -0.0088612, 2106.4, 0.0)] == ["4.70", "4.70", "-0.00886", "2110", "0.00"]
+    assert [fixed(x, "m/s") for x in (4.7, 4.70123, -0.0088612, 0.0, -0.004)] == ["4.70", "4.70", "−0.01", "0.00", "0.00"]
+    assert fixed(2106.4, "N") == "2106" and fixed(16.354, "Hz") == "16.4" and fixed(None, "N") == "–"
+    assert fixed(0.03, "m/s", signed=True) == "+0.03" and fixed(0.0286, "") == "0.0286"
     rows = [_rows(file=f"x/{i}.blf", tire="t", event=0, status="measured", v_star_measured_mps=4.70 + 0.001 * i,
                   v_star_measured_ci_low_mps=4.58, v_star_measured_ci_high_mps=4.82 + 0.01 * i, v_star_model_mps=4.73,
                   v_star_difference_mps=-0.03 + 0.001 * i, normal_load_n=2106.4) for i in range(3)]
     md = report_markdown(summary_frame(rows))
-    assert "4.70 (n = 3, 95 % intervals within 4.58 to 4.84)" in md and "± 0.00" not in md
+    assert "| t | 3 | 4.70 (4.58..4.84, n 3) | 4.73 (4.73..4.73, n 3) | −0.03 (−0.15..+0.11, n 3) |" in md
+    assert max(len(line) for line in md.splitlines()) <= 100  # a terminal's width
     html = summary_table(summary_frame(rows))
-    assert "<td class=\"\">2110</td>" in html and "<td class=\"\">4.70</td>" in html and "F<sub>z</sub> [N]" in html
+    assert '<td class="" data-v="2106.4">2106</td>' in html and '<td class="" data-v="4.7">4.70</td>' in html
+    assert "F<sub>z</sub> [N]" in html and '<table class="summary"' in html
 
 
 def test_batch_outputs_have_a_progress_line(tire2_analysis, tmp_path, capsys):
