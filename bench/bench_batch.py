@@ -41,6 +41,9 @@ def many_small(n: int) -> None:
         client_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         print(f"{n} small logs, 2 workers: {dt:.1f} s, {n / dt:.1f} logs/s; peak RSS of a worker {worker_mb:.0f} MB, "
               f"of the client {client_mb:.0f} MB")
+        analysis_s, outputs_s = res.seconds  # issue #38: the outputs phase shorter than the analysis
+        print(f"  phases: analysis {analysis_s:.1f} s, outputs {outputs_s:.1f} s "
+              f"({'shorter' if outputs_s < analysis_s else 'LONGER'} than the analysis)")
 
 
 def main() -> None:

@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import sys
+import time
 import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -287,6 +288,7 @@ class BatchResult:
     analyzed: int
     skipped: int  # up to date in the cache
     outputs: dict[str, Path]
+    seconds: tuple[float, float] = (0.0, 0.0)  # the analysis phase, the outputs phase (wall)
 
 
 def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = BatchOptions(), workers: int = 1,
@@ -328,6 +330,7 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
         else:
             todo.append(p)
     bar = tqdm(total=len(todo), unit="log", desc="analyzing", disable=not progress or not todo)
+    t0 = time.perf_counter()
 
     def done(_p):
         bar.update(1)
@@ -354,9 +357,10 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
         rows = [r | dict(zip(("spec", "spec_reason"), judge(spec, r), strict=True)) for r in rows]
     from .batch_outputs import write_outputs
 
+    t1 = time.perf_counter()
     outputs = write_outputs(rows, out_dir, progress=progress, tables_only=tables_only, traces=traces)
     (out_dir / INCOMPLETE).unlink(missing_ok=True)
-    return BatchResult(rows, len(todo), len(paths) - len(todo), outputs)
+    return BatchResult(rows, len(todo), len(paths) - len(todo), outputs, (t1 - t0, time.perf_counter() - t1))
 
 
 INCOMPLETE = "INCOMPLETE"  # in a batch folder whose batch has not finished (running, failed or killed)

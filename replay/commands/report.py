@@ -33,35 +33,59 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def build(paths, opt, *, svg: bool = False, step=lambda name: None):
+    """(the HTML page, its images) for ``paths`` analyzed with ``opt`` (a ``batch.BatchOptions``);
+    ``step(name)`` is told as each part starts (the progress line)."""
+    from ..batch import analyze_for_batch
+    from ..batch_figures import kt_curves, kt_kst_planes
+    from ..batch_table import summary_frame
+    from ..report.html import batch_images, document, event_images
+
+    rows, logs, images = [], [], []
+    for p in paths:
+        step(f"analyzing {p.name}")
+        analysis, job = analyze_for_batch(str(p), opt)
+        rows.extend(job.rows)
+        if analysis is not None:
+            step(f"drawing {p.name}")
+            ev = event_images(analysis, svg=svg)
+            logs.append((analysis, ev))
+            images.extend(im for ims in ev.values() for im in ims)
+        else:
+            step(f"{p.name}: not read")
+    step("the figures across the logs")
+    frame = summary_frame(rows)
+    across = batch_images(frame, kt_curves(frame), kt_kst_planes(frame), svg=svg)
+    title = f"rigreplay report: {paths[0].name}" if len(paths) == 1 else f"rigreplay report: {len(paths)} logs"
+    return document(title=title, frame=frame, logs=logs, batch_figures=across), across + images
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..batch import BatchOptions, analyze_for_batch, expand
-    from ..batch_figures import kt_curves, kt_kst_planes
-    from ..batch_table import summary_frame
+    from ..batch import BatchOptions, expand
     from ..errors import OutputError
-    from ..report.html import batch_images, document, event_images, write_report
+    from ..report.html import write_report
 
     if args.output.suffix.lower() not in (".html", ".htm"):
         raise OutputError(str(args.output), "the report is an HTML file: name it .html")
     paths = expand([str(x) for x in args.inputs])
     opt = BatchOptions(tire=str(args.tire) if args.tire else None, rig=str(args.rig) if args.rig else None,
                        dbc=str(args.dbc) if args.dbc else None, channels=str(args.channels) if args.channels else None)
-    svg = args.svg is not None
-    rows, logs, images = [], [], []
-    for p in tqdm(paths, unit="log", desc="report", disable=args.no_progress):
-        analysis, job = analyze_for_batch(str(p), opt)
-        rows.extend(job.rows)
-        if analysis is not None:
-            ev = event_images(analysis, svg=svg)
-            logs.append((analysis, ev))
-            images.extend(im for ims in ev.values() for im in ims)
-    frame = summary_frame(rows)
-    across = batch_images(frame, kt_curves(frame), kt_kst_planes(frame), svg=svg)
-    images = across + images
-    title = f"rigreplay report: {paths[0].name}" if len(paths) == 1 else f"rigreplay report: {len(paths)} logs"
-    write_report(args.output, document(title=title, frame=frame, logs=logs, batch_figures=across), images,
-                 png_dir=args.png, svg_dir=args.svg)
+    # a step per log's analysis and drawing, the figures across them and the writing: the bar moves
+    # from the first second, naming what it is at
+    with tqdm(total=2 * len(paths) + 2, unit="step", desc="report", disable=args.no_progress) as bar:
+        begun = []
+
+        def step(name: str) -> None:  # the previous step is done (none before the first)
+            bar.update(1 if begun else 0)
+            begun.append(name)
+            bar.set_postfix_str(name)
+
+        page, images = build(paths, opt, svg=args.svg is not None, step=step)
+        step("writing")
+        write_report(args.output, page, images, png_dir=args.png, svg_dir=args.svg)
+        bar.update(bar.total - bar.n)
     where = args.png or args.svg
     print(f"wrote {args.output} ({len(images)} figures{f'; files in {where}' if where else ''})")
     return 0

@@ -8,48 +8,18 @@ carries a ``label`` ("measured", "model", ...) that tests use to read the data b
 """
 from __future__ import annotations
 
-import io
+from .canvas import (DPI, PLANE_SIZE_IN, RC, SIZE_IN, fix_margins, new_figure,  # noqa: F401 -- first: it
+                     plain_log_ticks, png_bytes, svg_text)  # selects Agg; png_bytes and svg_text re-exported
 
-import matplotlib
-
-matplotlib.use("Agg")  # headless: before pyplot is imported anywhere in this process
+import matplotlib  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-SIZE_IN = (10.0, 4.0)  # 1000 x 400 px at DPI, the PNG 2000 x 800 (SAVE_DPI)
-PLANE_SIZE_IN = (10.0, 6.0)
-DPI = 100
-SAVE_DPI = 200
 MEASURED, MODEL, BAND, ZERO = "#1f77b4", "#d62728", "#9ecae1", "#555555"
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
-RC = {"font.family": "DejaVu Sans", "font.size": 10.0, "axes.titlesize": 11.0, "axes.grid": True,
-      "grid.alpha": 0.3, "legend.fontsize": 9.0, "legend.framealpha": 0.85, "svg.hashsalt": "rigreplay",
-      "figure.dpi": DPI, "savefig.dpi": SAVE_DPI}
 MARKS = {"brake": ("#e377c2", "brake"), "lock": ("#bcbd22", "lock"), "rest": ("#7f7f7f", "hub at rest"),
          "stop": ("#9467bd", "drum stop")}
 AFTER_LOCK = ("lock", "rest", "stop")  # the instants a plot from the lock on marks
-
-
-def _figure(size=SIZE_IN):
-    with plt.rc_context(RC):
-        fig, ax = plt.subplots(figsize=size, dpi=DPI, layout="constrained")
-    return fig, ax
-
-
-def png_bytes(fig) -> bytes:
-    buf = io.BytesIO()
-    with plt.rc_context(RC):
-        fig.savefig(buf, format="png", dpi=SAVE_DPI, metadata={"Software": None})
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def svg_text(fig) -> str:
-    buf = io.StringIO()
-    with plt.rc_context(RC):
-        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
-    plt.close(fig)
-    return buf.getvalue()
 
 
 def _finite(x) -> np.ndarray:
@@ -70,7 +40,7 @@ def ring_figure(ea, frame, *, title: str):
     """The measured ring speed over the event beside the model alongside's prediction: the model
     a wide pale line beneath, the measurement thin on top."""
     with plt.rc_context(RC):
-        fig, ax = _figure()
+        fig, ax = new_figure()
         t = frame["t_s"].to_numpy()[ea.event.i_lock:ea.event.i_end]
         ring = frame["ring_speed_radps"].to_numpy()[ea.event.i_lock:ea.event.i_end]
         t0 = float(ea.event.t_lock_s)
@@ -94,7 +64,8 @@ def drum_ring_figure(ea, frame, *, title: str):
     hi = (ev.t_stop_s if ev.t_stop_s is not None else float(t[-1])) + 0.3
     m = (t >= lo) & (t <= hi)
     with plt.rc_context(RC):
-        fig, (a1, a2) = plt.subplots(2, 1, figsize=SIZE_IN, dpi=DPI, layout="constrained", sharex=True)
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=SIZE_IN, dpi=DPI, sharex=True)
+        fix_margins(fig, (0.85, 1.6, 0.55, 0.4), hspace=0.12)  # the legends outside, right: "hub at rest" and a line
         a1.plot(t[m], frame["dyno_speed_mps"].to_numpy()[m], color="#2ca02c", lw=1.2, label="drum speed")
         a2.plot(t[m], frame["ring_speed_radps"].to_numpy()[m], color=MEASURED, lw=0.7, label="ring speed")
         for ax in (a1, a2):
@@ -111,7 +82,7 @@ def drum_ring_figure(ea, frame, *, title: str):
 def sigma_t_figure(ea, *, title: str):
     """The growth rate over time: fitted to the measurement (with its 2-se band) and the model's."""
     with plt.rc_context(RC):
-        fig, ax = _figure()
+        fig, ax = new_figure()
         g, m, t0 = ea.growth, ea.model, float(ea.event.t_lock_s)
         if g.t_s.size:
             ax.fill_between(g.t_s - t0, g.sigma_per_s - 2 * g.sigma_se_per_s, g.sigma_per_s + 2 * g.sigma_se_per_s,
@@ -142,7 +113,7 @@ def sigma_v_figure(pic, *, title: str):
     fit with its band, σ = 0, and both v* as pins standing on σ = 0 at v* (the model's head above
     the axis, the measured one's below with its interval), so that close values stay apart."""
     with plt.rc_context(RC):
-        fig, ax = _figure()
+        fig, ax = new_figure()
         ax.plot(pic.v_mps, pic.sigma_model_per_s, color=MODEL, lw=1.2, label="σ model")
         if pic.v_fit_mps.size:
             ax.fill_between(pic.v_fit_mps, pic.sigma_fit_per_s - 2 * pic.sigma_fit_se_per_s,
@@ -179,7 +150,7 @@ def _bound(ax, p, color) -> None:
                 arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.8, "shrinkA": 0, "shrinkB": 0}, zorder=4)
 
 
-def figure4(frame, curves, *, title: str = "v* against the sidewall stiffness $K_T$ (the paper's Figure 4)"):
+def figure4(frame, curves, *, title: str = "v* against the sidewall stiffness K_T (the paper's Figure 4)"):
     """Each distinct model curve v*(K_T) once (its legend names the tires that share it), every
     measured v* with its 95 % interval at the event's effective K_T, and the events whose status
     bounds v* (above, below, stable above the floor) as arrows from the bound; no line where the
@@ -190,7 +161,7 @@ def figure4(frame, curves, *, title: str = "v* against the sidewall stiffness $K
     color = {t: PALETTE[i % len(PALETTE)] for i, t in enumerate(tires)}
     points = figure4_points(frame)
     with plt.rc_context(RC):
-        fig, ax = _figure(PLANE_SIZE_IN)
+        fig, ax = new_figure(PLANE_SIZE_IN, layout="constrained")
         for c in distinct_curves(curves):
             ax.plot(c.kt_nm_per_rad, c.v_star_mps, color=color[c.tire], lw=1.6, zorder=2,
                     label=f"model: {', '.join(c.names)}")
@@ -212,7 +183,7 @@ def figure4(frame, curves, *, title: str = "v* against the sidewall stiffness $K
         ax.set_xscale("log")
         ax.set_xticks([2e3, 5e3, 1e4, 2e4, 5e4], ["2 000", "5 000", "10 000", "20 000", "50 000"])
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_xlabel("sidewall stiffness $K_T$ [N m/rad]")
+        ax.set_xlabel("sidewall stiffness K_T [N m/rad]")
         ax.set_ylabel("de-stabilizing speed v* [m/s]")
         ax.set_ylim(bottom=0.0)
         ax.set_title(title)
@@ -227,7 +198,7 @@ def figure5(plane, *, title: str | None = None):
     names = ", ".join(plane.names)
     tires = list(dict.fromkeys(m.tire or plane.tire for m in plane.marks))
     with plt.rc_context(RC):
-        fig, ax = _figure(PLANE_SIZE_IN)
+        fig, ax = new_figure(PLANE_SIZE_IN, layout="constrained")
         v = np.ma.masked_invalid(plane.v_star_mps)
         ax.grid(False)
         mesh = ax.pcolormesh(plane.kst_nm_per_rad, plane.kt_nm_per_rad, v, shading="gouraud", cmap="viridis")
@@ -251,11 +222,13 @@ def figure5(plane, *, title: str | None = None):
             fig.legend(loc="outside lower center", ncols=min(4, len(tires)), title="events, their measured v* beside")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("suspension stiffness $K_{ST}$ [N m/rad]")
-        ax.set_ylabel("sidewall stiffness $K_T$ [N m/rad]")
+        for axis in (ax.xaxis, ax.yaxis):  # plain numbers: a log axis' 10^n labels are mathtext, a quarter
+            plain_log_ticks(axis)         # of this figure's time to parse
+        ax.set_xlabel("suspension stiffness K_ST [N m/rad]")
+        ax.set_ylabel("sidewall stiffness K_T [N m/rad]")
         white = "white: no v*, the model is stable at every speed" if np.isnan(plane.v_star_mps).any() \
             else "no white here: every point has a v* (white would be: stable at every speed)"
-        ax.set_title((title or f"{names}: v* over $K_T$ × $K_{{ST}}$ (the paper's Figure 5)") + "\n" + white)
+        ax.set_title((title or f"{names}: v* over K_T × K_ST (the paper's Figure 5)") + "\n" + white)
     return fig
 
 
@@ -277,7 +250,7 @@ def sweep_figure(s, *, title: str):
     axis up, white where there is no v*)."""
     if len(s.names) == 1:
         with plt.rc_context(RC):
-            fig, ax = _figure()
+            fig, ax = new_figure()
             ax.plot(s.values[0], s.v_star_mps, "o-", color=MODEL, ms=3, lw=1.2, label="v* model")
             _axis(ax, "x", s.names[0], s.values[0])
             ax.set_ylabel("de-stabilizing speed v* [m/s]")
@@ -290,7 +263,7 @@ def sweep_figure(s, *, title: str):
 
         raise ArgumentError("sweep", "a picture of a sweep needs one or two swept axes")
     with plt.rc_context(RC):
-        fig, ax = _figure(PLANE_SIZE_IN)
+        fig, ax = new_figure(PLANE_SIZE_IN, layout="constrained")
         ax.grid(False)
         v = np.ma.masked_invalid(s.v_star_mps)
         mesh = ax.pcolormesh(s.values[1], s.values[0], v, shading="gouraud", cmap="viridis")
@@ -307,7 +280,7 @@ def sweep_figure(s, *, title: str):
 def growth_figure(v_mps, sigma_per_s, crossings, *, title: str):
     """The model's sigma(v) with every sigma = 0 crossing marked (destabilizing: filled)."""
     with plt.rc_context(RC):
-        fig, ax = _figure()
+        fig, ax = new_figure()
         ax.plot(v_mps, sigma_per_s, color=MODEL, lw=1.2, label="σ model")
         ax.axhline(0.0, color=ZERO, lw=0.8)
         for v, destab in crossings:
@@ -329,8 +302,11 @@ def v_star_per_test_figure(frame, *, title: str = "v* per test: measured (95 % i
     rows = frame.filter(pl.col("event").is_not_null()).sort(["tire", "file", "event"])
     n = max(rows.height, 1)
     with plt.rc_context(RC):
-        fig, ax = _figure((SIZE_IN[0], 1.6 + 0.3 * n))
         labels = [f"{r['file'].rsplit('/', 1)[-1]} #{r['event']} ({r['tire']})" for r in rows.iter_rows(named=True)]
+        widest = max((len(t) for t in rows["tire"].unique().to_list()), default=0) + len(": measured")
+        # the margins from the text's length (DejaVu Sans at 10 pt: under 0.08 in a character)
+        fig, ax = new_figure((SIZE_IN[0], 1.6 + 0.3 * n), margins=(
+            0.3 + 0.08 * max(map(len, labels), default=4), 0.9 + 0.07 * widest, 0.55, 0.4))
         y = np.arange(rows.height)[::-1].astype(float)
         tires = sorted(rows["tire"].unique().to_list()) if rows.height else []
         tops = []

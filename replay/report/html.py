@@ -86,10 +86,10 @@ def event_images(analysis, *, svg: bool = False) -> dict[int, list[Image]]:
 
 
 def batch_images(frame, curves, planes, *, svg: bool = False) -> list[Image]:
-    from ..batch_figures import distinct_planes
-
     """The batch's pictures, each drawn once (the HTML report and the comparison .rrd show the same
     bytes): v* per test, Figure 4 (with ``curves``), Figure 5 once per distinct plane."""
+    from ..batch_figures import distinct_planes
+
     out = [_image("v_star_per_test", "v* per test, labelled by file: measured with its 95 % interval, and model",
                   F.v_star_per_test_figure(frame), svg=svg, title="v* per test [m/s], by file", key="v_star_per_test")]
     if curves:

@@ -110,7 +110,8 @@ def test_report_command_writes_one_html_with_every_figure(tmp_path):
             assert im.size == ((2000, 1200) if name.startswith("figure") else (2000, 800)), name
         assert base64.b64decode(b64) == (figs / f"{name}.png").read_bytes()
     assert "bad.blf" in text and "error" in text  # the unreadable log is a row, not a crash
-    assert "<script src" not in text and "http" not in text.split("<body>")[1]  # self-contained (the inline sorter)
+    markup = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", text)  # (base64 can spell "http")
+    assert "<script src" not in markup and "http" not in markup.split("<body>")[1]  # self-contained (the inline sorter)
 
 
 def test_report_needs_an_html_name(tmp_path, capsys):
