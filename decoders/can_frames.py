@@ -193,8 +193,9 @@ def log_time_text(t_s: float, t0_s: float) -> str:
 def _warn_incomplete(path: Path, n: int, t_first: float | None, t_last: float | None, why: str) -> None:
     if n == 0:
         raise CorruptLogError(str(path), f"no frame could be read ({why})")
-    note(f"{path}: {why}; keeping the {n} frames read (the last at {log_time_text(t_last, t_first)})",
-                  TruncatedLogWarning, stacklevel=3)
+    # what a reviewer needs first (where the log stops), then why and what was kept
+    note(f"{path}: the log breaks off at {log_time_text(t_last, t_first)} ({why}); keeping the {n} frames read",
+         TruncatedLogWarning, stacklevel=3)
 
 
 def frames_table(raw: RawFrames) -> pl.DataFrame:
@@ -272,9 +273,8 @@ def _read_with_python_can(path: Path, fmt: LogFormat | None = None) -> pl.DataFr
         if n == 0:
             raise CorruptLogError(str(path), not_content_hint(path)
                                   or f"no frame could be read: {type(exc).__name__}: {exc}") from None
-        note(f"{path}: log breaks off after frame {n} ({type(exc).__name__}: {exc}); keeping the {n} frames "
-                      f"read (the last at {log_time_text(cols['t_s'][-1], cols['t_s'][0])})", TruncatedLogWarning,
-                      stacklevel=2)
+        note(f"{path}: the log breaks off at {log_time_text(cols['t_s'][-1], cols['t_s'][0])}, after frame {n} "
+             f"({type(exc).__name__}: {exc}); keeping the {n} frames read", TruncatedLogWarning, stacklevel=2)
     else:
         check = None if fmt.gz else spec.function("completeness")  # a .gz ends where gzip says
         why = check(reader, path) if check else None

@@ -20,7 +20,10 @@ class Spectrogram:
     floor_db: float  # the colour scale's bottom (dB below the peak)
 
 
-def ring_spectrogram(ea, frame, *, segment_s: float = 0.4, overlap: float = 0.9, floor_db: float = -40.0,
+SEGMENT_S = 0.4  # the spectrogram's segment: 2.5 Hz resolution (drawn zero-padded 4x)
+
+
+def ring_spectrogram(ea, frame, *, segment_s: float = SEGMENT_S, overlap: float = 0.9, floor_db: float = -40.0,
                      modes_above_hz: float = 1.0) -> Spectrogram | None:
     """``ea``: an ``analyze.EventAnalysis``; ``frame``: its recording's aligned frame. The ring speed
     from the lock to the event's end (gaps interpolated, a linear trend off each segment), Hann

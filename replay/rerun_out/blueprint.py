@@ -103,9 +103,10 @@ def build_blueprint(spans: list[EventSpan] | Layout) -> rrb.Blueprint:
 def event_spans(analysis) -> list[EventSpan]:
     from ..analysis.picture import sigma_of_speed
 
+    from .send import warning_texts
     from .verdict import headline, tab_name
 
-    warned = len(analysis.summary().warnings)
+    warned = warning_texts(analysis)
     end = analysis.recording.duration_s
     out = []
     for e in analysis.events:

@@ -101,8 +101,8 @@ def send_signals(stream, rec: Recording, *, t_from_s: float = -np.inf, t_to_s: f
         scalars(stream, rec, f"{SIGNALS}/{role}", tt, vv)
 
 
-def send_event(stream, rec: Recording, ea: EventAnalysis, *, warnings: int = 0) -> None:
-    """One event's entities (layout.py), and its answer in a line (``warnings``: the log's count)."""
+def send_event(stream, rec: Recording, ea: EventAnalysis, *, warnings: tuple[str, ...] = ()) -> None:
+    """One event's entities (layout.py), and its answer in a line (``warnings``: the log's, in words)."""
     root = event_root(ea.event.index)
     m, osc, g = ea.model, ea.oscillation, ea.growth
     f = rec.frame
@@ -227,7 +227,7 @@ def send_analysis(stream, analysis: Analysis, *, log_signals: tuple[str, ...] = 
     send_signal_styles(stream, rec)
     send_signals(stream, rec)
     send_gaps(stream, rec)
-    warned = len(analysis.summary().warnings)
+    warned = warning_texts(analysis)
     for ea in analysis.events:
         send_event(stream, rec, ea, warnings=warned)
     send_summary(stream, analysis)
@@ -236,7 +236,12 @@ def send_analysis(stream, analysis: Analysis, *, log_signals: tuple[str, ...] = 
     send_log_signals(stream, rec, only=log_signals)
 
 
-def send_verdict(stream, e, *, warnings: int) -> None:
+def warning_texts(analysis) -> tuple[str, ...]:
+    """The log's warnings as the verdict lines say them (``[code] message`` for a check's)."""
+    return tuple(w.message if w.code == "reading" else f"[{w.code}] {w.message}" for w in analysis.summary().warnings)
+
+
+def send_verdict(stream, e, *, warnings: tuple[str, ...] = ()) -> None:
     """The event's answer in one line above its plots (verdict.py)."""
     from .verdict import verdict_markdown
 

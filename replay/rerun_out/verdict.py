@@ -1,7 +1,7 @@
 """An event's answer in words, where the viewer shows it first: the event tab's name (``event 0 ·
 v* 4.70 m/s``) and a line above its plots - v* measured with its 95 % interval or what the data show
-instead, the model's v* beside it (never called measured), and how many warnings the summary tab
-lists (issue #38, item 2)."""
+instead, the model's v* beside it (never called measured), and the log's warnings (the first one's
+gist in the line's title, the first few below it; the summary tab has every one with its evidence)."""
 from __future__ import annotations
 
 from ..analysis.result import EventResult, Status, measured_text, model_text
@@ -21,19 +21,35 @@ def tab_name(e: EventResult) -> str:
     return f"event {e.event} · " + word.format(v=v or 0.0, b=b or 0.0)
 
 
-def headline(e: EventResult, *, warnings: int = 0) -> str:
-    """The answer short enough for a view's title (shown even where the view is too small for text)."""
+GIST_CHARS = 60  # a warning's first words in a view's title
+SHOWN = 3  # warnings listed under the verdict line (the rest: the summary tab)
+
+
+def gist(message: str, chars: int = GIST_CHARS) -> str:
+    """A warning's first clause, cut at a word to ``chars`` ("...": there is more in the summary tab)."""
+    head = message.split(";")[0].split(": ", 1)[-1] if ": " in message.split(";")[0][:80] else message.split(";")[0]
+    return head if len(head) <= chars else head[:chars].rsplit(" ", 1)[0] + " ..."
+
+
+def headline(e: EventResult, *, warnings: tuple[str, ...] = ()) -> str:
+    """The answer short enough for a view's title (shown even where the view is too small for
+    text): with the first warning's gist, so a cut log is said where its numbers are."""
     model = "none" if e.v_star_model_mps is None else f"{e.v_star_model_mps:.2f} m/s"
     out = f"v* measured: {measured_text(e)} · model: {model}"
-    return out + (f" · ⚠ {warnings} warning{'s' if warnings != 1 else ''} (summary tab)" if warnings else "")
+    if not warnings:
+        return out
+    more = f" (+{len(warnings) - 1} more, summary tab)" if len(warnings) > 1 else ""
+    return out + f" · ⚠ {gist(warnings[0])}{more}"
 
 
-def verdict_markdown(e: EventResult, *, warnings: int = 0) -> str:
-    """One line: **v* measured** (interval or status in words) · the model's v* · warnings."""
+def verdict_markdown(e: EventResult, *, warnings: tuple[str, ...] = ()) -> str:
+    """**v* measured** (interval or status in words) · the model's v*; below, each warning (the
+    first ``SHOWN``; the summary tab has them all, with their evidence)."""
     line = f"**v\\* measured: {measured_text(e)}** ({str(e.v_star_measured_status).replace('_', ' ')})"
     line += f" · v\\* of the model: {model_text(e)}"
     if e.v_star_model_fitted_mps is not None:
         line += f" · the model refitted to this event: {e.v_star_model_fitted_mps:.2f} m/s (the model's, not measured)"
-    if warnings:
-        line += f" · ⚠ {warnings} warning{'s' if warnings != 1 else ''}: see the summary tab"
-    return line
+    lines = [line] + [f"- ⚠ {w}" for w in warnings[:SHOWN]]
+    if len(warnings) > SHOWN:
+        lines.append(f"- and {len(warnings) - SHOWN} more: see the summary tab")
+    return "\n\n".join(lines[:1]) + ("\n\n" + "\n".join(lines[1:]) if len(lines) > 1 else "")

@@ -16,7 +16,7 @@ import numpy as np
 import rerun as rr
 
 from ..analysis.picture import event_marks, ring_residual, value_span
-from ..analysis.spectrum import ring_spectrogram
+from ..analysis.spectrum import SEGMENT_S, ring_spectrogram
 from .layout import (MARK_COLORS, MARKS, MEASURED, MODEL, RESIDUAL, RING, SIGMA, SIGNAL_VIEWS, SIGNALS, SPECTROGRAM,
                      ZERO, event_root, marks_path)
 from .send import scalars, style
@@ -126,6 +126,11 @@ def send_event_views(stream, rec, ea) -> None:
     s = ring_spectrogram(ea, f)
     if s is not None:
         send_spectrogram(stream, root, s)
+    else:  # said in its view, not an unexplained "No data available"
+        after = ea.event.t_stop_s if ea.event.t_stop_s is not None else float(f["t_s"][ea.event.i_end - 1])
+        _labels(stream, f"{root}/{SPECTROGRAM}/none", [[SPECTRUM_W / 2, -SPECTRUM_H / 2]],
+                [f"no spectrogram: the event holds\n{after - ea.event.t_lock_s:.2f} s after the lock;\n"
+                 f"two {SEGMENT_S:g} s segments are needed"])
     marks = event_marks(ea.event)
     sl = slice(ea.event.i_lock, ea.event.i_end)
     spans = {RING: value_span(f["ring_speed_radps"].to_numpy()[sl], ea.model.ring_speed_radps),

@@ -44,7 +44,7 @@ def test_payload_matrix_pads_and_keeps_lengths():
 
 def test_truncated_blf_keeps_frames_and_says_where_it_stopped():
     full = read_frames(SAMPLES / "tire2_v10.blf")
-    with pytest.warns(TruncatedLogWarning, match=r"keeping the \d+ frames read \(the last at t = [\d.]+ s into the log \(2026-"):
+    with pytest.warns(TruncatedLogWarning, match=r"the log breaks off at t = [\d.]+ s into the log \(2026-.*keeping the \d+ frames read"):
         cut = read_frames(SAMPLES / "tire2_truncated.blf")
     assert 0.3 * full.height < cut.height < full.height
 

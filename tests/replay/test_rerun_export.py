@@ -110,6 +110,32 @@ def test_each_event_states_its_answer_in_a_line_and_in_its_tab(exported):
     assert tab_name(e) == f"event 0 · v* {e.v_star_measured_mps:.2f} m/s"
 
 
+def test_a_cut_log_says_so_in_its_event_tab(tmp_path):
+    """Issue #38.1: the truncated sample's event tab says where the log breaks off (the last frame
+    python-can itself reads from the cut file), and its empty spectrogram says why it is empty."""
+    import can
+
+    out = tmp_path / "cut.rrd"
+    log = SAMPLES / "tire2_truncated.blf"
+    assert main(["export", str(log), "-o", str(out)]) == 0
+    stamps = []
+    try:
+        for msg in can.BLFReader(str(log)):
+            stamps.append(msg.timestamp)
+    except Exception:  # noqa: BLE001 -- python-can stops where the file is cut
+        pass
+    last = f"t = {stamps[-1] - stamps[0]:.3f} s into the log"
+    rrd = Rrd(out)
+    try:
+        static = rrd.static()
+    finally:
+        rrd.close()
+    text = static["/event_0/verdict:TextDocument:text"][0]
+    assert f"⚠ {log}: the log breaks off at {last}" in text.replace("\\", "")
+    (label,) = static["/event_0/ring_spectrogram/none:Points2D:labels"]
+    assert label.startswith("no spectrogram: the event holds\n") and "after the lock" in label
+
+
 def test_interrupted_export_leaves_no_file(tmp_path, monkeypatch):
     import rigreplay.replay.rerun_out.send as send
 

@@ -106,7 +106,7 @@ def test_a_cut_long_blf_still_says_where_it_stops(multi, small_groups):
     path, _ = multi
     raw = path.read_bytes()
     said = warnings_as_whole(beside(path, "cut.blf", raw[:int(len(raw) * 0.8)]))  # in the second event's rest
-    assert any("keeping the" in m and "the last at t =" in m for m in said)  # where it stopped
+    assert any("keeping the" in m and "breaks off at t =" in m for m in said)  # where it stopped
     assert small_groups["groups"] < small_groups["of"]
 
 

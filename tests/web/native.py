@@ -40,7 +40,8 @@ def xvfb_run() -> str:
     return shutil.which("xvfb-run") or pytest.skip("xvfb installed but xvfb-run is not on PATH")
 
 
-def screenshot(rrd: Path, png: Path, *, screen: str = "1600x1000", timeout_s: float = 240) -> None:
+def screenshot(rrd: Path, png: Path, *, screen: str = "1600x1000", window: str | None = None,
+               timeout_s: float = 240) -> None:
     """The viewer's first picture of ``rrd`` as it opens, in a fresh viewer state (a saved
     blueprint of an earlier run would replace the default layout) and without log notifications
     (a toast over the views)."""
@@ -52,7 +53,8 @@ def screenshot(rrd: Path, png: Path, *, screen: str = "1600x1000", timeout_s: fl
         env = {**os.environ, "HOME": home, "XDG_DATA_HOME": f"{home}/data", "XDG_CONFIG_HOME": f"{home}/config",
                "XDG_CACHE_HOME": f"{home}/cache", "RUST_LOG": "error"}
         xvfb = [xvfb_run(), "-a", "-n", str(100 + port % 4000), "-s", f"-screen 0 {screen}x24"]  # apart, too
-        r = subprocess.run([*xvfb, rerun, str(rrd), "--port", str(port), "--screenshot-to", str(png)],
+        size = ["--window-size", window] if window else []  # points (the default: 800 x 500)
+        r = subprocess.run([*xvfb, rerun, str(rrd), "--port", str(port), "--screenshot-to", str(png), *size],
                            capture_output=True, text=True, env=env, timeout=timeout_s)
     if "lacking some abilities" in r.stderr or "No suitable graphics adapter" in r.stderr:
         pytest.skip(f"the viewer finds no usable graphics adapter here: {r.stderr.strip()[-300:]}")
