@@ -19,8 +19,9 @@ from .plot2d import AXIS, PX_PER_MPS, PX_PER_PER_S, SIGMA_RANGE_PER_S, _axes, _l
 
 OVERLAY = "/overlay"
 TIMELINE_FROM_REST = "time_since_rest_s"
-ROW_PX = 56.0  # v* per test: one row per event (its name above its line)
+ROW_PX = 40.0  # v* per test: one row per event
 ROW_PX_PER_MPS = 60.0
+NAME_X = 200.0  # the names' column: its centre this far right of the axis' end (scene units)
 
 
 def _series(stream, path: str, t, y, name: str, color, *, points: bool) -> None:
@@ -100,11 +101,11 @@ def v_star_top_mps(rows) -> float:
 
 
 def v_star_bounds(rows) -> tuple[tuple[float, float], tuple[float, float]]:
-    return (-40.0, v_star_top_mps(rows) * ROW_PX_PER_MPS + 40.0), (-10.0, ROW_PX * (len(rows) + 0.3) + 40.0)
+    return (-40.0, v_star_top_mps(rows) * ROW_PX_PER_MPS + 2 * NAME_X + 20.0), (-10.0, ROW_PX * (len(rows) + 0.3) + 40.0)
 
 
 def send_v_star_per_test(stream, root: str, frame, colors: dict) -> None:
-    """One row per event, top to bottom, its name (file, event, tire) above its line: measured v*
+    """One row per event, top to bottom, its name (file, event, tire) right of it: measured v*
     (dot, capped 95 % bar), a bound (arrow from it towards where v* is), the model's v* (a ring).
     Names keep their size while the view zooms: zoom in to part rows that crowd."""
     rows = v_star_rows(frame)
@@ -125,11 +126,9 @@ def send_v_star_per_test(stream, root: str, frame, colors: dict) -> None:
 
     for i, r in enumerate(rows):
         y, color = ROW_PX * (i + 0.8), colors.get(r["tire"], AXIS)
-        drawn = [r.get(k) for k in ("v_star_measured_mps", "v_star_measured_bound_mps", "v_star_model_mps")]
-        drawn = [x for x in drawn if x is not None and np.isfinite(x)]
-        right = not drawn or np.mean(drawn) < v_hi / 2  # the name over the half of its row without data
-        add("name", [(0.75 if right else 0.25) * x1, y - 0.85 * ROW_PX],  # (drawn below its point)
-            f"{str(r['file']).rsplit('/', 1)[-1]} #{r['event']} ({r['tire']})")
+        # the name in a column right of the plot, on its row's line (a label is drawn just below its
+        # point, in points: whatever the zoom, it stays on its row and off the data)
+        add("name", [x1 + NAME_X, y - 0.3 * ROW_PX], f"{str(r['file']).rsplit('/', 1)[-1]} #{r['event']} ({r['tire']})")
         v, lo, hi = r.get("v_star_measured_mps"), r.get("v_star_measured_ci_low_mps"), r.get("v_star_measured_ci_high_mps")
         if v is not None:
             add("dot", [v * ROW_PX_PER_MPS, y], color)
