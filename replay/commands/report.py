@@ -36,15 +36,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def build(paths, opt, *, svg: bool = False, step=lambda name: None):
     """(the HTML page, its images) for ``paths`` analyzed with ``opt`` (a ``batch.BatchOptions``);
     ``step(name)`` is told as each part starts (the progress line)."""
+    import threading
+
     from ..batch import analyze_for_batch
     from ..batch_figures import kt_curves, kt_kst_planes
     from ..batch_table import summary_frame
-    from ..report.html import batch_images, document, event_images
 
+    # matplotlib's import (a fifth of a one-log report's own time) beside the first log's analysis
+    threading.Thread(target=lambda: __import__("rigreplay.replay.report.html"), daemon=True).start()
     rows, logs, images = [], [], []
     for p in paths:
         step(f"analyzing {p.name}")
         analysis, job = analyze_for_batch(str(p), opt)
+        from ..report.html import batch_images, document, event_images  # (imported meanwhile)
+
         rows.extend(job.rows)
         if analysis is not None:
             step(f"drawing {p.name}")

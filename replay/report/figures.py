@@ -20,6 +20,7 @@ PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e
 MARKS = {"brake": ("#e377c2", "brake"), "lock": ("#bcbd22", "lock"), "rest": ("#7f7f7f", "hub at rest"),
          "stop": ("#9467bd", "drum stop")}
 AFTER_LOCK = ("lock", "rest", "stop")  # the instants a plot from the lock on marks
+CHAR_IN = 0.075  # a character of a 9-10 pt DejaVu Sans label, about (a margin for a text of known length)
 
 
 def _finite(x) -> np.ndarray:
@@ -161,7 +162,7 @@ def figure4(frame, curves, *, title: str = "v* against the sidewall stiffness K_
     color = {t: PALETTE[i % len(PALETTE)] for i, t in enumerate(tires)}
     points = figure4_points(frame)
     with plt.rc_context(RC):
-        fig, ax = new_figure(PLANE_SIZE_IN, layout="constrained")
+        fig, ax = new_figure(PLANE_SIZE_IN)
         for c in distinct_curves(curves):
             ax.plot(c.kt_nm_per_rad, c.v_star_mps, color=color[c.tire], lw=1.6, zorder=2,
                     label=f"model: {', '.join(c.names)}")
@@ -188,6 +189,8 @@ def figure4(frame, curves, *, title: str = "v* against the sidewall stiffness K_
         ax.set_ylim(bottom=0.0)
         ax.set_title(title)
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+        longest = max(map(len, ax.get_legend_handles_labels()[1]), default=0)
+        fix_margins(fig, (0.85, 0.45 + CHAR_IN * longest, 0.55, 0.4))  # the legend's width, outside right
     return fig
 
 
@@ -198,7 +201,8 @@ def figure5(plane, *, title: str | None = None):
     names = ", ".join(plane.names)
     tires = list(dict.fromkeys(m.tire or plane.tire for m in plane.marks))
     with plt.rc_context(RC):
-        fig, ax = new_figure(PLANE_SIZE_IN, layout="constrained")
+        rows = -(-len(tires) // 4) if plane.marks else 0  # the legend's rows, below the plot
+        fig, ax = new_figure(PLANE_SIZE_IN, margins=(0.85, 0.2, 0.6 + (0.3 + 0.22 * rows if rows else 0.0), 0.6))
         v = np.ma.masked_invalid(plane.v_star_mps)
         ax.grid(False)
         mesh = ax.pcolormesh(plane.kst_nm_per_rad, plane.kt_nm_per_rad, v, shading="gouraud", cmap="viridis")
@@ -219,7 +223,7 @@ def figure5(plane, *, title: str | None = None):
                             xytext=(10, -4), textcoords="offset points", color="white", fontsize=9,
                             bbox={"boxstyle": "round,pad=0.2", "fc": "black", "alpha": 0.55, "lw": 0})
         if plane.marks:  # below the plot: over it, it would hide part of the plane
-            fig.legend(loc="outside lower center", ncols=min(4, len(tires)), title="events, their measured v* beside")
+            fig.legend(loc="lower center", ncols=min(4, len(tires)), title="events, their measured v* beside")
         ax.set_xscale("log")
         ax.set_yscale("log")
         for axis in (ax.xaxis, ax.yaxis):  # plain numbers: a log axis' 10^n labels are mathtext, a quarter
