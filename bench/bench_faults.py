@@ -376,7 +376,7 @@ def _signal_csv(path: Path) -> None:
 
 
 def _one_row(res):
-    rows = json.loads(res.stdout)
+    rows = json.loads(res.stdout)["rows"]  # (batch --json: the logs and the table's rows)
     return None if len({r["file"] for r in rows}) == 1 else f"{len(rows)} rows for one log"
 
 

@@ -44,6 +44,7 @@ class JobResult:
     inputs: tuple[str, ...]  # the files the job read; empty when it failed (not cached)
     rrd: bytes | None = None  # the log's .rrd when asked for: the client writes it (workers write nothing)
     traces: tuple[dict, ...] = ()  # batch_traces.to_plain of each event: the comparison's overlays
+    result: dict | None = None  # result.to_json of the log (analyze --json's object); None: unread
 
 
 class NoLogsError(ReplayError):
@@ -118,7 +119,7 @@ def cached(entry: Path) -> JobResult | None:
     try:
         doc = json.loads(entry.read_text())
         if all(_file_digest(f) == d for f, d in doc["inputs"].items()):
-            return JobResult(doc["rows"], tuple(doc["inputs"]), None, tuple(doc["traces"]))
+            return JobResult(doc["rows"], tuple(doc["inputs"]), None, tuple(doc["traces"]), doc["result"])
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
     return None
@@ -127,7 +128,8 @@ def cached(entry: Path) -> JobResult | None:
 def store(entry: Path, job: JobResult) -> None:
     if not job.inputs:
         return
-    doc = {"inputs": {f: _file_digest(f) for f in job.inputs}, "rows": job.rows, "traces": list(job.traces)}
+    doc = {"inputs": {f: _file_digest(f) for f in job.inputs}, "rows": job.rows, "traces": list(job.traces),
+           "result": job.result}
     with atomic_path(entry) as tmp:
         tmp.write_text(json.dumps(doc))
 
@@ -147,6 +149,7 @@ def analyze_for_batch(path: str, opt: BatchOptions):
     has none or cannot be read), the files it read, and with ``opt.rrd_dir`` its .rrd's bytes
     (``run_batch`` writes them there)."""
     from ..decoders.formats import manifest_path
+    from .analysis.result import to_json
     from .batch_traces import to_plain, traces_of
     from .errors import describe, user_errors
     from .logs import LogOptions, analyze_log
@@ -167,7 +170,7 @@ def analyze_for_batch(path: str, opt: BatchOptions):
     inputs = (*rec.inputs, str(manifest_path(p)), tire.source, rig.source)
     return analysis, JobResult(event_rows(str(p), analysis, warned or None),
                                tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)), rrd,
-                               tuple(to_plain(t) for t in traces_of(str(p), analysis)))
+                               tuple(to_plain(t) for t in traces_of(str(p), analysis)), to_json(analysis.summary()))
 
 
 def _rrd_bytes(analysis) -> bytes:
@@ -247,7 +250,7 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
             p = back[f.key]
             try:
                 job = f.result()
-                out[str(p)] = JobResult([_as_typed(r, p, typed) for r in job.rows], job.inputs, job.rrd, job.traces)
+                out[str(p)] = JobResult([_as_typed(r, p, typed) for r in job.rows], job.inputs, job.rrd, job.traces, job.result)
             except Exception as exc:
                 out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
             on_done(p)
@@ -289,6 +292,7 @@ class BatchResult:
     skipped: int  # up to date in the cache
     outputs: dict[str, Path]
     seconds: tuple[float, float] = (0.0, 0.0)  # the analysis phase, the outputs phase (wall)
+    logs: tuple[dict, ...] = ()  # per log, as analyze --json prints it, or its error (schema.py: UnreadLog)
 
 
 def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = BatchOptions(), workers: int = 1,
@@ -350,6 +354,7 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     named = {str(p): urls.get(str(p), str(p)) for p in paths}  # a log by the name the user gave it
     rows = [r | {"file": named[str(p)]} for p in paths for r in results[str(p)].rows]
     traces = [t | {"file": named[str(p)]} for p in paths for t in results[str(p)].traces]
+    logs = tuple(_log_json(results[str(p)], named[str(p)]) for p in paths)
     rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
     if spec is not None:  # a lab's criteria (spec.py): judged on every row, not cached with it
         from .spec import judge
@@ -360,7 +365,14 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     t1 = time.perf_counter()
     outputs = write_outputs(rows, out_dir, progress=progress, tables_only=tables_only, traces=traces)
     (out_dir / INCOMPLETE).unlink(missing_ok=True)
-    return BatchResult(rows, len(todo), len(paths) - len(todo), outputs, (t1 - t0, time.perf_counter() - t1))
+    return BatchResult(rows, len(todo), len(paths) - len(todo), outputs, (t1 - t0, time.perf_counter() - t1), logs)
+
+
+def _log_json(job: JobResult, name: str) -> dict:
+    """The log as analyze --json prints it, under the name the user gave it; or what its error row says."""
+    row = job.rows[0]
+    return job.result | {"file": name} if job.result is not None else {"file": name, "status": row["status"],
+                                                                       "error": row.get("error") or ""}
 
 
 INCOMPLETE = "INCOMPLETE"  # in a batch folder whose batch has not finished (running, failed or killed)

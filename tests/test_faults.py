@@ -74,7 +74,7 @@ def test_3_the_simulator_can_read_its_own_csv(tmp_path, capsys):
 def test_4_batch_flags_do_not_override_the_tire_a_log_names(tmp_path, capsys):
     rc, out, _ = run(capsys, "batch", str(SAMPLES / "tire1_v10.asc"), "-o", str(tmp_path / "b"), "--tire", TIRE,
                      "--no-progress", "--json", "--tables-only")
-    assert rc == 0 and json.loads(out)[0]["tire"] == "tire1"
+    assert rc == 0 and json.loads(out)["rows"][0]["tire"] == "tire1" and json.loads(out)["logs"][0]["tire"] == "tire1"
 
 
 @pytest.mark.parametrize("where", [0.1, 0.5, 0.9])
@@ -191,8 +191,9 @@ def test_15_warnings_give_log_time_and_iso_time():
 
 def test_15_a_missing_path_in_a_batch_says_so(tmp_path, capsys):
     rc, out, _ = run(capsys, "batch", str(tmp_path / "nope.blf"), "-o", str(tmp_path / "b"), "--no-progress", "--json")
-    row = json.loads(out)[0]
+    row = json.loads(out)["rows"][0]
     assert rc == 2 and row["status"] == "error" and "No such file" in row["error"]
+    assert json.loads(out)["logs"] == [{"file": row["file"], "status": "error", "error": row["error"]}]
 
 
 def test_contract_batch_exit_codes_and_fail_on(tmp_path, capsys):
@@ -419,7 +420,7 @@ def test_r2_2_a_symlink_loop_under_a_recursive_glob_ends_and_counts_each_log_onc
         assert found == [d / "tire2_v10.blf"] or found == [d / "again.blf"]
         rc, out, _ = run(capsys, "batch", f"{d}/**/*.blf", "-o", str(tmp_path / "out"), "--no-progress", "--json",
                          "--workers", "1", "--tables-only")
-    assert rc == 0 and len({r["file"] for r in json.loads(out)}) == 1
+    assert rc == 0 and len({r["file"] for r in json.loads(out)["rows"]}) == 1
 
 
 def test_r2_4_outputs_that_are_inputs_are_refused_and_the_inputs_kept(tmp_path, capsys):

@@ -120,7 +120,8 @@ def test_10_decode_and_batch_read_http_logs(site, tmp_path, capsys):
     assert rc == 0 and "6615 samples" in out, err
     rc, out, err = run(capsys, "batch", f"{url}/tire2_v10.blf", "-o", str(tmp_path / "b"), "--no-progress", "--json",
                        "--workers", "1", "--tables-only")
-    assert rc == 0 and json.loads(out)[0]["file"] == f"{url}/tire2_v10.blf", err
+    assert rc == 0 and json.loads(out)["rows"][0]["file"] == f"{url}/tire2_v10.blf", err
+    assert json.loads(out)["logs"][0]["file"] == f"{url}/tire2_v10.blf"  # the name the user gave, not the local copy
 
 
 def test_11_a_remote_manifest_naming_local_absolute_paths_reads_none_of_them(site, tmp_path, capsys):

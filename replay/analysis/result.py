@@ -111,7 +111,10 @@ def to_json(result: LogResult | EventResult) -> dict:
     """The result as JSON-ready plain data (enums as their values, tuples as lists, NaN as null),
     with the derived fields (v_star_difference_mps) included."""
     if isinstance(result, LogResult):
-        out = {f.name: _plain(getattr(result, f.name)) for f in dataclasses.fields(result) if f.name != "events"}
+        from ..schema import SCHEMA_VERSION
+
+        out = {"schema_version": SCHEMA_VERSION}  # (replay/result.schema.json: the schema it follows)
+        out |= {f.name: _plain(getattr(result, f.name)) for f in dataclasses.fields(result) if f.name != "events"}
         out["events"] = [to_json(e) for e in result.events]
         return out
     out = {f.name: _plain(getattr(result, f.name)) for f in dataclasses.fields(result)}

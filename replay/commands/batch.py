@@ -56,7 +56,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dbc", type=Path, help="DBC for CAN logs whose manifest names none")
     p.add_argument("--channels", type=Path, help="channel mapping for every log")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the summary table as JSON (one object per row)")
+    p.add_argument("--json", action="store_true", help="print each log's result (as analyze --json) and the summary "
+                                                      "table's rows as JSON (docs/results.md)")
     p.add_argument("--spec", type=Path, metavar="SPEC.toml",
                    help="a lab's pass/fail criteria per tire (v_star_max_mps, v_star_min_mps, statuses, model_agrees; "
                         "README, replay/spec.py): judged on the 95 %% interval; a spec column, a verdict line, "
@@ -88,7 +89,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         import json
 
-        print(json.dumps(res.rows, indent=2))
+        from ..schema import SCHEMA_VERSION
+
+        # each log as analyze --json prints it, and the table's rows (replay/result.schema.json: BatchOutput)
+        print(json.dumps({"schema_version": SCHEMA_VERSION, "logs": list(res.logs), "rows": res.rows}, indent=2))
     else:
         print(f"{n_files} logs ({res.analyzed} analyzed, {res.skipped} up to date), {len(res.rows)} rows, "
               f"{bad} unreadable")

@@ -1,0 +1,69 @@
+"""The JSON that programs parse (issue #40, item 1): ``analyze --json`` and ``batch --json``
+validate against the schema file shipped beside the code (jsonschema, draft 2020-12), the file is
+what the typed results say, and a batch prints for a log the very object ``analyze --json`` prints."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import jsonschema
+import pytest
+
+from rigreplay.replay.cli import main
+from rigreplay.replay.schema import SCHEMA_FILE, SCHEMA_VERSION, text
+
+from ..conftest import SAMPLES
+
+SCHEMA = json.loads(SCHEMA_FILE.read_text(encoding="utf-8"))
+
+
+def _validator(definition: str):
+    jsonschema.Draft202012Validator.check_schema(SCHEMA)
+    return jsonschema.Draft202012Validator({"$ref": f"#/$defs/{definition}", "$defs": SCHEMA["$defs"]})
+
+
+def test_the_schema_file_is_what_the_typed_results_say():
+    assert SCHEMA_FILE.read_text(encoding="utf-8") == text(), "run: python -m rigreplay.replay.schema"
+
+
+@pytest.mark.parametrize("log", ["tire2_v10.blf", "tire2_truncated.blf", "tire1_v10.asc", "tire1_coastdown.log",
+                                 "tire2_v10_protobuf.mcap"])
+def test_analyze_json_validates(log, capsys):
+    assert main(["analyze", str(SAMPLES / log), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    _validator("LogResult").validate(doc)
+    assert doc["schema_version"] == SCHEMA_VERSION
+
+
+def test_a_wrong_field_fails_validation(capsys):
+    """The schema is strict: a misspelt, missing or retyped field is an error (a parser's contract)."""
+    assert main(["analyze", str(SAMPLES / "tire2_v10.blf"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    v = _validator("LogResult")
+    for broken in ({**doc, "extra": 1}, {k: x for k, x in doc.items() if k != "tire"},
+                   {**doc, "events": [{**doc["events"][0], "v_star_measured_status": "fine"}]},
+                   {**doc, "events": [{**doc["events"][0], "v_star_measured_ci_mps": [4.6]}]}):
+        with pytest.raises(jsonschema.ValidationError):
+            v.validate(broken)
+
+
+def test_batch_json_validates_and_carries_analyzes_object(tmp_path, capsys):
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for name in ("tire2_v10.blf", "tire1_v10.asc"):
+        for suffix in ("", ".manifest.json"):
+            shutil.copy(SAMPLES / f"{name}{suffix}", logs / f"{name}{suffix}")
+    for f in ("rig.dbc", "rig.toml", "tires/tire1.toml", "tires/tire2.toml"):
+        (logs / f).parent.mkdir(exist_ok=True)
+        shutil.copy(SAMPLES / f, logs / f)
+    (logs / "broken.blf").write_bytes(b"LOGG" + bytes(300))
+    rc = main(["batch", str(logs), "-o", str(tmp_path / "out"), "--json", "--no-progress", "--tables-only",
+               "--workers", "1"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 2  # (the broken log)
+    _validator("BatchOutput").validate(doc)
+    by_file = {d["file"]: d for d in doc["logs"]}
+    assert by_file[str(logs / "broken.blf")]["status"] == "error"
+    assert main(["analyze", str(logs / "tire2_v10.blf"), "--json"]) == 0
+    alone = json.loads(capsys.readouterr().out)
+    assert by_file[str(logs / "tire2_v10.blf")] == alone  # the same object, field for field
