@@ -71,7 +71,7 @@ test: $(STAMP) $(KERNELS) test-deps
 	  wait $$wheel; check=$$?; echo "== the wheel check (.ci/wheel_check.py)"; cat $(VENV)/wheel-check.log; \
 	  [ $$suite = 0 ] || exit $$suite; [ $$check = 0 ] || { echo "the wheel check failed"; exit $$check; }
 
-# The inner loop: ruff and the tests not marked slow (tests/conftest.py SLOW), on two workers
+# The inner loop: ruff and the tests not marked slow (@pytest.mark.slow), on two workers
 # (measured here: 16.7 s; 27.5 s in one process)
 quick: $(STAMP) $(KERNELS)
 	$(VENV)/bin/ruff check .

@@ -96,69 +96,36 @@ def simulated_mf4(tmp_path_factory) -> Path:
     return _simulated(tmp_path_factory, "t.mf4")
 
 
-# Tests that take seconds each (a real cluster, a browser, whole batches in worker processes,
-# corpora): the `slow` tier. `pytest -m "not slow"` is the inner loop; `make test` runs all.
-# One list rather than a mark in every file, so the tiering is seen (and changed) in one place.
-SLOW = (
-    "tests/replay/test_spans.py::test_the_spans",
-    "tests/replay/test_spans.py::test_without",
-    "tests/replay/test_spans.py::test_an_event",
-    "tests/replay/test_dask_cluster.py::",
-    "tests/web/",
-    "tests/decoders/test_mcap_bomb.py::test_a_chunk_bomb",
-    "tests/replay/test_batch.py::",
-    "tests/replay/test_remote.py::test_batch",
-    "tests/replay/test_report.py::test_batch",
-    "tests/replay/test_report.py::test_report_command",
-    "tests/replay/test_foreign_logs.py::",
-    "tests/replay/test_cli_inspect.py::test_every_independent",
-    "tests/replay/test_cli_inspect.py::test_the_independent",
-    "tests/replay/test_cli_inspect.py::test_two_commands",
-    "tests/test_faults.py::test_4_",
-    "tests/test_faults.py::test_16_",
-    "tests/test_faults.py::test_contract_batch",
-    "tests/test_faults.py::test_15_a_missing_path_in_a_batch",
-    "tests/decoders/test_bad_input.py::test_mutated_logs",
-    "tests/replay/test_vstar_matrix.py::",
-    "tests/replay/test_fit.py::",
-    "tests/replay/test_view_connect.py::",
-    "tests/replay/test_rerun_export.py::test_live_replay",
-    "tests/test_architecture.py::test_the_built_wheel",
-    "tests/test_startup.py::",
-    "tests/replay/test_checks.py::test_strict",
-    "tests/replay/test_checks.py::test_a_ring_sampled",
-    "tests/replay/test_checks.py::test_a_ring_sensor_lagging",
-    "tests/replay/test_lock_state.py::test_model_alongside",
-    "tests/replay/test_analysis.py::test_rigid",
-    "tests/replay/test_simulator.py::test_truth_sidecar",
-    "tests/replay/test_cli_bifurcation.py::test_png_and_rrd",
-    "tests/replay/test_rerun_export.py::test_interrupted_export",
-    "tests/replay/test_rerun_export.py::test_a_gap",
-    "tests/test_faults.py::test_8_a_cut_mf4",
-    "tests/test_faults.py::test_1_export",
-    "tests/replay/test_analysis.py::test_two_events_and_no_event",
-    "tests/replay/test_logs.py::test_the_flags_win",
-    "tests/test_faults.py::test_r2_bench_faults",
-    "tests/test_faults.py::test_r2_2_",
-    "tests/test_http.py::test_10_",
-    "tests/test_http.py::test_3_",
-    "tests/test_faults.py::test_r2_7_",
-    "tests/test_faults.py::test_r2_5_writing_to_a_full_filesystem",
-    "tests/test_faults.py::test_8_mf4_layout",
-    "tests/test_faults.py::test_r2_13_",
-    "tests/replay/test_rerun_export.py::test_documented_entities",
-    "tests/replay/test_live.py::",  # buses, threads, worker processes: seconds each
-    "tests/replay/test_serve_web.py::test_a_stop_signal",
-    "tests/replay/test_rerun_export.py::test_ring_speed_equals_cantools",
-    "tests/test_startup_imports.py::",  # fresh processes, each importing the libraries it checks
-    "tests/test_http.py::test_11_",
-    "tests/replay/test_span_groups.py::",  # simulated logs read whole and in groups
-    "tests/decoders/test_mf4_blocks.py::test_a_cut_file",  # each cut file read by a child process
-    "tests/decoders/test_mf4_fallback_isolated.py::test_a_batch",
-    "tests/decoders/test_mf4_arrays.py::test_a_file_asammdf_cannot_open",
-    "tests/replay/test_rerun_export.py::test_drum_speed_in_si",
-    "tests/bench_support/test_indep_sim.py::test_a_log_decodes_back",
-)
+# The `slow` tier is marked on the tests themselves (``@pytest.mark.slow``, or ``pytestmark`` for a
+# module of them): `pytest -m "not slow"` is the inner loop, `make test` runs all. A test left
+# unmarked that takes longer than UNMARKED_LIMIT_S fails the session, named (pytest_sessionfinish):
+# the inner loop stays seconds. The limit grows with the workers beyond the cores (3 workers on 2
+# cores: each test's wall time is longer by about that much).
+UNMARKED_LIMIT_S = 2.0
+_unmarked_slow: dict[str, float] = {}
+
+
+def _limit_s(config) -> float:
+    workers = getattr(config.option, "numprocesses", None) or 1
+    workers = workers if isinstance(workers, int) else (os.cpu_count() or 1)
+    return UNMARKED_LIMIT_S * max(1.0, workers / (os.cpu_count() or 1))
+
+
+def pytest_runtest_logreport(report):
+    if report.when == "call" and report.passed and "slow" not in report.keywords:
+        if report.duration > UNMARKED_LIMIT_S:
+            _unmarked_slow[report.nodeid] = report.duration
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if hasattr(session.config, "workerinput"):
+        return  # an xdist worker: the controller hears every report and judges
+    limit = _limit_s(session.config)
+    over = {k: v for k, v in _unmarked_slow.items() if v > limit}
+    if over and exitstatus == 0:
+        lines = "\n".join(f"  {v:.1f} s  {k}" for k, v in sorted(over.items(), key=lambda kv: -kv[1]))
+        print(f"\nerror: tests over {limit:.1f} s without @pytest.mark.slow (mark them, or make them faster):\n{lines}")
+        session.exitstatus = 1
 
 
 # the longest tests (tens of seconds: a browser, a cluster, processes on a bus, the native viewer,
@@ -188,9 +155,6 @@ def pytest_collection_finish(session):
 
 
 def pytest_collection_modifyitems(config, items):
-    for item in items:
-        if item.nodeid.startswith(SLOW):
-            item.add_marker(pytest.mark.slow)
     rank = {item.nodeid: next((i for i, p in enumerate(FIRST) if item.nodeid.startswith(p)), len(FIRST))
             for item in items}
     items.sort(key=lambda item: rank[item.nodeid])  # stable: the rest keep their order

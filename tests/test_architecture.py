@@ -130,6 +130,7 @@ def test_one_spelling_of_analyze():
     assert found == []
 
 
+@pytest.mark.slow
 def test_the_built_wheel_holds_every_package_and_data_file(tmp_path):
     """What users install is the wheel, not the editable tree: every folder with an __init__.py
     below the three roots is a package in it, with every data file the packages hold (a package

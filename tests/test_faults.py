@@ -49,6 +49,7 @@ def blf():
     return raw, blf_objects(raw), read_frames(SAMPLES / "tire2_v10.blf")
 
 
+@pytest.mark.slow
 def test_1_export_of_a_truncated_log_writes_its_rrd(tmp_path, capsys):
     rc, _, err = run(capsys, "export", str(SAMPLES / "tire2_truncated.blf"), "-o", str(tmp_path / "t.rrd"))
     assert rc == 0 and (tmp_path / "t.rrd").stat().st_size > 0 and "keeping the" in err
@@ -71,6 +72,7 @@ def test_3_the_simulator_can_read_its_own_csv(tmp_path, capsys):
     assert rc == 0 and "samples" in out
 
 
+@pytest.mark.slow
 def test_4_batch_flags_do_not_override_the_tire_a_log_names(tmp_path, capsys):
     rc, out, _ = run(capsys, "batch", str(SAMPLES / "tire1_v10.asc"), "-o", str(tmp_path / "b"), "--tire", TIRE,
                      "--no-progress", "--json", "--tables-only")
@@ -189,6 +191,7 @@ def test_15_warnings_give_log_time_and_iso_time():
     assert any("s into the log (2026-11-03T10:00:04" in w for w in said)
 
 
+@pytest.mark.slow
 def test_15_a_missing_path_in_a_batch_says_so(tmp_path, capsys):
     rc, out, _ = run(capsys, "batch", str(tmp_path / "nope.blf"), "-o", str(tmp_path / "b"), "--no-progress", "--json")
     row = json.loads(out)["rows"][0]
@@ -196,6 +199,7 @@ def test_15_a_missing_path_in_a_batch_says_so(tmp_path, capsys):
     assert json.loads(out)["logs"] == [{"file": row["file"], "status": "error", "error": row["error"]}]
 
 
+@pytest.mark.slow
 def test_contract_batch_exit_codes_and_fail_on(tmp_path, capsys):
     rc, _, _ = run(capsys, "batch", str(SAMPLES / "tire1_v10.asc"), "-o", str(tmp_path / "a"), "--no-progress",
                    "--fail-on", "unstable", "--tables-only")
@@ -233,6 +237,7 @@ def test_14_a_sweep_finds_a_narrow_low_speed_band(tmp_path, tire1, rig):
     assert single == pytest.approx(0.298, abs=0.005) and swept == pytest.approx(single, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_16_killing_the_batch_ends_its_workers(tmp_path):
     import os
     import signal
@@ -288,6 +293,7 @@ def test_10_11_a_cut_dbc_and_a_cut_asc_warn(tmp_path):
     assert any("no 'End TriggerBlock' line" in w for w in said)
 
 
+@pytest.mark.slow
 def test_8_a_cut_mf4_is_a_clear_error_without_a_library_traceback(tmp_path, capsys, simulated_mf4):
     raw = simulated_mf4.read_bytes()
     (tmp_path / "cut.mf4").write_bytes(raw[: len(raw) // 2])
@@ -298,6 +304,7 @@ def test_8_a_cut_mf4_is_a_clear_error_without_a_library_traceback(tmp_path, caps
     assert f"past the end of the file (byte {len(raw) // 2})" in err and "channel layout" in err
 
 
+@pytest.mark.slow
 def test_8_mf4_layout_reasons_follow_the_block_links(tmp_path, simulated_mf4):
     from rigreplay.decoders.mf4_layout import unreadable_reason
 
@@ -408,6 +415,7 @@ def test_r2_16_a_manifest_naming_dev_zero_and_huge_files_are_refused(tmp_path, c
         one_line_error(rc, err, str(big), "more than the 16.0 MB")
 
 
+@pytest.mark.slow
 def test_r2_2_a_symlink_loop_under_a_recursive_glob_ends_and_counts_each_log_once(tmp_path, capsys):
     from rigreplay.replay.batch import expand
 
@@ -543,6 +551,7 @@ def _tmpfs(path, size: str):
 
 @pytest.mark.parametrize("argv", [["decode", "-o", "full.parquet"], ["decode", "-o", "full.csv"],
                                   ["export", "-o", "full.rrd"]])
+@pytest.mark.slow
 def test_r2_5_writing_to_a_full_filesystem_is_an_error(tmp_path, capsys, argv):
     disk = _tmpfs(tmp_path / "disk", "128k")
     try:
@@ -604,6 +613,7 @@ def _stamp(line: str, new: str) -> str:
     return stamp_time(line, new)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["asc", "csv", "log"])
 @pytest.mark.parametrize("kind", ["nan", "inf", "back", "years"])
 def test_r2_7_implausible_timestamps_are_dropped_and_said_in_decode_as_in_analyze(tmp_path, capsys, fmt, kind):
@@ -629,6 +639,7 @@ def test_r2_7_implausible_timestamps_are_dropped_and_said_in_decode_as_in_analyz
     assert 6.0 < duration < 7.0  # nothing a year away, nothing stretched
 
 
+@pytest.mark.slow
 def test_r2_7_12_an_mcap_message_at_log_time_2_63_is_dropped_and_the_rrd_verifies(tmp_path, capsys):
     sys.path.insert(0, str(ROOT / "bench"))
     from bench_faults import mcap_with_a_huge_time
@@ -657,6 +668,7 @@ def test_r2_8_a_dbc_signal_with_scale_0_is_named_at_load_and_never_decoded_to_ga
     assert not (tmp_path / "x.parquet").exists()
 
 
+@pytest.mark.slow
 def test_r2_13_bad_rows_in_a_csv_log_are_skipped_and_the_rest_kept(tmp_path):
     src = _csv_of(tmp_path)
     n_all = read_frames(src).height
@@ -742,6 +754,7 @@ def test_r2_1_a_log_that_is_a_fifo_is_refused(tmp_path, capsys):
     one_line_error(rc, err, "FIFO")
 
 
+@pytest.mark.slow
 def test_r2_bench_faults_prints_its_table_quickly(tmp_path):
     """The battery's table (bench/bench_faults.py --battery --quick) runs in the suite: 0 wrong
     successes, hangs, internal errors and inputs destroyed. Its rows where the process boundary is

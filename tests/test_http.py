@@ -98,6 +98,7 @@ def fetched(tmp_path):
                   if p.is_file() and p.name != ".fetched-from")  # (the folder's own mark: remote.REMOTE_MARK)
 
 
+@pytest.mark.slow
 def test_10_an_http_log_is_fetched_with_its_manifest_dbc_tire_and_rig(site, tmp_path, capsys):
     _, url = site
     rc, out, err = run(capsys, "analyze", f"{url}/tire2_v10.blf", "--json")
@@ -107,6 +108,7 @@ def test_10_an_http_log_is_fetched_with_its_manifest_dbc_tire_and_rig(site, tmp_
                                  "tires/tire2.toml"]
 
 
+@pytest.mark.slow
 def test_10_an_http_mcap_brings_the_tire_and_rig_files_its_metadata_names(site, tmp_path, capsys):
     _, url = site
     rc, out, err = run(capsys, "analyze", f"{url}/tire2_v10.mcap", "--json")
@@ -114,6 +116,7 @@ def test_10_an_http_mcap_brings_the_tire_and_rig_files_its_metadata_names(site, 
     assert json.loads(out)["tire"] == "tire2" and "tires/tire2.toml" in fetched(tmp_path)
 
 
+@pytest.mark.slow
 def test_10_decode_and_batch_read_http_logs(site, tmp_path, capsys):
     _, url = site
     rc, out, err = run(capsys, "decode", f"{url}/tire2_v10.blf", "-o", str(tmp_path / "x.parquet"))
@@ -124,6 +127,7 @@ def test_10_decode_and_batch_read_http_logs(site, tmp_path, capsys):
     assert json.loads(out)["logs"][0]["file"] == f"{url}/tire2_v10.blf"  # the name the user gave, not the local copy
 
 
+@pytest.mark.slow
 def test_11_a_remote_manifest_naming_local_absolute_paths_reads_none_of_them(site, tmp_path, capsys):
     root, url = site
     secret = tmp_path / "secret.toml"
@@ -141,6 +145,7 @@ def test_11_a_remote_manifest_naming_local_absolute_paths_reads_none_of_them(sit
     assert rc == 1 and "not a file beside the log" in err and "needs a DBC" in err, err
 
 
+@pytest.mark.slow
 def test_3_a_server_that_accepts_and_never_answers_times_out(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("rigreplay.replay.remote.DEFAULT_CACHE", tmp_path / "cache")
     with silent_server() as url:
@@ -150,6 +155,7 @@ def test_3_a_server_that_accepts_and_never_answers_times_out(tmp_path, capsys, m
     assert rc == 1 and "no answer within 1 s" in err and took < 20, err
 
 
+@pytest.mark.slow
 def test_10_a_refused_port_a_missing_file_and_a_missing_host_say_which(tmp_path, capsys, monkeypatch, site):
     _, url = site
     s = socket.socket()
@@ -175,6 +181,7 @@ def test_10_a_refused_port_a_missing_file_and_a_missing_host_say_which(tmp_path,
             assert said in explain("http://example.invalid/x.blf", exc)
 
 
+@pytest.mark.slow
 def test_10_without_the_http_extra_the_error_names_it(tmp_path, capsys, monkeypatch):
     import fsspec
 
@@ -196,6 +203,7 @@ class Trickle(Quiet):
             time.sleep(0.1)
 
 
+@pytest.mark.slow
 def test_a_fetch_that_never_ends_has_a_total_deadline(tmp_path, capsys):
     folder = tmp_path / "served"
     folder.mkdir()

@@ -4,6 +4,10 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 
 def test_version_names_the_rerun_sdk_the_rrd_files_are_for(capsys):
     from importlib.metadata import version

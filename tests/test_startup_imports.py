@@ -8,7 +8,11 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from .conftest import SAMPLES
+
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
 
 # libraries a command must not import unless it uses them
 VIEWER_AND_PLOTS = ("rerun", "matplotlib")

@@ -95,6 +95,7 @@ def _short_case(seed=7):
                     sensors=sensors, overshoot=True)
 
 
+@pytest.mark.slow
 def test_a_log_decodes_back_to_its_samples(tmp_path):
     import can
     import cantools
@@ -158,6 +159,7 @@ def test_steady_sliding_friction_of_each_law():
     assert np.allclose([sim.stribeck(x, near) for x in v], [sim.mu_eq(x, p) for x in v], rtol=0.06)
 
 
+@pytest.mark.slow
 def test_a_heat_fade_lowers_v_star_to_where_the_drum_meets_it():
     case = next(c for c in sim.matrix() if c.name.startswith("l04"))
     tr = sim.simulate(case)

@@ -58,6 +58,7 @@ def mutations(draw):
 
 @settings(max_examples=int(__import__("os").environ.get("RIGREPLAY_FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                   HealthCheck.too_slow])
+@pytest.mark.slow
 @given(m=mutations())
 def test_mutated_logs_raise_only_project_errors(tmp_path_factory, m):
     name, data = m

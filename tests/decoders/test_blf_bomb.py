@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import zlib
 
+import pytest
+
 from rigreplay.decoders.fast_can.blf_containers import INFLATE_MARGIN, MAX_INFLATED, _inflate_one, _salvage
 
 
+@pytest.mark.slow
 def test_a_bomb_container_stops_at_its_declared_size():
     bomb = zlib.compress(b"\0" * (300 << 20), 9)  # 300 MiB of zeros in about 300 KB
     assert len(bomb) < 1 << 20

@@ -70,6 +70,7 @@ def _bomb(compression: str, path) -> None:
     path.write_bytes(data[:at] + bytes([CHUNK]) + struct.pack("<Q", len(new)) + new + data[end:])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("compression", ["zstd", "lz4"])
 def test_a_chunk_bomb_is_cut_at_its_declared_size_and_its_messages_kept(compression, tmp_path):
     bomb = tmp_path / f"bomb_{compression}.mcap"

@@ -59,6 +59,7 @@ def test_arrays_equal_python_cans_reader_frame_for_frame(tmp_path):
     assert ours["is_remote_frame"].sum() > 10 and ours["is_error_frame"].sum() > 10 and ours["is_fd"].sum() > 10
 
 
+@pytest.mark.slow
 def test_a_file_asammdf_cannot_open_goes_to_python_can(tmp_path):
     """python-can's reader takes it (in the child process, as asammdf: tests/decoders/test_mf4_fallback_isolated.py)
     and its error is raised here."""

@@ -117,6 +117,7 @@ def test_mf4_files_of_other_projects(path):
         assert got[c].to_list() == ref[c].to_list(), c
 
 
+@pytest.mark.slow
 def test_a_cut_file_is_declined_and_reported_by_the_layout_reason(tmp_path, monkeypatch):
     """Cut before its channel layout, a file is an error at once: no child process for asammdf and
     python-can, which cannot read it either (checked on one of the cuts)."""

@@ -108,6 +108,7 @@ def test_the_cli_says_one_error_line(tmp_path, capsys, crashing_child):
     assert not (tmp_path / "out.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_batch_records_it_and_analyzes_the_good_log(tmp_path, monkeypatch, crashing_child):
     from rigreplay.replay import batch_outputs
     from rigreplay.replay.batch import run_batch

@@ -10,6 +10,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 MODULE = """
 from rigreplay.models.jit_cache import announce_compiling
 from numba import njit
@@ -61,6 +63,7 @@ def _module(tmp_path):
     return pkg
 
 
+@pytest.mark.slow
 def test_a_read_only_install_loads_the_shipped_kernels_from_the_user_cache(tmp_path):
     pkg = _module(tmp_path)
     xdg = tmp_path / "xdg"
@@ -74,6 +77,7 @@ def test_a_read_only_install_loads_the_shipped_kernels_from_the_user_cache(tmp_p
     assert sorted(p for p in os.listdir(first["path"]) if p.endswith((".nbi", ".nbc"))) == shipped
 
 
+@pytest.mark.slow
 def test_a_changed_source_is_compiled_again_not_loaded_stale(tmp_path):
     pkg = _module(tmp_path)
     xdg = tmp_path / "xdg"
@@ -83,6 +87,7 @@ def test_a_changed_source_is_compiled_again_not_loaded_stale(tmp_path):
     assert again["misses"] == 1 and again["hits"] == 0
 
 
+@pytest.mark.slow
 def test_nothing_writable_but_the_temporary_folder_still_caches(tmp_path):
     pkg = _module(tmp_path)
     (pkg / "__pycache__").write_text("a file where the cache folder would be")  # the package: not writable

@@ -63,6 +63,7 @@ def test_tire1_has_no_v_star_above_the_floor():
     assert s.v_star_model_mps == pytest.approx(truth["v_star_mps"], abs=0.05) and s.v_star_model_mps < 1.0
 
 
+@pytest.mark.slow
 def test_two_events_and_no_event():
     a, truth = _analyze("tire2_two_events.blf")
     assert [round(e.event.t_lock_s, 1) for e in a.events] == [round(e["t_lock_s"], 1) for e in truth["events"]]
@@ -90,6 +91,7 @@ def test_model_alongside_follows_the_measured_ring_and_sigma_model_is_the_growth
     assert ea.model.v_star_mps == pytest.approx(crossings(a.tire, a.rig, normal_load_n=ea.model.normal_load_n).v_star_mps)
 
 
+@pytest.mark.slow
 def test_rigid_rig_uses_the_3_state_model_and_reports_growth_from_lock(tmp_path):
     """On a rigid rig tire 2's v* (3-state) is ~11.3 m/s, above the 10 m/s test: the simulated
     oscillation grows from the lock on, and the analysis says so instead of inventing a v*."""

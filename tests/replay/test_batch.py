@@ -14,6 +14,8 @@ from rigreplay.replay.cli import main
 from ..conftest import SAMPLES
 from .rrd_read import Rrd, rrd_verify
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 
 @pytest.fixture()
 def logs(tmp_path):

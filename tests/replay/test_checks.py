@@ -63,6 +63,7 @@ def test_one_signal_for_two_roles(tire2_analysis, tmp_path):
     assert "wheel_speed_radps" in c.message and "ring_speed_radps" in c.message
 
 
+@pytest.mark.slow
 def test_a_ring_sampled_too_slowly(tmp_path):
     from rigreplay.replay.cli import main
     from rigreplay.replay.logs import analyze_log
@@ -88,6 +89,7 @@ def test_ring_and_hub_saturated_at_the_dbc_range_while_rolling():
     assert "31.42" in sat["ring_speed_radps"].message  # 300 rpm in rad/s
 
 
+@pytest.mark.slow
 def test_strict_turns_a_warning_into_exit_code_4_and_json_carries_it(tmp_path, capsys):
     import json
     import tomllib
@@ -109,6 +111,7 @@ def test_strict_turns_a_warning_into_exit_code_4_and_json_carries_it(tmp_path, c
     assert main(["analyze", log, "--strict"]) == 0
 
 
+@pytest.mark.slow
 def test_a_ring_sensor_lagging_the_hub(tmp_path):
     """The simulator's ring sensor with 4 ms of latency: the cross-correlation while rolling finds it."""
     from rigreplay.replay.cli import main

@@ -74,6 +74,7 @@ def test_a_plane_prints_its_second_axis_as_column_headers(capsys):
     assert all(len(r) == 6 for r in rows)
 
 
+@pytest.mark.slow
 def test_png_and_rrd_draw_the_plane(tmp_path, capsys):
     import io
 

@@ -142,6 +142,7 @@ def indep(tmp_path_factory):
     return indep_sim.generate(tmp_path_factory.mktemp("indep"), only=["i06_kt25000_exp50_ring500"], workers=1)
 
 
+@pytest.mark.slow
 def test_the_independent_layout_gets_its_hand_written_map(indep, tmp_path, capsys):
     name = "i06_kt25000_exp50_ring500"
     got, text = propose_map(indep / f"{name}.blf", indep / "daq_rig.dbc", tmp_path / "map.toml", capsys)
@@ -184,10 +185,12 @@ def _two_commands(folder, name, tmp_path, capsys) -> dict:
     return events[0]
 
 
+@pytest.mark.slow
 def test_two_commands_from_an_unknown_log_to_its_braking_event(indep, tmp_path, capsys):
     assert _two_commands(indep, "i06_kt25000_exp50_ring500", tmp_path, capsys)["v_star_measured_status"] == "measured"
 
 
+@pytest.mark.slow
 @needs_foreign
 def test_two_commands_on_the_foreign_corpus(tmp_path, capsys):
     assert _two_commands(FOREIGN, "f2_kt10000_lock60ms", tmp_path, capsys)["v_star_measured_status"] == "measured"

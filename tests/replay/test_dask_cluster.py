@@ -22,6 +22,8 @@ from rigreplay.replay.batch import BatchOptions, run_batch
 
 from ..conftest import SAMPLES
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 LOGS = ("tire2_v10.blf", "tire1_v10.log", "tire_stiff_v10.blf")
 
 

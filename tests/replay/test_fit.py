@@ -14,6 +14,8 @@ from rigreplay.replay.cli import main
 from ..conftest import SAMPLES
 from .rrd_read import Rrd, rrd_verify
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 RIG = str(SAMPLES / "rig.toml")
 NO_TWIST = "[roles.ring_twist_rad]\nsources = []  # the paper's rig measures no sidewall twist\n"
 

@@ -17,6 +17,8 @@ from ..conftest import ROOT
 sys.path.insert(0, str(ROOT / "bench"))
 import foreign  # noqa: E402
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 CASES = foreign.cases()
 needs_corpus = pytest.mark.skipif(not CASES, reason="../shared/foreign_logs is not on this machine")
 IDS = [c.name for c in CASES] or ["none"]

@@ -28,6 +28,8 @@ from rigreplay.replay.logs import LogOptions, analyze_log
 
 from ..conftest import ROOT, SAMPLES
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 RIGREPLAY = [sys.executable, "-m", "rigreplay.replay.cli"]
 FILES = LogOptions(dbc=SAMPLES / "rig.dbc", rig=SAMPLES / "rig.toml")
 

@@ -99,6 +99,7 @@ def test_brake_shapes_follow_their_formulas():
         assert k.brake_torque(10.0, p) == pytest.approx(1500.0, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_model_alongside_without_a_twist_channel_after_a_step_brake(tmp_path):
     """The issue's target on simulated logs without a twist channel: RMS error of the predicted
     ring speed over the first second after lock <= 30 % of the measured signal's RMS."""

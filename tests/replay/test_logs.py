@@ -5,6 +5,8 @@ from __future__ import annotations
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 
+import pytest
+
 from rigreplay.replay.logs import LogOptions, analyze_log, open_log
 
 from ..conftest import SAMPLES
@@ -34,6 +36,7 @@ def test_threads_keep_their_logs_notes_apart():
         assert set(r.notes) == (want_cut if r.path == str(CUT) else want_clean)
 
 
+@pytest.mark.slow
 def test_the_flags_win_for_one_log_and_the_logs_own_files_in_a_batch():
     other = SAMPLES / "tires/tire_stiff.toml"
     log = SAMPLES / "tire2_v10.blf"  # its manifest names tire2

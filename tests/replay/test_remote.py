@@ -37,6 +37,7 @@ def test_analyze_a_log_by_url_with_its_manifest(store, tmp_path, capsys, monkeyp
     assert fetched == ["rig.dbc", "rig.toml", "tire2.toml", "tire2_v10.blf", "tire2_v10.blf.manifest.json"]
 
 
+@pytest.mark.slow
 def test_batch_over_a_url_folder_names_rows_by_url(store, tmp_path):
     out = tmp_path / "out"
     assert main(["batch", store, "-o", str(out), "--workers", "1", "--no-progress", "--tables-only"]) == 0

@@ -91,6 +91,7 @@ def test_figure5_is_the_sweep_with_the_events_marked(analysis):
     assert any(f"{plane.marks[0].v_star_measured_mps:.2f} m/s" in t for t in texts)  # the measured v* on the plane
 
 
+@pytest.mark.slow
 def test_report_command_writes_one_html_with_every_figure(tmp_path):
     bad = tmp_path / "bad.blf"
     bad.write_bytes(b"not a log at all" * 10)
@@ -119,6 +120,7 @@ def test_report_needs_an_html_name(tmp_path, capsys):
     assert "name it .html" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_batch_writes_report_html_beside_report_md(tmp_path):
     out = tmp_path / "b"
     assert main(["batch", str(SAMPLES / "tire2_v10.blf"), str(SAMPLES / "tire_stiff_v10.blf"), "-o", str(out),
@@ -206,6 +208,7 @@ def test_report_numbers_have_one_precision_per_unit_and_n():
     assert "F<sub>z</sub> [N]" in html and '<table class="summary"' in html
 
 
+@pytest.mark.slow
 def test_batch_outputs_have_a_progress_line(tire2_analysis, tmp_path, capsys):
     from rigreplay.replay.batch_outputs import write_outputs
     from rigreplay.replay.batch_table import event_rows

@@ -36,6 +36,7 @@ def test_rrd_verifies(exported):
     assert res.returncode == 0, res.stderr
 
 
+@pytest.mark.slow
 def test_documented_entities_are_there(exported):
     _, rrd = exported
     ents = rrd.entities()
@@ -46,6 +47,7 @@ def test_documented_entities_are_there(exported):
         assert e in ents, e
 
 
+@pytest.mark.slow
 def test_ring_speed_equals_cantools_decode_of_the_log(exported):
     _, rrd = exported
     t, v = rrd.series("/signals/ring_speed_radps")
@@ -57,6 +59,7 @@ def test_ring_speed_equals_cantools_decode_of_the_log(exported):
     np.testing.assert_allclose(t, t_ref - t_ref.min() + (t[0]), atol=2e-6)  # rerun keeps ns
 
 
+@pytest.mark.slow
 def test_drum_speed_in_si_and_the_model_v_star_marker(exported):
     _, rrd = exported
     _, v = rrd.series("/signals/dyno_speed_mps")
@@ -136,6 +139,7 @@ def test_a_cut_log_says_so_in_its_event_tab(tmp_path):
     assert label.startswith("no spectrogram: the event holds\n") and "after the lock" in label
 
 
+@pytest.mark.slow
 def test_interrupted_export_leaves_no_file(tmp_path, monkeypatch):
     import rigreplay.replay.rerun_out.send as send
 
@@ -157,6 +161,7 @@ def test_export_of_a_log_without_ring_speed_says_which_role(tmp_path, capsys):
     assert not (tmp_path / "x.rrd").exists()
 
 
+@pytest.mark.slow
 def test_live_replay_streams_chunks_and_incremental_growth(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -186,6 +191,7 @@ def test_live_replay_streams_chunks_and_incremental_growth(tmp_path):
         rrd.close()
 
 
+@pytest.mark.slow
 def test_a_gap_in_the_log_is_marked_not_bridged(tmp_path):
     """Drop 0.4 s of frames from a candump log: the .rrd's lines break there and the event log says so."""
     lines = (SAMPLES / "tire1_v10.log").read_text().splitlines()

@@ -74,6 +74,7 @@ def _serve(web: int, grpc: int) -> subprocess.Popen:
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_a_stop_signal_ends_the_server_and_frees_its_ports(sig):
     web, grpc = _free_port(), _free_port()

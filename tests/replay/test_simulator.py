@@ -117,6 +117,7 @@ def test_mcap_raw_can_round_trip_through_ros2_decoder(tmp_path, tire2, rig, expe
     assert status and all(m.id == 0x18FF10F0 for m in status)
 
 
+@pytest.mark.slow
 def test_truth_sidecar_agrees_with_bifurcation_cli(capsys):
     from rigreplay.replay.cli import main
 

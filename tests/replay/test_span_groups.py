@@ -18,6 +18,8 @@ from rigreplay.replay.logs import LogOptions, analyze_log, open_log
 from ..conftest import SAMPLES
 from .test_spans import same_events
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 ONE_CONTAINER = 1  # group bytes: every container its own group
 
 

@@ -41,6 +41,7 @@ def same_events(a, b):
     return ea
 
 
+@pytest.mark.slow
 def test_the_spans_give_the_whole_logs_events_from_a_fraction_of_its_rows(multi):
     _, got = multi
     whole, spans = got["whole"], got["spans"]
@@ -68,6 +69,7 @@ def test_the_spans_give_the_whole_logs_events_from_a_fraction_of_its_rows(multi)
     assert sum(rw.dropped.values()) > 0
 
 
+@pytest.mark.slow
 def test_without_a_brake_channel_the_hub_finds_the_spans(multi, tmp_path):
     path, _ = multi
     cmap = tmp_path / "nobrake.toml"
@@ -78,6 +80,7 @@ def test_without_a_brake_channel_the_hub_finds_the_spans(multi, tmp_path):
     assert got["spans"].recording.frame.height < 0.2 * got["whole"].recording.frame.height
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["tire2_v10.blf", "tire2_truncated.blf"])
 def test_an_event_at_the_logs_start_or_end(name):
     """tire2_v10 brakes 3 s in (its span starts before the log); the truncated log ends mid-event."""

@@ -10,11 +10,15 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from rigreplay.replay.cli import main
 
 from ..conftest import SAMPLES
 from .proc_read import read_until
 from .rrd_read import Rrd
+
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
 
 
 def _free_port() -> int:

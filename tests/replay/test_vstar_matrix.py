@@ -16,6 +16,8 @@ from ..conftest import ROOT, SAMPLES
 sys.path.insert(0, str(ROOT / "bench"))
 import vstar_matrix as vm  # noqa: E402
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory):

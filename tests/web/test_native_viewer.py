@@ -18,6 +18,8 @@ AREAS = {"ring speed": (70, 195, 940, 370), "residual": (80, 472, 940, 528), "gr
          "sigma(v)": (1010, 210, 1580, 430), "spectrogram": (1010, 520, 1580, 700),
          "whole log: drum speed": (60, 835, 1580, 910)}
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 
 @pytest.mark.slow
 @pytest.mark.parametrize("log", ["tire2_two_events.blf"])

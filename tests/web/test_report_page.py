@@ -8,10 +8,14 @@ import json
 import shutil
 import subprocess
 
+import pytest
+
 from rigreplay.replay.batch import run_batch
 
 from ..conftest import SAMPLES
 from .test_web_viewer import HERE, NODE_HOME, _chromium, _puppeteer
+
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
 
 
 def test_the_report_page_warns_sorts_and_filters(tmp_path):

@@ -21,6 +21,8 @@ from PIL import Image
 from ..conftest import SAMPLES
 from .native import content
 
+pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
+
 HERE = Path(__file__).resolve().parent
 NODE_HOME = Path.home() / ".cache" / "rigreplay-webtest"  # node_modules live here, not in the repo
 W, H = 1600, 1000  # the page's size, CSS px
