@@ -46,6 +46,8 @@ def blf_short(reader, path: Path) -> str | None:
 
 
 def asc_cut(reader, path: Path) -> str | None:
+    """Why an ASC log that read without error is incomplete (no 'End TriggerBlock' in its last
+    256 bytes), or None when it is whole."""
     from .fast_can.asc import asc_cut
 
     with open(path, "rb") as f:
@@ -66,6 +68,7 @@ def first_line(text: str) -> str:
 
 
 def no_preamble(text: str) -> str:
+    """A candump log's lines need no header before them: the empty text."""
     return ""
 
 

@@ -311,9 +311,12 @@ class SignalDecoder:
                 data[which < 0])
 
     def add(self, raw: RawFrames) -> None:
+        """Decodes one batch of frames: ``prepare`` then ``add_prepared``."""
         self.add_prepared(self.prepare(raw))
 
     def add_prepared(self, batch: _Prepared) -> None:
+        """Decodes a batch ``prepare`` matched into each message's block, tallying the steps of
+        the messages tallied, and counts frames too short for their message and ids not in the DBC."""
         for name, n in batch.present.items():
             self.present[name] = self.present.get(name, 0) + n
         raw = batch.raw

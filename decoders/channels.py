@@ -78,17 +78,21 @@ class Source:
     sign: float = 1.0
 
     def describe(self) -> str:
+        """The source as a recording and its messages name it: ``CAN signal M.S`` or ``MCAP <topic> field <f>``."""
         return f"CAN signal {self.signal}" if self.signal else f"MCAP {self.topic} field {self.field}"
 
 
 @dataclass(frozen=True)
 class ChannelMap:
+    """A channel mapping as loaded: each role's candidate sources in the order they are tried,
+    and the file it came from."""
     roles: dict[str, tuple[Source, ...]]
     source: str  # the file it came from
     own_roles: frozenset[str] = frozenset()  # roles the user's file maps (checked first in errors)
 
     @property
     def required(self) -> list[str]:
+        """The roles every log must map (``ROLES`` marked required)."""
         return [r for r, spec in ROLES.items() if spec.required]
 
 

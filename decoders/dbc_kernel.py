@@ -45,9 +45,11 @@ class MessageLayout:
 
     @property
     def out_names(self) -> list[str]:
+        """The names of the signals written out, in the order of their output rows."""
         return [n for n, r in sorted(zip(self.names, self.out_row.tolist(), strict=True), key=lambda x: x[1]) if r >= 0]
 
     def arrays(self):
+        """The layout's arrays in the order the compiled ``decode_rows`` takes them."""
         return (self.first_bit, self.length, self.little, self.kind, self.scale, self.offset, self.need,
                 self.parent, self.mux_ids, self.mux_from, self.out_row)
 

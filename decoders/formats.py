@@ -59,6 +59,7 @@ class CanFormat:
 
     @property
     def compiled(self) -> bool:
+        """Whether a compiled reader (of the bytes, in batches, or by path) reads the format."""
         return self.whole is not None or self.batches is not None or self.by_path is not None
 
 
@@ -86,6 +87,8 @@ CAN_FORMATS = {f.base: f for f in (
 
 @dataclass(frozen=True)
 class LogFormat:
+    """One log format as a suffix names it: its family, the suffix as written and without
+    ``.gz``, where its metadata lies and whether it carries raw CAN frames."""
     family: str  # "can" or "mcap"
     suffix: str  # as written: ".blf", ".asc.gz", ".mcap"
     base: str  # without ".gz"
@@ -99,6 +102,7 @@ class LogFormat:
 
     @property
     def gz(self) -> bool:
+        """Whether the log is gzipped (its suffix ends in ``.gz``)."""
         return self.suffix.endswith(".gz")
 
 
@@ -109,12 +113,14 @@ def log_suffix(path: Path) -> str:
 
 
 def can_read_suffixes() -> set[str]:
+    """Every suffix python-can reads a CAN log of (its ``MESSAGE_READERS``)."""
     from can.io.player import MESSAGE_READERS
 
     return set(MESSAGE_READERS)
 
 
 def can_write_suffixes() -> set[str]:
+    """The suffixes python-can writes that the simulator offers (the formats ``written``)."""
     from can.io.logger import MESSAGE_WRITERS
 
     return {s for s in MESSAGE_WRITERS if (CAN_FORMATS.get(s) or CanFormat(s)).written}

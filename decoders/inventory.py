@@ -119,6 +119,7 @@ class TopicInfo:
 
 @dataclass(frozen=True)
 class Inventory:
+    """What one log holds, as ``rigreplay inspect`` prints it: CAN ids (with signals) or MCAP topics."""
     path: str
     family: str  # "can" or "mcap"
     dbc: str | None

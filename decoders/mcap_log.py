@@ -62,6 +62,7 @@ class RawMessage:
 
 @dataclass(frozen=True)
 class McapLog:
+    """An MCAP file read: each topic's frame (``t_s`` in s), the metadata and any raw CAN frames."""
     topics: dict[str, pl.DataFrame]  # topic -> t_s + one column per (flattened) field
     metadata: dict[str, dict[str, str]]
     can_frames: pl.DataFrame | None  # raw CAN frames found on CAN_FRAME_SCHEMAS topics

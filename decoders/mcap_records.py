@@ -28,6 +28,7 @@ class MessageBatch:
     raw: bytes
 
     def take(self, mask) -> MessageBatch:
+        """The messages where ``mask`` is true, as a batch on the same ``raw`` bytes."""
         return MessageBatch(self.channel_id[mask], self.sequence[mask], self.log_time[mask], self.publish_time[mask],
                             self.start[mask], self.end[mask], self.raw)
 
@@ -190,6 +191,8 @@ PIECE = 1 << 16  # inflated this much at a time
 
 
 def inflate_limit(size: int) -> int:
+    """The most bytes a chunk declaring ``size`` inflated bytes may inflate to before it is cut
+    (twice its size or a margin over it, never beyond ``MAX_INFLATED``)."""
     return min(max(2 * size, size + INFLATE_MARGIN), MAX_INFLATED)
 
 

@@ -61,6 +61,7 @@ class Field:
 
     @property
     def n_bytes(self) -> int:
+        """The bytes from ``byte_offset`` the value spans."""
         return (self.bit_offset + self.bit_count + 7) // 8
 
 
@@ -105,6 +106,8 @@ class Blocks:
             at + length
 
     def text(self, at: int) -> str | None:
+        """The text of the ``##TX`` block at ``at`` (up to its first NUL), None for a null link;
+        ``Declined`` if no such block is there."""
         if not at:
             return None
         _, _, start, end = self.block(at, b"##TX")

@@ -30,6 +30,8 @@ class StepTally:
         self._held: list[np.ndarray] = []  # the times before the period is known (a few batches at most)
 
     def add(self, t_s: np.ndarray) -> None:
+        """Counts the steps of the next batch of times ``t_s`` (s, in log order); the first batches are
+        held until ``HOLD_STEPS`` steps give the period."""
         if not t_s.size:
             return
         if np.isnan(self.first_s):

@@ -29,12 +29,15 @@ class Jitter:
     counter: bool = False  # the sample numbers came from the message's frame counter (decoders/counters.py)
 
     def describe(self) -> str:
+        """The stamps' look in one line: the bunched share, the spread and the largest hole, in ms."""
         return (f"{100 * self.bunched_share:.0f} % of the steps under a tenth of the {1e3 * self.period_s:.3g} ms period, "
                 f"spread {1e3 * self.spread_s:.3g} ms, holes up to {1e3 * self.largest_step_s:.3g} ms")
 
 
 @dataclass(frozen=True)
 class JitterOptions:
+    """The thresholds ``inspect`` and the rebuild judge a channel's stamps by (shares of the period,
+    counts of samples, ``gap_s`` in s)."""
     max_bunched_share: float = 0.05  # more steps than this under period / 10: stamped on arrival, bunched
     max_spread: float = 0.15  # steps spread (1.4826 MAD) wider than this share of the period: on arrival, or aperiodic
     # (a DAQ's own jitter: 35 us on a 0.5 ms period, 7 %, in the independent generator; a loaded receiver: 20 %)
@@ -55,6 +58,8 @@ def _period(d: np.ndarray) -> float:
 
 
 def inspect(t: np.ndarray, opt: JitterOptions | None = None) -> Jitter:
+    """What the stamps ``t`` (s) of one channel look like: their period, bunched share, spread and
+    largest step (steps of a pause left out); the period NaN with fewer than 8 steps."""
     opt = opt or JitterOptions()
     d = np.diff(t)
     d = d[d < opt.gap_s]  # a pause (a gap, the space between a long log's spans) is not a step

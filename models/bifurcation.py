@@ -65,6 +65,8 @@ def speed_grid(v_min_mps: float, v_max_mps: float, n: int) -> np.ndarray:
 
 
 def crossings_packed(p, tab, *, v_min_mps=V_MIN_MPS, v_max_mps=V_MAX_MPS, n_grid=N_GRID, xtol_mps=1e-9) -> Crossings:
+    """``crossings`` on packed parameters ``p`` and table ``tab``: every sign change of sigma on an
+    ``n_grid`` speed grid (m/s) polished with ``brentq`` to ``xtol_mps``, with the frequency at v*."""
     from scipy.optimize import brentq
 
     v = speed_grid(v_min_mps, v_max_mps, n_grid)

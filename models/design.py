@@ -19,6 +19,8 @@ from .system import KERNEL_PARAMETERS, with_value
 
 @dataclass(frozen=True)
 class Design:
+    """What ``solve`` found: every value of parameter ``name`` in ``range_`` that puts v* at the target
+    (m/s), and the span of v* met in the range."""
     name: str
     target_v_star_mps: float
     values: tuple[float, ...]  # every value in the range that puts v* at the target
@@ -27,6 +29,8 @@ class Design:
 
 
 def current_value(tire: Tire, rig: Rig, name: str) -> float:
+    """The value parameter ``name`` has in ``tire`` or ``rig`` (a tire with a table: its stiffness at zero
+    twist, N m/rad); ``ParameterError`` if the model does not read it."""
     owner = {kp.name: kp.owner for kp in KERNEL_PARAMETERS}.get(name)
     if owner is None:
         with_value(tire, rig, name, 1.0)  # the error that lists what can be varied

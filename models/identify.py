@@ -41,6 +41,8 @@ class DrumEvent:
 
 @dataclass(frozen=True)
 class FrictionFit:
+    """The friction of a set of tests: mean mu_s and mu_c, their spread, each test's (mu_s, mu_c) and
+    the rms residual of the drum speed (m/s)."""
     mu_s: float
     mu_c: float
     mu_s_sd: float  # spread over the tests (0 for one test: then the fit's standard error)
@@ -163,6 +165,7 @@ class FrictionEventFit:
     n_samples: int
 
     def se(self, name: str) -> float:
+        """The standard error of free parameter ``name`` (from the fit's covariance)."""
         return float(np.sqrt(self.covariance[self.free.index(name), self.free.index(name)]))
 
 

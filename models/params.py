@@ -43,6 +43,7 @@ class ParameterCovariance:
     covariance: tuple[tuple[float, ...], ...]
 
     def matrix(self):
+        """The covariance as an (n, n) numpy array, in the order of ``parameters``."""
         import numpy as np
 
         return np.array(self.covariance, float)
@@ -98,6 +99,7 @@ class Rig:
 
     @property
     def model_states(self) -> int:
+        """The model's number of states: 3 for a rigid suspension, 5 for a compliant one."""
         return SUSPENSIONS[self.suspension]
 
 

@@ -82,6 +82,8 @@ SLIP_WINDOW_S = 1.0  # stiction: a slipping hub must stick again within this tim
 
 @dataclass(frozen=True, kw_only=True)
 class RigTestPlan:
+    """How ``run_test`` runs a test: speeds, phase times (s), the brake's shape and torque (N m), the
+    sample rate of the truth and the lock model with its parameters."""
     v0_mps: float = 10.0
     spin_up_s: float = 2.0
     settle_s: float = 1.0
@@ -107,6 +109,8 @@ class RigTestPlan:
 
 @dataclass(frozen=True)
 class RigTestTruth:
+    """What a simulated test did: the states on ``t_s``, the phases, the brake torque (N m), the load (N),
+    the times of switch, brake, lock and rest (s), and whether the brake held."""
     t_s: np.ndarray
     y: np.ndarray  # (n, 6); hub angle is re-referenced at lock
     phase: np.ndarray  # PHASES codes
@@ -297,6 +301,7 @@ def _hold_stiction(p, tab, y_lock, ap, t_max, grid, plan, rig):
 
 @dataclass(frozen=True)
 class LockModel:
+    """How the hub comes to rest (``approach``) and how the locked wheel is held (``hold``)."""
     approach: Callable[..., Approach]  # road-load and braking up to the hub's rest
     hold: Callable  # the locked wheel until the drum rests
 

@@ -31,18 +31,22 @@ class SimulationResult:
 
     @property
     def success(self) -> bool:
+        """Whether the integration ended without failure (``status >= 0``)."""
         return self.status >= 0
 
     @property
     def ring_speed_radps(self) -> np.ndarray:
+        """The ring's speed on ``t_s`` (rad/s)."""
         return self.y[:, k.W_R]
 
     @property
     def hub_speed_radps(self) -> np.ndarray:
+        """The hub's (wheel's) speed on ``t_s`` (rad/s)."""
         return self.y[:, k.W_W]
 
     @property
     def dyno_speed_mps(self) -> np.ndarray:
+        """The drum's surface speed on ``t_s`` (m/s)."""
         return self.y[:, k.V]
 
 

@@ -35,6 +35,8 @@ def frozen_jacobian(v_mps: float, p: np.ndarray, tab) -> np.ndarray:
 
 @dataclass(frozen=True)
 class GrowthRate:
+    """At each drum speed ``v_mps``: the growth rate sigma (1/s, the largest eigenvalue's real part)
+    and that eigenvalue's frequency (Hz)."""
     v_mps: np.ndarray
     sigma_per_s: np.ndarray  # max Re(lambda)
     frequency_hz: np.ndarray  # |Im(lambda)| / 2 pi of that eigenvalue

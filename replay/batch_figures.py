@@ -13,6 +13,8 @@ KT_GRID_NM_PER_RAD = np.geomspace(2000.0, 80000.0, 60)
 
 @dataclass(frozen=True)
 class KtCurve:
+    """The paper's Figure 4 for one tire: the model's v* (m/s) against K_T (N m/rad) on its rig at
+    its mean measured load (N)."""
     tire: str
     kt_nm_per_rad: np.ndarray
     v_star_mps: np.ndarray  # NaN where the model has no de-stabilizing speed
@@ -21,6 +23,7 @@ class KtCurve:
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The tires the curve stands for (``tires``, or its own one)."""
         return self.tires or (self.tire,)
 
 
@@ -49,6 +52,8 @@ KT_PLANE_NM_PER_RAD = np.geomspace(2000.0, 80000.0, 28)
 
 @dataclass(frozen=True)
 class PlaneMark:
+    """One event on a ``KtKstPlane``: where its effective K_T and its rig's K_ST (N m/rad) place it,
+    and its measured v* (m/s)."""
     file: str
     kt_nm_per_rad: float  # the event's effective stiffness
     kst_nm_per_rad: float  # its rig's suspension stiffness
@@ -69,6 +74,7 @@ class KtKstPlane:
 
     @property
     def names(self) -> tuple[str, ...]:
+        """The tires the plane stands for (``tires``, or its own one)."""
         return self.tires or (self.tire,)
 
 

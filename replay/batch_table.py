@@ -19,6 +19,8 @@ from .analysis.oscillation import STATUSES
 
 @dataclass(frozen=True)
 class EventRow:
+    """What one row of the table is read from: the log's file and summary, one event's summary, the
+    analysis and the log's warnings."""
     file: str
     log: LogResult  # Analysis.summary()
     event: EventResult  # EventAnalysis.summary()
@@ -28,6 +30,7 @@ class EventRow:
 
 @dataclass(frozen=True)
 class Column:
+    """One column of the table: its name, dtype, unit and how its value is read from an ``EventRow``."""
     name: str
     dtype: str  # "str", "int" or "float"
     unit: str  # "" when none; the name carries it too
@@ -151,12 +154,15 @@ def event_rows(file: str, analysis, warnings: str | None) -> list[dict]:
 
 
 def error_row(file: str, status: str, what: str | None) -> dict:
+    """The row of a log that gave no event row: every column None but ``file``, ``status`` and
+    ``error`` (``what``)."""
     row = {c: None for c in COLUMNS}
     row.update(file=_text(str(file)), status=status, error=_text(what))
     return row
 
 
 def summary_frame(rows: list[dict]):
+    """The rows as a polars frame with the table's columns and dtypes."""
     import polars as pl
 
     dtypes = {"str": pl.Utf8, "int": pl.Int64, "float": pl.Float64}

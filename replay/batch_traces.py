@@ -19,6 +19,8 @@ MAX_POINTS = 3000  # ring-speed samples per event kept for the overlay
 
 @dataclass(frozen=True)
 class EventTrace:
+    """What a batch keeps of one event's series: the ring speed (rad/s) from the hub's rest, and the
+    measured and model growth rates (1/s) at each window's drum speed (m/s), times in s."""
     file: str
     tire: str
     event: int
@@ -31,6 +33,7 @@ class EventTrace:
 
     @property
     def label(self) -> str:
+        """The event as a legend names it: ``<log name> #<event> (<tire>)``."""
         from pathlib import Path
 
         return f"{Path(self.file).name} #{self.event} ({self.tire})"
@@ -69,6 +72,7 @@ def event_trace(file: str, analysis, ea) -> EventTrace:
 
 
 def traces_of(file: str, analysis) -> tuple[EventTrace, ...]:
+    """The traces of every event of an analyzed log (``analysis``: an ``analyze.Analysis``)."""
     return tuple(event_trace(file, analysis, ea) for ea in analysis.events)
 
 
@@ -82,6 +86,7 @@ def to_plain(trace: EventTrace) -> dict:
 
 
 def from_plain(doc: dict) -> EventTrace:
+    """An ``EventTrace`` back from ``to_plain``'s form (None as NaN)."""
     arrays = {f.name for f in fields(EventTrace) if f.type == "np.ndarray"}
     return EventTrace(**{k: np.asarray([np.nan if v is None else v for v in doc[k]], float) if k in arrays else doc[k]
                          for k in (f.name for f in fields(EventTrace))})

@@ -54,6 +54,8 @@ class Parser(argparse.ArgumentParser):
     ``error: <what>`` (and where to read more) on stderr, exit status 1."""
 
     def error(self, message: str):
+        """Exits with status 1 and ``error: <message>`` on stderr; a mistyped command gets the nearest
+        one suggested."""
         import difflib
         import re
 
@@ -81,6 +83,8 @@ class MainParser(Parser):
     while parsing (a fetched log's) print as the CLI's one-line warnings."""
 
     def parse_known_args(self, args=None, namespace=None):
+        """Sets ``--timeout`` (s; an error unless a number > 0) before parsing the arguments, and
+        shows warnings as the CLI's lines."""
         import math
 
         from .remote import set_timeout
@@ -126,6 +130,8 @@ class VersionAction(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``rigreplay`` parser: the common options, ``--version`` and one subparser per command of
+    ``COMMANDS`` (its module's ``add_arguments``; ``run`` as ``_run``)."""
     parser = MainParser(
         prog="rigreplay",
         description="Replay locked-wheel braking tests from tire-rig logs beside the torsional-oscillation "

@@ -23,6 +23,8 @@ def user_errors() -> tuple[type[BaseException], ...]:
 
 
 def describe(exc: BaseException) -> str:
+    """How the CLI prints an error: ``<file>: <what>`` for an ``OSError`` naming a file (with a
+    recording still being written beside it, if any), else the error's text."""
     if isinstance(exc, OSError) and exc.filename is not None:
         return f"{exc.filename}: {exc.strerror or exc}{_being_recorded(exc)}"
     return str(exc)

@@ -53,6 +53,8 @@ IDENTIFIABLE_REL_SD = 0.3
 
 @dataclass(frozen=True)
 class EventData:
+    """One event a fit uses: its log and index, the recording, its sample indices (lock, rest, end)
+    and the ring sensor's response."""
     log: str
     index: int
     recording: Recording
@@ -64,6 +66,8 @@ class EventData:
 
 @dataclass(frozen=True)
 class Parameter:
+    """What the fit made of one parameter: ``fitted``, ``fixed`` or ``not_identifiable``, its value
+    and 1-sigma ``sd``, why, and the value per event."""
     name: str
     state: str  # "fitted", "fixed" or "not_identifiable"
     value: float
@@ -73,11 +77,14 @@ class Parameter:
 
     @property
     def ci95(self) -> tuple[float, float] | None:
+        """The 95 % interval, value +- 1.96 sd, or None without an sd."""
         return None if self.sd is None else (self.value - 1.96 * self.sd, self.value + 1.96 * self.sd)
 
 
 @dataclass(frozen=True)
 class FitResult:
+    """A fit: each parameter's state, the fitted tire, the covariance of the fitted values, the
+    per-event fits, K_T at lock (N m/rad), the drum's rms residual (m/s) and what was skipped."""
     parameters: dict[str, Parameter]
     tire: Tire  # the starting tire with the fitted values
     covariance_names: tuple[str, ...]
@@ -92,6 +99,7 @@ class FitResult:
 
 
 def parse_free(text: str) -> tuple[str, ...]:
+    """The parameter names of ``--free`` (comma separated); ``ArgumentError`` for none or an unknown one."""
     names = tuple(x.strip() for x in text.split(",") if x.strip())
     bad = [x for x in names if x not in PARAMETERS]
     if bad or not names:

@@ -18,6 +18,8 @@ from .analysis.result import Status
 
 @dataclass(frozen=True)
 class VStarShift:
+    """One fitted event's v* (m/s): measured (with its interval), and the model's with the starting and
+    the fitted tire."""
     log: str
     event: int
     measured_mps: float | None
@@ -27,6 +29,7 @@ class VStarShift:
     away: bool  # the fit moved the model's v* away from the measured one (beyond the measured interval)
 
     def describe(self) -> str:
+        """The shift in one line, with a warning when the fit moved the model away from the measurement."""
         def num(x):
             return "none" if x is None else f"{x:.2f} m/s"
 
@@ -40,6 +43,8 @@ class VStarShift:
 
 
 def assumptions(res, rig) -> list[str]:
+    """What the fit ``res`` took from the tire and ``rig`` files instead of the data, one line each
+    (with the bristle sensitivity when K_T or C_T was fitted)."""
     fitted = {x for x, p in res.parameters.items() if p.state == "fitted"}
     out = []
     if fitted & {"mu_s", "mu_c", "vs", "alpha"}:

@@ -52,6 +52,8 @@ def fitted_tire_toml(source: Path, res: FitResult, logs: list[Path]) -> str:
 
 
 def fit_json(res: FitResult, logs: list[Path], tire_file: Path) -> dict:
+    """The fit's JSON document: the logs and tire file, every parameter's state, value, sd and 95 %
+    interval, the covariance, the residual, and the torsion fit of each event."""
     params = {}
     for x in PARAMETERS:
         p = res.parameters[x]

@@ -24,12 +24,15 @@ MU_ASSUMED = 0.8  # the locked tire's friction coefficient assumed for the drum-
 
 @dataclass(frozen=True)
 class Hint:
+    """One start value for a template's key, and how it was found (for the file's comment)."""
     key: str  # the template's key
     value: float
     how: str  # how it was found, for the file's comment
 
 
 def radius_hint(rec, events) -> Hint | None:
+    """``radius_m``: the median drum / wheel speed ratio (m) while rolling freely before the first
+    event's brake; None without the speeds or 20 such samples."""
     f = rec.frame
     if not events or "wheel_speed_radps" not in f.columns or "dyno_speed_mps" not in f.columns:
         return None
@@ -54,6 +57,7 @@ def _locked(rec, events, role: str):
 
 
 def load_hint(rec, events) -> Hint | None:
+    """``normal_load_n``: the median measured F_z (N) over the events' locked phases; None without it."""
     parts = _locked(rec, events, "normal_load_n")
     if not parts:
         return None
@@ -62,6 +66,8 @@ def load_hint(rec, events) -> Hint | None:
 
 
 def drum_mass_hint(rec, events, normal_load_n: float | None) -> Hint | None:
+    """``drum_mass_kg``: F_z / the locked drum's deceleration, times ``MU_ASSUMED`` (a hint only);
+    None without a load or a measurable deceleration."""
     parts = _locked(rec, events, "dyno_speed_mps")
     if not parts or normal_load_n is None:
         return None

@@ -36,6 +36,8 @@ from .analysis.analyze import DEFAULT_OPTIONS, Analysis, AnalysisOptions, analyz
 
 @dataclass(frozen=True)
 class LogOptions:
+    """The files flags name for a log (tire, rig, DBC, channel map), whether the flags win over the
+    log's own, the analysis options and how a long log is read."""
     tire: str | Path | None = None  # TIRE.toml
     rig: str | Path | None = None  # RIG.toml
     dbc: str | Path | None = None

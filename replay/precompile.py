@@ -22,6 +22,7 @@ from pathlib import Path
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Compiles and caches the kernels by running the pipeline on short simulated logs; the exit status."""
     import argparse
 
     ap = argparse.ArgumentParser(prog="python -m rigreplay.replay.precompile", description=__doc__.split("\n")[0])

@@ -47,6 +47,7 @@ def set_timeout(seconds: float) -> None:
 
 
 def is_url(text: str) -> bool:
+    """Whether ``text`` names a URL (``scheme://...``), not a local path."""
     return bool(URL.match(str(text)))
 
 

@@ -45,6 +45,7 @@ class TerminalSafe:
         self._stream = stream
 
     def write(self, text: str) -> int:
+        """Writes ``text`` with control characters escaped and URL secrets redacted; returns its length."""
         # (a file name's undecodable bytes, held as lone surrogates, shown as escapes, not an encoding error)
         safe = redact_urls(for_terminal(text)).encode("utf-8", "backslashreplace").decode("utf-8")
         self._stream.write(safe)

@@ -99,6 +99,7 @@ def schema() -> dict:
 
 
 def text() -> str:
+    """The schema as the JSON text of its file (indented, ending in a newline)."""
     return json.dumps(schema(), indent=2, ensure_ascii=False) + "\n"
 
 

@@ -32,6 +32,8 @@ PASS, FAIL, UNKNOWN, NOT_JUDGED = "pass", "fail", "unknown", "not judged"
 
 @dataclass(frozen=True)
 class Criterion:
+    """One criterion of a spec: its TOML key, the type its value must have, the judge of a row
+    (``(row, value) -> (verdict, why)``) and its help text."""
     key: str
     kind: type  # what the TOML value must be
     judge: Callable[[dict, object], tuple[str, str]]  # (row, value) -> (verdict, why)
@@ -106,10 +108,12 @@ SCOPE = {"normal_load_n"}  # keys that choose the events judged, not criteria
 
 @dataclass(frozen=True)
 class Spec:
+    """A loaded spec: its file and each tire's criteria (``"*"``: every tire's)."""
     source: str
     tires: dict[str, dict]  # tire name or "*" -> its criteria (and scope)
 
     def for_tire(self, tire: str | None) -> dict:
+        """The criteria for ``tire``: those for every tire, updated with the tire's own."""
         return {**self.tires.get("*", {}), **self.tires.get(tire or "", {})}
 
 

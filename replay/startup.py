@@ -181,6 +181,7 @@ def frozen_library_imports() -> None:
 
 
 def prepare() -> None:
+    """Sets up the process before any numerical library is imported: every measure of the module doc."""
     portable_kernels()
     single_threaded_blas()
     no_huge_page_advice()

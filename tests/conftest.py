@@ -112,9 +112,9 @@ def _limit_s(config) -> float:
 
 
 def pytest_runtest_logreport(report):
-    if report.when == "call" and report.passed and "slow" not in report.keywords:
-        if report.duration > UNMARKED_LIMIT_S:
-            _unmarked_slow[report.nodeid] = report.duration
+    if report.when == "call" and report.passed and "slow" not in report.keywords \
+            and report.duration > UNMARKED_LIMIT_S:
+        _unmarked_slow[report.nodeid] = report.duration
 
 
 def pytest_sessionfinish(session, exitstatus):

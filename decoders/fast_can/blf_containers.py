@@ -210,6 +210,7 @@ class DirectGroup:
         return cls(bodies, pool, buffer, sizes)
 
     def intact(self) -> bool:
+        """Whether every container of the group inflated whole (waits for the threads)."""
         if not isinstance(self.ok, list):
             self.ok = [x for chunk in self.ok for x in chunk]
         return all(self.ok)
@@ -272,6 +273,8 @@ class GroupIndex:
         self.complete = False
 
     def add(self, start: GroupStart, t_s: np.ndarray) -> None:
+        """Records one group's start and the first and last finite time of its frames, ``t_s`` in
+        seconds (NaN when it has none)."""
         t = t_s[np.isfinite(t_s)]
         self.starts.append(start)
         self.first_s.append(float(t.min()) if t.size else np.nan)

@@ -50,6 +50,7 @@ class Rows:
 
     @property
     def n(self) -> int:
+        """The number of records in the block."""
         return self.matrix.shape[1 if self.transposed else 0]
 
     def bytes_of(self, lo: int, hi: int) -> np.ndarray:

@@ -23,11 +23,13 @@ class Latency:
         self.counts = np.zeros(int(top_s * 1000) + 1, np.int64)
 
     def add(self, bus_t_s, now_s: float) -> None:
+        """Counts the latency of each frame of a flush: ``now_s`` less its bus time ``bus_t_s`` (s), in 1 ms bins."""
         if bus_t_s is not None and bus_t_s.size:
             ms = np.clip(((now_s - bus_t_s) * 1000).astype(np.int64), 0, self.counts.size - 1)
             self.counts += np.bincount(ms, minlength=self.counts.size)
 
     def percentile_ms(self, q: float) -> float | None:
+        """The ``q`` th percentile of the latencies counted (ms, the bin's upper edge), None before any."""
         n = int(self.counts.sum())
         if not n:
             return None
@@ -94,6 +96,8 @@ def _sink(args, stream, blueprint):
 
 
 def run_live(args) -> int:
+    """``live``: opens the bus, the recorder and the viewer's sink, runs the session until it is
+    stopped and says what happened; exit status 0, ``BusError`` if the bus went away."""
     from ...decoders.can_signals import load_dbc
     from ...decoders.channels import load_map
     from ...models import load_rig, load_tire

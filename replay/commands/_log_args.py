@@ -8,6 +8,8 @@ from . import _types as T
 
 
 def add_log_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments of a command that analyzes one log: the log, ``--tire``, ``--rig``, ``--dbc``,
+    ``--channels`` and ``--strict``."""
     p.add_argument("log", type=T.log_path, metavar="LOG",
                    help="rig log: CAN (.blf .asc .log .trc .csv .mf4 .db, .gz) or .mcap; a path or a URL fsspec reads "
                         "(file://, s3://, https://, ...)")
@@ -52,6 +54,8 @@ def strict_code(args, analysis) -> int:
 
 
 def print_summary(analysis) -> None:
+    """The analysis in a few lines on stdout: the log, then each event's lock, load and v* (measured
+    and model), then the notes."""
     from ..analysis.result import measured_text, model_text
 
     s = analysis.summary()

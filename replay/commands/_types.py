@@ -17,6 +17,7 @@ def _number(text: str) -> float:
 
 
 def positive(text: str) -> float:
+    """A finite number > 0."""
     x = _number(text)
     if not x > 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
@@ -24,6 +25,7 @@ def positive(text: str) -> float:
 
 
 def non_negative(text: str) -> float:
+    """A finite number >= 0."""
     x = _number(text)
     if x < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
@@ -62,6 +64,7 @@ def whole_positive(text: str) -> int:
 
 
 def port(text: str) -> int:
+    """A TCP port, 1..65535."""
     n = natural(text)
     if not 0 < n < 65536:
         raise argparse.ArgumentTypeError(f"must be a port in 1..65535, got {text!r}")
@@ -72,6 +75,7 @@ RERUN_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
 
 
 def viewer_url(text: str) -> str:
+    """A Rerun viewer's address (``rerun://``, ``rerun+http://`` or ``rerun+https://``), or empty."""
     if text and not text.startswith(RERUN_SCHEMES):
         raise argparse.ArgumentTypeError(f"a viewer address starts with one of {', '.join(RERUN_SCHEMES)} "
                                          f"(e.g. rerun+http://127.0.0.1:9876/proxy), got {text!r}")

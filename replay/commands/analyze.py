@@ -37,11 +37,14 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``analyze``: the log's arguments and ``--json``."""
     add_log_arguments(p)
     p.add_argument("--json", action="store_true", help="print the results as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
+    """``analyze``: analyzes the log and prints the summary (or its JSON); exit status 0, 4 with
+    ``--strict`` when anything warned."""
     from ..analysis.result import to_json
 
     analysis, _ = analyze_args(args)

@@ -41,6 +41,8 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``batch``: the inputs, the output folder, the workers or cluster, the files for logs that name
+    none, the outputs wanted, ``--spec`` and ``--fail-on``."""
     p.add_argument("inputs", nargs="+", metavar="PATH_OR_GLOB", help="log files, folders (recursive) or globs")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR")
     p.add_argument("--workers", type=T.whole_positive, default=None, metavar="N",
@@ -69,6 +71,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``batch``: analyzes every log into the summary table and report in the output folder; exit
+    status 0, 2 when no log was found or one could not be read, 3 when the spec or ``--fail-on`` fails."""
     from ..batch import BatchOptions, NoLogsError, default_workers, run_batch
     from ..batch_table import FAIL_ON
     from ..spec import load_spec

@@ -29,6 +29,7 @@ examples:
 
 
 def parse_sweep(text: str) -> tuple[str, np.ndarray]:
+    """``NAME=LO:HI:N`` -> (name, N values from LO to HI, evenly spaced); an ``ArgumentTypeError`` else."""
     import numpy as np
 
     try:
@@ -43,6 +44,8 @@ def parse_sweep(text: str) -> tuple[str, np.ndarray]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``bifurcation``: the tire and rig files, the model, load and speed range, ``--sweep``, and the
+    outputs (``--json``, ``--png``, ``--rrd``)."""
     p.add_argument("--tire", required=True, metavar="TIRE.toml", help="tire parameter file")
     p.add_argument("--rig", required=True, metavar="RIG.toml", help="rig parameter file")
     p.add_argument("--model", type=int, choices=(3, 5), default=None,
@@ -64,6 +67,7 @@ def _num(x: float) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``bifurcation``: prints the model's v* and crossings (m/s), or v* over a sweep; exit status 0."""
     import numpy as np
     from ...models import crossings, load_rig, load_tire, sweep
     from ...models.system import model_states

@@ -28,6 +28,8 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``decode``: the log, the table to write (.parquet or .csv), the DBC, the channel map and
+    ``--table`` (the aligned recording or the raw frames)."""
     p.add_argument("log", type=T.log_path, metavar="LOG",
                    help="rig log: CAN (any python-can format) or .mcap; a path or a URL fsspec reads")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="table to write: .parquet or .csv")
@@ -63,6 +65,8 @@ def _inputs(args: argparse.Namespace) -> list[Path]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``decode``: writes the log's table (the aligned roles or the raw frames) a slice at a time;
+    exit status 0."""
     import gc
 
     # Python's cycle collector off while decoding: a decode makes no cycles worth collecting, and

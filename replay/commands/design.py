@@ -31,6 +31,8 @@ def _range(text: str) -> tuple[float, float]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``design``: the tire and rig files, the target v* (m/s), the parameter to vary and its range,
+    the model, the load and ``--json``."""
     p.add_argument("--tire", required=True, metavar="TIRE.toml")
     p.add_argument("--rig", required=True, metavar="RIG.toml")
     p.add_argument("--target-v-star-mps", required=True, type=T.positive, metavar="V", help="the v* wanted [m/s]")
@@ -42,6 +44,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``design``: prints every value of the parameter that puts v* at the target (or v*'s span when
+    none does); exit status 0."""
     from ...models import load_rig, load_tire
     from ...models.design import solve
 

@@ -21,6 +21,7 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``export``: the log's arguments, the .rrd to write, ``--timings`` and ``--signals``."""
     add_log_arguments(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.rrd", help=".rrd file to write")
     p.add_argument("--timings", action="store_true", help="print the time spent decoding, analyzing and in Rerun")
@@ -44,6 +45,8 @@ def viewer_command() -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``export``: writes the analysis to the .rrd and prints its summary; exit status 0, 4 with
+    ``--strict`` when anything warned; ``OutputError`` for an output that is not .rrd."""
     from ..errors import OutputError
 
     if args.output.suffix.lower() != ".rrd":

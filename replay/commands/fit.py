@@ -30,6 +30,8 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``fit``: the logs, the starting tire and the rig, the fitted tire file to write, the DBC and
+    channel map, ``--free``, ``--rrd``, ``--json`` and ``--force``."""
     p.add_argument("logs", nargs="+", type=T.log_path, metavar="LOG", help="rig logs: paths or URLs fsspec reads")
     p.add_argument("--tire", required=True, type=Path, metavar="TIRE.toml",
                    help="starting tire file: stiffness, inertia, bristle and Stribeck shape are taken from it")
@@ -61,6 +63,8 @@ def _check_outputs(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``fit``: fits the ``--free`` parameters to the logs, writes the fitted tire file, its .fit.json
+    (and the .rrd) and prints what was fitted; exit status 0, ``OutputError`` for an output not .toml."""
     from ...models import load_rig, load_tire
     from ..atomic import atomic_path
     from ..fit import PARAMETERS, fit_logs, parse_free

@@ -36,6 +36,7 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``inspect``: the log, the DBC, ``--json`` and ``--propose-map``."""
     p.add_argument("log", type=T.log_path, metavar="LOG",
                    help="rig log: CAN (any python-can format) or .mcap; a path or a URL fsspec reads")
     p.add_argument("--dbc", type=Path, metavar="DBC",
@@ -90,6 +91,7 @@ SIGNAL_HEADER = (f"    {'signal':24s} {'unit':7s} {'samples':>9s} {'rate[Hz]':>9
 
 
 def print_inventory(inv) -> None:
+    """The inventory on stdout: the log, then each CAN id (and its signals) or MCAP topic (and its fields)."""
     what = (f"CAN log, {inv.n_frames} frames ({inv.n_error_frames} error frames)" if inv.family == "can"
             else f"MCAP, {len(inv.topics)} topics" + (f", {inv.n_frames} raw CAN frames" if inv.n_frames else ""))
     print(f"{inv.path}: {what} over {inv.duration_s:.2f} s; DBC {inv.dbc or 'none'}")
@@ -176,6 +178,7 @@ def write_map(path: Path, text: str) -> None:
 
 
 def print_proposal(proposal, args, inv) -> None:
+    """The proposed map on stdout: each role's signal, confidence and evidence, and the command to run next."""
     test = (f"the lock at t {proposal.t_lock_s:.3f} s" if proposal.t_lock_s is not None else "no braking test found") \
         + (f", R {proposal.radius_m:.3f} m" if proposal.radius_m else "")
     print(f"wrote {args.propose_map}: a channel map proposed from the signals' behaviour ({test})")
@@ -210,6 +213,8 @@ def _refuse_inputs(args: argparse.Namespace, inv=None) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``inspect``: prints what the log holds (or its JSON), and writes a proposed channel map with
+    ``--propose-map``; exit status 0."""
     from ...decoders.inventory import inventory
 
     if args.propose_map is not None:

@@ -29,6 +29,7 @@ examples:
 
 
 def add_bus_arguments(p: argparse.ArgumentParser) -> None:
+    """The arguments that open a CAN bus: ``--interface``, ``--channel``, ``--bitrate``, ``--bus-option``."""
     p.add_argument("--interface", required=True, metavar="I", help="python-can interface (socketcan, pcan, vector, "
                                                                    "kvaser, udp_multicast, virtual, ...)")
     p.add_argument("--channel", required=True, metavar="C", help="the interface's channel (can0, PCAN_USBBUS1, ...)")
@@ -38,6 +39,8 @@ def add_bus_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``live``: the bus, the DBC, map, tire and rig files, ``--record``, where to show it, when to
+    stop, the workers and what to print at the end."""
     add_bus_arguments(p)
     p.add_argument("--dbc", type=Path, required=True, metavar="DBC", help="the rig's CAN database")
     p.add_argument("--channels", type=Path, metavar="MAP.toml", help="channel map (default: the sample rig's)")
@@ -66,6 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``live``: the analysis while the test runs (``_live_run.run_live``); its exit status."""
     from ._live_run import run_live
 
     return run_live(args)

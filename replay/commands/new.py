@@ -23,6 +23,7 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``new``: the kind of file, where to write it, and ``--from`` a log (with its DBC and map)."""
     from ..templates import TEMPLATES
 
     p.add_argument("kind", choices=sorted(TEMPLATES), help="which file")
@@ -34,6 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``new``: writes the commented template, with the start values ``--from`` a log gives; exit status 0,
+    ``OutputError`` for a name that is not .toml or exists."""
     from ..atomic import atomic_path
     from ..errors import OutputError
     from ..templates import TEMPLATES

@@ -22,6 +22,7 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``play``: the log, the bus, ``--pace`` and ``--loop``."""
     p.add_argument("log", type=T.log_path, metavar="LOG", help="a CAN log (.blf .asc .log .trc .csv .mf4 ...) or an "
                                                                "MCAP file of raw CAN frames")
     add_bus_arguments(p)
@@ -31,6 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """``play``: sends the log's frames onto the bus at its timing (times ``--pace``); exit status 0,
+    130 when interrupted."""
     import signal
     import sys
     import threading

@@ -21,6 +21,8 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``report``: the inputs, the HTML file to write, ``--png`` or ``--svg``, the files for logs that
+    name none, and ``--no-progress``."""
     p.add_argument("inputs", nargs="+", metavar="LOG|DIR", help="log files, folders (recursive) or globs")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT.html")
     out = p.add_mutually_exclusive_group()
@@ -66,6 +68,8 @@ def build(paths, opt, *, svg: bool = False, step=lambda name: None):
 
 
 def run(args: argparse.Namespace) -> int:
+    """``report``: analyzes the logs and writes the HTML report (and the figures' files); exit status
+    0, ``OutputError`` for an output that is not .html."""
     from tqdm import tqdm
 
     from ..batch import BatchOptions, expand

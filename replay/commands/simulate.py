@@ -31,6 +31,8 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``simulate``: the tire and rig files, the log to write, each test's speed and brake, the lock
+    model and the sensor variants."""
     p.add_argument("--tire", required=True, type=Path, metavar="TIRE.toml")
     p.add_argument("--rig", required=True, type=Path, metavar="RIG.toml")
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="log to write; format by suffix")
@@ -103,6 +105,7 @@ def plan_options(args: argparse.Namespace) -> dict:
 
 
 def sensor_options(args: argparse.Namespace):
+    """The ``SensorOptions`` of the flags."""
     from ..simulator.sensors import SensorOptions
 
     return SensorOptions(ring_rate_hz=args.ring_rate_hz, ring_noise_scale=args.ring_noise_scale,
@@ -112,6 +115,8 @@ def sensor_options(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    """``simulate``: writes the simulated log and its truth sidecar, and prints the model's v* and the
+    locks; exit status 0."""
     from ...models import load_rig, load_tire
     from ...models.rigtest import RigTestPlan
     from ..simulator.recording import write_recording

@@ -28,6 +28,8 @@ examples:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    """``view``: the log's arguments, where the viewer is (spawned, ``--connect``, ``--serve-web``),
+    ``--signals`` and ``--pace``."""
     add_log_arguments(p)
     where = p.add_mutually_exclusive_group()
     where.add_argument("--connect", metavar="URL", nargs="?", const="", default=None, type=T.viewer_url,
@@ -64,6 +66,7 @@ def stop_signals_interrupt():
 
 @contextlib.contextmanager
 def ignoring_stop_signals():
+    """Within the block Ctrl-C, SIGTERM and SIGHUP are ignored (a served viewer's shutdown runs to its end)."""
     import signal
 
     sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -76,6 +79,8 @@ def ignoring_stop_signals():
 
 
 def run(args: argparse.Namespace) -> int:
+    """``view``: analyzes the log, prints its summary and shows it in the viewer; exit status 0
+    (``ArgumentError`` for a negative ``--pace``)."""
     from ...models.errors import ArgumentError
     from ..rerun_out.blueprint import for_analysis
     from ..rerun_out.sinks import check_can_spawn, check_web_ports, new_stream, warn_if_public

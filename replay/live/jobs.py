@@ -47,11 +47,14 @@ class Causal:
 
 @dataclass(frozen=True)
 class ModelSoFar:
+    """The model alongside an open event from the hub's rest to now (``model_so_far``'s result)."""
     index: int
     run: ModelRun
 
 
 def event_data(rec, ev, index: int, opt: AnalysisOptions) -> EventData:
+    """Event ``ev`` of the window ``rec``, from the hub's rest to now, as ``causal`` takes it (the
+    speed axis up to 0.5 m/s over the speed at the brake or the lock)."""
     f = rec.frame
     sl = event_slice(f, ev, opt.oscillation)
     col = {c: f[c].to_numpy()[sl].copy() for c in ("t_s", "ring_speed_radps", "dyno_speed_mps", "normal_load_n")}
@@ -153,6 +156,7 @@ class Inline:
     """An executor that runs each job at once in the caller (``workers=0``: tests, one core)."""
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
+        """Runs ``fn(*args, **kwargs)`` now: a done future with its result, or with its exception."""
         fut: Future = Future()
         try:
             fut.set_result(fn(*args, **kwargs))
@@ -161,6 +165,7 @@ class Inline:
         return fut
 
     def shutdown(self, wait: bool = True, **_) -> None:
+        """Nothing to shut down (as an executor's ``shutdown``)."""
         pass
 
 

@@ -57,6 +57,7 @@ def log_messages(path: str | Path, *, loops: int = 1) -> Iterator[can.Message]:
 
 @dataclass(frozen=True)
 class PlayEnd:
+    """What ``play`` sent: the frames, the wall-clock seconds it took and how far it fell behind (s)."""
     frames: int
     seconds: float  # wall clock
     late_s: float  # how far the sending fell behind the log's timing at most

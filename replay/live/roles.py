@@ -45,6 +45,8 @@ class RoleMapping:
         self.kept: dict[tuple[str, ...], _Kept | None] = {}
 
     def roles(self, sig: _Signals, key: tuple[str, ...]) -> _Roles:
+        """The roles of the signals ``sig`` (as ``roles_of`` makes them), by the choice kept for ``key``
+        when there is one that still fits, else worked out in full (and kept for ``key``)."""
         kept = self.kept.get(key)
         if kept is not None:
             got = self._by_choice(kept, sig)

@@ -24,6 +24,8 @@ SWITCH_INTERVAL_S = 0.001
 
 @dataclass(frozen=True)
 class RunEnd:
+    """Why and where a session's run on the bus ended: the reason, the bus's error, the frames, the
+    last frame's times (s) and the event that was open."""
     reason: str  # "stopped", "idle", "duration", "bus error"
     error: BaseException | None  # the bus's, when it went away
     frames: int  # frames the session received
@@ -35,6 +37,8 @@ class RunEnd:
 
 def run_bus(bus, session, *, on_tick, stop=lambda: False, recorder=None, idle_stop_s: float | None = None,
             duration_s: float | None = None) -> RunEnd:
+    """Runs ``session`` on ``bus`` until ``stop()``, ``idle_stop_s`` without a frame, ``duration_s``
+    (s) or a bus error, each tick's ``Tick`` to ``on_tick``; returns how it ended."""
     import gc
     import sys
 

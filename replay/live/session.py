@@ -28,6 +28,8 @@ _TIMESTAMP, _ID = attrgetter("timestamp"), attrgetter("arbitration_id")
 
 @dataclass(frozen=True)
 class LiveOptions:
+    """How a live session runs: its tick and how the bus is read, how often events are sought,
+    estimated and modelled (s), the workers, and the analysis options."""
     tick_s: float = 0.05  # a batch of frames is drained, decoded and sent this often
     receive: str = "direct"  # the bus read by bus.recv in the session's thread, or "notifier" (python-can's thread)
     detect_every_s: float = 0.2  # the events are sought on the window this often
@@ -59,12 +61,15 @@ class _Open:
 
 @dataclass(frozen=True)
 class Finished:
+    """An event whose drum stopped: the window it was analyzed on and its offline analysis."""
     recording: Recording  # the window the analysis ran on (its rows are the event's)
     analysis: EventAnalysis
 
 
 @dataclass
 class Tick:
+    """What one batch of frames (``LiveSession.step``) gave: the window's Recording or newest samples,
+    the events opened, the estimates and model runs back, the events finished."""
     recording: Recording | None
     frames: int  # frames in this batch
     bus_t_s: object = None  # their bus timestamps (numpy; the latency is measured from them)
@@ -77,6 +82,8 @@ class Tick:
 
 
 class LiveSession:
+    """The analysis of a bus's frames while the test runs: ``step`` takes each batch and gives a
+    ``Tick``; ``close`` ends the session, ``result`` is what it found."""
     def __init__(self, window: Window, tire, rig, opt: LiveOptions = LiveOptions(), *, clock=time.monotonic):
         self.window, self.tire, self.rig, self.opt, self.clock = window, tire, rig, opt, clock
         self.events_opt = for_rig(opt.analysis.events, rig)

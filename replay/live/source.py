@@ -25,6 +25,8 @@ class BusError(LiveError):
 
 @dataclass(frozen=True)
 class BusOptions:
+    """What opens the bus: python-can's interface, its channel, the bit rate and further ``can.Bus``
+    keywords."""
     interface: str  # python-can's interface name (socketcan, pcan, vector, kvaser, udp_multicast, virtual, ...)
     channel: str
     bitrate: int | None = None
@@ -32,6 +34,7 @@ class BusOptions:
 
     @property
     def name(self) -> str:
+        """The bus as messages name it: ``<interface>:<channel>``."""
         return f"{self.interface}:{self.channel}"
 
     @property
@@ -119,6 +122,8 @@ class Inbox(can.BufferedReader):
         self._errors = 0
 
     def on_error(self, exc: Exception) -> None:
+        """Keeps the Notifier's first error of the bus (and when, wall clock) for the session to end on;
+        slows the thread down when the bus keeps failing."""
         if self.error is None:
             self.error, self.error_at_s = exc, time.time()
         self._errors += 1

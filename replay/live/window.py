@@ -68,6 +68,7 @@ class Columns:
         self.lo = self.hi = 0
 
     def append(self, cols: dict[str, np.ndarray]) -> None:
+        """Appends a batch of columns (``t_s`` and signals) at the end, moving or growing the arrays as needed."""
         m = cols["t_s"].size
         if not self.cols:
             self.cols = {k: np.empty(max(4096, 2 * m), v.dtype) for k, v in cols.items()}
@@ -87,6 +88,7 @@ class Columns:
             self.lo += int(np.searchsorted(self.cols["t_s"][self.lo:self.hi], t_from))
 
     def copy(self, t_from: float | None = None) -> dict[str, np.ndarray]:
+        """A copy of the columns kept, from ``t_from`` (s) on when given."""
         lo = self.lo
         if t_from is not None:
             lo += int(np.searchsorted(self.cols["t_s"][self.lo:self.hi], t_from))
@@ -94,6 +96,7 @@ class Columns:
 
     @property
     def rows(self) -> int:
+        """The number of rows kept."""
         return self.hi - self.lo
 
 

@@ -27,6 +27,7 @@ MARGINS_IN = (0.85, 0.2, 0.55, 0.4)
 
 
 def fix_margins(fig, margins=MARGINS_IN, **space) -> None:
+    """Sets ``fig``'s margins (left, right, bottom, top) to ``margins`` in inches, whatever its size."""
     (w, h), (left, right, bottom, top) = fig.get_size_inches(), margins
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h, **space)
 
@@ -51,6 +52,7 @@ def _laid_out(fig) -> None:
 
 
 def png_bytes(fig) -> bytes:
+    """``fig`` as PNG bytes at ``SAVE_DPI`` (laid out once, no software stamp); the figure is closed."""
     buf = io.BytesIO()
     with plt.rc_context(RC):
         _laid_out(fig)
@@ -61,6 +63,7 @@ def png_bytes(fig) -> bytes:
 
 
 def svg_text(fig) -> str:
+    """``fig`` as SVG text (no date or creator stamp); the figure is closed."""
     buf = io.StringIO()
     with plt.rc_context(RC):
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})

@@ -38,6 +38,8 @@ HEADER_HTML = ("F<sub>z</sub>",)  # headers written as markup (the rest are esca
 
 @dataclass(frozen=True)
 class Image:
+    """One figure of the report: its file stem, caption, PNG (and SVG), and the title and key that
+    name it elsewhere."""
     name: str  # a file stem, unique in the report
     caption: str
     png: bytes

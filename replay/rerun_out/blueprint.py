@@ -18,6 +18,7 @@ from .layout import (EVENTS, RESIDUAL, RING, SIGMA, SIGMA_OF_SPEED, SIGNAL_VIEWS
 
 @dataclass(frozen=True)
 class EventSpan:
+    """One event's tab: the log times (s) its views span, the ranges and titles they are drawn with."""
     index: int
     t_from_s: float  # log time the event's views start at (just before the lock)
     t_to_s: float  # and end at (the drum stop, or the log's end)
@@ -30,6 +31,7 @@ class EventSpan:
 
 @dataclass(frozen=True)
 class Layout:
+    """What the default blueprint is built from: each event's span and the whole-log views' y ranges."""
     spans: list[EventSpan]
     signal_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)  # whole-log view key -> y range
 
@@ -101,6 +103,8 @@ def build_blueprint(spans: list[EventSpan] | Layout) -> rrb.Blueprint:
 
 
 def event_spans(analysis) -> list[EventSpan]:
+    """The span of every event of ``analysis``: from 0.1 s before the lock to 0.1 s after the drum
+    stop (or the log's end), with its views' ranges and its tab's title and answer line."""
     from ..analysis.picture import sigma_of_speed
 
     from .send import warning_texts

@@ -49,6 +49,7 @@ MARKS = "/marks"
 
 
 def event_root(i: int) -> str:
+    """The entity path under which event ``i``'s views lie: ``/event_<i>``."""
     return f"/event_{i}"
 
 

@@ -59,6 +59,8 @@ class LiveSender:
         self.next_summary = 0.0
 
     def tick(self, t) -> None:
+        """Sends one ``Tick``: first the properties, styles and live layout; each role's new samples (at
+        most every ``signals_every_s``); its events and results to the sending thread, whose error it raises."""
         if self.failed is not None:
             raise self.failed
         rec = t.recording = t.recording or self.last
@@ -159,6 +161,7 @@ class LiveSender:
                           recording=self.stream)
 
     def summary(self) -> None:
+        """Rewrites the summary document: the finished events' summary and the live estimates so far."""
         a = self.analysis()
         text = summary_markdown(a) if a is not None else "# live"
         if self.live_lines:

@@ -16,6 +16,7 @@ EVERY = ("*",)
 
 
 def entity(owner: str, name: str) -> str:
+    """The entity path of signal ``name`` of message or topic ``owner``: ``/log/<owner>/<name>``, escaped."""
     parts = [p for p in owner.split("/") if p] + [name]
     return LOG + "".join("/" + rr.escape_entity_path_part(p) for p in parts)
 

@@ -50,11 +50,14 @@ def send_time_overlays(stream, traces, colors: dict) -> None:
 
 
 def sigma_v_top_mps(traces) -> float:
+    """The end of the sigma(v) overlay's speed axis (m/s): the highest window speed + 0.5, rounded up."""
     vs = [float(np.nanmax(tr.v_sigma_mps)) for tr in traces if np.isfinite(tr.v_sigma_mps).any()]
     return float(np.ceil(max(vs, default=5.0) + 0.5))
 
 
 def sigma_v_bounds(traces) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The sigma(v) overlay's visual bounds ((x from, to), (y from, to)) in scene units, the legend's
+    rows below included."""
     lo, hi = SIGMA_RANGE_PER_S
     rows = len({tr.tire for tr in traces}) + 1
     return (-60.0, sigma_v_top_mps(traces) * PX_PER_MPS + 60.0), (-hi * PX_PER_PER_S - 24.0,
@@ -89,18 +92,22 @@ def send_sigma_v_overlay(stream, root: str, traces, colors: dict) -> None:
 
 
 def v_star_rows(frame) -> list[dict]:
+    """The table's rows with an event, sorted by tire, file and event: one row each of v* per test."""
     import polars as pl
 
     return frame.filter(pl.col("event").is_not_null()).sort(["tire", "file", "event"]).to_dicts()
 
 
 def v_star_top_mps(rows) -> float:
+    """The end of the v*-per-test speed axis (m/s): the highest v*, interval or bound + 0.5, up to
+    an even number."""
     keys = ("v_star_measured_mps", "v_star_measured_ci_high_mps", "v_star_measured_bound_mps", "v_star_model_mps")
     vals = [r[k] for r in rows for k in keys if r.get(k) is not None and np.isfinite(r[k])]
     return float(2 * np.ceil((max(vals, default=4.0) + 0.5) / 2))
 
 
 def v_star_bounds(rows) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The v*-per-test view's visual bounds ((x from, to), (y from, to)) in scene units, names included."""
     return (-40.0, v_star_top_mps(rows) * ROW_PX_PER_MPS + 2 * NAME_X + 20.0), (-10.0, ROW_PX * (len(rows) + 0.3) + 40.0)
 
 

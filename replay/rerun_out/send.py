@@ -41,6 +41,8 @@ def style(stream, path: str, name: str, color, *, points: bool = False, width: f
 
 
 def scalars(stream, rec: Recording, path: str, t_s, values) -> None:
+    """Sends the series ``values`` at times ``t_s`` (s from the log's start) to ``path``, in pieces of
+    ``SEND_CHUNK_SAMPLES``, on the log's timelines."""
     t_s = np.asarray(t_s, float)
     if t_s.size == 0:
         return
@@ -63,6 +65,8 @@ def _with_gap_breaks(t: np.ndarray, v: np.ndarray, spans) -> tuple[np.ndarray, n
 
 
 def send_properties(stream, analysis: Analysis) -> None:
+    """Sends the recording's properties: the tire's and rig's parameters, the log's file, channels and
+    metadata."""
     def fields(obj) -> dict:
         out = {}
         for f in dataclasses.fields(obj):
@@ -84,6 +88,7 @@ def send_properties(stream, analysis: Analysis) -> None:
 
 
 def send_signal_styles(stream, rec: Recording) -> None:
+    """Sends the legend name and colour of every role's series under ``/signals``."""
     for role in rec.series:
         label, color = SIGNAL_STYLE.get(role, (role, (100, 100, 100)))
         style(stream, f"{SIGNALS}/{role}", label, color)
@@ -152,6 +157,7 @@ def send_growth(stream, rec: Recording, index: int, g, *, first: bool = True, na
 
 
 def send_event_log(stream, rec: Recording, ea: EventAnalysis) -> None:
+    """Sends an event's moments to the text log: brake, lock, hub at rest, drum stop, and its v*."""
     e = ea.event
     items = []
     if e.t_brake_s is not None:
@@ -169,6 +175,7 @@ def send_event_log(stream, rec: Recording, ea: EventAnalysis) -> None:
 
 
 def send_text_log(stream, rec: Recording, items) -> None:
+    """Sends ``items`` ((t_s, text, level) each) to the text log ``/events``."""
     if not items:
         return
     t = np.array([x[0] for x in items], float)
@@ -178,12 +185,15 @@ def send_text_log(stream, rec: Recording, items) -> None:
 
 
 def send_gaps(stream, rec: Recording) -> None:
+    """Sends every gap of the recording's roles to the text log as a warning, in time order."""
     items = [(a, f"gap in {role}: no samples from {a:.3f} to {b:.3f} s (left empty)", "WARN")
              for role, spans in rec.gaps.items() for a, b in spans]
     send_text_log(stream, rec, sorted(items))
 
 
 def summary_markdown(analysis: Analysis) -> str:
+    """The summary of ``analysis`` as Markdown: the warnings first, then a table per event (v*, status,
+    peak sigma, the model's fit), measured beside the model, then the notes."""
     s = analysis.summary()
     lines = [f"# {s.tire} on {s.rig}", "", f"`{s.file}` — {s.duration_s:.2f} s"
              + (f", test {s.test_id}" if s.test_id else ""), ""]
@@ -214,6 +224,7 @@ def summary_markdown(analysis: Analysis) -> str:
 
 
 def send_summary(stream, analysis: Analysis) -> None:
+    """Sends ``summary_markdown`` of ``analysis`` as the static summary document."""
     rr.log(SUMMARY, rr.TextDocument(summary_markdown(analysis), media_type=rr.MediaType.MARKDOWN), static=True,
            recording=stream)
 

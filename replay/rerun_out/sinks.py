@@ -81,12 +81,16 @@ class SpawnedViewer:
         self.proc, self.log = proc, log
 
     def said(self) -> str:
+        """What the viewer printed: its first error line (or first line, at most 200 characters), else its
+        exit status."""
         self.log.seek(0)
         lines = [ln.strip() for ln in self.log.read().decode("utf-8", "replace").splitlines() if ln.strip()]
         errors = [ln for ln in lines if "error" in ln.lower()] or lines
         return errors[0][:200] if errors else f"exit status {self.proc.returncode}"
 
     def check(self, *, when: str, stream=None) -> None:
+        """``ViewerUnavailable`` if the viewer has exited (``when`` says at what point); ``stream`` is
+        disconnected first."""
         if self.proc.poll() is not None:
             if stream is not None:
                 stream.disconnect()  # (the SDK's client would go on retrying a viewer that is gone)
@@ -94,6 +98,7 @@ class SpawnedViewer:
                                     "use export -o OUT.rrd or view --serve-web")
 
     def stop(self) -> None:
+        """Kills the viewer's process group if it still runs, and reaps it."""
         import os
         import signal
 
@@ -183,6 +188,8 @@ def reachable(url: str | None, *, timeout_s: float = 3.0) -> bool:
 
 
 def to_running_viewer(stream, blueprint, *, url: str | None = None, **_) -> None:
+    """Streams to the viewer at ``url`` (default: the local one) with ``blueprint``; a
+    ``ConnectionError`` when nothing listens there."""
     if not reachable(url):
         raise ConnectionError(f"nothing listens at {url or 'rerun+http://127.0.0.1:9876/proxy'}")
     stream.connect_grpc(url, default_blueprint=blueprint)

@@ -14,6 +14,8 @@ from .sinks import APPLICATION_ID
 
 def write_sweep_rrd(path: Path, *, png: bytes, title: str, names: tuple[str, ...] = (), values=(),
                     v_star_mps: np.ndarray | None = None) -> None:
+    """Writes the sweep's picture ``png`` to the .rrd at ``path``, with a two-axis sweep's v* (m/s) as
+    a tensor and the swept axes' values as text."""
     views = [rrb.Spatial2DView(name=title, origin="/bifurcation/figure")]
     if v_star_mps is not None and v_star_mps.ndim == 2:
         views.append(rrb.TensorView(name="v* [m/s] over the grid (rows: first axis)", origin="/bifurcation/v_star_mps"))

@@ -40,6 +40,7 @@ def dbc_name(speed_range_radps: float | None = None) -> str:
 
 
 def load_db(text: str | None = None):
+    """The DBC ``text`` (default: the rig's) as a cantools database."""
     import cantools
 
     return cantools.database.load_string(dbc_text() if text is None else text, database_format="dbc")

@@ -21,6 +21,8 @@ def _fields(table: dict) -> list[str]:
 
 
 def write_json(path: Path, samples: dict, metadata: dict[str, str], *, epoch_s: float) -> None:
+    """Writes the sensors' ``samples`` as an MCAP of JSON messages (one topic per sensor, a JSON schema
+    each) with the ``metadata`` record; log times from ``epoch_s`` (Unix s)."""
     from mcap.writer import Writer
 
     with open(path, "wb") as f:
@@ -69,6 +71,8 @@ def protobuf_classes(samples: dict) -> dict:
 
 
 def write_protobuf(path: Path, samples: dict, metadata: dict[str, str], *, epoch_s: float) -> None:
+    """Writes the sensors' ``samples`` as an MCAP of protobuf messages (one topic per sensor) with the
+    ``metadata`` record; log times from ``epoch_s`` (Unix s)."""
     from mcap_protobuf.writer import Writer
 
     classes = protobuf_classes(samples)

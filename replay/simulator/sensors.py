@@ -20,6 +20,8 @@ from ...models.rigtest import RigTestTruth
 
 @dataclass(frozen=True)
 class Signal:
+    """One signal of a sensor: its SI name (unit in the name), noise sd, quantisation step, bias, and
+    the level it saturates at below, all in that unit."""
     name: str  # SI, unit in the name
     noise_sd: float
     resolution: float  # quantisation step, equal to the DBC scale
@@ -29,6 +31,7 @@ class Signal:
 
 @dataclass(frozen=True)
 class Sensor:
+    """One sensor: its name, sample rate (Hz) and signals (one CAN message or MCAP topic)."""
     name: str
     rate_hz: float
     signals: tuple[Signal, ...]
@@ -160,6 +163,8 @@ class SensorOptions:
                 raise ArgumentError(name, f"must be >= 0 and finite, got {value}")
 
     def sensors(self) -> tuple[Sensor, ...]:
+        """The rig's sensors with these options: the ring sensor at ``ring_rate_hz`` with its noise
+        scaled by ``ring_noise_scale``."""
         def ring(s: Sensor) -> Sensor:
             sig = tuple(dataclasses.replace(x, noise_sd=x.noise_sd * self.ring_noise_scale) for x in s.signals)
             return dataclasses.replace(s, rate_hz=self.ring_rate_hz, signals=sig)
