@@ -1,0 +1,123 @@
+"""The seed study of issue #41: logs that differ only in the sensors' noise seed (the physics, and
+so the truth, fixed), each analyzed as `rigreplay analyze` does, per tire and ring-noise level:
+the truth, the mean of v* measured, its bias (± its standard error), the spread over the seeds,
+the mean reported sd (the 95 % interval's half-width / 1.96), their ratio (the issue's target
+0.8-1.5) and the coverage of the 95 % intervals with its binomial (Clopper-Pearson) 95 % range.
+
+Logs from the independent generator (bench/indep_sim.py: its own physics, lock and sensors;
+nothing of the project's): two LuGre tires (K_T 15000 and 20000 N m/rad, the issue's cases) and a
+friction law LuGre cannot represent (l01's first-order relaxation), at three ring-noise levels.
+The trajectory of a case is simulated once; each seed draws the sensors again.
+
+Usage: python bench/bench_seed_study.py [--seeds 25] [--noise 0.0157,0.0524,0.1] [--workers 2]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("NUMBA_CPU_NAME", "generic")  # the kernels `make setup` compiled (as the CLI's processes)
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import indep_sim as S  # noqa: E402
+
+RPM = 2 * np.pi / 60  # rad/s per rpm
+
+
+def base_cases() -> list:
+    relax = S.law_matrix()[0]
+    return [S._c("kt15000", 15000, 1.5, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.050, 1),
+            S._c("kt20000", 20000, 1.5, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.050, 1),
+            dataclasses.replace(relax, name="l01_relax_kt10000")]
+
+
+_TRAJ: dict = {}
+
+
+def _job(args) -> tuple:
+    """(case name, noise, seed, v* measured or None, reported sd or None, status)."""
+    case, noise, seed, folder = args
+    from rigreplay.replay.logs import LogOptions, analyze_log
+
+    key = case.name
+    if key not in _TRAJ:  # one trajectory per case and worker process
+        _TRAJ[key] = S.simulate(case)
+    tr = _TRAJ[key]
+    c = dataclasses.replace(case, seed=1000 + seed, sensors=dataclasses.replace(case.sensors, ring_noise=noise))
+    name = f"{case.name}_n{noise:g}_s{seed}"
+    msgs = S.frames(S._load_db(), S.channels(c, tr))
+    log = Path(folder) / f"{name}.blf"
+    S.write_blf(log, msgs)
+    (Path(folder) / f"{name}.tire.toml").write_text(S.tire_toml(c))
+    (Path(folder) / f"{name}.rig.toml").write_text(S.rig_toml(c))
+    a = analyze_log(log, LogOptions(tire=Path(folder) / f"{name}.tire.toml", rig=Path(folder) / f"{name}.rig.toml",
+                                    dbc=Path(folder) / "daq_rig.dbc", channels=Path(folder) / "channels.toml"))
+    log.unlink()
+    (e,) = a.summary().events[:1] or [None]
+    if e is None:
+        return case.name, noise, seed, None, None, "no event"
+    ci = e.v_star_measured_ci_mps
+    sd = None if ci is None else (ci[1] - ci[0]) / (2 * 1.959964)
+    return case.name, noise, seed, e.v_star_measured_mps, sd, str(e.v_star_measured_status)
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    from scipy.stats import beta
+
+    a = (1 - level) / 2
+    lo = 0.0 if k == 0 else float(beta.ppf(a, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1 - a, k + 1, n - k))
+    return lo, hi
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, default=25)
+    ap.add_argument("--noise", default=f"{0.15 * RPM:.4f},{0.5 * RPM:.4f},0.1", help="ring noise levels, rad/s")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args()
+    noises = [float(x) for x in args.noise.split(",")]
+    cases = base_cases()
+    truth = {c.name: S.crossings(c.p)[1] for c in cases}
+    with tempfile.TemporaryDirectory() as d:
+        S.write_shared(Path(d))
+        jobs = [(c, n, s, d) for c in cases for n in noises for s in range(args.seeds)]
+        with ProcessPoolExecutor(args.workers) as pool:
+            results = list(pool.map(_job, jobs, chunksize=max(1, args.seeds // 4)))
+    print(f"{args.seeds} seeds per row; v* measured against the frozen truth of the generator's own model")
+    print("| case | ring noise [rad/s] | truth v* | mean | bias ± se | sd over seeds | reported sd | reported / "
+          "actual | coverage (95 % range) | statuses |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for c in cases:
+        for n in noises:
+            rows = [r for r in results if r[0] == c.name and r[1] == n]
+            got = [(v, sd) for _, _, _, v, sd, _ in rows if v is not None and sd is not None]
+            statuses = {}
+            for r in rows:
+                statuses[r[5]] = statuses.get(r[5], 0) + 1
+            said = ", ".join(f"{k} {v}" for k, v in sorted(statuses.items()))
+            if len(got) < 3:
+                print(f"| {c.name} | {n:.4f} | {truth[c.name]:.3f} | | | | | | | {said} |")
+                continue
+            v = np.array([g[0] for g in got])
+            sd = np.array([g[1] for g in got])
+            t = truth[c.name]
+            k = int(np.sum(np.abs(v - t) <= 1.959964 * sd))
+            lo, hi = clopper_pearson(k, v.size)
+            spread = float(v.std(ddof=1))
+            print(f"| {c.name} | {n:.4f} | {t:.3f} | {v.mean():.3f} | {v.mean() - t:+.4f} ± {spread / np.sqrt(v.size):.4f} "
+                  f"| {spread:.4f} | {sd.mean():.4f} | {sd.mean() / spread:.1f} | {k}/{v.size} ({100 * lo:.0f}-"
+                  f"{100 * hi:.0f} %) | {said} |")
+    print(json.dumps({"truth": truth}))
+
+
+if __name__ == "__main__":
+    main()
