@@ -10,6 +10,7 @@ order (a stride would alias the oscillation; min/max keeps its envelope, which i
 overlay compares)."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -77,12 +78,11 @@ def traces_of(file: str, analysis) -> tuple[EventTrace, ...]:
 
 
 def to_plain(trace: EventTrace) -> dict:
-    """JSON-ready (the cache's form): arrays as lists, NaN as None."""
-    def plain(x):
-        if isinstance(x, np.ndarray):
-            return [None if not np.isfinite(v) else round(float(v), 6) for v in x]
-        return x
-    return {f.name: plain(getattr(trace, f.name)) for f in fields(EventTrace)}
+    """JSON-ready (the cache's form, ``serialise.plain``): arrays as lists to 1e-6, NaN as None."""
+    from .serialise import plain
+
+    return plain(dataclasses.replace(trace, **{f.name: np.round(getattr(trace, f.name), 6) for f in fields(EventTrace)
+                                                if isinstance(getattr(trace, f.name), np.ndarray)}))
 
 
 def from_plain(doc: dict) -> EventTrace:

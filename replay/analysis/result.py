@@ -1,6 +1,6 @@
 """What an analysis reports, as typed objects: one ``EventResult`` per braking event, one
 ``LogResult`` per log, the v* status an ``Enum``. Every output is made from these by one
-function each: ``to_json`` (``analyze --json``), ``batch_table`` (the batch's rows),
+function each: ``to_json`` (``analyze --json``, through ``serialise.plain``), ``batch_table`` (the batch's rows),
 ``measured_text`` (every text that says v* in words: the CLI, the .rrd's summary, the report).
 A new field is one line here (and, when it is a batch column, one line in batch_table.TABLE).
 """
@@ -95,29 +95,19 @@ class LogResult:
     warnings: tuple = ()  # checks.Check: what reading noticed (code "reading") and the consistency checks
 
 
-def _plain(x):
-    if isinstance(x, StrEnum):
-        return str(x)
-    if dataclasses.is_dataclass(x) and not isinstance(x, type):
-        return {f.name: _plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
-    if isinstance(x, float) and not math.isfinite(x):
-        return None  # JSON has no NaN
-    if isinstance(x, tuple | list):
-        return [_plain(v) for v in x]
-    return x
-
-
 def to_json(result: LogResult | EventResult) -> dict:
-    """The result as JSON-ready plain data (enums as their values, tuples as lists, NaN as null),
-    with the derived fields (v_star_difference_mps) included."""
+    """The result as JSON-ready plain data (``serialise.plain``: enums as their values, tuples as
+    lists, NaN as null), with the derived fields (v_star_difference_mps) included."""
+    from ..serialise import plain
+
     if isinstance(result, LogResult):
         from ..schema import SCHEMA_VERSION
 
         out = {"schema_version": SCHEMA_VERSION}  # (replay/result.schema.json: the schema it follows)
-        out |= {f.name: _plain(getattr(result, f.name)) for f in dataclasses.fields(result) if f.name != "events"}
+        out |= {f.name: plain(getattr(result, f.name)) for f in dataclasses.fields(result) if f.name != "events"}
         out["events"] = [to_json(e) for e in result.events]
         return out
-    out = {f.name: _plain(getattr(result, f.name)) for f in dataclasses.fields(result)}
+    out = {f.name: plain(getattr(result, f.name)) for f in dataclasses.fields(result)}
     out["v_star_difference_mps"] = result.v_star_difference_mps
     return out
 

@@ -3,7 +3,6 @@ channel map proposed from what its signals do."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import textwrap
@@ -47,16 +46,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def to_json(obj):
-    """The inventory's and the proposal's typed objects as JSON values: dataclasses as objects
-    (without the fields marked ``json: False``, the decimated traces), tuples as lists, non-finite
-    numbers as null."""
-    if dataclasses.is_dataclass(obj):
-        return {f.name: to_json(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.metadata.get("json", True)}
-    if isinstance(obj, (tuple, list)):
-        return [to_json(x) for x in obj]
-    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):  # numpy scalars
-        obj = obj.item()
-    return None if isinstance(obj, float) and not math.isfinite(obj) else obj
+    """The inventory's and the proposal's typed objects as JSON values (``serialise.plain``: without
+    the fields marked ``json: False``, the decimated traces)."""
+    from ..serialise import plain
+
+    return plain(obj)
 
 
 # ---------------------------------------------------------------- the inventory as a table

@@ -47,6 +47,7 @@ def test_a_wrong_field_fails_validation(capsys):
             v.validate(broken)
 
 
+@pytest.mark.slow
 def test_batch_json_validates_and_carries_analyzes_object(tmp_path, capsys):
     logs = tmp_path / "logs"
     logs.mkdir()
