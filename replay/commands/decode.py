@@ -41,17 +41,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def _frame_slices(log: Path):
     """(what, schema, slices): the raw CAN frames of a log a batch at a time."""
-    from ...decoders.can_frames import FRAME_SCHEMA, frames_table, iter_frames
-    from ...decoders.formats import format_of
-    from ...decoders.recording import raw_frames
+    from ...decoders.can_frames import FRAME_SCHEMA, frames_table
+    from ...decoders.errors import DecodeError
+    from ...decoders.raw_log import frame_batches
     from ..errors import ReplayError
 
-    if format_of(log).family == "can":
-        return "CAN frames", FRAME_SCHEMA, (frames_table(b) for b in iter_frames(log))
-    frame = raw_frames(log)
-    if frame is None:
-        raise ReplayError(str(log), "has no raw CAN frames (use --table recording)")
-    return "CAN frames", FRAME_SCHEMA, iter([frame])
+    try:
+        batches = frame_batches(log)
+    except DecodeError as exc:
+        raise ReplayError(str(log), f"{exc.what}: use --table recording") from None
+    return "CAN frames", FRAME_SCHEMA, (frames_table(b) for b in batches)
 
 
 def _inputs(args: argparse.Namespace) -> list[Path]:

@@ -16,21 +16,8 @@ from pathlib import Path
 import can
 import numpy as np
 
-from ...decoders.formats import format_of
+from ...decoders.raw_log import frame_batches
 from .source import BusError
-
-
-def _batches(path: Path):
-    from ...decoders.can_frames import iter_frames, raw_from_frame
-    from ...decoders.errors import DecodeError
-    from ...decoders.recording import raw_frames
-
-    if format_of(path).family == "mcap":
-        table = raw_frames(path)
-        if table is None or not table.height:
-            raise DecodeError(str(path), "holds no raw CAN frames to play (an MCAP of decoded messages)")
-        return [raw_from_frame(table)]
-    return iter_frames(path)
 
 
 def log_messages(path: str | Path, *, loops: int = 1) -> Iterator[can.Message]:
@@ -40,7 +27,7 @@ def log_messages(path: str | Path, *, loops: int = 1) -> Iterator[can.Message]:
     shift = 0.0
     for _ in range(max(1, loops)):
         t_first = t_last = None
-        for b in _batches(path):
+        for b in frame_batches(path):
             for i in range(b.t_s.size):
                 t = float(b.t_s[i])
                 t_first = t if t_first is None else t_first

@@ -1,0 +1,37 @@
+"""The raw CAN frames of a log of either family, a batch at a time (``RawFrames``): what
+``decode --table frames`` writes and ``play`` sends. A CAN log a group of containers at a time
+(``can_frames.iter_frames``: bounded memory), an MCAP its CAN frames in one batch; an MCAP of
+decoded messages has none: ``DecodeError``. One reader per family (``FRAME_READERS``), looked
+up by ``formats.format_of``: the callers know no family."""
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+from .errors import DecodeError
+from .formats import format_of
+
+
+def _can(path: Path) -> Iterator:
+    from .can_frames import iter_frames
+
+    return iter_frames(path)
+
+
+def _mcap(path: Path) -> Iterator:
+    from .can_frames import raw_from_frame
+    from .mcap_log import read_mcap
+
+    table = read_mcap(path).can_frames
+    if table is None or not table.height:
+        raise DecodeError(str(path), "holds no raw CAN frames (an MCAP of decoded messages)")
+    return iter([raw_from_frame(table)])
+
+
+FRAME_READERS = {"can": _can, "mcap": _mcap}
+
+
+def frame_batches(path: str | Path) -> Iterator:
+    """The log's raw CAN frames as ``RawFrames`` batches in log order (see the module doc)."""
+    path = Path(path)
+    return FRAME_READERS[format_of(path).family](path)
