@@ -44,9 +44,12 @@ _TRAJ: dict = {}
 
 def _job(args) -> tuple:
     """(case name, noise, seed, v* measured or None, reported sd or None, status)."""
-    case, noise, seed, folder = args
+    case, noise, seed, folder, passage = args
+    from rigreplay.replay.analysis.analyze import AnalysisOptions
+    from rigreplay.replay.analysis.oscillation import EstimatorOptions
     from rigreplay.replay.logs import LogOptions, analyze_log
 
+    est = dataclasses.replace(EstimatorOptions(), passage_terms=passage != "off", passage_amplitude=passage == "both")
     key = case.name
     if key not in _TRAJ:  # one trajectory per case and worker process
         _TRAJ[key] = S.simulate(case)
@@ -59,7 +62,8 @@ def _job(args) -> tuple:
     (Path(folder) / f"{name}.tire.toml").write_text(S.tire_toml(c))
     (Path(folder) / f"{name}.rig.toml").write_text(S.rig_toml(c))
     a = analyze_log(log, LogOptions(tire=Path(folder) / f"{name}.tire.toml", rig=Path(folder) / f"{name}.rig.toml",
-                                    dbc=Path(folder) / "daq_rig.dbc", channels=Path(folder) / "channels.toml"))
+                                    dbc=Path(folder) / "daq_rig.dbc", channels=Path(folder) / "channels.toml",
+                                    analysis=AnalysisOptions(oscillation=est)))
     log.unlink()
     (e,) = a.summary().events[:1] or [None]
     if e is None:
@@ -83,16 +87,20 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=25)
     ap.add_argument("--noise", default=f"{0.15 * RPM:.4f},{0.5 * RPM:.4f},0.1", help="ring noise levels, rad/s")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--passage", choices=("off", "rate", "both"), default="off",
+                    help="the estimator's passage terms (replay/analysis/passage.py): off (the default estimator), "
+                         "the rate term, or the rate term and the model's amplitude term where BIC prefers it")
     args = ap.parse_args()
     noises = [float(x) for x in args.noise.split(",")]
     cases = base_cases()
     truth = {c.name: S.crossings(c.p)[1] for c in cases}
     with tempfile.TemporaryDirectory() as d:
         S.write_shared(Path(d))
-        jobs = [(c, n, s, d) for c in cases for n in noises for s in range(args.seeds)]
+        jobs = [(c, n, s, d, args.passage) for c in cases for n in noises for s in range(args.seeds)]
         with ProcessPoolExecutor(args.workers) as pool:
             results = list(pool.map(_job, jobs, chunksize=max(1, args.seeds // 4)))
-    print(f"{args.seeds} seeds per row; v* measured against the frozen truth of the generator's own model")
+    print(f"{args.seeds} seeds per row, passage terms {args.passage}; v* measured against the frozen truth of the "
+          "generator's own model")
     print("| case | ring noise [rad/s] | truth v* | mean | bias ± se | sd over seeds | reported sd | reported / "
           "actual | coverage (95 % range) | statuses |")
     print("|---|---|---|---|---|---|---|---|---|---|")

@@ -154,7 +154,7 @@ def analyze_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt:
     ring = f["ring_speed_radps"].to_numpy()[sl]
     v = f["dyno_speed_mps"].to_numpy()[sl]
     mm = mode_model(tire, rig, model=opt.model.model, normal_load_n=run.normal_load_n,
-                    v_max_mps=float(np.nanmax(v)) if np.isfinite(v).any() else 1.0)
+                    v_max_mps=float(np.nanmax(v)) if np.isfinite(v).any() else 1.0, passage=opt.oscillation.passage_terms)
     est = estimate(t, ring, t, v, mm, opt.oscillation, log_ends_mid_event=ev.t_stop_s is None,
                    nonlinear=lambda a: _nonlinear(tire, rig, run, t, a, mm, opt.oscillation))
     freq = float(np.median(est.amplitude.frequency_hz)) if est.amplitude.t_s.size else (

@@ -71,6 +71,7 @@ class GrowthFit:
     mask: np.ndarray  # bool over the amplitude series: the windows this fit used
     residual_sd: np.ndarray  # (ln A_hat - fit) / its sd, at those windows
     amplitude_powers: tuple[int, ...] = ()  # the describing-function terms gamma_k A^k the fit carries
+    amplitude_model: bool = False  # the model's amplitude term (passage.py) taken off the log-amplitude
 
     @property
     def n_basis(self) -> int:
@@ -97,6 +98,8 @@ class _Grid:
     v_mps: np.ndarray
     drift_radps: np.ndarray  # omega_bar
     dsigma_dslope_per_s: np.ndarray
+    rate_per_s: np.ndarray | None = None  # the passage's rate term, v-dot times its bracket (passage.py)
+    gamma_per_s_per_radps: np.ndarray | None = None  # its amplitude term's gamma(v)
 
 
 def _grid(a: AmplitudeSeries, t_s, v_mps, mm: ModeModel | None) -> _Grid:
@@ -110,7 +113,7 @@ def _grid(a: AmplitudeSeries, t_s, v_mps, mm: ModeModel | None) -> _Grid:
     # dv/dt from the measured drum speed: a quadratic Savitzky-Golay slope over 0.1 s
     n = min(101, tt.size - (1 - tt.size % 2))
     vdot = signal.savgol_filter(vv, n, 2, deriv=1, delta=1e-3) if n >= 5 else np.gradient(vv, tt)
-    return _Grid(tt, vv, mm.ring_drift(vv) * vdot, mm.dsigma_dslope(vv))
+    return _Grid(tt, vv, mm.ring_drift(vv) * vdot, mm.dsigma_dslope(vv), mm.rate(vv) * vdot, mm.gamma(vv))
 
 
 def _cumulative(g: _Grid, f: np.ndarray, at_s: np.ndarray) -> np.ndarray:
@@ -118,10 +121,16 @@ def _cumulative(g: _Grid, f: np.ndarray, at_s: np.ndarray) -> np.ndarray:
     return np.interp(at_s, g.t_s, cum)
 
 
-def _drift_offset(g: _Grid, t_k: np.ndarray, ln_a_k: np.ndarray) -> np.ndarray:
-    """int s(t) d sigma/ds dt at the windows, s = N(omega_bar / A) with A from the fit."""
+def _drift_offset(g: _Grid, t_k: np.ndarray, ln_a_k: np.ndarray, *, passage: bool = False,
+                  amplitude: bool = False) -> np.ndarray:
+    """int s(t) d sigma/ds dt at the windows, s = N(omega_bar / A) with A from the fit; with
+    ``passage``, also the test's rate term (passage.py), int v-dot r(v) dt, and with ``amplitude``
+    the model's amplitude term, int gamma(v) A dt."""
     a = np.exp(np.interp(g.t_s, t_k, ln_a_k))
-    return _cumulative(g, abs_describing_function(g.drift_radps / np.maximum(a, 1e-12)) * g.dsigma_dslope_per_s, t_k)
+    f = abs_describing_function(g.drift_radps / np.maximum(a, 1e-12)) * g.dsigma_dslope_per_s
+    if passage and g.rate_per_s is not None:
+        f = f + g.rate_per_s + (g.gamma_per_s_per_radps * a if amplitude else 0.0)
+    return _cumulative(g, f, t_k)
 
 
 def _fit_floor(X, y, s2, offset, opt: EstimatorOptions):
@@ -192,7 +201,7 @@ def _fit_mask(a: AmplitudeSeries, u_: np.ndarray, t_s, v_mps, opt: EstimatorOpti
     measured_a = np.sqrt(np.maximum(sub.amplitude_radps ** 2 - 2 * s2, 0.25 * s2))  # the floor taken off
     drift = mm is not None and opt.drift_correction
 
-    def one(basis: Basis, powers: tuple[int, ...]):
+    def one(basis: Basis, powers: tuple[int, ...], amplitude: bool = False):
         phi = basis(g.v_mps)
         cols = [_cumulative(g, phi[:, j], sub.t_s) for j in range(phi.shape[1])]
         ln_a_k = np.log(measured_a)
@@ -206,15 +215,20 @@ def _fit_mask(a: AmplitudeSeries, u_: np.ndarray, t_s, v_mps, opt: EstimatorOpti
                 return None
             ln_a_k = fit[3]
             if drift:
-                offset = _drift_offset(g, sub.t_s, ln_a_k)
+                offset = _drift_offset(g, sub.t_s, ln_a_k, passage=opt.passage_terms, amplitude=amplitude)
         coef, cov, chi2, ln_a, resid = fit
         bic = chi2 * min(1.0, opt.step_fraction) + X.shape[1] * np.log(n_eff)
         chi2_red = chi2 / max(y.size - X.shape[1], 1)
         # overlapping windows: about 1/step_fraction times fewer independent ones
         cov = cov * max(1.0, chi2_red) / min(1.0, opt.step_fraction)
-        return bic, GrowthFit(coef, cov, basis, ln_a, chi2_red, u_.copy(), resid, powers)
+        return bic, GrowthFit(coef, cov, basis, ln_a, chi2_red, u_.copy(), resid, powers, amplitude)
 
-    fits = [f for f in (one(b, ()) for b in _bases(mu, scale, max_deg, shape)) if f is not None]
+    # each shape with and without the model's amplitude term (passage.py; the same parameters): the
+    # data choose, by BIC, whether the tire file's |omega_r| nonlinearity describes their oscillation
+    # (a friction law without it is not corrected for it)
+    both = (False, True) if drift and opt.passage_terms and opt.passage_amplitude and mm.gamma_per_s_per_radps is not None \
+        and np.any(mm.gamma_per_s_per_radps) else (False,)
+    fits = [f for f in (one(b, (), amp) for b in _bases(mu, scale, max_deg, shape) for amp in both) if f is not None]
     if not fits:
         return None
     best = min(fits, key=lambda f: f[0])
@@ -226,7 +240,7 @@ def _fit_mask(a: AmplitudeSeries, u_: np.ndarray, t_s, v_mps, opt: EstimatorOpti
             return fit.chi2_red * max(int(fit.mask.sum()) - fit.coef.size, 1)
 
         for powers in opt.amplitude_power_sets:
-            f = one(best[1].basis, powers)
+            f = one(best[1].basis, powers, best[1].amplitude_model)
             # the oscillation's size matters where the term takes a good part of the misfit away: the
             # windows' errors carry a misfit floor and their overlap, so its own standard error
             # understates what the data say; chi-square's drop is the test (measured on

@@ -25,6 +25,10 @@ class ModeModel:
     dsigma_dslope_per_s: np.ndarray
     ring_drift_rad_per_mps: np.ndarray  # d theta_r* / dv
     radius_m: float
+    # what a test's passage adds to sigma (passage.py): the rate term's bracket [1/(m/s)], times v-dot,
+    # and the amplitude term gamma [1/s per rad/s], times the amplitude; zeros: not computed
+    rate_per_mps: np.ndarray | None = None
+    gamma_per_s_per_radps: np.ndarray | None = None
 
     def _at(self, table: np.ndarray, v) -> np.ndarray:
         return np.interp(np.asarray(v, float), self.v_mps, table)
@@ -41,12 +45,30 @@ class ModeModel:
     def ring_drift(self, v_mps) -> np.ndarray:
         return self._at(self.ring_drift_rad_per_mps, v_mps)
 
+    def rate(self, v_mps) -> np.ndarray:
+        """The rate term's bracket at v [1/(m/s)] (0 where not computed)."""
+        return self._at(self.rate_per_mps, v_mps) if self.rate_per_mps is not None else np.zeros(np.shape(v_mps))
+
+    def gamma(self, v_mps) -> np.ndarray:
+        """The amplitude term's gamma at v [1/s per rad/s] (0 where not computed)."""
+        if self.gamma_per_s_per_radps is None:
+            return np.zeros(np.shape(v_mps))
+        return self._at(self.gamma_per_s_per_radps, v_mps)
+
 
 def mode_model(tire: Tire, rig: Rig, *, model: int | None, normal_load_n: float, v_max_mps: float,
-               n: int = 60) -> ModeModel:
+               n: int = 60, passage: bool = False) -> ModeModel:
     """The model's modes on a geometric speed grid up to 1.1 ``v_max_mps`` at ``normal_load_n``:
-    frequencies, growth rate, the friction slope's sensitivity (``ModeModel``)."""
+    frequencies, growth rate, the friction slope's sensitivity, and (``passage``) what a test's
+    passage through the speeds adds to sigma (``ModeModel``, passage.py)."""
+    from .passage import gamma_per_s_per_radps, rate_per_mps
+
     p, tab = pack(tire, rig, model=model, normal_load_n=normal_load_n)
     v = np.geomspace(0.05, max(1.0, 1.1 * float(v_max_mps)), n)
-    return ModeModel(v, mode_frequencies_packed(v, p, tab), growth_rate_packed(v, p, tab).sigma_per_s,
-                     abs_slope_sensitivity_packed(v, p, tab), ring_equilibrium_slope_packed(v, p, tab), tire.radius_m)
+    sigma = growth_rate_packed(v, p, tab).sigma_per_s
+    rate = gamma = None
+    if passage:
+        rate = rate_per_mps(v, p, tab)
+        gamma = gamma_per_s_per_radps(tire, rig, model=model, normal_load_n=normal_load_n, v_mps=v, sigma_per_s=sigma)
+    return ModeModel(v, mode_frequencies_packed(v, p, tab), sigma, abs_slope_sensitivity_packed(v, p, tab),
+                     ring_equilibrium_slope_packed(v, p, tab), tire.radius_m, rate, gamma)

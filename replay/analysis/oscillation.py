@@ -38,6 +38,10 @@ class EstimatorOptions:
     amplitude_min_swing: float = 0.1  # ... tried only where R A reaches this share of the drum speed
     amplitude_power_sets: tuple = ((1,),)  # the describing-function terms tried: gamma_1 A
     drift_correction: bool = True  # the |omega_r| term's slope when the ring drifts (see growth_fit)
+    # what the test's passage adds (passage.py): the rate term, and the model's amplitude term where BIC
+    # prefers it. Off: derived and measured (docs/estimation.md), not yet a net gain on every corpus
+    passage_terms: bool = False
+    passage_amplitude: bool = True
     misfit_floor: float = 0.01  # sd of ln A that no window goes below (model misfit, jitter)
     outlier_sd: float = 6.0  # a window this far off the fit is set aside (at most 10 % of them)
     # v* and its status (vstar.py)
