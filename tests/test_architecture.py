@@ -151,3 +151,55 @@ def test_the_built_wheel_holds_every_package_and_data_file(tmp_path):
                 want.add("rigreplay/" + rel.as_posix())
     assert want - names == set()
     assert any(n.endswith("entry_points.txt") for n in names)
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _module_level_imports(path: Path, names: set[str]) -> set[str]:
+    """The project's modules a module imports when it is imported: its top-level imports (those
+    under ``if TYPE_CHECKING:`` left out; imports inside functions run later, no cycle)."""
+    here = _module_name(path).split(".")
+    pkg = here if path.name == "__init__.py" else here[:-1]
+    out = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            continue
+        for sub in ([node] if isinstance(node, (ast.Import, ast.ImportFrom)) else
+                    [n for n in ast.walk(node) if isinstance(n, (ast.Import, ast.ImportFrom))]
+                    if isinstance(node, (ast.If, ast.Try)) else []):
+            if isinstance(sub, ast.ImportFrom) and sub.level:  # relative: from the module's package up
+                mod = ".".join(pkg[:len(pkg) - (sub.level - 1)] + ((sub.module or "").split(".") if sub.module else []))
+                cands = [mod] + [f"{mod}.{a.name}" for a in sub.names]
+            elif isinstance(sub, ast.ImportFrom):
+                mod = (sub.module or "").removeprefix("rigreplay.")
+                cands = [mod] + [f"{mod}.{a.name}" for a in sub.names]
+            else:
+                cands = [a.name.removeprefix("rigreplay.") for a in sub.names]
+            out |= {c for c in cands if c in names}
+    return out - {_module_name(path)}
+
+
+def test_no_import_cycle_among_the_modules():
+    """A cycle of module-level imports makes a module's import order matter (a name not yet
+    defined when the cycle comes back): none, across the three packages."""
+    paths = {_module_name(p): p for p in sources()}
+    graph = {m: _module_level_imports(p, set(paths)) for m, p in paths.items()}
+    assert "replay.analysis.oscillation" in graph["replay.analysis.growth_fit"]  # the reader reads
+
+    def cycle_from(start):
+        stack, seen = [(start, [start])], set()
+        while stack:
+            node, path = stack.pop()
+            for nxt in graph[node]:
+                if nxt == start:
+                    return path + [start]
+                if nxt not in seen:
+                    seen.add(nxt)
+                    stack.append((nxt, path + [nxt]))
+        return None
+
+    cycles = [c for c in map(cycle_from, sorted(graph)) if c]
+    assert not cycles, " -> ".join(cycles[0])
