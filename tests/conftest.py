@@ -98,17 +98,22 @@ def simulated_mf4(tmp_path_factory) -> Path:
 
 # The `slow` tier is marked on the tests themselves (``@pytest.mark.slow``, or ``pytestmark`` for a
 # module of them): `pytest -m "not slow"` is the inner loop, `make test` runs all. A test left
-# unmarked that takes longer than UNMARKED_LIMIT_S fails the session, named (pytest_sessionfinish):
+# unmarked that takes longer than UNMARKED_LIMIT_S (see _limit_s) fails the session, named (pytest_sessionfinish):
 # the inner loop stays seconds. The limit grows with the workers beyond the cores (3 workers on 2
-# cores: each test's wall time is longer by about that much).
+# cores: each test's wall time is longer by about that much). RIGREPLAY_TIMING_GUARD=0 turns it off
+# (a suite run inside a test, under numba's bounds checks, is slow by design).
 UNMARKED_LIMIT_S = 2.0
 _unmarked_slow: dict[str, float] = {}
 
 
 def _limit_s(config) -> float:
+    """The limit for this run: 2 s on the inner loop's cores; more with more workers than cores,
+    and 3x when the slow tests run beside (a browser, compiles, a cluster: the CPU they take is the
+    fast tests' wall time, and a red CI for a 1 s test that took 3 s is worth nothing)."""
     workers = getattr(config.option, "numprocesses", None) or 1
     workers = workers if isinstance(workers, int) else (os.cpu_count() or 1)
-    return UNMARKED_LIMIT_S * max(1.0, workers / (os.cpu_count() or 1))
+    beside_slow = "not slow" not in (getattr(config.option, "markexpr", "") or "")
+    return UNMARKED_LIMIT_S * max(1.0, workers / (os.cpu_count() or 1)) * (3.0 if beside_slow else 1.0)
 
 
 def pytest_runtest_logreport(report):
@@ -118,8 +123,8 @@ def pytest_runtest_logreport(report):
 
 
 def pytest_sessionfinish(session, exitstatus):
-    if hasattr(session.config, "workerinput"):
-        return  # an xdist worker: the controller hears every report and judges
+    if hasattr(session.config, "workerinput") or os.environ.get("RIGREPLAY_TIMING_GUARD") == "0":
+        return  # an xdist worker (the controller hears every report and judges), or a run told not to
     limit = _limit_s(session.config)
     over = {k: v for k, v in _unmarked_slow.items() if v > limit}
     if over and exitstatus == 0:

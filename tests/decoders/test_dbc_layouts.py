@@ -256,7 +256,8 @@ def test_fuzz_with_bounds_checking(tmp_path):
     with numba's bounds checks (in a cache of its own): an index the validation missed is an
     IndexError here, not silent memory corruption."""
     env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_CACHE_DIR=str(tmp_path / "numba"),
-               RIGREPLAY_FUZZ_EXAMPLES="15", RIGREPLAY_QUIET_COMPILE="1", RIGREPLAY_FUZZ_TIME_LIMIT_S="300")
+               RIGREPLAY_FUZZ_EXAMPLES="15", RIGREPLAY_QUIET_COMPILE="1", RIGREPLAY_FUZZ_TIME_LIMIT_S="300",
+               RIGREPLAY_TIMING_GUARD="0")
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-x",
                            "tests/decoders/test_dbc_layouts.py", "tests/decoders/test_bad_input.py",
                            "-k", "not bounds_checking"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
