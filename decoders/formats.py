@@ -1,6 +1,7 @@
 """The one registry of log formats, for reading and for writing: one record per format.
 
-Two families: ``can`` — every suffix python-can reads (``MESSAGE_READERS``) or writes
+Two families, each a record (``LogFamily`` in ``FAMILIES``: its metadata's place and its readers
+of signals, inventory and raw frames): ``can`` — every suffix python-can reads (``MESSAGE_READERS``) or writes
 (``MESSAGE_WRITERS``), ``.gz`` of the text ones, decoded with a DBC, with the test's metadata in
 a ``<log>.manifest.json`` sidecar — and ``mcap`` — decoded messages (JSON, protobuf, ROS 2) or
 raw CAN frames, the metadata inside the file.
@@ -86,6 +87,29 @@ CAN_FORMATS = {f.base: f for f in (
 
 
 @dataclass(frozen=True)
+class LogFamily:
+    """One family of formats, what every reader of a log of it dispatches on: where its metadata
+    lies and the reader of each layer (``"module:attribute"`` below ``rigreplay.decoders``,
+    resolved by ``function`` like a ``CanFormat``'s)."""
+    name: str  # "can" or "mcap"
+    metadata_in_sidecar: bool  # CAN: <log>.manifest.json beside it; MCAP: a metadata record inside
+    signals: str  # (path, dbc, channel map) -> the signals the log offers (recording.py)
+    inventory: str  # (path, dbc, (trace samples, window)) -> Inventory (inventory.py)
+    frames: str  # (path) -> iterator of RawFrames (raw_log.py)
+
+    def function(self, field: str):
+        """The function a field names (imported now)."""
+        module, _, attr = getattr(self, field).partition(":")
+        return getattr(importlib.import_module(f"{__package__}.{module}"), attr)
+
+
+FAMILIES = {f.name: f for f in (
+    LogFamily("can", True, "recording:_from_can", "inventory:_from_can", "raw_log:can_frame_batches"),
+    LogFamily("mcap", False, "recording:_from_mcap", "inventory:_from_mcap", "raw_log:mcap_frame_batches"),
+)}
+
+
+@dataclass(frozen=True)
 class LogFormat:
     """One log format as a suffix names it: its family, the suffix as written and without
     ``.gz``, where its metadata lies and whether it carries raw CAN frames."""
@@ -94,6 +118,11 @@ class LogFormat:
     base: str  # without ".gz"
     metadata_in_sidecar: bool  # CAN logs: <log>.manifest.json; MCAP: a metadata record inside
     has_raw_frames: bool  # always for CAN; MCAP only when it carries CAN frames (known after reading)
+
+    @property
+    def record(self) -> LogFamily:
+        """The family's record (``FAMILIES``): its readers."""
+        return FAMILIES[self.family]
 
     @property
     def can(self) -> CanFormat:
@@ -137,12 +166,12 @@ def format_of(path: str | Path, *, writing: bool = False) -> LogFormat:
     suffix = log_suffix(Path(path))
     base = suffix.removesuffix(".gz")
     if suffix == MCAP_SUFFIX:
-        return LogFormat("mcap", suffix, base, False, False)
+        return LogFormat("mcap", suffix, base, FAMILIES["mcap"].metadata_in_sidecar, False)
     # a format of our own compiled reader needs no look into python-can's registry (importing
     # python-can imports asammdf and pandas: most of a second)
     ours = not writing and base in CAN_FORMATS and CAN_FORMATS[base].compiled
     if ours or base in (can_write_suffixes() if writing else can_read_suffixes()):
-        return LogFormat("can", suffix, base, True, True)
+        return LogFormat("can", suffix, base, FAMILIES["can"].metadata_in_sidecar, True)
     what = suffix or "files without a suffix"
     raise UnsupportedFormatError(str(path), f"no {'writer' if writing else 'reader'} for {what} (known: "
                                             f"{', '.join(known_suffixes(writing=writing))}, and .gz of the text ones)")

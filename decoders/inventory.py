@@ -377,10 +377,6 @@ def _from_mcap(path: Path, dbc, keep: tuple) -> Inventory:
                      ids.n_error, _can_ids(ids, running, ranges, db) if can is not None else (), topics)
 
 
-# format family (formats.py) -> what builds its inventory
-INVENTORY_READERS = {"can": _from_can, "mcap": _from_mcap}
-
-
 def inventory(path: str | Path, *, dbc: str | Path | None = None, trace_samples: int = TRACE_SAMPLES,
               window_s: tuple[float, float] | None = None) -> Inventory:
     """The inventory of a log (see the module doc); what reading noticed is on ``Inventory.notes`` (and
@@ -391,7 +387,7 @@ def inventory(path: str | Path, *, dbc: str | Path | None = None, trace_samples:
         raise FileNotFoundError(2, "No such file or directory", str(path))
     if path.is_dir():
         raise UnsupportedFormatError(str(path), "is a folder, not a log")
-    reader, notes = INVENTORY_READERS[format_of(path).family], []
+    reader, notes = format_of(path).record.function("inventory"), []  # the family's (formats.FAMILIES)
     try:
         with collecting() as notes:
             inv = reader(path, dbc, (trace_samples, window_s))

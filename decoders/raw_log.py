@@ -1,8 +1,8 @@
 """The raw CAN frames of a log of either family, a batch at a time (``RawFrames``): what
 ``decode --table frames`` writes and ``play`` sends. A CAN log a group of containers at a time
 (``can_frames.iter_frames``: bounded memory), an MCAP its CAN frames in one batch; an MCAP of
-decoded messages has none: ``DecodeError``. One reader per family (``FRAME_READERS``), looked
-up by ``formats.format_of``: the callers know no family."""
+decoded messages has none: ``DecodeError``. One reader per family, named by its record
+(``formats.FAMILIES``): the callers know no family."""
 from __future__ import annotations
 
 from collections.abc import Iterator
@@ -12,13 +12,15 @@ from .errors import DecodeError
 from .formats import format_of
 
 
-def _can(path: Path) -> Iterator:
+def can_frame_batches(path: Path) -> Iterator:
+    """A CAN log's frames (``can_frames.iter_frames``)."""
     from .can_frames import iter_frames
 
     return iter_frames(path)
 
 
-def _mcap(path: Path) -> Iterator:
+def mcap_frame_batches(path: Path) -> Iterator:
+    """An MCAP's CAN frames in one batch; ``DecodeError`` when it has none."""
     from .can_frames import raw_from_frame
     from .mcap_log import read_mcap
 
@@ -28,10 +30,7 @@ def _mcap(path: Path) -> Iterator:
     return iter([raw_from_frame(table)])
 
 
-FRAME_READERS = {"can": _can, "mcap": _mcap}
-
-
 def frame_batches(path: str | Path) -> Iterator:
     """The log's raw CAN frames as ``RawFrames`` batches in log order (see the module doc)."""
     path = Path(path)
-    return FRAME_READERS[format_of(path).family](path)
+    return format_of(path).record.function("frames")(path)

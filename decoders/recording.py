@@ -182,12 +182,9 @@ def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     return out
 
 
-# format family (formats.py) -> reader of the signals a log of that family offers
-SIGNAL_READERS = {"can": _from_can, "mcap": _from_mcap}
-
-
 def _reader_for(path: Path):
-    return SIGNAL_READERS[format_of(path).family]
+    """The reader of the signals a log of this family offers (formats.FAMILIES)."""
+    return format_of(path).record.function("signals")
 
 
 def raw_frames(path: str | Path):

@@ -151,7 +151,7 @@ def localize(url: str, cache_dir: Path | None = None) -> Path:
     # its sidecars would need their own URLs (the files pass as --dbc, --tire, --rig)
     signed = "?" in path
     bare = path.split("?", 1)[0]
-    sidecars = not signed and not bare.lower().endswith(".mcap")
+    sidecars = not signed and _sidecars(bare)
     stamps = [_call(url, fs.info, path)]
     if sidecars and _call(url, fs.exists, path + MANIFEST_SUFFIX):
         stamps.append(_call(url, fs.info, path + MANIFEST_SUFFIX))  # a changed manifest is fetched again too
@@ -171,10 +171,21 @@ def localize(url: str, cache_dir: Path | None = None) -> Path:
         for rel in names.values():
             _fetch_sidecar(url, fs, f"{_parent(path)}/{rel}", folder / rel)
         _get(url, fs, path, local)  # the log last: its presence says the fetch is complete
-        if local.suffix.lower() == ".mcap" and not signed:
+        if not signed and not _sidecars(local.name):  # the metadata inside: the files it names
             for rel in _mcap_names(url, local).values():
                 _fetch_sidecar(url, fs, f"{_parent(path)}/{rel}", folder / rel)
     return local
+
+
+def _sidecars(name: str) -> bool:
+    """Whether a log of this name has its metadata in a manifest beside it (formats.FAMILIES)."""
+    from ..decoders.errors import UnsupportedFormatError
+    from ..decoders.formats import format_of
+
+    try:
+        return format_of(name).metadata_in_sidecar
+    except UnsupportedFormatError:
+        return True
 
 
 def _fetch_manifest(url: str, fs, path: str, local: Path) -> dict[str, str]:
