@@ -9,6 +9,7 @@ import numpy as np
 from ..models.jit_cache import announce_compiling
 from .channels import ROLES
 from .notes import note
+from .errors import TimestampWarning
 
 announce_compiling()
 
@@ -24,10 +25,6 @@ RUN_GAP_S = 60.0  # sorted times further apart than this start a new run
 FAR_S = 86400.0  # a run this far from the main one is not the log's time
 SMALL_RUN_SHARE = 0.01
 STEP_S = 1.0  # a stretch stepping this far out of the log's time and back is a glitch
-
-
-class TimestampWarning(UserWarning):
-    """Timestamps went backwards or repeated; the series was sorted and duplicates dropped."""
 
 
 @nb.njit(cache=True)

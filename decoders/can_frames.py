@@ -22,6 +22,7 @@ from .align import TimestampWarning
 from .formats import CAN_FORMATS, CanFormat, LogFormat, format_of
 from .notes import note
 from .safe_io import check_log
+from .errors import TruncatedLogWarning
 
 MAX_PAYLOAD_BYTES = 64  # CAN FD
 
@@ -30,10 +31,6 @@ FRAME_SCHEMA = {
     "is_fd": pl.Boolean, "is_remote_frame": pl.Boolean, "is_error_frame": pl.Boolean, "dlc": pl.UInt8,
     "payload": pl.Binary,
 }
-
-
-class TruncatedLogWarning(UserWarning):
-    """The log ended early or broke off; what was read before is kept."""
 
 
 # The functions a format's record (formats.CAN_FORMATS) names: completeness checks, line preambles
@@ -358,8 +355,6 @@ def _salvage_lines(path: Path, spec: CanFormat, *, text: str | None = None):
         for m in msgs:
             append_message(cols, m)
     return (cols, (bad, first)) if bad else None
-
-
 
 
 def payload_matrix(frames: pl.DataFrame) -> tuple[np.ndarray, np.ndarray]:

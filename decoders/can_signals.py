@@ -20,17 +20,10 @@ import polars as pl
 from .fast_can.common import RawFrames
 from .dbc import signal_range
 from .dbc_kernel import decode_into, group_by_message, layout_of
-from .errors import DecodeError
 from .notes import note
 from .time_filter import StepTally, inside
-
-
-class DbcError(DecodeError, ValueError):
-    """The DBC file cannot be loaded."""
-
-
-class DecodeWarning(UserWarning):
-    """Frames were left undecoded (unknown id, too short); the counts are in the message."""
+from .errors import DbcError
+from .errors import DecodeWarning
 
 
 DBC_FORMATS = {".dbc": ("dbc", "cp1252"), ".kcd": ("kcd", "utf-8"), ".sym": ("sym", "utf-8"),

@@ -23,11 +23,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import DecodeError
-
-
-class MappingError(DecodeError, ValueError):
-    """The channel mapping is malformed, or names a signal/topic the log does not have."""
+from .errors import MappingError
 
 
 @dataclass(frozen=True)

@@ -20,16 +20,10 @@ import polars as pl
 
 from .align import drop_implausible
 from .can_frames import FRAME_SCHEMA, TruncatedLogWarning, log_time_text
-from .errors import CorruptLogError, DecodeError, not_content_hint
+from .errors import CorruptLogError, not_content_hint
 from .mcap_records import MessageBatch, read_records
 from .notes import note
-
-
-class McapTopicError(DecodeError, KeyError):
-    """A topic asked for is not in the file."""
-
-    def __str__(self) -> str:  # KeyError would quote the message
-        return f"{self.source}: {self.what}"
+from .errors import McapTopicError
 
 
 class JsonDecoderFactory:

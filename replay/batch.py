@@ -25,7 +25,7 @@ from pathlib import Path
 
 from .atomic import atomic_path, refuse_input_folder
 from .batch_table import error_row, event_rows
-from .errors import ReplayError
+from .errors import NoLogsError
 
 VERSION = "3"  # bump when results change meaning: invalidates every cached result
 
@@ -45,10 +45,6 @@ class JobResult:
     rrd: bytes | None = None  # the log's .rrd when asked for: the client writes it (workers write nothing)
     traces: tuple[dict, ...] = ()  # batch_traces.to_plain of each event: the comparison's overlays
     result: dict | None = None  # result.to_json of the log (analyze --json's object); None: unread
-
-
-class NoLogsError(ReplayError):
-    """No log to analyze (an empty folder, a glob matching nothing, every log in the output folder): exit 2."""
 
 
 def _glob(pattern: str) -> list[Path]:

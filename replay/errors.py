@@ -1,4 +1,5 @@
-"""Errors a user can act on, and how the CLI prints them."""
+"""Every error ``rigreplay.replay`` raises, here and nowhere else (one root, ``ReplayError``:
+``source``, ``what``), and how the CLI prints them."""
 from __future__ import annotations
 
 from ..models.errors import RigreplayError
@@ -41,3 +42,37 @@ def _being_recorded(exc: OSError) -> str:
         return ""
     return (f"; {part.name} beside it is its recording, still being written (or its `rigreplay live` was killed): "
             "it takes this name when the recording stops")
+
+
+class NoLogsError(ReplayError):
+    """No log to analyze (an empty folder, a glob matching nothing, every log in the output folder): exit 2."""
+
+
+class ViewerUnavailable(ReplayError):
+    """A spawned viewer cannot show anything here (no display, it failed to start, it exited):
+    said in one line, with what to do instead."""
+
+    def __init__(self, what: str):
+        self.source, self.what = "viewer", what
+        Exception.__init__(self, what)
+
+
+class PortTakenError(ReplayError):
+    """A port the web viewer needs is listened on by another program (named when /proc says)."""
+
+    def __init__(self, port: int, owner: str | None, flag: str):
+        self.source, self.port = f"port {port}", port
+        self.what = f"taken{f' (by {owner})' if owner else ''}; choose another with {flag}"
+        Exception.__init__(self, f"port {port} is {self.what}")
+
+
+class RemoteError(ReplayError):
+    """A URL that cannot be fetched; the message says why (host, refusal, timeout, status)."""
+
+
+class LiveError(ReplayError):
+    """Root of the live session's errors (``source``: the bus or the file)."""
+
+
+class BusError(LiveError):
+    """The bus could not be opened, or went away while the session ran."""

@@ -24,7 +24,6 @@ import re
 from pathlib import Path, PurePosixPath
 
 from ..decoders.formats import MANIFEST_SUFFIX, is_log
-from .errors import ReplayError
 
 URL = re.compile(r"^[a-zA-Z][a-zA-Z0-9+.-]*://")
 MANIFEST_FILES = ("tire_file", "rig_file", "dbc")  # manifest keys that name files beside the log
@@ -34,10 +33,6 @@ TOTAL_S_PER_TIMEOUT = 20.0  # a whole fetch may take this many read timeouts, no
 MAX_SIDECAR_BYTES = 16 << 20  # a manifest, tire, rig or DBC file beside a log (decoders/safe_io.py's limit)
 # protocol -> the pip install that brings fsspec's implementation of it
 EXTRAS = {"http": "'rigreplay[http]'", "https": "'rigreplay[http]'", "s3": "s3fs", "gcs": "gcsfs", "gs": "gcsfs"}
-
-
-class RemoteError(ReplayError):
-    """A URL that cannot be fetched; the message says why (host, refusal, timeout, status)."""
 
 
 def set_timeout(seconds: float) -> None:
@@ -138,6 +133,7 @@ def _parent(path: str) -> str:
 
 # (the remote cache's mark and the rule of what a fetched log may name: decoders read them too)
 from ..decoders.safe_io import REMOTE_MARK, beside, fetched_copy as fetched  # noqa: E402, F401  (this module's API)
+from .errors import RemoteError
 
 
 def localize(url: str, cache_dir: Path | None = None) -> Path:

@@ -203,3 +203,23 @@ def test_no_import_cycle_among_the_modules():
 
     cycles = [c for c in map(cycle_from, sorted(graph)) if c]
     assert not cycles, " -> ".join(cycles[0])
+
+
+# exceptions a module raises and catches itself, as control flow (never seen outside it)
+PRIVATE_EXCEPTIONS = {"LayoutError", "Damaged", "Declined"}
+
+
+def test_every_error_is_defined_in_its_packages_errors_module():
+    """One exceptions module per package (models/errors.py, decoders/errors.py, replay/errors.py):
+    a public class whose bases name an Error, Exception or Warning is defined there, nowhere else."""
+    stray = []
+    for p in sources():
+        if p.name == "errors.py":
+            continue
+        for node in ast.parse(p.read_text()).body:
+            bases = [ast.unparse(b) for b in getattr(node, "bases", [])]
+            if isinstance(node, ast.ClassDef) and not node.name.startswith("_") \
+                    and node.name not in PRIVATE_EXCEPTIONS \
+                    and any(b.endswith(("Error", "Exception", "Warning")) for b in bases):
+                stray.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name}")
+    assert stray == []

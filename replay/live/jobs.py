@@ -19,7 +19,7 @@ from ..analysis.analyze import AnalysisOptions, EventAnalysis, analyze, event_sl
 from ..analysis.oscillation import GrowthSeries, VStar
 from ..analysis.picture import SigmaOfSpeed, picture
 from ..analysis.model_alongside import ModelRun
-from .source import LiveError
+from ..errors import LiveError
 
 
 @dataclass(frozen=True)

@@ -12,15 +12,7 @@ import can
 import numpy as np
 
 from ...decoders.fast_can.common import RawFrames
-from ..errors import ReplayError
-
-
-class LiveError(ReplayError):
-    """Root of the live session's errors (``source``: the bus or the file)."""
-
-
-class BusError(LiveError):
-    """The bus could not be opened, or went away while the session ran."""
+from ..errors import BusError
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import rerun as rr
 
-from ..errors import ReplayError
+from ..errors import ViewerUnavailable
+from ..errors import PortTakenError
 
 APPLICATION_ID = "rigreplay"
 
@@ -44,15 +45,6 @@ def viewer_binary() -> str | None:
 
 
 NO_DISPLAY = "no display for the viewer: use export -o OUT.rrd or view --serve-web"
-
-
-class ViewerUnavailable(ReplayError):
-    """A spawned viewer cannot show anything here (no display, it failed to start, it exited):
-    said in one line, with what to do instead."""
-
-    def __init__(self, what: str):
-        self.source, self.what = "viewer", what
-        Exception.__init__(self, what)
 
 
 def display_available() -> bool:
@@ -193,15 +185,6 @@ def to_running_viewer(stream, blueprint, *, url: str | None = None, **_) -> None
     if not reachable(url):
         raise ConnectionError(f"nothing listens at {url or 'rerun+http://127.0.0.1:9876/proxy'}")
     stream.connect_grpc(url, default_blueprint=blueprint)
-
-
-class PortTakenError(ReplayError):
-    """A port the web viewer needs is listened on by another program (named when /proc says)."""
-
-    def __init__(self, port: int, owner: str | None, flag: str):
-        self.source, self.port = f"port {port}", port
-        self.what = f"taken{f' (by {owner})' if owner else ''}; choose another with {flag}"
-        Exception.__init__(self, f"port {port} is {self.what}")
 
 
 def port_free(bind: str, port: int) -> bool:
