@@ -90,7 +90,7 @@ class SpawnedViewer:
                                     "use export -o OUT.rrd or view --serve-web")
 
     def stop(self) -> None:
-        """Kills the viewer's process group if it still runs, and reaps it."""
+        """Kills the viewer's process group if it still runs, reaps it and closes its log."""
         import os
         import signal
 
@@ -100,6 +100,7 @@ class SpawnedViewer:
             with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(self.proc.pid, signal.SIGKILL)
         self.proc.wait()  # reaped: no defunct child left
+        self.log.close()
 
     def flush(self, stream, *, limit_s: float = 120.0) -> None:
         """Flush in short steps, looking at the viewer between them (the SDK's flush would wait on a

@@ -39,7 +39,8 @@ def write(tmp_path, tire2, rig, name, **kw):
 def decode_can(path, db):
     """{message name: (t_s, {signal: values})} with python-can's reader and cantools' decoder."""
     rows: dict[str, list] = {}
-    reader = list(can.LogReader(str(path)))
+    with can.LogReader(str(path)) as log:  # (python-can's MF4 reader keeps its file open until closed)
+        reader = list(log)
     t0 = reader[0].timestamp  # ASC is relative to its first frame, BLF/candump absolute: compare from the first
     for msg in reader:
         m = db.get_message_by_frame_id(msg.arbitration_id)
