@@ -45,6 +45,10 @@ MODEL_RUN_WORDS = {"reached the end of the interval": "ran through the event",
 
 @dataclass(frozen=True)
 class EventAnalysis:
+    """One braking event analyzed: the event, the model run beside it, the measured oscillation,
+    its growth rate and v*, the estimate they came from and the model's modes it used.
+    ``summary()`` is its typed result."""
+
     event: BrakingEvent
     model: ModelRun
     oscillation: Oscillation
@@ -56,6 +60,8 @@ class EventAnalysis:
     model_rms_error_ratio: float | None = None  # RMS(measured - model) / RMS(measured), first second after rest
 
     def summary(self) -> EventResult:
+        """The event's typed result: its times and speeds, v* measured and of the model, the peak
+        growth rates and the model alongside's misfit."""
         g, m, vs = self.growth, self.model, self.v_star_measured
         # the model's peak over the speeds the measurement covers (down to the floor), for comparison
         fin = np.isfinite(m.sigma_per_s) & (m.sigma_t_s <= self.oscillation.t_s[-1])
@@ -109,6 +115,8 @@ class Analysis:
     checks: tuple[Check, ...] = ()  # plausible mistakes in the map, the files or the log (checks.py)
 
     def summary(self) -> LogResult:
+        """The log's typed result: every event's summary, the notes, and the warnings (what reading
+        noticed, code ``reading``, then the checks' findings)."""
         test_id = self.recording.metadata.get("test_id")
         warned = tuple(Check("reading", w) for w in self.warnings) + tuple(self.checks)
         return LogResult(str(self.recording.path), self.tire.name, self.rig.name,

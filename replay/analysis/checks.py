@@ -31,6 +31,8 @@ from ...decoders.channels import ROLES, UNITS
 
 @dataclass(frozen=True)
 class Check:
+    """One warning: its ``code`` (the table above), the ``message`` in words, the ``role`` it concerns
+    (None: the log or the files as a whole) and the ``evidence`` with the numbers."""
     code: str
     message: str
     role: str | None = None
@@ -39,6 +41,7 @@ class Check:
 
 @dataclass(frozen=True)
 class CheckOptions:
+    """The checks' thresholds, the model's checks' (model_checks.py) included."""
     saturated_share: float = 0.005  # a role with more of its samples at a DBC limit is saturated
     radius_tolerance: float = 0.03  # rolling radius from the log vs the tire file's
     load_tolerance: float = 0.25  # measured load vs the rig file's normal_load_n

@@ -22,6 +22,9 @@ NonlinearRefit = Callable[[AmplitudeSeries], tuple[NonlinearFit, GrowthSeries] |
 
 @dataclass(frozen=True)
 class Estimate:
+    """One event's estimate: the windows' amplitude, the fit of ln A (None: no fit), sigma(v) at
+    the windows and v*; with the nonlinear model's fit when the oscillation was too large for the
+    linear one (the model's value, never the measured v*)."""
     amplitude: AmplitudeSeries
     fit: GrowthFit | None
     growth: GrowthSeries

@@ -54,6 +54,8 @@ announce_compiling()
 
 @dataclass(frozen=True)
 class EventOptions:
+    """The thresholds that find an event and its times (module doc); ``for_rig`` sets
+    ``release_kick`` from the rig file."""
     lock_speed_radps: float = 0.5  # hub (smoothed) slower than this = the moment of lock
     smooth_s: float = 0.004  # smoothing of the hub speed for that test
     confirm_s: float = 0.1  # ... and its mean over this long after must stay below locked_mean_radps
@@ -79,6 +81,9 @@ class EventOptions:
 
 @dataclass(frozen=True)
 class BrakingEvent:
+    """One braking event: its times (log s) from the apply to the drum stop, the drum speeds at
+    the apply, lock and rest, and its rows in the recording frame (``i_rest`` to ``i_end``: what
+    the model alongside and the estimate read)."""
     index: int
     t_brake_s: float | None
     t_lock_s: float  # the smoothed hub speed falls below lock_speed_radps

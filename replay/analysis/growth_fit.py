@@ -63,6 +63,8 @@ class Basis:
 
 @dataclass(frozen=True)
 class GrowthFit:
+    """The fit of ln A over one event (``fit_growth``): coefficients and their covariance, the basis
+    sigma(v) is spanned by, the fitted ln A and standardised residuals at the windows it used."""
     coef: np.ndarray  # [c, beta..., gamma...] of ln A = c + int sum beta_j phi_j(v) + sum gamma_k A^k dt (+ drift)
     cov: np.ndarray  # of coef, scaled by the residuals' chi-square and the windows' overlap
     basis: Basis
@@ -75,6 +77,7 @@ class GrowthFit:
 
     @property
     def n_basis(self) -> int:
+        """How many of ``coef`` are sigma(v)'s (the constant and the amplitude terms left out)."""
         return self.coef.size - 1 - len(self.amplitude_powers)
 
     def sigma(self, v_mps) -> tuple[np.ndarray, np.ndarray]:

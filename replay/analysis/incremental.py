@@ -21,6 +21,8 @@ from .oscillation import GrowthSeries
 
 @dataclass(frozen=True)
 class LiveChunk:
+    """One chunk of the live replay, log time ``t_from_s`` to ``t_to_s``: the causal growth-rate
+    estimates new in it and the events that finished in it."""
     t_from_s: float
     t_to_s: float
     growth: dict[int, GrowthSeries]  # event index -> sigma so far at the windows new in this chunk

@@ -40,6 +40,8 @@ SCALE = {k.TH_R: 1e-2, k.W_R: 1.0, k.Z: 1e-4, k.TH_W: 1e-2, k.W_W: 1.0}
 
 @dataclass(frozen=True)
 class LockState:
+    """The state at lock (``estimate_lock_state``): ``y0`` and the channels it came from, each
+    channel's residual of the linear fit and noise level, and the ring sensor's fitted response."""
     y0: np.ndarray  # (6,) the full state at lock
     channels: tuple[str, ...]  # the measured channels it was estimated from
     n_samples: int

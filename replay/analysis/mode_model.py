@@ -19,6 +19,8 @@ from ...models.stability import (abs_slope_sensitivity_packed, growth_rate_packe
 
 @dataclass(frozen=True)
 class ModeModel:
+    """The model's modes tabulated over drum speed (``mode_model``): frequencies, sigma(v),
+    d sigma / d s and the ring's drift per unit speed, interpolated at any v."""
     v_mps: np.ndarray  # increasing
     frequencies_hz: np.ndarray  # (n speeds, m modes), the growth mode first
     sigma_per_s: np.ndarray
@@ -34,15 +36,21 @@ class ModeModel:
         return np.interp(np.asarray(v, float), self.v_mps, table)
 
     def frequencies(self, v_mps: float) -> np.ndarray:
+        """The oscillatory modes' frequencies [Hz] at one speed ``v_mps``, the growth mode first."""
         return np.array([self._at(self.frequencies_hz[:, j], v_mps) for j in range(self.frequencies_hz.shape[1])])
 
     def sigma(self, v_mps) -> np.ndarray:
+        """The model's growth rate sigma(v) [1/s] at ``v_mps``."""
         return self._at(self.sigma_per_s, v_mps)
 
     def dsigma_dslope(self, v_mps) -> np.ndarray:
+        """d sigma / d s [1/s] at ``v_mps``: the growth rate's change per unit slope s of the
+        |omega_r| term."""
         return self._at(self.dsigma_dslope_per_s, v_mps)
 
     def ring_drift(self, v_mps) -> np.ndarray:
+        """d theta_r* / dv [rad per m/s] at ``v_mps``: times the drum's v-dot, the locked ring's
+        drift omega_bar."""
         return self._at(self.ring_drift_rad_per_mps, v_mps)
 
     def rate(self, v_mps) -> np.ndarray:

@@ -32,6 +32,8 @@ SEED_CHANNELS = ("ring_speed_radps", "wheel_speed_radps", "ring_twist_rad")  # u
 
 @dataclass(frozen=True)
 class ModelOptions:
+    """How the model is run beside an event: the fit of the state at lock, the drive's low-pass,
+    sigma_model's sampling rate and which model (3 or 5 states)."""
     seed_window_s: float = 0.25  # the state at lock is fitted to the speeds over this long after lock
     seed_refine: bool = True  # refine the linear estimate with the nonlinear model over that window
     seed_rtol: float = 1e-4  # the integrator's relative tolerance in that refinement
@@ -42,6 +44,9 @@ class ModelOptions:
 
 @dataclass(frozen=True)
 class ModelRun:
+    """The model run beside one event (``run_alongside``): its ring speed as the ring sensor shows it,
+    the solver's status, sigma_model and the mode frequency over the event, v* with its interval,
+    and what a rerun needs (state at start, drive, model)."""
     t_s: np.ndarray
     ring_speed_radps: np.ndarray  # predicted, NaN after the solver stopped
     status: str

@@ -31,6 +31,9 @@ from .oscillation import AmplitudeSeries, EstimatorOptions
 
 @dataclass(frozen=True)
 class NonlinearFit:
+    """The C_T factor fitted to a large oscillation (``fit_nonlinear``) with its se, the measured and
+    the fitted model's ln A at the windows, and the fitted model's v*: the model's value, never
+    a measurement."""
     ct_factor: float  # on the tire file's C_T
     ct_factor_se: float
     ct_nms_per_rad: float

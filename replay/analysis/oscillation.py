@@ -23,6 +23,8 @@ STATUSES = tuple(str(s) for s in Status)
 
 @dataclass(frozen=True)
 class EstimatorOptions:
+    """The estimator's options, by step: the amplitude windows, the fit of sigma(v), v* and its
+    status, the nonlinear model for large oscillations, and the viewer's band-pass."""
     # local amplitude (amplitude.py)
     periods: float = 2.5  # window length in periods of the growth mode
     step_fraction: float = 0.25  # window step as a fraction of the window
@@ -69,6 +71,8 @@ class Oscillation:
 
 @dataclass(frozen=True)
 class AmplitudeSeries:
+    """Step 1's output: the growth mode's local amplitude and its se per window, with the
+    window's time, drum speed and mode frequency, and whether the fit uses it."""
     t_s: np.ndarray  # window centres
     v_mps: np.ndarray  # drum speed there
     amplitude_radps: np.ndarray
@@ -77,6 +81,7 @@ class AmplitudeSeries:
     used: np.ndarray  # bool: inside the linear regime (used by the fit)
 
     def subset(self, mask: np.ndarray) -> "AmplitudeSeries":
+        """The windows ``mask`` selects (a mask or indices over the windows)."""
         return AmplitudeSeries(self.t_s[mask], self.v_mps[mask], self.amplitude_radps[mask],
                                self.amplitude_se_radps[mask], self.frequency_hz[mask], self.used[mask])
 
@@ -86,6 +91,7 @@ EMPTY_AMPLITUDE = AmplitudeSeries(*(np.zeros(0),) * 5, np.zeros(0, bool))
 
 @dataclass(frozen=True)
 class GrowthSeries:
+    """The fitted growth rate sigma(v) and its se at each window's time and drum speed."""
     t_s: np.ndarray
     v_mps: np.ndarray
     sigma_per_s: np.ndarray  # the fitted sigma(v) at the window's speed
@@ -97,6 +103,8 @@ EMPTY_GROWTH = GrowthSeries(*(np.zeros(0),) * 4)
 
 @dataclass(frozen=True)
 class VStar:
+    """v* from the data: its value and 95 % interval, or a bound, with the status (module doc), what
+    the data show in words and the method."""
     v_star_mps: float | None
     ci_mps: tuple[float, float] | None
     reason: str  # what the data show, in words

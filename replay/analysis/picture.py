@@ -11,6 +11,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class SigmaOfSpeed:
+    """The sigma-against-speed picture of one event (``picture``): the model's sigma(v), the fitted
+    sigma(v) with its se over the speeds the fit used, both v* and the measured one's status."""
     v_mps: np.ndarray  # the model's curve
     sigma_model_per_s: np.ndarray
     v_fit_mps: np.ndarray  # the fitted curve (empty without a fit)
@@ -70,6 +72,7 @@ def ring_residual(ea, frame, *, span_s: float = 1.0) -> Residual:
 
 @dataclass(frozen=True)
 class TimeMark:
+    """One instant a time plot marks (``event_marks``): its kind, log time and label."""
     kind: str  # "brake", "lock", "rest" or "stop"
     t_s: float  # log time
     label: str

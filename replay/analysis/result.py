@@ -75,6 +75,7 @@ class EventResult:
 
     @property
     def v_star_difference_mps(self) -> float | None:
+        """v* measured minus the model's [m/s]; None unless both are values."""
         if self.v_star_measured_mps is None or self.v_star_model_mps is None:
             return None
         return self.v_star_measured_mps - self.v_star_model_mps

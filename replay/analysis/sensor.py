@@ -31,15 +31,18 @@ def bounds(channels) -> tuple[list[float], list[float]]:
 
 @dataclass(frozen=True)
 class SensorResponse:
+    """A speed sensor's latency and first-order low-pass (module doc); the default is none."""
     delay_s: float = 0.0  # latency
     lag_s: float = 0.0  # first-order low-pass time constant (corner 1 / (2 pi lag))
 
     @classmethod
     def of(cls, values_ms) -> "SensorResponse":
+        """The response from ``values_ms``: (delay, lag) in ms, in ``FREE``'s order."""
         return cls(float(values_ms[0]) * 1e-3, float(values_ms[1]) * 1e-3)
 
     @property
     def is_none(self) -> bool:
+        """Neither a latency nor a low-pass: ``apply`` and ``undo`` return the signal as it is."""
         return self.delay_s <= 0 and self.lag_s <= 0
 
     def undo(self, t_s: np.ndarray, y: np.ndarray) -> np.ndarray:

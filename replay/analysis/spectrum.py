@@ -11,6 +11,8 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Spectrogram:
+    """The ring speed's spectrogram over one event (``ring_spectrogram``), in dB below its peak,
+    with the drum speed and the model's mode frequencies at each segment's time."""
     t_s: np.ndarray  # segment centres, log time
     frequency_hz: np.ndarray  # bin centres, from 0
     power_db: np.ndarray  # (frequency, time): power spectral density in dB below the event's peak (<= 0)

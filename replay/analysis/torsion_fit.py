@@ -49,6 +49,9 @@ def with_torsion(tire: Tire, *, ct: float | None = None, kt_factor: float = 1.0)
 
 @dataclass(frozen=True)
 class TorsionFit:
+    """C_T and the stiffness factor fitted to the oscillation after lock (``fit_torsion``) with their
+    se, the tangent K_T at lock, the channels measured and fitted over the window, their residuals
+    and noise, and the ring sensor's response fitted with them."""
     ct_nms_per_rad: float
     ct_se_nms_per_rad: float  # statistical (the fit's covariance); NaN when C_T was held
     kt_factor: float  # on the tire file's stiffness law
