@@ -16,13 +16,12 @@ import polars as pl
 
 from .frame_rows import append_message, frame_of
 
-from .errors import CorruptLogError, UnsupportedFormatError, not_content_hint
+from .errors import CorruptLogError, TruncatedLogWarning, UnsupportedFormatError, not_content_hint
 from .fast_can import RawFrames, iter_fast
 from .align import TimestampWarning
 from .formats import CAN_FORMATS, CanFormat, LogFormat, format_of
 from .notes import note
 from .safe_io import check_log
-from .errors import TruncatedLogWarning
 
 MAX_PAYLOAD_BYTES = 64  # CAN FD
 

@@ -22,8 +22,7 @@ from .dbc import signal_range
 from .dbc_kernel import decode_into, group_by_message, layout_of
 from .notes import note
 from .time_filter import StepTally, inside
-from .errors import DbcError
-from .errors import DecodeWarning
+from .errors import DbcError, DecodeWarning
 
 
 DBC_FORMATS = {".dbc": ("dbc", "cp1252"), ".kcd": ("kcd", "utf-8"), ".sym": ("sym", "utf-8"),

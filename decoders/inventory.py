@@ -90,11 +90,13 @@ class SignalInfo:
 
     @property
     def key(self) -> str:
+        """``Message.Signal`` (a DBC's) or ``topic field`` (an MCAP's)."""
         return f"{self.owner}.{self.name}" if self.dbc is not None else f"{self.owner} {self.name}"
 
 
 @dataclass(frozen=True)
 class CanIdInfo:
+    """One CAN id of the log: its frames, rate, DLCs and, with a DBC, its message and signals."""
     arbitration_id: int
     is_extended: bool
     n_frames: int
@@ -108,6 +110,7 @@ class CanIdInfo:
 
 @dataclass(frozen=True)
 class TopicInfo:
+    """One MCAP topic: its schema, message count, rate and fields."""
     topic: str
     schema: str
     n_messages: int
@@ -131,7 +134,8 @@ class Inventory:
     topics: tuple[TopicInfo, ...] = ()
     notes: tuple[str, ...] = ()
 
-    def signals(self) -> list[SignalInfo]:  # every CAN signal and MCAP field, in the order listed
+    def signals(self) -> list[SignalInfo]:
+        """Every CAN signal and MCAP field, in the order listed."""
         return [s for i in self.can_ids for s in i.signals] + [f for tp in self.topics for f in tp.fields]
 
 

@@ -20,16 +20,16 @@ import polars as pl
 
 from .align import drop_implausible
 from .can_frames import FRAME_SCHEMA, TruncatedLogWarning, log_time_text
-from .errors import CorruptLogError, not_content_hint
+from .errors import CorruptLogError, McapTopicError, not_content_hint
 from .mcap_records import MessageBatch, read_records
 from .notes import note
-from .errors import McapTopicError
 
 
 class JsonDecoderFactory:
     """``message_encoding == "json"``: one JSON document per message."""
 
     def decoder_for(self, message_encoding, schema):
+        """mcap's hook: a decoder of JSON messages, None for any other encoding."""
         return (lambda data: json.loads(data)) if message_encoding == "json" else None
 
 
@@ -43,6 +43,7 @@ def decoder_factories() -> list:
 
 @dataclass(frozen=True)
 class RawMessage:
+    """One MCAP message as read, before decoding: its topic, schema, encoding, time and bytes."""
     topic: str
     schema_name: str
     message_encoding: str

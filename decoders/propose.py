@@ -2,8 +2,7 @@
 ``channels.ROLES`` recognised by its behaviour in a braking test (``RECOGNISERS``, in order; a signal
 serves one role; a name that says the role adds a little, ``NAME_HINTS``); ring or hub, three clues
 weighed. Units: the DBC's (an MCAP field's: its name's last word, ``UNIT_WORDS``) when
-``channels.UNITS`` knows it, else inferred and written in the map. docs/channels.md has the rules.
-"""
+``channels.UNITS`` knows it, else inferred and written in the map. docs/channels.md has the rules."""
 from __future__ import annotations
 
 import dataclasses
@@ -44,6 +43,7 @@ class Candidate:
 
 @dataclass(frozen=True)
 class RoleProposal:
+    """One role's pick: the candidate chosen (None: none fits), how sure, whether a close second exists."""
     role: str
     chosen: Candidate | None
     confidence: float

@@ -63,6 +63,7 @@ class Recording:
 
     @property
     def duration_s(self) -> float:
+        """The log's length [s] (the whole log's, where only its spans were read)."""
         if self.log_duration_s is not None:
             return self.log_duration_s
         return float(self.frame["t_s"][-1]) if self.frame.height else 0.0

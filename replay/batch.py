@@ -31,6 +31,7 @@ VERSION = "3"  # bump when results change meaning: invalidates every cached resu
 
 @dataclass(frozen=True)
 class BatchOptions:
+    """The files every log of a batch may fall back on (each log's own win), and the per-log .rrd folder."""
     tire: str | None = None
     rig: str | None = None
     dbc: str | None = None
@@ -40,6 +41,7 @@ class BatchOptions:
 
 @dataclass(frozen=True)
 class JobResult:
+    """What one log's job gives back: its table rows, the files it read, its .rrd, traces and result."""
     rows: list[dict]
     inputs: tuple[str, ...]  # the files the job read; empty when it failed (not cached)
     rrd: bytes | None = None  # the log's .rrd when asked for: the client writes it (workers write nothing)
@@ -122,6 +124,7 @@ def cached(entry: Path) -> JobResult | None:
 
 
 def store(entry: Path, job: JobResult) -> None:
+    """The job's rows, traces and result cached, with the digests of the files it read."""
     if not job.inputs:
         return
     doc = {"inputs": {f: _file_digest(f) for f in job.inputs}, "rows": job.rows, "traces": list(job.traces),
@@ -283,6 +286,7 @@ def _absolute(opt: BatchOptions) -> BatchOptions:
 
 @dataclass(frozen=True)
 class BatchResult:
+    """A batch's table rows, its counts (analyzed, cached), output paths, phase times and logs."""
     rows: list[dict]
     analyzed: int
     skipped: int  # up to date in the cache

@@ -223,3 +223,17 @@ def test_every_error_is_defined_in_its_packages_errors_module():
                     and any(b.endswith(("Error", "Exception", "Warning")) for b in bases):
                 stray.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name}")
     assert stray == []
+
+
+def test_every_public_definition_says_what_it_is():
+    """A docstring on every public class, function and method of the three packages (each
+    command's ``add_arguments`` and ``run`` among them): what it is, its units, what it raises."""
+    missing = []
+    for p in sources():
+        for node in ast.parse(p.read_text()).body:
+            defs = [node] if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) else []
+            if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):  # a private class's methods: its own
+                defs += [n for n in node.body if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
+            missing += [f"{p.relative_to(ROOT)}:{d.lineno} {d.name}" for d in defs
+                        if not d.name.startswith("_") and not ast.get_docstring(d)]
+    assert missing == []

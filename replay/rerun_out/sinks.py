@@ -9,8 +9,7 @@ from pathlib import Path
 
 import rerun as rr
 
-from ..errors import ViewerUnavailable
-from ..errors import PortTakenError
+from ..errors import PortTakenError, ViewerUnavailable
 
 APPLICATION_ID = "rigreplay"
 
