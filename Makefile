@@ -75,7 +75,7 @@ test: $(STAMP) $(KERNELS) test-deps
 # (measured here: 16.7 s; 27.5 s in one process)
 quick: $(STAMP) $(KERNELS)
 	$(VENV)/bin/ruff check .
-	$(BYTECODE) $(PY) -m pytest -m "not slow" -n 2 -q
+	RIGREPLAY_TIMING_GUARD=strict $(BYTECODE) $(PY) -m pytest -m "not slow" -n 2 -q
 
 # The screenshot tests' tools, installed once where missing (as root, with apt-get; npm for
 # puppeteer-core): Xvfb and Mesa's software Vulkan driver for the native viewer (tests/web/native.py),

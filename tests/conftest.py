@@ -98,10 +98,13 @@ def simulated_mf4(tmp_path_factory) -> Path:
 
 # The `slow` tier is marked on the tests themselves (``@pytest.mark.slow``, or ``pytestmark`` for a
 # module of them): `pytest -m "not slow"` is the inner loop, `make test` runs all. A test left
-# unmarked that takes longer than UNMARKED_LIMIT_S (see _limit_s) fails the session, named (pytest_sessionfinish):
-# the inner loop stays seconds. The limit grows with the workers beyond the cores (3 workers on 2
-# cores: each test's wall time is longer by about that much). RIGREPLAY_TIMING_GUARD=0 turns it off
-# (a suite run inside a test, under numba's bounds checks, is slow by design).
+# unmarked that takes longer than UNMARKED_LIMIT_S (see _limit_s) is named at the session's end
+# (pytest_sessionfinish): mark it, or make it faster. Speed is measured, not asserted: the run fails
+# on it only with RIGREPLAY_TIMING_GUARD=strict (`make quick`, on a machine left alone); a fresh
+# clone's first run under load took 17.9 s for a 1 s test beside the bounds-checked compile.
+# The limit grows with the workers beyond the cores (3 workers on 2 cores: each test's wall time is
+# longer by about that much). RIGREPLAY_TIMING_GUARD=0 turns it off (a suite run inside a test,
+# under numba's bounds checks, is slow by design).
 UNMARKED_LIMIT_S = 2.0
 _unmarked_slow: dict[str, float] = {}
 
@@ -128,9 +131,12 @@ def pytest_sessionfinish(session, exitstatus):
     limit = _limit_s(session.config)
     over = {k: v for k, v in _unmarked_slow.items() if v > limit}
     if over and exitstatus == 0:
+        strict = os.environ.get("RIGREPLAY_TIMING_GUARD") == "strict"
         lines = "\n".join(f"  {v:.1f} s  {k}" for k, v in sorted(over.items(), key=lambda kv: -kv[1]))
-        print(f"\nerror: tests over {limit:.1f} s without @pytest.mark.slow (mark them, or make them faster):\n{lines}")
-        session.exitstatus = 1
+        print(f"\n{'error' if strict else 'note'}: tests over {limit:.1f} s without @pytest.mark.slow (mark them, "
+              f"or make them faster):\n{lines}")
+        if strict:
+            session.exitstatus = 1
 
 
 # the longest tests (tens of seconds: a browser, a cluster, processes on a bus, the native viewer,
