@@ -71,7 +71,9 @@ class _BlfStream:
                 self.bad_zlib.append(group[i][2])
                 if run and not fresh:
                     yield run_at, self._joined(run), False
-                yield self.at, np.frombuffer(data or b"", np.uint8), False
+                # (a writeable copy: the parser's one compiled signature; a read-only view of the bytes
+                # was a second one, compiled for ~10 s the first time a damaged BLF was read)
+                yield self.at, np.frombuffer(data or b"", np.uint8).copy(), False
                 self.at += len(data or b"")
                 run, run_at, fresh = [], self.at, True
             elif data:
