@@ -25,11 +25,11 @@ NAME_X = 200.0  # the names' column: its centre this far right of the axis' end 
 
 
 def _series(stream, path: str, t, y, name: str, color, *, points: bool) -> None:
+    """One series on the overlays' timeline: its style (send.style), then its samples in one column."""
+    from .send import style
+
     t, y = np.asarray(t, float), np.asarray(y, float)
-    if points:
-        rr.log(path, rr.SeriesPoints(names=name, colors=[color], marker_sizes=[2.5]), static=True, recording=stream)
-    else:
-        rr.log(path, rr.SeriesLines(names=name, colors=[color], widths=[1.2]), static=True, recording=stream)
+    style(stream, path, name, color, points=points, width=1.2, marker_size=2.5)
     if t.size:
         rr.send_columns(path, indexes=[rr.TimeColumn(TIMELINE_FROM_REST, duration=t)],
                         columns=rr.Scalars.columns(scalars=y), recording=stream)

@@ -27,7 +27,9 @@ SHOWN = 3  # warnings listed under the verdict line (the rest: the summary tab)
 
 def gist(message: str, chars: int = GIST_CHARS) -> str:
     """A warning's first clause, cut at a word to ``chars`` ("...": there is more in the summary tab)."""
-    head = message.split(";")[0].split(": ", 1)[-1] if ": " in message.split(";")[0][:80] else message.split(";")[0]
+    first = message.split(";")[0]
+    prefix, sep, rest = first.partition(": ")  # "<file>: <what>": the what
+    head = rest if sep and len(prefix) < 80 else first
     return head if len(head) <= chars else head[:chars].rsplit(" ", 1)[0] + " ..."
 
 
