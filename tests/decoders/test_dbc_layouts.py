@@ -255,7 +255,12 @@ def test_fuzz_with_bounds_checking(tmp_path):
     """The fuzz tests of the DBC layouts and of mutated logs, with every compiled kernel built
     with numba's bounds checks (in a cache of its own): an index the validation missed is an
     IndexError here, not silent memory corruption."""
-    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_CACHE_DIR=str(tmp_path / "numba"),
+    # the bounds-checked kernels in a cache of their own, kept in the venv between runs where there is one
+    # (numba keys each entry on its source file's mtime and size: an edited kernel is compiled again;
+    # measured here, alone: 33 s the first time, 4.4 s after)
+    kept = ROOT / ".venv" / "numba-boundscheck"
+    cache = kept if kept.parent.is_dir() else tmp_path / "numba"
+    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_CACHE_DIR=str(cache),
                RIGREPLAY_FUZZ_EXAMPLES="15", RIGREPLAY_QUIET_COMPILE="1", RIGREPLAY_FUZZ_TIME_LIMIT_S="300",
                RIGREPLAY_TIMING_GUARD="0")
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-x",
