@@ -14,20 +14,20 @@ one summary row per event, a Markdown report, and a comparison .rrd.
 from __future__ import annotations
 
 import glob
-import hashlib
-import json
 import os
 import sys
 import time
 import warnings
+import dataclasses
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from .analysis.result import LogResult, LogStatus, UnreadLog
 from .atomic import atomic_path, refuse_input_folder
-from .batch_table import error_row, event_rows
+from .batch_cache import JobResult, cache_entry, cached, store
+from .batch_table import Row, error_row, event_rows
 from .errors import NoLogsError
 
-VERSION = "3"  # bump when results change meaning: invalidates every cached result
 
 @dataclass(frozen=True)
 class BatchOptions:
@@ -37,16 +37,6 @@ class BatchOptions:
     dbc: str | None = None
     channels: str | None = None
     rrd_dir: str | None = None  # write per-log .rrd files here when set
-
-
-@dataclass(frozen=True)
-class JobResult:
-    """What one log's job gives back: its table rows, the files it read, its .rrd, traces and result."""
-    rows: list[dict]
-    inputs: tuple[str, ...]  # the files the job read; empty when it failed (not cached)
-    rrd: bytes | None = None  # the log's .rrd when asked for: the client writes it (workers write nothing)
-    traces: tuple[dict, ...] = ()  # batch_traces.to_plain of each event: the comparison's overlays
-    result: dict | None = None  # result.to_json of the log (analyze --json's object); None: unread
 
 
 def _glob(pattern: str) -> list[Path]:
@@ -97,42 +87,6 @@ def _walk(folder: Path) -> list[Path]:
     return out
 
 
-def _file_digest(path: str) -> str | None:
-    p = Path(path)
-    if not p.is_file():
-        return None
-    return hashlib.sha256(p.read_bytes()).hexdigest()
-
-
-def cache_entry(cache_dir: Path, path: Path, opt: BatchOptions) -> Path:
-    """Where a log's cached result lives: keyed by its absolute path, the options and the version."""
-    opts = {k: v for k, v in asdict(opt).items() if k != "rrd_dir"} | {"rrd": bool(opt.rrd_dir)}
-    key = json.dumps([str(path.resolve()), opts, VERSION], sort_keys=True)
-    return cache_dir / f"{hashlib.sha256(key.encode()).hexdigest()[:32]}.json"
-
-
-def cached(entry: Path) -> JobResult | None:
-    """The cached rows and traces while every file they were made from is unchanged; None
-    otherwise (a missing, broken or stale entry is a miss)."""
-    try:
-        doc = json.loads(entry.read_text())
-        if all(_file_digest(f) == d for f, d in doc["inputs"].items()):
-            return JobResult(doc["rows"], tuple(doc["inputs"]), None, tuple(doc["traces"]), doc["result"])
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
-        pass
-    return None
-
-
-def store(entry: Path, job: JobResult) -> None:
-    """The job's rows, traces and result cached, with the digests of the files it read."""
-    if not job.inputs:
-        return
-    doc = {"inputs": {f: _file_digest(f) for f in job.inputs}, "rows": job.rows, "traces": list(job.traces),
-           "result": job.result}
-    with atomic_path(entry) as tmp:
-        tmp.write_text(json.dumps(doc))
-
-
 def rrd_names(paths: list[Path]) -> dict[str, str]:
     """Per-log .rrd file names, unique across folders: the path below the logs' common folder,
     separators and dots as underscores (rig_logs/a/t1.blf, rig_logs/b/t1.blf -> a_t1_blf.rrd, b_t1_blf.rrd)."""
@@ -148,8 +102,7 @@ def analyze_for_batch(path: str, opt: BatchOptions):
     has none or cannot be read), the files it read, and with ``opt.rrd_dir`` its .rrd's bytes
     (``run_batch`` writes them there)."""
     from ..decoders.formats import manifest_path
-    from .analysis.result import to_json
-    from .batch_traces import to_plain, traces_of
+    from .batch_traces import traces_of
     from .errors import describe, user_errors
     from .logs import LogOptions, analyze_log
 
@@ -162,14 +115,14 @@ def analyze_for_batch(path: str, opt: BatchOptions):
         warned = "; ".join(analysis.warnings)
         rrd = _rrd_bytes(analysis) if opt.rrd_dir else None
     except user_errors() as exc:
-        return None, JobResult([error_row(p, "error", describe(exc))], ())
+        return None, JobResult((error_row(p, LogStatus.ERROR, describe(exc)),), ())
     except Exception as exc:  # a bug must not end the batch either; the row says what happened
-        return None, JobResult([error_row(p, "internal error", f"{type(exc).__name__}: {exc}")], ())
+        return None, JobResult((error_row(p, LogStatus.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"),), ())
     # a manifest that appears later changes what the log means: its absence is an input too
     inputs = (*rec.inputs, str(manifest_path(p)), tire.source, rig.source)
-    return analysis, JobResult(event_rows(str(p), analysis, warned or None),
+    return analysis, JobResult(tuple(event_rows(str(p), analysis, warned or None)),
                                tuple(dict.fromkeys(str(Path(f).resolve()) for f in inputs)), rrd,
-                               tuple(to_plain(t) for t in traces_of(str(p), analysis)), to_json(analysis.summary()))
+                               traces_of(str(p), analysis), analysis.summary())
 
 
 def _rrd_bytes(analysis) -> bytes:
@@ -228,7 +181,7 @@ def _run_local(paths: list[Path], opt: BatchOptions, workers: int, on_done) -> d
             try:
                 out[str(p)] = f.result()
             except Exception as exc:  # the worker itself died (e.g. out of memory)
-                out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
+                out[str(p)] = JobResult((error_row(p, LogStatus.INTERNAL_ERROR, f"worker failed: {type(exc).__name__}: {exc}"),), ())
             on_done(p)
     return out
 
@@ -239,7 +192,7 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
     client = address if isinstance(address, Client) else Client(address)
     # workers run elsewhere (another folder, another machine sharing the files): every path they
     # get is absolute; the rows keep the paths as the user wrote them
-    typed = {str(Path(v).resolve()): v for v in asdict(opt).values() if isinstance(v, str)}
+    as_given = {str(Path(v).resolve()): v for v in asdict(opt).values() if isinstance(v, str)}
     opt = _absolute(opt)
     try:
         futs = client.map(batch_job, [str(p.resolve()) for p in paths], [opt] * len(paths), pure=False)
@@ -249,9 +202,9 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
             p = back[f.key]
             try:
                 job = f.result()
-                out[str(p)] = JobResult([_as_typed(r, p, typed) for r in job.rows], job.inputs, job.rrd, job.traces, job.result)
+                out[str(p)] = dataclasses.replace(job, rows=tuple(_as_typed(r, p, as_given) for r in job.rows))
             except Exception as exc:
-                out[str(p)] = JobResult([error_row(p, "internal error", f"worker failed: {type(exc).__name__}: {exc}")], ())
+                out[str(p)] = JobResult((error_row(p, LogStatus.INTERNAL_ERROR, f"worker failed: {type(exc).__name__}: {exc}"),), ())
             on_done(p)
         return out
     finally:
@@ -262,7 +215,7 @@ def _run_dask(paths: list[Path], opt: BatchOptions, address, on_done) -> dict[st
 PATH_COLUMNS = ("tire_file", "rig_file")  # besides "file": the table's columns that name files
 
 
-def _as_typed(row: dict, log: Path, typed: dict[str, str]) -> dict:
+def _as_typed(row: Row, log: Path, typed: dict[str, str]) -> Row:
     """A worker's row with its paths as the user typed them, as a local run names them: the log's,
     and a parameter file's found from the log's folder or named by a flag (``typed``: absolute ->
     as typed)."""
@@ -275,7 +228,7 @@ def _as_typed(row: dict, log: Path, typed: dict[str, str]) -> dict:
             return typed[v]
         return here + v[len(there):] if v.startswith(there + os.sep) else v
 
-    return row | {"file": str(log)} | {k: back(row[k]) for k in PATH_COLUMNS if k in row}
+    return dataclasses.replace(row, file=str(log), **{k: back(getattr(row, k)) for k in PATH_COLUMNS})
 
 
 def _absolute(opt: BatchOptions) -> BatchOptions:
@@ -287,12 +240,12 @@ def _absolute(opt: BatchOptions) -> BatchOptions:
 @dataclass(frozen=True)
 class BatchResult:
     """A batch's table rows, its counts (analyzed, cached), output paths, phase times and logs."""
-    rows: list[dict]
+    rows: list[Row]
     analyzed: int
     skipped: int  # up to date in the cache
     outputs: dict[str, Path]
     seconds: tuple[float, float] = (0.0, 0.0)  # the analysis phase, the outputs phase (wall)
-    logs: tuple[dict, ...] = ()  # per log, as analyze --json prints it, or its error (schema.py: UnreadLog)
+    logs: tuple[LogResult | UnreadLog, ...] = ()  # per log: its result (analyze --json's), or its error
 
 
 def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = BatchOptions(), workers: int = 1,
@@ -352,14 +305,14 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     finally:
         bar.close()
     named = {str(p): urls.get(str(p), str(p)) for p in paths}  # a log by the name the user gave it
-    rows = [r | {"file": named[str(p)]} for p in paths for r in results[str(p)].rows]
-    traces = [t | {"file": named[str(p)]} for p in paths for t in results[str(p)].traces]
-    logs = tuple(_log_json(results[str(p)], named[str(p)]) for p in paths)
-    rows.sort(key=lambda r: (r["file"], -1 if r["event"] is None else r["event"]))
+    rows = [dataclasses.replace(r, file=named[str(p)]) for p in paths for r in results[str(p)].rows]
+    traces = [dataclasses.replace(t, file=named[str(p)]) for p in paths for t in results[str(p)].traces]
+    logs = tuple(_log_of(results[str(p)], named[str(p)]) for p in paths)
+    rows.sort(key=lambda r: (r.file, -1 if r.event is None else r.event))
     if spec is not None:  # a lab's criteria (spec.py): judged on every row, not cached with it
         from .spec import judge
 
-        rows = [r | dict(zip(("spec", "spec_reason"), judge(spec, r), strict=True)) for r in rows]
+        rows = [dataclasses.replace(r, **dict(zip(("spec", "spec_reason"), judge(spec, r), strict=True))) for r in rows]
     from .batch_outputs import write_outputs
 
     t1 = time.perf_counter()
@@ -368,11 +321,12 @@ def run_batch(inputs: list[str], out_dir: str | Path, *, opt: BatchOptions = Bat
     return BatchResult(rows, len(todo), len(paths) - len(todo), outputs, (t1 - t0, time.perf_counter() - t1), logs)
 
 
-def _log_json(job: JobResult, name: str) -> dict:
-    """The log as analyze --json prints it, under the name the user gave it; or what its error row says."""
+def _log_of(job: JobResult, name: str) -> LogResult | UnreadLog:
+    """The log's result under the name the user gave it; or what its error row says."""
     row = job.rows[0]
-    return job.result | {"file": name} if job.result is not None else {"file": name, "status": row["status"],
-                                                                       "error": row.get("error") or ""}
+    if job.result is not None:
+        return dataclasses.replace(job.result, file=name)
+    return UnreadLog(name, LogStatus(row.status), row.error or "")
 
 
 INCOMPLETE = "INCOMPLETE"  # in a batch folder whose batch has not finished (running, failed or killed)

@@ -8,6 +8,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .analysis.result import Status
+from .batch_table import rows_of
+
 KT_GRID_NM_PER_RAD = np.geomspace(2000.0, 80000.0, 60)
 
 
@@ -37,10 +40,10 @@ def kt_curves(frame) -> list[KtCurve]:
     ok = frame.filter(pl.col("tire_file").is_not_null() & pl.col("rig_file").is_not_null())
     for tire_name in sorted(ok["tire"].drop_nulls().unique().to_list()):
         t = ok.filter(pl.col("tire") == tire_name)
-        first = t.row(0, named=True)
+        first = rows_of(t.head(1))[0]
         loads = t["normal_load_n"].drop_nulls()
         load = float(loads.mean()) if loads.len() else None
-        tire, rig = load_tire(first["tire_file"]), load_rig(first["rig_file"])
+        tire, rig = load_tire(first.tire_file), load_rig(first.rig_file)
         v = sweep(tire, rig, {"kt_nm_per_rad": KT_GRID_NM_PER_RAD}, normal_load_n=load).v_star_mps
         out.append(KtCurve(tire_name, KT_GRID_NM_PER_RAD, np.asarray(v, float), load))
     return out
@@ -89,17 +92,17 @@ def kt_kst_planes(frame) -> list[KtKstPlane]:
     ok = frame.filter(pl.col("tire_file").is_not_null() & pl.col("rig_file").is_not_null())
     for tire_name in sorted(ok["tire"].drop_nulls().unique().to_list()):
         t = ok.filter(pl.col("tire") == tire_name)
-        first = t.row(0, named=True)
-        tire, rig = load_tire(first["tire_file"]), load_rig(first["rig_file"])
+        first = rows_of(t.head(1))[0]
+        tire, rig = load_tire(first.tire_file), load_rig(first.rig_file)
         if rig.suspension != "compliant":
             continue
         loads = t["normal_load_n"].drop_nulls()
         load = float(loads.mean()) if loads.len() else None
         v = sweep(tire, rig, {"kt_nm_per_rad": KT_PLANE_NM_PER_RAD, "kst_nm_per_rad": KST_GRID_NM_PER_RAD},
                   normal_load_n=load).v_star_mps
-        marks = tuple(PlaneMark(r["file"], float(r["kt_effective_nm_per_rad"]),
-                                float(load_rig(r["rig_file"]).kst_nm_per_rad), r["v_star_measured_mps"], tire_name)
-                      for r in t.iter_rows(named=True) if r["kt_effective_nm_per_rad"] is not None)
+        marks = tuple(PlaneMark(r.file, float(r.kt_effective_nm_per_rad), float(load_rig(r.rig_file).kst_nm_per_rad),
+                                r.v_star_measured_mps, tire_name)
+                      for r in rows_of(t) if r.kt_effective_nm_per_rad is not None)
         out.append(KtKstPlane(tire_name, KT_PLANE_NM_PER_RAD, KST_GRID_NM_PER_RAD, np.asarray(v, float), marks))
     return out
 
@@ -148,7 +151,7 @@ class Figure4Point:
     bound_mps: float | None
 
 
-BOUND_STATUSES = {"above": ">=", "below": "<=", "stable_above_floor": "<="}
+BOUND_STATUSES = {Status.ABOVE: ">=", Status.BELOW: "<=", Status.STABLE_ABOVE_FLOOR: "<="}
 
 
 def figure4_points(frame) -> list[Figure4Point]:
@@ -157,15 +160,15 @@ def figure4_points(frame) -> list[Figure4Point]:
 
     floor = EstimatorOptions().floor_mps
     out = []
-    for r in frame.iter_rows(named=True):
-        if r["kt_effective_nm_per_rad"] is None or r["tire"] is None:
+    for r in rows_of(frame):
+        if r.kt_effective_nm_per_rad is None or r.tire is None:
             continue
-        v, st = r["v_star_measured_mps"], r["status"]
-        bound = floor if st == "stable_above_floor" else r["v_star_measured_bound_mps"]
+        v, st = r.v_star_measured_mps, r.status
+        bound = floor if st == Status.STABLE_ABOVE_FLOOR else r.v_star_measured_bound_mps
         if v is None and (st not in BOUND_STATUSES or bound is None):
             continue
-        lo, hi = r["v_star_measured_ci_low_mps"], r["v_star_measured_ci_high_mps"]
-        out.append(Figure4Point(r["tire"], r["file"], float(r["kt_effective_nm_per_rad"]), st, v,
+        lo, hi = r.v_star_measured_ci_low_mps, r.v_star_measured_ci_high_mps
+        out.append(Figure4Point(r.tire, r.file, float(r.kt_effective_nm_per_rad), st, v,
                                 (lo, hi) if v is not None and lo is not None and hi is not None else None,
                                 None if v is not None else float(bound)))
     return out

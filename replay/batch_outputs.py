@@ -17,19 +17,22 @@ from .safe_text import for_markdown, for_spreadsheet
 def report_markdown(frame) -> str:
     """The batch's Markdown report: counts per status and v* (measured, model, difference) per tire."""
     import polars as pl
+    from .analysis.result import UNREADABLE
+    from .batch_table import rows_of
     from .report.html import summary_value  # v* to 0.01 m/s, n and the 95 % intervals' span
+    from .spec import FAIL, PASS, UNKNOWN
 
     lines = ["# rigreplay batch report", ""]
     ok = frame.filter(pl.col("status").is_in(STATUSES))
     lines += [f"{frame['file'].n_unique()} logs, {ok.height} braking events, "
-              f"{frame.filter(pl.col('status') == 'error').height} unreadable logs.", ""]
+              f"{frame.filter(pl.col('status').is_in([str(s) for s in UNREADABLE])).height} unreadable logs.", ""]
     judged = frame.filter(pl.col("spec").is_not_null())
     if judged.height:  # batch --spec: the verdict first (spec.py)
-        n = {v: judged.filter(pl.col("spec") == v).height for v in ("pass", "fail", "unknown")}
-        lines += [f"**Spec: {'FAIL' if n['fail'] else 'pass'}** — {n['pass']} events pass, {n['fail']} fail, "
-                  f"{n['unknown']} cannot be told from the data.", ""]
-        lines += [f"- {v}: {for_markdown(r['file'])} event {r['event']}: {for_markdown(r['spec_reason'])}"
-                  for v in ("fail", "unknown") for r in judged.filter(pl.col("spec") == v).iter_rows(named=True)]
+        n = {v: judged.filter(pl.col("spec") == v).height for v in (PASS, FAIL, UNKNOWN)}
+        lines += [f"**Spec: {'FAIL' if n[FAIL] else 'pass'}** — {n[PASS]} events pass, {n[FAIL]} fail, "
+                  f"{n[UNKNOWN]} cannot be told from the data.", ""]
+        lines += [f"- {v}: {for_markdown(r.file)} event {r.event}: {for_markdown(r.spec_reason)}"
+                  for v in (FAIL, UNKNOWN) for r in rows_of(judged.filter(pl.col("spec") == v))]
         lines.append("")
     if ok.height:  # narrow enough for a terminal: v* per tire, then the statuses in words
         cols = ["tire", "events", "v* measured [m/s]", "v* model [m/s]", "measured − model [m/s]"]
@@ -49,23 +52,22 @@ def report_markdown(frame) -> str:
     bad = frame.filter(~pl.col("status").is_in(STATUSES))
     if bad.height:
         lines += ["## Logs without a result", ""]
-        lines += [f"- {for_markdown(r['file'])}: {r['status']}"
-                  + "".join(f": {for_markdown(r[k])}" for k in ("error", "warnings") if r[k])
-                  for r in bad.iter_rows(named=True)]
+        lines += [f"- {for_markdown(r.file)}: {r.status}" + "".join(f": {for_markdown(x)}" for x in (r.error, r.warnings) if x)
+                  for r in rows_of(bad)]
     return "\n".join(lines) + "\n"
 
 
 DRAWN = ("rrd", "html")  # the outputs drawn from the table (figures): ``tables_only`` leaves them out
 
 
-def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False, tables_only: bool = False,
-                  traces: list[dict] = ()) -> dict[str, Path]:
+def write_outputs(rows: list, out_dir: Path, *, progress: bool = False, tables_only: bool = False,
+                  traces=()) -> dict[str, Path]:
     """Write a batch's outputs into ``out_dir`` from its table rows: ``summary.parquet``,
     ``summary.csv``, ``report.md``, ``report.html`` and ``comparison.rrd``, each atomically; outputs
     whose inputs did not change since the last run are kept. ``tables_only``: the tables and
     report.md alone (drawing the others is most of a cached re-run's time); drawn outputs of an
     earlier run are kept when they show this table, else removed (they would contradict it).
-    ``traces``: each event's ``batch_traces.to_plain``, the comparison's overlays.
+    ``rows``: ``batch_table.Row``; ``traces``: each event's ``batch_traces.EventTrace``, the comparison's overlays.
     Returns the paths by kind, of the outputs the folder now holds."""
     from tqdm import tqdm  # (the outputs' own progress line: drawing them takes a while)
 
@@ -75,7 +77,9 @@ def write_outputs(rows: list[dict], out_dir: Path, *, progress: bool = False, ta
     csv = for_spreadsheet(frame).write_csv()  # (cells a spreadsheet would run as formulas neutralised)
     # the figures, the comparison .rrd and the HTML page depend on the table alone: a re-run
     # whose table is what the last run drew (every log a cache hit) does not draw them again
-    digest = hashlib.sha256((_outputs_version() + csv + json.dumps(list(traces))).encode()).hexdigest()
+    from .batch_traces import to_plain
+
+    digest = hashlib.sha256((_outputs_version() + csv + json.dumps([to_plain(t) for t in traces])).encode()).hexdigest()
     stamp = out_dir / ".outputs.sha256"
     current = stamp.is_file() and stamp.read_text() == digest
     if all(p.is_file() for p in outs.values()) and current:
@@ -131,10 +135,7 @@ def _draw_outputs(frame, outs: dict[str, Path], report: str, traces, step) -> No
     step("the figures")  # Figure 4 and the planes (per-event pictures are `rigreplay report`'s: batches are large)
     images = batch_images(frame, curves, planes)  # drawn once, for the .rrd and the page
     step("comparison.rrd")
-    from .batch_traces import from_plain
-
-    write_comparison(frame, curves, outs["rrd"], report=report, images=images,
-                     traces=[from_plain(t) for t in traces])
+    write_comparison(frame, curves, outs["rrd"], report=report, images=images, traces=list(traces))
     step("report.html")
     write_report(outs["html"], document(title=f"rigreplay batch report: {frame['file'].n_unique()} logs", frame=frame,
                                         batch_figures=images), images)

@@ -8,12 +8,13 @@ file, status and error (and what is known of tire and test).
 """
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
-from .analysis.result import EventResult, LogResult
+from .analysis.result import UNREADABLE, UNSTABLE, EventResult, LogResult, LogStatus
 from .analysis.oscillation import STATUSES
 
 
@@ -124,7 +125,7 @@ TABLE = (
     Column("kt_effective_nm_per_rad", "float", "N m/rad", _kt_effective,
            "tangent sidewall stiffness at the locked equilibrium at v* (Figure 4's axis)"),
     Column("status", "str", "", _event("v_star_measured_status"),
-           ", ".join(STATUSES) + "; no event, error, internal error"),
+           ", ".join(STATUSES) + "; " + ", ".join(LogStatus)),
     Column("method", "str", "", _event("v_star_measured_method"), "the estimate v* measured came from"),
     Column("model_rms_error_ratio", "float", "", _event("model_rms_error_ratio"),
            "RMS(measured - model) / RMS(measured) of the ring speed over the first second after rest"),
@@ -140,34 +141,51 @@ TABLE = (
 )
 COLUMNS = [c.name for c in TABLE]
 UNITS = {c.name: c.unit for c in TABLE}
+_HINTS = {"str": str | None, "int": int | None, "float": float | None}
+
+Row = dataclasses.make_dataclass(
+    "Row", [(c.name, _HINTS[c.dtype], dataclasses.field(default=None)) for c in TABLE], frozen=True)
+Row.__module__ = __name__  # (Python 3.11's make_dataclass has no module=): pickled to and from workers
+Row.__doc__ = ("One row of the batch's summary table: one event, or a log without one (its status a "
+               "``LogStatus``); one field per column of ``TABLE``, in its order, with its name and unit.")
 
 
-def event_rows(file: str, analysis, warnings: str | None) -> list[dict]:
+def event_rows(file: str, analysis, warnings: str | None) -> list[Row]:
     """The rows of an analyzed log: one per event, or one "no event" row."""
     log = analysis.summary()
     if not log.events:
-        row = error_row(file, "no event", None)
-        row.update(tire=log.tire, test_id=log.test_id, warnings=warnings or None,
-                   tire_file=analysis.tire.source, rig_file=analysis.rig.source)
-        return [row]
-    return [{c.name: _text(c.value(EventRow(file, log, e, analysis, warnings))) for c in TABLE} for e in log.events]
+        return [dataclasses.replace(error_row(file, LogStatus.NO_EVENT, None), tire=_text(log.tire),
+                                    test_id=_text(log.test_id), warnings=_text(warnings or None),
+                                    tire_file=_text(analysis.tire.source), rig_file=_text(analysis.rig.source))]
+    return [Row(**{c.name: _text(c.value(EventRow(file, log, e, analysis, warnings))) for c in TABLE})
+            for e in log.events]
 
 
-def error_row(file: str, status: str, what: str | None) -> dict:
+def error_row(file: str, status: LogStatus, what: str | None) -> Row:
     """The row of a log that gave no event row: every column None but ``file``, ``status`` and
     ``error`` (``what``)."""
-    row = {c: None for c in COLUMNS}
-    row.update(file=_text(str(file)), status=status, error=_text(what))
-    return row
+    return Row(file=_text(str(file)), status=str(status), error=_text(what))
 
 
-def summary_frame(rows: list[dict]):
+def row_of(doc: dict) -> Row:
+    """A row back from its JSON form (the batch's cache, a worker's answer): ``serialise.typed``."""
+    from .serialise import typed
+
+    return typed(Row, doc)
+
+
+def rows_of(frame) -> list[Row]:
+    """The summary frame's rows as ``Row`` objects (what code that walks the table row by row reads)."""
+    return [Row(**r) for r in frame.iter_rows(named=True)]
+
+
+def summary_frame(rows: list[Row]):
     """The rows as a polars frame with the table's columns and dtypes."""
     import polars as pl
 
     dtypes = {"str": pl.Utf8, "int": pl.Int64, "float": pl.Float64}
     schema = {c.name: dtypes[c.dtype] for c in TABLE}
-    return pl.DataFrame([{c: _text(r.get(c)) for c in COLUMNS} for r in rows], schema=schema, orient="row")
+    return pl.DataFrame([tuple(_text(getattr(r, c)) for c in COLUMNS) for r in rows], schema=schema, orient="row")
 
 
 def _text(value):
@@ -181,22 +199,20 @@ def _text(value):
     return value
 
 
-UNREADABLE = ("error", "internal error")
-UNSTABLE = ("measured", "above")  # the oscillation grows within the test's speeds
-
-
-def mismatched(row: dict) -> bool:
+def mismatched(row: Row) -> bool:
     """Measured and model v* disagree beyond their intervals (the two intervals do not overlap)."""
-    m, k = row.get("v_star_measured_mps"), row.get("v_star_model_mps")
+    m, k = row.v_star_measured_mps, row.v_star_model_mps
     if m is None or k is None:
         return False
-    lo = row.get("v_star_measured_ci_low_mps") if row.get("v_star_measured_ci_low_mps") is not None else m
-    hi = row.get("v_star_measured_ci_high_mps") if row.get("v_star_measured_ci_high_mps") is not None else m
-    klo = row.get("v_star_model_ci_low_mps") if row.get("v_star_model_ci_low_mps") is not None else k
-    khi = row.get("v_star_model_ci_high_mps") if row.get("v_star_model_ci_high_mps") is not None else k
+
+    def given(x, default):
+        return default if x is None else x
+
+    lo, hi = given(row.v_star_measured_ci_low_mps, m), given(row.v_star_measured_ci_high_mps, m)
+    klo, khi = given(row.v_star_model_ci_low_mps, k), given(row.v_star_model_ci_high_mps, k)
     return hi < klo or khi < lo
 
 
 # --fail-on NAME -> whether a row fails the batch
-FAIL_ON = {"error": lambda r: r["status"] in UNREADABLE, "unstable": lambda r: r["status"] in UNSTABLE,
+FAIL_ON = {"error": lambda r: r.status in UNREADABLE, "unstable": lambda r: r.status in UNSTABLE,
            "mismatch": mismatched}

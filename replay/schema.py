@@ -75,16 +75,13 @@ def _row() -> dict:
 def schema() -> dict:
     """The whole schema: an ``analyze`` result at the top, every part under ``$defs``."""
     from .analysis.checks import Check
-    from .analysis.result import EventResult, LogResult
+    from .analysis.result import UNREADABLE, EventResult, LogResult, UnreadLog
 
     event = _object(EventResult, extra={"v_star_difference_mps": {"anyOf": [NUMBER, NULL]}})
     log = _object(LogResult, override={"events": {"type": "array", "items": {"$ref": "#/$defs/EventResult"}},
                                        "warnings": {"type": "array", "items": {"$ref": "#/$defs/Check"}}},
                   extra={"schema_version": {"const": SCHEMA_VERSION}})
-    unread = {"type": "object", "description": "a log of a batch that could not be read",
-              "properties": {"file": {"type": "string"}, "status": {"enum": ["error", "internal error"]},
-                             "error": {"type": "string"}},
-              "required": ["error", "file", "status"], "additionalProperties": False}
+    unread = _object(UnreadLog, override={"status": {"type": "string", "enum": [str(s) for s in UNREADABLE]}})
     batch = {"type": "object", "description": "what `batch --json` prints",
              "properties": {"schema_version": {"const": SCHEMA_VERSION},
                             "logs": {"type": "array", "items": {"anyOf": [{"$ref": "#/$defs/LogResult"},

@@ -25,6 +25,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from .analysis.result import LogStatus, Status
+from .batch_table import Row
 from .errors import ReplayError
 
 PASS, FAIL, UNKNOWN, NOT_JUDGED = "pass", "fail", "unknown", "not judged"
@@ -36,7 +38,7 @@ class Criterion:
     (``(row, value) -> (verdict, why)``) and its help text."""
     key: str
     kind: type  # what the TOML value must be
-    judge: Callable[[dict, object], tuple[str, str]]  # (row, value) -> (verdict, why)
+    judge: Callable[[Row, object], tuple[str, str]]  # (row, value) -> (verdict, why)
     help: str
 
 
@@ -44,54 +46,54 @@ def _num(x) -> float | None:
     return None if x is None or (isinstance(x, float) and math.isnan(x)) else float(x)
 
 
-def _v_star_at_most(row: dict, limit: float) -> tuple[str, str]:
+def _v_star_at_most(row: Row, limit: float) -> tuple[str, str]:
     """The whole interval at or below the limit: pass; above it: fail; straddling: unknown. A bound
     decides where it can (below <= limit: pass; above > limit: fail); stable to the floor passes."""
-    st, v = row["status"], _num(row["v_star_measured_mps"])
-    lo, hi = _num(row["v_star_measured_ci_low_mps"]), _num(row["v_star_measured_ci_high_mps"])
-    bound = _num(row["v_star_measured_bound_mps"])
-    if st == "measured" and v is not None:
+    st, v = row.status, _num(row.v_star_measured_mps)
+    lo, hi = _num(row.v_star_measured_ci_low_mps), _num(row.v_star_measured_ci_high_mps)
+    bound = _num(row.v_star_measured_bound_mps)
+    if st == Status.MEASURED and v is not None:
         lo, hi = (v, v) if lo is None or hi is None else (lo, hi)
         if hi <= limit:
             return PASS, f"v* {v:.2f} m/s (to {hi:.2f}) <= {limit:g}"
         if lo > limit:
             return FAIL, f"v* {v:.2f} m/s (from {lo:.2f}) > {limit:g}"
         return UNKNOWN, f"v* {v:.2f} m/s, its interval {lo:.2f}-{hi:.2f} straddles {limit:g}"
-    if st == "stable_above_floor":
+    if st == Status.STABLE_ABOVE_FLOOR:
         return PASS, "stable down to the floor"
-    if st == "below" and bound is not None:
+    if st == Status.BELOW and bound is not None:
         return (PASS, f"v* <= {bound:.2f} <= {limit:g}") if bound <= limit else (UNKNOWN, f"v* <= {bound:.2f}: "
                                                                                           f"not shown <= {limit:g}")
-    if st == "above" and bound is not None and bound > limit:
+    if st == Status.ABOVE and bound is not None and bound > limit:
         return FAIL, f"v* >= {bound:.2f} > {limit:g}"
     return UNKNOWN, f"v* {st.replace('_', ' ')}: cannot tell against {limit:g}"
 
 
-def _v_star_at_least(row: dict, limit: float) -> tuple[str, str]:
-    st, v = row["status"], _num(row["v_star_measured_mps"])
-    lo, hi = _num(row["v_star_measured_ci_low_mps"]), _num(row["v_star_measured_ci_high_mps"])
-    bound = _num(row["v_star_measured_bound_mps"])
-    if st == "measured" and v is not None:
+def _v_star_at_least(row: Row, limit: float) -> tuple[str, str]:
+    st, v = row.status, _num(row.v_star_measured_mps)
+    lo, hi = _num(row.v_star_measured_ci_low_mps), _num(row.v_star_measured_ci_high_mps)
+    bound = _num(row.v_star_measured_bound_mps)
+    if st == Status.MEASURED and v is not None:
         lo, hi = (v, v) if lo is None or hi is None else (lo, hi)
         if lo >= limit:
             return PASS, f"v* {v:.2f} m/s (from {lo:.2f}) >= {limit:g}"
         if hi < limit:
             return FAIL, f"v* {v:.2f} m/s (to {hi:.2f}) < {limit:g}"
         return UNKNOWN, f"v* {v:.2f} m/s, its interval {lo:.2f}-{hi:.2f} straddles {limit:g}"
-    if st == "above" and bound is not None and bound >= limit:
+    if st == Status.ABOVE and bound is not None and bound >= limit:
         return PASS, f"v* >= {bound:.2f} >= {limit:g}"
-    if st == "stable_above_floor" or (st == "below" and bound is not None and bound < limit):
+    if st == Status.STABLE_ABOVE_FLOOR or (st == Status.BELOW and bound is not None and bound < limit):
         return FAIL, f"v* {'below the floor' if bound is None else f'<= {bound:.2f}'} < {limit:g}"
     return UNKNOWN, f"v* {st.replace('_', ' ')}: cannot tell against {limit:g}"
 
 
-def _statuses(row: dict, allowed: list) -> tuple[str, str]:
-    ok = row["status"] in allowed
-    return (PASS if ok else FAIL), f"status {row['status']}" + ("" if ok else f" not in {', '.join(allowed)}")
+def _statuses(row: Row, allowed: list) -> tuple[str, str]:
+    ok = row.status in allowed
+    return (PASS if ok else FAIL), f"status {row.status}" + ("" if ok else f" not in {', '.join(allowed)}")
 
 
-def _model_agrees(row: dict, want: bool) -> tuple[str, str]:
-    disagrees = "[model_disagrees]" in (row.get("checks") or "")
+def _model_agrees(row: Row, want: bool) -> tuple[str, str]:
+    disagrees = "[model_disagrees]" in (row.checks or "")
     if not want:
         return PASS, "not asked"
     return (FAIL, "model_disagrees: the tire file does not describe this tire") if disagrees else (PASS, "model agrees")
@@ -144,13 +146,13 @@ def load_spec(path: Path) -> Spec:
     return Spec(str(path), tires)
 
 
-def judge(spec: Spec, row: dict) -> tuple[str, str]:
+def judge(spec: Spec, row: Row) -> tuple[str, str]:
     """One row of the batch table: (pass / fail / unknown / not judged, the reasons)."""
-    if row["status"] in ("error", "internal error", "no event"):
+    if row.status in (LogStatus.ERROR, LogStatus.INTERNAL_ERROR, LogStatus.NO_EVENT):
         return NOT_JUDGED, "no event to judge"
-    crit = spec.for_tire(row.get("tire"))
+    crit = spec.for_tire(row.tire)
     lo_hi = crit.get("normal_load_n")
-    fz = _num(row.get("normal_load_n"))
+    fz = _num(row.normal_load_n)
     if lo_hi and (fz is None or not lo_hi[0] <= fz <= lo_hi[1]):
         return NOT_JUDGED, f"F_z {fz:.0f} N outside {lo_hi[0]:g}-{lo_hi[1]:g}" if fz is not None else "no F_z"
     results = [(CRITERIA[k].judge(row, v)) for k, v in crit.items() if k in CRITERIA]

@@ -14,6 +14,7 @@ from .growth_fit import GrowthFit, fit_growth, growth_series
 from .mode_model import ModeModel
 from .nonlinear import NonlinearFit, large_share
 from .oscillation import EMPTY_GROWTH, AmplitudeSeries, GrowthSeries, EstimatorOptions, VStar
+from .result import Status
 from .vstar import v_star
 
 # (amplitude series) -> the nonlinear model fitted to it, with its sigma(v) on the windows' speeds
@@ -65,15 +66,15 @@ def _large(linear: Estimate, refit, mm: ModeModel, opt: EstimatorOptions, ends_e
               f"the tire file's model refitted to it (C_T x {nl.ct_factor:.3f}) has v* "
               + ("none" if nl.v_star_mps is None else f"{nl.v_star_mps:.2f} m/s")
               + ": the model's value, not a measurement")
-    if linear.fit is not None and vs.status == "below" and vs.bound_mps is not None:
+    if linear.fit is not None and vs.status == Status.BELOW and vs.bound_mps is not None:
         # the small windows end before v*: the larger ones after them may reach it (a v* they place
         # under the bound the small ones set is taken; the bound stands otherwise)
         wide = _extended(linear, mm, opt, ends_early)
-        if wide is not None and wide.v_star.status == "measured" and wide.v_star.v_star_mps <= vs.bound_mps:
+        if wide is not None and wide.v_star.status == Status.MEASURED and wide.v_star.v_star_mps <= vs.bound_mps:
             return dataclasses.replace(wide, v_star=dataclasses.replace(
                 wide.v_star, reason=f"{wide.v_star.reason}; the linear regime's windows alone: {vs.reason}; "
                                     f"{fitted}"), nonlinear=nl)
-    if linear.fit is not None and vs.status != "not_observable":
+    if linear.fit is not None and vs.status != Status.NOT_OBSERVABLE:
         return dataclasses.replace(linear, v_star=dataclasses.replace(
             _amplitude_error(vs, opt),
             reason=f"{vs.reason}; a large oscillation ({big}: those windows left out of the fit, +- "
@@ -84,7 +85,7 @@ def _large(linear: Estimate, refit, mm: ModeModel, opt: EstimatorOptions, ends_e
                                                                                          f"{fitted}"), nonlinear=nl)
     return dataclasses.replace(linear, v_star=VStar(None, None, f"the oscillation is too large for the linear growth "
                                                                 f"rate ({big}), and the data say nothing else (linear: "
-                                                                f"{vs.reason}); {fitted}", "nonlinear",
+                                                                f"{vs.reason}); {fitted}", Status.NONLINEAR,
                                                     amplitude_to_noise=_anr(a)), nonlinear=nl)
 
 
@@ -114,7 +115,7 @@ def _extended(linear: Estimate, mm: ModeModel, opt: EstimatorOptions, ends_early
 def _amplitude_error(vs: VStar, opt: EstimatorOptions) -> VStar:
     """A measured v* of a large oscillation, its interval widened by ``large_amplitude_error`` of v*
     (95 %, in quadrature)."""
-    if vs.status != "measured" or vs.v_star_mps is None or vs.ci_mps is None:
+    if vs.status != Status.MEASURED or vs.v_star_mps is None or vs.ci_mps is None:
         return vs
     half = max(vs.v_star_mps - vs.ci_mps[0], vs.ci_mps[1] - vs.v_star_mps)
     half = float(np.hypot(half, 1.96 * opt.large_amplitude_error * vs.v_star_mps))
@@ -132,4 +133,4 @@ def _too_large_for_linear(e: Estimate, mm: ModeModel, opt: EstimatorOptions) -> 
     if large_share(e.amplitude, mm.radius_m, opt) >= opt.large_share:
         return True
     anr = e.v_star.amplitude_to_noise  # where the linear estimate lost the mode
-    return e.v_star.status == "not_observable" and anr is not None and anr >= opt.clear_anr
+    return e.v_star.status == Status.NOT_OBSERVABLE and anr is not None and anr >= opt.clear_anr

@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+from .checks import Check
+
 
 class Status(StrEnum):
     """What the data show of v* (docs/estimation.md)."""
@@ -22,6 +24,17 @@ class Status(StrEnum):
     INCONCLUSIVE = "inconclusive"  # a turn, but its interval is wider than the event's speeds
     NONLINEAR = "nonlinear"  # too large for the linear growth rate, and the nonlinear model did not fit
 
+
+class LogStatus(StrEnum):
+    """A batch row's status where there is no v* status: the log has no braking event, or it could
+    not be read (its row says why in ``error``)."""
+    NO_EVENT = "no event"
+    ERROR = "error"  # the user's: the log, a parameter file or the model cannot be used
+    INTERNAL_ERROR = "internal error"  # a bug (a batch goes on; the row names the exception)
+
+
+UNREADABLE = (LogStatus.ERROR, LogStatus.INTERNAL_ERROR)
+UNSTABLE = (Status.MEASURED, Status.ABOVE)  # the oscillation grows within the test's speeds
 
 # each status in a reviewer's words (tables, reports)
 STATUS_WORDS = {Status.MEASURED: "v* measured", Status.ABOVE: "v* above the test", Status.BELOW: "v* below the data",
@@ -93,7 +106,15 @@ class LogResult:
     duration_s: float
     events: tuple[EventResult, ...]
     notes: tuple[str, ...] = ()
-    warnings: tuple = ()  # checks.Check: what reading noticed (code "reading") and the consistency checks
+    warnings: tuple[Check, ...] = ()  # what reading noticed (code "reading") and the consistency checks
+
+
+@dataclass(frozen=True)
+class UnreadLog:
+    """A log of a batch that could not be read: its file, status and what the error said."""
+    file: str
+    status: LogStatus
+    error: str
 
 
 def to_json(result: LogResult | EventResult) -> dict:

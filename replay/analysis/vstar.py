@@ -20,6 +20,7 @@ import numpy as np
 
 from .growth_fit import GrowthFit
 from .oscillation import AmplitudeSeries, EstimatorOptions, VStar
+from .result import Status
 
 
 # sigma "significantly" positive or negative: this many standard errors from 0 (the bounds' and the
@@ -57,7 +58,7 @@ def _no_fit(a: AmplitudeSeries, opt: EstimatorOptions) -> VStar:
     snr = a.amplitude_radps[a.used] / a.amplitude_se_radps[a.used] if a.used.any() else np.zeros(1)
     return VStar(None, None, f"{int(a.used.sum())} usable amplitude window(s) after lock, the mode out of the sensor "
                              f"noise in {int(np.sum(snr >= opt.snr_observable))}: too little to estimate a growth rate "
-                             "from", "not_observable", amplitude_to_noise=float(np.max(snr)))
+                             "from", Status.NOT_OBSERVABLE, amplitude_to_noise=float(np.max(snr)))
 
 
 def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
@@ -73,7 +74,7 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
     # reach 3 se now and then; the fitted curve does not)
     obs = np.exp(fit.ln_amplitude) >= opt.snr_observable * se
     if not obs.any():
-        return VStar(None, None, "the mode never stands out of the sensor noise", "not_observable",
+        return VStar(None, None, "the mode never stands out of the sensor noise", Status.NOT_OBSERVABLE,
                      amplitude_to_noise=float(np.max(amp / se)))
     v_hi, v_lo = float(v[obs].max()), float(v[obs].min())
     lost_anr = float(np.median(amp[v < v_lo] / se[v < v_lo])) if np.any(v < v_lo) else None
@@ -82,7 +83,7 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
         if not np.any(obs & (v < r)):
             return VStar(None, None, f"sigma turns positive near {r:.2f} m/s, but the mode is lost in the sensor "
                                      f"noise below {v_lo:.2f} m/s (amplitude/noise {lost_anr or 0:.1f} there) and is "
-                                     "not seen to regrow", "not_observable", amplitude_to_noise=lost_anr)
+                                     "not seen to regrow", Status.NOT_OBSERVABLE, amplitude_to_noise=lost_anr)
         if not np.any(obs & (v > r)) and r > v_hi + 0.05:
             continue
         _, se_r = _sigma1(fit, r)
@@ -96,7 +97,7 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
         return checked_interval(VStar(r, (r - 1.96 * sd, r + 1.96 * sd),
                                       f"sigma(v), {fit.basis.name} fitted to the log-amplitude over "
                                       f"{v.max():.2f}-{v.min():.2f} m/s, crosses zero at {r:.2f} m/s (decaying above, "
-                                      "growing below)", "measured"), float(v.max() - v.min()))
+                                      "growing below)", Status.MEASURED), float(v.max() - v.min()))
     grid = np.linspace(v_lo, v_hi, 400)[::-1]
     s, sse = fit.sigma(grid)
     if unseen is not None:
@@ -104,34 +105,34 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
         bound = float(grid[sig][-1]) if sig.any() else v_hi
         return VStar(None, None, f"sigma turns positive near {unseen:.2f} m/s, but the regrowth below it is not "
                                  f"significant in the data (down to {v_lo:.2f} m/s): v* <= {bound:.2f} m/s",
-                     "below", bound_mps=bound)
+                     Status.BELOW, bound_mps=bound)
     if _sigma1(fit, v_hi)[0] > 0:
         sig = s - SIGNIFICANT_SE * sse > 0
         bound = float(grid[sig][0]) if sig.any() else v_lo
         return VStar(None, None, f"sigma > 0 from the first usable speed ({v_hi:.2f} m/s) on: the oscillation grows "
                                  f"from the lock on, v* >= {bound:.2f} m/s (test from a higher speed to see it)",
-                     "above", bound_mps=bound)
+                     Status.ABOVE, bound_mps=bound)
     if v_lo <= opt.floor_mps + 0.25 and not log_ends_mid_event:
         return VStar(None, None, f"sigma < 0 down to {v_lo:.2f} m/s: stable above the {opt.floor_mps:g} m/s floor",
-                     "stable_above_floor")
+                     Status.STABLE_ABOVE_FLOOR)
     if lost_anr is not None and v.min() < v_lo - 0.1:
         return VStar(None, None, f"the mode decays into the sensor noise at {v_lo:.2f} m/s (amplitude/noise "
                                  f"{lost_anr:.1f} below it) before it could turn: v* below that speed cannot be seen",
-                     "not_observable", amplitude_to_noise=lost_anr)
+                     Status.NOT_OBSERVABLE, amplitude_to_noise=lost_anr)
     sig = s + SIGNIFICANT_SE * sse < 0
     bound = float(grid[sig][-1]) if sig.any() else v_hi
     return VStar(None, None, f"sigma < 0 down to the last usable speed, {v_lo:.2f} m/s: v* <= {bound:.2f} m/s",
-                 "below", bound_mps=bound)
+                 Status.BELOW, bound_mps=bound)
 
 
 def checked_interval(vs: VStar, span_mps: float) -> VStar:
     """A measured v*'s interval clipped to what is physical (a speed is >= 0); an interval wider
     than the speeds the event covers says the data do not place v*: ``inconclusive``."""
-    if vs.status != "measured" or vs.ci_mps is None:
+    if vs.status != Status.MEASURED or vs.ci_mps is None:
         return vs
     lo, hi = max(0.0, vs.ci_mps[0]), vs.ci_mps[1]
     if hi - lo > span_mps:
-        return dataclasses.replace(vs, v_star_mps=None, ci_mps=None, status="inconclusive", bound_mps=None,
+        return dataclasses.replace(vs, v_star_mps=None, ci_mps=None, status=Status.INCONCLUSIVE, bound_mps=None,
                                    reason=f"{vs.reason}; but its 95 % interval, {lo:.2f} to {hi:.2f} m/s, is wider "
                                           f"than the {span_mps:.2f} m/s the event covers: the data do not place v*")
     return dataclasses.replace(vs, ci_mps=(lo, hi))

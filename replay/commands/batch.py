@@ -73,6 +73,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """``batch``: analyzes every log into the summary table and report in the output folder; exit
     status 0, 2 when no log was found or one could not be read, 3 when the spec or ``--fail-on`` fails."""
+    from ..analysis.result import LogResult
     from ..batch import BatchOptions, NoLogsError, default_workers, run_batch
     from ..batch_table import FAIL_ON
     from ..spec import load_spec
@@ -88,15 +89,18 @@ def run(args: argparse.Namespace) -> int:
     except NoLogsError as exc:  # nothing to analyze: an error of the inputs (exit 2), nothing written
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    n_files = len({r["file"] for r in res.rows})
+    n_files = len({r.file for r in res.rows})
     bad = sum(FAIL_ON["error"](r) for r in res.rows)
     if args.json:
         import json
 
+        from ..analysis.result import to_json
         from ..schema import SCHEMA_VERSION
+        from ..serialise import plain
 
         # each log as analyze --json prints it, and the table's rows (replay/result.schema.json: BatchOutput)
-        print(json.dumps({"schema_version": SCHEMA_VERSION, "logs": list(res.logs), "rows": res.rows}, indent=2))
+        logs = [to_json(x) if isinstance(x, LogResult) else plain(x) for x in res.logs]
+        print(json.dumps({"schema_version": SCHEMA_VERSION, "logs": logs, "rows": plain(res.rows)}, indent=2))
     else:
         print(f"{n_files} logs ({res.analyzed} analyzed, {res.skipped} up to date), {len(res.rows)} rows, "
               f"{bad} unreadable")
@@ -114,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _spec_failed(spec, rows: list[dict]) -> bool:
+def _spec_failed(spec, rows: list) -> bool:
     """The spec's verdict per event on stderr (the failing and undecided ones named) and whether any failed."""
     from ..spec import FAIL, PASS, UNKNOWN, judge
 
@@ -124,5 +128,5 @@ def _spec_failed(spec, rows: list[dict]) -> bool:
           f"({len(rows) - sum(count.values())} not judged)", file=sys.stderr)
     for r, v, why in verdicts:
         if v in (FAIL, UNKNOWN):
-            print(f"  {v}: {r['file']} event {r['event']} ({r['tire']}): {why}", file=sys.stderr)
+            print(f"  {v}: {r.file} event {r.event} ({r.tire}): {why}", file=sys.stderr)
     return count[FAIL] > 0

@@ -15,6 +15,8 @@ import matplotlib  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..analysis.result import Status  # noqa: E402
+
 MEASURED, MODEL, BAND, ZERO = "#1f77b4", "#d62728", "#9ecae1", "#555555"
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 MARKS = {"brake": ("#e377c2", "brake"), "lock": ("#bcbd22", "lock"), "rest": ("#7f7f7f", "hub at rest"),
@@ -145,7 +147,7 @@ def sigma_v_figure(pic, *, title: str):
 def _bound(ax, p, color) -> None:
     """A bound on v* (``batch_figures.Figure4Point`` without a value): a bar at the bound and an
     arrow the way v* lies (up: above; down: below, stable above the floor)."""
-    step = 0.9 if p.status == "above" else -min(0.9, 0.8 * p.bound_mps)
+    step = 0.9 if p.status == Status.ABOVE else -min(0.9, 0.8 * p.bound_mps)
     ax.plot([p.kt_nm_per_rad], [p.bound_mps], "_", ms=14, mew=2.2, color=color, ls="none", zorder=4)
     ax.annotate("", xy=(p.kt_nm_per_rad, p.bound_mps + step), xytext=(p.kt_nm_per_rad, p.bound_mps),
                 arrowprops={"arrowstyle": "-|>", "color": color, "lw": 1.8, "shrinkA": 0, "shrinkB": 0}, zorder=4)
@@ -332,8 +334,8 @@ def v_star_per_test_figure(frame, *, title: str = "v* per test: measured (95 % i
             bound = rows["v_star_measured_bound_mps"].cast(pl.Float64).fill_null(np.nan).to_numpy()[m]
             status = rows["status"].to_numpy()[m]
             for b, yy, st in zip(bound, y[m], status, strict=True):  # a bound: an arrow towards where v* is
-                if np.isfinite(b) and st in ("above", "below"):
-                    ax.annotate("", xy=(b + (0.6 if st == "above" else -0.6), yy), xytext=(b, yy),
+                if np.isfinite(b) and st in (Status.ABOVE, Status.BELOW):
+                    ax.annotate("", xy=(b + (0.6 if st == Status.ABOVE else -0.6), yy), xytext=(b, yy),
                                 arrowprops=dict(arrowstyle="->", color=color, lw=1.8))
             tops.append(np.r_[meas, hi, model, bound + 0.6])
         ax.set_yticks(y, labels)

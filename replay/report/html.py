@@ -11,8 +11,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..analysis.result import STATUS_WORDS, measured_text, model_text
+from ..analysis.result import STATUS_WORDS, Status, measured_text, model_text
 from ..atomic import atomic_path
+from ..batch_table import rows_of
 from . import figures as F
 
 # the summary table's columns in the report, with their headers (units in the headers)
@@ -123,7 +124,7 @@ def _cell(v, column: str) -> str:
     return html.escape(str(v))
 
 
-BOUND_SIGNS = {"below": "≤", "above": "≥"}  # what a bound says of v*
+BOUND_SIGNS = {Status.BELOW: "≤", Status.ABOVE: "≥"}  # what a bound says of v*
 LEFT = ("file", "tire", "test_id", "test_start_utc", "status")  # text columns, aligned left
 # the summary table sorts by a click on a header (again: the other way) and keeps the rows holding
 # the filter's text; numbers sort as numbers (data-v: the full value), a missing one last
@@ -155,14 +156,15 @@ def summary_table(frame) -> str:
     head = "".join(f'<th class="{"l" if c in LEFT else ""}" title="click to sort">'
                    f'{h if h.startswith(HEADER_HTML) else html.escape(h)}</th>' for c, h in TABLE_COLUMNS)
     rows = []
-    for r in frame.iter_rows(named=True):
+    for r in rows_of(frame):
         cells = []
         for c, _ in TABLE_COLUMNS:
-            v = Path(r[c]).name if c == "file" and r[c] else r.get(c)
+            v = getattr(r, c)  # (the page's columns: names of the table's)
+            v = Path(v).name if c == "file" and v else v
             text = _cell(v, c)
-            if c == "v_star_measured_mps" and v is None and r.get("v_star_measured_bound_mps") is not None:
-                v = r["v_star_measured_bound_mps"]  # a bound in its column: "≤ 7.43" (below), "≥ 4.10" (above)
-                text = f"{BOUND_SIGNS.get(r['status'], '?')} {_cell(v, c)}"
+            if c == "v_star_measured_mps" and v is None and r.v_star_measured_bound_mps is not None:
+                v = r.v_star_measured_bound_mps  # a bound in its column: "≤ 7.43" (below), "≥ 4.10" (above)
+                text = f"{BOUND_SIGNS.get(r.status, '?')} {_cell(v, c)}"
             number = f' data-v="{_sort_value(v)}"' if c not in LEFT else ""
             if c == "status" and v is not None:  # in words; the table's own word on hover
                 text, number = html.escape(STATUS_WORDS.get(v, v)), f' title="{html.escape(v)}"'
@@ -178,14 +180,14 @@ def banners(frame) -> str:
     """One banner per log whose rows carry an error, a reading warning (truncated, saturated, ...)
     or a check's finding: above the table, so that no reviewer reads a cut log's numbers unwarned."""
     out, seen = [], set()
-    for r in frame.iter_rows(named=True):
-        said = [(k, r.get(k)) for k in ("error", "warnings", "checks") if r.get(k)]
-        if not said or r["file"] in seen:
+    for r in rows_of(frame):
+        said = [v for v in (r.error, r.warnings, r.checks) if v]
+        if not said or r.file in seen:
             continue
-        seen.add(r["file"])
-        kind = "error" if r.get("error") else "warning"
-        out.append(f"<div class='banner {kind}'><b>{html.escape(Path(r['file']).name)}</b>: "
-                   + "; ".join(html.escape(str(v)) for _, v in said) + "</div>")
+        seen.add(r.file)
+        kind = "error" if r.error else "warning"
+        out.append(f"<div class='banner {kind}'><b>{html.escape(Path(r.file).name)}</b>: "
+                   + "; ".join(html.escape(str(v)) for v in said) + "</div>")
     return "".join(out)
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from ..analysis.result import Status
 from .plot2d import AXIS, PX_PER_MPS, PX_PER_PER_S, SIGMA_RANGE_PER_S, _axes, _labels, _log, _xy
 
 OVERLAY = "/overlay"
@@ -91,18 +92,22 @@ def send_sigma_v_overlay(stream, root: str, traces, colors: dict) -> None:
             [x[0] for x in legend], [x[1] for x in legend])
 
 
-def v_star_rows(frame) -> list[dict]:
-    """The table's rows with an event, sorted by tire, file and event: one row each of v* per test."""
+def v_star_rows(frame) -> list:
+    """The table's rows (``batch_table.Row``) with an event, sorted by tire, file and event: one row
+    each of v* per test."""
     import polars as pl
 
-    return frame.filter(pl.col("event").is_not_null()).sort(["tire", "file", "event"]).to_dicts()
+    from ..batch_table import rows_of
+
+    return rows_of(frame.filter(pl.col("event").is_not_null()).sort(["tire", "file", "event"]))
 
 
 def v_star_top_mps(rows) -> float:
     """The end of the v*-per-test speed axis (m/s): the highest v*, interval or bound + 0.5, up to
     an even number."""
-    keys = ("v_star_measured_mps", "v_star_measured_ci_high_mps", "v_star_measured_bound_mps", "v_star_model_mps")
-    vals = [r[k] for r in rows for k in keys if r.get(k) is not None and np.isfinite(r[k])]
+    vals = [x for r in rows for x in (r.v_star_measured_mps, r.v_star_measured_ci_high_mps,
+                                      r.v_star_measured_bound_mps, r.v_star_model_mps)
+            if x is not None and np.isfinite(x)]
     return float(2 * np.ceil((max(vals, default=4.0) + 0.5) / 2))
 
 
@@ -132,23 +137,23 @@ def send_v_star_per_test(stream, root: str, frame, colors: dict) -> None:
         parts[kind][1].append(color)
 
     for i, r in enumerate(rows):
-        y, color = ROW_PX * (i + 0.8), colors.get(r["tire"], AXIS)
+        y, color = ROW_PX * (i + 0.8), colors.get(r.tire, AXIS)
         # the name in a column right of the plot, on its row's line (a label is drawn just below its
         # point, in points: whatever the zoom, it stays on its row and off the data)
-        add("name", [x1 + NAME_X, y - 0.3 * ROW_PX], f"{str(r['file']).rsplit('/', 1)[-1]} #{r['event']} ({r['tire']})")
-        v, lo, hi = r.get("v_star_measured_mps"), r.get("v_star_measured_ci_low_mps"), r.get("v_star_measured_ci_high_mps")
+        add("name", [x1 + NAME_X, y - 0.3 * ROW_PX], f"{str(r.file).rsplit('/', 1)[-1]} #{r.event} ({r.tire})")
+        v, lo, hi = r.v_star_measured_mps, r.v_star_measured_ci_low_mps, r.v_star_measured_ci_high_mps
         if v is not None:
             add("dot", [v * ROW_PX_PER_MPS, y], color)
         if lo is not None and hi is not None:
             a, b = lo * ROW_PX_PER_MPS, hi * ROW_PX_PER_MPS
             for seg in ([[a, y], [b, y]], [[a, y - 6], [a, y + 6]], [[b, y - 6], [b, y + 6]]):
                 add("bar", seg, color)
-        bound, status = r.get("v_star_measured_bound_mps"), r.get("v_star_measured_status")
+        bound, status = r.v_star_measured_bound_mps, r.status
         if v is None and bound is not None:
-            add("arrow", ([bound * ROW_PX_PER_MPS, y], [(1.0 if status == "above" else -1.0) * 0.8 * ROW_PX_PER_MPS,
+            add("arrow", ([bound * ROW_PX_PER_MPS, y], [(1.0 if status == Status.ABOVE else -1.0) * 0.8 * ROW_PX_PER_MPS,
                                                           0.0]), color)
-        if r.get("v_star_model_mps") is not None:
-            add("model", [r["v_star_model_mps"] * ROW_PX_PER_MPS, y], color)
+        if r.v_star_model_mps is not None:
+            add("model", [r.v_star_model_mps * ROW_PX_PER_MPS, y], color)
     (names, texts), (dots, dcol), (bars, bcol), (arrows, acol), (model, mcol) = parts.values()
     if names:
         _log(stream, f"{root}/names", rr.Points2D(names, labels=texts, radii=[0.5], colors=[AXIS], show_labels=True))

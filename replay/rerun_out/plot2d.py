@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 
+from ..analysis.result import Status
 from .layout import MEASURED, MODEL, ZERO
 
 PX_PER_MPS = 40.0
@@ -182,7 +183,7 @@ def _figure4_points(stream, root: str, tire: str, pts, color) -> None:
             _log(stream, f"{root}/{tire}/measured_interval", rr.LineStrips2D(bars, colors=[color], radii=[-1.2]))
     bounds = [p for p in pts if p.v_star_mps is None]
     if bounds:
-        up = [1.0 if p.status == "above" else -1.0 for p in bounds]
+        up = [1.0 if p.status == Status.ABOVE else -1.0 for p in bounds]
         _log(stream, f"{root}/{tire}/bound", rr.Arrows2D(
             origins=_kt_xy([p.kt_nm_per_rad for p in bounds], [p.bound_mps for p in bounds]),
             vectors=[[0.0, -u * 1.2 * PX_PER_MPS_V] for u in up], colors=[color], radii=[-1.5]))

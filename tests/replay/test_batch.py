@@ -100,20 +100,20 @@ def test_comparison_rrd_has_figure4_with_the_data(tire2_batch):
         kt, v_model = xy(strip)
         kt_m, v_meas = xy(t.column("/figure4_plot/tire2/measured:Points2D:positions").to_pylist()[0])
         row = res.rows[0]
-        assert v_meas[0] == pytest.approx(row["v_star_measured_mps"], rel=1e-5)
-        assert kt_m[0] == pytest.approx(row["kt_effective_nm_per_rad"], rel=1e-5)
+        assert v_meas[0] == pytest.approx(row.v_star_measured_mps, rel=1e-5)
+        assert kt_m[0] == pytest.approx(row.kt_effective_nm_per_rad, rel=1e-5)
         # the linear-K_T curve at the tire's effective stiffness passes near the measured point
-        assert float(np.interp(kt_m[0], kt, v_model)) == pytest.approx(row["v_star_model_mps"], abs=0.3)
+        assert float(np.interp(kt_m[0], kt, v_model)) == pytest.approx(row.v_star_model_mps, abs=0.3)
         cols = set(t.column_names)  # the Figure 5 plane as the report's image
         assert "/figure5/tire2:EncodedImage:blob" in cols
         # v* per test drawn natively: the measured dot at v*, its bar from the interval's ends
         from rigreplay.replay.rerun_out.overlay import ROW_PX_PER_MPS
 
         (dot,) = np.array(t.column("/v_star_per_test/measured:Points2D:positions").to_pylist()[0], float)
-        assert dot[0] / ROW_PX_PER_MPS == pytest.approx(row["v_star_measured_mps"], rel=1e-5)
+        assert dot[0] / ROW_PX_PER_MPS == pytest.approx(row.v_star_measured_mps, rel=1e-5)
         bar = np.array(t.column("/v_star_per_test/measured_interval:LineStrips2D:strips").to_pylist()[0][0], float)
         assert sorted(bar[:, 0] / ROW_PX_PER_MPS) == pytest.approx(
-            [row["v_star_measured_ci_low_mps"], row["v_star_measured_ci_high_mps"]], rel=1e-5)
+            [row.v_star_measured_ci_low_mps, row.v_star_measured_ci_high_mps], rel=1e-5)
     finally:
         rrd.close()
 
@@ -173,7 +173,7 @@ def test_outputs_inside_the_input_folder_are_not_read_back_as_logs(logs):
     first = run_batch([str(logs)], logs / "out", progress=False, tables_only=True)
     assert (logs / "out" / "summary.csv").exists()
     again = run_batch([str(logs)], logs / "out", progress=False, force=True, tables_only=True)
-    assert [r["file"] for r in again.rows] == [r["file"] for r in first.rows]
+    assert [r.file for r in again.rows] == [r.file for r in first.rows]
 
 
 def test_comparison_draws_figure4_without_a_timeline(tire2_batch):
@@ -209,3 +209,31 @@ def test_tables_only_writes_the_tables_and_keeps_no_figures_of_another_table(log
     run_batch([log, str(logs / "tire1_v10.log")], out, progress=False, tables_only=True)  # another table
     assert not any((out / n).exists() for n in drawn)
     assert pl.read_csv(out / "summary.csv").height == 2
+
+
+def test_v_star_per_test_points_a_bound_towards_where_v_star_is(tmp_path):
+    """A row whose v* is above the test's speeds gets an arrow to the right of its bound, one below
+    them an arrow to the left (the rows' status, read as the table's own column)."""
+    import numpy as np
+    import rerun as rr
+
+    from rigreplay.replay.batch_table import Row, summary_frame
+    from rigreplay.replay.rerun_out.overlay import ROW_PX_PER_MPS, send_v_star_per_test
+
+    frame = summary_frame([Row(file="a.blf", tire="t", event=0, status="above", v_star_measured_bound_mps=6.0),
+                           Row(file="b.blf", tire="t", event=0, status="below", v_star_measured_bound_mps=3.0)])
+    stream = rr.RecordingStream("rigreplay_test")
+    path = tmp_path / "v.rrd"
+    stream.save(str(path))
+    send_v_star_per_test(stream, "/v", frame, {})
+    stream.flush()
+    stream.disconnect()
+    rrd = Rrd(path)
+    try:
+        static = rrd.static()
+        origins = np.asarray(static["/v/bound:Arrows2D:origins"], float).reshape(-1, 2)
+        vectors = np.asarray(static["/v/bound:Arrows2D:vectors"], float).reshape(-1, 2)
+    finally:
+        rrd.close()
+    assert origins[:, 0] / ROW_PX_PER_MPS == pytest.approx([6.0, 3.0])
+    assert vectors[0, 0] > 0 > vectors[1, 0]  # above: towards higher speeds; below: towards lower

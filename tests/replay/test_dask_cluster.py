@@ -109,7 +109,7 @@ def test_a_real_cluster_gives_the_local_table_and_survives_a_killed_worker(folde
         assert first.poll() is not None and killed_while.get("tasks_left", 0) > 0, \
             f"the worker was not killed during the batch ({killed_while})"
         assert remote.analyzed == COPIES * len(LOGS)  # no log lost to the dead worker
-        assert all(not Path(r["file"]).is_absolute() for r in remote.rows)  # named as the user typed them
+        assert all(not Path(r.file).is_absolute() for r in remote.rows)  # named as the user typed them
         assert (tmp_path / "dask" / "summary.csv").read_text() == (tmp_path / "local" / "summary.csv").read_text()
         import polars as pl
 

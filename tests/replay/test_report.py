@@ -136,16 +136,13 @@ def test_batch_writes_report_html_beside_report_md(tmp_path):
 
 
 def test_v_star_per_test_labels_rows_by_file_and_draws_nothing_without_v_star():
-    from rigreplay.replay.batch_table import COLUMNS, summary_frame
+    from rigreplay.replay.batch_table import summary_frame
     from rigreplay.replay.report import figures as F
 
-    rows = []
-    for i, (meas, model) in enumerate([(4.7, 4.73), (None, 2.1), (None, None)]):
-        r = {c: None for c in COLUMNS}
-        r.update(file=f"/x/log{i}.blf", tire="t", event=0, status="measured" if meas else "above",
-                 v_star_measured_mps=meas, v_star_measured_ci_low_mps=meas and meas - 0.1,
-                 v_star_measured_ci_high_mps=meas and meas + 0.1, v_star_model_mps=model)
-        rows.append(r)
+    rows = [_rows(file=f"/x/log{i}.blf", tire="t", event=0, status="measured" if meas else "above",
+                  v_star_measured_mps=meas, v_star_measured_ci_low_mps=meas and meas - 0.1,
+                  v_star_measured_ci_high_mps=meas and meas + 0.1, v_star_model_mps=model)
+            for i, (meas, model) in enumerate([(4.7, 4.73), (None, 2.1), (None, None)])]
     fig = F.v_star_per_test_figure(summary_frame(rows))
     ax = fig.axes[0]
     assert [t.get_text() for t in ax.get_yticklabels()] == ["log0.blf #0 (t)", "log1.blf #0 (t)", "log2.blf #0 (t)"]
@@ -154,11 +151,10 @@ def test_v_star_per_test_labels_rows_by_file_and_draws_nothing_without_v_star():
 
 
 def _rows(**kw):
-    from rigreplay.replay.batch_table import COLUMNS
+    """A table row with the columns given, the others None."""
+    from rigreplay.replay.batch_table import Row
 
-    r = {c: None for c in COLUMNS}
-    r.update(kw)
-    return r
+    return Row(**kw)
 
 
 def test_figure4_draws_each_distinct_curve_once_and_bounds_as_arrows():

@@ -12,9 +12,11 @@ from ..conftest import SAMPLES
 
 
 def _row(status="measured", v=4.7, ci=(4.58, 4.82), bound=None, tire="tire2", fz=2100.0, checks=None):
-    return {"status": status, "v_star_measured_mps": v, "v_star_measured_ci_low_mps": ci[0] if ci else None,
-            "v_star_measured_ci_high_mps": ci[1] if ci else None, "v_star_measured_bound_mps": bound,
-            "tire": tire, "normal_load_n": fz, "checks": checks, "file": "x.blf", "event": 0}
+    from rigreplay.replay.batch_table import Row
+
+    return Row(status=status, v_star_measured_mps=v, v_star_measured_ci_low_mps=ci[0] if ci else None,
+               v_star_measured_ci_high_mps=ci[1] if ci else None, v_star_measured_bound_mps=bound,
+               tire=tire, normal_load_n=fz, checks=checks, file="x.blf", event=0)
 
 
 def _spec(tmp_path, text):

@@ -43,4 +43,4 @@ def test_the_batch_row_carries_the_checks(warned):
     from rigreplay.replay.batch_table import event_rows
 
     (row,) = event_rows("tire2_v10.blf", warned, None)
-    assert "[model_disagrees]" in row["checks"] and "[rolling_radius]" in row["checks"]
+    assert "[model_disagrees]" in row.checks and "[rolling_radius]" in row.checks
