@@ -22,7 +22,7 @@ from .can_signals import SignalDecoder, load_dbc, pgn_of
 from .dbc import range_given, signal_range
 from .errors import UnsupportedFormatError
 from .formats import format_of
-from .notes import collecting, note, reissue
+from .notes import note, reading
 
 TRACE_SAMPLES = 20_000  # buckets of a signal's decimated copy, at most
 SATURATION_STEPS = 0.5  # a sample within this many scale steps of a range limit is at the limit
@@ -383,18 +383,15 @@ def _from_mcap(path: Path, dbc, keep: tuple) -> Inventory:
 
 def inventory(path: str | Path, *, dbc: str | Path | None = None, trace_samples: int = TRACE_SAMPLES,
               window_s: tuple[float, float] | None = None) -> Inventory:
-    """The inventory of a log (see the module doc); what reading noticed is on ``Inventory.notes`` (and
-    issued as warnings once, as ``open_recording`` does). ``window_s``: the signals' samples only from .. to
+    """The inventory of a log (see the module doc); what reading noticed is on ``Inventory.notes`` (an
+    error that ends the read carries them, as ``open_recording``'s does). ``window_s``: the signals' samples only from .. to
     (s from the log's start), e.g. a test's full-rate detail in a long log; the CAN ids count every frame."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
     if path.is_dir():
         raise UnsupportedFormatError(str(path), "is a folder, not a log")
-    reader, notes = format_of(path).record.function("inventory"), []  # the family's (formats.FAMILIES)
-    try:
-        with collecting() as notes:
-            inv = reader(path, dbc, (trace_samples, window_s))
-    finally:  # what reading noticed goes out (as warnings), an error that ended it after its notes
-        reissue(notes)
+    reader = format_of(path).record.function("inventory")  # the family's (formats.FAMILIES)
+    with reading() as notes:  # (an error that ends the read carries the notes made before it)
+        inv = reader(path, dbc, (trace_samples, window_s))
     return dataclasses.replace(inv, notes=tuple(m for m, _ in notes))

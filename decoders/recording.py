@@ -26,7 +26,7 @@ from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
 from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .counters import frame_counter
 from .heap import release_free_heap
-from .notes import collecting, note, reissue
+from .notes import note, reading
 from .timebase import Jitter, sample_times
 
 BASE_ROLE = "ring_speed_radps"  # the fastest channel: the aligned frame's timeline
@@ -348,18 +348,11 @@ def _aligned(roles: _Roles, layout: _Layout, lo: int = 0, hi: int | None = None)
 def open_recording(path: str | Path, *, dbc: str | Path | None = None,
                    channels: str | Path | ChannelMap | None = None) -> Recording:
     """Read a rig log of any supported format into a ``Recording`` (see module doc). What reading
-    noticed is on ``Recording.notes`` (and issued as warnings once: decoders/notes.py); an error
-    that ends the read carries no recording, its notes go out as warnings before it is raised."""
+    noticed is on ``Recording.notes`` (decoders/notes.py); an error that ends the read carries the
+    notes made before it (``notes.attached``)."""
     path = Path(path)
-    failure = None
-    with collecting() as notes:
-        try:
-            roles, layout = _layout(_read_roles(path, dbc, channels))
-        except BaseException as exc:  # its notes say why: they go out first
-            failure = exc
-    reissue(notes)
-    if failure is not None:
-        raise failure
+    with reading() as notes:  # (an error that ends the read carries the notes made before it: they say why)
+        roles, layout = _layout(_read_roles(path, dbc, channels))
     t0 = layout.t0
     return Recording(
         path=str(path), frame=pl.DataFrame(_aligned(roles, layout)),  # polars takes numpy's arrays without a copy

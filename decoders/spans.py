@@ -31,7 +31,7 @@ from .errors import UnsupportedFormatError
 from .fast_can.blf_containers import GroupIndex
 from .formats import format_of, manifest_path
 from .heap import release_free_heap
-from .notes import collecting, reissue
+from .notes import collecting, reading
 from .recording import (BASE_ROLE, Recording, _aligned, from_t0, _find_dbc, _Layout, _Roles, _Signals, _wanted,
                         read_manifest, roles_of)
 from .prefetch import prefetch
@@ -61,17 +61,9 @@ def open_spans(path: str | Path, spans_s: np.ndarray, *, dbc: str | Path | None 
     and disjoint) — see the module doc; ``dbc`` and ``channels`` as for ``open_recording``;
     ``survey``: the first pass's (the whole log's facts from it, a BLF read only where the spans are)."""
     path = Path(path)
-    failure = None
-    rec = None
-    with collecting() as notes:
+    with reading() as notes:  # (an error that ends the read carries the notes made before it: they say why)
         notes.extend(() if survey is None else survey.notes)
-        try:
-            rec = _read(path, np.asarray(spans_s, np.float64).reshape(-1, 2), dbc, channels, survey)
-        except BaseException as exc:  # its notes say why: they go out first
-            failure = exc
-    reissue(notes)
-    if failure is not None:
-        raise failure
+        rec = _read(path, np.asarray(spans_s, np.float64).reshape(-1, 2), dbc, channels, survey)
     return dataclasses.replace(rec, notes=tuple(m for m, _ in notes))
 
 

@@ -17,11 +17,11 @@ import glob
 import os
 import sys
 import time
-import warnings
 import dataclasses
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from ..decoders.notes import note
 from .analysis.result import LogResult, LogStatus, UnreadLog
 from .atomic import atomic_path, refuse_input_folder
 from .batch_cache import JobResult, cache_entry, cached, store
@@ -82,8 +82,7 @@ def _walk(folder: Path) -> list[Path]:
     for root, _, files in os.walk(folder, onerror=unread.append):
         out += [p for p in (Path(root) / f for f in files) if p.is_file()]
     for exc in unread:
-        warnings.warn(f"{exc.filename}: cannot be read ({exc.strerror}): its logs are not in this batch", UserWarning,
-                      stacklevel=3)
+        note(f"{exc.filename}: cannot be read ({exc.strerror}): its logs are not in this batch")
     return out
 
 
@@ -102,6 +101,7 @@ def analyze_for_batch(path: str, opt: BatchOptions):
     has none or cannot be read), the files it read, and with ``opt.rrd_dir`` its .rrd's bytes
     (``run_batch`` writes them there)."""
     from ..decoders.formats import manifest_path
+    from ..decoders.notes import attached
     from .batch_traces import traces_of
     from .errors import describe, user_errors
     from .logs import LogOptions, analyze_log
@@ -115,7 +115,8 @@ def analyze_for_batch(path: str, opt: BatchOptions):
         warned = "; ".join(analysis.warnings)
         rrd = _rrd_bytes(analysis) if opt.rrd_dir else None
     except user_errors() as exc:
-        return None, JobResult((error_row(p, LogStatus.ERROR, describe(exc)),), ())
+        said = "; ".join(attached(exc)) or None  # what reading noticed before it stopped
+        return None, JobResult((dataclasses.replace(error_row(p, LogStatus.ERROR, describe(exc)), warnings=said),), ())
     except Exception as exc:  # a bug must not end the batch either; the row says what happened
         return None, JobResult((error_row(p, LogStatus.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}"),), ())
     # a manifest that appears later changes what the log means: its absence is an input too

@@ -167,15 +167,19 @@ def main(argv: list[str] | None = None) -> int:
     streams = sys.stdout, sys.stderr
     # what is printed of an input (its names, a URL's credentials) reaches the terminal as text, redacted
     sys.stdout, sys.stderr = TerminalSafe(sys.stdout), TerminalSafe(sys.stderr)
+    from ..decoders.notes import saying
+
     try:
-        parser = build_parser()
-        try:
-            args = parser.parse_args(argv)
-        except SystemExit as exc:  # --help, or a mistake on the command line (already said on stderr)
-            return int(exc.code or 0)
-        warnings.showwarning = _show_warning
-        quiet_libraries(debug=args.debug)
-        return _run(args)
+        # what the library notices and no command shows itself (decoders/notes.py), a warning line each
+        with saying(lambda message: _show_warning(message, UserWarning, "", 0)):
+            parser = build_parser()
+            try:
+                args = parser.parse_args(argv)
+            except SystemExit as exc:  # --help, or a mistake on the command line (already said on stderr)
+                return int(exc.code or 0)
+            warnings.showwarning = _show_warning
+            quiet_libraries(debug=args.debug)
+            return _run(args)
     finally:
         sys.stdout, sys.stderr = streams
 
@@ -190,8 +194,11 @@ def _run(args) -> int:
             import traceback
 
             traceback.print_exc()
+        from ..decoders.notes import attached
         from .safe_text import for_terminal
 
+        for said in attached(exc):  # what reading noticed before it stopped: the why, first
+            print(for_terminal(f"warning: {said}"), file=sys.stderr)
         print(for_terminal(f"error: {describe(exc)}"), file=sys.stderr)
         return 1
     except KeyboardInterrupt:

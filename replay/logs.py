@@ -77,9 +77,9 @@ def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Recording:
 
     Parameters: ``source``, a local path (URLs are fetched by replay/remote.py before this);
     ``opt``, the files named by flags. Returns the Recording; raises a ``RigReplayError``
-    subclass on a log that cannot be read. The notes are not issued as Python warnings too
-    (open_recording's own callers hear them that way): they are the caller's to show."""
-    with collecting():  # takes what open_recording re-issues, in this context only
+    subclass on a log that cannot be read (the notes made before it on the exception: notes.attached).
+    The notes are on the Recording, the caller's to show, not passed on to an enclosing collector."""
+    with collecting():  # keeps what open_recording passes on (notes.forward) from the CLI's own lines
         if opt.read == "spans" or (opt.read == "auto" and is_long(source)):
             from ..decoders.spans import open_spans
             from .analysis.event_spans import event_spans

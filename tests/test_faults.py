@@ -182,8 +182,11 @@ def test_13_implausible_values_are_left_empty_and_warned(tmp_path):
     from rigreplay.models.errors import RigreplayError
 
     # no plausible ring sample is left: a clear error, after the warnings that say why
-    with pytest.warns(UserWarning, match="outside the plausible"), pytest.raises(RigreplayError):
+    from rigreplay.decoders.notes import attached
+
+    with pytest.raises(RigreplayError) as info:
         open_recording(log)
+    assert any("outside the plausible" in n for n in attached(info.value))  # the notes go with the error
 
 
 def test_15_warnings_give_log_time_and_iso_time():

@@ -123,10 +123,10 @@ def _dbc_beside(folder: Path, name: str, text: str) -> str:
     if not path.exists() or (path.is_file() and path.read_text(errors="replace") == text):
         return name
     own = f"{path.stem}-{hashlib.sha256(text.encode()).hexdigest()[:8]}{path.suffix}"
-    import warnings
+    from ...decoders.notes import note
 
-    warnings.warn(f"{path}: a different {name} is already there: the log's DBC is written as {own} and named in its "
-                  f"manifest (the other is left as it is)", UserWarning, stacklevel=3)
+    note(f"{path}: a different {name} is already there: the log's DBC is written as {own} and named in its "
+         f"manifest (the other is left as it is)")
     return own
 
 

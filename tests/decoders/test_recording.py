@@ -11,7 +11,7 @@ import pytest
 from rigreplay.decoders.channels import MappingError, load_map
 from rigreplay.decoders.align import align as _align
 from rigreplay.decoders.align import GAP_FACTOR, steps
-from rigreplay.decoders.recording import TimestampWarning, open_recording
+from rigreplay.decoders.recording import open_recording
 
 from ..conftest import SAMPLES
 
@@ -104,8 +104,8 @@ def test_alignment_leaves_gaps_empty_and_reports_them():
 
 def test_dropped_frames_counted_and_truncated_log_keeps_its_part(blf):
     assert 0 < blf.dropped["ring_speed_radps"] < 0.01 * blf.frame.height  # 0.2 % dropped by the simulator
-    with pytest.warns(UserWarning, match="keeping the"):
-        cut = open_recording(SAMPLES / "tire2_truncated.blf")
+    cut = open_recording(SAMPLES / "tire2_truncated.blf")
+    assert any("keeping the" in n for n in cut.notes)  # said as data on the recording, not as a warning
     assert 0.4 * blf.duration_s < cut.duration_s < blf.duration_s
 
 
@@ -116,8 +116,8 @@ def test_backwards_and_repeated_timestamps_are_sorted_and_warned(tmp_path):
     bad = tmp_path / "bad.log"
     bad.write_text("\n".join(lines) + "\n")
     (tmp_path / "rig.dbc").write_text((SAMPLES / "rig.dbc").read_text())
-    with pytest.warns(TimestampWarning, match="went backwards"):
-        rec = open_recording(bad)
+    rec = open_recording(bad)
+    assert any("went backwards" in n for n in rec.notes)
     assert np.all(np.diff(rec.frame["t_s"].to_numpy()) > 0)
 
 

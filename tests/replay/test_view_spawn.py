@@ -123,6 +123,7 @@ def test_a_viewer_that_works_gets_the_data(tmp_path, monkeypatch, stream):
     finally:
         os.killpg(viewer.proc.pid, signal.SIGINT)
         viewer.proc.wait(timeout=30)
+        viewer.stop()  # (reaped already: closes its log)
     rrd = Rrd(recv)
     try:
         _, values = rrd.series("/ring_speed_radps")

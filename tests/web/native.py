@@ -20,6 +20,18 @@ from PIL import Image
 APT_PACKAGES = ("xvfb", "mesa-vulkan-drivers")
 
 
+
+def rgb(png) -> np.ndarray:
+    """A screenshot's pixels (height, width, 3) as ints, the file closed again."""
+    with Image.open(png) as im:
+        return np.asarray(im.convert("RGB"), dtype=int)
+
+
+def size(png) -> tuple[int, int]:
+    """A screenshot's (width, height), the file closed again."""
+    with Image.open(png) as im:
+        return im.size
+
 def _has_vulkan_driver() -> bool:
     return any(Path(d).glob("*.json") for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d") if Path(d).is_dir())
 
@@ -64,7 +76,7 @@ def screenshot(rrd: Path, png: Path, *, screen: str = "1600x1000", window: str |
 def content(png: Path, box) -> float:
     """The fraction of pixels in ``box`` (x0, y0, x1, y1) that differ clearly from the box's most
     common colour (its background)."""
-    im = np.asarray(Image.open(png).convert("RGB"), dtype=int)
+    im = rgb(png)
     x0, y0, x1, y1 = box
     a = im[y0:y1, x0:x1].reshape(-1, 3)
     # the colours as one number each (r, g, b in order: the same order, and the same first most
@@ -75,8 +87,8 @@ def content(png: Path, box) -> float:
     return float(np.mean(np.abs(a - background).sum(axis=1) > 60))
 
 
-def share_of(png: Path, box, rgb, *, within: int = 60) -> float:
-    """The fraction of pixels in ``box`` within ``within`` (sum of |channel differences|) of ``rgb``."""
-    im = np.asarray(Image.open(png).convert("RGB"), dtype=int)
+def share_of(png: Path, box, colour, *, within: int = 60) -> float:
+    """The fraction of pixels in ``box`` within ``within`` (sum of |channel differences|) of ``colour``."""
+    im = rgb(png)
     x0, y0, x1, y1 = box
-    return float(np.mean(np.abs(im[y0:y1, x0:x1].reshape(-1, 3) - np.asarray(rgb)).sum(axis=1) < within))
+    return float(np.mean(np.abs(im[y0:y1, x0:x1].reshape(-1, 3) - np.asarray(colour)).sum(axis=1) < within))

@@ -5,12 +5,11 @@ blank)."""
 from __future__ import annotations
 
 import pytest
-from PIL import Image
 
 from rigreplay.replay.cli import main
 
 from ..conftest import SAMPLES
-from .native import content, screenshot, share_of
+from .native import content, screenshot, share_of, size
 
 W, H = 1600, 1000
 # the plot areas of the default layout's first tab, px (x0, y0, x1, y1), inside the axes
@@ -27,7 +26,7 @@ def test_every_view_draws_in_a_small_window(log, tmp_path):
     rrd, png = tmp_path / "x.rrd", tmp_path / f"{log}.png"
     assert main(["export", str(SAMPLES / log), "-o", str(rrd)]) == 0
     screenshot(rrd, png)
-    assert Image.open(png).size == (W, H)
+    assert size(png) == (W, H)
     blank = {name: round(content(png, box), 4) for name, box in AREAS.items() if content(png, box) < 0.02}
     assert not blank, f"{png}: blank plot areas {blank}"
     # and each draws what it should: the measured ring speed (blue) over the model (red), the whole

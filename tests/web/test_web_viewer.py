@@ -16,10 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from ..conftest import SAMPLES
-from .native import content
+from .native import content, rgb, size
 
 pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
 
@@ -100,7 +99,7 @@ def _drawn(shot: Path) -> bool:
 
 def _ring_changed(a: Path, b: Path) -> float:
     """The fraction of the ring plot's pixels that differ between two shots."""
-    x, y = (np.asarray(Image.open(s).convert("RGB"), dtype=int) for s in (a, b))
+    x, y = rgb(a), rgb(b)
     x0, y0, x1, y1 = _px(AREAS["ring"])
     return float(np.mean(np.abs(x[y0:y1, x0:x1] - y[y0:y1, x0:x1]).sum(axis=2) > 60))
 
@@ -134,7 +133,7 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
         print(json.loads(r.stdout.strip().splitlines()[-1]))  # what the script did, and when (ms)
         shots = [tmp_path / "tab0.png", tmp_path / "tab1.png"]
         for shot in shots:
-            assert Image.open(shot).size == (round(W * SCALE), round(H * SCALE))
+            assert size(shot) == (round(W * SCALE), round(H * SCALE))
             for name, box in AREAS.items():
                 assert content(shot, _px(box)) > 0.02, (f"{shot.name}: the {name} plot is blank "
                                                         f"({ {n: round(content(shot, _px(b)), 3) for n, b in AREAS.items()} })")
@@ -146,3 +145,4 @@ def test_web_viewer_shows_both_event_tabs(tmp_path):
             view.wait(timeout=20)
         except subprocess.TimeoutExpired:
             os.killpg(view.pid, signal.SIGKILL)
+        view.stdout.close()
