@@ -44,12 +44,13 @@ _TRAJ: dict = {}
 
 def _job(args) -> tuple:
     """(case name, noise, seed, v* measured or None, reported sd or None, status)."""
-    case, noise, seed, folder, passage = args
+    case, noise, seed, folder, passage, averaging = args
     from rigreplay.replay.analysis.analyze import AnalysisOptions
     from rigreplay.replay.analysis.oscillation import EstimatorOptions
     from rigreplay.replay.logs import LogOptions, analyze_log
 
-    est = dataclasses.replace(EstimatorOptions(), passage_terms=passage != "off", passage_amplitude=passage == "both")
+    est = dataclasses.replace(EstimatorOptions(), passage_terms=passage != "off", passage_amplitude=passage == "both",
+                              shape_averaging=averaging == "on")
     key = case.name
     if key not in _TRAJ:  # one trajectory per case and worker process
         _TRAJ[key] = S.simulate(case)
@@ -90,20 +91,26 @@ def main() -> None:
     ap.add_argument("--passage", choices=("off", "rate", "both"), default="off",
                     help="the estimator's passage terms (replay/analysis/passage.py): off (the default estimator), "
                          "the rate term, or the rate term and the model's amplitude term where BIC prefers it")
+    ap.add_argument("--averaging", choices=("on", "off"), default="on",
+                    help="v* averaged over the candidate shapes of sigma(v) (vstar.averaged; on: the default estimator)")
     args = ap.parse_args()
     noises = [float(x) for x in args.noise.split(",")]
     cases = base_cases()
     truth = {c.name: S.crossings(c.p)[1] for c in cases}
     with tempfile.TemporaryDirectory() as d:
         S.write_shared(Path(d))
-        jobs = [(c, n, s, d, args.passage) for c in cases for n in noises for s in range(args.seeds)]
+        jobs = [(c, n, s, d, args.passage, args.averaging) for c in cases for n in noises for s in range(args.seeds)]
         with ProcessPoolExecutor(args.workers) as pool:
             results = list(pool.map(_job, jobs, chunksize=max(1, args.seeds // 4)))
-    print(f"{args.seeds} seeds per row, passage terms {args.passage}; v* measured against the frozen truth of the "
-          "generator's own model")
+    from rigreplay.replay.analysis.oscillation import EstimatorOptions
+
+    allowance = EstimatorOptions().model_error_mps
+    print(f"{args.seeds} seeds per row, passage terms {args.passage}, shape averaging {args.averaging}; v* measured "
+          "against the frozen truth of the generator's own model. 'data sd': the reported sd without the fixed "
+          f"allowance (model_error_mps = {allowance:g} m/s, in quadrature), with its ratio and coverage")
     print("| case | ring noise [rad/s] | truth v* | mean | bias ± se | sd over seeds | reported sd | reported / "
-          "actual | coverage (95 % range) | statuses |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "actual | coverage (95 % range) | data sd | data / actual | data coverage | statuses |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for c in cases:
         for n in noises:
             rows = [r for r in results if r[0] == c.name and r[1] == n]
@@ -113,7 +120,7 @@ def main() -> None:
                 statuses[r[5]] = statuses.get(r[5], 0) + 1
             said = ", ".join(f"{k} {v}" for k, v in sorted(statuses.items()))
             if len(got) < 3:
-                print(f"| {c.name} | {n:.4f} | {truth[c.name]:.3f} | | | | | | | {said} |")
+                print(f"| {c.name} | {n:.4f} | {truth[c.name]:.3f} | | | | | | | | | | {said} |")
                 continue
             v = np.array([g[0] for g in got])
             sd = np.array([g[1] for g in got])
@@ -121,9 +128,11 @@ def main() -> None:
             k = int(np.sum(np.abs(v - t) <= 1.959964 * sd))
             lo, hi = clopper_pearson(k, v.size)
             spread = float(v.std(ddof=1))
+            data_sd = np.sqrt(np.maximum(sd ** 2 - allowance ** 2, 0.0))
+            kd = int(np.sum(np.abs(v - t) <= 1.959964 * data_sd))
             print(f"| {c.name} | {n:.4f} | {t:.3f} | {v.mean():.3f} | {v.mean() - t:+.4f} ± {spread / np.sqrt(v.size):.4f} "
                   f"| {spread:.4f} | {sd.mean():.4f} | {sd.mean() / spread:.1f} | {k}/{v.size} ({100 * lo:.0f}-"
-                  f"{100 * hi:.0f} %) | {said} |")
+                  f"{100 * hi:.0f} %) | {data_sd.mean():.4f} | {data_sd.mean() / spread:.2f} | {kd}/{v.size} | {said} |")
     print(json.dumps({"truth": truth}))
 
 

@@ -66,7 +66,7 @@ WHOLE = """
 import sys
 from rigreplay.replay.logs import LogOptions, analyze_log, open_log
 opt = LogOptions(read="whole")
-print(len(analyze_log(open_log(sys.argv[1], opt), opt).events))
+print(len(open_log(sys.argv[1], opt).analysis().events))
 """
 
 

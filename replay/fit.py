@@ -117,7 +117,7 @@ def collect_events(logs: list[Path], tire: Tire, rig: Rig, *, dbc=None, channels
     notes = [] if notes is None else notes
     out, empty = [], []
     for log in logs:
-        rec = open_log(log, LogOptions(dbc=dbc, channels=channels))
+        rec = open_log(log, LogOptions(dbc=dbc, channels=channels)).recording()
         notes.extend(f"{n}" for n in rec.notes)  # a damaged log is reported here too
         events = find_events(rec, for_rig(EventOptions(), rig))
         if not events:

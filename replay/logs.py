@@ -1,5 +1,7 @@
-"""One way to open and analyze a log, used by every command (analyze, export, view, batch,
-report, fit, the live replay).
+"""One way to open and analyze a log, used by every command that reads one (analyze, export,
+view, batch, report, fit, decode, inspect, play, new --from, the live replay's recording):
+``open_log`` finds its format once and returns a ``Log``, whose methods are the ways to read it
+(``recording``, ``analysis``, ``inventory``, ``aligned_slices``, ``frame_batches``, ``messages``).
 
 Which files describe a log: the rule, once
 - The DBC and the channel map: a flag wins; else the log's manifest / MCAP metadata; else the
@@ -30,6 +32,7 @@ from pathlib import Path
 from typing import Literal
 
 from ..decoders.notes import collecting
+from ..decoders.formats import LogFormat
 from ..decoders.recording import Recording, open_recording
 from .analysis.analyze import DEFAULT_OPTIONS, Analysis, AnalysisOptions, analyze, resolve_parameters
 
@@ -72,21 +75,69 @@ def is_long(path: str | Path) -> bool:
     return path.stat().st_size >= LONG_LOG_FRAMES * TEXT_BYTES_PER_FRAME
 
 
-def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Recording:
-    """The log as a Recording (decoders/recording.py), its notes on it.
+@dataclass(frozen=True)
+class Log:
+    """A log as ``open_log`` opens it: its path, its format (found once, from its name), the files
+    the flags name, and one method per way a command reads it. Nothing is read until a method is
+    called; each raises a ``RigReplayError`` subclass on a log that cannot be read that way, with
+    what reading noticed before it on the exception (``decoders.notes.attached``)."""
+    path: Path
+    format: LogFormat
+    opt: LogOptions = LogOptions()
 
-    Parameters: ``source``, a local path (URLs are fetched by replay/remote.py before this);
-    ``opt``, the files named by flags. Returns the Recording; raises a ``RigReplayError``
-    subclass on a log that cannot be read (the notes made before it on the exception: notes.attached).
-    The notes are on the Recording, the caller's to show, not passed on to an enclosing collector."""
-    with collecting():  # keeps what open_recording passes on (notes.forward) from the CLI's own lines
-        if opt.read == "spans" or (opt.read == "auto" and is_long(source)):
-            from ..decoders.spans import open_spans
-            from .analysis.event_spans import event_spans
+    def recording(self) -> Recording:
+        """The log as a Recording (decoders/recording.py), its notes on it; a long CAN log in its
+        events' spans (module doc). The notes are the caller's to show (they are on the
+        Recording, not passed on to an enclosing collector)."""
+        opt = self.opt
+        with collecting():  # keeps what open_recording passes on (notes.forward) from the CLI's own lines
+            if opt.read == "spans" or (opt.read == "auto" and is_long(self.path)):
+                from ..decoders.spans import open_spans
+                from .analysis.event_spans import event_spans
 
-            spans, survey = event_spans(source, dbc=opt.dbc, channels=opt.channels, opt=opt.analysis.events)
-            return open_spans(source, spans, dbc=opt.dbc, channels=opt.channels, survey=survey)
-        return open_recording(source, dbc=opt.dbc, channels=opt.channels)
+                spans, survey = event_spans(self.path, dbc=opt.dbc, channels=opt.channels, opt=opt.analysis.events)
+                return open_spans(self.path, spans, dbc=opt.dbc, channels=opt.channels, survey=survey)
+            return open_recording(self.path, dbc=opt.dbc, channels=opt.channels)
+
+    def analysis(self) -> Analysis:
+        """The log analyzed, tire and rig resolved by the rule above (every missing file named first)."""
+        check_named_inputs(self.path, self.opt)  # every missing file said at once, before the log is read
+        return analyze_log(self.recording(), self.opt)
+
+    def inventory(self, *, window_s: tuple[float, float] | None = None):
+        """What the log holds, before any channel map (decoders/inventory.py: ``rigreplay inspect``)."""
+        from ..decoders.inventory import inventory
+
+        return inventory(self.path, dbc=self.opt.dbc, window_s=window_s)
+
+    def aligned_slices(self):
+        """The aligned recording a slice at a time, memory bounded (``rigreplay decode``)."""
+        from ..decoders.recording import aligned_slices
+
+        return aligned_slices(self.path, dbc=self.opt.dbc, channels=self.opt.channels)
+
+    def frame_batches(self):
+        """The raw CAN frames a batch at a time (``decode --table frames``); ``DecodeError`` for a
+        log whose frames no reader gives (MCAP without CAN)."""
+        from ..decoders.raw_log import frame_batches
+
+        return frame_batches(self.path)
+
+    def messages(self, *, loops: int = 1):
+        """The log's CAN frames as python-can messages, in time order, ``loops`` times (``rigreplay play``)."""
+        from .live.play import log_messages
+
+        return log_messages(self.path, loops=loops)
+
+
+def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Log:
+    """The log at ``source`` (a local path: URLs are fetched by replay/remote.py before this) with
+    the files ``opt`` names, for every command that reads one: its format found here, once
+    (``UnsupportedFormatError`` for a name no reader takes); see ``Log`` for the ways to read it."""
+    from ..decoders.formats import format_of
+
+    path = Path(source)
+    return Log(path, format_of(path), opt)
 
 
 def analyze_log(source: str | Path | Recording, opt: LogOptions = LogOptions()) -> Analysis:
@@ -95,8 +146,8 @@ def analyze_log(source: str | Path | Recording, opt: LogOptions = LogOptions()) 
     Returns the Analysis with what reading noticed in ``warnings``; raises a ``RigReplayError``
     subclass (a log, a parameter file or a model that cannot be used)."""
     if not isinstance(source, Recording):
-        check_named_inputs(Path(source), opt)  # every missing file said at once, before the log is read
-    rec = source if isinstance(source, Recording) else open_log(source, opt)
+        return open_log(source, opt).analysis()
+    rec = source
     tire, rig = resolve_parameters(rec, opt.tire, opt.rig, metadata_first=not opt.flags_win)
     return analyze(rec, tire, rig, opt.analysis)
 

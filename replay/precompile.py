@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     print("rigreplay: compiling the numerical kernels (once per install) ...", flush=True)
     import numpy as np
 
-    from ..decoders.recording import open_recording
+    from .logs import open_log
     from ..models import load_rig, load_tire, sweep
     from ..models.identify import DrumEvent, fit_friction
     from .analysis.analyze import analyze
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             rc = cli(["simulate", "--tire", str(tire_f), "--rig", str(rig_f), "-o", str(log), "--v0-mps", "6", *extra])
             if rc != 0:
                 return rc
-            rec = open_recording(log)
+            rec = open_log(log).recording()
             a = analyze(rec, tire, rig)
         ev = a.events[0].event
         f = rec.frame

@@ -31,6 +31,7 @@ docs/model.md.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,6 +75,9 @@ class GrowthFit:
     residual_sd: np.ndarray  # (ln A_hat - fit) / its sd, at those windows
     amplitude_powers: tuple[int, ...] = ()  # the describing-function terms gamma_k A^k the fit carries
     amplitude_model: bool = False  # the model's amplitude term (passage.py) taken off the log-amplitude
+    # every shape fitted to the same windows (this one included) with its BIC: what the shape's own
+    # uncertainty is read from (vstar.py: v* averaged over them, its spread inside the interval)
+    candidates: tuple[tuple[float, "GrowthFit"], ...] = ()
 
     @property
     def n_basis(self) -> int:
@@ -251,7 +255,9 @@ def _fit_mask(a: AmplitudeSeries, u_: np.ndarray, t_s, v_mps, opt: EstimatorOpti
             drop = chi2(best[1]) - chi2(f[1]) if f is not None else 0.0
             if drop >= opt.amplitude_min_dchi2 and drop >= 0.3 * chi2(best[1]):
                 best = f
-    return best[1]
+    if best[1].amplitude_powers:  # its BIC is not the shapes' (chosen by chi-square's drop): it stands alone
+        return best[1]
+    return dataclasses.replace(best[1], candidates=tuple(fits))
 
 
 def fit_growth(a: AmplitudeSeries, t_s, v_mps, opt: EstimatorOptions, *, mm: ModeModel | None = None) -> GrowthFit | None:

@@ -49,6 +49,7 @@ class EstimatorOptions:
     # v* and its status (vstar.py)
     floor_mps: float = 1.0  # a v* below this is not claimed ("stable above the floor")
     snr_observable: float = 3.0  # fitted A / se at least this: the mode is observable there
+    shape_averaging: bool = True  # v* and its sd averaged over the candidate shapes of sigma(v) (vstar.averaged)
     model_error_mps: float = 0.06  # added in quadrature to the interval's sd (calibrated on bench_vstar.py)
     # large oscillations: the nonlinear model itself (nonlinear.py)
     large_share: float = 0.5  # the nonlinear estimate when this share of the observable windows is beyond max_slip_ratio

@@ -54,6 +54,42 @@ def _turns(fit: GrowthFit, v_lo: float, v_hi: float) -> list[float]:
             for i in np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))]
 
 
+MIN_WEIGHT = 1e-3  # a shape with less BIC weight than this is not worth its turn's search
+
+
+def averaged(fit: GrowthFit, r: float, sd: float, v_lo: float, v_hi: float) -> tuple[float, float, int]:
+    """v* [m/s] and its sd over the candidate shapes of sigma(v) fitted to the same windows
+    (``GrowthFit.candidates``), each weighted by exp(-BIC/2) (Buckland, Burnham & Augustine 1997):
+    the mean of their turns nearest ``r`` (the chosen shape's, with sd ``sd``) and the
+    unconditional variance sum w_k (sd_k^2 + (v_k - mean)^2), so that a change of shape the data
+    cannot rule out is inside the interval, not a jump between seeds. A shape without a falling
+    turn over ``v_lo``..``v_hi`` says nothing of where v* is and is left out (the weights of the
+    others renormalised). Returns (v*, sd, how many shapes it averages)."""
+    if len(fit.candidates) < 2:
+        return r, sd, 1
+    bic = np.array([b for b, _ in fit.candidates])
+    w = np.exp(-0.5 * (bic - bic.min()))
+    vals, sds, ws = [], [], []
+    for wk, (_, f) in zip(w / w.sum(), fit.candidates, strict=True):
+        if wk < MIN_WEIGHT:
+            continue
+        turns = _turns(f, v_lo, v_hi)
+        if not turns:
+            continue
+        rk = min(turns, key=lambda x: abs(x - r))
+        slope = (_sigma1(f, rk + 1e-3)[0] - _sigma1(f, rk - 1e-3)[0]) / 2e-3
+        if not slope < 0:
+            continue
+        vals.append(rk)
+        sds.append(_sigma1(f, rk)[1] / abs(slope))
+        ws.append(wk)
+    if len(vals) < 2:
+        return r, sd, 1
+    ws_, vals_, sds_ = np.asarray(ws) / np.sum(ws), np.asarray(vals), np.asarray(sds)
+    mean = float(ws_ @ vals_)
+    return mean, float(np.sqrt(ws_ @ (sds_ ** 2 + (vals_ - mean) ** 2))), len(vals)
+
+
 def _no_fit(a: AmplitudeSeries, opt: EstimatorOptions) -> VStar:
     snr = a.amplitude_radps[a.used] / a.amplitude_se_radps[a.used] if a.used.any() else np.zeros(1)
     return VStar(None, None, f"{int(a.used.sum())} usable amplitude window(s) after lock, the mode out of the sensor "
@@ -93,11 +129,14 @@ def v_star(a: AmplitudeSeries, fit: GrowthFit | None, opt: EstimatorOptions, *,
         if not _regrows(fit, v[obs & (v < r)]):
             unseen = r  # its regrowth is not significant (yet): no lower turn's is either
             break
-        sd = float(np.hypot(se_r / abs(slope), opt.model_error_mps))
+        r, sd_fit, shapes = (averaged(fit, r, se_r / abs(slope), float(v.min()), float(v.max()))
+                             if opt.shape_averaging else (r, se_r / abs(slope), 1))
+        sd = float(np.hypot(sd_fit, opt.model_error_mps))
+        over = f" (averaged over {shapes} shapes by their BIC weights)" if shapes > 1 else ""
         return checked_interval(VStar(r, (r - 1.96 * sd, r + 1.96 * sd),
                                       f"sigma(v), {fit.basis.name} fitted to the log-amplitude over "
                                       f"{v.max():.2f}-{v.min():.2f} m/s, crosses zero at {r:.2f} m/s (decaying above, "
-                                      "growing below)", Status.MEASURED), float(v.max() - v.min()))
+                                      f"growing below){over}", Status.MEASURED), float(v.max() - v.min()))
     grid = np.linspace(v_lo, v_hi, 400)[::-1]
     s, sse = fit.sigma(grid)
     if unseen is not None:

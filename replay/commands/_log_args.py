@@ -36,7 +36,7 @@ def analyze_args(args):
     opt = LogOptions(tire=args.tire, rig=args.rig, dbc=args.dbc, channels=args.channels, flags_win=True)
     t0 = time.perf_counter()
     check_named_inputs(Path(str(args.log)), opt)  # every missing file said at once
-    rec = open_log(args.log, opt)
+    rec = open_log(args.log, opt).recording()
     t1 = time.perf_counter()
     analysis = analyze_log(rec, opt)
     t2 = time.perf_counter()

@@ -39,17 +39,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="recording: aligned SI roles (default); frames: raw CAN frames")
 
 
-def _frame_slices(log: Path):
-    """(what, schema, slices): the raw CAN frames of a log a batch at a time."""
+def _frame_slices(log):
+    """(what, schema, slices): the raw CAN frames of a log (``logs.Log``) a batch at a time."""
     from ...decoders.can_frames import FRAME_SCHEMA, frames_table
     from ...decoders.errors import DecodeError
-    from ...decoders.raw_log import frame_batches
     from ..errors import ReplayError
 
     try:
-        batches = frame_batches(log)
+        batches = log.frame_batches()
     except DecodeError as exc:
-        raise ReplayError(str(log), f"{exc.what}: use --table recording") from None
+        raise ReplayError(str(log.path), f"{exc.what}: use --table recording") from None
     return "CAN frames", FRAME_SCHEMA, (frames_table(b) for b in batches)
 
 
@@ -79,16 +78,17 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from ...decoders.recording import aligned_slices
     from ..atomic import atomic_path, refuse_inputs
+    from ..logs import LogOptions, open_log
     from ..table_sink import sink_for, write_slices
 
     sink_for(args.output)  # an output no sink writes fails before the log is read
     refuse_inputs(args.output, _inputs(args))  # never written over what is read
+    log = open_log(args.log, LogOptions(dbc=args.dbc, channels=args.channels))
     if args.table == "frames":
-        what, schema, slices = _frame_slices(args.log)
+        what, schema, slices = _frame_slices(log)
     else:
-        table = aligned_slices(args.log, dbc=args.dbc, channels=args.channels)
+        table = log.aligned_slices()
         what = f"samples x {table.n_columns} columns ({table.duration_s:.2f} s)"
         schema, slices = table.schema, table.slices
     with atomic_path(args.output) as tmp:  # decoded and written a slice at a time: memory stays bounded

@@ -150,14 +150,14 @@ def map_text(proposal, log: Path, dbc: str | None) -> str:
 
 def _propose(args, inv):
     """The proposal; where the traces were decimated (a long log), the test re-read at full rate."""
-    from ...decoders.inventory import inventory
     from ...decoders.notes import collecting
     from ...decoders.propose import propose
+    from ..logs import LogOptions, open_log
 
     proposal = propose(inv)
     if proposal.test_window_s and any(s.trace is not None and s.trace.per_bucket > 1 for s in inv.signals()):
         with collecting():  # its notes were said once already
-            proposal = propose(inventory(args.log, dbc=args.dbc, window_s=proposal.test_window_s))
+            proposal = propose(open_log(args.log, LogOptions(dbc=args.dbc)).inventory(window_s=proposal.test_window_s))
     return proposal
 
 
@@ -209,11 +209,11 @@ def _refuse_inputs(args: argparse.Namespace, inv=None) -> None:
 def run(args: argparse.Namespace) -> int:
     """``inspect``: prints what the log holds (or its JSON), and writes a proposed channel map with
     ``--propose-map``; exit status 0."""
-    from ...decoders.inventory import inventory
+    from ..logs import LogOptions, open_log
 
     if args.propose_map is not None:
         _refuse_inputs(args)  # before any work
-    inv = inventory(args.log, dbc=args.dbc)
+    inv = open_log(args.log, LogOptions(dbc=args.dbc)).inventory()
     if args.propose_map is not None:
         _refuse_inputs(args, inv)
     proposal = None

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         from ..log_hints import fill, hints
         from ..logs import LogOptions, open_log
 
-        found = hints(open_log(args.log, LogOptions(dbc=args.dbc, channels=args.channels)), args.kind)
+        found = hints(open_log(args.log, LogOptions(dbc=args.dbc, channels=args.channels)).recording(), args.kind)
         text = fill(text, found, args.log.name)
     with atomic_path(args.output) as tmp:
         tmp.write_text(text)

@@ -38,7 +38,8 @@ def run(args: argparse.Namespace) -> int:
     import sys
     import threading
 
-    from ..live.play import log_messages, play
+    from ..live.play import play
+    from ..logs import open_log
     from ..live.source import IN_PROCESS_NOTE, BusOptions, open_bus, parse_options
 
     stop = threading.Event()
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     opt = BusOptions(args.interface, args.channel, args.bitrate, parse_options(args.bus_option))
     bus = open_bus(opt)
     try:
-        end = play(log_messages(args.log, loops=args.loop), bus, pace=args.pace, stop=stop.is_set)
+        end = play(open_log(args.log).messages(loops=args.loop), bus, pace=args.pace, stop=stop.is_set)
     except KeyboardInterrupt:
         print("stopped (interrupted)")
         return 130

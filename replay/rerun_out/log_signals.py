@@ -25,15 +25,13 @@ def send_log_signals(stream, rec, *, only: tuple[str, ...] = EVERY) -> int:
     """The log's signals onto ``stream`` on the recording's timeline; returns how many were sent."""
     if not only:
         return 0
-    import warnings
-
-    from ...decoders.inventory import inventory
+    from ...decoders.notes import collecting
+    from ..logs import LogOptions, open_log
     from .send import scalars
 
     dbc = next((p for p in rec.inputs if p.lower().endswith(".dbc")), None)
-    with warnings.catch_warnings():  # what reading the log says was said when the recording was read
-        warnings.simplefilter("ignore")
-        inv = inventory(rec.path, dbc=dbc)
+    with collecting():  # what reading the log says was said when the recording was read (Recording.notes)
+        inv = open_log(rec.path, LogOptions(dbc=dbc)).inventory()
     shift = inv.start_epoch_s - rec.start_epoch_s  # the inventory's t = 0 on the recording's timeline
     sent = 0
     for s in inv.signals():

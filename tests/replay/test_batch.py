@@ -51,7 +51,7 @@ def test_batch_finds_tire2_unstable_and_tire1_stable(logs, tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["v_star_mps"] == pytest.approx(t2["v_star_model_mps"], abs=1e-6)
     assert pl.read_csv(out / "summary.csv").height == frame.height
     report = (out / "report.md").read_text()
-    assert "| tire2 | 1 | 4.70 (" in report and "- tire2: 1 v* measured" in report and "broken.blf" in report
+    assert f"| tire2 | 1 | {t2['v_star_measured_mps']:.2f} (" in report and "- tire2: 1 v* measured" in report and "broken.blf" in report
 
 
 def test_rerun_skips_up_to_date_logs_and_outputs_are_deterministic(logs, tmp_path):

@@ -18,7 +18,7 @@ CLEAN = SAMPLES / "tire1_v10.asc"
 def test_notes_travel_on_the_recording_not_as_warnings():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        rec = open_log(CUT)
+        rec = open_log(CUT).recording()
     assert any("breaks off" in n or "cut" in n or "truncat" in n for n in rec.notes), rec.notes
     assert [str(w.message) for w in caught if str(w.message) in rec.notes] == []  # not issued again
     a = analyze_log(rec)
@@ -27,11 +27,11 @@ def test_notes_travel_on_the_recording_not_as_warnings():
 
 def test_threads_keep_their_logs_notes_apart():
     """A threaded Dask worker analyzes logs side by side: each Recording has its own notes only."""
-    want_cut = set(open_log(CUT).notes)
-    want_clean = set(open_log(CLEAN).notes)
+    want_cut = set(open_log(CUT).recording().notes)
+    want_clean = set(open_log(CLEAN).recording().notes)
     assert want_cut and want_cut.isdisjoint(want_clean)
     with ThreadPoolExecutor(4) as pool:
-        recs = list(pool.map(open_log, [CUT, CLEAN] * 4))
+        recs = list(pool.map(lambda p: open_log(p).recording(), [CUT, CLEAN] * 4))
     for r in recs:
         assert set(r.notes) == (want_cut if r.path == str(CUT) else want_clean)
 

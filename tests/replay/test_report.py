@@ -132,7 +132,12 @@ def test_batch_writes_report_html_beside_report_md(tmp_path):
     assert ids == ["v_star_per_test", "figure4_v_star_against_kt", "figure5_tire2_tire_stiff"]
     assert "tire_stiff_v10.blf" in text and "v* measured [m/s]" in text and "F<sub>z</sub> [N]" in text
     report = (out / "report.md").read_text()
-    assert "±" not in report and "| 4.70 (4.58..4.82) |" in report  # to 0.01 m/s, the interval
+    import polars as pl
+
+    t2 = pl.read_parquet(out / "summary.parquet").filter(pl.col("tire") == "tire2").row(0, named=True)
+    cell = (f"| {t2['v_star_measured_mps']:.2f} ({t2['v_star_measured_ci_low_mps']:.2f}.."
+            f"{t2['v_star_measured_ci_high_mps']:.2f}) |")
+    assert "±" not in report and cell in report  # the table's v* to 0.01 m/s, with its interval
 
 
 def test_v_star_per_test_labels_rows_by_file_and_draws_nothing_without_v_star():

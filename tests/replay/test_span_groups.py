@@ -42,12 +42,12 @@ def small_groups(monkeypatch):
 def multi(multi_event_blf):
     """Two events with 30 s at rest after each (~71 s, 50 containers)."""
     opt = LogOptions(read="whole")
-    return multi_event_blf, analyze_log(open_log(multi_event_blf, opt), opt)
+    return multi_event_blf, open_log(multi_event_blf, opt).analysis()
 
 
 def spans_read(path):
     opt = LogOptions(read="spans")
-    return analyze_log(open_log(path, opt), opt)
+    return open_log(path, opt).analysis()
 
 
 def test_only_the_groups_holding_the_spans_are_read_and_the_results_are_the_whole_reads(multi, small_groups):
@@ -73,7 +73,7 @@ def test_a_span_at_the_files_start_or_end(name, small_groups):
     """tire2_v10 brakes 3 s in (its span starts before the first group); the truncated log ends
     mid-event (its span runs past the last group): the warnings say where it stops, as the whole read's."""
     opt = LogOptions(read="whole")
-    whole = analyze_log(open_log(SAMPLES / name, opt), opt)
+    whole = open_log(SAMPLES / name, opt).analysis()
     got = spans_read(SAMPLES / name)
     events = same_events(whole, got)
     assert got.summary().warnings == whole.summary().warnings
@@ -96,7 +96,7 @@ def beside(path: Path, name: str, data: bytes) -> Path:
 def warnings_as_whole(log: Path) -> list[str]:
     """The span read's warnings, checked equal (with its events) to the whole read's."""
     opt = LogOptions(read="whole")
-    whole = analyze_log(open_log(log, opt), opt)
+    whole = open_log(log, opt).analysis()
     got = spans_read(log)
     same_events(whole, got)
     said = [w.message for w in got.summary().warnings]
@@ -142,7 +142,7 @@ def test_events_analyzed_in_a_worker_process_are_the_callers(multi, monkeypatch)
     monkeypatch.setattr(event_workers, "MIN_EVENTS", 1)
     path, _ = multi
     opt = LogOptions(read="spans")
-    rec = open_log(path, opt)
+    rec = open_log(path, opt).recording()
     alone = analyze_log(rec, opt)
     beside = analyze_log(rec, dataclasses.replace(opt, analysis=dataclasses.replace(opt.analysis, event_workers=1)))
     for x, y in zip(same_events(alone, beside), beside.summary().events, strict=True):
@@ -175,7 +175,7 @@ def test_another_format_is_read_whole_again_with_the_surveys_facts(tmp_path):
     _, survey = pass1.event_spans(out)
     assert survey.index is None
     opt = LogOptions(read="whole")
-    whole = analyze_log(open_log(out, opt), opt)
+    whole = open_log(out, opt).analysis()
     got = spans_read(out)
     same_events(whole, got)
     assert got.summary().warnings == whole.summary().warnings

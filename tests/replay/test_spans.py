@@ -8,7 +8,7 @@ import pytest
 
 from rigreplay.decoders.align import steps
 from rigreplay.decoders.time_filter import StepTally, inside
-from rigreplay.replay.logs import LogOptions, analyze_log, is_long, open_log
+from rigreplay.replay.logs import LogOptions, is_long, open_log
 
 from ..conftest import SAMPLES
 
@@ -25,7 +25,7 @@ def both(path, **kw):
     out = {}
     for mode in ("whole", "spans"):
         opt = LogOptions(read=mode, **kw)
-        out[mode] = analyze_log(open_log(path, opt), opt)
+        out[mode] = open_log(path, opt).analysis()
     return out
 
 

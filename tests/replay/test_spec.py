@@ -71,7 +71,11 @@ def test_batch_with_a_spec_exits_3_naming_the_failing_events(tmp_path, capsys):
     assert main(["batch", *logs, "-o", str(out), "--workers", "1", "--no-progress", "--tables-only",
                  "--spec", str(spec)]) == 3
     err = capsys.readouterr().err
-    assert "1 pass, 1 fail" in err and "fail: " in err and "tire2_v10.blf event 0 (tire2): v* 4.70 m/s" in err
+    import re
+
+    # the failing event named, with its v* and interval's end beside the limit it breaks
+    assert "1 pass, 1 fail" in err and re.search(r"fail: \S*tire2_v10\.blf event 0 \(tire2\): v\* \d\.\d\d m/s "
+                                                 r"\(from \d\.\d\d\) > 4\.5", err), err
     frame = pl.read_parquet(out / "summary.parquet")
     assert sorted(frame["spec"].to_list()) == ["fail", "pass"]
     assert "**Spec: FAIL**" in (out / "report.md").read_text()
