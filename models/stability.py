@@ -98,7 +98,8 @@ def quasi_static_margin(tire: Tire, rig: Rig, v_mps, *, normal_load_n: float | N
     """Paper eqs 16-19: -g'(v) R^2 F_z - C_T; the rigid-suspension ring is unstable where > 0."""
     v = np.asarray(v_mps, float)
     fz = rig.normal_load_n if normal_load_n is None else normal_load_n
-    dg = k.dg_dv(v, tire.mu_s, tire.mu_c, tire.vs_mps, tire.alpha)
+    # a speed as a float, not a 0-d array: the kernel's compiled signatures are float64 and 1-d arrays
+    dg = k.dg_dv(v if v.ndim else float(v), tire.mu_s, tire.mu_c, tire.vs_mps, tire.alpha)
     return -dg * tire.radius_m**2 * fz - tire.ct_nms_per_rad
 
 

@@ -63,8 +63,9 @@ def main(argv: list[str] | None = None) -> int:
         ev = a.events[0].event
         f = rec.frame
         sl = slice(ev.i_lock, ev.i_end)
-        fit_friction([DrumEvent(f["t_s"].to_numpy()[sl], f["dyno_speed_mps"].to_numpy()[sl],
-                                f["normal_load_n"].to_numpy()[sl], f["ring_speed_radps"].to_numpy()[sl])], tire, rig)
+        t, v, fz = f["t_s"].to_numpy()[sl], f["dyno_speed_mps"].to_numpy()[sl], f["normal_load_n"].to_numpy()[sl]
+        fit_friction([DrumEvent(t, v, fz, f["ring_speed_radps"].to_numpy()[sl])], tire, rig)
+        fit_friction([DrumEvent(t, v, fz, None)], tire, rig)  # a log without a ring channel: the drum's RK4
         sweep(tire, rig, {"kt_nm_per_rad": np.geomspace(4000, 40000, 4), "kst_nm_per_rad": np.geomspace(2000, 60000, 3)})
         import polars as pl
 
