@@ -5,8 +5,9 @@ the mean reported sd (the 95 % interval's half-width / 1.96), their ratio (the i
 0.8-1.5) and the coverage of the 95 % intervals with its binomial (Clopper-Pearson) 95 % range.
 
 Logs from the independent generator (bench/indep_sim.py: its own physics, lock and sensors;
-nothing of the project's): two LuGre tires (K_T 15000 and 20000 N m/rad, the issue's cases) and a
-friction law LuGre cannot represent (l01's first-order relaxation), at three ring-noise levels.
+nothing of the project's): two LuGre tires (K_T 15000 and 20000 N m/rad, the issue's cases) and
+three friction laws LuGre cannot represent (l01's first-order relaxation, l02's elasto-plastic
+bristle, l03's rate-and-state), at three ring-noise levels.
 The trajectory of a case is simulated once; each seed draws the sensors again.
 
 Usage: python bench/bench_seed_study.py [--seeds 25] [--noise 0.0157,0.0524,0.1] [--workers 2]
@@ -33,10 +34,12 @@ RPM = 2 * np.pi / 60  # rad/s per rpm
 
 
 def base_cases() -> list:
-    relax = S.law_matrix()[0]
+    """Two LuGre tires (the issue's) and the friction laws LuGre cannot represent (bench/indep_sim.py's
+    l01 relaxation, l02 elasto-plastic, l03 rate-and-state: each with the nearest LuGre tire file)."""
+    laws = {c.name.split("_")[0]: c for c in S.law_matrix()}
     return [S._c("kt15000", 15000, 1.5, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.050, 1),
             S._c("kt20000", 20000, 1.5, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.050, 1),
-            dataclasses.replace(relax, name="l01_relax_kt10000")]
+            laws["l01"], laws["l02"], laws["l03"]]
 
 
 _TRAJ: dict = {}

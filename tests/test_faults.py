@@ -226,7 +226,22 @@ def test_14_bifurcation_says_when_sigma_is_positive_at_the_top_of_the_range(tmp_
     assert rc == 0 and doc["v_star_mps"] is None and doc["unstable_at_v_max"] is True
     rc, out, _ = run(capsys, "bifurcation", "--tire", str(tmp_path / "t.toml"), "--rig", str(tmp_path / "r.toml"),
                      "--v-max-mps", "60", "--json")
-    assert json.loads(out)["v_star_mps"] == pytest.approx(32.7, abs=0.1)  # an eigenvalue scan's answer
+    # the eigenvalue scan's answer, against the paper's closed form for a rigid suspension (eqs 16-19:
+    # unstable where -g'(v) R^2 F_z - C_T > 0), g(v) = mu_c + (mu_s - mu_c) exp(-(v/v_s)^alpha) written out here
+    import tomllib
+
+    from scipy import optimize
+
+    import numpy as np
+
+    tire, rig = tomllib.loads((tmp_path / "t.toml").read_text()), tomllib.loads((tmp_path / "r.toml").read_text())
+
+    def margin(v, h=1e-6):
+        def g(x):
+            return tire["mu_c"] + (tire["mu_s"] - tire["mu_c"]) * np.exp(-(x / tire["vs_mps"]) ** tire["alpha"])
+        return -(g(v + h) - g(v - h)) / (2 * h) * tire["radius_m"] ** 2 * rig["normal_load_n"] - tire["ct_nms_per_rad"]
+
+    assert json.loads(out)["v_star_mps"] == pytest.approx(optimize.brentq(margin, 5.0, 60.0), abs=0.05)
 
 
 def test_14_a_sweep_finds_a_narrow_low_speed_band(tmp_path, tire1, rig):
@@ -237,7 +252,17 @@ def test_14_a_sweep_finds_a_narrow_low_speed_band(tmp_path, tire1, rig):
     soft = dataclasses.replace(rig, kst_nm_per_rad=2000.0)
     single = crossings(tire1, soft).v_star_mps
     swept = sweep(tire1, rig, {"kst_nm_per_rad": [2000.0]}).v_star_mps[0]
-    assert single == pytest.approx(0.298, abs=0.005) and swept == pytest.approx(single, abs=1e-3)
+    # the independent generator's own Jacobian (bench/indep_sim.py) of the same tire on the same soft rig
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    import indep_sim
+
+    p = indep_sim.Params(KT=tire1.kt_nm_per_rad, CT=tire1.ct_nms_per_rad, Jr=tire1.jr_kgm2, R=tire1.radius_m,
+                         L=tire1.patch_length_m, s0=tire1.sigma0_per_m, s1=tire1.sigma1_s_per_m, s2=tire1.sigma2_s_per_m,
+                         mus=tire1.mu_s, muc=tire1.mu_c, vs=tire1.vs_mps, alpha=tire1.alpha, KST=2000.0,
+                         CST=rig.cst_nms_per_rad, Jw=rig.jw_kgm2, Fz=rig.normal_load_n, M=rig.drum_mass_kg)
+    assert single == pytest.approx(indep_sim.crossings(p)[1], abs=0.005) and swept == pytest.approx(single, abs=1e-3)
 
 
 @pytest.mark.slow

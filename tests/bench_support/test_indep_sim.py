@@ -120,7 +120,11 @@ def test_a_log_decodes_back_to_its_samples(tmp_path):
     assert (chans["hub"].value[-50:] == 0).all()  # at rest: not one tooth passes
     # the loader the benches use reads it
     (case,) = foreign.cases(folder)
-    assert case.log.exists() and case.dbc.exists() and case.v_star_mps == pytest.approx(4.460, abs=0.005)
+    from rigreplay.models import crossings, load_rig, load_tire
+
+    # its truth (the generator's Jacobian) is the project's model's v* of the tire and rig files it wrote
+    model = crossings(load_tire(case.tire), load_rig(case.rig)).v_star_mps
+    assert case.log.exists() and case.dbc.exists() and case.v_star_mps == pytest.approx(model, abs=0.005)
     assert 0.2 < case.lock_time_s < 0.24 and case.params["KT"] == 10000.0
     # the same seed, the same bytes
     sim.write_case(_short_case(), sim.write_shared(tmp_path / "b"))
