@@ -47,13 +47,13 @@ _TRAJ: dict = {}
 
 def _job(args) -> tuple:
     """(case name, noise, seed, v* measured or None, reported sd or None, status)."""
-    case, noise, seed, folder, passage, averaging = args
+    case, noise, seed, folder, passage, averaging, hub = args
     from rigreplay.replay.analysis.analyze import AnalysisOptions
     from rigreplay.replay.analysis.oscillation import EstimatorOptions
     from rigreplay.replay.logs import LogOptions, analyze_log
 
     est = dataclasses.replace(EstimatorOptions(), passage_terms=passage != "off", passage_amplitude=passage == "both",
-                              shape_averaging=averaging == "on")
+                              shape_averaging=averaging == "on", joint_hub=hub == "on")
     key = case.name
     if key not in _TRAJ:  # one trajectory per case and worker process
         _TRAJ[key] = S.simulate(case)
@@ -96,19 +96,22 @@ def main() -> None:
                          "the rate term, or the rate term and the model's amplitude term where BIC prefers it")
     ap.add_argument("--averaging", choices=("on", "off"), default="on",
                     help="v* averaged over the candidate shapes of sigma(v) (vstar.averaged; on: the default estimator)")
+    ap.add_argument("--hub", choices=("on", "off"), default="on",
+                    help="the hub speed fitted beside the ring's where it carries the mode (on: the default estimator)")
     args = ap.parse_args()
     noises = [float(x) for x in args.noise.split(",")]
     cases = base_cases()
     truth = {c.name: S.crossings(c.p)[1] for c in cases}
     with tempfile.TemporaryDirectory() as d:
         S.write_shared(Path(d))
-        jobs = [(c, n, s, d, args.passage, args.averaging) for c in cases for n in noises for s in range(args.seeds)]
+        jobs = [(c, n, s, d, args.passage, args.averaging, args.hub) for c in cases for n in noises for s in range(args.seeds)]
         with ProcessPoolExecutor(args.workers) as pool:
             results = list(pool.map(_job, jobs, chunksize=max(1, args.seeds // 4)))
     from rigreplay.replay.analysis.oscillation import EstimatorOptions
 
     allowance = EstimatorOptions().model_error_mps
-    print(f"{args.seeds} seeds per row, passage terms {args.passage}, shape averaging {args.averaging}; v* measured "
+    print(f"{args.seeds} seeds per row, passage terms {args.passage}, shape averaging {args.averaging}, hub "
+          f"{args.hub}; v* measured "
           "against the frozen truth of the generator's own model. 'data sd': the reported sd without the fixed "
           f"allowance (model_error_mps = {allowance:g} m/s, in quadrature), with its ratio and coverage")
     print("| case | ring noise [rad/s] | truth v* | mean | bias ± se | sd over seeds | reported sd | reported / "

@@ -25,7 +25,8 @@ from .oscillation import EMPTY_AMPLITUDE, AmplitudeSeries, EstimatorOptions, uni
 
 def _window_fit(tt: np.ndarray, x: np.ndarray, f_hz: float, others_hz) -> tuple | None:
     """(complex amplitude c0 at the centre, its slope c1, the variance of each component of c0);
-    None when the window cannot carry the fit."""
+    None when the window cannot carry the fit. ``x`` (n, m): m signals on the same samples, fitted
+    at once (each of the three then an array of m)."""
     w = 2 * np.pi * f_hz * tt
     cols = [np.ones_like(tt), tt, tt ** 2, np.cos(w), tt * np.cos(w), np.sin(w), tt * np.sin(w)]
     for f in others_hz:
@@ -39,7 +40,11 @@ def _window_fit(tt: np.ndarray, x: np.ndarray, f_hz: float, others_hz) -> tuple 
     if rank < p:
         return None
     resid = x - X @ coef
-    cov = float(resid @ resid) / (n - p) * np.linalg.inv(X.T @ X)
+    inv = np.linalg.inv(X.T @ X)
+    if x.ndim == 2:  # one residual variance per signal
+        s2 = np.sum(resid ** 2, axis=0) / (n - p)
+        return coef[3] - 1j * coef[5], coef[4] - 1j * coef[6], 0.5 * s2 * (inv[3, 3] + inv[5, 5])
+    cov = float(resid @ resid) / (n - p) * inv
     # x = Re{c e^{i w t}} with c = a - i b: c(t) = c0 + c1 t
     return complex(coef[3], -coef[5]), complex(coef[4], -coef[6]), 0.5 * (cov[3, 3] + cov[5, 5])
 
@@ -128,16 +133,17 @@ def local_amplitude(t_s: np.ndarray, ring_radps: np.ndarray, v_t_s: np.ndarray, 
     return AmplitudeSeries(rows[:, 0], v, amp, rows[:, 4], rows[:, 2], _linear_regime(v, amp, mm.radius_m, opt))
 
 
-def amplitude_at(t_s: np.ndarray, x: np.ndarray, a: AmplitudeSeries, mm: ModeModel,
-                 opt: EstimatorOptions) -> np.ndarray:
-    """Another signal's growth-mode amplitude (the model's prediction) on the windows of ``a``:
-    the same centres, frequencies and widths, truncated at the data's ends the same way (NaN
-    where a window cannot be fitted), so that measured and predicted amplitudes compare window
-    by window."""
-    t, y = uniform(t_s, x)
-    out = np.full(a.t_s.size, np.nan)
+def _on_windows(t_s: np.ndarray, xs: list[np.ndarray], a: AmplitudeSeries, mm: ModeModel,
+                opt: EstimatorOptions) -> tuple[np.ndarray, np.ndarray]:
+    """(complex amplitude c0, the variance of each of its components), each (windows, signals), of
+    the growth mode of signals ``xs`` sampled at ``t_s``, on the windows of ``a``: the same centres,
+    frequencies and widths, truncated at the data's ends the same way, every signal in one fit per
+    window; NaN where a window cannot be fitted."""
+    t, y = uniform(t_s, xs[0])
+    y = np.stack([y] + [uniform(t_s, x)[1] for x in xs[1:]], axis=1)
+    c0, var = np.full((a.t_s.size, len(xs)), np.nan, complex), np.full((a.t_s.size, len(xs)), np.nan)
     if t.size < 20:
-        return out
+        return c0, var
     nyq = 0.5 / float(t[1] - t[0])
     for i, (c, f, v) in enumerate(zip(a.t_s, a.frequency_hz, a.v_mps, strict=True)):
         width = opt.periods / f
@@ -145,5 +151,51 @@ def amplitude_at(t_s: np.ndarray, x: np.ndarray, a: AmplitudeSeries, mm: ModeMod
         m = (t >= lo) & (t <= hi)
         res = _window_fit(t[m] - c, y[m], f, _resolvable(mm.frequencies(max(float(v), 0.0))[1:], f, hi - lo, nyq))
         if res is not None:
-            out[i] = abs(res[0])
-    return out
+            c0[i], var[i] = res[0], res[2]
+    return c0, var
+
+
+def amplitude_at(t_s: np.ndarray, x: np.ndarray, a: AmplitudeSeries, mm: ModeModel,
+                 opt: EstimatorOptions) -> np.ndarray:
+    """Another signal's growth-mode amplitude (the model's prediction) on the windows of ``a`` (NaN
+    where a window cannot be fitted), so that measured and predicted amplitudes compare window by window."""
+    return np.abs(_on_windows(t_s, [x], a, mm, opt)[0][:, 0])
+
+
+def with_hub(t_s: np.ndarray, ring_radps: np.ndarray, hub_radps: np.ndarray, a: AmplitudeSeries, mm: ModeModel,
+             opt: EstimatorOptions) -> AmplitudeSeries | None:
+    """The ring's amplitude on the windows of ``a`` with the hub speed's evidence combined in, where
+    the hub carries the same mode; None where it does not.
+
+    On each window both signals' complex amplitudes are fitted; the hub's is brought to the ring's
+    scale by k(v) = q rho(v) e^{i phi}: rho(v) = |u_w/u_r|, the model's mode shape (**assumption**:
+    it changes by about 2 % over a test's speeds for the sample tires), q and phi the data's own
+    (median over the windows where both stand 4 se out of the noise: the hub sensor's gain, filter and
+    latency at the mode's nearly constant frequency). The two are averaged with weights 1/variance
+    (the noise of each window's own residuals), so the misfit the estimator allows each window
+    (``misfit_floor``), which both signals share, is counted once. The hub carries the mode where
+    ``hub_min_windows`` such windows have q within ``hub_ratio_factor`` of 1 and a steady ratio
+    (median absolute deviation of ln|k| and of phi under ``hub_ratio_mad``): a toothed hub at rest, a
+    filtered or swapped channel, a rigid suspension do not."""
+    rho = mm.hub_ratio(a.v_mps)
+    if rho is None or not a.t_s.size:
+        return None
+    c0, var = _on_windows(t_s, [ring_radps, hub_radps], a, mm, opt)
+    (cr, ch), (vr, vh) = c0.T, var.T
+    ok = np.isfinite(cr) & np.isfinite(ch) & (vr > 0) & (vh > 0) & np.isfinite(rho) & (rho > 0)
+    strong = ok & a.used & (np.abs(cr) >= 4 * np.sqrt(vr)) & (np.abs(ch) >= 4 * np.sqrt(vh))
+    if strong.sum() < opt.hub_min_windows:
+        return None
+    z = ch[strong] / cr[strong] / rho[strong]
+    ln_q, phi = float(np.median(np.log(np.abs(z)))), float(np.angle(np.sum(z / np.abs(z))))
+    spread = max(float(np.median(np.abs(np.log(np.abs(z)) - ln_q))),
+                 float(np.median(np.abs(np.angle(z * np.exp(-1j * phi))))))
+    if abs(ln_q) > np.log(opt.hub_ratio_factor) or spread > opt.hub_ratio_mad:
+        return None
+    k = np.exp(ln_q + 1j * phi) * np.where(ok, rho, 1.0)
+    wr = np.where(ok, 1.0 / np.where(ok, vr, 1.0), 0.0)
+    wh = np.where(ok, np.abs(k) ** 2 / np.where(ok, vh, 1.0), 0.0)
+    both = np.where(ok, (wr * cr + wh * ch / k) / np.where(ok, wr + wh, 1.0), np.nan)
+    amp = np.where(ok, np.abs(both), a.amplitude_radps)
+    se = np.where(ok, 1.0 / np.sqrt(np.where(ok, wr + wh, 1.0)), a.amplitude_se_radps)
+    return AmplitudeSeries(a.t_s, a.v_mps, amp, se, a.frequency_hz, a.used)

@@ -163,8 +163,10 @@ def analyze_event(tire: Tire, rig: Rig, f, ev: BrakingEvent, run: ModelRun, opt:
     v = f["dyno_speed_mps"].to_numpy()[sl]
     mm = mode_model(tire, rig, model=opt.model.model, normal_load_n=run.normal_load_n,
                     v_max_mps=float(np.nanmax(v)) if np.isfinite(v).any() else 1.0, passage=opt.oscillation.passage_terms)
+    hub = f["wheel_speed_radps"].to_numpy()[sl] if "wheel_speed_radps" in f.columns else None
     est = estimate(t, ring, t, v, mm, opt.oscillation, log_ends_mid_event=ev.t_stop_s is None,
-                   nonlinear=lambda a: _nonlinear(tire, rig, run, t, a, mm, opt.oscillation))
+                   nonlinear=lambda a: _nonlinear(tire, rig, run, t, a, mm, opt.oscillation),
+                   hub_radps=hub if hub is not None and np.isfinite(hub).sum() >= 0.5 * hub.size else None)
     freq = float(np.median(est.amplitude.frequency_hz)) if est.amplitude.t_s.size else (
         run.frequency_at_lock_hz if math.isfinite(run.frequency_at_lock_hz) else 15.0)
     tb, band = band_pass(t, ring, freq, opt.oscillation)

@@ -37,18 +37,47 @@ class Estimate:
 
 def estimate(t_s: np.ndarray, ring_radps: np.ndarray, v_t_s: np.ndarray, v_mps: np.ndarray, mm: ModeModel,
              opt: EstimatorOptions, *, t_to_s: float | None = None, log_ends_mid_event: bool = False,
-             nonlinear: NonlinearRefit | None = None) -> Estimate:
-    """The linear estimate; where the oscillation is too large for it (``large_share`` of the
-    observable windows beyond ``max_slip_ratio``) or it finds nothing in a mode that stands
-    ``clear_anr`` out of the noise, the nonlinear model's (``nonlinear``, when given)."""
+             nonlinear: NonlinearRefit | None = None, hub_radps: np.ndarray | None = None) -> Estimate:
+    """The linear estimate (with ``hub_radps`` on ``t_s``, the hub speed's evidence combined into the
+    ring's amplitude where it carries the mode: ``_with_hub``); where the oscillation is too large for it
+    (``large_share`` of the observable windows beyond ``max_slip_ratio``) or it finds nothing in a
+    mode that stands ``clear_anr`` out of the noise, the nonlinear model's (``nonlinear``, when given)."""
     a = local_amplitude(t_s, ring_radps, v_t_s, v_mps, mm, opt, t_to_s=t_to_s)
     fit = fit_growth(a, v_t_s, v_mps, opt, mm=mm) if a.t_s.size else None
-    g = growth_series(a, fit, opt) if fit is not None else EMPTY_GROWTH
     ends_early = log_ends_mid_event or t_to_s is not None
-    linear = Estimate(a, fit, g, v_star(a, fit, opt, log_ends_mid_event=ends_early), fit_t_s=v_t_s, fit_v_mps=v_mps)
+    vs = v_star(a, fit, opt, log_ends_mid_event=ends_early)
+    if hub_radps is not None and opt.joint_hub and fit is not None:
+        a, fit, vs = _with_hub(t_s, ring_radps, hub_radps, a, fit, vs, v_t_s, v_mps, mm, opt, ends_early)
+    g = growth_series(a, fit, opt) if fit is not None else EMPTY_GROWTH
+    linear = Estimate(a, fit, g, vs, fit_t_s=v_t_s, fit_v_mps=v_mps)
     if nonlinear is None or not _too_large_for_linear(linear, mm, opt):
         return linear
     return _large(linear, nonlinear(a), mm, opt, ends_early)
+
+
+def _with_hub(t_s, ring_radps, hub_radps, a: AmplitudeSeries, fit: GrowthFit, vs: VStar, v_t_s, v_mps,
+              mm: ModeModel, opt: EstimatorOptions, ends_early: bool) -> tuple[AmplitudeSeries, GrowthFit, VStar]:
+    """The ring's amplitude, fit and v*, or those of the ring's amplitude with the hub's evidence
+    combined in (``amplitude.with_hub``) where the hub carries the mode and the two agree: the same
+    status and, measured, v* within 2 sd of their difference (of two consistent estimates the
+    combined one is the more precise: var(ring) - var(both), Hausman's test), else the ring's."""
+    from .amplitude import with_hub
+
+    both = with_hub(t_s, ring_radps, hub_radps, a, mm, opt)
+    joint = fit_growth(both, v_t_s, v_mps, opt, mm=mm) if both is not None else None
+    if joint is None:
+        return a, fit, vs
+    vj = v_star(both, joint, opt, log_ends_mid_event=ends_early)
+    if vj.status != vs.status:
+        return a, fit, vs
+    if vs.status == Status.MEASURED:
+        def var(x: VStar) -> float:
+            return max(((x.ci_mps[1] - x.ci_mps[0]) / (2 * 1.96)) ** 2 - opt.model_error_mps ** 2, 0.0)
+
+        if abs(vj.v_star_mps - vs.v_star_mps) > 2.0 * np.sqrt(max(var(vs) - var(vj), 1e-6)):
+            return a, fit, vs
+    return both, joint, dataclasses.replace(vj, reason=f"{vj.reason}; the ring's amplitude with the hub speed's "
+                                                       "evidence combined in (the same mode, weighted by their noise)")
 
 
 def _large(linear: Estimate, refit, mm: ModeModel, opt: EstimatorOptions, ends_early: bool) -> Estimate:

@@ -31,6 +31,8 @@ class ModeModel:
     # and the amplitude term gamma [1/s per rad/s], times the amplitude; zeros: not computed
     rate_per_mps: np.ndarray | None = None
     gamma_per_s_per_radps: np.ndarray | None = None
+    # |u_w / u_r| of the growth mode: the hub's oscillation per unit of the ring's (None: a rigid suspension)
+    hub_ratio_table: np.ndarray | None = None
 
     def _at(self, table: np.ndarray, v) -> np.ndarray:
         return np.interp(np.asarray(v, float), self.v_mps, table)
@@ -57,6 +59,10 @@ class ModeModel:
         """The rate term's bracket at v [1/(m/s)] (0 where not computed)."""
         return self._at(self.rate_per_mps, v_mps) if self.rate_per_mps is not None else np.zeros(np.shape(v_mps))
 
+    def hub_ratio(self, v_mps) -> np.ndarray | None:
+        """The growth mode's hub-to-ring speed amplitude ratio at v (None: the hub does not carry it)."""
+        return None if self.hub_ratio_table is None else self._at(self.hub_ratio_table, v_mps)
+
     def gamma(self, v_mps) -> np.ndarray:
         """The amplitude term's gamma at v [1/s per rad/s] (0 where not computed)."""
         if self.gamma_per_s_per_radps is None:
@@ -69,7 +75,7 @@ def mode_model(tire: Tire, rig: Rig, *, model: int | None, normal_load_n: float,
     """The model's modes on a geometric speed grid up to 1.1 ``v_max_mps`` at ``normal_load_n``:
     frequencies, growth rate, the friction slope's sensitivity, and (``passage``) what a test's
     passage through the speeds adds to sigma (``ModeModel``, passage.py)."""
-    from .passage import gamma_per_s_per_radps, rate_per_mps
+    from .passage import gamma_per_s_per_radps, hub_ratio, rate_per_mps
 
     p, tab = pack(tire, rig, model=model, normal_load_n=normal_load_n)
     v = np.geomspace(0.05, max(1.0, 1.1 * float(v_max_mps)), n)
@@ -79,4 +85,4 @@ def mode_model(tire: Tire, rig: Rig, *, model: int | None, normal_load_n: float,
         rate = rate_per_mps(v, p, tab)
         gamma = gamma_per_s_per_radps(tire, rig, model=model, normal_load_n=normal_load_n, v_mps=v, sigma_per_s=sigma)
     return ModeModel(v, mode_frequencies_packed(v, p, tab), sigma, abs_slope_sensitivity_packed(v, p, tab),
-                     ring_equilibrium_slope_packed(v, p, tab), tire.radius_m, rate, gamma)
+                     ring_equilibrium_slope_packed(v, p, tab), tire.radius_m, rate, gamma, hub_ratio(v, p, tab))

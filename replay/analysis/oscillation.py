@@ -49,6 +49,14 @@ class EstimatorOptions:
     # v* and its status (vstar.py)
     floor_mps: float = 1.0  # a v* below this is not claimed ("stable above the floor")
     snr_observable: float = 3.0  # fitted A / se at least this: the mode is observable there
+    # the hub speed's evidence combined into the ring's amplitude (amplitude.with_hub) where it carries the
+    # mode: this many windows with both at 4 se or more, their ratio within this factor of the model's,
+    # steady to this (median absolute deviation of its log and phase), and a v* that agrees with the
+    # ring's alone (estimator.py)
+    joint_hub: bool = True
+    hub_min_windows: int = 5
+    hub_ratio_factor: float = 2.0
+    hub_ratio_mad: float = 0.25
     shape_averaging: bool = True  # v* and its sd averaged over the candidate shapes of sigma(v) (vstar.averaged)
     model_error_mps: float = 0.06  # added in quadrature to the interval's sd (calibrated on bench_vstar.py)
     # large oscillations: the nonlinear model itself (nonlinear.py)

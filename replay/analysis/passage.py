@@ -41,6 +41,19 @@ def _growth_mode(jac: np.ndarray) -> tuple[complex, np.ndarray, np.ndarray]:
     return lam[i], u, w / (w @ u)
 
 
+def hub_ratio(v_mps: np.ndarray, p: np.ndarray, tab) -> np.ndarray | None:
+    """|u_w / u_r| of the growth mode at each speed: the hub speed's oscillation per unit of the
+    ring speed's (the joint fit's fixed shape, growth_fit.py); None on a rigid suspension, whose
+    hub does not move."""
+    if k.n_states(p) < 5:
+        return None
+    out = np.zeros(np.size(v_mps))
+    for j, v in enumerate(np.atleast_1d(v_mps)):
+        _, u, _ = _growth_mode(frozen_jacobian(float(v), p, tab))
+        out[j] = abs(u[k.W_W] / u[k.W_R]) if abs(u[k.W_R]) > 0 else np.nan
+    return out
+
+
 def rate_per_mps(v_mps: np.ndarray, p: np.ndarray, tab, *, dv: float = 1e-4) -> np.ndarray:
     """Re(d ln u_r/dv − wᵀ du/dv) at each speed [1/(m/s)] (see the module doc)."""
     out = np.zeros(np.size(v_mps))
