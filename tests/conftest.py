@@ -61,14 +61,11 @@ def external(sub: str) -> Path:
 def tire2_analysis():
     """The sample log tire2_v10.blf analyzed once for the whole session (shared by the tests
     that only read an analysis)."""
-    import warnings
 
     from rigreplay.decoders.recording import open_recording
     from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rec = open_recording(SAMPLES / "tire2_v10.blf")
+    rec = open_recording(SAMPLES / "tire2_v10.blf")
     tire, rig = resolve_parameters(rec, None, None)
     return analyze(rec, tire, rig)
 

@@ -1,7 +1,6 @@
 """The compiled BLF/ASC/candump parsers give python-can's frames, bit for bit, or step aside."""
 from __future__ import annotations
 
-import warnings
 
 import can
 import numpy as np
@@ -24,9 +23,7 @@ def logs():
 
 
 def python_can(path):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return list(can.LogReader(str(path)))
+    return list(can.LogReader(str(path)))
 
 
 @pytest.mark.parametrize("path", logs(), ids=lambda p: p.name)

@@ -3,7 +3,6 @@ reading of a small log written here with them; the saturation share on a signal 
 DBC's maximum for a known share; gaps; ranges from the bits; the decimated copy; MCAP topics."""
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 import pytest
@@ -91,9 +90,7 @@ def _theirs(path, db):
 def _inventory(path, dbc, **kw):
     from rigreplay.decoders.inventory import inventory
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return inventory(path, dbc=dbc, **kw)
+    return inventory(path, dbc=dbc, **kw)
 
 
 def test_ids_and_signals_match_python_can_and_cantools(small_log):

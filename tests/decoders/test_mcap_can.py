@@ -1,7 +1,6 @@
 """ROS 2 can_msgs/Frame in MCAP parsed as arrays: the frames mcap-ros2's deserialiser gives."""
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 import pytest
@@ -45,10 +44,8 @@ def mixed_can_mcap(tmp_path):
 @pytest.mark.parametrize("name", ["sample", "mixed"])
 def test_can_frames_as_arrays_equal_mcap_ros2s(name, mixed_can_mcap, monkeypatch):
     path = SAMPLES / "tire2_v10_rawcan.mcap" if name == "sample" else mixed_can_mcap
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ours = mcap_log.read_mcap(path, with_can=True).can_frames
-        ref = _one_by_one(path, monkeypatch)
+    ours = mcap_log.read_mcap(path, with_can=True).can_frames
+    ref = _one_by_one(path, monkeypatch)
     assert ours.height == ref.height > 1000
     assert ours.equals(ref)
     if name == "mixed":

@@ -1,7 +1,6 @@
 """Flat protobuf MCAP channels parsed as arrays: what mcap's protobuf decoder gives, every scalar type."""
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 import pytest
@@ -77,12 +76,10 @@ def test_flat_protobuf_as_arrays_equals_mcaps_decoder(flat_mcap, monkeypatch):
     real = flat.flat_table
     monkeypatch.setattr(flat, "flat_table", lambda *a: parsed.append(1) or real(*a))
     for path in (flat_mcap, SAMPLES / "tire2_v10_protobuf.mcap"):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            ours = mcap_log.read_mcap(path).topics
-            with monkeypatch.context() as m:
-                m.setattr(mcap_log, "_flat_arrays", lambda item, layouts, out: False)  # mcap's decoder, one by one
-                ref = mcap_log.read_mcap(path).topics
+        ours = mcap_log.read_mcap(path).topics
+        with monkeypatch.context() as m:
+            m.setattr(mcap_log, "_flat_arrays", lambda item, layouts, out: False)  # mcap's decoder, one by one
+            ref = mcap_log.read_mcap(path).topics
         assert sorted(ours) == sorted(ref)
         for topic, frame in ref.items():
             assert ours[topic].schema == frame.schema, topic

@@ -3,7 +3,6 @@ MF4Reader gives, frame for frame: data, remote and error frames, standard and ex
 CAN FD, two bus channels, written by python-can's own MF4Writer."""
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 import pytest
@@ -49,10 +48,8 @@ def _mixed(n=400, seed=0):
 def test_arrays_equal_python_cans_reader_frame_for_frame(tmp_path):
     path = tmp_path / "mixed.mf4"
     _write(path, _mixed())
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        assert read_mf4(path) is not None  # the array path took it
-        ours, theirs = read_frames(path), _read_with_python_can(path)
+    assert read_mf4(path) is not None  # the array path took it
+    ours, theirs = read_frames(path), _read_with_python_can(path)
     assert ours.height == theirs.height == 400
     for c in ours.columns:
         assert ours[c].to_list() == theirs[c].to_list(), c

@@ -13,7 +13,6 @@ import shutil
 import struct
 import subprocess
 import time
-import warnings
 
 import polars as pl
 import pytest
@@ -120,9 +119,7 @@ def test_a_batch_records_it_and_analyzes_the_good_log(tmp_path, monkeypatch, cra
         shutil.copy(SAMPLES / f, d / f)
     _segfaulting(d / "crash.mf4")
     shutil.copy(SAMPLES / "tire1_v10.log.manifest.json", d / "crash.mf4.manifest.json")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        got = run_batch([str(d)], tmp_path / "out", progress=False, tables_only=True)
+    got = run_batch([str(d)], tmp_path / "out", progress=False, tables_only=True)
     frame = pl.read_parquet(tmp_path / "out" / "summary.parquet")
     assert frame["file"].str.split("/").list.last().sort().to_list() == ["crash.mf4", "tire1_v10.log"]
     row = frame.filter(pl.col("file").str.ends_with("crash.mf4")).row(0, named=True)
@@ -140,10 +137,8 @@ def test_a_file_the_direct_reader_takes_starts_no_child(tmp_path, monkeypatch):
 def test_asammdf_in_the_child_gives_python_cans_frames(tmp_path):
     """The route of a file the direct reader declines, on a file it would take: python-can's frames."""
     path = _write(tmp_path / "w.mf4", n=12)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        got = frames_table(mf4.read_with_asammdf(path))
-        want = _read_with_python_can(path)
+    got = frames_table(mf4.read_with_asammdf(path))
+    want = _read_with_python_can(path)
     assert got.height == want.height == 12
     for c in want.columns:
         assert got[c].to_list() == want[c].to_list(), c

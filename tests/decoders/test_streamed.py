@@ -2,7 +2,6 @@
 written a slice at a time gives what python-can, cantools and the whole-log path give."""
 from __future__ import annotations
 
-import warnings
 import zlib
 
 import can
@@ -54,9 +53,7 @@ def many_containers(tmp_path_factory):
 
 
 def _python_can(path):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return list(can.LogReader(str(path)))
+    return list(can.LogReader(str(path)))
 
 
 def _assert_same_frames(raw, ref):
@@ -192,12 +189,10 @@ def test_wanted_signals_only_and_unknown_ids_still_counted():
 
 def test_aligned_slices_join_to_the_recordings_frame():
     path = SAMPLES / "tire2_two_events.blf"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        whole = recording.open_recording(path).frame
-        table = recording.aligned_slices(path, rows=997)
-        parts = list(table.slices)
-        joined = pl.concat(parts)
+    whole = recording.open_recording(path).frame
+    table = recording.aligned_slices(path, rows=997)
+    parts = list(table.slices)
+    joined = pl.concat(parts)
     assert len(parts) == -(-whole.height // 997) and all(p.schema == pl.Schema(table.schema) for p in parts)
     assert table.n_rows == whole.height and joined.shape == whole.shape
     assert joined.equals(whole)
@@ -208,9 +203,7 @@ def test_decode_command_writes_tables_that_read_back_as_the_recording_and_the_fr
 
     out = tmp_path / "rec.parquet"
     assert main(["decode", str(SAMPLES / "tire2_two_events.blf"), "-o", str(out)]) == 0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        whole = recording.open_recording(SAMPLES / "tire2_two_events.blf").frame
+    whole = recording.open_recording(SAMPLES / "tire2_two_events.blf").frame
     assert pl.read_parquet(out).equals(whole)
     frames_csv = tmp_path / "frames.csv"
     assert main(["decode", str(SAMPLES / "tire2_v10.blf"), "--table", "frames", "-o", str(frames_csv)]) == 0

@@ -4,7 +4,6 @@ own v* at the log's load, and the log is what the simulator's sensors wrote)."""
 from __future__ import annotations
 
 import json
-import warnings
 
 import numpy as np
 import pytest
@@ -17,9 +16,7 @@ from ..conftest import SAMPLES
 
 
 def _analyze(name):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rec = open_recording(SAMPLES / name)
+    rec = open_recording(SAMPLES / name)
     tire, rig = resolve_parameters(rec, None, None)
     return analyze(rec, tire, rig), json.loads((SAMPLES / f"{name}.truth.json").read_text())
 

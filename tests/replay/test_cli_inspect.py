@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import sys
 import tomllib
-import warnings
 
 import pytest
 
@@ -23,9 +22,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 def cli(argv, capsys) -> tuple[int, str, str]:
     from rigreplay.replay.cli import main
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rc = main(argv)
+    rc = main(argv)
     out, err = capsys.readouterr()
     return rc, out, err
 
@@ -68,9 +65,7 @@ def test_json_is_the_inventory(capsys):
 
     rc, out, _ = cli(["inspect", str(SAMPLES / "tire1_v10.asc"), "--json"], capsys)
     doc = json.loads(out)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        inv = inventory(SAMPLES / "tire1_v10.asc")
+    inv = inventory(SAMPLES / "tire1_v10.asc")
     assert rc == 0 and doc["family"] == "can" and doc["n_frames"] == inv.n_frames
     got = {(s["owner"], s["name"]): s for i in doc["can_ids"] for s in i["signals"]}
     for s in inv.signals():

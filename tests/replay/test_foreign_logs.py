@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import sys
 import tomllib
-import warnings
 
 import numpy as np
 import pytest
@@ -32,9 +31,7 @@ def _analysis(c):
     from rigreplay.models import load_rig, load_tire
     from rigreplay.replay.analysis.analyze import analyze
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rec = open_recording(c.log, dbc=c.dbc, channels=c.channels)
+    rec = open_recording(c.log, dbc=c.dbc, channels=c.channels)
     return analyze(rec, load_tire(c.tire), load_rig(c.rig))
 
 
@@ -92,9 +89,7 @@ def test_fit_recovers_the_parameters_from_a_tire_file_that_is_off(name, tmp_path
                kt_nm_per_rad=doc["kt_nm_per_rad"] * 1.3)
     start = tmp_path / "start.toml"
     start.write_text(tomli_w.dumps(doc))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = fit_logs([c.log], load_tire(start), load_rig(c.rig), dbc=c.dbc, channels=c.channels)
+    res = fit_logs([c.log], load_tire(start), load_rig(c.rig), dbc=c.dbc, channels=c.channels)
     p = res.parameters
     got = {"mu_s": p["mu_s"].value, "mu_c": p["mu_c"].value, "ct": p["ct"].value,
            "kt": res.tire.kt_nm_per_rad}

@@ -11,7 +11,6 @@ import sys
 import threading
 import time
 import uuid
-import warnings
 
 import can
 import numpy as np
@@ -72,21 +71,19 @@ def _live_virtual(log, tire, rig, tmp_path, *, pace: float, cut_after: int | Non
     player = threading.Thread(target=play, args=(log_messages(log), tx),
                               kwargs={"pace": pace, "sent": on_sent, "stop": lambda: cut_after is not None
                                       and len(sent) >= cut_after})
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        window = Window(load_dbc(SAMPLES / "rig.dbc"), load_map(None), source=str(tmp_path / "rec.blf"))
-        session = LiveSession(window, tire, rig, opt)
-        recorder = Recorder(tmp_path / "rec.blf")
-        player.start()
-        try:
-            if hold is None:
-                end = run_bus(rx, session, on_tick=on_tick, recorder=recorder, idle_stop_s=0.6)
-            else:  # every frame is on the bus once the player is done: the last ones are read as the loop ends
-                end = run_bus(rx, session, on_tick=on_tick, recorder=recorder, stop=lambda: not player.is_alive())
-        finally:
-            player.join()
-            tx.shutdown()
-            rx.shutdown()
+    window = Window(load_dbc(SAMPLES / "rig.dbc"), load_map(None), source=str(tmp_path / "rec.blf"))
+    session = LiveSession(window, tire, rig, opt)
+    recorder = Recorder(tmp_path / "rec.blf")
+    player.start()
+    try:
+        if hold is None:
+            end = run_bus(rx, session, on_tick=on_tick, recorder=recorder, idle_stop_s=0.6)
+        else:  # every frame is on the bus once the player is done: the last ones are read as the loop ends
+            end = run_bus(rx, session, on_tick=on_tick, recorder=recorder, stop=lambda: not player.is_alive())
+    finally:
+        player.join()
+        tx.shutdown()
+        rx.shutdown()
     return session, end, sent
 
 
@@ -207,20 +204,18 @@ def test_events_sigma_and_v_star_arrive_as_the_data_do(tire2, rig, tire2_analysi
     msgs = list(log_messages(SAMPLES / "tire2_v10.blf"))
     t0 = msgs[0].timestamp
     now = [0.0]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        window = Window(load_dbc(SAMPLES / "rig.dbc"), load_map(None), source="virtual:test")
-        session = LiveSession(window, tire2, rig, LiveOptions(workers=0, estimate_every_s=0.1, model_every_s=1.0),
-                              clock=lambda: now[0])
-        ticks, i = [], 0
-        while i < len(msgs):
-            now[0] += 0.05
-            j = i
-            while j < len(msgs) and msgs[j].timestamp - t0 < now[0]:
-                j += 1
-            ticks.append((now[0], session.step(msgs[i:j])))
-            i = j
-        ticks.append((now[0], session.close()))
+    window = Window(load_dbc(SAMPLES / "rig.dbc"), load_map(None), source="virtual:test")
+    session = LiveSession(window, tire2, rig, LiveOptions(workers=0, estimate_every_s=0.1, model_every_s=1.0),
+                          clock=lambda: now[0])
+    ticks, i = [], 0
+    while i < len(msgs):
+        now[0] += 0.05
+        j = i
+        while j < len(msgs) and msgs[j].timestamp - t0 < now[0]:
+            j += 1
+        ticks.append((now[0], session.step(msgs[i:j])))
+        i = j
+    ticks.append((now[0], session.close()))
     final = tire2_analysis.events[0].event
     opened = [t for t, k in ticks if k.opened]
     assert len(opened) == 1 and final.t_lock_s < opened[0] < final.t_lock_s + 0.3  # confirm_s 0.1 after the lock

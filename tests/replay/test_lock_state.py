@@ -2,7 +2,6 @@
 of the simulator, and the model alongside on logs without a twist channel."""
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -114,9 +113,7 @@ def test_model_alongside_without_a_twist_channel_after_a_step_brake(tmp_path):
         log = tmp_path / f"{shape}.blf"
         assert main(["simulate", "--tire", str(SAMPLES / "tires/tire2.toml"), "--rig", str(SAMPLES / "rig.toml"),
                      "-o", str(log), "--brake-shape", shape, "--seed", "7"]) == 0
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            rec = open_recording(log, channels=cmap)
+        rec = open_recording(log, channels=cmap)
         assert "ring_twist_rad" not in rec.frame.columns
         ev = find_events(rec)[0]
         run = run_alongside(TIRE, RIG, rec.frame, ev.i_rest, ev.i_end)

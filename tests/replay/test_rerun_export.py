@@ -4,7 +4,6 @@ routes (python-can + cantools for the signals, the TOML for the properties), ver
 from __future__ import annotations
 
 import json
-import warnings
 
 import can
 import cantools
@@ -163,9 +162,7 @@ def test_export_of_a_log_without_ring_speed_says_which_role(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_live_replay_streams_chunks_and_incremental_growth(tmp_path):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rec = open_recording(SAMPLES / "tire2_v10.mcap")
+    rec = open_recording(SAMPLES / "tire2_v10.mcap")
     tire, rig = resolve_parameters(rec, None, None)
     analysis = analyze(rec, tire, rig)
     out = tmp_path / "live.rrd"

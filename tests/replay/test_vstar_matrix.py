@@ -4,7 +4,6 @@ checked against the simulator's truth sidecar (the model's frozen-speed v* at th
 from __future__ import annotations
 
 import sys
-import warnings
 
 import pytest
 
@@ -25,9 +24,7 @@ def folder(tmp_path_factory):
 
 
 def _analyze(log):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        rec = open_recording(log)
+    rec = open_recording(log)
     tire, rig = resolve_parameters(rec, None, None)
     (ea,) = analyze(rec, tire, rig).events
     return ea.v_star_measured, ea.event
