@@ -46,7 +46,7 @@ _TRAJ: dict = {}
 
 
 def _job(args) -> tuple:
-    """(case name, noise, seed, v* measured or None, reported sd or None, status)."""
+    """(case name, noise, seed, v* measured or None, reported sd or None, status, Cramér-Rao sd or None)."""
     case, noise, seed, folder, passage, averaging, hub = args
     from rigreplay.replay.analysis.analyze import AnalysisOptions
     from rigreplay.replay.analysis.oscillation import EstimatorOptions
@@ -71,10 +71,41 @@ def _job(args) -> tuple:
     log.unlink()
     (e,) = a.summary().events[:1] or [None]
     if e is None:
-        return case.name, noise, seed, None, None, "no event"
+        return case.name, noise, seed, None, None, "no event", None
     ci = e.v_star_measured_ci_mps
     sd = None if ci is None else (ci[1] - ci[0]) / (2 * 1.959964)
-    return case.name, noise, seed, e.v_star_measured_mps, sd, str(e.v_star_measured_status)
+    return (case.name, noise, seed, e.v_star_measured_mps, sd, str(e.v_star_measured_status),
+            cramer_rao_sd(a.events[0], est))
+
+
+def cramer_rao_sd(ea, opt) -> float | None:
+    """The Cramér-Rao bound of v* [m/s] over the event's windows for the sigma(v) family its fit
+    chose: the Fisher information of ln A_hat (variance se^2 / (A^2 + se^2), the noise floor's
+    model) in the fit's coefficients at the fitted amplitude, the windows' overlap counted
+    (step_fraction of the information), no misfit floor; then the delta method at v*. The windows
+    are the ones the estimate used (the ring's, or the ring's with the hub's evidence combined in:
+    then the joint bound)."""
+    from rigreplay.replay.analysis.growth_fit import _cumulative, _grid
+
+    fit, a, vs = ea.estimate.fit, ea.estimate.amplitude, ea.v_star_measured
+    if fit is None or vs.v_star_mps is None:
+        return None
+    sub = a.subset(fit.mask)
+    g = _grid(sub, ea.estimate.fit_t_s, ea.estimate.fit_v_mps, None)
+    phi = fit.basis(g.v_mps)
+    a_grid = np.exp(np.interp(g.t_s, sub.t_s, fit.ln_amplitude))  # the describing-function terms' A, if any
+    cols = [_cumulative(g, phi[:, j], sub.t_s) for j in range(phi.shape[1])]
+    cols += [_cumulative(g, a_grid ** k, sub.t_s) for k in fit.amplitude_powers]
+    X = np.c_[np.ones(sub.t_s.size), np.stack(cols, 1)]
+    e2, s2 = np.exp(2 * fit.ln_amplitude), sub.amplitude_se_radps ** 2
+    d = e2 / (e2 + 2 * s2)  # d ln A_hat / d ln A
+    info = (X * (d ** 2 / (s2 / (e2 + s2)))[:, None]).T @ X * min(1.0, opt.step_fraction)
+    nb = fit.n_basis
+    cov = np.linalg.inv(info)[1:1 + nb, 1:1 + nb]
+    r = vs.v_star_mps
+    p = fit.basis(np.array([r]))[0]
+    slope = float((fit.sigma(np.array([r + 1e-3]))[0] - fit.sigma(np.array([r - 1e-3]))[0])[0] / 2e-3)
+    return float(np.sqrt(p @ cov @ p) / abs(slope))
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
@@ -115,18 +146,19 @@ def main() -> None:
           "against the frozen truth of the generator's own model. 'data sd': the reported sd without the fixed "
           f"allowance (model_error_mps = {allowance:g} m/s, in quadrature), with its ratio and coverage")
     print("| case | ring noise [rad/s] | truth v* | mean | bias ± se | sd over seeds | reported sd | reported / "
-          "actual | coverage (95 % range) | data sd | data / actual | data coverage | statuses |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "actual | coverage (95 % range) | data sd | data / actual | data coverage | Cramér-Rao sd | actual / CR | statuses |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for c in cases:
         for n in noises:
             rows = [r for r in results if r[0] == c.name and r[1] == n]
-            got = [(v, sd) for _, _, _, v, sd, _ in rows if v is not None and sd is not None]
+            got = [(v, sd) for _, _, _, v, sd, _, _ in rows if v is not None and sd is not None]
+            crb = [x[6] for x in rows if x[6] is not None]
             statuses = {}
             for r in rows:
                 statuses[r[5]] = statuses.get(r[5], 0) + 1
             said = ", ".join(f"{k} {v}" for k, v in sorted(statuses.items()))
             if len(got) < 3:
-                print(f"| {c.name} | {n:.4f} | {truth[c.name]:.3f} | | | | | | | | | | {said} |")
+                print(f"| {c.name} | {n:.4f} | {truth[c.name]:.3f} | | | | | | | | | | | | {said} |")
                 continue
             v = np.array([g[0] for g in got])
             sd = np.array([g[1] for g in got])
@@ -138,7 +170,8 @@ def main() -> None:
             kd = int(np.sum(np.abs(v - t) <= 1.959964 * data_sd))
             print(f"| {c.name} | {n:.4f} | {t:.3f} | {v.mean():.3f} | {v.mean() - t:+.4f} ± {spread / np.sqrt(v.size):.4f} "
                   f"| {spread:.4f} | {sd.mean():.4f} | {sd.mean() / spread:.1f} | {k}/{v.size} ({100 * lo:.0f}-"
-                  f"{100 * hi:.0f} %) | {data_sd.mean():.4f} | {data_sd.mean() / spread:.2f} | {kd}/{v.size} | {said} |")
+                  f"{100 * hi:.0f} %) | {data_sd.mean():.4f} | {data_sd.mean() / spread:.2f} | {kd}/{v.size} | "
+                  + (f"{np.mean(crb):.4f} | {spread / np.mean(crb):.2f}" if crb else " | ") + f" | {said} |")
     print(json.dumps({"truth": truth}))
 
 
