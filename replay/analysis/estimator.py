@@ -59,8 +59,8 @@ def _with_hub(t_s, ring_radps, hub_radps, a: AmplitudeSeries, fit: GrowthFit, vs
               mm: ModeModel, opt: EstimatorOptions, ends_early: bool) -> tuple[AmplitudeSeries, GrowthFit, VStar]:
     """The ring's amplitude, fit and v*, or those of the ring's amplitude with the hub's evidence
     combined in (``amplitude.with_hub``) where the hub carries the mode and the two agree: the same
-    status and, measured, v* within 2 sd of their difference (of two consistent estimates the
-    combined one is the more precise: var(ring) - var(both), Hausman's test), else the ring's."""
+    status and, measured, v* within 2 sd of their difference (bounded by var(ring) + var(both)),
+    else the ring's."""
     from .amplitude import with_hub
 
     both = with_hub(t_s, ring_radps, hub_radps, a, mm, opt)
@@ -74,7 +74,9 @@ def _with_hub(t_s, ring_radps, hub_radps, a: AmplitudeSeries, fit: GrowthFit, vs
         def var(x: VStar) -> float:
             return max(((x.ci_mps[1] - x.ci_mps[0]) / (2 * 1.96)) ** 2 - opt.model_error_mps ** 2, 0.0)
 
-        if abs(vj.v_star_mps - vs.v_star_mps) > 2.0 * np.sqrt(max(var(vs) - var(vj), 1e-6)):
+        # (not Hausman's var(ring) - var(both): both variances carry the misfit floor the windows share,
+        # which makes their difference too small a yardstick; the sum bounds the difference's variance)
+        if abs(vj.v_star_mps - vs.v_star_mps) > 2.0 * np.sqrt(var(vs) + var(vj)):
             return a, fit, vs
     return both, joint, dataclasses.replace(vj, reason=f"{vj.reason}; the ring's amplitude with the hub speed's "
                                                        "evidence combined in (the same mode, weighted by their noise)")
