@@ -47,13 +47,13 @@ _TRAJ: dict = {}
 
 def _job(args) -> tuple:
     """(case name, noise, seed, v* measured or None, reported sd or None, status, Cramér-Rao sd or None)."""
-    case, noise, seed, folder, passage, averaging, hub = args
+    case, noise, seed, folder, passage, averaging, hub, overrides = args
     from rigreplay.replay.analysis.analyze import AnalysisOptions
     from rigreplay.replay.analysis.oscillation import EstimatorOptions
     from rigreplay.replay.logs import LogOptions, analyze_log
 
     est = dataclasses.replace(EstimatorOptions(), passage_terms=passage != "off", passage_amplitude=passage == "both",
-                              shape_averaging=averaging == "on", joint_hub=hub == "on")
+                              shape_averaging=averaging == "on", joint_hub=hub == "on", **overrides)
     key = case.name
     if key not in _TRAJ:  # one trajectory per case and worker process
         _TRAJ[key] = S.simulate(case)
@@ -129,13 +129,25 @@ def main() -> None:
                     help="v* averaged over the candidate shapes of sigma(v) (vstar.averaged; on: the default estimator)")
     ap.add_argument("--hub", choices=("on", "off"), default="on",
                     help="the hub speed fitted beside the ring's where it carries the mode (on: the default estimator)")
+    ap.add_argument("--only", action="append", default=[], metavar="CASE", help="only this case (repeatable)")
+    ap.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+                    help="an EstimatorOptions field for this run (e.g. misfit_floor=0.005; repeatable)")
     args = ap.parse_args()
     noises = [float(x) for x in args.noise.split(",")]
-    cases = base_cases()
+    cases = [c for c in base_cases() if not args.only or c.name in args.only]
+    import ast
+
+    def value(text: str):
+        try:
+            return ast.literal_eval(text)  # 3, 0.005, True, (1,)
+        except (ValueError, SyntaxError):
+            return text
+
+    overrides = {k: value(v) for k, v in (x.split("=", 1) for x in args.set)}
     truth = {c.name: S.crossings(c.p)[1] for c in cases}
     with tempfile.TemporaryDirectory() as d:
         S.write_shared(Path(d))
-        jobs = [(c, n, s, d, args.passage, args.averaging, args.hub) for c in cases for n in noises for s in range(args.seeds)]
+        jobs = [(c, n, s, d, args.passage, args.averaging, args.hub, overrides) for c in cases for n in noises for s in range(args.seeds)]
         with ProcessPoolExecutor(args.workers) as pool:
             results = list(pool.map(_job, jobs, chunksize=max(1, args.seeds // 4)))
     from rigreplay.replay.analysis.oscillation import EstimatorOptions
