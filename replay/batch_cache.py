@@ -15,7 +15,7 @@ from .errors import ReplayError
 from .batch_traces import EventTrace, from_plain, to_plain
 from .serialise import plain, typed
 
-VERSION = "3"  # bump when results change meaning: invalidates every cached result
+VERSION = "4"  # bump when results change meaning: invalidates every cached result
 
 
 @dataclass(frozen=True)

@@ -127,6 +127,8 @@ TABLE = (
     Column("status", "str", "", _event("v_star_measured_status"),
            ", ".join(STATUSES) + "; " + ", ".join(LogStatus)),
     Column("method", "str", "", _event("v_star_measured_method"), "the estimate v* measured came from"),
+    Column("measured_from", "str", "", lambda r: "+".join(r.event.v_star_measured_from),
+           "the recording's roles v* measured was read from (ring_speed_radps; +wheel_speed_radps: the hub's combined in)"),
     Column("model_rms_error_ratio", "float", "", _event("model_rms_error_ratio"),
            "RMS(measured - model) / RMS(measured) of the ring speed over the first second after rest"),
     Column("sigma_rms_difference_per_s", "float", "1/s", _event("sigma_rms_difference_per_s"),

@@ -79,7 +79,8 @@ def _with_hub(t_s, ring_radps, hub_radps, a: AmplitudeSeries, fit: GrowthFit, vs
         if abs(vj.v_star_mps - vs.v_star_mps) > 2.0 * np.sqrt(var(vs) + var(vj)):
             return a, fit, vs
     return both, joint, dataclasses.replace(vj, reason=f"{vj.reason}; the ring's amplitude with the hub speed's "
-                                                       "evidence combined in (the same mode, weighted by their noise)")
+                                                       "evidence combined in (the same mode, weighted by their noise)",
+                                            measured_from=("ring_speed_radps", "wheel_speed_radps"))
 
 
 def _large(linear: Estimate, refit, mm: ModeModel, opt: EstimatorOptions, ends_early: bool) -> Estimate:

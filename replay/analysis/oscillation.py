@@ -121,6 +121,9 @@ class VStar:
     bound_mps: float | None = None  # above: v* >= bound; below: v* <= bound
     amplitude_to_noise: float | None = None  # not_observable: the mode's amplitude / noise where it was lost
     method: Method = Method.LINEAR
+    # the recording's roles the estimate read the mode from: the ring's speed, and the hub's where its
+    # evidence was combined in (amplitude.with_hub, which assumes the model's mode shape)
+    measured_from: tuple[str, ...] = ("ring_speed_radps",)
 
     def __post_init__(self):  # the estimators name statuses and methods by their values
         object.__setattr__(self, "status", Status(self.status))

@@ -67,6 +67,8 @@ class EventResult:
     v_star_measured_status: Status
     v_star_measured_note: str
     v_star_measured_method: Method
+    # the recording's roles the measurement read the mode from (the hub's where it was combined in)
+    v_star_measured_from: tuple[str, ...] = ("ring_speed_radps",)
     v_star_measured_mps: float | None = None  # when measured
     v_star_measured_ci_mps: tuple[float, float] | None = None
     v_star_measured_bound_mps: float | None = None  # above: v* >= bound; below: v* <= bound

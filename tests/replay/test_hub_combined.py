@@ -64,3 +64,18 @@ def test_a_hub_that_does_not_carry_the_mode_is_not_used(mode):
     rigid = mode_model(load_tire(SAMPLES / "tires/tire2.toml"), load_rig(SAMPLES / "rig.toml"), model=3,
                        normal_load_n=2100.0, v_max_mps=8.0)
     assert rigid.hub_ratio_table is None
+
+
+def test_the_result_names_the_signals_it_was_measured_from(mode):
+    """A typed field says whether the hub's evidence went into v* (and so the model's mode shape,
+    an assumption), beside the note: the ring alone where the hub is noise or the rig is rigid."""
+    from rigreplay.replay.analysis.estimator import estimate
+
+    mm, t, v, _, _ = mode
+    ring, hub = _signals(mode, seed=3)
+    both = estimate(t, ring, t, v, mm, OPT, hub_radps=hub).v_star
+    assert both.measured_from == ("ring_speed_radps", "wheel_speed_radps") and "hub speed's evidence" in both.reason
+    rng = np.random.default_rng(4)
+    alone = estimate(t, ring, t, v, mm, OPT, hub_radps=HUB_NOISE * rng.standard_normal(t.size)).v_star
+    assert alone.measured_from == ("ring_speed_radps",) and "hub" not in alone.reason
+    assert estimate(t, ring, t, v, mm, OPT).v_star.measured_from == ("ring_speed_radps",)
