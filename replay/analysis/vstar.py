@@ -91,7 +91,9 @@ def averaged(fit: GrowthFit, r: float, sd: float, v_lo: float, v_hi: float) -> t
 
 
 def _no_fit(a: AmplitudeSeries, opt: EstimatorOptions) -> VStar:
-    snr = a.amplitude_radps[a.used] / a.amplitude_se_radps[a.used] if a.used.any() else np.zeros(1)
+    # (a window with no residual at all, a flat or toothed signal at rest: no amplitude to noise, 0)
+    ok = a.used & (a.amplitude_se_radps > 0)
+    snr = a.amplitude_radps[ok] / a.amplitude_se_radps[ok] if ok.any() else np.zeros(1)
     return VStar(None, None, f"{int(a.used.sum())} usable amplitude window(s) after lock, the mode out of the sensor "
                              f"noise in {int(np.sum(snr >= opt.snr_observable))}: too little to estimate a growth rate "
                              "from", Status.NOT_OBSERVABLE, amplitude_to_noise=float(np.max(snr)))

@@ -79,3 +79,13 @@ def test_the_result_names_the_signals_it_was_measured_from(mode):
     alone = estimate(t, ring, t, v, mm, OPT, hub_radps=HUB_NOISE * rng.standard_normal(t.size)).v_star
     assert alone.measured_from == ("ring_speed_radps",) and "hub" not in alone.reason
     assert estimate(t, ring, t, v, mm, OPT).v_star.measured_from == ("ring_speed_radps",)
+
+
+def test_a_flat_ring_signal_is_not_observable_without_a_numpy_warning(mode):
+    """A ring channel that reads exactly zero (a toothed sensor at rest; a swapped channel): windows
+    without residuals, amplitude to noise 0, said in words (pytest turns any RuntimeWarning into a failure)."""
+    from rigreplay.replay.analysis.estimator import estimate
+
+    mm, t, v, _, _ = mode
+    vs = estimate(t, np.zeros(t.size), t, v, mm, OPT).v_star
+    assert vs.status == "not_observable" and vs.amplitude_to_noise == 0.0

@@ -3,6 +3,7 @@ written by ``rigreplay simulate`` (tire, rig and sensor variants), analyzed as a
 checked against the simulator's truth sidecar (the model's frozen-speed v* at the log's load)."""
 from __future__ import annotations
 
+import functools
 import sys
 
 import pytest
@@ -23,6 +24,7 @@ def folder(tmp_path_factory):
     return tmp_path_factory.mktemp("vstar_matrix")
 
 
+@functools.lru_cache(maxsize=None)  # (the coverage test reads the per-case tests' analyses again, in one process)
 def _analyze(log):
     rec = open_recording(log)
     tire, rig = resolve_parameters(rec, None, None)
