@@ -111,9 +111,22 @@ def v_star_top_mps(rows) -> float:
     return float(2 * np.ceil((max(vals, default=4.0) + 0.5) / 2))
 
 
+NAME_UNITS_PER_CHAR = 8.0  # a name's half-width per character, in scene units where the view fits a dozen rows
+
+
+def row_name(r) -> str:
+    """A row of v* per test as its name says it: ``<log name> #<event> (<tire>)``."""
+    return f"{str(r.file).rsplit('/', 1)[-1]} #{r.event} ({r.tire})"
+
+
 def v_star_bounds(rows) -> tuple[tuple[float, float], tuple[float, float]]:
-    """The v*-per-test view's visual bounds ((x from, to), (y from, to)) in scene units, names included."""
-    return (-40.0, v_star_top_mps(rows) * ROW_PX_PER_MPS + 2 * NAME_X + 20.0), (-10.0, ROW_PX * (len(rows) + 0.3) + 40.0)
+    """The v*-per-test view's visual bounds ((x from, to), (y from, to)) in scene units, names
+    included: a name is drawn centred on its point, at the UI's text size, so the longest one sets
+    how far right the view reaches (its half-width estimated per character: at 1600x1000 the
+    names of the sample logs' batch were cut by a few characters with a fixed margin)."""
+    half = max([len(row_name(r)) * NAME_UNITS_PER_CHAR for r in rows], default=0.0)
+    right = v_star_top_mps(rows) * ROW_PX_PER_MPS + NAME_X + max(NAME_X, half) + 20.0
+    return (-40.0, right), (-10.0, ROW_PX * (len(rows) + 0.3) + 40.0)
 
 
 def send_v_star_per_test(stream, root: str, frame, colors: dict) -> None:
@@ -140,7 +153,7 @@ def send_v_star_per_test(stream, root: str, frame, colors: dict) -> None:
         y, color = ROW_PX * (i + 0.8), colors.get(r.tire, AXIS)
         # the name in a column right of the plot, on its row's line (a label is drawn just below its
         # point, in points: whatever the zoom, it stays on its row and off the data)
-        add("name", [x1 + NAME_X, y - 0.3 * ROW_PX], f"{str(r.file).rsplit('/', 1)[-1]} #{r.event} ({r.tire})")
+        add("name", [x1 + NAME_X, y - 0.3 * ROW_PX], row_name(r))
         v, lo, hi = r.v_star_measured_mps, r.v_star_measured_ci_low_mps, r.v_star_measured_ci_high_mps
         if v is not None:
             add("dot", [v * ROW_PX_PER_MPS, y], color)
