@@ -68,7 +68,7 @@ def no_preamble(text: str) -> str:
     return ""
 
 
-def read_frames(path: str | Path) -> pl.DataFrame:
+def read_frames(path: str | Path, *, fmt: LogFormat | None = None) -> pl.DataFrame:
     """All frames of a CAN log (``t_s`` as the log gives it, seconds), as one polars frame.
 
     BLF, ASC and candump go through the compiled parsers of ``fast_can`` (same frames,
@@ -76,30 +76,25 @@ def read_frames(path: str | Path) -> pl.DataFrame:
     """
     from .fast_can.common import concat_frames
 
-    return frames_table(concat_frames(list(iter_frames(path))))
+    return frames_table(concat_frames(list(iter_frames(path, fmt=fmt))))
 
 
-def iter_frames(path: str | Path, *, index=None, plan=None):
+def iter_frames(path: str | Path, *, fmt: LogFormat | None = None, index=None, plan=None):
     """The frames of a CAN log as ``RawFrames`` batches, in log order: a BLF a group of containers
     at a time (bounded memory whatever its length), other formats in one batch. A log that breaks
     off warns (``TruncatedLogWarning``) once its last batch is read. A BLF only: ``index``
     (``fast_can.blf_containers.GroupIndex``) is filled with where each group's frames lie, ``plan``
     (``GroupPlan``) reads only its groups (and says no damage: the read that made its index did);
-    other formats ignore both (read whole)."""
+    other formats ignore both (read whole). ``fmt``: the log's format where the caller found it
+    (``replay.logs.open_log``); else from its name."""
     path = Path(path)
-    fmt = format_of(path)
+    fmt = fmt or format_of(path)
     if fmt.family != "can":
         raise UnsupportedFormatError(str(path), f"is not a CAN log ({fmt.suffix}): read it with open_recording")
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
     check_log(path)  # a FIFO or a device is refused: reading one would block or never end
-    if (index is not None or plan is not None) and fmt.suffix == ".blf":
-        from .fast_can import _mapped
-        from .fast_can.blf import blf_batches
-
-        fast = blf_batches(_mapped(path), path, index=index, plan=plan)
-    else:
-        fast = iter_fast(path, fmt.suffix)
+    fast = iter_fast(path, fmt, index=index, plan=plan)
     if fast is None:
         fast = iter([raw_from_frame(_read_with_python_can(path, fmt))])
     return _checked(path, fast)

@@ -13,7 +13,9 @@ line by line, what the file must look like, why a file could not even be opened.
 python-can reads and no record names is read by python-can alone. A new compiled format is one
 record here (and its module). The readers (``recording``, ``can_frames``, ``fast_can``,
 ``mcap_log``) and the writers (the project's simulator) look a file's format up here and
-dispatch on it; nothing else knows a suffix.
+dispatch on it; nothing else knows a suffix. A log's format is found once, from its name
+(``format_of``, called by ``replay.logs.open_log``), and handed down to every reader as a
+``LogFormat`` (each reader's ``fmt=``; a reader called without one finds it itself).
 
 The record names its functions as ``"module:attribute"`` below ``rigreplay.decoders`` (resolved
 by ``CanFormat.function``, like an entry point): this module is imported by light paths (``is_log``
@@ -44,6 +46,8 @@ class CanFormat:
     batches: str | None = None  # (bytes, path) -> iterator of RawFrames / Unparsed: the same in bounded memory
     by_path: str | None = None  # (path) -> RawFrames | None: a reader of the file by path (asammdf for MF4)
     compiled_gz: bool = True  # whether the compiled reader reads this format's .gz (a BLF is compressed already)
+    indexed: bool = False  # ``batches`` reads groups of containers: takes ``index=`` / ``plan=`` (spans, a survey)
+    declared_frames: str | None = None  # (path) -> the frame count the file's header declares, None if unreadable
     completeness: str | None = None  # (python-can reader, path) -> why a log that read without error is incomplete
     line_preamble: str | None = None  # line-per-frame text: (text) -> the text each line is read after
     hint: str | None = None  # what a log of the format looks like (for a file none of whose lines is a frame)
@@ -66,6 +70,7 @@ class CanFormat:
 
 CAN_FORMATS = {f.base: f for f in (
     CanFormat(".blf", whole="fast_can.blf:_blf", batches="fast_can.blf:blf_batches", compiled_gz=False,
+              indexed=True, declared_frames="fast_can.blf_containers:declared_frames",
               completeness="can_frames:blf_short"),
     CanFormat(".asc", python_can_reader="ASCReader", whole="fast_can.asc:_asc", batches="fast_can.asc:asc_batches",
               completeness="can_frames:asc_cut", line_preamble="can_frames:asc_preamble"),
@@ -93,9 +98,10 @@ class LogFamily:
     resolved by ``function`` like a ``CanFormat``'s)."""
     name: str  # "can" or "mcap"
     metadata_in_sidecar: bool  # CAN: <log>.manifest.json beside it; MCAP: a metadata record inside
-    signals: str  # (path, dbc, channel map) -> the signals the log offers (recording.py)
-    inventory: str  # (path, dbc, (trace samples, window)) -> Inventory (inventory.py)
-    frames: str  # (path) -> iterator of RawFrames (raw_log.py)
+    read_in_spans: bool  # a long log can be read in its events' spans (decoders/spans.py); MCAP: read whole
+    signals: str  # (path, LogFormat, dbc, channel map) -> the signals the log offers (recording.py)
+    inventory: str  # (path, LogFormat, dbc, (trace samples, window)) -> Inventory (inventory.py)
+    frames: str  # (path, LogFormat) -> iterator of RawFrames (raw_log.py)
 
     def function(self, field: str):
         """The function a field names (imported now)."""
@@ -104,8 +110,8 @@ class LogFamily:
 
 
 FAMILIES = {f.name: f for f in (
-    LogFamily("can", True, "recording:_from_can", "inventory:_from_can", "raw_log:can_frame_batches"),
-    LogFamily("mcap", False, "recording:_from_mcap", "inventory:_from_mcap", "raw_log:mcap_frame_batches"),
+    LogFamily("can", True, True, "recording:_from_can", "inventory:_from_can", "raw_log:can_frame_batches"),
+    LogFamily("mcap", False, False, "recording:_from_mcap", "inventory:_from_mcap", "raw_log:mcap_frame_batches"),
 )}
 
 

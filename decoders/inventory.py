@@ -21,7 +21,7 @@ import numpy as np
 from .can_signals import SignalDecoder, load_dbc, pgn_of
 from .dbc import range_given, signal_range
 from .errors import UnsupportedFormatError
-from .formats import format_of
+from .formats import LogFormat, format_of
 from .notes import note, reading
 
 TRACE_SAMPLES = 20_000  # buckets of a signal's decimated copy, at most
@@ -337,12 +337,12 @@ def _can_ids(ids: _Ids, running: dict, ranges: dict, db) -> tuple[CanIdInfo, ...
     return tuple(out)
 
 
-def _from_can(path: Path, dbc, keep: tuple) -> Inventory:
+def _from_can(path: Path, fmt: LogFormat, dbc, keep: tuple) -> Inventory:
     from .can_frames import iter_frames
     from .recording import read_manifest
 
     dbc_path, db = _load(path, dbc, read_manifest(path))
-    ids, running, ranges, t0, t_end = _can_side(iter_frames(path), db, str(path), keep)
+    ids, running, ranges, t0, t_end = _can_side(iter_frames(path, fmt=fmt), db, str(path), keep)
     return Inventory(str(path), "can", None if dbc_path is None else str(dbc_path), t0, t_end, ids.n_frames,
                      ids.n_error, _can_ids(ids, running, ranges, db))
 
@@ -361,7 +361,7 @@ def _topic(topic: str, frame, schema: str, t0: float, keep: tuple) -> TopicInfo:
                      tuple(fields))
 
 
-def _from_mcap(path: Path, dbc, keep: tuple) -> Inventory:
+def _from_mcap(path: Path, fmt: LogFormat, dbc, keep: tuple) -> Inventory:
     from .can_frames import raw_from_frame
     from .mcap_log import read_mcap
 
@@ -382,16 +382,18 @@ def _from_mcap(path: Path, dbc, keep: tuple) -> Inventory:
 
 
 def inventory(path: str | Path, *, dbc: str | Path | None = None, trace_samples: int = TRACE_SAMPLES,
-              window_s: tuple[float, float] | None = None) -> Inventory:
+              window_s: tuple[float, float] | None = None, fmt: LogFormat | None = None) -> Inventory:
     """The inventory of a log (see the module doc); what reading noticed is on ``Inventory.notes`` (an
     error that ends the read carries them, as ``open_recording``'s does). ``window_s``: the signals' samples only from .. to
-    (s from the log's start), e.g. a test's full-rate detail in a long log; the CAN ids count every frame."""
+    (s from the log's start), e.g. a test's full-rate detail in a long log; the CAN ids count every frame.
+    ``fmt``: the log's format where the caller found it (``replay.logs.open_log``); else from its name."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
     if path.is_dir():
         raise UnsupportedFormatError(str(path), "is a folder, not a log")
-    reader = format_of(path).record.function("inventory")  # the family's (formats.FAMILIES)
+    fmt = fmt or format_of(path)
+    reader = fmt.record.function("inventory")  # the family's (formats.FAMILIES)
     with reading() as notes:  # (an error that ends the read carries the notes made before it)
-        inv = reader(path, dbc, (trace_samples, window_s))
+        inv = reader(path, fmt, dbc, (trace_samples, window_s))
     return dataclasses.replace(inv, notes=tuple(m for m, _ in notes))

@@ -9,17 +9,17 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from .errors import DecodeError
-from .formats import format_of
+from .formats import LogFormat, format_of
 
 
-def can_frame_batches(path: Path) -> Iterator:
+def can_frame_batches(path: Path, fmt: LogFormat) -> Iterator:
     """A CAN log's frames (``can_frames.iter_frames``)."""
     from .can_frames import iter_frames
 
-    return iter_frames(path)
+    return iter_frames(path, fmt=fmt)
 
 
-def mcap_frame_batches(path: Path) -> Iterator:
+def mcap_frame_batches(path: Path, fmt: LogFormat) -> Iterator:
     """An MCAP's CAN frames in one batch; ``DecodeError`` when it has none."""
     from .can_frames import raw_from_frame
     from .mcap_log import read_mcap
@@ -30,7 +30,9 @@ def mcap_frame_batches(path: Path) -> Iterator:
     return iter([raw_from_frame(table)])
 
 
-def frame_batches(path: str | Path) -> Iterator:
-    """The log's raw CAN frames as ``RawFrames`` batches in log order (see the module doc)."""
+def frame_batches(path: str | Path, *, fmt: LogFormat | None = None) -> Iterator:
+    """The log's raw CAN frames as ``RawFrames`` batches in log order (see the module doc);
+    ``fmt``: the log's format where the caller found it (else from its name)."""
     path = Path(path)
-    return format_of(path).record.function("frames")(path)
+    fmt = fmt or format_of(path)
+    return fmt.record.function("frames")(path, fmt)

@@ -19,11 +19,11 @@ import numpy as np
 import polars as pl
 
 from .align import TimestampWarning, align, clean, steps_of  # noqa: F401  (TimestampWarning: API)
-from .can_frames import iter_frames, read_frames
+from .can_frames import iter_frames
 from .can_signals import decode_can, load_dbc
 from .channels import ROLES, ChannelMap, MappingError, Source, load_map, si_factor
 from .errors import CorruptLogError, DecodeError, UnsupportedFormatError
-from .formats import format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
+from .formats import LogFormat, format_of, is_log, manifest_path  # noqa: F401  (is_log: part of this module's API)
 from .counters import frame_counter
 from .heap import release_free_heap
 from .notes import note, reading
@@ -156,18 +156,18 @@ def _wanted(cmap: ChannelMap) -> dict[str, set[str]]:
     return out
 
 
-def _from_can(path: Path, dbc, cmap: ChannelMap) -> _Signals:
+def _from_can(path: Path, fmt: LogFormat, dbc, cmap: ChannelMap) -> _Signals:
     meta = read_manifest(path)
     db = load_dbc(_find_dbc(path, dbc, meta))
     # a batch of frames at a time, keeping only the mapped signals: memory stays bounded
-    dec = decode_can(iter_frames(path), db, source=str(path), wanted=_wanted(cmap), as_arrays=True, ahead=True)
+    dec = decode_can(iter_frames(path, fmt=fmt), db, source=str(path), wanted=_wanted(cmap), as_arrays=True, ahead=True)
     release_free_heap()  # the batches are gone: their pages go back to the system
     side = manifest_path(path)
     return _Signals(can=dec.messages, can_units=dec.units, can_ranges=dec.ranges, metadata=meta,
                     inputs=[str(side)] * side.exists() + [str(_find_dbc(path, dbc, meta))])
 
 
-def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
+def _from_mcap(path: Path, fmt: LogFormat, dbc, cmap: ChannelMap) -> _Signals:
     from .mcap_log import read_mcap  # (here: a CAN log's read does not import the MCAP reader)
 
     topics = sorted({s.topic for cands in cmap.roles.values() for s in cands if s.topic})
@@ -183,21 +183,6 @@ def _from_mcap(path: Path, dbc, cmap: ChannelMap) -> _Signals:
     return out
 
 
-def _reader_for(path: Path):
-    """The reader of the signals a log of this family offers (formats.FAMILIES)."""
-    return format_of(path).record.function("signals")
-
-
-def raw_frames(path: str | Path):
-    """The raw CAN frames of a log (layer 1), None when it has none (an MCAP of decoded messages)."""
-    path = Path(path)
-    if format_of(path).family == "mcap":
-        from .mcap_log import read_mcap
-
-        return read_mcap(path).can_frames
-    return read_frames(path)
-
-
 @dataclass(frozen=True)
 class _Roles:
     """The mapped roles of one log, before alignment (log time, SI values)."""
@@ -209,14 +194,15 @@ class _Roles:
     channels: dict[str, ChannelInfo]
 
 
-def _read_roles(path: Path, dbc, channels) -> _Roles:
+def _read_roles(path: Path, fmt: LogFormat | None, dbc, channels) -> _Roles:
     if not path.exists():
         raise FileNotFoundError(2, "No such file or directory", str(path))
     if path.is_dir():
         raise UnsupportedFormatError(str(path), "is a folder, not a log (batch reads folders)")
-    reader = _reader_for(path)
+    fmt = fmt or format_of(path)
+    reader = fmt.record.function("signals")  # the family's reader of signals (formats.FAMILIES)
     cmap = channels if isinstance(channels, ChannelMap) else load_map(channels)
-    return roles_of(path, reader(path, dbc, cmap), cmap)
+    return roles_of(path, reader(path, fmt, dbc, cmap), cmap)
 
 
 def roles_of(path: Path, sig: _Signals, cmap: ChannelMap) -> _Roles:
@@ -346,13 +332,14 @@ def _aligned(roles: _Roles, layout: _Layout, lo: int = 0, hi: int | None = None)
 
 
 def open_recording(path: str | Path, *, dbc: str | Path | None = None,
-                   channels: str | Path | ChannelMap | None = None) -> Recording:
+                   channels: str | Path | ChannelMap | None = None, fmt: LogFormat | None = None) -> Recording:
     """Read a rig log of any supported format into a ``Recording`` (see module doc). What reading
     noticed is on ``Recording.notes`` (decoders/notes.py); an error that ends the read carries the
-    notes made before it (``notes.attached``)."""
+    notes made before it (``notes.attached``). ``fmt``: the log's format as the caller found it
+    (``replay.logs.open_log`` finds it once); else it is found here, from the name."""
     path = Path(path)
     with reading() as notes:  # (an error that ends the read carries the notes made before it: they say why)
-        roles, layout = _layout(_read_roles(path, dbc, channels))
+        roles, layout = _layout(_read_roles(path, fmt, dbc, channels))
     t0 = layout.t0
     return Recording(
         path=str(path), frame=pl.DataFrame(_aligned(roles, layout)),  # polars takes numpy's arrays without a copy
@@ -375,12 +362,13 @@ class AlignedSlices:
 
 
 def aligned_slices(path: str | Path, *, dbc: str | Path | None = None,
-                   channels: str | Path | ChannelMap | None = None, rows: int = 1 << 18) -> AlignedSlices:
+                   channels: str | Path | ChannelMap | None = None, rows: int = 1 << 18,
+                   fmt: LogFormat | None = None) -> AlignedSlices:
     """The aligned frame of a CAN log handed out ``rows`` rows at a time (what ``rigreplay
     decode`` sinks to Parquet/CSV), memory bounded by a slice, not the log. ``dbc`` and ``channels``
-    as for ``open_recording``. Returns ``AlignedSlices`` (schema and an iterator of polars frames)."""
+    and ``fmt`` as for ``open_recording``. Returns ``AlignedSlices`` (schema and an iterator of polars frames)."""
     path = Path(path)
-    roles, layout = _layout(_read_roles(path, dbc, channels))
+    roles, layout = _layout(_read_roles(path, fmt, dbc, channels))
     t_base = roles.series[BASE_ROLE][0]
 
     def slices():

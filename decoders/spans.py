@@ -29,7 +29,7 @@ from .can_signals import SignalDecoder, load_dbc
 from .channels import ChannelMap, load_map
 from .errors import UnsupportedFormatError
 from .fast_can.blf_containers import GroupIndex
-from .formats import format_of, manifest_path
+from .formats import LogFormat, format_of, manifest_path
 from .heap import release_free_heap
 from .notes import collecting, reading
 from .recording import (BASE_ROLE, Recording, _aligned, from_t0, _find_dbc, _Layout, _Roles, _Signals, _wanted,
@@ -56,24 +56,26 @@ def tallied(cmap: ChannelMap) -> frozenset[str]:
 
 
 def open_spans(path: str | Path, spans_s: np.ndarray, *, dbc: str | Path | None = None,
-               channels: str | Path | ChannelMap | None = None, survey: Survey | None = None) -> Recording:
+               channels: str | Path | ChannelMap | None = None, survey: Survey | None = None,
+               fmt: LogFormat | None = None) -> Recording:
     """The ``Recording`` of a CAN log's spans ``spans_s`` ((n, 2) rows (from, to), log time, sorted
     and disjoint) — see the module doc; ``dbc`` and ``channels`` as for ``open_recording``;
-    ``survey``: the first pass's (the whole log's facts from it, a BLF read only where the spans are)."""
+    ``survey``: the first pass's (the whole log's facts from it, a BLF read only where the spans are);
+    ``fmt``: the log's format where the caller found it (``replay.logs.open_log``)."""
     path = Path(path)
     with reading() as notes:  # (an error that ends the read carries the notes made before it: they say why)
         notes.extend(() if survey is None else survey.notes)
-        rec = _read(path, np.asarray(spans_s, np.float64).reshape(-1, 2), dbc, channels, survey)
+        rec = _read(path, fmt or format_of(path), np.asarray(spans_s, np.float64).reshape(-1, 2), dbc, channels, survey)
     return dataclasses.replace(rec, notes=tuple(m for m, _ in notes))
 
 
-def _read(path: Path, spans: np.ndarray, dbc, channels, survey: Survey | None) -> Recording:
-    if format_of(path).family != "can":
-        raise UnsupportedFormatError(str(path), "only a CAN log is read in spans")
+def _read(path: Path, fmt: LogFormat, spans: np.ndarray, dbc, channels, survey: Survey | None) -> Recording:
+    if not fmt.record.read_in_spans:
+        raise UnsupportedFormatError(str(path), f"a {fmt.family} log is read whole, not in spans (a CAN log is)")
     cmap = channels if isinstance(channels, ChannelMap) else load_map(channels)
     meta = read_manifest(path)
     dbc_path = _find_dbc(path, dbc, meta)
-    dec = _decode(path, load_dbc(dbc_path), _wanted(cmap), spans.ravel(), survey)
+    dec = _decode(path, fmt, load_dbc(dbc_path), _wanted(cmap), spans.ravel(), survey)
     release_free_heap()
     side = manifest_path(path)
     sig = _Signals(can=dec.messages, can_units=dec.units, can_ranges=dec.ranges, metadata=meta,
@@ -91,12 +93,12 @@ def _read(path: Path, spans: np.ndarray, dbc, channels, survey: Survey | None) -
         log_duration_s=tallies[BASE_ROLE].last_s - t0)
 
 
-def _decode(path: Path, db, wanted: dict, bounds_s: np.ndarray, survey: Survey | None):
+def _decode(path: Path, fmt: LogFormat, db, wanted: dict, bounds_s: np.ndarray, survey: Survey | None):
     """The frames in the spans decoded (``can_signals.decode_can`` with ``keep_s``); with a survey
     only the BLF groups holding them are read, and what reading notices is not said again (the
     survey said it of the whole log: a read of some groups would say it of them)."""
     plan = None if survey is None or survey.index is None else survey.index.plan(bounds_s)
-    frames = iter_frames(path, plan=plan)
+    frames = iter_frames(path, fmt=fmt, plan=plan)
     dec = SignalDecoder(db, source=str(path), wanted=wanted, keep_s=bounds_s)
     for batch in prefetch(map(dec.prepare, frames if survey is None else _unsaid(frames))):
         dec.add_prepared(batch)

@@ -54,24 +54,20 @@ LONG_LOG_FRAMES = 2_000_000
 TEXT_BYTES_PER_FRAME = 30  # a candump / ASC line, about (a frame count from the size alone)
 
 
-def is_long(path: str | Path) -> bool:
-    """The rule of the module doc: a CAN log of LONG_LOG_FRAMES frames or more."""
-    import struct
-
+def is_long(path: str | Path, fmt: LogFormat | None = None) -> bool:
+    """The rule of the module doc: a log of a family read in spans (``LogFamily.read_in_spans``:
+    CAN) of LONG_LOG_FRAMES frames or more, by the count its
+    header declares where its format's record has one (``CanFormat.declared_frames``), else by its size."""
     from ..decoders.formats import format_of
-    from ..decoders.fast_can.blf_containers import FILE_HEADER
 
     path = Path(path)
-    if not path.is_file() or format_of(path).family != "can":
+    fmt = fmt or format_of(path)
+    if not path.is_file() or not fmt.record.read_in_spans:
         return False
-    if path.suffix.lower() == ".blf":
-        with path.open("rb") as fh:
-            raw = fh.read(FILE_HEADER.size)
-        try:
-            head = FILE_HEADER.unpack_from(raw)
-        except struct.error:
-            return False
-        return head[0] == b"LOGG" and head[12] >= LONG_LOG_FRAMES
+    declared = fmt.can.function("declared_frames")
+    if declared is not None:
+        n = declared(path)
+        return n is not None and n >= LONG_LOG_FRAMES
     return path.stat().st_size >= LONG_LOG_FRAMES * TEXT_BYTES_PER_FRAME
 
 
@@ -89,45 +85,46 @@ class Log:
         """The log as a Recording (decoders/recording.py), its notes on it; a long CAN log in its
         events' spans (module doc). The notes are the caller's to show (they are on the
         Recording, not passed on to an enclosing collector)."""
-        opt = self.opt
+        opt, fmt = self.opt, self.format
         with collecting():  # keeps what open_recording passes on (notes.forward) from the CLI's own lines
-            if opt.read == "spans" or (opt.read == "auto" and is_long(self.path)):
+            if opt.read == "spans" or (opt.read == "auto" and is_long(self.path, fmt)):
                 from ..decoders.spans import open_spans
                 from .analysis.event_spans import event_spans
 
-                spans, survey = event_spans(self.path, dbc=opt.dbc, channels=opt.channels, opt=opt.analysis.events)
-                return open_spans(self.path, spans, dbc=opt.dbc, channels=opt.channels, survey=survey)
-            return open_recording(self.path, dbc=opt.dbc, channels=opt.channels)
+                spans, survey = event_spans(self.path, dbc=opt.dbc, channels=opt.channels, opt=opt.analysis.events,
+                                            fmt=fmt)
+                return open_spans(self.path, spans, dbc=opt.dbc, channels=opt.channels, survey=survey, fmt=fmt)
+            return open_recording(self.path, dbc=opt.dbc, channels=opt.channels, fmt=fmt)
 
     def analysis(self) -> Analysis:
         """The log analyzed, tire and rig resolved by the rule above (every missing file named first)."""
-        check_named_inputs(self.path, self.opt)  # every missing file said at once, before the log is read
+        check_named_inputs(self.path, self.opt, self.format)  # every missing file said at once, before the log is read
         return analyze_log(self.recording(), self.opt)
 
     def inventory(self, *, window_s: tuple[float, float] | None = None):
         """What the log holds, before any channel map (decoders/inventory.py: ``rigreplay inspect``)."""
         from ..decoders.inventory import inventory
 
-        return inventory(self.path, dbc=self.opt.dbc, window_s=window_s)
+        return inventory(self.path, dbc=self.opt.dbc, window_s=window_s, fmt=self.format)
 
     def aligned_slices(self):
         """The aligned recording a slice at a time, memory bounded (``rigreplay decode``)."""
         from ..decoders.recording import aligned_slices
 
-        return aligned_slices(self.path, dbc=self.opt.dbc, channels=self.opt.channels)
+        return aligned_slices(self.path, dbc=self.opt.dbc, channels=self.opt.channels, fmt=self.format)
 
     def frame_batches(self):
         """The raw CAN frames a batch at a time (``decode --table frames``); ``DecodeError`` for a
         log whose frames no reader gives (MCAP without CAN)."""
         from ..decoders.raw_log import frame_batches
 
-        return frame_batches(self.path)
+        return frame_batches(self.path, fmt=self.format)
 
     def messages(self, *, loops: int = 1):
         """The log's CAN frames as python-can messages, in time order, ``loops`` times (``rigreplay play``)."""
         from .live.play import log_messages
 
-        return log_messages(self.path, loops=loops)
+        return log_messages(self.path, loops=loops, fmt=self.format)
 
 
 def open_log(source: str | Path, opt: LogOptions = LogOptions()) -> Log:
@@ -152,7 +149,7 @@ def analyze_log(source: str | Path | Recording, opt: LogOptions = LogOptions()) 
     return analyze(rec, tire, rig, opt.analysis)
 
 
-def check_named_inputs(path: Path, opt: LogOptions) -> None:
+def check_named_inputs(path: Path, opt: LogOptions, fmt: LogFormat | None = None) -> None:
     """Files named (the log, the flags) that do not exist, or a CAN log (its metadata in a manifest
     beside it, if any) for which neither the flags nor the manifest name a DBC, tire or rig file:
     one ``ReplayError`` listing all that are missing (not one round trip each). MCAP logs carry their metadata inside: the readers say what they lack."""
@@ -167,11 +164,11 @@ def check_named_inputs(path: Path, opt: LogOptions) -> None:
     if len(absent) > 1:  # every file named and missing, at once (one alone: its reader's own error)
         raise ReplayError(str(path), f"{len(absent)} files named do not exist: " + "; ".join(absent))
     try:
-        family = format_of(path).family
+        fmt = fmt or format_of(path)
         meta = read_manifest(path) if path.exists() else {}
     except Exception:  # noqa: BLE001 -- not a log this check knows: the readers say what it is
         return
-    if family != "can" or not path.exists():
+    if not fmt.metadata_in_sidecar or not path.exists():  # (MCAP: the readers say what its metadata lacks)
         return
     missing = []
     if opt.dbc is None and not meta.get("dbc") and len(list(path.parent.glob("*.dbc"))) != 1:

@@ -237,3 +237,26 @@ def test_every_public_definition_says_what_it_is():
             missing += [f"{p.relative_to(ROOT)}:{d.lineno} {d.name}" for d in defs
                         if not d.name.startswith("_") and not ast.get_docstring(d)]
     assert missing == []
+
+
+def test_no_log_format_is_known_by_its_suffix_outside_the_registry():
+    """A log's format is looked up in ``decoders/formats.py`` and passed down (``LogFormat``): no
+    other module compares a suffix with a log format's (``.csv`` is a table's too: decode's output),
+    and every reader below ``open_log`` takes the format it found (``fmt=``)."""
+    import inspect
+    import re
+
+    from rigreplay.decoders import can_frames, inventory, raw_log, recording, spans
+    from rigreplay.decoders.formats import known_suffixes
+    from rigreplay.replay.analysis import event_spans
+    from rigreplay.replay.live import play
+
+    logs = "|".join(re.escape(s) for s in known_suffixes() if s != ".csv")
+    compared = re.compile(rf"suffix\w*(?:\(\))?(?:\.lower\(\))?\s*(?:==|!=)\s*[\"'](?:{logs})[\"']")
+    found = [f"{p.relative_to(ROOT)}:{i}" for p in sources() if p.name != "formats.py"
+             for i, line in enumerate(p.read_text().splitlines(), 1) if compared.search(line)]
+    assert found == []
+    readers = (recording.open_recording, recording.aligned_slices, spans.open_spans, inventory.inventory,
+               raw_log.frame_batches, can_frames.iter_frames, can_frames.read_frames, event_spans.event_spans,
+               play.log_messages)
+    assert [f.__qualname__ for f in readers if "fmt" not in inspect.signature(f).parameters] == []

@@ -34,21 +34,18 @@ __all__ = ["RawFrames", "Unparsed", "iter_fast", "read_fast"]
 # ``decoders/formats.py`` (``CAN_FORMATS``).
 
 
-def _can_format(suffix: str):
-    from ..formats import LogFormat
-
-    return LogFormat("can", suffix, suffix.removesuffix(".gz"), True, True)
-
-
-def iter_fast(path: Path, suffix: str):
+def iter_fast(path: Path, fmt, *, index=None, plan=None):
     """Frames through a compiled parser as an iterator of ``RawFrames`` batches (the last one's
     ``incomplete`` says why the log breaks off) and ``Unparsed`` stretches of a text log for
-    python-can, or ``None`` when the whole file needs python-can."""
-    fmt = _can_format(suffix)
+    python-can, or ``None`` when the whole file needs python-can. ``fmt``: the log's
+    ``formats.LogFormat``; ``index`` / ``plan`` go to a reader of groups of containers (the
+    record's ``indexed``), others ignore them."""
     batched = None if fmt.gz else fmt.can.function("batches")
     if batched is None:
-        whole = read_fast(path, suffix)
+        whole = read_fast(path, fmt)
         return None if whole is None else iter([whole])
+    if fmt.can.indexed:
+        return batched(_mapped(path), path, index=index, plan=plan)
     return batched(_mapped(path), path)
 
 
@@ -62,9 +59,9 @@ def _mapped(path: Path):
         return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
 
 
-def read_fast(path: Path, suffix: str) -> RawFrames | None:
-    """Frames through a compiled parser, or ``None`` when this file needs python-can's reader."""
-    fmt = _can_format(suffix)
+def read_fast(path: Path, fmt) -> RawFrames | None:
+    """Frames through a compiled parser, or ``None`` when this file needs python-can's reader
+    (``fmt``: the log's ``formats.LogFormat``)."""
     spec = fmt.can
     by_path = None if fmt.gz else spec.function("by_path")
     if by_path is not None:

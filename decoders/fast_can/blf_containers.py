@@ -32,6 +32,19 @@ INFLATE_CHUNK = 8  # containers (about 1 MB inflated) a thread inflates in one t
 RESERVE = 1 << 20  # bytes before a group's stream in its ``DirectGroup`` buffer: the object carried over
 
 
+def declared_frames(path) -> int | None:
+    """The object count a BLF's file header declares (its frames and the few other objects), or
+    None where the file has no BLF header (cut, or not a BLF): what decides whether a log is long
+    before it is read (``replay.logs.is_long``)."""
+    with open(path, "rb") as fh:
+        raw = fh.read(FILE_HEADER.size)
+    try:
+        head = FILE_HEADER.unpack_from(raw)
+    except struct.error:
+        return None
+    return int(head[12]) if head[0] == b"LOGG" else None
+
+
 def systemtime_s(st) -> float:
     """A BLF header's SYSTEMTIME (year, month, weekday, day, hour, minute, second, ms) as a UTC
     timestamp, 0 where it is no date: python-can's ``can.io.blf.systemtime_to_timestamp``, here so

@@ -40,16 +40,17 @@ DRUM, HUB = "dyno_speed_mps", "wheel_speed_radps"
 
 
 def event_spans(path: str | Path, *, dbc=None, channels: str | Path | ChannelMap | None = None,
-                opt: EventOptions | None = None, before_s: float = 2.0, after_s: float = 1.0) -> tuple[np.ndarray,
-                                                                                                        Survey]:
+                opt: EventOptions | None = None, before_s: float = 2.0, after_s: float = 1.0,
+                fmt=None) -> tuple[np.ndarray, Survey]:
     """The spans ((n, 2) rows (from, to), log time) of a CAN log that hold its braking events (see
     the module doc; one span of the log's first second when it has no candidate) and the survey
-    of the whole log for reading them (``decoders.spans.open_spans``)."""
+    of the whole log for reading them (``decoders.spans.open_spans``); ``fmt``: the log's
+    ``LogFormat`` where the caller found it (else from its name)."""
     path = Path(path)
     opt = EventOptions() if opt is None else opt
     cmap = channels if isinstance(channels, ChannelMap) else load_map(channels)
     with collecting() as notes:  # said by the read of the spans, from the survey
-        series, hub, tallies, index = _read(path, dbc, cmap)
+        series, hub, tallies, index = _read(path, fmt, dbc, cmap)
     survey = Survey(tallies, tuple(notes), index)
     return _find(series, hub, opt, before_s, after_s), survey
 
@@ -101,7 +102,7 @@ def _spans(t: np.ndarray, cand: np.ndarray, free: np.ndarray, drum, opt: EventOp
     return out
 
 
-def _read(path: Path, dbc, cmap: ChannelMap):
+def _read(path: Path, fmt, dbc, cmap: ChannelMap):
     """The drum, brake and hub roles reduced batch by batch to ``BIN_S`` bins (``_bins``), in one
     pass that surveys the whole log too (every mapped message tallied, the BLF's group index)."""
     db = load_dbc(_find_dbc(path, dbc, read_manifest(path)))
@@ -119,7 +120,7 @@ def _read(path: Path, dbc, cmap: ChannelMap):
     def matched(raw):  # a batch's own columns (not sized for the whole log: each batch's are let go)
         return dec.prepare(dataclasses.replace(raw, expected_frames=None))
 
-    for batch in prefetch(map(matched, iter_frames(path, index=index))):
+    for batch in prefetch(map(matched, iter_frames(path, fmt=fmt, index=index))):
         dec.add_prepared(batch)
         cols = dec.columns()
         for r in roles:

@@ -20,14 +20,15 @@ from ...decoders.raw_log import frame_batches
 from .source import BusError
 
 
-def log_messages(path: str | Path, *, loops: int = 1) -> Iterator[can.Message]:
+def log_messages(path: str | Path, *, loops: int = 1, fmt=None) -> Iterator[can.Message]:
     """The log's frames as Messages, ``loops`` times over (each pass shifted by the log's length
-    and a frame period, so the times go on)."""
+    and a frame period, so the times go on); ``fmt``: the log's ``LogFormat`` where the caller
+    found it (else from its name)."""
     path = Path(path)
     shift = 0.0
     for _ in range(max(1, loops)):
         t_first = t_last = None
-        for b in frame_batches(path):
+        for b in frame_batches(path, fmt=fmt):
             for i in range(b.t_s.size):
                 t = float(b.t_s[i])
                 t_first = t if t_first is None else t_first

@@ -11,11 +11,6 @@ from pathlib import Path
 
 from ..errors import OutputError
 
-# what --record writes: python-can's writers for these suffixes (its Printer, .txt, is not a log
-# rigreplay reads back, and its SQLite writer is not one of the rig's formats)
-RECORD_SUFFIXES = (".blf", ".asc", ".log", ".mf4", ".trc", ".csv")
-
-
 PART = ".part"
 
 
@@ -35,9 +30,14 @@ def _writer(final: Path, part: Path):
 
 def check_record_path(path: str | Path) -> Path:
     """``OutputError`` for a suffix python-can writes no rig log for, or a folder / device name."""
+    from ...decoders.formats import can_write_suffixes
+
     path = Path(path)
-    if path.suffix.lower() not in RECORD_SUFFIXES:
-        raise OutputError(str(path), f"--record writes {', '.join(RECORD_SUFFIXES)} (python-can's writers), "
+    # what --record writes: python-can's writers of the formats the registry offers for writing
+    # (``CanFormat.written``: not its Printer, .txt, nor its SQLite writer, whose thread drops frames)
+    suffixes = sorted(can_write_suffixes())
+    if path.suffix.lower() not in suffixes:
+        raise OutputError(str(path), f"--record writes {', '.join(suffixes)} (python-can's writers), "
                                      f"not {path.suffix or 'a file without a suffix'}")
     if path.exists() and not path.is_file():
         raise OutputError(str(path), "is not a regular file to write")

@@ -6,7 +6,7 @@ import can
 import numpy as np
 import pytest
 
-from rigreplay.decoders.formats import log_suffix
+from rigreplay.decoders.formats import format_of
 from rigreplay.decoders.fast_can import read_fast
 
 from ..conftest import EXTERNAL, SAMPLES
@@ -28,7 +28,7 @@ def python_can(path):
 
 @pytest.mark.parametrize("path", logs(), ids=lambda p: p.name)
 def test_fast_parser_equals_python_can_or_declines(path):
-    raw = read_fast(path, log_suffix(path))
+    raw = read_fast(path, format_of(path))
     if raw is None:
         pytest.skip("declined: python-can reads this one")
     ref = python_can(path)
@@ -46,16 +46,16 @@ def test_fast_parser_equals_python_can_or_declines(path):
 
 def test_fast_path_covers_the_rig_formats_and_real_blf_objects():
     for name in ("tire2_v10.blf", "tire1_v10.asc", "tire1_v10.log", "tire2_truncated.blf"):
-        assert read_fast(SAMPLES / name, log_suffix(SAMPLES / name)) is not None, name
+        assert read_fast(SAMPLES / name, format_of(SAMPLES / name)) is not None, name
     ext = EXTERNAL / "python-can"
     if ext.exists():  # CAN FD, FD-64 and error objects written by Vector tools
         for name in ("test_CanFdMessage.blf", "test_CanFdMessage64.blf", "test_CanErrorFrameExt.blf",
                      "test_CanMessage2.blf", "issue_1905.blf", "test_CanMessage.asc.gz"):
-            assert read_fast(ext / name, log_suffix(ext / name)) is not None, name
+            assert read_fast(ext / name, format_of(ext / name)) is not None, name
 
 
 def test_truncated_blf_reports_why():
-    raw = read_fast(SAMPLES / "tire2_truncated.blf", ".blf")
+    raw = read_fast(SAMPLES / "tire2_truncated.blf", format_of("x.blf"))
     assert raw.incomplete and "header declares" in raw.incomplete
 
 

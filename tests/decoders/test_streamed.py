@@ -272,6 +272,7 @@ def test_text_log_in_stretches_gives_python_cans_frames_even_where_a_stretch_is_
     from can.io.logger import MESSAGE_WRITERS
 
     from rigreplay.decoders.fast_can import Unparsed, iter_fast, text_stream
+    from rigreplay.decoders.formats import format_of
 
     plain = [m for m in _messages(6000, seed=5) if not (m.is_remote_frame or m.is_error_frame or m.is_fd)]
     msgs = plain + _messages(3000, seed=6)
@@ -280,7 +281,7 @@ def test_text_log_in_stretches_gives_python_cans_frames_even_where_a_stretch_is_
         for m in msgs:
             w.on_message_received(m)
     monkeypatch.setattr(text_stream, "CHUNK_BYTES", 20_000)
-    parts = list(iter_fast(path, suffix))
+    parts = list(iter_fast(path, format_of(path)))
     assert len(parts) > 5
     assert not isinstance(parts[0], Unparsed) and any(isinstance(p, Unparsed) for p in parts)
     frames = read_frames(path)
