@@ -276,7 +276,8 @@ def test_cli_errors_are_one_line(tmp_path, capsys):
     assert rc == 1 and err.strip().splitlines() == [
         'error: no_such_interface:x: cannot open the bus: Unknown interface type "no_such_interface"']
     rc, err = cli("live", "--interface", "virtual", "--channel", "x", "--record", str(tmp_path / "rec.txt"), *base)
-    assert rc == 1 and err.startswith(f"error: {tmp_path / 'rec.txt'}: --record writes .blf")
+    assert rc == 1 and err.startswith(f"error: {tmp_path / 'rec.txt'}: --record writes .asc, .blf, .csv, .log, .mf4, .trc")
+    assert err.strip().endswith("not .txt")
     rc, err = cli("play", str(tmp_path / "none.blf"), "--interface", "virtual", "--channel", "x")
     assert rc == 1 and "none.blf" in err and len(err.strip().splitlines()) == 1
 
