@@ -863,12 +863,22 @@ def _write_one(args) -> str:
 
 def generate(out_dir, only=None, workers: int | None = None, force: bool = False) -> Path:
     """The corpus in ``out_dir`` (made if absent): the shared DBC and channel map, and every case of
-    ``matrix()`` (or those named in ``only``) not already there and newer than this script."""
-    folder = write_shared(out_dir)
+    ``matrix()`` (or those named in ``only``) not already there and newer than this script. Processes
+    that generate into the same folder (the test suite's workers, a bench beside them) take turns
+    (a lock file in it): each case is written once, and never read half-written."""
+    import fcntl
+
     cases = [c for c in matrix() if only is None or c.name in only]
     if only is not None and len(cases) != len(set(only)):
         unknown = sorted(set(only) - {c.name for c in cases})
         raise SystemExit(f"indep_sim: no such case(s): {', '.join(unknown)}")
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    with open(Path(out_dir) / ".generating.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        return _generate(write_shared(out_dir), cases, workers, force)
+
+
+def _generate(folder: Path, cases: list, workers: int | None, force: bool) -> Path:
     todo = [c for c in cases if force or not _up_to_date(folder, c.name)]
     n = min(len(todo), workers or os.cpu_count() or 1)
     if n <= 1:

@@ -196,7 +196,7 @@ def _fit_friction(events, tire, rig, free, notes):
     return [], status
 
 
-def _fit_torsion(events, tire, rig, free, notes):
+def _fit_torsion(events, tire, rig, free, notes, *, kt_starts: tuple[float, ...] | None = None):
     want = tuple(x for x in TORSION_PARAMETERS if x in free)
     if not want:
         return [], {}
@@ -211,7 +211,8 @@ def _fit_torsion(events, tire, rig, free, notes):
             fits.append((ev, fit_torsion(tire, rig, t_s=f["t_s"].to_numpy(), measured=measured,
                                          t_lock_s=float(f["t_s"][ev.i_rest]), v_lock_mps=ed.v_lock_mps,
                                          normal_load_n=ed.normal_load_n, drive=ed.drive, y0_guess=ed.seed.y0,
-                                         free=want, window_s=TORSION_WINDOW_S, model=opt.model)))
+                                         free=want, window_s=TORSION_WINDOW_S, model=opt.model,
+                                         **({} if kt_starts is None else {"kt_starts": kt_starts}))))
         except IdentificationError as exc:
             notes.append(f"{ev.log} event {ev.index}: {exc}")
     status = {}

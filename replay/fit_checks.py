@@ -69,14 +69,16 @@ def bristle_sensitivity(res, rig) -> list[str]:
 
     from .fit import _fit_torsion
 
-    ev = res.events[:1]
+    if not res.torsion:
+        return []
+    ev, b = res.torsion[0]  # the fit's own torsion fit of its first event (the fitted friction, the file's sigma0)
     free = tuple(x for x in ("ct", "kt") if res.parameters[x].state == "fitted")
     alt = dataclasses.replace(res.tire, sigma0_per_m=res.tire.sigma0_per_m * BRISTLE_FACTOR)
-    base, _ = _fit_torsion(ev, res.tire, rig, free, [])
-    other, _ = _fit_torsion(ev, alt, rig, free, [])
-    if not base or not other:
+    # from the fitted tire, whose stiffness is the answer but for sigma0's share: one start is enough
+    other, _ = _fit_torsion([ev], alt, rig, free, [], kt_starts=(1.0,))
+    if not other:
         return []
-    b, o = base[0][1], other[0][1]
+    o = other[0][1]
     words = []
     if "kt" in free:
         words.append(f"K_T at lock {b.kt_at_lock_nm_per_rad:.0f} -> {o.kt_at_lock_nm_per_rad:.0f} N m/rad "

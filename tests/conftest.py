@@ -70,6 +70,21 @@ def tire2_analysis():
     return analyze(rec, tire, rig)
 
 
+INDEP_FOLDER = ROOT / "out" / "indep_corpus"  # the benches' copy of bench/indep_sim.py's corpus (bench/foreign.py)
+
+
+def indep_cases(*names: str) -> Path:
+    """The folder of the independent generator's corpus with these cases of its matrix in it:
+    the benches' copy, shared by every test worker and kept between runs (``indep_sim.generate``
+    writes a case once, newer than the generator, the workers taking turns); read it, never change it."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    import indep_sim
+
+    return indep_sim.generate(INDEP_FOLDER, only=list(names), workers=1)
+
+
 def _simulated(tmp_path_factory, name: str, *args: str) -> Path:
     from rigreplay.replay.cli import main
 

@@ -155,16 +155,20 @@ def _channel_data(measured, sel, n):
     return data
 
 
+KT_STARTS = (0.6, 0.85, 1.2, 1.7)  # the first span's starting stiffness factors (see fit_torsion)
+
+
 def fit_torsion(tire: Tire, rig: Rig, *, t_s: np.ndarray, measured: dict[str, np.ndarray], t_lock_s: float,
                 v_lock_mps: float, normal_load_n: float, drive, y0_guess: np.ndarray,
                 free: tuple[str, ...] = TORSION_PARAMETERS, window_s: float = 0.4,
                 model: int | None = None, max_residual_to_noise: float = 5.0,
-                max_residual_to_signal: float = 0.25) -> TorsionFit:
+                max_residual_to_signal: float = 0.25, kt_starts: tuple[float, ...] = KT_STARTS) -> TorsionFit:
     """Fit the ``free`` torsion parameters over ``window_s`` after ``t_lock_s`` (see module doc).
     ``drive`` drives the drum from the lock on (time 0 = lock); ``y0_guess`` is the state at
     lock estimated with the tire file's values. A fit whose residual exceeds both
     ``max_residual_to_noise`` x a channel's noise and ``max_residual_to_signal`` x its signal
-    does not describe the event: refused."""
+    does not describe the event: refused. ``kt_starts``: the stiffness factors the first span starts
+    from (the tire file's may be far off; a refit from a fitted tire needs only ``(1.0,)``)."""
     free = tuple(x for x in TORSION_PARAMETERS if x in free)
     sel = (t_s >= t_lock_s) & (t_s <= t_lock_s + window_s)
     tau = t_s[sel] - t_lock_s
@@ -182,7 +186,7 @@ def fit_torsion(tire: Tire, rig: Rig, *, t_s: np.ndarray, measured: dict[str, np
     u0 = pb.u0(y0_guess)
     starts = [u0]
     if "kt" in free:
-        starts = [np.where(np.arange(u0.size) == free.index("kt"), np.log(fk), u0) for fk in (0.6, 0.85, 1.2, 1.7)]
+        starts = [np.where(np.arange(u0.size) == free.index("kt"), np.log(fk), u0) for fk in kt_starts]
     res = min((pb.solve(u, spans[0], max_nfev=15) for u in starts), key=lambda r: r.cost)
     for span in spans[1:]:
         res = pb.solve(res.x, span)

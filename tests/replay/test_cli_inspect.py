@@ -11,7 +11,7 @@ import tomllib
 
 import pytest
 
-from ..conftest import ROOT, SAMPLES
+from ..conftest import ROOT, SAMPLES, indep_cases
 
 FOREIGN = ROOT.parent / "shared" / "foreign_logs"
 needs_foreign = pytest.mark.skipif(not (FOREIGN / "channels.toml").exists(),
@@ -129,12 +129,10 @@ def test_every_foreign_log_gets_its_hand_written_map(tmp_path, capsys):
 
 
 @pytest.fixture(scope="module")
-def indep(tmp_path_factory):
+def indep():
     """A case of the independent generator: ring and hub sampled at the same rate, 500 Hz, so the rate
     tells nothing (the slow test below takes all 15)."""
-    import indep_sim
-
-    return indep_sim.generate(tmp_path_factory.mktemp("indep"), only=["i06_kt25000_exp50_ring500"], workers=1)
+    return indep_cases("i06_kt25000_exp50_ring500")
 
 
 @pytest.mark.slow
@@ -147,10 +145,9 @@ def test_the_independent_layout_gets_its_hand_written_map(indep, tmp_path, capsy
 
 @pytest.mark.slow
 def test_every_independent_case_gets_its_hand_written_map(tmp_path, capsys):
-    import foreign
     import indep_sim
 
-    folder = indep_sim.generate(foreign.INDEP_FOLDER)  # the benches' copy: made once, then cached
+    folder = indep_cases(*(c.name for c in indep_sim.matrix()))  # the benches' copy: made once, then cached
     for c in indep_sim.matrix():
         got, _ = propose_map(folder / f"{c.name}.blf", folder / "daq_rig.dbc", tmp_path / "map.toml", capsys)
         if c.name in PROPOSER_GAPS:  # a known gap, asserted as such (it fails here once it is closed)

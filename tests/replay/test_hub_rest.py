@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import sys
 
 import pytest
 
 from rigreplay.replay.logs import LogOptions, analyze_log
 
-from ..conftest import ROOT
+from ..conftest import ROOT, indep_cases
 
 sys.path.insert(0, str(ROOT / "bench"))
 
@@ -25,8 +26,10 @@ def corpus(tmp_path_factory):
 
     out = sim.write_shared(tmp_path_factory.mktemp("hub"))
     cases = {c.name: c for c in sim.matrix()}
+    shared = indep_cases("i02_kt8000_exp50_ring2k", "l01_relax_kt10000")
     for name in ("i02_kt8000_exp50_ring2k", "l01_relax_kt10000"):
-        sim.write_case(cases[name], out)
+        for ext in sim.FILES:
+            shutil.copyfile(shared / f"{name}{ext}", out / f"{name}{ext}")
     for name in ("i02_kt8000_exp50_ring2k", "i14_kt28000_exp150_lpf50"):
         c = cases[name]
         sim.write_case(dataclasses.replace(c, name=f"{name[:3]}_teeth60",

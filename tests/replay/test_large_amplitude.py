@@ -14,7 +14,7 @@ import pytest
 from rigreplay.replay.analysis.result import Method, Status
 from rigreplay.replay.logs import LogOptions, analyze_log
 
-from ..conftest import ROOT
+from ..conftest import ROOT, indep_cases
 
 sys.path.insert(0, str(ROOT / "bench"))
 
@@ -22,10 +22,8 @@ CASES = ["l07_soft_bristle_s0_100", "l08_large_fz3600_abrupt"]
 
 
 @pytest.fixture(scope="module")
-def corpus(tmp_path_factory):
-    import indep_sim
-
-    return indep_sim.generate(tmp_path_factory.mktemp("large"), only=CASES, workers=2)
+def corpus():
+    return indep_cases(*CASES)
 
 
 @pytest.mark.slow
