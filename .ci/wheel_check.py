@@ -1,5 +1,5 @@
-"""What users install: build the wheel, install it (no editable tree) into a clean venv, and
-run analyze, export, report, batch and fit on a sample log from another working directory,
+"""What users install: build the wheel, check it holds every package and data file of the tree,
+install it (no editable tree) into a clean venv, and run analyze, export, report, batch and fit on a sample log from another working directory,
 checking that each exits 0 and writes its outputs.
 
     python .ci/wheel_check.py [--deps-from SITE_PACKAGES]
@@ -61,6 +61,22 @@ def build_wheel(out_dir: Path) -> Path:
     return whl
 
 
+PACKAGES = ("models", "decoders", "replay")  # the package's three roots (rigreplay.<root>)
+
+
+def missing_from(whl: Path) -> set[str]:
+    """The files the wheel lacks: every folder with an __init__.py below the three roots is a
+    package in it, with every data file the packages hold (a package left out of a hand-written
+    list broke ``report`` and ``batch`` once), and its entry points."""
+    names = set(zipfile.ZipFile(whl).namelist())
+    want = {"rigreplay/" + f.relative_to(ROOT).as_posix() for pkg in PACKAGES for f in (ROOT / pkg).rglob("*")
+            if f.is_file() and "__pycache__" not in f.relative_to(ROOT).parts and (f.parent / "__init__.py").exists()}
+    lost = want - names
+    if not any(n.endswith("entry_points.txt") for n in names):
+        lost.add("entry_points.txt")
+    return lost
+
+
 def stamp_by_content(whl: Path, site: Path) -> None:
     """Each installed .py file's mtime from its bytes (numba's cache key is path, mtime, size)."""
     with zipfile.ZipFile(whl) as z:
@@ -86,7 +102,11 @@ def main() -> int:
         env = {**os.environ, "NUMBA_CACHE_DIR": str(kept / "numba")}
         t0 = time.perf_counter()
         whl = str(build_wheel(wheels))
-        print(f"  ok {time.perf_counter() - t0:5.1f} s  built {Path(whl).name} from a clean copy of the tree")
+        lost = missing_from(Path(whl))  # a clean copy: the work tree's egg-info would hide a loss
+        if lost:
+            sys.exit(f"wheel check: the wheel lacks {len(lost)} file(s) of the tree: {', '.join(sorted(lost)[:10])}")
+        print(f"  ok {time.perf_counter() - t0:5.1f} s  built {Path(whl).name} from a clean copy of the tree, "
+              "every package and data file in it")
         py = venv / "bin" / "python"
         if not py.exists():
             run([sys.executable, "-m", "venv", "--without-pip", str(venv)], tmp)

@@ -130,29 +130,6 @@ def test_one_spelling_of_analyze():
     assert found == []
 
 
-@pytest.mark.slow
-def test_the_built_wheel_holds_every_package_and_data_file(tmp_path):
-    """What users install is the wheel, not the editable tree: every folder with an __init__.py
-    below the three roots is a package in it, with every data file the packages hold (a package
-    left out of a hand-written list broke ``report`` and ``batch`` once)."""
-    import importlib.util
-    import zipfile
-
-    spec = importlib.util.spec_from_file_location("wheel_check", ROOT / ".ci" / "wheel_check.py")
-    wheel_check = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(wheel_check)
-    whl = wheel_check.build_wheel(tmp_path)  # from a clean copy: the work tree's egg-info would hide a loss
-    names = set(zipfile.ZipFile(whl).namelist())
-    want = set()
-    for pkg in PACKAGES:
-        for f in (ROOT / pkg).rglob("*"):
-            rel = f.relative_to(ROOT)
-            if f.is_file() and "__pycache__" not in rel.parts and (f.parent / "__init__.py").exists():
-                want.add("rigreplay/" + rel.as_posix())
-    assert want - names == set()
-    assert any(n.endswith("entry_points.txt") for n in names)
-
-
 def _module_name(path: Path) -> str:
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
