@@ -13,7 +13,7 @@ from .atomic import atomic_path
 from .batch_table import Row, row_of
 from .errors import ReplayError
 from .batch_traces import EventTrace, from_plain, to_plain
-from .serialise import plain, typed
+from .serialise import dumps, plain, typed
 
 VERSION = "4"  # bump when results change meaning: invalidates every cached result
 
@@ -66,4 +66,4 @@ def store(entry: Path, job: JobResult) -> None:
     doc = {"inputs": {f: file_digest(f) for f in job.inputs}, "rows": plain(job.rows),
            "traces": [to_plain(t) for t in job.traces], "result": plain(job.result)}
     with atomic_path(entry) as tmp:
-        tmp.write_text(json.dumps(doc))
+        tmp.write_text(dumps(doc, indent=None))

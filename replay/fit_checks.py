@@ -26,7 +26,7 @@ class VStarShift:
     measured_ci_mps: tuple[float, float] | None
     model_before_mps: float | None
     model_after_mps: float | None
-    away: bool  # the fit moved the model's v* away from the measured one (beyond the measured interval)
+    moved_away_from_measured: bool  # the fit moved the model's v* away from the measured one (beyond the measured interval)
 
     def describe(self) -> str:
         """The shift in one line, with a warning when the fit moved the model away from the measurement."""
@@ -35,7 +35,7 @@ class VStarShift:
 
         text = (f"{self.log} event {self.event}: model v* {num(self.model_before_mps)} -> {num(self.model_after_mps)} "
                 f"with the fitted tire; measured {num(self.measured_mps)}")
-        if self.away:
+        if self.moved_away_from_measured:
             text += (": the fit moved the model AWAY from the measurement (the tire file's friction law, or the rig "
                      "file's drum mass, does not describe this test: the drum sees only mu F_z / M; the fitted values "
                      "absorb what the model misses: do not read them as the tire's)")

@@ -1,5 +1,5 @@
-"""What a fit writes: the tire file with the fitted values and their covariance, the JSON of
-every parameter's state, and the curves the fit's .rrd draws (measured against fitted)."""
+"""What a fit writes: the tire file with the fitted values and their covariance, and the curves
+the fit's .rrd draws (measured against fitted); its JSON document: fit_document.py."""
 from __future__ import annotations
 
 import tomllib
@@ -49,31 +49,6 @@ def fitted_tire_toml(source: Path, res: FitResult, logs: list[Path]) -> str:
         head.append(f"# effective K_T at lock {res.kt_at_lock_nm_per_rad:.0f} +- {res.kt_at_lock_sd_nm_per_rad:.0f} "
                     f"N m/rad. Details: the companion .fit.json.")
     return "\n".join(head) + "\n" + tomli_w.dumps(doc)
-
-
-def fit_json(res: FitResult, logs: list[Path], tire_file: Path) -> dict:
-    """The fit's JSON document: the logs and tire file, every parameter's state, value, sd and 95 %
-    interval, the covariance, the residual, and the torsion fit of each event."""
-    params = {}
-    for x in PARAMETERS:
-        p = res.parameters[x]
-        params[x] = {"state": p.state, "value": p.value, "sd": p.sd, "ci95": list(p.ci95) if p.ci95 else None,
-                     "tire_key": TIRE_KEYS[x][0], "unit": TIRE_KEYS[x][1], "reason": p.reason,
-                     "per_event": list(p.per_event)}
-    return {
-        "logs": [str(x) for x in logs], "tire_file": str(tire_file),
-        "parameters": params,
-        "kt_at_lock_nm_per_rad": res.kt_at_lock_nm_per_rad, "kt_at_lock_sd_nm_per_rad": res.kt_at_lock_sd_nm_per_rad,
-        "covariance": {"parameters": list(res.covariance_names), "matrix": res.covariance.tolist()},
-        "drum_residual_rms_mps": res.drum_residual_rms_mps,
-        "events": [{"log": ev.log, "event": ev.index} for ev in res.events],
-        "torsion_per_event": [{"log": ev.log, "event": ev.index, "ct_nms_per_rad": t.ct_nms_per_rad,
-                               "ct_se_nms_per_rad": t.ct_se_nms_per_rad, "kt_factor": t.kt_factor,
-                               "kt_factor_se": t.kt_factor_se, "kt_at_lock_nm_per_rad": t.kt_at_lock_nm_per_rad,
-                               "channels": list(t.measured), "residual_rms": t.residual_rms,
-                               "noise_rms": t.noise_rms} for ev, t in res.torsion],
-        "skipped": res.skipped,
-    }
 
 
 @dataclass(frozen=True)

@@ -207,7 +207,9 @@ def _fetch_manifest(url: str, fs, path: str, local: Path) -> dict[str, str]:
              "files beside it)", UserWarning)
         del doc[k]
     if refused:
-        side.write_text(json.dumps(doc, indent=2))
+        from .serialise import dumps
+
+        side.write_text(dumps(doc))
     return {k: doc[k] for k in MANIFEST_FILES if k in doc}
 
 

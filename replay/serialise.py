@@ -24,6 +24,16 @@ def plain(obj):
     return None if isinstance(obj, float) and not math.isfinite(obj) else obj
 
 
+def dumps(obj, *, indent: int | None = 2, ascii_only: bool = True) -> str:
+    """``obj`` as JSON text (``plain``; strict JSON: no NaN; non-ASCII as ``\\u`` escapes, so a file
+    name's undecodable bytes, kept by Python as lone surrogates, are written too): what every
+    command prints and writes for programs to read. ``ascii_only=False``: a text known to be
+    valid Unicode (the schema file) with its characters as they are."""
+    import json
+
+    return json.dumps(plain(obj), indent=indent, allow_nan=False, ensure_ascii=ascii_only)
+
+
 def typed(tp, data):
     """``plain``'s inverse: the JSON value ``data`` as the type ``tp`` (a dataclass, by its fields'
     type hints; an Enum from its value; ``X | None``; ``tuple[X, ...]`` and ``tuple[X, Y]``;

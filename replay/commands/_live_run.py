@@ -177,9 +177,9 @@ def _session(args, stream, bus, recorder, db, cmap, tire, rig, opt, stop):
 
 
 def _report(args, session, end, latency, opt, bus_error) -> int:
-    import json
 
     from ..analysis.result import to_json
+    from ..serialise import dumps
 
     a = session.result()
     kept = f"; {end.frames} frames recorded in {args.record}" if args.record is not None else ""
@@ -188,7 +188,7 @@ def _report(args, session, end, latency, opt, bus_error) -> int:
     print(f"stopped ({end.reason}) after {end.frames} frames"
           + (f", the last at t = {end.t_last_s:.3f} s" if end.t_last_s is not None else "") + kept, file=sys.stderr)
     if args.json and a is not None:
-        print(json.dumps(to_json(a), indent=2))
+        print(dumps(to_json(a)))
     if args.stats:
         p50, p99 = latency.percentile_ms(50), latency.percentile_ms(99)
         print(f"stats: {end.frames} frames, frame-to-viewer latency p50 {p50} ms, p99 {p99} ms", file=sys.stderr)

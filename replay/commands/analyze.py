@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from ._log_args import add_log_arguments, analyze_args, print_summary, strict_code
 
@@ -46,10 +45,11 @@ def run(args: argparse.Namespace) -> int:
     """``analyze``: analyzes the log and prints the summary (or its JSON); exit status 0, 4 with
     ``--strict`` when anything warned."""
     from ..analysis.result import to_json
+    from ..serialise import dumps
 
     analysis, _ = analyze_args(args)
     if args.json:
-        print(json.dumps(to_json(analysis.summary()), indent=2))
+        print(dumps(to_json(analysis.summary())))
     else:
         print_summary(analysis)
     return strict_code(args, analysis)

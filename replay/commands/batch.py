@@ -92,15 +92,14 @@ def run(args: argparse.Namespace) -> int:
     n_files = len({r.file for r in res.rows})
     bad = sum(FAIL_ON["error"](r) for r in res.rows)
     if args.json:
-        import json
 
         from ..analysis.result import to_json
         from ..schema import SCHEMA_VERSION
-        from ..serialise import plain
+        from ..serialise import dumps, plain
 
         # each log as analyze --json prints it, and the table's rows (replay/result.schema.json: BatchOutput)
         logs = [to_json(x) if isinstance(x, LogResult) else plain(x) for x in res.logs]
-        print(json.dumps({"schema_version": SCHEMA_VERSION, "logs": logs, "rows": plain(res.rows)}, indent=2))
+        print(dumps({"schema_version": SCHEMA_VERSION, "logs": logs, "rows": res.rows}))
     else:
         print(f"{n_files} logs ({res.analyzed} analyzed, {res.skipped} up to date), {len(res.rows)} rows, "
               f"{bad} unreadable")

@@ -3,9 +3,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import math
-import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -68,56 +66,72 @@ def _num(x: float) -> float | None:
 
 def run(args: argparse.Namespace) -> int:
     """``bifurcation``: prints the model's v* and crossings (m/s), or v* over a sweep; exit status 0."""
-    import numpy as np
-    from ...models import crossings, load_rig, load_tire, sweep
+    from ...models import load_rig, load_tire
     from ...models.system import model_states
-    from ...models.uncertainty import v_star_sd_from_parameters
 
     tire, rig = load_tire(args.tire), load_rig(args.rig)
     model = model_states(rig, args.model)
     grid = {k: v for k, v in (("v_min_mps", args.v_min_mps), ("v_max_mps", args.v_max_mps)) if v is not None}
     head = {"tire": tire.name, "rig": rig.name, "model_states": model,
-            "normal_load_n": args.load_n if args.load_n is not None else rig.normal_load_n}
-    if not args.sweep:
-        c = crossings(tire, rig, model=model, normal_load_n=args.load_n, **grid)
-        # a fitted tire file carries its parameters' covariance: v*'s sd from it (delta method)
-        sd = v_star_sd_from_parameters(tire, rig, c.v_star_mps, model=model, normal_load_n=args.load_n)
-        ci = None if sd is None or not math.isfinite(sd) else [c.v_star_mps - 1.96 * sd, c.v_star_mps + 1.96 * sd]
-        out = head | {"v_star_mps": c.v_star_mps, "v_star_sd_from_parameters_mps": _num(sd),
-                      "v_star_ci95_from_parameters_mps": ci, "crossings_mps": list(c.crossings_mps),
-                      "destabilizing": list(c.destabilizing), "frequency_at_v_star_hz": c.frequency_at_v_star_hz,
-                      "v_range_mps": [c.v_min_mps, c.v_max_mps], "unstable_at_v_max": c.unstable_at_v_max}
-        if args.json:
-            json.dump(out, sys.stdout, indent=2)
-            print()
-        else:
-            vs = "none" if c.v_star_mps is None else f"{c.v_star_mps:.3f} m/s ({c.frequency_at_v_star_hz:.1f} Hz)"
-            if ci is not None:
-                vs += f", 95 % from the fitted parameters {ci[0]:.3f} to {ci[1]:.3f} m/s"
-            if c.unstable_at_v_max:
-                vs += f"; sigma > 0 at {c.v_max_mps:g} m/s: unstable above the range searched (raise --v-max-mps)"
-            print(f"{tire.name} on {rig.name} ({model}-state, F_z {head['normal_load_n']:.0f} N): v* = {vs}")
-            listed = ", ".join(f"{v:.3f}{' (destabilizing)' if d else ' (restabilizing)'}"
-                               for v, d in zip(c.crossings_mps, c.destabilizing, strict=True)) or "none"
-            print(f"sigma = 0 crossings in [{c.v_min_mps:g}, {c.v_max_mps:g}] m/s: {listed}")
-        if args.png or args.rrd:
-            from ...models import growth_rate
-            from ..report.figures import growth_figure
+            "normal_load_n": float(args.load_n if args.load_n is not None else rig.normal_load_n)}
+    (_swept if args.sweep else _one_load)(args, tire, rig, model, grid, head)
+    return 0
 
-            v = np.linspace(c.v_min_mps, c.v_max_mps, 400)
-            sig = growth_rate(tire, rig, v, model=model, normal_load_n=args.load_n).sigma_per_s
-            _draw(args, lambda: growth_figure(v, sig, list(zip(c.crossings_mps, c.destabilizing, strict=True)),
-                                              title=f"{tire.name} on {rig.name}: growth rate against drum speed"))
-        return 0
+
+def _one_load(args, tire, rig, model: int, grid: dict, head: dict) -> None:
+    """v* and the crossings at one load: JSON (``ModelVStar``) or text, and the picture."""
+    import numpy as np
+    from ...models import crossings
+    from ...models.uncertainty import v_star_sd_from_parameters
+
+    from ..model_output import ModelVStar
+    from ..serialise import dumps
+
+    c = crossings(tire, rig, model=model, normal_load_n=args.load_n, **grid)
+    # a fitted tire file carries its parameters' covariance: v*'s sd from it (delta method)
+    sd = v_star_sd_from_parameters(tire, rig, c.v_star_mps, model=model, normal_load_n=args.load_n)
+    ci = None if sd is None or not math.isfinite(sd) else (c.v_star_mps - 1.96 * sd, c.v_star_mps + 1.96 * sd)
+    out = ModelVStar(**head, v_star_mps=c.v_star_mps, v_star_sd_from_parameters_mps=_num(sd),
+                     v_star_ci95_from_parameters_mps=ci, crossings_mps=tuple(c.crossings_mps),
+                     destabilizing=tuple(bool(d) for d in c.destabilizing),
+                     frequency_at_v_star_hz=_num(c.frequency_at_v_star_hz),
+                     v_range_mps=(c.v_min_mps, c.v_max_mps), unstable_at_v_max=bool(c.unstable_at_v_max))
+    if args.json:
+        print(dumps(out))
+    else:
+        vs = "none" if c.v_star_mps is None else f"{c.v_star_mps:.3f} m/s ({c.frequency_at_v_star_hz:.1f} Hz)"
+        if ci is not None:
+            vs += f", 95 % from the fitted parameters {ci[0]:.3f} to {ci[1]:.3f} m/s"
+        if c.unstable_at_v_max:
+            vs += f"; sigma > 0 at {c.v_max_mps:g} m/s: unstable above the range searched (raise --v-max-mps)"
+        print(f"{tire.name} on {rig.name} ({model}-state, F_z {head['normal_load_n']:.0f} N): v* = {vs}")
+        listed = ", ".join(f"{v:.3f}{' (destabilizing)' if d else ' (restabilizing)'}"
+                           for v, d in zip(c.crossings_mps, c.destabilizing, strict=True)) or "none"
+        print(f"sigma = 0 crossings in [{c.v_min_mps:g}, {c.v_max_mps:g}] m/s: {listed}")
+    if args.png or args.rrd:
+        from ...models import growth_rate
+        from ..report.figures import growth_figure
+
+        v = np.linspace(c.v_min_mps, c.v_max_mps, 400)
+        sig = growth_rate(tire, rig, v, model=model, normal_load_n=args.load_n).sigma_per_s
+        _draw(args, lambda: growth_figure(v, sig, list(zip(c.crossings_mps, c.destabilizing, strict=True)),
+                                          title=f"{tire.name} on {rig.name}: growth rate against drum speed"))
+
+
+def _swept(args, tire, rig, model: int, grid: dict, head: dict) -> None:
+    """v* over the swept parameters: JSON (``ModelSweep``) or a table, and the picture."""
+    import numpy as np
+    from ...models import sweep
+    from ...models.errors import ArgumentError
+
+    from ..model_output import ModelSweep, Sweep
+    from ..serialise import dumps
+
     names = [n for n, _ in args.sweep]
     if len(set(names)) < len(names):
-        from ...models.errors import ArgumentError
-
         raise ArgumentError("--sweep", f"each parameter can be swept once, got {', '.join(names)}")
     axes = dict(args.sweep)
     if (args.png or args.rrd) and len(axes) > 2:
-        from ...models.errors import ArgumentError
-
         raise ArgumentError("--png/--rrd", "a picture shows one or two swept axes, not more")
     s = sweep(tire, rig, axes, model=model, normal_load_n=args.load_n, **grid)
     if args.png or args.rrd:
@@ -127,25 +141,23 @@ def run(args: argparse.Namespace) -> int:
               s=s, title=f"{tire.name} on {rig.name}: v* over {' x '.join(s.names)}")
     if args.json:
         vstar = np.vectorize(_num, otypes=[object])(s.v_star_mps).tolist()
-        cr = [[_num(x) for x in row if math.isfinite(x)] for row in s.crossings_mps.reshape(-1, s.crossings_mps.shape[-1])]
-        out = head | {"sweep": {"names": list(s.names), "values": [v.tolist() for v in s.values],
-                                "v_star_mps": vstar, "crossings_mps": cr}}
-        json.dump(out, sys.stdout, indent=2)
-        print()
-        return 0
+        cr = tuple(tuple(float(x) for x in row if math.isfinite(x))
+                   for row in s.crossings_mps.reshape(-1, s.crossings_mps.shape[-1]))
+        sweep_out = Sweep(tuple(s.names), tuple(tuple(float(x) for x in v) for v in s.values), vstar, cr)
+        print(dumps(ModelSweep(**head, sweep=sweep_out)))
+        return
     print(f"{tire.name} on {rig.name} ({model}-state): v* [m/s] over {' x '.join(s.names)} (- = no crossing)")
     if len(s.names) == 1:
         for x, v in zip(s.values[0], s.v_star_mps, strict=True):
             print(f"  {s.names[0]} = {x:12.6g}   v* = {'-' if not np.isfinite(v) else f'{v:.3f}'}")
-    else:
-        flat = s.v_star_mps.reshape(s.values[0].size, -1)
-        print(f"  rows: {s.names[0]}; columns: {' x '.join(s.names[1:])}")
-        cols = [", ".join(f"{x:g}" for x in combo) for combo in itertools.product(*s.values[1:])]
-        width = max(7, *(len(c) + 1 for c in cols))
-        print(f"  {'':>10s} " + "".join(f"{c:>{width}s}" for c in cols))
-        for x, row in zip(s.values[0], flat, strict=True):
-            print(f"  {x:10.5g} " + "".join(f"{'-':>{width}s}" if not np.isfinite(v) else f"{v:{width}.2f}" for v in row))
-    return 0
+        return
+    flat = s.v_star_mps.reshape(s.values[0].size, -1)
+    print(f"  rows: {s.names[0]}; columns: {' x '.join(s.names[1:])}")
+    cols = [", ".join(f"{x:g}" for x in combo) for combo in itertools.product(*s.values[1:])]
+    width = max(7, *(len(c) + 1 for c in cols))
+    print(f"  {'':>10s} " + "".join(f"{c:>{width}s}" for c in cols))
+    for x, row in zip(s.values[0], flat, strict=True):
+        print(f"  {x:10.5g} " + "".join(f"{'-':>{width}s}" if not np.isfinite(v) else f"{v:{width}.2f}" for v in row))
 
 
 def _draw(args, make_figure, *, s=None, title: str = "") -> None:

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from . import _types as T
 
@@ -54,9 +53,11 @@ def run(args: argparse.Namespace) -> int:
     d = solve(tire, rig, args.vary, args.target_v_star_mps, lo=lo, hi=hi, model=args.model,
               normal_load_n=args.load_n)
     if args.json:
-        print(json.dumps({"name": d.name, "target_v_star_mps": d.target_v_star_mps, "values": list(d.values),
-                          "range": list(d.range_), "v_star_span_mps": list(d.v_star_span_mps) if d.v_star_span_mps
-                          else None}, indent=2))
+        from ..model_output import DesignOutput
+        from ..serialise import dumps
+
+        print(dumps(DesignOutput(d.name, d.target_v_star_mps, tuple(d.values), tuple(d.range_),
+                                 tuple(d.v_star_span_mps) if d.v_star_span_mps else None)))
         return 0
     if d.values:
         print(f"v* = {d.target_v_star_mps:g} m/s at {d.name} = " + ", ".join(f"{x:.6g}" for x in d.values))

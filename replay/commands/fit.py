@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from . import _types as T
@@ -68,7 +67,9 @@ def run(args: argparse.Namespace) -> int:
     from ...models import load_rig, load_tire
     from ..atomic import atomic_path
     from ..fit import PARAMETERS, fit_logs, parse_free
-    from ..fit_output import fit_curves, fit_json, fitted_tire_toml
+    from ..fit_document import fit_document
+    from ..fit_output import fit_curves, fitted_tire_toml
+    from ..serialise import dumps
 
     if args.output.suffix.lower() != ".toml":
         from ..errors import OutputError
@@ -85,21 +86,16 @@ def run(args: argparse.Namespace) -> int:
 
     said = assumptions(res, rig)
     shifts = v_star_shifts(res, tire, rig)
-    info = fit_json(res, args.logs, args.tire)
-    info["assumptions"] = said
-    info["v_star_shifts"] = [{"log": x.log, "event": x.event, "measured_mps": x.measured_mps,
-                              "measured_ci_mps": list(x.measured_ci_mps) if x.measured_ci_mps else None,
-                              "model_before_mps": x.model_before_mps, "model_after_mps": x.model_after_mps,
-                              "moved_away_from_measured": x.away} for x in shifts]
+    doc = fit_document(res, args.logs, args.tire, assumptions=said, shifts=shifts)
     companion = args.output.with_suffix(".fit.json")
     with atomic_path(companion) as tmp:
-        tmp.write_text(json.dumps(info, indent=2))
+        tmp.write_text(dumps(doc))
     if args.rrd:
         from ..rerun_out.fit_view import write_fit_rrd
 
         write_fit_rrd(fit_curves(res, rig), args.rrd, result=res)
     if args.json:
-        print(json.dumps(info, indent=2))
+        print(dumps(doc))
         return 0
     print(f"{len(res.events)} braking event(s) from {len(args.logs)} log(s)")
     for x in PARAMETERS:
@@ -117,6 +113,6 @@ def run(args: argparse.Namespace) -> int:
     for a in said:
         print(f"  assumed: {a}")
     for x in shifts:
-        print(f"  {'warning: ' if x.away else ''}{x.describe()}")
+        print(f"  {'warning: ' if x.moved_away_from_measured else ''}{x.describe()}")
     print(f"wrote {args.output} and {companion}" + (f" and {args.rrd}" if args.rrd else ""))
     return 0

@@ -221,10 +221,12 @@ def run(args: argparse.Namespace) -> int:
         proposal = _propose(args, inv)
         write_map(args.propose_map, map_text(proposal, args.log, inv.dbc))
     if args.json:
-        doc = to_json(inv)
+        from ..serialise import dumps
+
+        doc = to_json(inv)  # the schema's InspectOutput (replay/schema.py)
         if proposal is not None:
             doc["proposal"] = {"map": str(args.propose_map), **to_json(proposal)}
-        print(json.dumps(doc, indent=2))
+        print(dumps(doc))
         return 0
     print_inventory(inv)
     if proposal is not None:

@@ -135,11 +135,12 @@ class Recorder:
             os.close(fd)
         os.replace(self.part, self.path)
         if self.manifest:
-            import json
 
             from ...decoders.formats import manifest_path
             from ..atomic import atomic_path
 
             with atomic_path(manifest_path(self.path)) as tmp:
-                tmp.write_text(json.dumps(self.manifest, indent=2) + "\n")
+                from ..serialise import dumps
+
+                tmp.write_text(dumps(self.manifest) + "\n")
         return self.path

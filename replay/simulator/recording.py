@@ -3,7 +3,6 @@ log format chosen by suffix, with the truth in a sidecar JSON (never inside the 
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -136,4 +135,6 @@ def _plain(d: dict) -> dict:
 
 def _write_json(path: Path, doc: dict) -> None:
     with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=2) + "\n")
+        from ..serialise import dumps
+
+        tmp.write_text(dumps(doc) + "\n")

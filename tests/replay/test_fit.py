@@ -13,6 +13,7 @@ from rigreplay.replay.cli import main
 
 from ..conftest import SAMPLES
 from .rrd_read import Rrd, rrd_verify
+from .test_schema import validator
 
 pytestmark = pytest.mark.slow  # (seconds each: the `slow` tier)
 
@@ -21,9 +22,12 @@ NO_TWIST = "[roles.ring_twist_rad]\nsources = []  # the paper's rig measures no 
 
 
 def _fit(tmp_path, logs, tire, name="fitted", extra=()):
+    """The fit run, its .fit.json read back (and validated against the result schema's FitOutput)."""
     out = tmp_path / f"{name}.toml"
     assert main(["fit", *map(str, logs), "--tire", str(tire), "--rig", RIG, "-o", str(out), *extra]) == 0
-    return out, json.loads(out.with_suffix(".fit.json").read_text())
+    doc = json.loads(out.with_suffix(".fit.json").read_text())
+    validator("FitOutput").validate(doc)
+    return out, doc
 
 
 def _off_tire(tmp_path, tire="tire2", *, mu=1.15, ct=1.8, kt=1.3):

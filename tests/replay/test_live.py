@@ -319,6 +319,9 @@ def test_play_and_live_across_processes_on_udp_multicast(tmp_path, capsys):
     import json
 
     result = json.loads(out[out.index("{"):])
+    from .test_schema import validator
+
+    validator("LogResult").validate(result)  # live --json prints what analyze --json does
     from rigreplay.replay.cli import main
 
     capsys.readouterr()  # `analyze` of the recording, as the CLI runs it (in this process)

@@ -17,7 +17,8 @@ from ..conftest import SAMPLES
 SCHEMA = json.loads(SCHEMA_FILE.read_text(encoding="utf-8"))
 
 
-def _validator(definition: str):
+def validator(definition: str):
+    """A validator of one definition of the schema file (every other definition beside it)."""
     jsonschema.Draft202012Validator.check_schema(SCHEMA)
     return jsonschema.Draft202012Validator({"$ref": f"#/$defs/{definition}", "$defs": SCHEMA["$defs"]})
 
@@ -31,7 +32,7 @@ def test_the_schema_file_is_what_the_typed_results_say():
 def test_analyze_json_validates(log, capsys):
     assert main(["analyze", str(SAMPLES / log), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    _validator("LogResult").validate(doc)
+    validator("LogResult").validate(doc)
     assert doc["schema_version"] == SCHEMA_VERSION
 
 
@@ -39,7 +40,7 @@ def test_a_wrong_field_fails_validation(capsys):
     """The schema is strict: a misspelt, missing or retyped field is an error (a parser's contract)."""
     assert main(["analyze", str(SAMPLES / "tire2_v10.blf"), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    v = _validator("LogResult")
+    v = validator("LogResult")
     for broken in ({**doc, "extra": 1}, {k: x for k, x in doc.items() if k != "tire"},
                    {**doc, "events": [{**doc["events"][0], "v_star_measured_status": "fine"}]},
                    {**doc, "events": [{**doc["events"][0], "v_star_measured_ci_mps": [4.6]}]}):
@@ -62,9 +63,38 @@ def test_batch_json_validates_and_carries_analyzes_object(tmp_path, capsys):
                "--workers", "1"])
     doc = json.loads(capsys.readouterr().out)
     assert rc == 2  # (the broken log)
-    _validator("BatchOutput").validate(doc)
+    validator("BatchOutput").validate(doc)
     by_file = {d["file"]: d for d in doc["logs"]}
     assert by_file[str(logs / "broken.blf")]["status"] == "error"
     assert main(["analyze", str(logs / "tire2_v10.blf"), "--json"]) == 0
     alone = json.loads(capsys.readouterr().out)
     assert by_file[str(logs / "tire2_v10.blf")] == alone  # the same object, field for field
+
+
+TIRE2, RIG = str(SAMPLES / "tires/tire2.toml"), str(SAMPLES / "rig.toml")
+
+
+@pytest.mark.parametrize("definition, argv", [
+    ("InspectOutput", ["inspect", str(SAMPLES / "tire2_v10.blf"), "--json"]),
+    ("InspectOutput", ["inspect", str(SAMPLES / "tire2_v10.mcap"), "--json"]),
+    ("BifurcationOutput", ["bifurcation", "--tire", TIRE2, "--rig", RIG, "--json"]),
+    ("BifurcationOutput", ["bifurcation", "--tire", TIRE2, "--rig", RIG, "--json", "--sweep", "kt_nm_per_rad=4000:50000:3",
+                           "--sweep", "kst_nm_per_rad=2000:60000:2"]),
+    ("DesignOutput", ["design", "--tire", TIRE2, "--rig", RIG, "--target-v-star-mps", "3", "--vary", "kt_nm_per_rad",
+                      "--json"]),
+])
+def test_every_commands_json_validates(definition, argv, capsys):
+    """inspect, bifurcation (one load and a sweep) and design print what the schema file says
+    (fit's: tests/replay/test_fit.py validates every .fit.json; live's: tests/replay/test_live.py)."""
+    assert main(argv) == 0
+    validator(definition).validate(json.loads(capsys.readouterr().out))
+
+
+def test_a_proposed_map_is_in_inspects_json(tmp_path, capsys):
+    m = tmp_path / "map.toml"
+    assert main(["inspect", str(SAMPLES / "tire2_v10.blf"), "--propose-map", str(m), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    validator("InspectOutput").validate(doc)
+    assert doc["proposal"]["map"] == str(m) and {r["role"] for r in doc["proposal"]["roles"]} >= {"ring_speed_radps"}
+    with pytest.raises(jsonschema.ValidationError):  # the same document with a field the schema does not know
+        validator("InspectOutput").validate({**doc, "proposal": {**doc["proposal"], "mapp": 1}})
