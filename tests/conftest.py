@@ -162,7 +162,6 @@ FIRST = (
     "tests/replay/test_live.py::test_play_and_live_across_processes",
     "tests/test_faults.py::test_r2_bench_faults",
     "tests/web/test_native_viewer.py::",
-    "tests/replay/test_rrd_disk_full.py::test_a_batch_onto",  # 20 s of it a wait: beside the others
 )
 
 

@@ -83,11 +83,12 @@ def test_a_chunk_bomb_is_cut_at_its_declared_size_and_its_messages_kept(compress
         assert got.topics[topic].equals(frame)  # every real message, none invented from the zeros
     # the memory: a child reading the bomb peaks near one reading the real file (inflated whole,
     # the bomb alone is 128 MB)
+    # (one child: the real file read first, then the bomb; the high-water mark after each)
     code = ("import resource, sys, warnings; warnings.simplefilter('ignore');"
-            "from rigreplay.decoders.mcap_log import read_mcap; read_mcap(sys.argv[1]);"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
-    peak = [int(subprocess.run([sys.executable, "-c", code, str(f)], capture_output=True, text=True,
-                               check=True).stdout) for f in (SAMPLES / "tire2_v10.mcap", bomb)]
+            "from rigreplay.decoders.mcap_log import read_mcap\n"
+            "for f in sys.argv[1:]: read_mcap(f); print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+    peak = [int(x) for x in subprocess.run([sys.executable, "-c", code, str(SAMPLES / "tire2_v10.mcap"), str(bomb)],
+                                           capture_output=True, text=True, check=True).stdout.split()]
     assert peak[1] - peak[0] < 32 << 10  # kB: far below the bomb's size
 
 

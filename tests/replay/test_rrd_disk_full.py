@@ -63,15 +63,23 @@ def test_a_writer_that_says_it_stopped_is_an_error_at_once(tmp_path):
 
 @pytest.mark.slow
 def test_a_batch_onto_a_full_disk_ends_with_an_error(tmp_path):
-    """The real thing: a 1 MB tmpfs, the sample logs' batch (its comparison.rrd alone is 1.6 MB)."""
+    """The real thing: a 256 kB tmpfs, a batch of two sample logs (the tables fit, the comparison.rrd
+    does not: about 150 kB are left for it, it takes more)."""
+    logs = tmp_path / "logs"
+    (logs / "tires").mkdir(parents=True)
+    for name in ("tire2_v10.blf", "tire1_v10.log"):
+        for suffix in ("", ".manifest.json"):
+            shutil.copy(SAMPLES / f"{name}{suffix}", logs / f"{name}{suffix}")
+    for f in ("rig.dbc", "rig.toml", "tires/tire1.toml", "tires/tire2.toml"):
+        shutil.copy(SAMPLES / f, logs / f)
     small = tmp_path / "small"
     small.mkdir()
     if os.geteuid() != 0 or not shutil.which("mount") or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(small)], capture_output=True).returncode != 0:
+            ["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(small)], capture_output=True).returncode != 0:
         pytest.skip("cannot mount a small tmpfs here (needs root)")
     try:
         t0 = time.monotonic()
-        r = subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "batch", str(SAMPLES), "-o", str(small / "out"),
+        r = subprocess.run([sys.executable, "-m", "rigreplay.replay.cli", "batch", str(logs), "-o", str(small / "out"),
                             "--workers", "1", "--no-progress"], capture_output=True, text=True, timeout=240, cwd=ROOT)
         assert r.returncode == 1 and "error: " in r.stderr and "the disk may be full" in r.stderr
         assert time.monotonic() - t0 < 120
