@@ -77,6 +77,7 @@ back with cantools).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -865,31 +866,40 @@ def generate(out_dir, only=None, workers: int | None = None, force: bool = False
     """The corpus in ``out_dir`` (made if absent): the shared DBC and channel map, and every case of
     ``matrix()`` (or those named in ``only``) not already there and newer than this script. Processes
     that generate into the same folder (the test suite's workers, a bench beside them) take turns
-    (a lock file in it): each case is written once, and never read half-written."""
-    import fcntl
-
+    a case at a time (a lock file in it): each case is written once and never read half-written,
+    and a process that needs one case waits for at most one other's."""
     cases = [c for c in matrix() if only is None or c.name in only]
     if only is not None and len(cases) != len(set(only)):
         unknown = sorted(set(only) - {c.name for c in cases})
         raise SystemExit(f"indep_sim: no such case(s): {', '.join(unknown)}")
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
-    with open(Path(out_dir) / ".generating.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-        return _generate(write_shared(out_dir), cases, workers, force)
-
-
-def _generate(folder: Path, cases: list, workers: int | None, force: bool) -> Path:
-    todo = [c for c in cases if force or not _up_to_date(folder, c.name)]
-    n = min(len(todo), workers or os.cpu_count() or 1)
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    with _turn(folder):
+        write_shared(folder)
+    n = min(len(cases), workers or os.cpu_count() or 1)
     if n <= 1:
-        for c in todo:
-            _write_one((c, folder))
-    else:
-        import multiprocessing as mp
+        for c in cases:
+            with _turn(folder):
+                if force or not _up_to_date(folder, c.name):
+                    _write_one((c, folder))
+        return folder
+    import multiprocessing as mp
 
-        with ProcessPoolExecutor(n, mp_context=mp.get_context("spawn")) as ex:
+    with _turn(folder):  # a bench's pool: the whole set in one turn
+        todo = [c for c in cases if force or not _up_to_date(folder, c.name)]
+        with ProcessPoolExecutor(max(1, min(n, len(todo))), mp_context=mp.get_context("spawn")) as ex:
             list(ex.map(_write_one, [(c, folder) for c in todo]))
     return folder
+
+
+@contextlib.contextmanager
+def _turn(folder: Path):
+    """The folder's lock, held while the block runs (released when its file closes)."""
+    import fcntl
+
+    with open(folder / ".generating.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
 
 
 def _table(folder: Path) -> str:

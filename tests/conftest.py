@@ -162,6 +162,9 @@ FIRST = (
     "tests/replay/test_live.py::test_play_and_live_across_processes",
     "tests/test_faults.py::test_r2_bench_faults",
     "tests/web/test_native_viewer.py::",
+    # on a fresh clone it writes the independent generator's whole corpus (~30 s): a case at a time,
+    # so the tests that need a case or two take their turn beside it (tests/conftest.py indep_cases)
+    "tests/replay/test_cli_inspect.py::test_every_independent_case",
 )
 
 
