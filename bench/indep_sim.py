@@ -752,11 +752,19 @@ def write_case(case: Case, folder: Path, db=None) -> dict[str, Channel]:
     chans = channels(case, tr)
     msgs = frames(db, chans)
     t0_log = msgs[0].timestamp - EPOCH
-    (folder / f"{case.name}.tire.toml").write_text(tire_toml(case))
-    (folder / f"{case.name}.rig.toml").write_text(rig_toml(case))
+    # each file written whole under a temporary name, then renamed: a run cut short (Ctrl-C, a test's
+    # timeout) leaves no half-written file that a later run of the kept corpus would count as written
+    _write_whole(folder / f"{case.name}.tire.toml", tire_toml(case))
+    _write_whole(folder / f"{case.name}.rig.toml", rig_toml(case))
     write_blf(folder / f"{case.name}.blf", msgs)
-    (folder / f"{case.name}.truth.json").write_text(json.dumps(truth(case, tr, t0_log), indent=1))
+    _write_whole(folder / f"{case.name}.truth.json", json.dumps(truth(case, tr, t0_log), indent=1))
     return chans
+
+
+def _write_whole(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 # ---------------------------------------------------------------------------------------------

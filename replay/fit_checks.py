@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from .analysis.result import Status
 
@@ -61,8 +62,8 @@ BRISTLE_FACTOR = 2.0  # the contact stiffness tried against the tire file's: a l
 
 
 def bristle_sensitivity(res, rig) -> list[str]:
-    """How far K_T at lock and C_T move when the torsion fit is repeated (first event, the fitted
-    friction) with the bristle stiffness sigma0 x BRISTLE_FACTOR: the contact's stiffness and the
+    """How far K_T at lock and C_T move when the torsion fit is repeated (the first event with a
+    torsion fit, the fitted friction, the parameters fitted) with the bristle stiffness sigma0 x BRISTLE_FACTOR: the contact's stiffness and the
     sidewall's add in the one frequency the log shows, so the data cannot tell them apart; a
     friction law with another contact stiffness (a relaxation length) lands in K_T this way."""
     import dataclasses
@@ -71,8 +72,14 @@ def bristle_sensitivity(res, rig) -> list[str]:
 
     if not res.torsion:
         return []
-    ev, b = res.torsion[0]  # the fit's own torsion fit of its first event (the fitted friction, the file's sigma0)
+    ev, b = res.torsion[0]  # the fit's own torsion fit of its first event that had one (the fitted friction)
     free = tuple(x for x in ("ct", "kt") if res.parameters[x].state == "fitted")
+    if any(res.parameters[x].state == "not_identifiable" for x in ("ct", "kt")):
+        # that fit freed a parameter the result then held (not identifiable): the base fits what the other does
+        base, _ = _fit_torsion([ev], res.tire, rig, free, [], kt_starts=(1.0,))
+        if not base:
+            return []
+        b = base[0][1]
     alt = dataclasses.replace(res.tire, sigma0_per_m=res.tire.sigma0_per_m * BRISTLE_FACTOR)
     # from the fitted tire, whose stiffness is the answer but for sigma0's share: one start is enough
     other, _ = _fit_torsion([ev], alt, rig, free, [], kt_starts=(1.0,))
@@ -87,7 +94,7 @@ def bristle_sensitivity(res, rig) -> list[str]:
         words.append(f"C_T {b.ct_nms_per_rad:.3g} -> {o.ct_nms_per_rad:.3g} N m s/rad "
                      f"({100 * (o.ct_nms_per_rad / b.ct_nms_per_rad - 1):+.0f} %)")
     return [f"sigma0_per_m {res.tire.sigma0_per_m:g} taken from the tire file, not fitted: with sigma0 x{BRISTLE_FACTOR:g} "
-            f"the torsion fit gives {', '.join(words)} (the contact's stiffness and the sidewall's add up in the one "
+            f"the torsion fit of {Path(ev.log).name} event {ev.index} gives {', '.join(words)} (the contact's stiffness and the sidewall's add up in the one "
             "frequency the log shows: the data cannot tell them apart)"]
 
 

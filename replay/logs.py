@@ -61,10 +61,12 @@ def is_long(path: str | Path, fmt: LogFormat | None = None) -> bool:
     from ..decoders.formats import format_of
 
     path = Path(path)
-    fmt = fmt or format_of(path)
-    if not path.is_file() or not fmt.record.read_in_spans:
+    if not path.is_file():
         return False
-    declared = fmt.can.function("declared_frames")
+    fmt = fmt or format_of(path)
+    if not fmt.record.read_in_spans:
+        return False
+    declared = None if fmt.gz else fmt.can.function("declared_frames")  # (a .blf.gz: its size, as text logs)
     if declared is not None:
         n = declared(path)
         return n is not None and n >= LONG_LOG_FRAMES

@@ -110,3 +110,25 @@ def test_inside_and_the_step_tally_match_the_whole_series():
 
 def test_the_sample_logs_are_not_long():
     assert not any(is_long(p) for p in SAMPLES.glob("*.blf"))
+
+
+def test_long_is_the_blf_headers_count_or_else_the_size(tmp_path):
+    """A BLF by the object count its header declares; a gzipped one (its header compressed) and a
+    text log by their size at TEXT_BYTES_PER_FRAME; an MCAP never (read whole); a folder is no log."""
+    import os
+    import struct
+
+    from rigreplay.decoders.fast_can.blf_containers import FILE_HEADER
+    from rigreplay.replay.logs import LONG_LOG_FRAMES, TEXT_BYTES_PER_FRAME
+
+    head = list(FILE_HEADER.unpack_from((SAMPLES / "tire2_v10.blf").read_bytes()))
+    for n, want in ((LONG_LOG_FRAMES - 1, False), (LONG_LOG_FRAMES, True)):
+        head[12] = n
+        (tmp_path / "h.blf").write_bytes(struct.pack(FILE_HEADER.format, *head))
+        assert is_long(tmp_path / "h.blf") is want
+    big = LONG_LOG_FRAMES * TEXT_BYTES_PER_FRAME
+    for name in ("big.blf.gz", "big.asc", "big.mcap"):
+        with open(tmp_path / name, "wb") as f:  # sparse: no disk taken
+            os.truncate(f.fileno(), big)
+    assert [is_long(tmp_path / n) for n in ("big.blf.gz", "big.asc", "big.mcap")] == [True, True, False]
+    assert not is_long(tmp_path)
