@@ -4,6 +4,7 @@ inside the namespace are relative, errors are typed, modules and functions stay 
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -19,11 +20,17 @@ def sources():
     return sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py"))
 
 
+@functools.cache
+def parsed(path: Path) -> ast.Module:
+    """A source file's syntax tree, parsed once for all the rules (read, never changed)."""
+    return ast.parse(path.read_text())
+
+
 def imported(path) -> set[str]:
     """Top-level targets of every import in a module, relative ones resolved (e.g. 'replay')."""
     depth = len(path.relative_to(ROOT).parts) - 1  # package depth below rigreplay
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in ast.walk(parsed(path)):
         if isinstance(node, ast.Import):
             out |= {a.name.split(".")[0] for a in node.names}
         elif isinstance(node, ast.ImportFrom):
@@ -53,7 +60,7 @@ def test_the_data_flows_one_way(pkg, forbidden):
 def test_decoders_take_only_the_error_root_from_the_models():
     bad = []
     for p in (ROOT / "decoders").rglob("*.py"):
-        for node in ast.walk(ast.parse(p.read_text())):
+        for node in ast.walk(parsed(p)):
             depth = len(p.relative_to(ROOT / "decoders").parts)  # decoders/x.py: 1; decoders/fast_can/x.py: 2
             if isinstance(node, ast.ImportFrom) and node.level == depth + 1 \
                     and (node.module or "").startswith("models") \
@@ -65,7 +72,7 @@ def test_decoders_take_only_the_error_root_from_the_models():
 def test_imports_inside_the_namespace_are_relative():
     bad = []
     for p in sources():
-        for node in ast.walk(ast.parse(p.read_text())):
+        for node in ast.walk(parsed(p)):
             if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("rigreplay"):
                 bad.append(f"{p.relative_to(ROOT)}:{node.lineno}")
     assert bad == []
@@ -75,7 +82,7 @@ def test_errors_are_typed():
     """Package code raises the project's error families (models/errors.py), not bare builtins."""
     bad = []
     for p in sources():
-        for node in ast.walk(ast.parse(p.read_text())):
+        for node in ast.walk(parsed(p)):
             if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call) and isinstance(node.exc.func, ast.Name) \
                     and node.exc.func.id in {"ValueError", "RuntimeError", "TypeError", "KeyError", "Exception"}:
                 bad.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.exc.func.id}")
@@ -110,7 +117,7 @@ def test_modules_and_functions_stay_small():
         src = p.read_text()
         if src.count("\n") > MAX_MODULE_LINES:
             long.append(f"{p.relative_to(ROOT)}: {src.count(chr(10))} lines")
-        for node in ast.walk(ast.parse(src)):
+        for node in ast.walk(parsed(p)):
             if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES \
                     and not any("jit" in ast.unparse(d) for d in node.decorator_list):
                 long.append(f"{p.relative_to(ROOT)}:{node.lineno} {node.name}")
@@ -141,7 +148,7 @@ def _module_level_imports(path: Path, names: set[str]) -> set[str]:
     here = _module_name(path).split(".")
     pkg = here if path.name == "__init__.py" else here[:-1]
     out = set()
-    for node in ast.parse(path.read_text()).body:
+    for node in parsed(path).body:
         if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
             continue
         for sub in ([node] if isinstance(node, (ast.Import, ast.ImportFrom)) else
@@ -193,7 +200,7 @@ def test_every_error_is_defined_in_its_packages_errors_module():
     for p in sources():
         if p.name == "errors.py":
             continue
-        for node in ast.parse(p.read_text()).body:
+        for node in parsed(p).body:
             bases = [ast.unparse(b) for b in getattr(node, "bases", [])]
             if isinstance(node, ast.ClassDef) and not node.name.startswith("_") \
                     and node.name not in PRIVATE_EXCEPTIONS \
@@ -207,7 +214,7 @@ def test_every_public_definition_says_what_it_is():
     command's ``add_arguments`` and ``run`` among them): what it is, its units, what it raises."""
     missing = []
     for p in sources():
-        for node in ast.parse(p.read_text()).body:
+        for node in parsed(p).body:
             defs = [node] if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) else []
             if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):  # a private class's methods: its own
                 defs += [n for n in node.body if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))]
