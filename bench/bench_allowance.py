@@ -37,27 +37,16 @@ class EventError:
     misfit: float
 
 
-def event_errors(corpus: str, name: str, a, truth: float | None, allowance_mps: float) -> list[EventError]:
-    """The measured events of one analysis ``a`` against ``truth``."""
-    from rigreplay.replay.analysis.mode_model import mode_model
+def event_errors(corpus: str, name: str, a, truth: float | None) -> list[EventError]:
+    """The measured events of one analysis ``a`` against ``truth`` (bench_passage_shifts.shifts_of)."""
+    from bench_passage_shifts import shifts_of
 
     out = []
     for ea, summary in zip(a.events, a.summary().events, strict=True):
-        vs = ea.v_star_measured
-        if vs.v_star_mps is None or truth is None:
-            continue
-        half = (vs.ci_mps[1] - vs.ci_mps[0]) / 2 / 1.96
-        r, amp, fit = vs.v_star_mps, ea.estimate.amplitude, ea.estimate.fit
-        s = fit.sigma(np.array([r - 1e-3, r + 1e-3]))[0]
-        slope = (s[1] - s[0]) / 2e-3
-        near = np.argsort(np.abs(amp.v_mps - r))[:6]
-        vdot = float(np.polyfit(amp.t_s[near], amp.v_mps[near], 1)[0])
-        a_star = float(amp.amplitude_radps[near[0]])
-        fz = float(np.nanmean(a.recording.frame["normal_load_n"].to_numpy()[ea.event.i_rest:ea.event.i_end]))
-        mm = mode_model(a.tire, a.rig, model=None, normal_load_n=fz, v_max_mps=max(12.0, r + 2), passage=True)
-        shift = -(vdot * float(mm.rate(np.array([r]))[0]) + float(mm.gamma(np.array([r]))[0]) * a_star) / slope
-        out.append(EventError(corpus, name, truth, r - truth, float(np.sqrt(max(half ** 2 - allowance_mps ** 2, 0))),
-                              a_star, shift, float(summary.model_rms_error_ratio)))
+        x = None if truth is None else shifts_of(a, ea, truth)
+        if x is not None:
+            out.append(EventError(corpus, name, truth, x.error_mps, x.sd_fit_mps, x.amplitude_radps,
+                                  x.rate_shift_mps + x.amplitude_shift_mps, float(summary.model_rms_error_ratio)))
     return out
 
 
@@ -69,18 +58,16 @@ def collect() -> list[EventError]:
     from rigreplay.decoders.recording import open_recording
     from rigreplay.models import load_rig, load_tire
     from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
-    from rigreplay.replay.analysis.oscillation import EstimatorOptions
 
-    k = EstimatorOptions().model_error_mps
     rows: list[EventError] = []
     for title, cases in foreign.corpora():
         for c in cases:
             a = analyze(open_recording(c.log, dbc=c.dbc, channels=c.channels), load_tire(c.tire), load_rig(c.rig))
-            rows += event_errors(title.split()[1], c.name, a, c.v_star_mps, k)
+            rows += event_errors(title.split()[1], c.name, a, c.v_star_mps)
     for c in vm.matrix(1):
         log = vm.make(c, Path("out/vstar_matrix"))
         rec = open_recording(log)
-        rows += event_errors("own", c.name, analyze(rec, *resolve_parameters(rec, None, None)), vm.truth(log)["v_star_mps"], k)
+        rows += event_errors("own", c.name, analyze(rec, *resolve_parameters(rec, None, None)), vm.truth(log)["v_star_mps"])
     return rows
 
 

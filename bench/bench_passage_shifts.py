@@ -39,8 +39,6 @@ class Shifts:
 
 def run(case, folder: Path) -> tuple[float | None, Shifts | None]:
     """The case written to ``folder`` and analyzed: (truth v*, its shifts; None where not measured)."""
-    from rigreplay.replay.analysis.mode_model import mode_model
-    from rigreplay.replay.analysis.oscillation import EstimatorOptions
     from rigreplay.replay.logs import LogOptions, analyze_log
 
     tr = S.simulate(case)
@@ -52,13 +50,21 @@ def run(case, folder: Path) -> tuple[float | None, Shifts | None]:
     a = analyze_log(log, LogOptions(tire=folder / f"{case.name}.tire.toml", rig=folder / f"{case.name}.rig.toml",
                                     dbc=folder / "daq_rig.dbc", channels=folder / "channels.toml"))
     truth = S.crossings(case.p)[1]
-    ea = a.events[0]
+    return truth, shifts_of(a, a.events[0], truth)
+
+
+def shifts_of(a, ea, truth: float) -> Shifts | None:
+    """One event ``ea`` of the analysis ``a``: its error against ``truth`` and the model's predicted
+    shifts at the v* measured (None where none was)."""
+    from rigreplay.replay.analysis.mode_model import mode_model
+    from rigreplay.replay.analysis.oscillation import EstimatorOptions
+
     vs = ea.v_star_measured
     if vs.v_star_mps is None:
-        return truth, None
+        return None
     fit, amp, r = ea.estimate.fit, ea.estimate.amplitude, vs.v_star_mps
     fz = float(np.nanmean(a.recording.frame["normal_load_n"].to_numpy()[ea.event.i_rest:ea.event.i_end]))
-    mm = mode_model(a.tire, a.rig, model=None, normal_load_n=fz, v_max_mps=12, passage=True)
+    mm = mode_model(a.tire, a.rig, model=None, normal_load_n=fz, v_max_mps=max(12.0, r + 2), passage=True)
     s = fit.sigma(np.array([r - 1e-3, r + 1e-3]))[0]
     slope = (s[1] - s[0]) / 2e-3
     near = np.argsort(np.abs(amp.v_mps - r))[:6]
@@ -66,9 +72,9 @@ def run(case, folder: Path) -> tuple[float | None, Shifts | None]:
     vdot = float(np.polyfit(amp.t_s[near], amp.v_mps[near], 1)[0])
     half = (vs.ci_mps[1] - vs.ci_mps[0]) / 2 / 1.96
     allowance = EstimatorOptions().model_error_mps
-    return truth, Shifts(r - truth, -(vdot * float(mm.rate(np.array([r]))[0])) / slope,
-                         -(float(mm.gamma(np.array([r]))[0]) * a_star) / slope, a_star, vdot,
-                         float(np.sqrt(max(half ** 2 - allowance ** 2, 0))))
+    return Shifts(r - truth, -(vdot * float(mm.rate(np.array([r]))[0])) / slope,
+                  -(float(mm.gamma(np.array([r]))[0]) * a_star) / slope, a_star, vdot,
+                  float(np.sqrt(max(half ** 2 - allowance ** 2, 0))))
 
 
 def main() -> int:
