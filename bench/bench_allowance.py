@@ -35,48 +35,66 @@ class EventError:
     amplitude_radps: float
     predicted_shift_mps: float
     misfit: float
+    rate_shift_mps: float = 0.0
+    amplitude_shift_mps: float = 0.0
+    describing_terms: bool = False  # the fit carries describing-function terms (the amplitude taken out)
 
 
-def event_errors(corpus: str, name: str, a, truth: float | None) -> list[EventError]:
+def event_errors(corpus: str, name: str, a, truth: float | None, allowance_mps: float | None = None) -> list[EventError]:
     """The measured events of one analysis ``a`` against ``truth`` (bench_passage_shifts.shifts_of)."""
     from bench_passage_shifts import shifts_of
 
     out = []
     for ea, summary in zip(a.events, a.summary().events, strict=True):
-        x = None if truth is None else shifts_of(a, ea, truth)
+        x = None if truth is None else shifts_of(a, ea, truth, allowance_mps)
         if x is not None:
             out.append(EventError(corpus, name, truth, x.error_mps, x.sd_fit_mps, x.amplitude_radps,
-                                  x.rate_shift_mps + x.amplitude_shift_mps, float(summary.model_rms_error_ratio)))
+                                  x.rate_shift_mps + x.amplitude_shift_mps, float(summary.model_rms_error_ratio),
+                                  x.rate_shift_mps, x.amplitude_shift_mps, bool(ea.estimate.fit.amplitude_powers)))
     return out
 
 
-def collect() -> list[EventError]:
+def collect(est=None) -> list[EventError]:
     """Every corpus's measured events (the foreign corpora with their true tire files; the own
-    matrix with the files its logs name)."""
+    matrix with the files its logs name), analyzed with the estimator's options ``est`` (None: the defaults)."""
     import foreign
     import vstar_matrix as vm
     from rigreplay.decoders.recording import open_recording
     from rigreplay.models import load_rig, load_tire
-    from rigreplay.replay.analysis.analyze import analyze, resolve_parameters
+    from rigreplay.replay.analysis.analyze import AnalysisOptions, analyze, resolve_parameters
 
+    opt = AnalysisOptions() if est is None else AnalysisOptions(oscillation=est)
     rows: list[EventError] = []
     for title, cases in foreign.corpora():
         for c in cases:
-            a = analyze(open_recording(c.log, dbc=c.dbc, channels=c.channels), load_tire(c.tire), load_rig(c.rig))
-            rows += event_errors(title.split()[1], c.name, a, c.v_star_mps)
+            a = analyze(open_recording(c.log, dbc=c.dbc, channels=c.channels), load_tire(c.tire), load_rig(c.rig), opt)
+            rows += event_errors(title.split()[1], c.name, a, c.v_star_mps, opt.oscillation.model_error_mps)
     for c in vm.matrix(1):
         log = vm.make(c, Path("out/vstar_matrix"))
         rec = open_recording(log)
-        rows += event_errors("own", c.name, analyze(rec, *resolve_parameters(rec, None, None)), vm.truth(log)["v_star_mps"])
+        rows += event_errors("own", c.name, analyze(rec, *resolve_parameters(rec, None, None), opt), vm.truth(log)["v_star_mps"],
+                             opt.oscillation.model_error_mps)
     return rows
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--table", action="store_true", help="also every event, largest error first")
+    ap.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+                    help="an EstimatorOptions field for this run (e.g. passage_correction=True; repeatable)")
+    ap.add_argument("--rows", type=Path, help="also write every event's row to this JSON file")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
-    rows = collect()
+    import ast
+    import dataclasses
+
+    from rigreplay.replay.analysis.oscillation import EstimatorOptions
+
+    est = dataclasses.replace(EstimatorOptions(), **{k: ast.literal_eval(v) for k, v in (x.split("=", 1) for x in args.set)})
+    rows = collect(est)
+    if args.rows:
+        import json
+        args.rows.write_text(json.dumps([dataclasses.asdict(r) for r in rows]))
     err = np.array([r.error_mps for r in rows])
     sd = np.array([r.sd_data_mps for r in rows])
     if args.table:

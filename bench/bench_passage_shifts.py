@@ -53,9 +53,10 @@ def run(case, folder: Path) -> tuple[float | None, Shifts | None]:
     return truth, shifts_of(a, a.events[0], truth)
 
 
-def shifts_of(a, ea, truth: float) -> Shifts | None:
+def shifts_of(a, ea, truth: float, allowance_mps: float | None = None) -> Shifts | None:
     """One event ``ea`` of the analysis ``a``: its error against ``truth`` and the model's predicted
-    shifts at the v* measured (None where none was)."""
+    shifts at the v* measured (None where none was); the fit's sd is the interval's without the
+    fixed allowance ``allowance_mps`` (None: the default estimator's)."""
     from rigreplay.replay.analysis.mode_model import mode_model
     from rigreplay.replay.analysis.oscillation import EstimatorOptions
 
@@ -71,7 +72,7 @@ def shifts_of(a, ea, truth: float) -> Shifts | None:
     a_star = float(amp.amplitude_radps[near[0]])
     vdot = float(np.polyfit(amp.t_s[near], amp.v_mps[near], 1)[0])
     half = (vs.ci_mps[1] - vs.ci_mps[0]) / 2 / 1.96
-    allowance = EstimatorOptions().model_error_mps
+    allowance = EstimatorOptions().model_error_mps if allowance_mps is None else allowance_mps
     return Shifts(r - truth, -(vdot * float(mm.rate(np.array([r]))[0])) / slope,
                   -(float(mm.gamma(np.array([r]))[0]) * a_star) / slope, a_star, vdot,
                   float(np.sqrt(max(half ** 2 - allowance ** 2, 0))))

@@ -13,6 +13,7 @@ from .amplitude import local_amplitude
 from .growth_fit import GrowthFit, fit_growth, growth_series
 from .mode_model import ModeModel
 from .nonlinear import NonlinearFit, large_share
+from .passage_correction import corrected
 from .oscillation import EMPTY_GROWTH, AmplitudeSeries, GrowthSeries, EstimatorOptions, VStar
 from .result import Status
 from .vstar import v_star
@@ -48,6 +49,7 @@ def estimate(t_s: np.ndarray, ring_radps: np.ndarray, v_t_s: np.ndarray, v_mps: 
     vs = v_star(a, fit, opt, log_ends_mid_event=ends_early)
     if hub_radps is not None and opt.joint_hub and fit is not None:
         a, fit, vs = _with_hub(t_s, ring_radps, hub_radps, a, fit, vs, v_t_s, v_mps, mm, opt, ends_early)
+    vs = corrected(vs, fit, a, mm, opt)
     g = growth_series(a, fit, opt) if fit is not None else EMPTY_GROWTH
     linear = Estimate(a, fit, g, vs, fit_t_s=v_t_s, fit_v_mps=v_mps)
     if nonlinear is None or not _too_large_for_linear(linear, mm, opt):

@@ -9,12 +9,16 @@ evaluate: 60 speeds, geometric from 0.05 m/s, one eigenvalue problem each.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ...models import Rig, Tire, pack
 from ...models.stability import (abs_slope_sensitivity_packed, growth_rate_packed, mode_frequencies_packed,
                                         ring_equilibrium_slope_packed)
+
+if TYPE_CHECKING:
+    from .passage import PassageModel
 
 
 @dataclass(frozen=True)
@@ -33,6 +37,8 @@ class ModeModel:
     gamma_per_s_per_radps: np.ndarray | None = None
     # |u_w / u_r| of the growth mode: the hub's oscillation per unit of the ring's (None: a rigid suspension)
     hub_ratio_table: np.ndarray | None = None
+    # the tire file's model itself, for the passage correction at the v* measured (passage_correction.py)
+    passage: "PassageModel | None" = None
 
     def _at(self, table: np.ndarray, v) -> np.ndarray:
         return np.interp(np.asarray(v, float), self.v_mps, table)
@@ -75,7 +81,7 @@ def mode_model(tire: Tire, rig: Rig, *, model: int | None, normal_load_n: float,
     """The model's modes on a geometric speed grid up to 1.1 ``v_max_mps`` at ``normal_load_n``:
     frequencies, growth rate, the friction slope's sensitivity, and (``passage``) what a test's
     passage through the speeds adds to sigma (``ModeModel``, passage.py)."""
-    from .passage import gamma_per_s_per_radps, hub_ratio, rate_per_mps
+    from .passage import PassageModel, gamma_per_s_per_radps, hub_ratio, rate_per_mps
 
     p, tab = pack(tire, rig, model=model, normal_load_n=normal_load_n)
     v = np.geomspace(0.05, max(1.0, 1.1 * float(v_max_mps)), n)
@@ -85,4 +91,5 @@ def mode_model(tire: Tire, rig: Rig, *, model: int | None, normal_load_n: float,
         rate = rate_per_mps(v, p, tab)
         gamma = gamma_per_s_per_radps(tire, rig, model=model, normal_load_n=normal_load_n, v_mps=v, sigma_per_s=sigma)
     return ModeModel(v, mode_frequencies_packed(v, p, tab), sigma, abs_slope_sensitivity_packed(v, p, tab),
-                     ring_equilibrium_slope_packed(v, p, tab), tire.radius_m, rate, gamma, hub_ratio(v, p, tab))
+                     ring_equilibrium_slope_packed(v, p, tab), tire.radius_m, rate, gamma, hub_ratio(v, p, tab),
+                     PassageModel(tire, rig, model, float(normal_load_n)))

@@ -59,6 +59,12 @@ class EstimatorOptions:
     hub_ratio_mad: float = 0.25
     shape_averaging: bool = True  # v* and its sd averaged over the candidate shapes of sigma(v) (vstar.averaged)
     model_error_mps: float = 0.06  # added in quadrature to the interval's sd (calibrated on bench_vstar.py)
+    # v* measured corrected for the test's passage through it (passage_correction.py), the amplitude
+    # term's size times passage_structural in the interval (assumption: another friction law may shift
+    # v* as much, either way). Off: on the seed study it halves a LuGre tire's bias and doubles another
+    # law's (docs/estimation.md)
+    passage_correction: bool = False
+    passage_structural: float = 1.0
     # large oscillations: the nonlinear model itself (nonlinear.py)
     large_share: float = 0.5  # the nonlinear estimate when this share of the observable windows is beyond max_slip_ratio
     clear_anr: float = 10.0  # ... or when the linear one finds nothing although the mode stands this far out of the noise

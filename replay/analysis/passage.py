@@ -20,8 +20,11 @@ removes from the measured log-amplitude before reading sigma(v) and v* (``growth
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from ...models import Rig, Tire, pack
 from ...models import kernel as k
 from ...models.stability import frozen_jacobian
 
@@ -66,14 +69,16 @@ def rate_per_mps(v_mps: np.ndarray, p: np.ndarray, tab, *, dv: float = 1e-4) -> 
     return out
 
 
-def _frozen_growth(tire, rig, *, model, normal_load_n: float, v_mps: float) -> tuple[float, float] | None:
-    """(sigma [1/s], mean peak amplitude [rad/s]) of the nonlinear model at a frozen drum speed."""
+def _frozen_growth(tire, rig, *, model, normal_load_n: float, v_mps: float,
+                   kick_radps: float = KICK_RADPS) -> tuple[float, float] | None:
+    """(sigma [1/s], mean peak amplitude [rad/s]) of the nonlinear model at a frozen drum speed, the
+    ring kicked by ``kick_radps``."""
     from scipy.signal import find_peaks
 
     from ...models.simulate import locked_initial_state, simulate
 
     y0 = locked_initial_state(tire, rig, v0_mps=v_mps, model=model, normal_load_n=normal_load_n,
-                              ring_speed_radps=KICK_RADPS)
+                              ring_speed_radps=kick_radps)
     t = np.arange(0.0, SPAN_S[1], 5e-4)
     run = simulate(tire, rig, y0=y0, t_end_s=SPAN_S[1], t_eval_s=t, model=model, drum="frozen",
                    normal_load_n=normal_load_n, rtol=1e-8)
@@ -107,3 +112,38 @@ def gamma_per_s_per_radps(tire, rig, *, model, normal_load_n: float, v_mps: np.n
         lin = float(np.interp(v, v_mps, sigma_per_s))
         gam.append(0.0 if got is None or got[1] <= 0 else (got[0] - lin) / got[1])
     return np.interp(v_mps, at, np.asarray(gam))
+
+
+@dataclass(frozen=True)
+class PassageModel:
+    """The tire file's model at one load, for what a test's passage through v* shifts it by
+    (``passage_correction.py``): the rate term's bracket at a speed and, at a speed and an
+    amplitude, sigma(v, A) - sigma(v, 0) of the nonlinear equations. Evaluated where v* was
+    measured (two short frozen runs, ~2 ms each), not tabulated: an estimate stays picklable."""
+    tire: Tire
+    rig: Rig
+    model: int | None
+    normal_load_n: float
+
+    def rate_per_mps(self, v_mps: float) -> float:
+        """The rate term's bracket at ``v_mps`` [1/(m/s)] (times v-dot: an addition to sigma)."""
+        p, tab = pack(self.tire, self.rig, model=self.model, normal_load_n=self.normal_load_n)
+        return float(rate_per_mps(np.array([float(v_mps)]), p, tab)[0])
+
+    def amplitude_sigma_per_s(self, v_mps: float, a_radps: float) -> float | None:
+        """sigma(v, A) - sigma(v, 0) [1/s]: the model's nonlinear equations at a frozen drum speed,
+        the ring kicked so that its peaks' mean amplitude is ``a_radps`` (the kick rescaled once by
+        the first run's amplitude), against the linear sigma there. None where a run fails."""
+        from ...models.stability import growth_rate_packed
+
+        if not (a_radps > 0 and np.isfinite(a_radps)):
+            return None
+        kick, got = float(a_radps), None
+        for _ in range(2):
+            got = _frozen_growth(self.tire, self.rig, model=self.model, normal_load_n=self.normal_load_n,
+                                 v_mps=float(v_mps), kick_radps=kick)
+            if got is None or got[1] <= 0:
+                return None
+            kick *= a_radps / got[1]
+        p, tab = pack(self.tire, self.rig, model=self.model, normal_load_n=self.normal_load_n)
+        return got[0] - float(growth_rate_packed(np.array([float(v_mps)]), p, tab).sigma_per_s[0])

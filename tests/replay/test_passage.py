@@ -79,3 +79,54 @@ def test_the_amplitude_term_is_the_independent_generators(tmp_path):
     (s_small, _), (s_big, a_big) = frozen_sigma(case.p, v_star, 1e-4), frozen_sigma(case.p, v_star, 0.5)
     theirs = (s_big - s_small) / a_big
     assert theirs < -0.01 and ours == pytest.approx(theirs, rel=0.2)
+
+
+@pytest.mark.slow
+def test_the_amplitude_term_at_the_oscillations_own_amplitude_is_the_independent_generators(tmp_path):
+    """``PassageModel.amplitude_sigma_per_s`` (the project's nonlinear model at a frozen speed, at the
+    amplitude asked for) against the independent generator's own nonlinear model at the same speed and
+    amplitude, from a small oscillation to one where the linear gamma A overstates it."""
+    sys.path.insert(0, str(BENCH))
+    import indep_sim as S
+    from bench_amplitude_bias import frozen_sigma
+
+    from rigreplay.replay.analysis.passage import PassageModel
+
+    case = S._c("g", 15000, 1.5, (1.0, 0.6), 9400, 2100, 400, 10, "exp", 0.05, 7)
+    (tmp_path / "t.toml").write_text(S.tire_toml(case))
+    (tmp_path / "r.toml").write_text(S.rig_toml(case))
+    pm = PassageModel(load_tire(tmp_path / "t.toml"), load_rig(tmp_path / "r.toml"), None, 2100.0)
+    v_star = S.crossings(case.p)[1]
+    s_small, _ = frozen_sigma(case.p, v_star, 1e-4)
+    got = []
+    for kick in (1.0, 4.0, 15.0):
+        s, a = frozen_sigma(case.p, v_star, kick)
+        ours = pm.amplitude_sigma_per_s(v_star, a)
+        assert ours == pytest.approx(s - s_small, rel=0.15), (kick, a)
+        got.append((a, s - s_small))
+    (a1, d1), _, (a3, d3) = got
+    assert a3 > 5.0 and d3 / a3 > 1.1 * d1 / a1  # not linear in A: less per rad/s at 6 rad/s than at 0.8
+
+
+def test_the_passage_correction_is_an_option_that_says_what_it_did_and_keeps_the_truth():
+    """Off by default; on, v* moves by what the reason says, and the 95 % interval (the data's and the
+    amplitude term's, no fixed allowance) still holds the simulator's truth (its tire file's v*)."""
+    import dataclasses
+    import json
+
+    from rigreplay.decoders.recording import open_recording
+    from rigreplay.replay.analysis.analyze import AnalysisOptions, analyze, resolve_parameters
+    from rigreplay.replay.analysis.oscillation import EstimatorOptions
+
+    assert EstimatorOptions().passage_correction is False
+    log = SAMPLES / "tire_stiff_v10.blf"
+    rec = open_recording(log)
+    tire, rig = resolve_parameters(rec, None, None)
+    est = dataclasses.replace(EstimatorOptions(), passage_correction=True, model_error_mps=0.0)
+    (e,) = analyze(rec, tire, rig, AnalysisOptions(oscillation=est)).summary().events
+    truth = json.loads(log.with_name(log.name + ".truth.json").read_text())["v_star_mps"]
+    assert e.v_star_measured_ci_mps[0] <= truth <= e.v_star_measured_ci_mps[1]
+    assert "corrected for the test's passage through it" in e.v_star_measured_note
+    (plain,) = analyze(rec, tire, rig).summary().events
+    moved = f"{plain.v_star_measured_mps:.2f} -> {e.v_star_measured_mps:.2f} m/s"
+    assert moved in e.v_star_measured_note
