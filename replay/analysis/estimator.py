@@ -13,8 +13,8 @@ from .amplitude import local_amplitude
 from .growth_fit import GrowthFit, fit_growth, growth_series
 from .mode_model import ModeModel
 from .nonlinear import NonlinearFit, large_share
-from .passage_correction import corrected
 from .oscillation import EMPTY_GROWTH, AmplitudeSeries, GrowthSeries, EstimatorOptions, VStar
+from .passage_correction import corrected
 from .result import Status
 from .vstar import v_star
 
