@@ -10,9 +10,10 @@ the fit's own slope dsigma/dv there:
   (passage.rate_per_mps), v-dot the drum's deceleration over the windows around v*;
 - amplitude: Delta_amp = -(sigma(v*, A) - sigma(v*, 0)) / (dsigma/dv), sigma(v*, A) from the
   tire file's nonlinear equations at a frozen drum speed with the oscillation's fitted amplitude A at
-  v* (``PassageModel.amplitude_sigma_per_s``): not linear in A beyond ~1 rad/s (the linear gamma A
-  of passage.py overstates a 10 rad/s oscillation's shift 3-5 times). Left out where the fit
-  carries its own describing-function term (the data's zero-amplitude sigma is then reported).
+  v* (``PassageModel.amplitude_sigma_per_s``): not linear in A beyond ~1 rad/s (for the corpora's
+  6-25 rad/s oscillations the linear gamma A of passage.py predicts -0.3 to -1.1 m/s, this term
+  -0.19 to +0.33: bench/bench_allowance.py). Left out where the fit carries its own
+  describing-function term (the data's zero-amplitude sigma is then reported).
 
 v* corrected = v* - Delta_rate - Delta_amp. **Assumption** (a parameter, ``passage_structural``):
 the amplitude term is the tire file's friction law's; another law (one without LuGre's |omega_r|
