@@ -26,18 +26,23 @@ ALLOWANCES = (0.0, 0.02, 0.03, 0.04, 0.05, 0.06)
 @dataclass(frozen=True)
 class EventError:
     """One measured event: its corpus and case, v* truth and error [m/s], the data's sd [m/s],
-    the ring amplitude at v* [rad/s], the predicted passage shift [m/s], the model misfit."""
+    the ring amplitude at v* [rad/s], the model misfit, the predicted passage shifts [m/s] (rate,
+    amplitude) and whether the fit carries describing-function terms (the amplitude taken out)."""
     corpus: str
     case: str
     truth_mps: float
     error_mps: float
     sd_data_mps: float
     amplitude_radps: float
-    predicted_shift_mps: float
     misfit: float
-    rate_shift_mps: float = 0.0
-    amplitude_shift_mps: float = 0.0
-    describing_terms: bool = False  # the fit carries describing-function terms (the amplitude taken out)
+    rate_shift_mps: float
+    amplitude_shift_mps: float
+    describing_terms: bool
+
+    @property
+    def predicted_shift_mps(self) -> float:
+        """The two predicted shifts together [m/s]."""
+        return self.rate_shift_mps + self.amplitude_shift_mps
 
 
 def event_errors(corpus: str, name: str, a, truth: float | None, allowance_mps: float | None = None) -> list[EventError]:
@@ -49,8 +54,8 @@ def event_errors(corpus: str, name: str, a, truth: float | None, allowance_mps: 
         x = None if truth is None else shifts_of(a, ea, truth, allowance_mps)
         if x is not None:
             out.append(EventError(corpus, name, truth, x.error_mps, x.sd_fit_mps, x.amplitude_radps,
-                                  x.rate_shift_mps + x.amplitude_shift_mps, float(summary.model_rms_error_ratio),
-                                  x.rate_shift_mps, x.amplitude_shift_mps, bool(ea.estimate.fit.amplitude_powers)))
+                                  float(summary.model_rms_error_ratio), x.rate_shift_mps, x.amplitude_shift_mps,
+                                  bool(ea.estimate.fit.amplitude_powers)))
     return out
 
 
@@ -85,13 +90,13 @@ def main(argv=None) -> int:
     ap.add_argument("--rows", type=Path, help="also write every event's row to this JSON file")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
-    import ast
     import dataclasses
+
+    from common import option_values
 
     from rigreplay.replay.analysis.oscillation import EstimatorOptions
 
-    est = dataclasses.replace(EstimatorOptions(), **{k: ast.literal_eval(v) for k, v in (x.split("=", 1) for x in args.set)})
-    rows = collect(est)
+    rows = collect(dataclasses.replace(EstimatorOptions(), **option_values(args.set)))
     if args.rows:
         import json
         args.rows.write_text(json.dumps([dataclasses.asdict(r) for r in rows]))

@@ -135,15 +135,9 @@ def main() -> None:
     args = ap.parse_args()
     noises = [float(x) for x in args.noise.split(",")]
     cases = [c for c in base_cases() if not args.only or c.name in args.only]
-    import ast
+    from common import option_values
 
-    def value(text: str):
-        try:
-            return ast.literal_eval(text)  # 3, 0.005, True, (1,)
-        except (ValueError, SyntaxError):
-            return text
-
-    overrides = {k: value(v) for k, v in (x.split("=", 1) for x in args.set)}
+    overrides = option_values(args.set)
     truth = {c.name: S.crossings(c.p)[1] for c in cases}
     with tempfile.TemporaryDirectory() as d:
         S.write_shared(Path(d))
